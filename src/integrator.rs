@@ -1,0 +1,318 @@
+//! The stepper: advances a model one accepted step at a time.
+//!
+//! This is the piece the event engine drives. After each [`Integrator::step`]
+//! the caller sees the accepted step `[t_prev, t]`, may ask for its dense
+//! output ([`Integrator::dense`], built lazily, so a run that never looks
+//! between steps never pays for it), and may [`Integrator::restart`] from a
+//! new time, state and mode (after an event) while keeping the step size.
+//! Nothing in here allocates after construction.
+
+use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
+
+use crate::controller::Controller;
+use crate::dense::DenseStep;
+use crate::error::Error;
+use crate::method::{Field, Method, Scheme, Tolerances};
+use crate::model::{Mode, Model, State};
+use crate::options::Options;
+use crate::solution::Stats;
+
+/// Consecutive non-finite trial steps tolerated (each cuts `h` by the
+/// controller's `fac_min`) before the model is blamed.
+const MAX_NON_FINITE_RETRIES: usize = 30;
+
+/// An explicit Runge–Kutta integrator for one model and one method.
+pub struct Integrator<M, S>
+where
+    M: Model,
+    S: Scheme<M::N>,
+    DefaultAllocator: Allocator<M::N>,
+{
+    model: M,
+    mode: Mode,
+    scheme: S,
+    tol: Tolerances,
+    controller: Controller,
+    max_step: f64,
+    min_step: f64,
+    max_steps: usize,
+    fixed_step: Option<f64>,
+
+    t: f64,
+    x: State<M::N>,
+    f: State<M::N>,
+    t_prev: f64,
+    x_prev: State<M::N>,
+    f_prev: State<M::N>,
+    /// Proposed size of the next step.
+    h_next: f64,
+
+    x_trial: State<M::N>,
+    f_trial: State<M::N>,
+    dense: DenseStep<M::N>,
+    dense_ready: bool,
+    stats: Stats,
+    attempts: usize,
+}
+
+impl<M, S> Integrator<M, S>
+where
+    M: Model,
+    S: Scheme<M::N>,
+    DefaultAllocator: Allocator<M::N>,
+{
+    /// Set up at `(t0, x0)` with the given mode: checks the options against
+    /// the model, evaluates `f(t0, x0)` and picks the first step.
+    pub fn new(model: M, mode: Mode, t0: f64, x0: State<M::N>, opts: &Options) -> Result<Self, Error> {
+        let dim = model.dim();
+        let n = dim.value();
+        if !t0.is_finite() {
+            return Err(Error::NonFiniteTime { what: "t0", value: t0 });
+        }
+        if x0.len() != n {
+            return Err(Error::DimensionMismatch { what: "initial state", expected: n, got: x0.len() });
+        }
+        if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(Error::NonFiniteInitialState { component, value });
+        }
+        opts.check_steps()?;
+        let rtol = opts.rtol.expand(n, "rtol", true)?;
+        let atol = opts.atol.expand(n, "atol", true)?;
+        if let Some(component) = (0..n).find(|&i| rtol[i] == 0.0 && atol[i] == 0.0) {
+            return Err(Error::InvalidTolerance { what: "rtol and atol (both zero)", component, value: 0.0 });
+        }
+        if S::METHOD == Method::Rk4 && opts.fixed_step.is_none() {
+            return Err(Error::InvalidStep { what: "fixed_step (RK4 needs one)", value: f64::NAN });
+        }
+        let (fac_min, fac_max, beta) = S::CONTROLLER;
+        let zero = || State::<M::N>::zeros_generic(dim, U1);
+        let mut this = Integrator {
+            scheme: S::new(dim),
+            tol: Tolerances { rtol, atol },
+            controller: Controller::new(S::CONTROL_ORDER, fac_min, fac_max, beta),
+            max_step: opts.max_step,
+            min_step: opts.min_step,
+            max_steps: opts.max_steps,
+            fixed_step: opts.fixed_step,
+            t: t0,
+            f: zero(),
+            t_prev: t0,
+            x_prev: x0.clone(),
+            f_prev: zero(),
+            h_next: 0.0,
+            x_trial: zero(),
+            f_trial: zero(),
+            dense: DenseStep::new(dim),
+            dense_ready: false,
+            stats: Stats::default(),
+            attempts: 0,
+            x: x0,
+            model,
+            mode,
+        };
+        this.eval_derivative_at_current()?;
+        this.h_next = match (opts.fixed_step, opts.first_step) {
+            (Some(h), _) => h,
+            (None, Some(h)) => h.min(this.max_step),
+            (None, None) => this.initial_step(),
+        };
+        Ok(this)
+    }
+
+    /// `f(t, x)` at the current point into `self.f`, which must be finite.
+    fn eval_derivative_at_current(&mut self) -> Result<(), Error> {
+        let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
+        field.eval(self.t, &self.x, &mut self.f);
+        match self.f.iter().position(|v| !v.is_finite()) {
+            Some(component) => Err(Error::NonFiniteDerivative { t: self.t, component }),
+            None => Ok(()),
+        }
+    }
+
+    /// Hairer's starting step (`hinit` of `dopri5.f`): a first guess from
+    /// `‖x‖/‖f‖`, one explicit Euler step to estimate the second derivative,
+    /// then `h = (0.01 / max(‖f‖, ‖f'‖))^(1/q)`, bounded by `100·h0` and
+    /// `max_step`. Norms are sums of `(v_i / sc_i)²`, `sc_i = atol_i + rtol_i·|x_i|`.
+    fn initial_step(&mut self) -> f64 {
+        let n = self.x.len();
+        let sc = |tol: &Tolerances, i: usize, x: f64| tol.atol[i] + tol.rtol[i] * x.abs();
+        let (mut dnf, mut dny) = (0.0, 0.0);
+        for i in 0..n {
+            let s = sc(&self.tol, i, self.x[i]);
+            dnf += (self.f[i] / s).powi(2);
+            dny += (self.x[i] / s).powi(2);
+        }
+        let h0 = if dnf <= 1e-10 || dny <= 1e-10 { 1e-6 } else { (dny / dnf).sqrt() * 0.01 }.min(self.max_step);
+        for i in 0..n {
+            self.x_trial[i] = self.x[i] + h0 * self.f[i];
+        }
+        let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
+        field.eval(self.t + h0, &self.x_trial, &mut self.f_trial);
+        let mut der2 = 0.0;
+        for i in 0..n {
+            let s = sc(&self.tol, i, self.x[i]);
+            der2 += ((self.f_trial[i] - self.f[i]) / s).powi(2);
+        }
+        let der12 = (der2.sqrt() / h0).max(dnf.sqrt());
+        let h1 = if !der12.is_finite() {
+            // The Euler probe left the model's domain: start tiny, the step
+            // loop shrinks further if it must.
+            h0 * 1e-3
+        } else if der12 <= 1e-15 {
+            (h0 * 1e-3).max(1e-6)
+        } else {
+            (0.01 / der12).powf(1.0 / S::CONTROL_ORDER)
+        };
+        (100.0 * h0).min(h1).min(self.max_step)
+    }
+
+    /// Take one accepted step, never past `t_stop` (the step is shortened to
+    /// end exactly on it when it would come within 1 % of it).
+    pub fn step(&mut self, t_stop: f64) -> Result<(), Error> {
+        if t_stop <= self.t || t_stop.is_nan() {
+            return Err(Error::EmptyOrReversedSpan { t0: self.t, t_end: t_stop });
+        }
+        // Consecutive trial steps with non-finite stages, and the component
+        // that went bad last: if the step shrinks to nothing while the model
+        // keeps returning NaN, the model is the cause, not the step size.
+        let mut non_finite = 0;
+        let mut bad_component = 0;
+        loop {
+            if self.attempts >= self.max_steps {
+                return Err(Error::TooManySteps { t: self.t, max_steps: self.max_steps });
+            }
+            let remaining = t_stop - self.t;
+            let h_min = self.min_step.max(10.0 * f64::EPSILON * self.t.abs());
+            let h_wanted = match self.fixed_step {
+                Some(h) => h,
+                None => self.h_next.min(self.max_step),
+            };
+            if h_wanted < h_min && remaining > h_wanted {
+                if non_finite > 0 {
+                    return Err(Error::NonFiniteDerivative { t: self.t, component: bad_component });
+                }
+                return Err(Error::StepSizeUnderflow { t: self.t, h: h_wanted, h_min });
+            }
+            let slack = if self.fixed_step.is_some() { 1.0 + 1e-9 } else { 1.01 };
+            let clamped = self.t + slack * h_wanted >= t_stop;
+            let (h, t_new) = if clamped { (remaining, t_stop) } else { (h_wanted, self.t + h_wanted) };
+
+            self.attempts += 1;
+            let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
+            let err = self.scheme.attempt(&mut field, self.t, &self.x, &self.f, h, &self.tol, &mut self.x_trial);
+            let finite = err.is_finite() && self.x_trial.iter().all(|v| v.is_finite());
+            if !finite {
+                self.stats.rejected += 1;
+                non_finite += 1;
+                bad_component = self.x_trial.iter().position(|v| !v.is_finite()).unwrap_or(0);
+                if non_finite > MAX_NON_FINITE_RETRIES || self.fixed_step.is_some() {
+                    return Err(Error::NonFiniteDerivative { t: self.t, component: bad_component });
+                }
+                self.h_next = self.controller.reject_non_finite(h);
+                continue;
+            }
+            let accept = !S::ADAPTIVE || self.fixed_step.is_some() || err <= 1.0;
+            if !accept {
+                self.stats.rejected += 1;
+                self.h_next = self.controller.reject(h, err);
+                continue;
+            }
+
+            self.scheme.finish(&mut field, t_new, &self.x_trial, &mut self.f_trial);
+            if let Some(component) = self.f_trial.iter().position(|v| !v.is_finite()) {
+                return Err(Error::NonFiniteDerivative { t: t_new, component });
+            }
+            if self.fixed_step.is_none() {
+                let proposal = self.controller.accept(h, err);
+                // A step cut short to land on t_stop says little about the
+                // field: keep the longer of the two proposals, so that an
+                // output time or an event does not collapse the step size.
+                self.h_next = if clamped { proposal.max(h_wanted) } else { proposal };
+            }
+            std::mem::swap(&mut self.x_prev, &mut self.x);
+            std::mem::swap(&mut self.x, &mut self.x_trial);
+            std::mem::swap(&mut self.f_prev, &mut self.f);
+            std::mem::swap(&mut self.f, &mut self.f_trial);
+            self.t_prev = self.t;
+            self.t = t_new;
+            self.dense_ready = false;
+            self.stats.steps += 1;
+            return Ok(());
+        }
+    }
+
+    /// The dense output of the last accepted step (built on first request;
+    /// DOP853 spends 3 RHS evaluations on it, the others none).
+    ///
+    /// Before the first step it is an empty interpolant.
+    pub fn dense(&mut self) -> &DenseStep<M::N> {
+        if !self.dense_ready && self.stats.steps > 0 {
+            let before = self.stats.rhs_evals;
+            let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
+            self.scheme.dense(
+                &mut field,
+                self.t_prev,
+                self.t - self.t_prev,
+                &self.x_prev,
+                &self.x,
+                &self.f_prev,
+                &self.f,
+                &mut self.dense,
+            );
+            self.stats.dense_evals += self.stats.rhs_evals - before;
+            self.dense_ready = true;
+        }
+        &self.dense
+    }
+
+    /// Restart from a new point and mode (after an event): evaluates the
+    /// new derivative and keeps the current step-size proposal, so that the
+    /// step does not collapse after an event. The last accepted step's dense
+    /// output stays valid for `[t_prev, t]` only if it was built before.
+    pub fn restart(&mut self, t: f64, x: &State<M::N>, mode: Mode) -> Result<(), Error> {
+        if x.len() != self.x.len() {
+            return Err(Error::DimensionMismatch { what: "restart state", expected: self.x.len(), got: x.len() });
+        }
+        self.t = t;
+        self.x.copy_from(x);
+        self.mode = mode;
+        self.eval_derivative_at_current()
+    }
+
+    /// Current time (end of the last accepted step).
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+    /// Current state.
+    pub fn x(&self) -> &State<M::N> {
+        &self.x
+    }
+    /// Derivative at the current state.
+    pub fn derivative(&self) -> &State<M::N> {
+        &self.f
+    }
+    /// Start of the last accepted step.
+    pub fn t_prev(&self) -> f64 {
+        self.t_prev
+    }
+    /// State at the start of the last accepted step.
+    pub fn x_prev(&self) -> &State<M::N> {
+        &self.x_prev
+    }
+    /// The step size the controller proposes next.
+    pub fn proposed_step(&self) -> f64 {
+        self.h_next
+    }
+    /// Counters so far.
+    pub fn stats(&self) -> Stats {
+        self.stats
+    }
+    /// The model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+    /// The current mode.
+    pub fn mode(&self) -> &Mode {
+        &self.mode
+    }
+}

@@ -1,0 +1,119 @@
+//! The model interface: what a user writes.
+//!
+//! A model is a vector field `x' = f(t, x)` on a nalgebra vector whose
+//! dimension type is the model's choice: `Const<N>` (a stack-allocated
+//! `SVector`, `Copy`, the fast path) or `Dyn` (sized at run time, e.g. a chain
+//! of N blocks read from a config). The integrator never allocates per step
+//! for either: it owns a fixed set of work vectors sized once.
+//!
+//! The right-hand side receives the run's [`Mode`]: the frozen state of the
+//! model's switching surfaces. A smooth model ignores it. A nonsmooth model
+//! writes `mode.sgn(i)` where it would write `sgn(h_i(t, x))`, so that the
+//! same model code runs exact (mode frozen inside each step), regularized or
+//! naive: the semantics is a choice of the run, not of the model.
+
+use nalgebra::{DefaultAllocator, Dim, OVector, allocator::Allocator};
+
+/// A state vector of dimension `N` (`SVector<f64, K>` for `N = Const<K>`,
+/// `DVector<f64>` for `N = Dyn`).
+pub type State<N> = OVector<f64, N>;
+
+/// The switching state that a model's right-hand side sees.
+///
+/// One entry per guard (switching surface) of the model. A smooth model has no
+/// guards and never looks at it. Frozen inside a step, so every step of the
+/// Runge–Kutta method sees a smooth field.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Mode {
+    sgn: Vec<f64>,
+}
+
+impl Mode {
+    /// The mode of a model without switching surfaces.
+    pub fn smooth() -> Self {
+        Mode { sgn: Vec::new() }
+    }
+
+    /// A mode with the given value of `sgn` for each surface: `+1.0` or
+    /// `-1.0` on either side.
+    pub fn from_signs(sgn: Vec<f64>) -> Self {
+        Mode { sgn }
+    }
+
+    /// Number of switching surfaces.
+    pub fn len(&self) -> usize {
+        self.sgn.len()
+    }
+
+    /// True for a model without switching surfaces.
+    pub fn is_empty(&self) -> bool {
+        self.sgn.is_empty()
+    }
+
+    /// The value that stands for `sgn(h_i)` in the field: the frozen side
+    /// (`±1`).
+    ///
+    /// Returns `0.0` for an index the model does not have, so that a
+    /// mismatch shows up in results rather than as a panic inside the solver.
+    pub fn sgn(&self, i: usize) -> f64 {
+        self.sgn.get(i).copied().unwrap_or(0.0)
+    }
+}
+
+/// A dynamical system `x' = f(t, x)`, written once by the user.
+///
+/// ```
+/// use filippov::{Model, Mode, State};
+/// use nalgebra::{Const, SVector};
+///
+/// /// Undamped oscillator x'' = -w^2 x.
+/// struct Oscillator { w: f64 }
+///
+/// impl Model for Oscillator {
+///     type N = Const<2>;
+///     fn dim(&self) -> Const<2> { Const }
+///     fn state_names(&self) -> Vec<String> { vec!["x".into(), "xdot".into()] }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+///         dx[0] = x[1];
+///         dx[1] = -self.w * self.w * x[0];
+///     }
+/// }
+/// # let _ = Oscillator { w: 1.0 };
+/// ```
+pub trait Model
+where
+    DefaultAllocator: Allocator<Self::N>,
+{
+    /// The dimension type of the state: `Const<K>` or `Dyn`.
+    type N: Dim;
+
+    /// The dimension of the state (for `Const<K>` simply `Const`).
+    fn dim(&self) -> Self::N;
+
+    /// One name per state component, used as CSV column headers.
+    /// Defaults to `x0, x1, ...`.
+    fn state_names(&self) -> Vec<String> {
+        (0..self.dim().value()).map(|i| format!("x{i}")).collect()
+    }
+
+    /// Evaluate the field: write `f(t, x)` into `dx` with the switching
+    /// state `mode` frozen. Must not read `dx` (its content is arbitrary).
+    fn rhs(&self, t: f64, x: &State<Self::N>, mode: &Mode, dx: &mut State<Self::N>);
+}
+
+/// Every model behind a reference is a model (lets the caller keep ownership).
+impl<M: Model + ?Sized> Model for &M
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    type N = M::N;
+    fn dim(&self) -> M::N {
+        (**self).dim()
+    }
+    fn state_names(&self) -> Vec<String> {
+        (**self).state_names()
+    }
+    fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        (**self).rhs(t, x, mode, dx)
+    }
+}

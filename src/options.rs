@@ -1,0 +1,178 @@
+//! Run options: tolerances, step limits, output grid.
+
+use crate::error::Error;
+
+/// A tolerance: one value for all components, or one per component.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Tolerance {
+    Scalar(f64),
+    PerComponent(Vec<f64>),
+}
+
+impl From<f64> for Tolerance {
+    fn from(v: f64) -> Self {
+        Tolerance::Scalar(v)
+    }
+}
+
+impl From<Vec<f64>> for Tolerance {
+    fn from(v: Vec<f64>) -> Self {
+        Tolerance::PerComponent(v)
+    }
+}
+
+impl From<&[f64]> for Tolerance {
+    fn from(v: &[f64]) -> Self {
+        Tolerance::PerComponent(v.to_vec())
+    }
+}
+
+impl Tolerance {
+    /// Expand to one value per component, checking each.
+    pub(crate) fn expand(&self, n: usize, what: &'static str, allow_zero: bool) -> Result<Vec<f64>, Error> {
+        let values = match self {
+            Tolerance::Scalar(v) => vec![*v; n],
+            Tolerance::PerComponent(v) => {
+                if v.len() != n {
+                    return Err(Error::DimensionMismatch { what, expected: n, got: v.len() });
+                }
+                v.clone()
+            }
+        };
+        for (component, &value) in values.iter().enumerate() {
+            let ok = value.is_finite() && (value > 0.0 || (allow_zero && value == 0.0));
+            if !ok {
+                return Err(Error::InvalidTolerance { what, component, value });
+            }
+        }
+        Ok(values)
+    }
+}
+
+/// Options of a run. Build with [`Options::default`] and the chained setters.
+///
+/// ```
+/// use filippov::Options;
+/// let opts = Options::default().rtol(1e-7).atol(1e-9).max_step(0.01);
+/// assert_eq!(opts.max_step, 0.01);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct Options {
+    /// Relative tolerance (default 1e-6).
+    pub rtol: Tolerance,
+    /// Absolute tolerance (default 1e-9); zero is allowed where `rtol > 0`.
+    pub atol: Tolerance,
+    /// Largest step (default: unbounded).
+    pub max_step: f64,
+    /// Smallest step before [`Error::StepSizeUnderflow`]; the solver never
+    /// goes below 10 ulp of `t` whatever this says (default 0).
+    pub min_step: f64,
+    /// First step; `None` uses Hairer's starting-step heuristic.
+    pub first_step: Option<f64>,
+    /// Fixed step size: required by RK4; for the embedded pairs it switches
+    /// error control off (used for convergence studies).
+    pub fixed_step: Option<f64>,
+    /// Maximum number of attempted steps (default 1,000,000).
+    pub max_steps: usize,
+    /// Output grid (like `solve_ivp`'s `t_eval`): sorted, inside the span.
+    /// Without it the solution records every accepted step.
+    pub grid: Option<Vec<f64>>,
+    /// Keep the dense output of every accepted step, so that
+    /// [`Solution::eval`](crate::Solution::eval) works anywhere in the span.
+    pub dense_output: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            rtol: Tolerance::Scalar(1e-6),
+            atol: Tolerance::Scalar(1e-9),
+            max_step: f64::INFINITY,
+            min_step: 0.0,
+            first_step: None,
+            fixed_step: None,
+            max_steps: 1_000_000,
+            grid: None,
+            dense_output: false,
+        }
+    }
+}
+
+impl Options {
+    pub fn rtol(mut self, rtol: impl Into<Tolerance>) -> Self {
+        self.rtol = rtol.into();
+        self
+    }
+    pub fn atol(mut self, atol: impl Into<Tolerance>) -> Self {
+        self.atol = atol.into();
+        self
+    }
+    pub fn max_step(mut self, h: f64) -> Self {
+        self.max_step = h;
+        self
+    }
+    pub fn min_step(mut self, h: f64) -> Self {
+        self.min_step = h;
+        self
+    }
+    pub fn first_step(mut self, h: f64) -> Self {
+        self.first_step = Some(h);
+        self
+    }
+    pub fn fixed_step(mut self, h: f64) -> Self {
+        self.fixed_step = Some(h);
+        self
+    }
+    pub fn max_steps(mut self, n: usize) -> Self {
+        self.max_steps = n;
+        self
+    }
+    /// Output on this grid through dense output.
+    pub fn grid(mut self, grid: Vec<f64>) -> Self {
+        self.grid = Some(grid);
+        self
+    }
+    /// Output on the uniform grid `t0, t0 + dt, ...` up to `t_end` (inclusive
+    /// within a relative 1e-12, so a span that is a multiple of `dt` ends on it).
+    pub fn uniform_grid(self, t0: f64, t_end: f64, dt: f64) -> Self {
+        let n = if dt > 0.0 && dt.is_finite() && t_end > t0 {
+            ((t_end - t0) / dt * (1.0 + 1e-12)).floor() as usize
+        } else {
+            0
+        };
+        let grid = (0..=n).map(|i| (t0 + i as f64 * dt).min(t_end)).collect();
+        self.grid(grid)
+    }
+    pub fn dense_output(mut self, on: bool) -> Self {
+        self.dense_output = on;
+        self
+    }
+
+    /// Check the step options (tolerances are checked against the dimension
+    /// by the integrator).
+    pub(crate) fn check_steps(&self) -> Result<(), Error> {
+        let positive = |what, v: f64| {
+            if v > 0.0 && !v.is_nan() { Ok(()) } else { Err(Error::InvalidStep { what, value: v }) }
+        };
+        positive("max_step", self.max_step)?;
+        if !(self.min_step >= 0.0 && self.min_step.is_finite()) {
+            return Err(Error::InvalidStep { what: "min_step", value: self.min_step });
+        }
+        if self.min_step > self.max_step {
+            return Err(Error::InvalidStep { what: "min_step (above max_step)", value: self.min_step });
+        }
+        if let Some(h) = self.first_step {
+            positive("first_step", h)?;
+            if !h.is_finite() {
+                return Err(Error::InvalidStep { what: "first_step", value: h });
+            }
+        }
+        if let Some(h) = self.fixed_step {
+            positive("fixed_step", h)?;
+            if !h.is_finite() {
+                return Err(Error::InvalidStep { what: "fixed_step", value: h });
+            }
+        }
+        Ok(())
+    }
+}

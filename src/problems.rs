@@ -1,0 +1,177 @@
+//! Test problems with known solutions, shared by tests, benches and
+//! examples (one place, so a bench measures exactly what a test checks).
+
+use nalgebra::{Const, DVector, Dyn, SVector};
+
+use crate::model::{Mode, Model};
+
+/// Undamped oscillator `x'' = −ω² x`; states `x`, `xdot`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Oscillator {
+    pub omega: f64,
+}
+
+impl Oscillator {
+    /// Exact solution from `x(0) = x0`, `x'(0) = v0`.
+    pub fn exact(&self, t: f64, x0: f64, v0: f64) -> [f64; 2] {
+        let (s, c) = (self.omega * t).sin_cos();
+        [x0 * c + v0 / self.omega * s, -x0 * self.omega * s + v0 * c]
+    }
+}
+
+impl Model for Oscillator {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -self.omega * self.omega * x[0];
+    }
+}
+
+/// Dahlquist's test equation `y' = λ y`; state `y`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Exponential {
+    pub lambda: f64,
+}
+
+impl Model for Exponential {
+    type N = Const<1>;
+    fn dim(&self) -> Const<1> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["y".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 1>, _mode: &Mode, dx: &mut SVector<f64, 1>) {
+        dx[0] = self.lambda * x[0];
+    }
+}
+
+/// Forced, undamped oscillator `x'' + ω0² x = F cos(Ω t)` (non-autonomous);
+/// states `x`, `xdot`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForcedOscillator {
+    pub omega0: f64,
+    pub force: f64,
+    pub omega: f64,
+}
+
+impl ForcedOscillator {
+    /// Exact solution from `x(0) = x0`, `x'(0) = 0` (requires `Ω ≠ ω0`).
+    pub fn exact(&self, t: f64, x0: f64) -> [f64; 2] {
+        let a = self.force / (self.omega0.powi(2) - self.omega.powi(2));
+        let c = x0 - a;
+        [
+            c * (self.omega0 * t).cos() + a * (self.omega * t).cos(),
+            -c * self.omega0 * (self.omega0 * t).sin() - a * self.omega * (self.omega * t).sin(),
+        ]
+    }
+}
+
+impl Model for ForcedOscillator {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = self.force * (self.omega * t).cos() - self.omega0 * self.omega0 * x[0];
+    }
+}
+
+/// `n` uncoupled oscillators `x_i'' = −ω_i² x_i` with `ω_i = 1 + i/n`, as a
+/// run-time-sized (`Dyn`) state `[x_0, v_0, x_1, v_1, ...]`: checks that the
+/// `DVector` path gives the same answers as the `SVector` one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OscillatorBank {
+    pub n: usize,
+}
+
+impl OscillatorBank {
+    pub fn omega(&self, i: usize) -> f64 {
+        1.0 + i as f64 / self.n as f64
+    }
+}
+
+impl Model for OscillatorBank {
+    type N = Dyn;
+    fn dim(&self) -> Dyn {
+        Dyn(2 * self.n)
+    }
+    fn state_names(&self) -> Vec<String> {
+        (0..self.n).flat_map(|i| [format!("x{i}"), format!("v{i}")]).collect()
+    }
+    fn rhs(&self, _t: f64, x: &DVector<f64>, _mode: &Mode, dx: &mut DVector<f64>) {
+        for i in 0..self.n {
+            let w = self.omega(i);
+            dx[2 * i] = x[2 * i + 1];
+            dx[2 * i + 1] = -w * w * x[2 * i];
+        }
+    }
+}
+
+/// The lesson's worked example with regularized friction:
+/// `m x'' + c x' + k x + k3 x³ + Fc·tanh(x'/vs) = b·sat(u(t); umax)`,
+/// `u(t) = a1 sin t + a3 sin 3t`; states `x`, `xdot`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LessonTanh {
+    pub m: f64,
+    pub c: f64,
+    pub k: f64,
+    pub k3: f64,
+    pub fc: f64,
+    pub vs: f64,
+    pub b: f64,
+    pub umax: f64,
+    pub a1: f64,
+    pub a3: f64,
+}
+
+impl Default for LessonTanh {
+    /// The lesson's parameters: m=1, c=0.4, k=4, k3=8, Fc=0.8, vs=0.02, b=1,
+    /// umax=1.5, u = 1.2 sin t + 0.3 sin 3t.
+    fn default() -> Self {
+        LessonTanh { m: 1.0, c: 0.4, k: 4.0, k3: 8.0, fc: 0.8, vs: 0.02, b: 1.0, umax: 1.5, a1: 1.2, a3: 0.3 }
+    }
+}
+
+impl LessonTanh {
+    /// The lesson's initial state `x(0) = 0.4, x'(0) = 0`.
+    pub const X0: [f64; 2] = [0.4, 0.0];
+
+    /// The input signal.
+    #[inline]
+    pub fn input(&self, t: f64) -> f64 {
+        self.a1 * t.sin() + self.a3 * (3.0 * t).sin()
+    }
+}
+
+impl Model for LessonTanh {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        let (pos, vel) = (x[0], x[1]);
+        let u = self.input(t).clamp(-self.umax, self.umax);
+        let spring = self.k * pos + self.k3 * pos * pos * pos;
+        let friction = self.c * vel + self.fc * (vel / self.vs).tanh();
+        dx[0] = vel;
+        dx[1] = (self.b * u - spring - friction) / self.m;
+    }
+}

@@ -1,0 +1,210 @@
+//! The result of a run: output points, dense history, counters, CSV export.
+
+use std::io::Write;
+use std::path::Path;
+
+use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
+use serde::Serialize;
+
+use crate::dense::{DenseStep, nested_eval_strided};
+use crate::error::Error;
+use crate::method::Method;
+use crate::model::State;
+
+/// Work counters of a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Stats {
+    /// Right-hand-side evaluations, all included (stages, starting step,
+    /// dense output).
+    pub rhs_evals: usize,
+    /// Accepted steps.
+    pub steps: usize,
+    /// Rejected steps (error too large or stages not finite).
+    pub rejected: usize,
+    /// RHS evaluations spent on dense output only (DOP853: 3 per step where
+    /// output between steps was asked for).
+    pub dense_evals: usize,
+}
+
+/// The dense output of every accepted step, stored flat (no allocation per
+/// step beyond amortised growth).
+#[derive(Debug, Clone, Default)]
+struct DenseHistory {
+    n: usize,
+    start: Vec<f64>,
+    h: Vec<f64>,
+    offset: Vec<usize>,
+    len: Vec<u8>,
+    data: Vec<f64>,
+}
+
+impl DenseHistory {
+    fn push<N: Dim>(&mut self, d: &DenseStep<N>)
+    where
+        DefaultAllocator: Allocator<N>,
+    {
+        self.start.push(d.t_start());
+        self.h.push(d.t_end() - d.t_start());
+        self.offset.push(self.data.len());
+        self.len.push(d.len() as u8);
+        d.append_to(&mut self.data);
+    }
+
+    fn eval_into(&self, t: f64, out: &mut [f64]) -> bool {
+        if self.start.is_empty() {
+            return false;
+        }
+        let first = self.start[0];
+        let last = self.start.len() - 1;
+        let t_last = self.start[last] + self.h[last];
+        if !(t >= first && t <= t_last) {
+            return false;
+        }
+        let k = self.start.partition_point(|&s| s <= t).saturating_sub(1);
+        let theta = (t - self.start[k]) / self.h[k];
+        let data = &self.data[self.offset[k]..];
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = nested_eval_strided(theta, data, self.len[k] as usize, self.n, i);
+        }
+        true
+    }
+}
+
+/// A trajectory: the output points, the state names, the counters and,
+/// when asked for, the dense output of every step.
+#[derive(Debug, Clone)]
+pub struct Solution<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Output times (the grid, or every accepted step).
+    pub t: Vec<f64>,
+    /// States at the output times.
+    pub x: Vec<State<N>>,
+    /// One name per state component (CSV header after `t`).
+    pub names: Vec<String>,
+    /// Work counters.
+    pub stats: Stats,
+    /// The method that produced it.
+    pub method: Method,
+    dense: Option<DenseHistory>,
+}
+
+/// One CSV record: `t` then the state, serialized as a flat sequence.
+#[derive(Serialize)]
+struct Row<'a>(f64, &'a [f64]);
+
+impl<N: Dim> Solution<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    pub(crate) fn new(names: Vec<String>, method: Method, dense: bool) -> Self {
+        let n = names.len();
+        Solution {
+            t: Vec::new(),
+            x: Vec::new(),
+            names,
+            stats: Stats::default(),
+            method,
+            dense: dense.then(|| DenseHistory { n, ..Default::default() }),
+        }
+    }
+
+    pub(crate) fn push(&mut self, t: f64, x: State<N>) {
+        self.t.push(t);
+        self.x.push(x);
+    }
+
+    pub(crate) fn push_dense(&mut self, d: &DenseStep<N>) {
+        if let Some(h) = self.dense.as_mut() {
+            h.push(d);
+        }
+    }
+
+    pub(crate) fn wants_dense(&self) -> bool {
+        self.dense.is_some()
+    }
+
+    /// Number of output points.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    /// True when nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+
+    /// The last output point.
+    pub fn last(&self) -> Option<(f64, &State<N>)> {
+        self.t.last().copied().zip(self.x.last())
+    }
+
+    /// Time series of component `i` (empty if `i` is out of range).
+    pub fn component(&self, i: usize) -> Vec<f64> {
+        self.x.iter().filter_map(|x| x.get(i).copied()).collect()
+    }
+
+    /// Evaluate the dense output at any `t` inside the integrated span.
+    /// `None` if the run kept no dense output
+    /// ([`Options::dense_output`](crate::Options::dense_output)) or `t` is outside.
+    pub fn eval(&self, t: f64) -> Option<State<N>> {
+        let hist = self.dense.as_ref()?;
+        let mut out = self.x.first()?.clone();
+        hist.eval_into(t, out.as_mut_slice()).then_some(out)
+    }
+
+    /// Write the trajectory as CSV (`t,<names>`) to any writer.
+    pub fn write_csv_to<W: Write>(&self, w: W) -> Result<(), Error> {
+        let mut wtr = csv::WriterBuilder::new().has_headers(false).from_writer(w);
+        let header: Vec<&str> = std::iter::once("t").chain(self.names.iter().map(String::as_str)).collect();
+        wtr.write_record(&header)?;
+        for (t, x) in self.t.iter().zip(&self.x) {
+            wtr.serialize(Row(*t, x.as_slice()))?;
+        }
+        wtr.flush()?;
+        Ok(())
+    }
+
+    /// Write the trajectory as CSV (`t,<names>`) to a file (the lesson's
+    /// trace format `t,x,xdot` for a model with states `x`, `xdot`).
+    pub fn write_csv(&self, path: impl AsRef<Path>) -> Result<(), Error> {
+        let file = std::fs::File::create(path.as_ref())
+            .map_err(|e| Error::Output { message: format!("{}: {e}", path.as_ref().display()) })?;
+        self.write_csv_to(std::io::BufWriter::new(file))
+    }
+}
+
+/// A run that stopped early: the error and everything computed before it.
+#[derive(Debug, Clone)]
+pub struct Incomplete<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Why it stopped.
+    pub error: Error,
+    /// The trajectory up to the failure (output points, dense history, counters).
+    pub solution: Solution<N>,
+}
+
+impl<N: Dim> std::fmt::Display for Incomplete<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.solution.last() {
+            Some((t, _)) => write!(f, "{} (trajectory kept up to t = {t})", self.error),
+            None => write!(f, "{}", self.error),
+        }
+    }
+}
+
+impl<N: Dim> std::error::Error for Incomplete<N>
+where
+    DefaultAllocator: Allocator<N>,
+    State<N>: std::fmt::Debug,
+{
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.error)
+    }
+}
