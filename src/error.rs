@@ -53,6 +53,38 @@ pub enum Error {
     #[error("too many steps: {max_steps} steps used up at t = {t}")]
     TooManySteps { t: f64, max_steps: usize },
 
+    /// A guard declaration is inconsistent with the model (gradient index
+    /// out of range, non-finite coefficient).
+    #[error("guard {guard} ({name}) is invalid: {reason}")]
+    InvalidGuard { guard: usize, name: String, reason: &'static str },
+
+    /// A guard returned NaN or infinity.
+    #[error("guard {guard} ({name}) is not finite at t = {t}")]
+    NonFiniteGuard { t: f64, guard: usize, name: String },
+
+    /// Both side fields point away from a switching surface: the forward
+    /// solution is not unique (see [`Repelling`](crate::Repelling)).
+    #[error("repelling switching surface {guard} ({name}) at t = {t}: forward solution not unique")]
+    RepellingSurface { t: f64, guard: usize, name: String },
+
+    /// Many events at nearly the same instant (chattering or a Zeno
+    /// accumulation).
+    #[error("chattering at t = {t}: {events} events within {span:e} time units")]
+    Chattering { t: f64, events: usize, span: f64 },
+
+    /// The event budget ran out.
+    #[error("too many events: {max_events} events used up at t = {t}")]
+    TooManyEvents { t: f64, max_events: usize },
+
+    /// A sign change was seen but its root could not be bracketed.
+    #[error("event of guard {guard} ({name}) near t = {t} could not be located")]
+    UnlocatedEvent { t: f64, guard: usize, name: String },
+
+    /// The sliding motion on a set of surfaces has no well-defined
+    /// multiplier (the surfaces are tangent to each other there).
+    #[error("sliding on {surfaces} surfaces at t = {t} is singular (no unique multiplier)")]
+    SingularSliding { t: f64, surfaces: usize },
+
     /// Writing output failed (file system or CSV encoding).
     #[error("output failed: {message}")]
     Output { message: String },

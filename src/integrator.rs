@@ -265,10 +265,51 @@ where
         &self.dense
     }
 
+    /// Build the dense output of the last accepted step if not yet built
+    /// (then read it with [`Integrator::dense_ref`]).
+    pub fn ensure_dense(&mut self) {
+        let _ = self.dense();
+    }
+
+    /// The dense output of the last accepted step, as built by
+    /// [`Integrator::ensure_dense`] or [`Integrator::dense`] (empty or stale
+    /// otherwise).
+    pub fn dense_ref(&self) -> &DenseStep<M::N> {
+        &self.dense
+    }
+
+    /// Derivative at the start of the last accepted step.
+    pub fn derivative_prev(&self) -> &State<M::N> {
+        &self.f_prev
+    }
+
+    /// Restart from a new point and mode with the derivative already known
+    /// (the event engine computed it while classifying): no RHS evaluation.
+    pub fn restart_with_derivative(
+        &mut self,
+        t: f64,
+        x: &State<M::N>,
+        mode: Mode,
+        f: &State<M::N>,
+    ) -> Result<(), Error> {
+        if x.len() != self.x.len() || f.len() != self.x.len() {
+            return Err(Error::DimensionMismatch { what: "restart state", expected: self.x.len(), got: x.len() });
+        }
+        if let Some(component) = f.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFiniteDerivative { t, component });
+        }
+        self.t = t;
+        self.x.copy_from(x);
+        self.f.copy_from(f);
+        self.mode = mode;
+        self.dense_ready = false;
+        Ok(())
+    }
+
     /// Restart from a new point and mode (after an event): evaluates the
     /// new derivative and keeps the current step-size proposal, so that the
-    /// step does not collapse after an event. The last accepted step's dense
-    /// output stays valid for `[t_prev, t]` only if it was built before.
+    /// step does not collapse after an event. The last step's dense output
+    /// must be read before: it is invalid afterwards.
     pub fn restart(&mut self, t: f64, x: &State<M::N>, mode: Mode) -> Result<(), Error> {
         if x.len() != self.x.len() {
             return Err(Error::DimensionMismatch { what: "restart state", expected: self.x.len(), got: x.len() });
@@ -276,6 +317,7 @@ where
         self.t = t;
         self.x.copy_from(x);
         self.mode = mode;
+        self.dense_ready = false;
         self.eval_derivative_at_current()
     }
 

@@ -26,20 +26,32 @@
 
 mod controller;
 pub mod dense;
+mod engine;
 pub mod error;
+pub mod event_log;
+pub mod guard;
 pub mod integrator;
+mod locate;
 pub mod method;
 pub mod model;
 pub mod options;
 pub mod problems;
 pub mod solution;
 pub mod solve;
+mod switched;
 
 pub use dense::DenseStep;
 pub use error::Error;
+pub use event_log::{Event, EventKind};
+pub use guard::{Direction, Guard, GuardKind};
 pub use integrator::Integrator;
 pub use method::{Dop853, Dopri5, Method, Rk4, Scheme};
 pub use model::{Mode, Model, State};
-pub use options::{Options, Tolerance};
+pub use options::{Options, Repelling, Switching, Tolerance};
 pub use solution::{Incomplete, Solution, Stats};
 pub use solve::{SolveResult, solve};
+
+// The README's quickstart is compiled and run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

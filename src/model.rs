@@ -14,49 +14,103 @@
 
 use nalgebra::{DefaultAllocator, Dim, OVector, allocator::Allocator};
 
+use crate::guard::Guard;
+
 /// A state vector of dimension `N` (`SVector<f64, K>` for `N = Const<K>`,
 /// `DVector<f64>` for `N = Dyn`).
 pub type State<N> = OVector<f64, N>;
 
 /// The switching state that a model's right-hand side sees.
 ///
-/// One entry per guard (switching surface) of the model. A smooth model has no
-/// guards and never looks at it. Frozen inside a step, so every step of the
-/// Runge–Kutta method sees a smooth field.
+/// One entry per guard of the model (see [`Model::guards`]). A smooth model
+/// has no guards and never looks at it. The event engine freezes it inside
+/// each step, so every Runge–Kutta step sees a smooth field.
+///
+/// - [`Mode::sgn`] stands for `sgn(h_i)`: `±1` on either side of a
+///   switching surface; while sliding, the multiplier `λ ∈ [−1, 1]` that
+///   keeps the motion on the surface (regularized runs: `tanh(h_i/ε)`; naive
+///   runs: the live `sgn(h_i)`).
+/// - [`Mode::is_sliding`] tells a set-valued law (static friction) that the
+///   surface is "on": a friction law then reads `Fs·sgn` instead of `Fc·sgn`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Mode {
     sgn: Vec<f64>,
+    sliding: Vec<bool>,
 }
 
 impl Mode {
-    /// The mode of a model without switching surfaces.
+    /// The mode of a model without guards.
     pub fn smooth() -> Self {
-        Mode { sgn: Vec::new() }
+        Mode::default()
     }
 
-    /// A mode with the given value of `sgn` for each surface: `+1.0` or
-    /// `-1.0` on either side.
+    /// A mode with the given value of `sgn` for each guard (`+1.0` or
+    /// `-1.0`), none sliding.
     pub fn from_signs(sgn: Vec<f64>) -> Self {
-        Mode { sgn }
+        let sliding = vec![false; sgn.len()];
+        Mode { sgn, sliding }
     }
 
-    /// Number of switching surfaces.
+    /// Number of guards.
     pub fn len(&self) -> usize {
         self.sgn.len()
     }
 
-    /// True for a model without switching surfaces.
+    /// True for a model without guards.
     pub fn is_empty(&self) -> bool {
         self.sgn.is_empty()
     }
 
-    /// The value that stands for `sgn(h_i)` in the field: the frozen side
-    /// (`±1`).
+    /// The value that stands for `sgn(h_i)` in the field (see the type docs).
     ///
     /// Returns `0.0` for an index the model does not have, so that a
     /// mismatch shows up in results rather than as a panic inside the solver.
+    #[inline]
     pub fn sgn(&self, i: usize) -> f64 {
         self.sgn.get(i).copied().unwrap_or(0.0)
+    }
+
+    /// The side of guard `i`: `+1.0` or `-1.0` (the sign of `sgn`; `+1.0`
+    /// for a multiplier of exactly zero). For selecting a branch at a kink.
+    #[inline]
+    pub fn side(&self, i: usize) -> f64 {
+        if self.sgn(i) < 0.0 { -1.0 } else { 1.0 }
+    }
+
+    /// Is the motion sliding (sticking) on surface `i`?
+    #[inline]
+    pub fn is_sliding(&self, i: usize) -> bool {
+        self.sliding.get(i).copied().unwrap_or(false)
+    }
+
+    /// Compact label for logs: one character per guard, `+`, `-`, or `s`
+    /// (sliding).
+    pub fn label(&self) -> String {
+        (0..self.len())
+            .map(|i| {
+                if self.is_sliding(i) {
+                    's'
+                } else if self.sgn(i) < 0.0 {
+                    '-'
+                } else {
+                    '+'
+                }
+            })
+            .collect()
+    }
+
+    pub(crate) fn set_sgn(&mut self, i: usize, v: f64) {
+        self.sgn[i] = v;
+    }
+
+    pub(crate) fn set_sliding(&mut self, i: usize, on: bool) {
+        self.sliding[i] = on;
+    }
+
+    /// Copy another mode's content without reallocating.
+    pub(crate) fn copy_from(&mut self, other: &Mode) {
+        self.sgn.clone_from(&other.sgn);
+        self.sliding.clone_from(&other.sliding);
     }
 }
 
@@ -99,6 +153,19 @@ where
     /// Evaluate the field: write `f(t, x)` into `dx` with the switching
     /// state `mode` frozen. Must not read `dx` (its content is arbitrary).
     fn rhs(&self, t: f64, x: &State<Self::N>, mode: &Mode, dx: &mut State<Self::N>);
+
+    /// The model's guards, in the order of their indices (called once per
+    /// run). Default: none, a smooth model.
+    fn guards(&self) -> Vec<Guard> {
+        Vec::new()
+    }
+
+    /// Value of guard `i` at `(t, x)` in the given mode (a moving surface,
+    /// such as a quantizer's next level, may depend on the mode).
+    fn guard(&self, i: usize, t: f64, x: &State<Self::N>, mode: &Mode) -> f64 {
+        let _ = (i, t, x, mode);
+        f64::NAN
+    }
 }
 
 /// Every model behind a reference is a model (lets the caller keep ownership).
@@ -115,5 +182,11 @@ where
     }
     fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         (**self).rhs(t, x, mode, dx)
+    }
+    fn guards(&self) -> Vec<Guard> {
+        (**self).guards()
+    }
+    fn guard(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
+        (**self).guard(i, t, x, mode)
     }
 }

@@ -49,6 +49,33 @@ impl Tolerance {
     }
 }
 
+/// How the model's switching surfaces are treated in a run: the semantics
+/// is a choice of the run, not of the model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Switching {
+    /// Event-driven and exact (default): modes frozen inside steps, events
+    /// located on the dense output, Filippov sliding and sticking.
+    Exact,
+    /// Regularized: every `sgn`-type switching surface becomes `tanh(h/ε)`
+    /// (the lesson's `Fc·tanh(v/vs)` with `ε = vs`). Kinks are evaluated
+    /// live; terminal and observer events are still located.
+    Tanh(f64),
+    /// Naive: `sgn(h)` evaluated live inside the RHS, no events for
+    /// switching surfaces or kinks: what goes wrong without an event engine.
+    Naive,
+}
+
+/// What to do at a repelling switching surface (both side fields point away:
+/// the forward solution is not unique).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Repelling {
+    /// Stop with [`Error::RepellingSurface`] (default).
+    Error,
+    /// Continue on the side the trajectory came from (ignore the
+    /// non-uniqueness; one of the admissible forward solutions).
+    StayOnSide,
+}
+
 /// Options of a run. Build with [`Options::default`] and the chained setters.
 ///
 /// ```
@@ -80,7 +107,21 @@ pub struct Options {
     /// Keep the dense output of every accepted step, so that
     /// [`Solution::eval`](crate::Solution::eval) works anywhere in the span.
     pub dense_output: bool,
+    /// Semantics of switching surfaces (default [`Switching::Exact`]).
+    pub switching: Switching,
+    /// Policy at repelling surfaces (default [`Repelling::Error`]).
+    pub repelling: Repelling,
+    /// Largest number of events in a run (default 1,000,000).
+    pub max_events: usize,
+    /// Chattering / Zeno guard: the run stops with
+    /// [`Error::Chattering`] when [`CHATTER_WINDOW`] consecutive events
+    /// happen within a time span shorter than `chatter_span·max(1, |t|)`
+    /// (default 1e-9).
+    pub chatter_span: f64,
 }
+
+/// Number of consecutive events looked at by the chattering guard.
+pub const CHATTER_WINDOW: usize = 50;
 
 impl Default for Options {
     fn default() -> Self {
@@ -94,6 +135,10 @@ impl Default for Options {
             max_steps: 1_000_000,
             grid: None,
             dense_output: false,
+            switching: Switching::Exact,
+            repelling: Repelling::Error,
+            max_events: 1_000_000,
+            chatter_span: 1e-9,
         }
     }
 }
@@ -147,6 +192,22 @@ impl Options {
         self.dense_output = on;
         self
     }
+    pub fn switching(mut self, s: Switching) -> Self {
+        self.switching = s;
+        self
+    }
+    pub fn repelling(mut self, r: Repelling) -> Self {
+        self.repelling = r;
+        self
+    }
+    pub fn max_events(mut self, n: usize) -> Self {
+        self.max_events = n;
+        self
+    }
+    pub fn chatter_span(mut self, span: f64) -> Self {
+        self.chatter_span = span;
+        self
+    }
 
     /// Check the step options (tolerances are checked against the dimension
     /// by the integrator).
@@ -166,6 +227,14 @@ impl Options {
             if !h.is_finite() {
                 return Err(Error::InvalidStep { what: "first_step", value: h });
             }
+        }
+        if let Switching::Tanh(eps) = self.switching {
+            if !(eps > 0.0 && eps.is_finite()) {
+                return Err(Error::InvalidStep { what: "tanh regularization width", value: eps });
+            }
+        }
+        if !(self.chatter_span >= 0.0 && self.chatter_span.is_finite()) {
+            return Err(Error::InvalidStep { what: "chatter_span", value: self.chatter_span });
         }
         if let Some(h) = self.fixed_step {
             positive("fixed_step", h)?;

@@ -3,6 +3,7 @@
 
 use nalgebra::{Const, DVector, Dyn, SVector};
 
+use crate::guard::Guard;
 use crate::model::{Mode, Model};
 
 /// Undamped oscillator `x'' = −ω² x`; states `x`, `xdot`.
@@ -173,5 +174,139 @@ impl Model for LessonTanh {
         let friction = self.c * vel + self.fc * (vel / self.vs).tanh();
         dx[0] = vel;
         dx[1] = (self.b * u - spring - friction) / self.m;
+    }
+}
+
+/// Coulomb friction law seen from a model: kinetic `Fc` while slipping
+/// (`mode.sgn(i) = ±1`), static `Fs·λ`, `λ ∈ [−1, 1]` while stuck. The force
+/// opposes the relative velocity.
+#[inline]
+pub fn coulomb_force(mode: &Mode, i: usize, fc: f64, fs: f64) -> f64 {
+    if mode.is_sliding(i) { fs * mode.sgn(i) } else { fc * mode.sgn(i) }
+}
+
+/// Mass–spring with viscous damping and Coulomb friction against a belt
+/// moving at `vb`: `m x'' + c x' + k x + F(x' − vb) = 0`, kinetic friction
+/// `Fc`, static `Fs ≥ Fc`. States `x`, `xdot`; one switching guard
+/// `slip = x' − vb` (set-valued). With `vb = 0`, `c = 0` the free Coulomb
+/// oscillator; with `vb > 0` the stick–slip oscillator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoulombOscillator {
+    pub m: f64,
+    pub k: f64,
+    pub c: f64,
+    pub fc: f64,
+    pub fs: f64,
+    pub vb: f64,
+}
+
+impl Model for CoulombOscillator {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        let friction = coulomb_force(mode, 0, self.fc, self.fs);
+        dx[0] = x[1];
+        dx[1] = (-self.k * x[0] - self.c * x[1] - friction) / self.m;
+    }
+    fn guards(&self) -> Vec<Guard> {
+        vec![Guard::switching("slip").affine(vec![(1, 1.0)]).set_valued()]
+    }
+    #[inline]
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        x[1] - self.vb
+    }
+}
+
+/// The classical sliding-mode controller `x1' = x2`, `x2' = −k·sgn(x2 + c·x1)`:
+/// reaches the surface `s = x2 + c x1 = 0` in finite time, then slides on it
+/// with `x1' = −c x1`. States `x1`, `x2`; one switching guard `s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlidingModeController {
+    pub k: f64,
+    pub c: f64,
+}
+
+impl SlidingModeController {
+    /// Reaching time from `(x1, x2) = (x10, 0)` with `x10 > 0` (first phase
+    /// `x2' = −k`): the positive root of `(c k / 2) t² + k t − c x10 = 0`.
+    pub fn reaching_time(&self, x10: f64) -> f64 {
+        let (k, c) = (self.k, self.c);
+        (-k + (k * k + 2.0 * c * c * k * x10).sqrt()) / (c * k)
+    }
+}
+
+impl Model for SlidingModeController {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x1".into(), "x2".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -self.k * mode.sgn(0);
+    }
+    fn guards(&self) -> Vec<Guard> {
+        vec![Guard::switching("s").affine(vec![(0, self.c), (1, 1.0)])]
+    }
+    #[inline]
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        x[1] + self.c * x[0]
+    }
+}
+
+/// A chain of `n` blocks on a belt moving at `vb` (Burridge–Knopoff-like):
+/// each block `m x_i'' = −k x_i + kc (x_{i−1} − 2 x_i + x_{i+1}) − F_i`,
+/// free ends (missing neighbours dropped), Coulomb friction on
+/// `x_i' − vb` with kinetic `Fc`, static `Fs`. State `[x_0, v_0, x_1, v_1, ...]`
+/// (`Dyn`); guard `i` is `slip{i} = v_i − vb`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionChain {
+    pub n: usize,
+    pub m: f64,
+    pub k: f64,
+    pub kc: f64,
+    pub fc: f64,
+    pub fs: f64,
+    pub vb: f64,
+}
+
+impl Model for FrictionChain {
+    type N = Dyn;
+    fn dim(&self) -> Dyn {
+        Dyn(2 * self.n)
+    }
+    fn state_names(&self) -> Vec<String> {
+        (0..self.n).flat_map(|i| [format!("x{i}"), format!("v{i}")]).collect()
+    }
+    fn rhs(&self, _t: f64, x: &DVector<f64>, mode: &Mode, dx: &mut DVector<f64>) {
+        let n = self.n;
+        for i in 0..n {
+            let xi = x[2 * i];
+            let mut coupling = 0.0;
+            if i > 0 {
+                coupling += x[2 * i - 2] - xi;
+            }
+            if i + 1 < n {
+                coupling += x[2 * i + 2] - xi;
+            }
+            let friction = coulomb_force(mode, i, self.fc, self.fs);
+            dx[2 * i] = x[2 * i + 1];
+            dx[2 * i + 1] = (-self.k * xi + self.kc * coupling - friction) / self.m;
+        }
+    }
+    fn guards(&self) -> Vec<Guard> {
+        (0..self.n).map(|i| Guard::switching(format!("slip{i}")).affine(vec![(2 * i + 1, 1.0)]).set_valued()).collect()
+    }
+    fn guard(&self, i: usize, _t: f64, x: &DVector<f64>, _mode: &Mode) -> f64 {
+        x[2 * i + 1] - self.vb
     }
 }

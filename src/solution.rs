@@ -8,6 +8,7 @@ use serde::Serialize;
 
 use crate::dense::{DenseStep, nested_eval_strided};
 use crate::error::Error;
+use crate::event_log::{Event, write_events_csv};
 use crate::method::Method;
 use crate::model::State;
 
@@ -24,6 +25,13 @@ pub struct Stats {
     /// RHS evaluations spent on dense output only (DOP853: 3 per step where
     /// output between steps was asked for).
     pub dense_evals: usize,
+    /// Located events (all kinds).
+    pub events: usize,
+    /// Model evaluations spent on events: classification, locating exits
+    /// from sliding, restarts. Included in `rhs_evals`.
+    pub event_evals: usize,
+    /// Guard evaluations.
+    pub guard_evals: usize,
 }
 
 /// The dense output of every accepted step, stored flat (no allocation per
@@ -87,6 +95,12 @@ where
     pub stats: Stats,
     /// The method that produced it.
     pub method: Method,
+    /// The event log (empty for a model without guards).
+    pub events: Vec<Event>,
+    /// One name per guard (for the event log).
+    pub guard_names: Vec<String>,
+    /// The terminal event that stopped the run, if one did: `(t, guard)`.
+    pub terminated: Option<(f64, usize)>,
     dense: Option<DenseHistory>,
 }
 
@@ -106,6 +120,9 @@ where
             names,
             stats: Stats::default(),
             method,
+            events: Vec::new(),
+            guard_names: Vec::new(),
+            terminated: None,
             dense: dense.then(|| DenseHistory { n, ..Default::default() }),
         }
     }
@@ -164,6 +181,18 @@ where
         }
         wtr.flush()?;
         Ok(())
+    }
+
+    /// Write the event log as CSV (`t,guard,kind,name,mode_before,mode_after,<state names>`).
+    pub fn write_events_csv_to<W: Write>(&self, w: W) -> Result<(), Error> {
+        write_events_csv(w, &self.events, &self.guard_names, &self.names)
+    }
+
+    /// Write the event log as CSV to a file.
+    pub fn write_events_csv(&self, path: impl AsRef<Path>) -> Result<(), Error> {
+        let file = std::fs::File::create(path.as_ref())
+            .map_err(|e| Error::Output { message: format!("{}: {e}", path.as_ref().display()) })?;
+        self.write_events_csv_to(std::io::BufWriter::new(file))
     }
 
     /// Write the trajectory as CSV (`t,<names>`) to a file (the lesson's

@@ -1,12 +1,12 @@
-//! The driver for smooth runs: steps the integrator from `t0` to `t_end`
-//! and records output (every step, or a grid through dense output).
+//! The entry point: checks, then the event engine (which for a model
+//! without guards is a plain step loop).
 
-use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
+use nalgebra::{DefaultAllocator, allocator::Allocator};
 
+use crate::engine::run;
 use crate::error::Error;
-use crate::integrator::Integrator;
-use crate::method::{Dop853, Dopri5, Method, Rk4, Scheme};
-use crate::model::{Mode, Model, State};
+use crate::method::{Dop853, Dopri5, Method, Rk4};
+use crate::model::{Model, State};
 use crate::options::Options;
 use crate::solution::{Incomplete, Solution};
 
@@ -71,67 +71,4 @@ pub(crate) fn check_span(t_span: (f64, f64), grid: Option<&[f64]>) -> Result<(),
         }
     }
     Ok(())
-}
-
-fn run<M: Model, S: Scheme<M::N>>(model: M, t_span: (f64, f64), x0: State<M::N>, opts: &Options) -> SolveResult<M::N>
-where
-    DefaultAllocator: Allocator<M::N>,
-{
-    let names = model.state_names();
-    let mut sol = Solution::new(names, S::METHOD, opts.dense_output);
-    let fail = |error: Error, solution: Solution<M::N>| Err(Box::new(Incomplete { error, solution }));
-    let n = model.dim().value();
-    if sol.names.len() != n {
-        let got = sol.names.len();
-        return fail(Error::DimensionMismatch { what: "state names", expected: n, got }, sol);
-    }
-    let grid = opts.grid.as_deref();
-    if let Err(e) = check_span(t_span, grid) {
-        return fail(e, sol);
-    }
-    let (t0, t_end) = t_span;
-    let mut integ = match Integrator::<M, S>::new(model, Mode::smooth(), t0, x0, opts) {
-        Ok(i) => i,
-        Err(e) => return fail(e, sol),
-    };
-
-    let mut next = 0; // next grid index to fill
-    match grid {
-        Some(g) => {
-            while next < g.len() && g[next] <= t0 {
-                sol.push(t0, integ.x().clone());
-                next += 1;
-            }
-        }
-        None => sol.push(t0, integ.x().clone()),
-    }
-
-    while integ.t() < t_end {
-        if let Err(e) = integ.step(t_end) {
-            sol.stats = integ.stats();
-            return fail(e, sol);
-        }
-        let t = integ.t();
-        let grid_due = grid.is_some_and(|g| next < g.len() && g[next] <= t);
-        if grid_due || sol.wants_dense() {
-            let x_end = integ.x().clone();
-            let dense = integ.dense();
-            if let Some(g) = grid {
-                while next < g.len() && g[next] <= t {
-                    let tg = g[next];
-                    // The step end is known exactly; everything else comes
-                    // from the interpolant.
-                    let xg = if tg == t { x_end.clone() } else { dense.eval(tg) };
-                    sol.push(tg, xg);
-                    next += 1;
-                }
-            }
-            sol.push_dense(dense);
-        }
-        if grid.is_none() {
-            sol.push(t, integ.x().clone());
-        }
-    }
-    sol.stats = integ.stats();
-    Ok(sol)
 }

@@ -1,0 +1,901 @@
+//! The event engine: drives the integrator one accepted step at a time,
+//! detects guard zeros on the dense output, classifies them (Filippov) and
+//! restarts in the new mode.
+//!
+//! Per accepted step `[t_a, t_b]`:
+//!
+//! 1. **Detect.** Every watched guard is evaluated at `t_b`. A guard is
+//!    *examined* inside the step when it changed sign, or when it was moving
+//!    toward its surface at `t_a` and a cubic Hermite model of it (from its
+//!    values and rates at both ends, which cost nothing) comes within half
+//!    of the smaller end value of the surface. With DP5 and RK4, whose dense
+//!    output is free, every guard moving toward its surface at `t_a` is
+//!    examined. An affine guard is examined exactly: its composition with the
+//!    dense polynomial is a polynomial whose real roots are all isolated
+//!    ([`crate::locate::GuardPoly`]). Any other guard is sampled at 8
+//!    points, and a dip between samples is followed by a golden-section
+//!    search. While a surface slides, its guard is replaced by the exit
+//!    condition `1 − |λ| ≥ 0` on its multiplier, checked at step ends.
+//! 2. **Locate.** The earliest zero is bracketed to 4 ulp of t; guards
+//!    whose zeros fall inside that bracket are handled at the same instant.
+//! 3. **Classify** switching surfaces from the two side fields' rates
+//!    `ḣ± = ∇h·f±` at the event: same sign → cross; both toward the
+//!    surface → slide; set-valued law → stick if the multiplier is within
+//!    its bound; both away → repelling (error by default); the old side's
+//!    field pointing back → a graze, mode kept. The sliding set is then
+//!    checked jointly (active set): a surface whose multiplier leaves
+//!    [−1, 1] slips to the side of its sign.
+//! 4. **Restart** at the event, on the correct side: the first point past
+//!    the zero for a change of mode, the last point before it for a graze;
+//!    a newly sliding affine surface gets the state projected onto it. The
+//!    step-size proposal is kept.
+
+use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
+
+use crate::error::Error;
+use crate::event_log::{Event, EventKind};
+use crate::guard::{Guard, GuardKind};
+use crate::integrator::Integrator;
+use crate::locate::{GuardPoly, bracket};
+use crate::method::{Method, Scheme};
+use crate::model::{Mode, Model, State};
+use crate::options::{CHATTER_WINDOW, Options, Repelling, Switching};
+use crate::solution::{Incomplete, Solution};
+use crate::solve::{SolveResult, check_span};
+use crate::switched::Switched;
+
+/// Why a guard is in an event group.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Reason {
+    /// The guard itself changed sign.
+    Zero,
+    /// A sliding surface's multiplier reached its bound.
+    Exit,
+}
+
+/// A located zero: the bracket `[before, after]` and what it is.
+#[derive(Debug, Clone, Copy)]
+struct Found {
+    guard: usize,
+    reason: Reason,
+    before: f64,
+    after: f64,
+}
+
+/// Outcome of the two-sided test at a switching surface.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Outcome {
+    Slide,
+    Cross(f64),
+    Graze,
+    Repel,
+}
+
+fn sign(v: f64) -> f64 {
+    if v < 0.0 { -1.0 } else { 1.0 }
+}
+
+/// The two-sided test on the regular (slipping) side fields.
+fn regular_outcome(q_minus: f64, q_plus: f64, from: Option<f64>) -> Outcome {
+    if q_minus > 0.0 && q_plus < 0.0 {
+        return Outcome::Slide;
+    }
+    if q_minus >= 0.0 && q_plus >= 0.0 && (q_minus > 0.0 || q_plus > 0.0) {
+        return arrive(1.0, from);
+    }
+    if q_minus <= 0.0 && q_plus <= 0.0 && (q_minus < 0.0 || q_plus < 0.0) {
+        return arrive(-1.0, from);
+    }
+    if q_minus == 0.0 && q_plus == 0.0 {
+        return Outcome::Graze;
+    }
+    // both away from the surface
+    match from {
+        // reached tangentially and the old side's field turns back: a touch
+        Some(_) => Outcome::Graze,
+        None => Outcome::Repel,
+    }
+}
+
+fn arrive(side: f64, from: Option<f64>) -> Outcome {
+    match from {
+        Some(s) if s == side => Outcome::Graze,
+        _ => Outcome::Cross(side),
+    }
+}
+
+/// Cubic Hermite on [0, 1] from values and θ-derivatives at both ends:
+/// its minimum (at an end or a stationary point inside).
+fn hermite_min(g0: f64, d0: f64, g1: f64, d1: f64) -> f64 {
+    // H(θ) = g0 + d0 θ + a θ² + b θ³
+    let a = 3.0 * (g1 - g0) - 2.0 * d0 - d1;
+    let b = 2.0 * (g0 - g1) + d0 + d1;
+    let h = |t: f64| g0 + t * (d0 + t * (a + t * b));
+    let mut m = g0.min(g1);
+    // H′ = d0 + 2a θ + 3b θ²
+    let (qa, qb, qc) = (3.0 * b, 2.0 * a, d0);
+    let mut consider = |t: f64| {
+        if t > 0.0 && t < 1.0 {
+            m = m.min(h(t));
+        }
+    };
+    if qa.abs() < 1e-300 {
+        if qb != 0.0 {
+            consider(-qc / qb);
+        }
+    } else {
+        let disc = qb * qb - 4.0 * qa * qc;
+        if disc >= 0.0 {
+            let s = disc.sqrt();
+            consider((-qb + s) / (2.0 * qa));
+            consider((-qb - s) / (2.0 * qa));
+        }
+    }
+    m
+}
+
+/// Everything the engine keeps between steps.
+struct EngineState<'g> {
+    guards: &'g [Guard],
+    /// Guards that produce events in this run (all in exact runs; terminal
+    /// and observer guards only in regularized and naive runs).
+    watched: Vec<usize>,
+    mode: Mode,
+    /// Guard values at the start of the current step.
+    h_start: Vec<f64>,
+    /// Multipliers of the sliding surfaces at the start of the step.
+    lambda_start: Vec<f64>,
+    /// Recent event times for the chattering guard.
+    recent: std::collections::VecDeque<f64>,
+}
+
+impl EngineState<'_> {
+    fn sliding(&self) -> Vec<usize> {
+        (0..self.mode.len()).filter(|&i| self.mode.is_sliding(i)).collect()
+    }
+}
+
+pub(crate) fn run<M: Model, S: Scheme<M::N>>(
+    model: M,
+    t_span: (f64, f64),
+    x0: State<M::N>,
+    opts: &Options,
+) -> SolveResult<M::N>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let names = model.state_names();
+    let mut sol = Solution::new(names, S::METHOD, opts.dense_output);
+    let fail = |error: Error, solution: Solution<M::N>| Err(Box::new(Incomplete { error, solution }));
+    let n = model.dim().value();
+    if sol.names.len() != n {
+        let got = sol.names.len();
+        return fail(Error::DimensionMismatch { what: "state names", expected: n, got }, sol);
+    }
+    let grid = opts.grid.as_deref();
+    if let Err(e) = check_span(t_span, grid).and_then(|_| opts.check_steps()) {
+        return fail(e, sol);
+    }
+    if x0.len() != n {
+        return fail(Error::DimensionMismatch { what: "initial state", expected: n, got: x0.len() }, sol);
+    }
+    let guards = model.guards();
+    sol.guard_names = guards.iter().map(|g| g.name.clone()).collect();
+    if let Err(e) = validate_guards(&guards, n) {
+        return fail(e, sol);
+    }
+    let (t0, t_end) = t_span;
+    let wrapper = Switched::new(&model, &guards, opts.switching);
+    let watched: Vec<usize> = (0..guards.len())
+        .filter(|&i| {
+            opts.switching == Switching::Exact || matches!(guards[i].kind, GuardKind::Terminal | GuardKind::Observer)
+        })
+        .collect();
+
+    let mut st = EngineState {
+        guards: &guards,
+        watched,
+        mode: Mode::from_signs(vec![1.0; guards.len()]),
+        h_start: vec![0.0; guards.len()],
+        lambda_start: Vec::new(),
+        recent: std::collections::VecDeque::with_capacity(CHATTER_WINDOW + 1),
+    };
+    if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return fail(Error::NonFiniteInitialState { component, value }, sol);
+    }
+
+    // Initial mode: the side of each guard; a switching surface exactly at
+    // zero is classified at t0 like an event (it may start sliding).
+    let mut x_start = x0.clone();
+    let mut start_events = Vec::new();
+    if let Err(e) = initial_mode(&wrapper, &mut st, t0, &mut x_start, opts, &mut start_events) {
+        sol.stats.rhs_evals = wrapper.model_evals();
+        return fail(e, sol);
+    }
+    let init_evals = wrapper.model_evals();
+
+    let mut integ = match Integrator::<_, S>::new(&wrapper, st.mode.clone(), t0, x_start.clone(), opts) {
+        Ok(i) => i,
+        Err(e) => return fail(e, sol),
+    };
+    let finish =
+        |sol: &mut Solution<M::N>, integ: &Integrator<&Switched<'_, M>, S>, event_evals: usize, guard_evals: usize| {
+            let s = integ.stats();
+            sol.stats.steps = s.steps;
+            sol.stats.rejected = s.rejected;
+            sol.stats.dense_evals = s.dense_evals;
+            sol.stats.rhs_evals = wrapper.model_evals();
+            sol.stats.event_evals = event_evals;
+            sol.stats.guard_evals = guard_evals;
+            sol.stats.events = sol.events.len();
+        };
+    // model evaluations spent classifying at t0 count as event work
+    let mut event_evals = init_evals;
+    let mut guard_evals = 0usize;
+
+    for e in start_events {
+        sol.events.push(e);
+    }
+    if let Err(e) = refresh_start(&wrapper, &mut st, t0, &x_start, &mut guard_evals) {
+        finish(&mut sol, &integ, event_evals, guard_evals);
+        return fail(e, sol);
+    }
+
+    let mut next = 0;
+    match grid {
+        Some(g) => {
+            while next < g.len() && g[next] <= t0 {
+                sol.push(t0, x_start.clone());
+                next += 1;
+            }
+        }
+        None => sol.push(t0, x_start.clone()),
+    }
+
+    let cheap_dense = S::METHOD != Method::Dop853;
+    let mut scratch = State::<M::N>::zeros_generic(model.dim(), U1);
+    let mut x_event = scratch.clone();
+    let mut lambda_end = Vec::new();
+    let mut roots = Vec::new();
+
+    while integ.t() < t_end {
+        if let Err(e) = integ.step(t_end) {
+            finish(&mut sol, &integ, event_evals, guard_evals);
+            return fail(e, sol);
+        }
+        let (ta, tb) = (integ.t_prev(), integ.t());
+        if st.watched.is_empty() {
+            record_step(&mut sol, &mut integ, grid, &mut next, tb);
+            continue;
+        }
+
+        // 1. Detect.
+        let mut found: Vec<Found> = Vec::new();
+        let hstep = tb - ta;
+        for wi in 0..st.watched.len() {
+            let i = st.watched[wi];
+            if st.mode.is_sliding(i) {
+                continue;
+            }
+            let side = st.mode.sgn(i);
+            let hb = wrapper.guard(i, tb, integ.x(), &st.mode);
+            guard_evals += 1;
+            if !hb.is_finite() {
+                finish(&mut sol, &integ, event_evals, guard_evals);
+                return fail(Error::NonFiniteGuard { t: tb, guard: i, name: guards[i].name.clone() }, sol);
+            }
+            let ga = side * st.h_start[i];
+            let gb = side * hb;
+            let rate_a = side * wrapper.rate(i, ta, integ.x_prev(), integ.derivative_prev(), &st.mode, &mut scratch);
+            let examine = gb < 0.0
+                || (rate_a < 0.0 && {
+                    cheap_dense || {
+                        let rate_b = side * wrapper.rate(i, tb, integ.x(), integ.derivative(), &st.mode, &mut scratch);
+                        hermite_min(ga, hstep * rate_a, gb, hstep * rate_b) < 0.5 * ga.min(gb)
+                    }
+                });
+            if !examine {
+                continue;
+            }
+            integ.ensure_dense();
+            let dense = integ.dense_ref();
+            let mut piece: Option<(f64, f64)> = None;
+            if let Some(grad) = &guards[i].gradient {
+                // Exact: side·h(θ) as a polynomial.
+                let r: Vec<f64> =
+                    dense.coefficients().iter().map(|c| grad.iter().map(|&(j, cj)| cj * c[j]).sum()).collect();
+                let d = st.h_start[i] - r[0];
+                let coeffs: Vec<f64> = r.iter().map(|v| side * v).collect();
+                let p = GuardPoly::from_nested(&coeffs, side * d);
+                p.sign_changes(0.0, 1.0, &mut roots);
+                // the first change from + to −
+                for &th in &roots {
+                    let eps = 1e-9;
+                    if p.eval((th - eps).max(0.0)) >= 0.0 || th <= eps {
+                        piece = Some((ta + (th - 1e-7).max(0.0) * hstep, (ta + (th + 1e-7).min(1.0) * hstep).min(tb)));
+                        break;
+                    }
+                }
+                if let Some((lo, hi)) = piece {
+                    let g = |t: f64| p.eval((t - ta) / hstep);
+                    let (lo, hi) = widen(lo, hi, ta, tb, &g);
+                    let br = bracket(lo, g(lo), hi, g(hi), g);
+                    if g(br.after) < 0.0 {
+                        found.push(Found { guard: i, reason: Reason::Zero, before: br.before, after: br.after });
+                    }
+                }
+            } else {
+                // Sampled: 8 points, then a dip search.
+                let gval = |t: f64, out: &mut State<M::N>| {
+                    if t == tb {
+                        out.copy_from(integ.x());
+                    } else {
+                        dense.eval_into(t, out);
+                    }
+                    side * wrapper.guard(i, t, out, &st.mode)
+                };
+                let mut prev = (ta, ga);
+                let mut samples = [(0.0, 0.0); 9];
+                samples[0] = prev;
+                let mut hit = None;
+                for k in 1..=8 {
+                    let t = if k == 8 { tb } else { ta + hstep * k as f64 / 8.0 };
+                    let g = gval(t, &mut x_event);
+                    guard_evals += 1;
+                    samples[k] = (t, g);
+                    if g < 0.0 && prev.1 >= 0.0 {
+                        hit = Some((prev.0, t));
+                        break;
+                    }
+                    prev = (t, g);
+                }
+                if hit.is_none() {
+                    // the lowest interior sample, if it is a local minimum close to zero
+                    let (m, &(tm, gm)) = samples[1..8]
+                        .iter()
+                        .enumerate()
+                        .min_by(|a, b| a.1.1.total_cmp(&b.1.1))
+                        .map(|(k, v)| (k + 1, v))
+                        .unwrap();
+                    if gm < 0.5 * ga.min(gb) && gm <= samples[m - 1].1 && gm <= samples[m + 1].1 {
+                        let (mut lo, mut hi) = (samples[m - 1].0, samples[m + 1].0);
+                        let phi = 0.618_033_988_749_894_9;
+                        let mut c = hi - phi * (hi - lo);
+                        let mut d = lo + phi * (hi - lo);
+                        let mut gc = gval(c, &mut x_event);
+                        let mut gd = gval(d, &mut x_event);
+                        guard_evals += 2;
+                        for _ in 0..40 {
+                            if gc < 0.0 {
+                                hit = Some((samples[m - 1].0, c));
+                                break;
+                            }
+                            if gd < 0.0 {
+                                hit = Some((samples[m - 1].0, d));
+                                break;
+                            }
+                            if gc < gd {
+                                hi = d;
+                                d = c;
+                                gd = gc;
+                                c = hi - phi * (hi - lo);
+                                gc = gval(c, &mut x_event);
+                            } else {
+                                lo = c;
+                                c = d;
+                                gc = gd;
+                                d = lo + phi * (hi - lo);
+                                gd = gval(d, &mut x_event);
+                            }
+                            guard_evals += 1;
+                        }
+                        let _ = tm;
+                    }
+                }
+                if let Some((lo, hi)) = hit {
+                    let mut buf = x_event.clone();
+                    let g0 = gval(lo, &mut buf);
+                    let g1 = gval(hi, &mut buf);
+                    let br = bracket(lo, g0, hi, g1, |t| gval(t, &mut buf));
+                    guard_evals += br.evals + 2;
+                    found.push(Found { guard: i, reason: Reason::Zero, before: br.before, after: br.after });
+                }
+            }
+        }
+        // exits from sliding: multipliers at the step end
+        let sliding = st.sliding();
+        if !sliding.is_empty() {
+            if !wrapper.cached_lambda(tb, integ.x(), &mut lambda_end) {
+                let before = wrapper.model_evals();
+                wrapper.sliding_field(tb, integ.x(), &st.mode, &mut scratch);
+                wrapper.cached_lambda(tb, integ.x(), &mut lambda_end);
+                event_evals += wrapper.model_evals() - before;
+            }
+            for (a, &j) in sliding.iter().enumerate() {
+                let eb = 1.0 - lambda_end[a].abs();
+                if eb < 0.0 {
+                    integ.ensure_dense();
+                    let dense = integ.dense_ref();
+                    let before_evals = wrapper.model_evals();
+                    let mut xs = x_event.clone();
+                    let mut lam = Vec::new();
+                    let mut g = |t: f64| {
+                        if t == tb {
+                            xs.copy_from(integ.x());
+                        } else {
+                            dense.eval_into(t, &mut xs);
+                        }
+                        wrapper.sliding_field(t, &xs, &st.mode, &mut scratch);
+                        wrapper.cached_lambda(t, &xs, &mut lam);
+                        1.0 - lam[a].abs()
+                    };
+                    let ea = (1.0 - st.lambda_start.get(a).copied().unwrap_or(0.0).abs()).max(0.0);
+                    let br = bracket(ta, ea, tb, eb, &mut g);
+                    event_evals += wrapper.model_evals() - before_evals;
+                    found.push(Found { guard: j, reason: Reason::Exit, before: br.before, after: br.after });
+                }
+            }
+        }
+
+        if found.is_empty() {
+            record_step(&mut sol, &mut integ, grid, &mut next, tb);
+            if let Err(e) = refresh_start(&wrapper, &mut st, tb, &integ.x().clone(), &mut guard_evals) {
+                finish(&mut sol, &integ, event_evals, guard_evals);
+                return fail(e, sol);
+            }
+            if !sliding.is_empty() {
+                st.lambda_start.clone_from(&lambda_end);
+            }
+            continue;
+        }
+
+        // 2. The earliest zero, and every zero inside its bracket.
+        found.sort_by(|a, b| a.after.total_cmp(&b.after));
+        let first = found[0];
+        let tie = first.after + 4.0 * f64::EPSILON * first.after.abs().max(1.0);
+        let group: Vec<Found> = found.iter().copied().filter(|f| f.before <= tie).collect();
+        let graze_only =
+            group.len() == 1 && guards[first.guard].kind == GuardKind::Switching && first.reason == Reason::Zero;
+
+        integ.ensure_dense();
+        let te = first.after;
+        if te == tb {
+            x_event.copy_from(integ.x());
+        } else {
+            integ.dense_ref().eval_into(te, &mut x_event);
+        }
+        // grid output up to the event from the old mode's step
+        if let Some(g) = grid {
+            let dense = integ.dense_ref();
+            while next < g.len() && g[next] <= te {
+                sol.push(g[next], dense.eval(g[next]));
+                next += 1;
+            }
+        }
+        sol.push_dense(integ.dense_ref());
+
+        // 3. Classify and update the mode.
+        let evals_before = wrapper.model_evals();
+        let mode_before = st.mode.label();
+        let mut logged: Vec<(usize, EventKind)> = Vec::new();
+        let mut new_slides: Vec<usize> = Vec::new();
+        let mut fallback: Vec<(usize, Outcome)> = Vec::new();
+        let mut terminal = None;
+        // the two side fields of a lone switching guard, for the restart
+        let mut side_fields: Option<(usize, [State<M::N>; 2])> = None;
+        let mut graze_restart = false;
+        for f in &group {
+            let i = f.guard;
+            let gk = &guards[i];
+            match (gk.kind, f.reason) {
+                (_, Reason::Exit) => {
+                    let sl = st.sliding();
+                    let a = sl.iter().position(|&j| j == i).unwrap_or(0);
+                    let mut lam = Vec::new();
+                    wrapper.sliding_field(te, &x_event, &st.mode, &mut scratch);
+                    wrapper.cached_lambda(te, &x_event, &mut lam);
+                    st.mode.set_sliding(i, false);
+                    st.mode.set_sgn(i, sign(lam.get(a).copied().unwrap_or(1.0)));
+                    logged.push((i, EventKind::SlideEnd));
+                }
+                (GuardKind::Switching, Reason::Zero) => {
+                    let from = st.mode.sgn(i);
+                    let (regular, fields) = two_sided(&wrapper, i, te, &x_event, &st.mode, &mut scratch, Some(from));
+                    if graze_only {
+                        side_fields = Some((i, fields));
+                    }
+                    let outcome = if regular == Outcome::Slide || gk.set_valued { Outcome::Slide } else { regular };
+                    match outcome {
+                        Outcome::Slide => {
+                            st.mode.set_sliding(i, true);
+                            new_slides.push(i);
+                            fallback.push((i, regular));
+                        }
+                        Outcome::Cross(s) => {
+                            st.mode.set_sgn(i, s);
+                            logged.push((i, EventKind::Cross));
+                        }
+                        Outcome::Graze => {
+                            logged.push((i, EventKind::Graze));
+                            graze_restart = graze_only;
+                        }
+                        Outcome::Repel => match opts.repelling {
+                            Repelling::Error => {
+                                finish(&mut sol, &integ, event_evals, guard_evals);
+                                return fail(Error::RepellingSurface { t: te, guard: i, name: gk.name.clone() }, sol);
+                            }
+                            Repelling::StayOnSide => {
+                                logged.push((i, EventKind::Graze));
+                                graze_restart = graze_only;
+                            }
+                        },
+                    }
+                }
+                (GuardKind::Kink, _) => {
+                    st.mode.set_sgn(i, -st.mode.sgn(i));
+                    logged.push((i, EventKind::Kink));
+                }
+                (GuardKind::Observer, _) | (GuardKind::Terminal, _) => {
+                    let from = st.mode.sgn(i);
+                    st.mode.set_sgn(i, -from);
+                    if gk.direction.admits(from, -from) {
+                        if gk.kind == GuardKind::Terminal {
+                            terminal = Some(i);
+                            logged.push((i, EventKind::Terminal));
+                        } else {
+                            logged.push((i, EventKind::Observer));
+                        }
+                    }
+                }
+            }
+        }
+        let te = if graze_restart {
+            // stay on the old side: restart from the last point before the zero
+            let tb4 = first.before;
+            integ.dense_ref().eval_into(tb4, &mut x_event);
+            tb4
+        } else {
+            te
+        };
+        // joint check of the sliding set (active set on the multiplier bounds)
+        if let Err(e) =
+            resolve_sliding(&wrapper, &mut st, te, &mut x_event, &new_slides, &fallback, &mut logged, &mut scratch)
+        {
+            finish(&mut sol, &integ, event_evals, guard_evals);
+            return fail(e, sol);
+        }
+        let mode_after = st.mode.label();
+
+        // 4. Restart, with the derivative already computed where there is
+        // one: the sliding field of the joint check, or the new side's field
+        // of a lone crossing (not after a graze: the state moved back).
+        let known = if !st.sliding().is_empty() {
+            Some(&scratch)
+        } else {
+            match &side_fields {
+                Some((i, fields)) if !graze_restart => Some(&fields[usize::from(st.mode.sgn(*i) > 0.0)]),
+                _ => None,
+            }
+        };
+        let restart = match known {
+            Some(f) => integ.restart_with_derivative(te, &x_event, st.mode.clone(), f),
+            None => integ.restart(te, &x_event, st.mode.clone()),
+        };
+        if let Err(e) = restart {
+            finish(&mut sol, &integ, event_evals, guard_evals);
+            return fail(e, sol);
+        }
+        event_evals += wrapper.model_evals() - evals_before;
+        if let Err(e) = refresh_start(&wrapper, &mut st, te, &x_event, &mut guard_evals) {
+            finish(&mut sol, &integ, event_evals, guard_evals);
+            return fail(e, sol);
+        }
+        if !st.sliding().is_empty() {
+            wrapper.cached_lambda(te, &x_event, &mut st.lambda_start);
+        }
+        if grid.is_none() {
+            sol.push(te, x_event.clone());
+        }
+        for (guard, kind) in logged {
+            sol.events.push(Event {
+                t: te,
+                guard,
+                kind,
+                mode_before: mode_before.clone(),
+                mode_after: mode_after.clone(),
+                x: x_event.iter().copied().collect(),
+            });
+        }
+
+        // Safeguards.
+        let count = sol.events.len();
+        if count > opts.max_events {
+            finish(&mut sol, &integ, event_evals, guard_evals);
+            return fail(Error::TooManyEvents { t: te, max_events: opts.max_events }, sol);
+        }
+        st.recent.push_back(te);
+        if st.recent.len() > CHATTER_WINDOW {
+            st.recent.pop_front();
+            let span = te - st.recent[0];
+            if span <= opts.chatter_span * te.abs().max(1.0) {
+                finish(&mut sol, &integ, event_evals, guard_evals);
+                return fail(Error::Chattering { t: te, events: CHATTER_WINDOW, span }, sol);
+            }
+        }
+        if let Some(i) = terminal {
+            sol.terminated = Some((te, i));
+            break;
+        }
+    }
+    finish(&mut sol, &integ, event_evals, guard_evals);
+    Ok(sol)
+}
+
+/// Widen `[lo, hi]` inside `[ta, tb]` until `g(lo) ≥ 0 > g(hi)`.
+fn widen(mut lo: f64, mut hi: f64, ta: f64, tb: f64, g: &impl Fn(f64) -> f64) -> (f64, f64) {
+    for _ in 0..60 {
+        let ok_lo = g(lo) >= 0.0;
+        let ok_hi = g(hi) < 0.0;
+        if ok_lo && ok_hi {
+            break;
+        }
+        if !ok_lo {
+            lo = ta + 0.5 * (lo - ta);
+            if lo - ta < 1e-300 {
+                lo = ta;
+            }
+        }
+        if !ok_hi {
+            hi = tb - 0.5 * (tb - hi);
+            if tb - hi < 1e-300 {
+                hi = tb;
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// Output of a step without events.
+fn record_step<M: Model, S: Scheme<M::N>>(
+    sol: &mut Solution<M::N>,
+    integ: &mut Integrator<M, S>,
+    grid: Option<&[f64]>,
+    next: &mut usize,
+    tb: f64,
+) where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let grid_due = grid.is_some_and(|g| *next < g.len() && g[*next] <= tb);
+    if grid_due || sol.wants_dense() {
+        integ.ensure_dense();
+        let dense = integ.dense_ref();
+        if let Some(g) = grid {
+            while *next < g.len() && g[*next] <= tb {
+                let tg = g[*next];
+                // the step end is known exactly; everything else from the interpolant
+                let xg = if tg == tb { integ.x().clone() } else { dense.eval(tg) };
+                sol.push(tg, xg);
+                *next += 1;
+            }
+        }
+        sol.push_dense(integ.dense_ref());
+    }
+    if grid.is_none() {
+        sol.push(tb, integ.x().clone());
+    }
+}
+
+/// Check the guard declarations against the model.
+fn validate_guards(guards: &[Guard], n: usize) -> Result<(), Error> {
+    for (i, g) in guards.iter().enumerate() {
+        if let Some(grad) = &g.gradient {
+            if grad.iter().any(|&(j, _)| j >= n) {
+                return Err(Error::InvalidGuard {
+                    guard: i,
+                    name: g.name.clone(),
+                    reason: "gradient index out of range",
+                });
+            }
+            if grad.iter().any(|&(_, c)| !c.is_finite()) || grad.iter().all(|&(_, c)| c == 0.0) {
+                return Err(Error::InvalidGuard {
+                    guard: i,
+                    name: g.name.clone(),
+                    reason: "gradient not finite or zero",
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Guard values at a new step start (every guard, sliding ones included,
+/// so that a later exit knows where the surface is).
+fn refresh_start<M: Model>(
+    w: &Switched<'_, M>,
+    st: &mut EngineState<'_>,
+    t: f64,
+    x: &State<M::N>,
+    guard_evals: &mut usize,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    for &i in &st.watched {
+        let h = w.guard(i, t, x, &st.mode);
+        *guard_evals += 1;
+        if !h.is_finite() {
+            return Err(Error::NonFiniteGuard { t, guard: i, name: st.guards[i].name.clone() });
+        }
+        st.h_start[i] = h;
+    }
+    Ok(())
+}
+
+/// Fields on both sides of surface `i` at `(t, x)` (other surfaces as in
+/// `mode`) and the regular outcome from their rates. The fields `[f−, f+]`
+/// come back too: one of them is the restart derivative after a crossing.
+fn two_sided<M: Model>(
+    w: &Switched<'_, M>,
+    i: usize,
+    t: f64,
+    x: &State<M::N>,
+    mode: &Mode,
+    tmp: &mut State<M::N>,
+    from: Option<f64>,
+) -> (Outcome, [State<M::N>; 2])
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let mut m = mode.clone();
+    m.set_sliding(i, false);
+    let mut f_minus = tmp.clone();
+    let mut f_plus = tmp.clone();
+    m.set_sgn(i, -1.0);
+    w.rhs(t, x, &m, &mut f_minus);
+    let q_minus = w.rate(i, t, x, &f_minus, &m, tmp);
+    m.set_sgn(i, 1.0);
+    w.rhs(t, x, &m, &mut f_plus);
+    let q_plus = w.rate(i, t, x, &f_plus, &m, tmp);
+    (regular_outcome(q_minus, q_plus, from), [f_minus, f_plus])
+}
+
+/// Joint check of all sliding surfaces at `(t, x)`: solve for the
+/// multipliers; a surface whose multiplier leaves [−1, 1] slips to the side
+/// of its sign (the largest violation first, then solve again). Newly
+/// sliding affine surfaces get the state projected onto them. When sliding
+/// remains, `tmp` holds the sliding field at the final `(t, x)`.
+#[allow(clippy::too_many_arguments)]
+fn resolve_sliding<M: Model>(
+    w: &Switched<'_, M>,
+    st: &mut EngineState<'_>,
+    t: f64,
+    x: &mut State<M::N>,
+    new_slides: &[usize],
+    fallback: &[(usize, Outcome)],
+    logged: &mut Vec<(usize, EventKind)>,
+    tmp: &mut State<M::N>,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    for &i in new_slides {
+        if let Some(grad) = &st.guards[i].gradient {
+            let h = w.guard(i, t, x, &st.mode);
+            let norm2: f64 = grad.iter().map(|&(_, c)| c * c).sum();
+            for &(j, c) in grad {
+                x[j] -= h * c / norm2;
+            }
+        }
+    }
+    let mut lam = Vec::new();
+    let mut f = tmp.clone();
+    loop {
+        let sliding = st.sliding();
+        if sliding.is_empty() {
+            break;
+        }
+        if !w.sliding_field(t, x, &st.mode, &mut f) {
+            return Err(Error::SingularSliding { t, surfaces: sliding.len() });
+        }
+        w.cached_lambda(t, x, &mut lam);
+        let worst = (0..sliding.len())
+            .max_by(|&a, &b| lam[a].abs().total_cmp(&lam[b].abs()))
+            .filter(|&a| lam[a].abs() > 1.0 + 1e-12);
+        let Some(a) = worst else { break };
+        let j = sliding[a];
+        st.mode.set_sliding(j, false);
+        let is_new = new_slides.contains(&j);
+        let side = match fallback.iter().find(|(g, _)| *g == j).map(|(_, o)| *o) {
+            Some(Outcome::Cross(s)) if is_new => s,
+            _ => sign(lam[a]),
+        };
+        st.mode.set_sgn(j, side);
+        logged.retain(|(g, _)| *g != j);
+        logged.push((j, if is_new { EventKind::Cross } else { EventKind::SlideEnd }));
+    }
+    for &i in new_slides {
+        if st.mode.is_sliding(i) {
+            logged.push((i, EventKind::SlideBegin));
+        }
+    }
+    *tmp = f;
+    Ok(())
+}
+
+/// The mode at t0: each guard's side; a switching surface exactly at zero
+/// is classified (it may start sliding, e.g. a block at rest on a belt).
+fn initial_mode<M: Model>(
+    w: &Switched<'_, M>,
+    st: &mut EngineState<'_>,
+    t0: f64,
+    x: &mut State<M::N>,
+    opts: &Options,
+    events: &mut Vec<Event>,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let m = st.guards.len();
+    let mut zero = Vec::new();
+    for i in 0..m {
+        let h = w.guard(i, t0, x, &st.mode);
+        if !h.is_finite() {
+            return Err(Error::NonFiniteGuard { t: t0, guard: i, name: st.guards[i].name.clone() });
+        }
+        if h == 0.0 {
+            zero.push(i);
+        } else {
+            st.mode.set_sgn(i, sign(h));
+        }
+    }
+    let mut tmp = State::<M::N>::zeros_generic(w.dim(), U1);
+    let mut new_slides = Vec::new();
+    let mut fallback = Vec::new();
+    let mut logged = Vec::new();
+    for i in zero {
+        let g = &st.guards[i];
+        if g.kind == GuardKind::Switching && opts.switching == Switching::Exact {
+            let (regular, _) = two_sided(w, i, t0, x, &st.mode, &mut tmp, None);
+            match regular {
+                Outcome::Slide => {
+                    st.mode.set_sliding(i, true);
+                    new_slides.push(i);
+                    fallback.push((i, regular));
+                }
+                _ if g.set_valued => {
+                    st.mode.set_sliding(i, true);
+                    new_slides.push(i);
+                    fallback.push((i, regular));
+                }
+                Outcome::Cross(s) => st.mode.set_sgn(i, s),
+                Outcome::Graze => st.mode.set_sgn(i, 1.0),
+                Outcome::Repel => match opts.repelling {
+                    Repelling::Error => return Err(Error::RepellingSurface { t: t0, guard: i, name: g.name.clone() }),
+                    Repelling::StayOnSide => st.mode.set_sgn(i, 1.0),
+                },
+            }
+        } else {
+            // side from the direction the guard moves in
+            let mut f = tmp.clone();
+            w.rhs(t0, x, &st.mode, &mut f);
+            let r = w.rate(i, t0, x, &f, &st.mode, &mut tmp);
+            st.mode.set_sgn(i, sign(r));
+        }
+    }
+    let before = st.mode.label();
+    resolve_sliding(w, st, t0, x, &new_slides, &fallback, &mut logged, &mut tmp)?;
+    let after = st.mode.label();
+    for (guard, kind) in logged {
+        if kind == EventKind::SlideBegin {
+            events.push(Event {
+                t: t0,
+                guard,
+                kind,
+                mode_before: before.clone(),
+                mode_after: after.clone(),
+                x: x.iter().copied().collect(),
+            });
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,108 @@
+//! Coulomb friction against closed-form references (derivations in
+//! docs/exact-references.md). Tolerances: at rtol 1e-12 every phase is a
+//! linear ODE integrated to ~1e-12 relative; event times, located on the
+//! dense output to 4 ulp, must be within 1e-10 of exact.
+
+use std::f64::consts::PI;
+
+use filippov::problems::CoulombOscillator;
+use filippov::{EventKind, Method, Options, solve};
+use nalgebra::SVector;
+
+fn tight() -> Options {
+    Options::default().rtol(1e-12).atol(1e-14)
+}
+
+/// Free Coulomb oscillator from rest: half-cycles of π/ω, amplitude loss
+/// 2Fc/k per half-cycle, stop at the first turning point with |k x| ≤ Fs.
+fn free_oscillator(fs: f64, expected_half_cycles: usize, method: Method) {
+    let model = CoulombOscillator { m: 2.0, k: 8.0, c: 0.0, fc: 0.4, fs, vb: 0.0 };
+    let omega = (model.k / model.m).sqrt();
+    let x0 = 0.525;
+    let sol = solve(model, method, (0.0, 40.0), SVector::from([x0, 0.0]), &tight()).unwrap();
+    let ev = &sol.events;
+    println!("{method:?} Fs={fs}: {} events, stats {:?}", ev.len(), sol.stats);
+    for e in ev {
+        println!("  t={:.15} {:?} x={:?} {}->{}", e.t, e.kind, e.x, e.mode_before, e.mode_after);
+    }
+    assert_eq!(ev.len(), expected_half_cycles, "one event per half-cycle");
+    let drop = 2.0 * model.fc / model.k;
+    for (n, e) in ev.iter().enumerate() {
+        let n1 = (n + 1) as f64;
+        let t_exact = n1 * PI / omega;
+        let x_exact = (-1f64).powi(n as i32 + 1) * (x0 - n1 * drop);
+        assert!((e.t - t_exact).abs() < 1e-10, "half-cycle {n}: t = {} vs {t_exact}", e.t);
+        assert!((e.x[0] - x_exact).abs() < 1e-10, "half-cycle {n}: x = {} vs {x_exact}", e.x[0]);
+        assert!(e.x[1].abs() < 1e-14);
+        let last = n + 1 == expected_half_cycles;
+        assert_eq!(e.kind, if last { EventKind::SlideBegin } else { EventKind::Cross });
+    }
+    // at rest for good: exactly the stop position, zero velocity
+    let (t, x) = sol.last().unwrap();
+    assert_eq!(t, 40.0);
+    let stop = ev.last().unwrap().x[0];
+    assert!((x[0] - stop).abs() < 1e-15 && x[1] == 0.0, "drift while stuck: {x:?}");
+}
+
+#[test]
+fn free_coulomb_oscillator_stops_by_the_kinetic_rule() {
+    // x0 = 0.525: turning points 0.425, 0.325, 0.225, 0.125, 0.025: the last
+    // one is the first with |k x| ≤ Fs = Fc = 0.4 → stop after 5 half-cycles.
+    free_oscillator(0.4, 5, Method::Dop853);
+    free_oscillator(0.4, 5, Method::Dopri5);
+}
+
+#[test]
+fn static_friction_stops_it_earlier() {
+    // Fs = 1.2 (k|x| ≤ 1.2 ⇔ |x| ≤ 0.15): stops at 0.125 after 4 half-cycles.
+    free_oscillator(1.2, 4, Method::Dop853);
+}
+
+/// Block on a belt, kinetic Fc < static Fs: after the first stick phase the
+/// motion is a limit cycle of stick (v = vb, x from (2Fc − Fs)/k to Fs/k)
+/// and slip (a circular arc about x = Fc/k in the (x, v/ω) plane).
+#[test]
+fn belt_stick_slip_cycle_has_closed_form_period() {
+    let model = CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc: 0.5, fs: 1.0, vb: 0.2 };
+    let omega = (model.k / model.m).sqrt();
+    let a0 = (model.fs - model.fc) / model.k;
+    let t_slip = 2.0 / omega * (PI - (a0 * omega / model.vb).atan());
+    let t_stick = 2.0 * (model.fs - model.fc) / (model.k * model.vb);
+    let period = t_slip + t_stick;
+    // start stuck at x = 0: first exit when k x = Fs, at t = Fs/(k vb) = 5
+    let t_first = model.fs / (model.k * model.vb);
+    let cycles = 6;
+    let t_end = t_first + cycles as f64 * period + 0.5 * t_stick;
+    for method in [Method::Dop853, Method::Dopri5] {
+        let sol = solve(model, method, (0.0, t_end), SVector::from([0.0, model.vb]), &tight()).unwrap();
+        let ev = &sol.events;
+        println!("{method:?}: period {period:.12}, {} events, {:?}", ev.len(), sol.stats);
+        // the start on the surface is logged as a slide_begin at t = 0
+        assert_eq!(ev[0].kind, EventKind::SlideBegin);
+        assert_eq!(ev[0].t, 0.0);
+        let cycle_events = &ev[1..];
+        assert_eq!(cycle_events.len(), 2 * cycles + 1, "exactly two events per cycle");
+        let mut worst: f64 = 0.0;
+        for (j, e) in cycle_events.iter().enumerate() {
+            let c = (j / 2) as f64;
+            let (t_exact, kind, x_exact) = if j % 2 == 0 {
+                (t_first + c * period, EventKind::SlideEnd, model.fs / model.k)
+            } else {
+                (t_first + c * period + t_slip, EventKind::SlideBegin, (2.0 * model.fc - model.fs) / model.k)
+            };
+            assert_eq!(e.kind, kind, "event {j}");
+            worst = worst.max((e.t - t_exact).abs());
+            assert!((e.t - t_exact).abs() < 1e-10, "{method:?} event {j}: t = {} vs {t_exact}", e.t);
+            assert!((e.x[0] - x_exact).abs() < 1e-10, "{method:?} event {j}: x = {} vs {x_exact}", e.x[0]);
+        }
+        println!("  worst event-time error {worst:.3e}");
+        // while stuck, the velocity is the belt's to rounding (no drift)
+        for (t, x) in sol.t.iter().zip(&sol.x) {
+            let stuck =
+                cycle_events.windows(2).any(|w| w[0].kind == EventKind::SlideBegin && *t > w[0].t && *t < w[1].t);
+            if stuck {
+                assert!((x[1] - model.vb).abs() < 1e-15, "drift at t = {t}: v = {}", x[1]);
+            }
+        }
+    }
+}
