@@ -114,14 +114,14 @@ fn run(solver: Solver, p: Problem, method: Method, rtol: f64) -> Result<Outcome,
                 Problem::Lesson(m) => solve(m, method, (t0, t1), SVector::from(x0), &opts),
                 Problem::Forced(m) => solve(m, method, (t0, t1), SVector::from(x0), &opts),
             }
-            .unwrap();
+            .map_err(|e| e.to_string())?;
             let (_, x) = sol.last().unwrap();
-            Outcome {
+            Ok(Outcome {
                 x: [x[0], x[1]],
                 fevals: sol.stats.rhs_evals,
                 steps: sol.stats.steps,
                 rejected: sol.stats.rejected,
-            }
+            })
         }
         Solver::OdeSolvers => {
             let y0 = ode_solvers::Vector2::new(x0[0], x0[1]);

@@ -36,7 +36,7 @@ use crate::error::Error;
 use crate::event_log::{Event, EventKind};
 use crate::guard::{Guard, GuardKind};
 use crate::integrator::Integrator;
-use crate::locate::{GuardPoly, bracket};
+use crate::locate::{GuardPoly, bracket, sampled_descent};
 use crate::method::{Method, Scheme};
 use crate::model::{Mode, Model, State};
 use crate::options::{CHATTER_WINDOW, Options, Repelling, Switching};
@@ -256,7 +256,6 @@ where
     let mut scratch = State::<M::N>::zeros_generic(model.dim(), U1);
     let mut x_event = scratch.clone();
     let mut lambda_end = Vec::new();
-    let mut roots = Vec::new();
 
     while integ.t() < t_end {
         if let Err(e) = integ.step(t_end) {
@@ -299,107 +298,44 @@ where
             }
             integ.ensure_dense();
             let dense = integ.dense_ref();
-            let mut piece: Option<(f64, f64)> = None;
-            if let Some(grad) = &guards[i].gradient {
-                // Exact: side·h(θ) as a polynomial.
-                let r: Vec<f64> =
-                    dense.coefficients().iter().map(|c| grad.iter().map(|&(j, cj)| cj * c[j]).sum()).collect();
-                let d = st.h_start[i] - r[0];
-                let coeffs: Vec<f64> = r.iter().map(|v| side * v).collect();
-                let p = GuardPoly::from_nested(&coeffs, side * d);
-                p.sign_changes(0.0, 1.0, &mut roots);
-                // the first change from + to −
-                for &th in &roots {
-                    let eps = 1e-9;
-                    if p.eval((th - eps).max(0.0)) >= 0.0 || th <= eps {
-                        piece = Some((ta + (th - 1e-7).max(0.0) * hstep, (ta + (th + 1e-7).min(1.0) * hstep).min(tb)));
-                        break;
-                    }
+            let x_end = integ.x();
+            // side·h along the step's interpolant
+            let mut g_at = |t: f64| {
+                if t == tb {
+                    x_event.copy_from(x_end);
+                } else {
+                    dense.eval_into(t, &mut x_event);
                 }
-                if let Some((lo, hi)) = piece {
+                side * wrapper.guard(i, t, &x_event, &st.mode)
+            };
+            let descent = if let Some(grad) = &guards[i].gradient {
+                // affine: side·h(θ) is a polynomial; its first descent is exact
+                let r: Vec<f64> = dense
+                    .coefficients()
+                    .iter()
+                    .map(|c| side * grad.iter().map(|&(j, cj)| cj * c[j]).sum::<f64>())
+                    .collect();
+                let p = GuardPoly::from_nested(&r, ga - r[0]);
+                p.first_descent().map(|(a, b)| {
                     let g = |t: f64| p.eval((t - ta) / hstep);
+                    let lo = ta + a * hstep;
+                    let hi = if b == 1.0 { tb } else { ta + b * hstep };
                     let (lo, hi) = widen(lo, hi, ta, tb, &g);
                     let br = bracket(lo, g(lo), hi, g(hi), g);
-                    if g(br.after) < 0.0 {
-                        found.push(Found { guard: i, reason: Reason::Zero, before: br.before, after: br.after });
-                    }
-                }
+                    (br.before, br.after)
+                })
             } else {
-                // Sampled: 8 points, then a dip search.
-                let gval = |t: f64, out: &mut State<M::N>| {
-                    if t == tb {
-                        out.copy_from(integ.x());
-                    } else {
-                        dense.eval_into(t, out);
-                    }
-                    side * wrapper.guard(i, t, out, &st.mode)
-                };
-                let mut prev = (ta, ga);
-                let mut samples = [(0.0, 0.0); 9];
-                samples[0] = prev;
-                let mut hit = None;
-                for k in 1..=8 {
-                    let t = if k == 8 { tb } else { ta + hstep * k as f64 / 8.0 };
-                    let g = gval(t, &mut x_event);
-                    guard_evals += 1;
-                    samples[k] = (t, g);
-                    if g < 0.0 && prev.1 >= 0.0 {
-                        hit = Some((prev.0, t));
-                        break;
-                    }
-                    prev = (t, g);
-                }
-                if hit.is_none() {
-                    // the lowest interior sample, if it is a local minimum close to zero
-                    let (m, &(tm, gm)) = samples[1..8]
-                        .iter()
-                        .enumerate()
-                        .min_by(|a, b| a.1.1.total_cmp(&b.1.1))
-                        .map(|(k, v)| (k + 1, v))
-                        .unwrap();
-                    if gm < 0.5 * ga.min(gb) && gm <= samples[m - 1].1 && gm <= samples[m + 1].1 {
-                        let (mut lo, mut hi) = (samples[m - 1].0, samples[m + 1].0);
-                        let phi = 0.618_033_988_749_894_9;
-                        let mut c = hi - phi * (hi - lo);
-                        let mut d = lo + phi * (hi - lo);
-                        let mut gc = gval(c, &mut x_event);
-                        let mut gd = gval(d, &mut x_event);
-                        guard_evals += 2;
-                        for _ in 0..40 {
-                            if gc < 0.0 {
-                                hit = Some((samples[m - 1].0, c));
-                                break;
-                            }
-                            if gd < 0.0 {
-                                hit = Some((samples[m - 1].0, d));
-                                break;
-                            }
-                            if gc < gd {
-                                hi = d;
-                                d = c;
-                                gd = gc;
-                                c = hi - phi * (hi - lo);
-                                gc = gval(c, &mut x_event);
-                            } else {
-                                lo = c;
-                                c = d;
-                                gc = gd;
-                                d = lo + phi * (hi - lo);
-                                gd = gval(d, &mut x_event);
-                            }
-                            guard_evals += 1;
-                        }
-                        let _ = tm;
-                    }
-                }
-                if let Some((lo, hi)) = hit {
-                    let mut buf = x_event.clone();
-                    let g0 = gval(lo, &mut buf);
-                    let g1 = gval(hi, &mut buf);
-                    let br = bracket(lo, g0, hi, g1, |t| gval(t, &mut buf));
+                let (piece, evals) = sampled_descent(ta, tb, ga, gb, &mut g_at);
+                guard_evals += evals;
+                piece.map(|(lo, hi)| {
+                    let (glo, ghi) = (g_at(lo), g_at(hi));
+                    let br = bracket(lo, glo, hi, ghi, &mut g_at);
                     guard_evals += br.evals + 2;
-                    found.push(Found { guard: i, reason: Reason::Zero, before: br.before, after: br.after });
-                }
+                    (br.before, br.after)
+                })
+            };
+            if let Some((before, after)) = descent {
+                found.push(Found { guard: i, reason: Reason::Zero, before, after });
             }
         }
         // exits from sliding: multipliers at the step end

@@ -84,6 +84,24 @@ impl GuardPoly {
         GuardPoly { c, deg: self.deg - 1 }
     }
 
+    /// The first monotone piece `[a, b] ⊂ [0, 1]` on which the polynomial
+    /// falls from `≥ 0` to `< 0`: it holds the first crossing from the
+    /// positive side. `None` if the polynomial never goes negative there.
+    pub(crate) fn first_descent(&self) -> Option<(f64, f64)> {
+        let mut crit = Vec::new();
+        if self.deg > 1 {
+            self.derivative().critical_points(0.0, 1.0, &mut crit);
+        }
+        let mut a = 0.0;
+        for b in crit.into_iter().chain(std::iter::once(1.0)) {
+            if self.eval(a) >= 0.0 && self.eval(b) < 0.0 {
+                return Some((a, b));
+            }
+            a = b;
+        }
+        None
+    }
+
     /// Sorted real roots in `[lo, hi]` (sign changes only; a root of even
     /// multiplicity, a touch without crossing, is not reported).
     pub(crate) fn sign_changes(&self, lo: f64, hi: f64, out: &mut Vec<f64>) {
@@ -141,6 +159,74 @@ fn bisect_poly(p: &GuardPoly, mut a: f64, mut b: f64, pa: f64) -> f64 {
         }
     }
     b
+}
+
+/// First point where `g` (a guard times its side, `g(ta) = ga ≥ 0`) turns
+/// negative in `[ta, tb]`, for guards that are not affine: sample 8 equal
+/// sub-intervals; failing a sign change, if the lowest interior sample is a
+/// local minimum within half of `min(ga, gb)` of zero, search the dip by
+/// golden section. Returns a bracket `(lo, hi)` with `g(lo) ≥ 0 > g(hi)` and
+/// the number of evaluations of `g`. A pair of zeros closer together than
+/// a sub-interval with no sampled dip between them is not seen.
+pub(crate) fn sampled_descent(
+    ta: f64,
+    tb: f64,
+    ga: f64,
+    gb: f64,
+    mut g: impl FnMut(f64) -> f64,
+) -> (Option<(f64, f64)>, usize) {
+    const SAMPLES: usize = 8;
+    let mut evals = 0;
+    let mut samples = [(ta, ga); SAMPLES + 1];
+    for k in 1..=SAMPLES {
+        let t = if k == SAMPLES { tb } else { ta + (tb - ta) * k as f64 / SAMPLES as f64 };
+        let v = if k == SAMPLES { gb } else { g(t) };
+        evals += usize::from(k != SAMPLES);
+        samples[k] = (t, v);
+        if v < 0.0 && samples[k - 1].1 >= 0.0 {
+            return (Some((samples[k - 1].0, t)), evals);
+        }
+    }
+    let m = (1..SAMPLES).min_by(|&a, &b| samples[a].1.total_cmp(&samples[b].1)).unwrap_or(1);
+    let (tm, gm) = samples[m];
+    let is_dip = gm < 0.5 * ga.min(gb) && gm <= samples[m - 1].1 && gm <= samples[m + 1].1;
+    if !is_dip {
+        return (None, evals);
+    }
+    // golden section for the minimum of g on the two sub-intervals around tm
+    const PHI: f64 = 0.618_033_988_749_894_9;
+    let left = samples[m - 1].0;
+    let (mut lo, mut hi) = (left, samples[m + 1].0);
+    let (mut c, mut d) = (hi - PHI * (hi - lo), lo + PHI * (hi - lo));
+    let (mut gc, mut gd) = (g(c), g(d));
+    evals += 2;
+    for _ in 0..60 {
+        if gc < 0.0 {
+            return (Some((left, c)), evals);
+        }
+        if gd < 0.0 {
+            // g ≥ 0 on [left, c] is not known: bracket from the left sample
+            return (Some((left, d)), evals);
+        }
+        if hi - lo <= 4.0 * f64::EPSILON * tm.abs().max(1.0) {
+            break;
+        }
+        if gc < gd {
+            hi = d;
+            d = c;
+            gd = gc;
+            c = hi - PHI * (hi - lo);
+            gc = g(c);
+        } else {
+            lo = c;
+            c = d;
+            gc = gd;
+            d = lo + PHI * (hi - lo);
+            gd = g(d);
+        }
+        evals += 1;
+    }
+    (None, evals)
 }
 
 /// The result of bracketing: the last point still on the old side and the

@@ -210,7 +210,7 @@ fn solve_in_place(k: usize, a: &mut [f64], b: &mut [f64]) -> bool {
     for col in 0..k {
         let piv = (col..k).max_by(|&i, &j| a[i * k + col].abs().total_cmp(&a[j * k + col].abs())).unwrap_or(col);
         let scale = a.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        if !(a[piv * k + col].abs() > 1e-14 * scale) {
+        if a[piv * k + col].abs() <= 1e-14 * scale || a[piv * k + col].is_nan() {
             return false;
         }
         if piv != col {
