@@ -253,6 +253,15 @@ where
     }
 
     let cheap_dense = S::METHOD != Method::Dop853;
+    // Step proposal after the first step in each mode seen so far, and the
+    // mode whose first step is pending: after an event into a mode seen
+    // before, the step the controller proposed there last time; into a new
+    // mode, the smaller of the kept proposal and Hairer's starting step for
+    // the new field. Keeping the
+    // pre-event step blindly costs rejected steps after a stick phase (its
+    // field is constant, so the step grows far beyond what slip allows).
+    let mut step_memory: std::collections::HashMap<String, f64> = std::collections::HashMap::new();
+    let mut pending_memory: Option<String> = None;
     let mut scratch = State::<M::N>::zeros_generic(model.dim(), U1);
     let mut x_event = scratch.clone();
     let mut lambda_end = Vec::new();
@@ -263,6 +272,11 @@ where
             return fail(e, sol);
         }
         let (ta, tb) = (integ.t_prev(), integ.t());
+        if let Some(label) = pending_memory.take() {
+            // what the controller proposes after the first step in this mode:
+            // it learns, visit by visit, the step this mode starts with
+            step_memory.insert(label, integ.proposed_step());
+        }
         if st.watched.is_empty() {
             record_step(&mut sol, &mut integ, grid, &mut next, tb);
             continue;
@@ -520,6 +534,14 @@ where
         if let Err(e) = restart {
             finish(&mut sol, &integ, event_evals, guard_evals);
             return fail(e, sol);
+        }
+        if mode_after != mode_before {
+            let h = match step_memory.get(&mode_after) {
+                Some(&h) => h,
+                None => integ.proposed_step().min(integ.estimate_initial_step()),
+            };
+            integ.set_proposed_step(h);
+            pending_memory = Some(mode_after.clone());
         }
         event_evals += wrapper.model_evals() - evals_before;
         if let Err(e) = refresh_start(&wrapper, &mut st, te, &x_event, &mut guard_evals) {

@@ -321,6 +321,20 @@ where
         self.eval_derivative_at_current()
     }
 
+    /// Replace the proposal for the next step (the event engine does this
+    /// after a change of mode, see `engine`).
+    pub fn set_proposed_step(&mut self, h: f64) {
+        if h > 0.0 && h.is_finite() {
+            self.h_next = h.min(self.max_step);
+        }
+    }
+
+    /// Hairer's starting-step estimate at the current point (one RHS
+    /// evaluation), for a restart into a field not seen before.
+    pub fn estimate_initial_step(&mut self) -> f64 {
+        self.initial_step()
+    }
+
     /// Current time (end of the last accepted step).
     pub fn t(&self) -> f64 {
         self.t

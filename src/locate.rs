@@ -73,92 +73,79 @@ impl GuardPoly {
         v
     }
 
-    fn derivative(&self) -> GuardPoly {
-        let mut c = [0.0; MAX_COEFFS + 1];
-        if self.deg == 0 {
-            return GuardPoly { c, deg: 0 };
-        }
-        for p in 1..=self.deg {
-            c[p - 1] = p as f64 * self.c[p];
-        }
-        GuardPoly { c, deg: self.deg - 1 }
-    }
-
-    /// The first monotone piece `[a, b] ⊂ [0, 1]` on which the polynomial
-    /// falls from `≥ 0` to `< 0`: it holds the first crossing from the
-    /// positive side. `None` if the polynomial never goes negative there.
+    /// The first piece `[a, b] ⊂ [0, 1]` on which the polynomial falls from
+    /// `≥ 0` to `< 0` with exactly one root inside: it holds the first
+    /// crossing from the positive side. `None` if it never goes negative.
+    ///
+    /// Root isolation in the Bernstein basis: by Descartes' rule the number
+    /// of sign changes of the Bernstein coefficients on an interval bounds
+    /// the number of roots there, and equals it when it is 0 or 1. Pieces
+    /// with more are halved (de Casteljau) until each has at most one, left
+    /// first. Two roots are separated however close they are, down to a
+    /// width of 2^-50; a touch without crossing (even multiplicity) is no
+    /// descent.
     pub(crate) fn first_descent(&self) -> Option<(f64, f64)> {
-        let mut crit = Vec::new();
-        if self.deg > 1 {
-            self.derivative().critical_points(0.0, 1.0, &mut crit);
-        }
-        let mut a = 0.0;
-        for b in crit.into_iter().chain(std::iter::once(1.0)) {
-            if self.eval(a) >= 0.0 && self.eval(b) < 0.0 {
-                return Some((a, b));
+        let d = self.deg;
+        let mut b = [0.0; MAX_COEFFS + 1];
+        // b_i = Σ_{j ≤ i} C(i, j) / C(d, j) a_j
+        for (i, bi) in b.iter_mut().enumerate().take(d + 1) {
+            let mut v = 0.0;
+            for j in 0..=i {
+                v += binomial(i, j) / binomial(d, j) * self.c[j];
             }
-            a = b;
+            *bi = v;
         }
-        None
-    }
-
-    /// Sorted real roots in `[lo, hi]` (sign changes only; a root of even
-    /// multiplicity, a touch without crossing, is not reported).
-    pub(crate) fn sign_changes(&self, lo: f64, hi: f64, out: &mut Vec<f64>) {
-        out.clear();
-        if self.deg == 0 {
-            return;
-        }
-        let mut crit = Vec::new();
-        if self.deg > 1 {
-            self.derivative().critical_points(lo, hi, &mut crit);
-        }
-        let mut a = lo;
-        let mut pa = self.eval(a);
-        for b in crit.into_iter().chain(std::iter::once(hi)) {
-            let pb = self.eval(b);
-            if (pa < 0.0 && pb > 0.0) || (pa > 0.0 && pb < 0.0) {
-                out.push(bisect_poly(self, a, b, pa));
-            }
-            if pb != 0.0 {
-                a = b;
-                pa = pb;
-            }
-        }
-    }
-
-    /// Roots of this polynomial (the derivative of the caller's) in
-    /// `(lo, hi)`, sorted: every point where the caller's polynomial may
-    /// turn. Includes roots of even multiplicity as the sign test misses them
-    /// only for this derivative; for the caller a double root of p′ is an
-    /// inflection, harmless as a split point.
-    fn critical_points(&self, lo: f64, hi: f64, out: &mut Vec<f64>) {
-        let mut roots = Vec::new();
-        self.sign_changes(lo, hi, &mut roots);
-        out.extend(roots.into_iter().filter(|&r| r > lo && r < hi));
+        descent_in(&b[..=d], 0.0, 1.0, 0)
     }
 }
 
-/// Bisection to full precision on a monotone piece of a polynomial
-/// (`pa = p(a)`, sign change on `[a, b]`).
-fn bisect_poly(p: &GuardPoly, mut a: f64, mut b: f64, pa: f64) -> f64 {
-    let sa = pa > 0.0;
-    for _ in 0..200 {
-        let m = 0.5 * (a + b);
-        if m <= a || m >= b {
-            break;
-        }
-        let pm = p.eval(m);
-        if pm == 0.0 {
-            return m;
-        }
-        if (pm > 0.0) == sa {
-            a = m;
-        } else {
-            b = m;
+fn binomial(n: usize, k: usize) -> f64 {
+    (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+}
+
+/// Sign changes of a coefficient sequence, zeros skipped.
+fn variations(b: &[f64]) -> usize {
+    let mut count = 0;
+    let mut last = 0.0;
+    for &v in b {
+        if v != 0.0 {
+            if last != 0.0 && (v > 0.0) != (last > 0.0) {
+                count += 1;
+            }
+            last = v;
         }
     }
-    b
+    count
+}
+
+/// First descent of the polynomial with Bernstein coefficients `b` on
+/// `[lo, hi]` (its end values are `b[0]` and `b[d]`).
+fn descent_in(b: &[f64], lo: f64, hi: f64, depth: usize) -> Option<(f64, f64)> {
+    let d = b.len() - 1;
+    match variations(b) {
+        0 => None,
+        1 => (b[0] >= 0.0 && b[d] < 0.0).then_some((lo, hi)),
+        _ if depth >= 50 => (b[0] >= 0.0 && b[d] < 0.0).then_some((lo, hi)),
+        _ => {
+            // de Casteljau at the midpoint
+            let mut left = [0.0; MAX_COEFFS + 1];
+            let mut right = [0.0; MAX_COEFFS + 1];
+            let mut w = [0.0; MAX_COEFFS + 1];
+            w[..=d].copy_from_slice(b);
+            for k in 0..=d {
+                left[k] = w[0];
+                right[d - k] = w[d - k];
+                for j in 0..d - k {
+                    w[j] = 0.5 * (w[j] + w[j + 1]);
+                }
+            }
+            let mid = 0.5 * (lo + hi);
+            descent_in(&left[..=d], lo, mid, depth + 1).or_else(|| {
+                // the left piece ended on the positive side (or at zero)
+                descent_in(&right[..=d], mid, hi, depth + 1)
+            })
+        }
+    }
 }
 
 /// First point where `g` (a guard times its side, `g(ta) = ga ≥ 0`) turns
@@ -243,6 +230,7 @@ pub(crate) struct Bracket {
 pub(crate) fn bracket(mut a: f64, mut ga: f64, mut b: f64, mut gb: f64, mut g: impl FnMut(f64) -> f64) -> Bracket {
     let mut evals = 0;
     let mut last_side = 0i8; // which end moved last: -1 left, +1 right
+    let mut zero_run = 0; // consecutive exact zeros at the left end
     for it in 0..200 {
         let tol = 4.0 * f64::EPSILON * a.abs().max(b.abs()).max(f64::MIN_POSITIVE);
         if b - a <= tol {
@@ -254,8 +242,10 @@ pub(crate) fn bracket(mut a: f64, mut ga: f64, mut b: f64, mut gb: f64, mut g: i
         // the tolerance, step just past it instead, to close the bracket from
         // the other side (secant methods converge from one side only).
         let mut c = if ga == 0.0 {
-            // a is an exact zero: the first negative point is just past it
-            a + tol
+            // a is an exact zero: the first negative point is just past it,
+            // unless g is zero over a plateau (rounding): search its end with
+            // doubling steps
+            a + tol * f64::powi(2.0, zero_run.min(1000))
         } else {
             let s = if it % 8 != 7 { b - gb * (b - a) / (gb - ga) } else { 0.5 * (a + b) };
             if last_side == 1 && (b - s) < tol {
@@ -275,6 +265,7 @@ pub(crate) fn bracket(mut a: f64, mut ga: f64, mut b: f64, mut gb: f64, mut g: i
             // A guard that cannot be evaluated here: keep the bracket.
             break;
         }
+        zero_run = if gc == 0.0 { zero_run + 1 } else { 0 };
         if gc < 0.0 {
             // right end moves; Anderson–Björck scaling of the fixed left end
             if last_side == 1 {
@@ -321,11 +312,25 @@ mod tests {
         c[1] = -1.0;
         c[2] = 1.0;
         let p = GuardPoly { c, deg: 2 };
-        let mut roots = Vec::new();
-        p.sign_changes(0.0, 1.0, &mut roots);
-        assert_eq!(roots.len(), 2);
-        assert!((roots[0] - (0.5 - 1e-5)).abs() < 1e-12);
-        assert!((roots[1] - (0.5 + 1e-5)).abs() < 1e-12);
+        // p falls through its first root 0.5 − 1e-5 on the first piece
+        let (a, b) = p.first_descent().unwrap();
+        assert!(a <= 0.5 - 1e-5 && b >= 0.5 - 1e-5 && b <= 0.5, "({a}, {b})");
+        // −p is negative, positive on (0.5 − 1e-5, 0.5 + 1e-5), negative
+        // again: its first descent is the one through 0.5 + 1e-5, separated
+        // from the rise 2e-5 before it
+        let neg = GuardPoly { c: c.map(|v| -v), deg: 2 };
+        let (a, b) = neg.first_descent().unwrap();
+        assert!(a >= 0.5 - 1e-5 && a <= 0.5 + 1e-5 && b >= 0.5 + 1e-5, "({a}, {b})");
+        // conditioning: rounding of p (~ε·0.25) over its slope 2e-5 ≈ 1.4e-12
+        let g = |t: f64| neg.eval(t);
+        let br = bracket(a, g(a), b, g(b), g);
+        assert!((br.after - (0.5 + 1e-5)).abs() < 1e-11);
+        // a touch without crossing is no descent: (θ − 0.3)²
+        let mut t = [0.0; MAX_COEFFS + 1];
+        t[0] = 0.09;
+        t[1] = -0.6;
+        t[2] = 1.0;
+        assert_eq!(GuardPoly { c: t, deg: 2 }.first_descent(), None);
     }
 
     #[test]

@@ -36,6 +36,8 @@ pub type State<N> = OVector<f64, N>;
 pub struct Mode {
     sgn: Vec<f64>,
     sliding: Vec<bool>,
+    /// How many entries of `sliding` are set (the RHS hot path asks).
+    n_sliding: usize,
 }
 
 impl Mode {
@@ -48,7 +50,7 @@ impl Mode {
     /// `-1.0`), none sliding.
     pub fn from_signs(sgn: Vec<f64>) -> Self {
         let sliding = vec![false; sgn.len()];
-        Mode { sgn, sliding }
+        Mode { sgn, sliding, n_sliding: 0 }
     }
 
     /// Number of guards.
@@ -83,6 +85,12 @@ impl Mode {
         self.sliding.get(i).copied().unwrap_or(false)
     }
 
+    /// Is any surface sliding?
+    #[inline]
+    pub fn any_sliding(&self) -> bool {
+        self.n_sliding > 0
+    }
+
     /// Compact label for logs: one character per guard, `+`, `-`, or `s`
     /// (sliding).
     pub fn label(&self) -> String {
@@ -104,13 +112,21 @@ impl Mode {
     }
 
     pub(crate) fn set_sliding(&mut self, i: usize, on: bool) {
-        self.sliding[i] = on;
+        if self.sliding[i] != on {
+            self.sliding[i] = on;
+            if on {
+                self.n_sliding += 1;
+            } else {
+                self.n_sliding -= 1;
+            }
+        }
     }
 
     /// Copy another mode's content without reallocating.
     pub(crate) fn copy_from(&mut self, other: &Mode) {
         self.sgn.clone_from(&other.sgn);
         self.sliding.clone_from(&other.sliding);
+        self.n_sliding = other.n_sliding;
     }
 }
 

@@ -215,7 +215,9 @@ impl Model for CoulombOscillator {
         dx[1] = (-self.k * x[0] - self.c * x[1] - friction) / self.m;
     }
     fn guards(&self) -> Vec<Guard> {
-        vec![Guard::switching("slip").affine(vec![(1, 1.0)]).set_valued()]
+        let g = Guard::switching("slip").affine(vec![(1, 1.0)]);
+        // the sticking law differs from the Filippov hull only if Fs > Fc
+        vec![if self.fs > self.fc { g.set_valued() } else { g }]
     }
     #[inline]
     fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
@@ -304,7 +306,12 @@ impl Model for FrictionChain {
         }
     }
     fn guards(&self) -> Vec<Guard> {
-        (0..self.n).map(|i| Guard::switching(format!("slip{i}")).affine(vec![(2 * i + 1, 1.0)]).set_valued()).collect()
+        (0..self.n)
+            .map(|i| {
+                let g = Guard::switching(format!("slip{i}")).affine(vec![(2 * i + 1, 1.0)]);
+                if self.fs > self.fc { g.set_valued() } else { g }
+            })
+            .collect()
     }
     fn guard(&self, i: usize, _t: f64, x: &DVector<f64>, _mode: &Mode) -> f64 {
         x[2 * i + 1] - self.vb

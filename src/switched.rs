@@ -254,7 +254,7 @@ where
     fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         match self.semantics {
             Switching::Exact => {
-                if (0..mode.len()).any(|i| mode.is_sliding(i)) {
+                if mode.any_sliding() {
                     self.sliding_field(t, x, mode, dx);
                 } else {
                     self.eval_model(t, x, mode, dx);
