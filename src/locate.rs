@@ -314,13 +314,13 @@ mod tests {
         let p = GuardPoly { c, deg: 2 };
         // p falls through its first root 0.5 − 1e-5 on the first piece
         let (a, b) = p.first_descent().unwrap();
-        assert!(a <= 0.5 - 1e-5 && b >= 0.5 - 1e-5 && b <= 0.5, "({a}, {b})");
+        assert!(a <= 0.5 - 1e-5 && (0.5 - 1e-5..=0.5).contains(&b), "({a}, {b})");
         // −p is negative, positive on (0.5 − 1e-5, 0.5 + 1e-5), negative
         // again: its first descent is the one through 0.5 + 1e-5, separated
         // from the rise 2e-5 before it
         let neg = GuardPoly { c: c.map(|v| -v), deg: 2 };
         let (a, b) = neg.first_descent().unwrap();
-        assert!(a >= 0.5 - 1e-5 && a <= 0.5 + 1e-5 && b >= 0.5 + 1e-5, "({a}, {b})");
+        assert!((0.5 - 1e-5..=0.5 + 1e-5).contains(&a) && b >= 0.5 + 1e-5, "({a}, {b})");
         // conditioning: rounding of p (~ε·0.25) over its slope 2e-5 ≈ 1.4e-12
         let g = |t: f64| neg.eval(t);
         let br = bracket(a, g(a), b, g(b), g);
