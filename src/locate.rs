@@ -333,6 +333,59 @@ mod tests {
         assert_eq!(GuardPoly { c: t, deg: 2 }.first_descent(), None);
     }
 
+    /// `roots`' Convergency with a relative tolerance of 4 ulp of x and
+    /// no early exit on a small |y| (which an event time must not take).
+    struct Relative;
+    impl roots::Convergency<f64> for Relative {
+        fn is_root_found(&mut self, y: f64) -> bool {
+            y == 0.0
+        }
+        fn is_converged(&mut self, x1: f64, x2: f64) -> bool {
+            (x1 - x2).abs() <= 4.0 * f64::EPSILON * x1.abs().max(x2.abs())
+        }
+        fn is_iteration_limit_reached(&mut self, iter: usize) -> bool {
+            iter > 200
+        }
+    }
+
+    /// Why event location uses our own bracketing rather than
+    /// `roots::find_root_brent`: on guard-like functions it needs no more
+    /// evaluations for the same relative tolerance (measured here), and it
+    /// returns both sides of the zero, which the event engine needs to
+    /// restart on the right one; Brent returns one point, either side.
+    #[test]
+    fn bracketing_is_no_costlier_than_brent_and_gives_both_sides() {
+        let cases: [(&str, fn(f64) -> f64, f64, f64); 4] = [
+            ("cos t - t", |t| t.cos() - t, 0.0, 1.0),
+            ("-(t^3 - 2t - 5)", |t| -(t * t * t - 2.0 * t - 5.0), 2.0, 3.0),
+            ("2 - exp t", |t| 2.0 - t.exp(), 0.0, 3.0),
+            ("steep: 1 - 1e6 (t - 0.3)", |t| 1.0 - 1e6 * (t - 0.3), 0.0, 1.0),
+        ];
+        let (mut ours, mut brent) = (0, 0);
+        for (name, f, a, b) in cases {
+            let br = bracket(a, f(a), b, f(b), f);
+            assert!(f(br.before) >= 0.0 && f(br.after) < 0.0, "{name}");
+            let mut n = 0;
+            let r = roots::find_root_brent(
+                a,
+                b,
+                |t| {
+                    n += 1;
+                    f(t)
+                },
+                &mut Relative,
+            )
+            .unwrap();
+            assert!((r - br.after).abs() <= 8.0 * f64::EPSILON * r.abs().max(1.0), "{name}: {r} vs {br:?}");
+            // both counts include the two end values
+            println!("{name}: bracket {} evaluations, roots' Brent {n}", br.evals + 2);
+            ours += br.evals + 2;
+            brent += n;
+        }
+        println!("total: bracket {ours}, Brent {brent}");
+        assert!(ours <= brent, "bracket {ours} vs Brent {brent}");
+    }
+
     #[test]
     fn bracket_is_tight_and_ordered() {
         let root = 0.7390851332151607; // cos x = x
