@@ -185,6 +185,12 @@ where
         return fail(e, sol);
     }
     let (t0, t_end) = t_span;
+    if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return fail(Error::NonFiniteInitialState { component, value }, sol);
+    }
+    if guards.is_empty() {
+        return run_smooth::<M, S>(model, t_span, x0, opts, sol);
+    }
     let wrapper = Switched::new(&model, &guards, opts.switching);
     let watched: Vec<usize> = (0..guards.len())
         .filter(|&i| {
@@ -200,9 +206,6 @@ where
         lambda_start: Vec::new(),
         recent: std::collections::VecDeque::with_capacity(CHATTER_WINDOW + 1),
     };
-    if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return fail(Error::NonFiniteInitialState { component, value }, sol);
-    }
 
     // Initial mode: the side of each guard; a switching surface exactly at
     // zero is classified at t0 like an event (it may start sliding).
@@ -586,6 +589,46 @@ where
         }
     }
     finish(&mut sol, &integ, event_evals, guard_evals);
+    Ok(sol)
+}
+
+/// A model without guards: the plain step loop on the model itself (no
+/// wrapper, no guard bookkeeping), the fast path for smooth problems.
+fn run_smooth<M: Model, S: Scheme<M::N>>(
+    model: M,
+    t_span: (f64, f64),
+    x0: State<M::N>,
+    opts: &Options,
+    mut sol: Solution<M::N>,
+) -> SolveResult<M::N>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let (t0, t_end) = t_span;
+    let grid = opts.grid.as_deref();
+    let mut integ = match Integrator::<M, S>::new(model, Mode::smooth(), t0, x0, opts) {
+        Ok(i) => i,
+        Err(error) => return Err(Box::new(Incomplete { error, solution: sol })),
+    };
+    let mut next = 0;
+    match grid {
+        Some(g) => {
+            while next < g.len() && g[next] <= t0 {
+                sol.push(t0, integ.x().clone());
+                next += 1;
+            }
+        }
+        None => sol.push(t0, integ.x().clone()),
+    }
+    while integ.t() < t_end {
+        if let Err(error) = integ.step(t_end) {
+            sol.stats = integ.stats();
+            return Err(Box::new(Incomplete { error, solution: sol }));
+        }
+        let tb = integ.t();
+        record_step(&mut sol, &mut integ, grid, &mut next, tb);
+    }
+    sol.stats = integ.stats();
     Ok(sol)
 }
 

@@ -24,6 +24,7 @@
 //! assert!(csv.starts_with(b"t,x,xdot\n"));
 //! ```
 
+pub mod catalogue;
 mod controller;
 pub mod dense;
 mod engine;

@@ -108,6 +108,33 @@ where
 #[derive(Serialize)]
 struct Row<'a>(f64, &'a [f64]);
 
+/// A trace `t,<names>` as CSV to any writer.
+fn write_trace<'a, W: Write>(
+    w: W,
+    names: &[String],
+    rows: impl Iterator<Item = (f64, &'a [f64])>,
+) -> Result<(), Error> {
+    let mut wtr = csv::WriterBuilder::new().has_headers(false).from_writer(w);
+    let header: Vec<&str> = std::iter::once("t").chain(names.iter().map(String::as_str)).collect();
+    wtr.write_record(&header)?;
+    for (t, x) in rows {
+        wtr.serialize(Row(t, x))?;
+    }
+    wtr.flush()?;
+    Ok(())
+}
+
+/// A trace `t,<names>` as CSV to a file.
+pub(crate) fn write_trace_csv<'a>(
+    path: &Path,
+    names: &[String],
+    rows: impl Iterator<Item = (f64, &'a [f64])>,
+) -> Result<(), Error> {
+    let file =
+        std::fs::File::create(path).map_err(|e| Error::Output { message: format!("{}: {e}", path.display()) })?;
+    write_trace(std::io::BufWriter::new(file), names, rows)
+}
+
 impl<N: Dim> Solution<N>
 where
     DefaultAllocator: Allocator<N>,
@@ -173,14 +200,7 @@ where
 
     /// Write the trajectory as CSV (`t,<names>`) to any writer.
     pub fn write_csv_to<W: Write>(&self, w: W) -> Result<(), Error> {
-        let mut wtr = csv::WriterBuilder::new().has_headers(false).from_writer(w);
-        let header: Vec<&str> = std::iter::once("t").chain(self.names.iter().map(String::as_str)).collect();
-        wtr.write_record(&header)?;
-        for (t, x) in self.t.iter().zip(&self.x) {
-            wtr.serialize(Row(*t, x.as_slice()))?;
-        }
-        wtr.flush()?;
-        Ok(())
+        write_trace(w, &self.names, self.t.iter().copied().zip(self.x.iter().map(|x| x.as_slice())))
     }
 
     /// Write the event log as CSV (`t,guard,kind,name,mode_before,mode_after,<state names>`).

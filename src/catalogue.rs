@@ -1,0 +1,458 @@
+//! The built-in model catalogue used by the `filippov` CLI: each model with
+//! its parameters (defaults, units), its state names and a default initial
+//! state, runnable under any method and switching semantics without knowing
+//! its state dimension at compile time.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use nalgebra::{Const, Dim, SVector};
+
+use crate::error::Error;
+use crate::event_log::Event;
+use crate::guard::Guard;
+use crate::method::Method;
+use crate::model::{Mode, Model, State};
+use crate::options::Options;
+use crate::problems::{CoulombOscillator, SlidingModeController, coulomb_force};
+use crate::solution::{Solution, Stats};
+use crate::solve::solve;
+
+/// One parameter of a catalogue model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Param {
+    pub name: &'static str,
+    pub default: f64,
+    pub unit: &'static str,
+    pub doc: &'static str,
+    /// Must be strictly positive (a mass, a length, a stiffness).
+    pub positive: bool,
+}
+
+const fn p(name: &'static str, default: f64, unit: &'static str, doc: &'static str) -> Param {
+    Param { name, default, unit, doc, positive: false }
+}
+
+const fn pos(name: &'static str, default: f64, unit: &'static str, doc: &'static str) -> Param {
+    Param { name, default, unit, doc, positive: true }
+}
+
+/// A catalogue entry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Entry {
+    pub name: &'static str,
+    pub doc: &'static str,
+    pub params: &'static [Param],
+    pub states: &'static [&'static str],
+    pub init: &'static [f64],
+    pub t_end: f64,
+}
+
+/// The catalogue.
+pub const CATALOGUE: &[Entry] = &[
+    Entry {
+        name: "lesson",
+        doc: "m x'' + c x' + k x + k3 x^3 + F(x') = b sat(u(t); umax), u = a1 sin t + a3 sin 3t; Coulomb friction Fc (static Fs)",
+        params: &[
+            pos("m", 1.0, "kg", "mass"),
+            p("c", 0.4, "N s/m", "viscous damping"),
+            p("k", 4.0, "N/m", "linear stiffness"),
+            p("k3", 8.0, "N/m^3", "cubic stiffness"),
+            p("Fc", 0.8, "N", "kinetic (Coulomb) friction"),
+            p("Fs", f64::NAN, "N", "static friction (default: Fc)"),
+            pos("vs", 0.02, "m/s", "tanh smoothing velocity of the lesson (the default regularization width)"),
+            p("b", 1.0, "N", "input gain"),
+            pos("umax", 1.5, "-", "saturation limit of the input"),
+            p("a1", 1.2, "-", "input amplitude at 1 rad/s"),
+            p("a3", 0.3, "-", "input amplitude at 3 rad/s"),
+        ],
+        states: &["x", "xdot"],
+        init: &[0.4, 0.0],
+        t_end: 20.0,
+    },
+    Entry {
+        name: "coulomb",
+        doc: "m x'' + c x' + k x + F(x' - vb) = 0: Coulomb friction (kinetic Fc, static Fs) against a belt at vb",
+        params: &[
+            pos("m", 1.0, "kg", "mass"),
+            pos("k", 1.0, "N/m", "stiffness"),
+            p("c", 0.0, "N s/m", "viscous damping"),
+            p("Fc", 0.1, "N", "kinetic friction"),
+            p("Fs", f64::NAN, "N", "static friction (default: Fc)"),
+            p("vb", 0.0, "m/s", "belt speed"),
+        ],
+        states: &["x", "xdot"],
+        init: &[1.0, 0.0],
+        t_end: 20.0,
+    },
+    Entry {
+        name: "stribeck-belt",
+        doc: "m x'' + k x = -sgn(g) Fs/(1 + delta |g|), g = x' - vb: Stribeck friction on a belt, static bound Fs",
+        params: &[
+            pos("m", 1.0, "kg", "mass"),
+            pos("k", 1.0, "N/m", "stiffness"),
+            p("vb", 0.2, "m/s", "belt speed"),
+            p("Fs", 1.0, "N", "static friction (and friction at zero slip)"),
+            p("delta", 3.0, "s/m", "Stribeck decay"),
+        ],
+        states: &["x", "xdot"],
+        init: &[0.0, 0.2],
+        t_end: 40.0,
+    },
+    Entry {
+        name: "relay",
+        doc: "relay feedback x' = A x - b sgn(x1) (Johansson et al.), A = [[-(2 xi w + 1), 1, 0], [-(2 xi w + w^2), 0, 1], [-w^2, 0, 0]], b = (1, -2 sigma, 1)",
+        params: &[
+            p("xi", 0.05, "-", "damping ratio"),
+            pos("omega", 10.0, "rad/s", "natural frequency"),
+            p("sigma", -1.0, "-", "zero of the input vector"),
+        ],
+        states: &["x1", "x2", "x3"],
+        init: &[0.1, 0.0, 0.0],
+        t_end: 10.0,
+    },
+    Entry {
+        name: "smc",
+        doc: "sliding-mode controller x1' = x2, x2' = -k sgn(x2 + c x1)",
+        params: &[pos("k", 1.0, "m/s^2", "control authority"), pos("c", 1.0, "1/s", "surface slope")],
+        states: &["x1", "x2"],
+        init: &[1.0, 0.0],
+        t_end: 8.0,
+    },
+    Entry {
+        name: "pendulum",
+        doc: "theta'' + (d/m) theta' + (g/l) sin theta = 0 (smooth)",
+        params: &[
+            pos("g", 9.81, "m/s^2", "gravity"),
+            pos("l", 1.0, "m", "length"),
+            p("d", 0.0, "1/s", "damping per unit mass"),
+        ],
+        states: &["theta", "omega"],
+        init: &[1.0, 0.0],
+        t_end: 10.0,
+    },
+];
+
+/// Look a model up by name.
+pub fn entry(name: &str) -> Option<&'static Entry> {
+    CATALOGUE.iter().find(|e| e.name == name)
+}
+
+/// Resolved parameter values of an entry (defaults overridden by `set`).
+pub fn resolve(entry: &Entry, set: &BTreeMap<String, f64>) -> Result<BTreeMap<&'static str, f64>, String> {
+    for name in set.keys() {
+        if !entry.params.iter().any(|p| p.name == name) {
+            let known: Vec<&str> = entry.params.iter().map(|p| p.name).collect();
+            return Err(format!("model '{}' has no parameter '{name}' (parameters: {})", entry.name, known.join(", ")));
+        }
+    }
+    let mut out = BTreeMap::new();
+    for prm in entry.params {
+        let v = set.get(prm.name).copied().unwrap_or(prm.default);
+        if set.contains_key(prm.name) && !v.is_finite() {
+            return Err(format!("parameter {} = {v} is not finite", prm.name));
+        }
+        if prm.positive && !(v > 0.0) {
+            return Err(format!("parameter {} = {v} must be positive ({})", prm.name, prm.doc));
+        }
+        out.insert(prm.name, v);
+    }
+    // static friction defaults to kinetic
+    if let (Some(fs), Some(&fc)) = (out.get("Fs").copied(), out.get("Fc")) {
+        if fs.is_nan() {
+            out.insert("Fs", fc);
+        } else if fs < fc {
+            return Err(format!("static friction Fs = {fs} below kinetic Fc = {fc}"));
+        }
+    }
+    for name in ["Fc", "Fs"] {
+        if out.get(name).is_some_and(|&v| v < 0.0) {
+            return Err(format!("friction {name} must not be negative"));
+        }
+    }
+    Ok(out)
+}
+
+/// A finished (or failed) run of a catalogue model, with the state
+/// dimension erased.
+#[derive(Debug, Clone)]
+pub struct Run {
+    pub names: Vec<String>,
+    pub guard_names: Vec<String>,
+    pub t: Vec<f64>,
+    pub x: Vec<Vec<f64>>,
+    pub events: Vec<Event>,
+    pub stats: Stats,
+    pub wall_s: f64,
+    /// The error that stopped the run early, if any (the rest is what was
+    /// computed before it).
+    pub error: Option<Error>,
+}
+
+impl Run {
+    fn from_solution<N: nalgebra::Dim>(sol: Solution<N>, wall_s: f64, error: Option<Error>) -> Self
+    where
+        nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
+    {
+        Run {
+            x: sol.x.iter().map(|v| v.iter().copied().collect()).collect(),
+            names: sol.names,
+            guard_names: sol.guard_names,
+            t: sol.t,
+            events: sol.events,
+            stats: sol.stats,
+            wall_s,
+            error,
+        }
+    }
+
+    /// Write the trajectory as CSV (`t,<state names>`).
+    pub fn write_csv(&self, path: &std::path::Path) -> Result<(), Error> {
+        crate::solution::write_trace_csv(
+            path,
+            &self.names,
+            self.t.iter().copied().zip(self.x.iter().map(Vec::as_slice)),
+        )
+    }
+
+    /// Write the event log as CSV.
+    pub fn write_events_csv(&self, path: &std::path::Path) -> Result<(), Error> {
+        let file =
+            std::fs::File::create(path).map_err(|e| Error::Output { message: format!("{}: {e}", path.display()) })?;
+        crate::event_log::write_events_csv(std::io::BufWriter::new(file), &self.events, &self.guard_names, &self.names)
+    }
+}
+
+fn run_model<M: Model>(m: M, method: Method, t_end: f64, x0: &[f64], opts: &Options) -> Result<Run, Error>
+where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<M::N>,
+{
+    let n = m.dim().value();
+    if x0.len() != n {
+        return Err(Error::DimensionMismatch { what: "initial state", expected: n, got: x0.len() });
+    }
+    let x = State::<M::N>::from_iterator_generic(m.dim(), nalgebra::U1, x0.iter().copied());
+    let start = Instant::now();
+    let r = solve(m, method, (0.0, t_end), x, opts);
+    let wall = start.elapsed().as_secs_f64();
+    Ok(match r {
+        Ok(sol) => Run::from_solution(sol, wall, None),
+        Err(inc) => {
+            let inc = *inc;
+            Run::from_solution(inc.solution, wall, Some(inc.error))
+        }
+    })
+}
+
+/// Run a catalogue model.
+pub fn run(
+    entry: &Entry,
+    params: &BTreeMap<&'static str, f64>,
+    method: Method,
+    t_end: f64,
+    x0: &[f64],
+    opts: &Options,
+) -> Result<Run, Error> {
+    let g = |name: &str| params.get(name).copied().unwrap_or(f64::NAN);
+    match entry.name {
+        "lesson" => run_model(
+            LessonModel {
+                m: g("m"),
+                c: g("c"),
+                k: g("k"),
+                k3: g("k3"),
+                fc: g("Fc"),
+                fs: g("Fs"),
+                b: g("b"),
+                umax: g("umax"),
+                a1: g("a1"),
+                a3: g("a3"),
+            },
+            method,
+            t_end,
+            x0,
+            opts,
+        ),
+        "coulomb" => run_model(
+            CoulombOscillator { m: g("m"), k: g("k"), c: g("c"), fc: g("Fc"), fs: g("Fs"), vb: g("vb") },
+            method,
+            t_end,
+            x0,
+            opts,
+        ),
+        "stribeck-belt" => run_model(
+            StribeckBelt { m: g("m"), k: g("k"), vb: g("vb"), fs: g("Fs"), delta: g("delta") },
+            method,
+            t_end,
+            x0,
+            opts,
+        ),
+        "relay" => {
+            run_model(RelayFeedback { xi: g("xi"), omega: g("omega"), sigma: g("sigma") }, method, t_end, x0, opts)
+        }
+        "smc" => run_model(SlidingModeController { k: g("k"), c: g("c") }, method, t_end, x0, opts),
+        "pendulum" => run_model(Pendulum { g: g("g"), l: g("l"), d: g("d") }, method, t_end, x0, opts),
+        other => Err(Error::Output { message: format!("unknown model '{other}'") }),
+    }
+}
+
+/// The lesson's worked example with ideal (set-valued) Coulomb friction and
+/// event-driven saturation: guard 0 `slip = x'` (switching), guards 1 and 2
+/// the saturation limits `u(t) = ±umax` (kinks). Run with
+/// `Switching::Tanh(vs)` it is exactly the lesson's tanh model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LessonModel {
+    pub m: f64,
+    pub c: f64,
+    pub k: f64,
+    pub k3: f64,
+    pub fc: f64,
+    pub fs: f64,
+    pub b: f64,
+    pub umax: f64,
+    pub a1: f64,
+    pub a3: f64,
+}
+
+impl LessonModel {
+    /// The lesson's parameters (`Fs = Fc`).
+    pub fn lesson() -> Self {
+        LessonModel { m: 1.0, c: 0.4, k: 4.0, k3: 8.0, fc: 0.8, fs: 0.8, b: 1.0, umax: 1.5, a1: 1.2, a3: 0.3 }
+    }
+
+    #[inline]
+    pub fn input(&self, t: f64) -> f64 {
+        self.a1 * t.sin() + self.a3 * (3.0 * t).sin()
+    }
+}
+
+impl Model for LessonModel {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        // the saturation branch comes from the kink guards' sides
+        let u = if mode.side(1) > 0.0 {
+            self.umax
+        } else if mode.side(2) < 0.0 {
+            -self.umax
+        } else {
+            self.input(t)
+        };
+        let friction = self.c * x[1] + coulomb_force(mode, 0, self.fc, self.fs);
+        dx[0] = x[1];
+        dx[1] = (self.b * u - self.k * x[0] - self.k3 * x[0].powi(3) - friction) / self.m;
+    }
+    fn guards(&self) -> Vec<Guard> {
+        let slip = Guard::switching("slip").affine(vec![(1, 1.0)]);
+        vec![if self.fs > self.fc { slip.set_valued() } else { slip }, Guard::kink("sat_hi"), Guard::kink("sat_lo")]
+    }
+    #[inline]
+    fn guard(&self, i: usize, t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        match i {
+            0 => x[1],
+            1 => self.input(t) - self.umax,
+            _ => self.input(t) + self.umax,
+        }
+    }
+}
+
+/// Block on a belt with Stribeck friction `Fs/(1 + δ|γ|)`, `γ = x' − vb`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StribeckBelt {
+    pub m: f64,
+    pub k: f64,
+    pub vb: f64,
+    pub fs: f64,
+    pub delta: f64,
+}
+
+impl Model for StribeckBelt {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        let gamma = x[1] - self.vb;
+        // stuck: any force up to Fs; slipping: the Stribeck curve
+        let friction = if mode.is_sliding(0) {
+            self.fs * mode.sgn(0)
+        } else {
+            mode.sgn(0) * self.fs / (1.0 + self.delta * gamma.abs())
+        };
+        dx[0] = x[1];
+        dx[1] = (-self.k * x[0] - friction) / self.m;
+    }
+    fn guards(&self) -> Vec<Guard> {
+        vec![Guard::switching("slip").affine(vec![(1, 1.0)])]
+    }
+    #[inline]
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        x[1] - self.vb
+    }
+}
+
+/// The relay feedback system of Johansson, Rantzer & Åström.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RelayFeedback {
+    pub xi: f64,
+    pub omega: f64,
+    pub sigma: f64,
+}
+
+impl Model for RelayFeedback {
+    type N = Const<3>;
+    fn dim(&self) -> Const<3> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x1".into(), "x2".into(), "x3".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 3>, mode: &Mode, dx: &mut SVector<f64, 3>) {
+        let (z, w) = (self.xi, self.omega);
+        let u = mode.sgn(0);
+        dx[0] = -(2.0 * z * w + 1.0) * x[0] + x[1] - u;
+        dx[1] = -(2.0 * z * w + w * w) * x[0] + x[2] + 2.0 * self.sigma * u;
+        dx[2] = -w * w * x[0] - u;
+    }
+    fn guards(&self) -> Vec<Guard> {
+        vec![Guard::switching("x1").affine(vec![(0, 1.0)])]
+    }
+    #[inline]
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 3>, _mode: &Mode) -> f64 {
+        x[0]
+    }
+}
+
+/// Damped pendulum.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pendulum {
+    pub g: f64,
+    pub l: f64,
+    pub d: f64,
+}
+
+impl Model for Pendulum {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["theta".into(), "omega".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -self.d * x[1] - self.g / self.l * x[0].sin();
+    }
+}
