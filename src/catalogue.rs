@@ -152,7 +152,7 @@ pub fn resolve(entry: &Entry, set: &BTreeMap<String, f64>) -> Result<BTreeMap<&'
         if set.contains_key(prm.name) && !v.is_finite() {
             return Err(format!("parameter {} = {v} is not finite", prm.name));
         }
-        if prm.positive && !(v > 0.0) {
+        if prm.positive && (v <= 0.0 || v.is_nan()) {
             return Err(format!("parameter {} = {v} must be positive ({})", prm.name, prm.doc));
         }
         out.insert(prm.name, v);

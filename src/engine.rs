@@ -364,28 +364,44 @@ where
                 wrapper.cached_lambda(tb, integ.x(), &mut lambda_end);
                 event_evals += wrapper.model_evals() - before;
             }
-            for (a, &j) in sliding.iter().enumerate() {
-                let eb = 1.0 - lambda_end[a].abs();
-                if eb < 0.0 {
-                    integ.ensure_dense();
-                    let dense = integ.dense_ref();
-                    let before_evals = wrapper.model_evals();
-                    let mut xs = x_event.clone();
+            // The multipliers along the step, sampled on the interpolant and
+            // refined where they move: a sliding state can be trivial (a
+            // stuck block does not move) while its multiplier follows a
+            // time-dependent load, so the step size says nothing about it.
+            integ.ensure_dense();
+            let dense = integ.dense_ref();
+            let before_evals = wrapper.model_evals();
+            let x_end = integ.x();
+            let mut lam_at = |t: f64, out: &mut Vec<f64>| {
+                if t == tb {
+                    x_event.copy_from(x_end);
+                } else {
+                    dense.eval_into(t, &mut x_event);
+                }
+                if !wrapper.cached_lambda(t, &x_event, out) {
+                    wrapper.sliding_field(t, &x_event, &st.mode, &mut scratch);
+                    wrapper.cached_lambda(t, &x_event, out);
+                }
+            };
+            let exit = exit_along_step(ta, tb, &st.lambda_start, &lambda_end, &mut lam_at);
+            if let Some((lo, hi, surfaces)) = exit.first {
+                for a in surfaces {
                     let mut lam = Vec::new();
                     let mut g = |t: f64| {
-                        if t == tb {
-                            xs.copy_from(integ.x());
-                        } else {
-                            dense.eval_into(t, &mut xs);
-                        }
-                        wrapper.sliding_field(t, &xs, &st.mode, &mut scratch);
-                        wrapper.cached_lambda(t, &xs, &mut lam);
+                        lam_at(t, &mut lam);
                         1.0 - lam[a].abs()
                     };
-                    let ea = (1.0 - st.lambda_start.get(a).copied().unwrap_or(0.0).abs()).max(0.0);
-                    let br = bracket(ta, ea, tb, eb, &mut g);
-                    event_evals += wrapper.model_evals() - before_evals;
-                    found.push(Found { guard: j, reason: Reason::Exit, before: br.before, after: br.after });
+                    let (glo, ghi) = (g(lo).max(0.0), g(hi));
+                    let br = bracket(lo, glo, hi, ghi, &mut g);
+                    found.push(Found { guard: sliding[a], reason: Reason::Exit, before: br.before, after: br.after });
+                }
+            }
+            event_evals += wrapper.model_evals() - before_evals;
+            // keep the multipliers resolved: at most ~0.25 of change per step
+            if exit.variation > 0.0 {
+                let h_cap = (tb - ta) * 0.25 / exit.variation;
+                if h_cap < integ.proposed_step() {
+                    integ.set_proposed_step(h_cap);
                 }
             }
         }
@@ -590,6 +606,67 @@ where
     }
     finish(&mut sol, &integ, event_evals, guard_evals);
     Ok(sol)
+}
+
+/// Where the sliding multipliers first reach a bound inside a step.
+struct ExitScan {
+    /// The first sample interval `(lo, hi)` on which a multiplier leaves
+    /// `[−1, 1]`, and every surface (index in the sliding list) that does.
+    first: Option<(f64, f64, Vec<usize>)>,
+    /// Largest change of any multiplier over the step (for the step cap).
+    variation: f64,
+}
+
+/// Sample the multipliers at 9 points of the step, halving any interval over
+/// which one of them changes by more than 0.05 (down to 1/256 of the step),
+/// and return the first interval on which one leaves `[−1, 1]`.
+fn exit_along_step(
+    ta: f64,
+    tb: f64,
+    start: &[f64],
+    end: &[f64],
+    lam_at: &mut impl FnMut(f64, &mut Vec<f64>),
+) -> ExitScan {
+    const COARSE: usize = 8;
+    const MAX_SAMPLES: usize = 256;
+    let k = end.len();
+    let mut pts: Vec<(f64, Vec<f64>)> = Vec::with_capacity(COARSE + 1);
+    let start = if start.len() == k { start.to_vec() } else { end.to_vec() };
+    pts.push((ta, start));
+    for i in 1..COARSE {
+        let t = ta + (tb - ta) * i as f64 / COARSE as f64;
+        let mut l = Vec::new();
+        lam_at(t, &mut l);
+        pts.push((t, l));
+    }
+    pts.push((tb, end.to_vec()));
+    // refine where a multiplier moves fast
+    let mut i = 1;
+    while i < pts.len() {
+        let jump = (0..k).map(|a| (pts[i].1[a] - pts[i - 1].1[a]).abs()).fold(0.0, f64::max);
+        let width = pts[i].0 - pts[i - 1].0;
+        if jump > 0.05 && width > (tb - ta) / MAX_SAMPLES as f64 && pts.len() < MAX_SAMPLES {
+            let t = 0.5 * (pts[i].0 + pts[i - 1].0);
+            let mut l = Vec::new();
+            lam_at(t, &mut l);
+            pts.insert(i, (t, l));
+        } else {
+            i += 1;
+        }
+    }
+    let mut variation: f64 = 0.0;
+    for a in 0..k {
+        let (lo, hi) =
+            pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1[a]), hi.max(p.1[a])));
+        variation = variation.max(hi - lo);
+    }
+    for w in pts.windows(2) {
+        let out: Vec<usize> = (0..k).filter(|&a| 1.0 - w[1].1[a].abs() < 0.0).collect();
+        if !out.is_empty() {
+            return ExitScan { first: Some((w[0].0, w[1].0, out)), variation };
+        }
+    }
+    ExitScan { first: None, variation }
 }
 
 /// A model without guards: the plain step loop on the model itself (no

@@ -25,6 +25,7 @@
 //! ```
 
 pub mod catalogue;
+pub mod compare;
 mod controller;
 pub mod dense;
 mod engine;
@@ -36,6 +37,7 @@ mod locate;
 pub mod method;
 pub mod model;
 pub mod options;
+pub mod plot;
 pub mod problems;
 pub mod solution;
 pub mod solve;

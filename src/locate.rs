@@ -355,7 +355,8 @@ mod tests {
     /// restart on the right one; Brent returns one point, either side.
     #[test]
     fn bracketing_is_no_costlier_than_brent_and_gives_both_sides() {
-        let cases: [(&str, fn(f64) -> f64, f64, f64); 4] = [
+        type Case = (&'static str, fn(f64) -> f64, f64, f64);
+        let cases: [Case; 4] = [
             ("cos t - t", |t| t.cos() - t, 0.0, 1.0),
             ("-(t^3 - 2t - 5)", |t| -(t * t * t - 2.0 * t - 5.0), 2.0, 3.0),
             ("2 - exp t", |t| 2.0 - t.exp(), 0.0, 3.0),

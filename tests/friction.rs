@@ -106,3 +106,61 @@ fn belt_stick_slip_cycle_has_closed_form_period() {
         }
     }
 }
+
+/// A block held by static friction under a slowly growing sinusoidal load
+/// `F0 sin ωt`: while stuck nothing moves, so the integrator takes huge
+/// steps; the multiplier `λ = F0 sin ωt / Fs` must still be watched along
+/// them. It breaks loose exactly at `sin ωt* = Fs/F0`, then slips with
+/// `m v' = F0 sin ωt − Fc` until `v` returns to zero at `t1`, the root of
+/// `(F0/ω)(cos ωt* − cos ωt) − Fc (t − t*) = 0` (there the load is −1.98,
+/// beyond Fs: the block reverses rather than sticks).
+struct LoadedBlock {
+    f0: f64,
+    omega: f64,
+    fc: f64,
+    fs: f64,
+}
+
+impl filippov::Model for LoadedBlock {
+    type N = nalgebra::Const<2>;
+    fn dim(&self) -> nalgebra::Const<2> {
+        nalgebra::Const
+    }
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, mode: &filippov::Mode, dx: &mut SVector<f64, 2>) {
+        let friction = filippov::problems::coulomb_force(mode, 0, self.fc, self.fs);
+        dx[0] = x[1];
+        dx[1] = self.f0 * (self.omega * t).sin() - friction;
+    }
+    fn guards(&self) -> Vec<filippov::Guard> {
+        vec![filippov::Guard::switching("slip").affine(vec![(1, 1.0)]).set_valued()]
+    }
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _m: &filippov::Mode) -> f64 {
+        x[1]
+    }
+}
+
+#[test]
+fn break_loose_under_a_time_dependent_load() {
+    let m = LoadedBlock { f0: 2.0, omega: 0.1, fc: 0.5, fs: 1.0 };
+    let t_star = (m.fs / m.f0).asin() / m.omega; // π/6 / 0.1 ≈ 5.236
+    // re-stick: Newton on v(t) = (F0/ω)(cos ωt* − cos ωt) − Fc (t − t*)
+    let v = |t: f64| m.f0 / m.omega * ((m.omega * t_star).cos() - (m.omega * t).cos()) - m.fc * (t - t_star);
+    let dv = |t: f64| m.f0 * (m.omega * t).sin() - m.fc;
+    let mut t1 = t_star + 30.0;
+    for _ in 0..100 {
+        t1 -= v(t1) / dv(t1);
+    }
+    assert!(t1 > t_star + 1.0 && v(t1).abs() < 1e-12);
+    let sol = solve(&m, Method::Dop853, (0.0, t1 + 1.0), SVector::from([0.0, 0.0]), &tight()).unwrap();
+    let ev: Vec<_> = sol.events.iter().map(|e| (e.t, e.kind)).collect();
+    println!("{ev:?}, {:?}", sol.stats);
+    assert_eq!(ev[0], (0.0, EventKind::SlideBegin));
+    assert_eq!(ev[1].1, EventKind::SlideEnd);
+    assert!((ev[1].0 - t_star).abs() < 1e-10, "break-loose at {} vs {t_star}", ev[1].0);
+    // at t1 the velocity returns to zero; it sticks only if the load is
+    // within the static bound there, else it reverses (a crossing)
+    let load = m.f0 * (m.omega * t1).sin();
+    let expected = if load.abs() <= m.fs { EventKind::SlideBegin } else { EventKind::Cross };
+    assert_eq!(ev[2].1, expected, "load at t1 = {load}");
+    assert!((ev[2].0 - t1).abs() < 1e-9, "velocity zero at {} vs {t1}", ev[2].0);
+}

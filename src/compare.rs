@@ -1,0 +1,252 @@
+//! The main job: the same model run exact (event-driven, ideal Coulomb
+//! friction) and regularized (`sgn → tanh(h/ε)`) for a list of ε, at the
+//! same tolerances, compared on a common output grid.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::catalogue::{self, Entry, Run};
+use crate::error::Error;
+use crate::method::Method;
+use crate::options::{Options, Switching};
+use crate::plot::{Series, line_plot};
+
+/// What to compare.
+#[derive(Debug, Clone)]
+pub struct Config {
+    pub entry: &'static Entry,
+    pub params: BTreeMap<&'static str, f64>,
+    pub method: Method,
+    pub eps: Vec<f64>,
+    pub t_end: f64,
+    pub rtol: f64,
+    pub atol: f64,
+    pub dt: f64,
+    pub x0: Vec<f64>,
+}
+
+impl Config {
+    /// The defaults: ε = 2e-2, 1e-3, 1e-4, 1e-5; DP5 at rtol 1e-8, atol
+    /// 1e-10; grid 0.005 (the lesson's).
+    pub fn new(entry: &'static Entry, params: BTreeMap<&'static str, f64>) -> Self {
+        Config {
+            entry,
+            params,
+            method: Method::Dopri5,
+            eps: vec![2e-2, 1e-3, 1e-4, 1e-5],
+            t_end: entry.t_end,
+            rtol: 1e-8,
+            atol: 1e-10,
+            dt: 0.005,
+            x0: entry.init.to_vec(),
+        }
+    }
+
+    fn options(&self, switching: Switching) -> Options {
+        Options::default()
+            .rtol(self.rtol)
+            .atol(self.atol)
+            .uniform_grid(0.0, self.t_end, self.dt)
+            .switching(switching)
+            .max_steps(20_000_000)
+    }
+}
+
+/// One line of the comparison table.
+#[derive(Debug, Clone)]
+pub struct Row {
+    /// `None` for the ideal (exact) run.
+    pub eps: Option<f64>,
+    /// max |x_tanh − x_ideal| over the grid (first state component).
+    pub max_err: f64,
+    /// Observed order in ε against the previous row.
+    pub order: Option<f64>,
+    pub rhs_evals: usize,
+    pub steps: usize,
+    pub rejected: usize,
+    pub events: usize,
+    pub wall_s: f64,
+    /// The run's error, if it stopped early.
+    pub failed: Option<String>,
+}
+
+/// The comparison: the ideal run, the regularized runs, the table.
+pub struct Comparison {
+    pub config: Config,
+    pub ideal: Run,
+    pub regularized: Vec<(f64, Run)>,
+    pub rows: Vec<Row>,
+}
+
+/// Run the comparison.
+pub fn compare(config: Config) -> Result<Comparison, Error> {
+    let run = |s: Switching| {
+        catalogue::run(config.entry, &config.params, config.method, config.t_end, &config.x0, &config.options(s))
+    };
+    let ideal = run(Switching::Exact)?;
+    if let Some(e) = &ideal.error {
+        return Err(e.clone());
+    }
+    let mut rows = vec![Row {
+        eps: None,
+        max_err: 0.0,
+        order: None,
+        rhs_evals: ideal.stats.rhs_evals,
+        steps: ideal.stats.steps,
+        rejected: ideal.stats.rejected,
+        events: ideal.stats.events,
+        wall_s: ideal.wall_s,
+        failed: None,
+    }];
+    let mut regularized = Vec::new();
+    let mut prev: Option<(f64, f64)> = None;
+    for &eps in &config.eps {
+        let r = run(Switching::Tanh(eps))?;
+        let n = r.t.len().min(ideal.t.len());
+        let max_err = (0..n).map(|i| (r.x[i][0] - ideal.x[i][0]).abs()).fold(0.0, f64::max);
+        let failed = r.error.as_ref().map(|e| e.to_string());
+        let order = match (prev, &failed) {
+            (Some((e0, err0)), None) if max_err > 0.0 && err0 > 0.0 => Some((err0 / max_err).ln() / (e0 / eps).ln()),
+            _ => None,
+        };
+        if failed.is_none() {
+            prev = Some((eps, max_err));
+        }
+        rows.push(Row {
+            eps: Some(eps),
+            max_err,
+            order,
+            rhs_evals: r.stats.rhs_evals,
+            steps: r.stats.steps,
+            rejected: r.stats.rejected,
+            events: r.stats.events,
+            wall_s: r.wall_s,
+            failed,
+        });
+        regularized.push((eps, r));
+    }
+    Ok(Comparison { config, ideal, regularized, rows })
+}
+
+impl Comparison {
+    /// The table as text.
+    pub fn table(&self) -> String {
+        let c = &self.config;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "model {}: ideal (exact, event-driven) vs tanh(v/eps) friction, method {}, rtol {:e}, atol {:e}, grid {} on [0, {}]",
+            c.entry.name,
+            c.method.name(),
+            c.rtol,
+            c.atol,
+            c.dt,
+            c.t_end
+        );
+        let _ = writeln!(
+            s,
+            "{:<10} {:>14} {:>8} {:>12} {:>10} {:>9} {:>7} {:>10}",
+            "eps", "max|dx|", "order", "rhs_evals", "steps", "rejected", "events", "wall_s"
+        );
+        for r in &self.rows {
+            let eps = r.eps.map_or("ideal".to_string(), |e| format!("{e:.0e}"));
+            let err = if r.eps.is_none() { "-".to_string() } else { format!("{:.3e}", r.max_err) };
+            let order = r.order.map_or("-".to_string(), |o| format!("{o:.2}"));
+            let _ = writeln!(
+                s,
+                "{eps:<10} {err:>14} {order:>8} {:>12} {:>10} {:>9} {:>7} {:>10.4}{}",
+                r.rhs_evals,
+                r.steps,
+                r.rejected,
+                r.events,
+                r.wall_s,
+                r.failed.as_ref().map(|f| format!("  FAILED: {f}")).unwrap_or_default()
+            );
+        }
+        let _ = writeln!(
+            s,
+            "stiff solver: not available yet (the regularized reference with an implicit method comes with the stiff-integrator work)"
+        );
+        s
+    }
+
+    /// Write the CSV traces, the event log, the table and the SVG plots
+    /// into `dir`; returns the files written.
+    pub fn write(&self, dir: &Path) -> Result<Vec<String>, Error> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::Output { message: format!("{}: {e}", dir.display()) })?;
+        let mut files = Vec::new();
+        let mut put = |name: String| {
+            files.push(dir.join(&name).display().to_string());
+            dir.join(name)
+        };
+        self.ideal.write_csv(&put("ideal.csv".into()))?;
+        self.ideal.write_events_csv(&put("ideal_events.csv".into()))?;
+        for (eps, r) in &self.regularized {
+            r.write_csv(&put(format!("tanh_eps{eps:.0e}.csv")))?;
+        }
+        // the table as CSV
+        let path = put("compare.csv".into());
+        let file =
+            std::fs::File::create(&path).map_err(|e| Error::Output { message: format!("{}: {e}", path.display()) })?;
+        let mut w = csv::Writer::from_writer(file);
+        w.write_record(["eps", "max_abs_dx", "order", "rhs_evals", "steps", "rejected", "events", "wall_s", "failed"])?;
+        for r in &self.rows {
+            w.write_record([
+                r.eps.map_or("ideal".into(), |e| e.to_string()),
+                r.max_err.to_string(),
+                r.order.map_or(String::new(), |o| o.to_string()),
+                r.rhs_evals.to_string(),
+                r.steps.to_string(),
+                r.rejected.to_string(),
+                r.events.to_string(),
+                r.wall_s.to_string(),
+                r.failed.clone().unwrap_or_default(),
+            ])?;
+        }
+        w.flush()?;
+
+        let names: Vec<String> = self.regularized.iter().map(|(e, _)| format!("tanh, eps = {e:.0e}")).collect();
+        let trace = |r: &Run, j: usize| r.t.iter().zip(&r.x).map(|(t, x)| (*t, x[j])).collect::<Vec<_>>();
+        let phase = |r: &Run| r.x.iter().map(|x| (x[0], x[1])).collect::<Vec<_>>();
+        let state0 = &self.ideal.names[0];
+        let mut traces = vec![Series { name: "ideal (exact)", points: trace(&self.ideal, 0), markers: false }];
+        let mut phases = vec![Series { name: "ideal (exact)", points: phase(&self.ideal), markers: false }];
+        for ((_, r), name) in self.regularized.iter().zip(&names) {
+            traces.push(Series { name, points: trace(r, 0), markers: false });
+            phases.push(Series { name, points: phase(r), markers: false });
+        }
+        let title = format!("{}: ideal vs regularized friction", self.config.entry.name);
+        line_plot(&put("traces.svg".into()), &title, "t", state0, &traces, false)?;
+        if self.ideal.names.len() >= 2 {
+            line_plot(
+                &put("phase.svg".into()),
+                &format!("{title}: phase portrait"),
+                state0,
+                &self.ideal.names[1],
+                &phases,
+                false,
+            )?;
+        }
+        let errs: Vec<(f64, f64)> =
+            self.rows.iter().filter(|r| r.failed.is_none()).filter_map(|r| r.eps.map(|e| (e, r.max_err))).collect();
+        if errs.len() >= 2 {
+            // a reference line of slope 1 through the smallest ε
+            let (e_min, err_min) =
+                errs.iter().copied().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
+            let reference: Vec<(f64, f64)> = errs.iter().map(|&(e, _)| (e, err_min * e / e_min)).collect();
+            line_plot(
+                &put("error.svg".into()),
+                &format!("{}: max |x_tanh - x_ideal| against eps", self.config.entry.name),
+                "eps",
+                "max |dx|",
+                &[
+                    Series { name: "max |dx| on the grid", points: errs, markers: true },
+                    Series { name: "slope 1", points: reference, markers: false },
+                ],
+                true,
+            )?;
+        }
+        Ok(files)
+    }
+}

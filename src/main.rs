@@ -1,0 +1,302 @@
+//! The `filippov` command line: the model catalogue, single runs, and the
+//! ideal-vs-regularized comparison (the main job).
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use filippov::catalogue::{self, CATALOGUE, Entry};
+use filippov::compare::{Config, compare};
+use filippov::plot::{Series, line_plot};
+use filippov::{Method, Options, Switching};
+
+#[derive(Parser)]
+#[command(name = "filippov", version, about = "Event-driven simulation of nonsmooth dynamical systems")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the built-in models, their parameters and states.
+    Models,
+    /// Simulate one model.
+    Simulate {
+        /// Model name (see `filippov models`).
+        model: String,
+        /// Set a parameter, NAME=VALUE (repeatable).
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Set an initial state component, STATE=VALUE (repeatable).
+        #[arg(long = "init", value_name = "STATE=VALUE")]
+        init: Vec<String>,
+        /// End time (default: the model's).
+        #[arg(long)]
+        t_end: Option<f64>,
+        /// Method: rk4, dp5, dop853.
+        #[arg(long, default_value = "dp5")]
+        method: String,
+        #[arg(long, default_value_t = 1e-8)]
+        rtol: f64,
+        #[arg(long, default_value_t = 1e-10)]
+        atol: f64,
+        /// Fixed step (RK4; for dp5/dop853 switches error control off).
+        #[arg(long)]
+        h: Option<f64>,
+        /// Output grid spacing (default: every accepted step and event).
+        #[arg(long)]
+        grid: Option<f64>,
+        /// Switching semantics: exact, naive or tanh:EPS.
+        #[arg(long, default_value = "exact")]
+        switching: String,
+        /// Trajectory CSV (`t,<states>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Event log CSV (`t,guard,kind,...`).
+        #[arg(long)]
+        events: Option<PathBuf>,
+        /// SVG plot of the states against time.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Print run statistics as one JSON object on stderr.
+        #[arg(long)]
+        stats: bool,
+    },
+    /// The main job: ideal vs regularized friction, side by side.
+    Compare {
+        /// Model name (default: the lesson's worked example).
+        #[arg(default_value = "lesson")]
+        model: String,
+        /// Comma-separated regularization widths.
+        #[arg(long, default_value = "2e-2,1e-3,1e-4,1e-5")]
+        eps: String,
+        /// Set a parameter, NAME=VALUE (repeatable).
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        set: Vec<String>,
+        /// Method for both runs: dp5 or dop853.
+        #[arg(long, default_value = "dp5")]
+        method: String,
+        #[arg(long, default_value_t = 1e-8)]
+        rtol: f64,
+        #[arg(long, default_value_t = 1e-10)]
+        atol: f64,
+        /// Where the CSV traces and SVG plots go.
+        #[arg(long, default_value = "out/compare")]
+        out_dir: PathBuf,
+    },
+}
+
+fn parse_value(s: &str, what: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| format!("{what}: '{s}' is not a number"))?;
+    if !v.is_finite() {
+        return Err(format!("{what}: '{s}' is not finite"));
+    }
+    Ok(v)
+}
+
+fn parse_assignments(items: &[String], what: &str) -> Result<BTreeMap<String, f64>, String> {
+    let mut out = BTreeMap::new();
+    for item in items {
+        let (name, value) = item.split_once('=').ok_or_else(|| format!("{what} '{item}' is not NAME=VALUE"))?;
+        out.insert(name.trim().to_string(), parse_value(value, &format!("{what} {name}"))?);
+    }
+    Ok(out)
+}
+
+fn model_entry(name: &str) -> Result<&'static Entry, String> {
+    catalogue::entry(name).ok_or_else(|| {
+        let names: Vec<&str> = CATALOGUE.iter().map(|e| e.name).collect();
+        format!("unknown model '{name}' (models: {})", names.join(", "))
+    })
+}
+
+fn parse_switching(s: &str) -> Result<Switching, String> {
+    match s {
+        "exact" => Ok(Switching::Exact),
+        "naive" => Ok(Switching::Naive),
+        _ => match s.strip_prefix("tanh:") {
+            Some(eps) => {
+                let e = parse_value(eps, "tanh width")?;
+                if e > 0.0 { Ok(Switching::Tanh(e)) } else { Err(format!("tanh width {e} must be positive")) }
+            }
+            None => Err(format!("unknown switching '{s}' (exact, naive or tanh:EPS)")),
+        },
+    }
+}
+
+fn positive(v: f64, what: &str) -> Result<f64, String> {
+    if v > 0.0 && v.is_finite() { Ok(v) } else { Err(format!("{what} = {v} must be positive and finite")) }
+}
+
+fn models() {
+    for e in CATALOGUE {
+        println!("{}: {}", e.name, e.doc);
+        println!("  states: {} (initial {:?}), t_end {}", e.states.join(", "), e.init, e.t_end);
+        for p in e.params {
+            let default = if p.default.is_nan() { "(see doc)".to_string() } else { p.default.to_string() };
+            println!("  {:<8} = {:<10} [{}] {}", p.name, default, p.unit, p.doc);
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn simulate(
+    model: &str,
+    set: &[String],
+    init: &[String],
+    t_end: Option<f64>,
+    method: &str,
+    rtol: f64,
+    atol: f64,
+    h: Option<f64>,
+    grid: Option<f64>,
+    switching: &str,
+    out: Option<PathBuf>,
+    events: Option<PathBuf>,
+    plot: Option<PathBuf>,
+    stats: bool,
+) -> Result<(), String> {
+    let entry = model_entry(model)?;
+    let params = catalogue::resolve(entry, &parse_assignments(set, "parameter")?)?;
+    let mut x0 = entry.init.to_vec();
+    for (name, v) in parse_assignments(init, "initial state")? {
+        let i =
+            entry.states.iter().position(|s| *s == name).ok_or_else(|| {
+                format!("model '{model}' has no state '{name}' (states: {})", entry.states.join(", "))
+            })?;
+        x0[i] = v;
+    }
+    let t_end = t_end.unwrap_or(entry.t_end);
+    if !(t_end > 0.0 && t_end.is_finite()) {
+        return Err(format!("t-end {t_end} must be after t0 = 0"));
+    }
+    let method: Method = method.parse()?;
+    let mut opts = Options::default()
+        .rtol(positive(rtol, "rtol")?)
+        .atol(positive(atol, "atol")?)
+        .switching(parse_switching(switching)?);
+    if let Some(h) = h {
+        opts = opts.fixed_step(positive(h, "h")?);
+    } else if method == Method::Rk4 {
+        return Err("rk4 needs a step size: --h H".into());
+    }
+    if let Some(dt) = grid {
+        opts = opts.uniform_grid(0.0, t_end, positive(dt, "grid")?);
+    }
+    let run = catalogue::run(entry, &params, method, t_end, &x0, &opts).map_err(|e| e.to_string())?;
+    if let Some(path) = &out {
+        run.write_csv(path).map_err(|e| e.to_string())?;
+    }
+    if let Some(path) = &events {
+        run.write_events_csv(path).map_err(|e| e.to_string())?;
+    }
+    if let Some(path) = &plot {
+        let series: Vec<Series> = run
+            .names
+            .iter()
+            .enumerate()
+            .map(|(j, name)| Series {
+                name,
+                points: run.t.iter().zip(&run.x).map(|(t, x)| (*t, x[j])).collect(),
+                markers: false,
+            })
+            .collect();
+        line_plot(path, &format!("{model} ({})", method.name()), "t", "state", &series, false)
+            .map_err(|e| e.to_string())?;
+    }
+    if stats {
+        let s = run.stats;
+        eprintln!(
+            "{{\"fevals\": {}, \"steps\": {}, \"rejected\": {}, \"events\": {}, \"event_evals\": {}, \"dense_evals\": {}, \"guard_evals\": {}, \"wall_s\": {}}}",
+            s.rhs_evals, s.steps, s.rejected, s.events, s.event_evals, s.dense_evals, s.guard_evals, run.wall_s
+        );
+    }
+    if out.is_none() {
+        if let (Some(t), Some(x)) = (run.t.last(), run.x.last()) {
+            println!(
+                "t = {t}: {}",
+                run.names.iter().zip(x).map(|(n, v)| format!("{n} = {v}")).collect::<Vec<_>>().join(", ")
+            );
+        }
+    }
+    match run.error {
+        Some(e) => Err(format!("{e} (trajectory up to the failure written)")),
+        None => Ok(()),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn compare_job(
+    model: &str,
+    eps: &str,
+    set: &[String],
+    method: &str,
+    rtol: f64,
+    atol: f64,
+    out_dir: PathBuf,
+) -> Result<(), String> {
+    let entry = model_entry(model)?;
+    let params = catalogue::resolve(entry, &parse_assignments(set, "parameter")?)?;
+    let mut cfg = Config::new(entry, params);
+    cfg.eps =
+        eps.split(',').map(|e| parse_value(e, "eps").and_then(|v| positive(v, "eps"))).collect::<Result<_, _>>()?;
+    if cfg.eps.is_empty() {
+        return Err("no eps given".into());
+    }
+    cfg.method = method.parse()?;
+    if cfg.method == Method::Rk4 {
+        return Err("compare needs an adaptive method (dp5 or dop853)".into());
+    }
+    cfg.rtol = positive(rtol, "rtol")?;
+    cfg.atol = positive(atol, "atol")?;
+    let c = compare(cfg).map_err(|e| e.to_string())?;
+    print!("{}", c.table());
+    let files = c.write(&out_dir).map_err(|e| e.to_string())?;
+    println!("wrote {}", files.join(", "));
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let result = match cli.command {
+        Command::Models => {
+            models();
+            Ok(())
+        }
+        Command::Simulate {
+            model,
+            set,
+            init,
+            t_end,
+            method,
+            rtol,
+            atol,
+            h,
+            grid,
+            switching,
+            out,
+            events,
+            plot,
+            stats,
+        } => simulate(&model, &set, &init, t_end, &method, rtol, atol, h, grid, &switching, out, events, plot, stats),
+        Command::Compare { model, eps, set, method, rtol, atol, out_dir } => {
+            compare_job(&model, &eps, &set, &method, rtol, atol, out_dir)
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
