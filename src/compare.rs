@@ -210,12 +210,15 @@ impl Comparison {
         let trace = |r: &Run, j: usize| r.t.iter().zip(&r.x).map(|(t, x)| (*t, x[j])).collect::<Vec<_>>();
         let phase = |r: &Run| r.x.iter().map(|x| (x[0], x[1])).collect::<Vec<_>>();
         let state0 = &self.ideal.names[0];
-        let mut traces = vec![Series { name: "ideal (exact)", points: trace(&self.ideal, 0), markers: false }];
-        let mut phases = vec![Series { name: "ideal (exact)", points: phase(&self.ideal), markers: false }];
+        let mut traces = Vec::new();
+        let mut phases = Vec::new();
         for ((_, r), name) in self.regularized.iter().zip(&names) {
             traces.push(Series { name, points: trace(r, 0), markers: false });
             phases.push(Series { name, points: phase(r), markers: false });
         }
+        // the ideal run last, drawn on top
+        traces.push(Series { name: "ideal (exact)", points: trace(&self.ideal, 0), markers: false });
+        phases.push(Series { name: "ideal (exact)", points: phase(&self.ideal), markers: false });
         let title = format!("{}: ideal vs regularized friction", self.config.entry.name);
         line_plot(&put("traces.svg".into()), &title, "t", state0, &traces, false)?;
         if self.ideal.names.len() >= 2 {

@@ -51,6 +51,9 @@ enum Command {
         /// Switching semantics: exact, naive or tanh:EPS.
         #[arg(long, default_value = "exact")]
         switching: String,
+        /// Largest number of steps.
+        #[arg(long, default_value_t = 1_000_000)]
+        max_steps: usize,
         /// Trajectory CSV (`t,<states>`).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -153,6 +156,7 @@ fn simulate(
     h: Option<f64>,
     grid: Option<f64>,
     switching: &str,
+    max_steps: usize,
     out: Option<PathBuf>,
     events: Option<PathBuf>,
     plot: Option<PathBuf>,
@@ -176,7 +180,8 @@ fn simulate(
     let mut opts = Options::default()
         .rtol(positive(rtol, "rtol")?)
         .atol(positive(atol, "atol")?)
-        .switching(parse_switching(switching)?);
+        .switching(parse_switching(switching)?)
+        .max_steps(max_steps);
     if let Some(h) = h {
         opts = opts.fixed_step(positive(h, "h")?);
     } else if method == Method::Rk4 {
@@ -261,10 +266,17 @@ fn compare_job(
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
-        Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
+        Err(e) if !e.use_stderr() => {
+            // --help, --version
             let _ = e.print();
-            return ExitCode::from(code);
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            // one line, like every other error
+            let text = e.render().to_string();
+            let first = text.lines().next().unwrap_or("invalid arguments").trim_start_matches("error: ");
+            eprintln!("error: {first} (see filippov --help)");
+            return ExitCode::from(2);
         }
     };
     let result = match cli.command {
@@ -283,11 +295,14 @@ fn main() -> ExitCode {
             h,
             grid,
             switching,
+            max_steps,
             out,
             events,
             plot,
             stats,
-        } => simulate(&model, &set, &init, t_end, &method, rtol, atol, h, grid, &switching, out, events, plot, stats),
+        } => simulate(
+            &model, &set, &init, t_end, &method, rtol, atol, h, grid, &switching, max_steps, out, events, plot, stats,
+        ),
         Command::Compare { model, eps, set, method, rtol, atol, out_dir } => {
             compare_job(&model, &eps, &set, &method, rtol, atol, out_dir)
         }
