@@ -54,7 +54,11 @@ pub use options::{Options, Repelling, Switching, Tolerance};
 pub use solution::{Incomplete, Solution, Stats};
 pub use solve::{SolveResult, solve};
 
-// The README's quickstart is compiled and run as a doctest.
+// The README's and the guide's examples are compiled and run as doctests.
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 struct ReadmeDoctests;
+
+#[cfg(doctest)]
+#[doc = include_str!("../docs/guide.md")]
+struct GuideDoctests;

@@ -2,6 +2,7 @@
 //! ideal-vs-regularized comparison (the main job).
 
 use std::collections::BTreeMap;
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -91,6 +92,13 @@ enum Command {
     },
 }
 
+/// Print to stdout, ignoring a closed pipe (`filippov models | head`).
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 fn parse_value(s: &str, what: &str) -> Result<f64, String> {
     let v: f64 = s.trim().parse().map_err(|_| format!("{what}: '{s}' is not a number"))?;
     if !v.is_finite() {
@@ -135,11 +143,11 @@ fn positive(v: f64, what: &str) -> Result<f64, String> {
 
 fn models() {
     for e in CATALOGUE {
-        println!("{}: {}", e.name, e.doc);
-        println!("  states: {} (initial {:?}), t_end {}", e.states.join(", "), e.init, e.t_end);
+        out!("{}: {}", e.name, e.doc);
+        out!("  states: {} (initial {:?}), t_end {}", e.states.join(", "), e.init, e.t_end);
         for p in e.params {
             let default = if p.default.is_nan() { "(see doc)".to_string() } else { p.default.to_string() };
-            println!("  {:<8} = {:<10} [{}] {}", p.name, default, p.unit, p.doc);
+            out!("  {:<8} = {:<10} [{}] {}", p.name, default, p.unit, p.doc);
         }
     }
 }
@@ -220,7 +228,7 @@ fn simulate(
     }
     if out.is_none() {
         if let (Some(t), Some(x)) = (run.t.last(), run.x.last()) {
-            println!(
+            out!(
                 "t = {t}: {}",
                 run.names.iter().zip(x).map(|(n, v)| format!("{n} = {v}")).collect::<Vec<_>>().join(", ")
             );
@@ -257,9 +265,9 @@ fn compare_job(
     cfg.rtol = positive(rtol, "rtol")?;
     cfg.atol = positive(atol, "atol")?;
     let c = compare(cfg).map_err(|e| e.to_string())?;
-    print!("{}", c.table());
+    let _ = write!(std::io::stdout(), "{}", c.table());
     let files = c.write(&out_dir).map_err(|e| e.to_string())?;
-    println!("wrote {}", files.join(", "));
+    out!("wrote {}", files.join(", "));
     Ok(())
 }
 
