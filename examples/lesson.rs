@@ -1,22 +1,42 @@
-//! The lesson's worked example: the cubic-stiffness, tanh-friction,
-//! saturated-input oscillator, simulated with the lesson's scipy settings
-//! (Dormand–Prince 5(4), rtol 1e-7, atol 1e-9, max_step 0.01) and with
-//! DOP853, written as the lesson's `t,x,xdot` CSV traces:
+//! The lesson's worked example, reproduced: the cubic-stiffness,
+//! Coulomb-friction, saturated-input oscillator as one model run three ways.
 //!
 //! ```text
 //! cargo run --release --example lesson -- [OUT_DIR]
 //! ```
 //!
-//! Writes `lesson_trace_nonlinear.csv` (the model) and
-//! `lesson_trace_linear.csv` (k3 = 0, Fc = 0, no saturation: the lesson's
-//! "linear-ish" comparison) into OUT_DIR (default `out/`).
+//! 1. The lesson's script: the tanh model (`Fc·tanh(v/vs)`, vs = 0.02) with
+//!    scipy's settings (DP5, rtol 1e-7, atol 1e-9, max_step 0.01), nonlinear
+//!    and "linear-ish" (k3 = 0, Fc = 0, no saturation), written as the
+//!    lesson's two CSV traces `t,x,xdot`. Here the tanh model *is* the ideal
+//!    model run with `Switching::Tanh(vs)`.
+//! 2. The same model with ideal friction, event-driven.
+//! 3. A variant where the saturation is active (a1 = 2: max |u| ≈ 1.87 >
+//!    umax = 1.5), showing the kink events at u = ±umax.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use filippov::problems::LessonTanh;
-use filippov::{Method, Options, solve};
-use nalgebra::SVector;
+use filippov::catalogue::LessonModel;
+use filippov::{EventKind, Method, Options, Solution, Switching, solve};
+use nalgebra::{Const, SVector};
+
+fn report(name: &str, r: &Result<Solution<Const<2>>, String>) {
+    match r {
+        Ok(s) => {
+            let (_, x) = s.last().expect("initial point");
+            println!(
+                "{name:<28} steps {:>6}  rejected {:>4}  fevals {:>7}  events {:>3}  x(20) = {:>11.8}",
+                s.stats.steps,
+                s.stats.rejected,
+                s.stats.rhs_evals,
+                s.events.len(),
+                x[0]
+            );
+        }
+        Err(e) => println!("{name:<28} failed: {e}"),
+    }
+}
 
 fn main() -> ExitCode {
     let out: PathBuf = std::env::args().nth(1).unwrap_or_else(|| "out".into()).into();
@@ -24,46 +44,46 @@ fn main() -> ExitCode {
         eprintln!("error: cannot create {}: {e}", out.display());
         return ExitCode::FAILURE;
     }
-    let nonlinear = LessonTanh::default();
-    let linear = LessonTanh { k3: 0.0, fc: 0.0, umax: 1e9, ..nonlinear };
-    let lesson_opts = Options::default().rtol(1e-7).atol(1e-9).max_step(0.01);
-    let x0 = SVector::from(LessonTanh::X0);
+    let nonlinear = LessonModel::lesson();
+    let linear = LessonModel { k3: 0.0, fc: 0.0, fs: 0.0, umax: 1e9, ..nonlinear };
+    let x0 = SVector::from([0.4, 0.0]);
+    let scipy = Options::default().rtol(1e-7).atol(1e-9).max_step(0.01);
+    let run = |m: LessonModel, o: &Options| solve(m, Method::Dopri5, (0.0, 20.0), x0, o).map_err(|e| e.to_string());
 
-    println!(
-        "{:<10} {:<7} {:>8} {:>8} {:>9} {:>12} {:>12}",
-        "model", "method", "steps", "rejected", "fevals", "x(20)", "xdot(20)"
-    );
-    for (name, model) in [("nonlinear", nonlinear), ("linear", linear)] {
-        for (method, opts) in
-            [(Method::Dopri5, lesson_opts.clone()), (Method::Dop853, Options::default().rtol(1e-10).atol(1e-12))]
-        {
-            let sol = match solve(model, method, (0.0, 20.0), x0, &opts) {
-                Ok(s) => s,
-                Err(e) => {
-                    eprintln!("error: {name}/{}: {e}", method.name());
-                    return ExitCode::FAILURE;
-                }
-            };
-            let (_, x_end) = sol.last().expect("a solution has its initial point");
-            let s = sol.stats;
-            println!(
-                "{name:<10} {:<7} {:>8} {:>8} {:>9} {:>12.8} {:>12.8}",
-                method.name(),
-                s.steps,
-                s.rejected,
-                s.rhs_evals,
-                x_end[0],
-                x_end[1]
-            );
-            if method == Method::Dopri5 {
-                let path = out.join(format!("lesson_trace_{name}.csv"));
-                if let Err(e) = sol.write_csv(&path) {
-                    eprintln!("error: {e}");
-                    return ExitCode::FAILURE;
-                }
-                println!("  wrote {} ({} rows)", path.display(), sol.len());
+    // 1. the lesson's script
+    for (name, m) in [("nonlinear", nonlinear), ("linear", linear)] {
+        let r = run(m, &scipy.clone().switching(Switching::Tanh(0.02)));
+        report(&format!("lesson tanh, {name}"), &r);
+        if let Ok(sol) = &r {
+            let path = out.join(format!("lesson_trace_{name}.csv"));
+            if let Err(e) = sol.write_csv(&path) {
+                eprintln!("error: {e}");
+                return ExitCode::FAILURE;
             }
+            println!("  wrote {}", path.display());
         }
+    }
+    // 2. ideal friction, event-driven, same settings
+    let ideal = run(nonlinear, &scipy);
+    report("ideal friction, exact", &ideal);
+    // 3. saturation active
+    let active = LessonModel { a1: 2.0, ..nonlinear };
+    let sat = run(active, &Options::default().rtol(1e-9).atol(1e-11));
+    report("saturation active (a1 = 2)", &sat);
+    if let Ok(s) = &sat {
+        let kinks: Vec<String> = s
+            .events
+            .iter()
+            .filter(|e| e.kind == EventKind::Kink)
+            .map(|e| format!("{:.4} ({})", e.t, s.guard_names[e.guard]))
+            .collect();
+        println!("  kink events at u = ±umax: {}", kinks.join(", "));
+        let path = out.join("lesson_saturation_events.csv");
+        if let Err(e) = s.write_events_csv(&path) {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+        println!("  wrote {}", path.display());
     }
     ExitCode::SUCCESS
 }

@@ -344,9 +344,11 @@ impl Model for LessonModel {
         } else {
             self.input(t)
         };
+        // the same expression as the lesson's script (and problems::LessonTanh)
+        let spring = self.k * x[0] + self.k3 * x[0] * x[0] * x[0];
         let friction = self.c * x[1] + coulomb_force(mode, 0, self.fc, self.fs);
         dx[0] = x[1];
-        dx[1] = (self.b * u - self.k * x[0] - self.k3 * x[0].powi(3) - friction) / self.m;
+        dx[1] = (self.b * u - spring - friction) / self.m;
     }
     fn guards(&self) -> Vec<Guard> {
         let slip = Guard::switching("slip").affine(vec![(1, 1.0)]);

@@ -397,9 +397,9 @@ where
                 }
             }
             event_evals += wrapper.model_evals() - before_evals;
-            // keep the multipliers resolved: at most ~0.25 of change per step
+            // keep the multipliers resolved: at most ~0.5 of change per step
             if exit.variation > 0.0 {
-                let h_cap = (tb - ta) * 0.25 / exit.variation;
+                let h_cap = (tb - ta) * 0.5 / exit.variation;
                 if h_cap < integ.proposed_step() {
                     integ.set_proposed_step(h_cap);
                 }
@@ -617,9 +617,12 @@ struct ExitScan {
     variation: f64,
 }
 
-/// Sample the multipliers at 9 points of the step, halving any interval over
-/// which one of them changes by more than 0.05 (down to 1/256 of the step),
-/// and return the first interval on which one leaves `[−1, 1]`.
+/// Sample the multipliers along the step: the midpoint first, then, where
+/// a midpoint departs from the straight line between its neighbours by more
+/// than 0.02 (the multiplier bends), both halves again, down to 1/64 of the
+/// step. A multiplier that is linear in time (a block stuck under a steadily
+/// growing spring force) costs one sample per step. Returns the first
+/// interval on which a multiplier leaves `[−1, 1]`.
 fn exit_along_step(
     ta: f64,
     tb: f64,
@@ -627,33 +630,38 @@ fn exit_along_step(
     end: &[f64],
     lam_at: &mut impl FnMut(f64, &mut Vec<f64>),
 ) -> ExitScan {
-    const COARSE: usize = 8;
-    const MAX_SAMPLES: usize = 256;
+    const BEND: f64 = 0.02;
+    const MAX_DEPTH: usize = 6;
     let k = end.len();
-    let mut pts: Vec<(f64, Vec<f64>)> = Vec::with_capacity(COARSE + 1);
     let start = if start.len() == k { start.to_vec() } else { end.to_vec() };
-    pts.push((ta, start));
-    for i in 1..COARSE {
-        let t = ta + (tb - ta) * i as f64 / COARSE as f64;
-        let mut l = Vec::new();
-        lam_at(t, &mut l);
-        pts.push((t, l));
-    }
-    pts.push((tb, end.to_vec()));
-    // refine where a multiplier moves fast
-    let mut i = 1;
-    while i < pts.len() {
-        let jump = (0..k).map(|a| (pts[i].1[a] - pts[i - 1].1[a]).abs()).fold(0.0, f64::max);
-        let width = pts[i].0 - pts[i - 1].0;
-        if jump > 0.05 && width > (tb - ta) / MAX_SAMPLES as f64 && pts.len() < MAX_SAMPLES {
-            let t = 0.5 * (pts[i].0 + pts[i - 1].0);
-            let mut l = Vec::new();
-            lam_at(t, &mut l);
-            pts.insert(i, (t, l));
+    let mut pts: Vec<(f64, Vec<f64>)> = vec![(ta, start)];
+    // Pushes the samples strictly inside (lo, hi), depth-first and left to
+    // right, so `pts` stays in time order.
+    fn refine(
+        lo: &(f64, Vec<f64>),
+        hi: &(f64, Vec<f64>),
+        depth: usize,
+        pts: &mut Vec<(f64, Vec<f64>)>,
+        lam_at: &mut impl FnMut(f64, &mut Vec<f64>),
+    ) {
+        let tm = 0.5 * (lo.0 + hi.0);
+        let mut lm = Vec::new();
+        lam_at(tm, &mut lm);
+        let bend =
+            lm.iter().zip(lo.1.iter().zip(&hi.1)).map(|(m, (l, h))| (m - 0.5 * (l + h)).abs()).fold(0.0, f64::max);
+        let mid = (tm, lm);
+        if bend > BEND && depth < MAX_DEPTH {
+            refine(lo, &mid, depth + 1, pts, lam_at);
+            pts.push(mid.clone());
+            refine(&mid, hi, depth + 1, pts, lam_at);
         } else {
-            i += 1;
+            pts.push(mid);
         }
     }
+    let hi = (tb, end.to_vec());
+    let lo = pts[0].clone();
+    refine(&lo, &hi, 0, &mut pts, lam_at);
+    pts.push(hi);
     let mut variation: f64 = 0.0;
     for a in 0..k {
         let (lo, hi) =
