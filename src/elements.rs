@@ -190,6 +190,32 @@ impl Relay {
     }
 }
 
+/// Relay with hysteresis as a block: one guard whose threshold moves with
+/// the relay's state, `u − off` while on (side `+`), `u − on` while off
+/// (side `−`). Its zero flips the state; the output `±M` jumps with the
+/// input signal, and the two thresholds differ, so nothing can slide there:
+/// the guard is a kink (restart and flip). At t0 the relay starts on if
+/// `u > off`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HysteresisRelayBlock {
+    pub on: f64,
+    pub off: f64,
+    pub m: f64,
+}
+
+impl HysteresisRelayBlock {
+    pub fn guards(&self, name: &str) -> Vec<Guard> {
+        vec![Guard::kink(name.to_string())]
+    }
+    /// Guard value for input `u` in the current state.
+    pub fn guard_value(&self, u: f64, mode: &Mode, base: usize) -> f64 {
+        if mode.side(base) > 0.0 { u - self.off } else { u - self.on }
+    }
+    pub fn eval(&self, mode: &Mode, base: usize) -> f64 {
+        self.m * mode.side(base)
+    }
+}
+
 /// Coulomb friction with stiction as a block: one set-valued switching
 /// surface on the relative velocity; `Fc·sgn` while slipping, `Fs·λ` while
 /// stuck.

@@ -1,0 +1,110 @@
+//! Models composed from element blocks, against closed forms.
+
+use filippov::elements::{DeadZone, HysteresisRelayBlock, Quantizer, Saturation};
+use filippov::{EventKind, Guard, Method, Mode, Model, Options, solve};
+use nalgebra::{Const, SVector};
+
+/// x' = −x − M·r(x): a relay with hysteresis in feedback (r switches on
+/// above `a`, off below `−a`). Limit cycle between ±a with period
+/// T = 2 ln((M + a)/(M − a)).
+struct HysteresisLoop {
+    relay: HysteresisRelayBlock,
+}
+
+impl Model for HysteresisLoop {
+    type N = Const<1>;
+    fn dim(&self) -> Const<1> {
+        Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
+        dx[0] = -x[0] - self.relay.eval(mode, 0);
+    }
+    fn guards(&self) -> Vec<Guard> {
+        self.relay.guards("relay")
+    }
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 1>, mode: &Mode) -> f64 {
+        self.relay.guard_value(x[0], mode, 0)
+    }
+}
+
+#[test]
+fn relay_with_hysteresis_has_the_closed_form_period() {
+    let (m, a) = (1.0, 0.4);
+    let model = HysteresisLoop { relay: HysteresisRelayBlock { on: a, off: -a, m } };
+    let sol =
+        solve(model, Method::Dop853, (0.0, 20.0), SVector::from([0.0]), &Options::default().rtol(1e-12).atol(1e-14))
+            .unwrap();
+    let t: Vec<f64> = sol.events.iter().map(|e| e.t).collect();
+    assert!(sol.events.iter().all(|e| e.kind == EventKind::Kink));
+    let half = ((m + a) / (m - a)).ln();
+    // starts on (x0 = 0 > off): decays from 0 to −a first
+    assert!((t[0] - ((m) / (m - a)).ln()).abs() < 1e-10, "{}", t[0]);
+    for w in t.windows(2) {
+        assert!((w[1] - w[0] - half).abs() < 1e-10, "half period {} vs {half}", w[1] - w[0]);
+    }
+    for e in &sol.events {
+        assert!((e.x[0].abs() - a).abs() < 1e-12);
+    }
+    assert!(t.len() > 10);
+}
+
+/// x' = sat(u) − dz(x) ... a first-order loop with a saturated sine input
+/// and a quantized read-out, checking that block outputs match the plain
+/// functions along the run.
+struct Blocks {
+    sat: Saturation,
+    dz: DeadZone,
+    q: Quantizer,
+}
+
+impl Model for Blocks {
+    type N = Const<1>;
+    fn dim(&self) -> Const<1> {
+        Const
+    }
+    fn rhs(&self, t: f64, x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
+        let u = self.sat.eval(2.0 * t.sin(), mode, 0);
+        dx[0] = u - self.dz.eval(x[0], mode, 2) - 0.1 * self.q.eval(mode, 4);
+    }
+    fn guards(&self) -> Vec<Guard> {
+        let mut g = self.sat.guards("sat");
+        g.extend(self.dz.guards("dz"));
+        g.extend(self.q.guards("q"));
+        g
+    }
+    fn guard(&self, i: usize, t: f64, x: &SVector<f64, 1>, _mode: &Mode) -> f64 {
+        match i {
+            0 | 1 => self.sat.guard_values(2.0 * t.sin())[i],
+            2 | 3 => self.dz.guard_values(x[0])[i - 2],
+            _ => self.q.guard_value(i - 4, x[0]),
+        }
+    }
+}
+
+#[test]
+fn composed_blocks_follow_the_plain_functions() {
+    use filippov::elements::{deadzone, quantize, sat};
+    let model =
+        Blocks { sat: Saturation { limit: 1.5 }, dz: DeadZone { d: 0.2 }, q: Quantizer { delta: 0.25, levels: 8 } };
+    let opts = Options::default().rtol(1e-10).atol(1e-12).dense_output(true);
+    let sol = solve(&model, Method::Dop853, (0.0, 12.0), SVector::from([0.0]), &opts).unwrap();
+    let kinds: std::collections::BTreeSet<_> = sol.events.iter().map(|e| sol.guard_names[e.guard].clone()).collect();
+    assert!(kinds.contains("sat_hi") && kinds.contains("sat_lo") && kinds.contains("dz_hi"), "{kinds:?}");
+    // the exact run against a fine fixed-step run of the plain-function model
+    let plain = |t: f64, x: f64| sat(2.0 * t.sin(), 1.5) - deadzone(x, 0.2) - 0.1 * quantize(x, 0.25);
+    let (mut t, mut x, h) = (0.0f64, 0.0f64, 1e-4);
+    let mut worst: f64 = 0.0;
+    while t < 12.0 - 1e-12 {
+        // RK4 on the plain model: nonsmooth, so only first order at switches
+        let k1 = plain(t, x);
+        let k2 = plain(t + h / 2.0, x + h / 2.0 * k1);
+        let k3 = plain(t + h / 2.0, x + h / 2.0 * k2);
+        let k4 = plain(t + h, x + h * k3);
+        x += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+        t += h;
+        worst = worst.max((sol.eval(t.min(12.0)).unwrap()[0] - x).abs());
+    }
+    println!("{} events; max deviation from the fixed-step plain model {worst:.2e}", sol.events.len());
+    // each switch costs the fixed-step run O(h) error: a few 1e-4 at most
+    assert!(worst < 1e-3, "{worst:e}");
+}
