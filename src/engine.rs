@@ -244,16 +244,7 @@ where
         return fail(e, sol);
     }
 
-    let mut next = 0;
-    match grid {
-        Some(g) => {
-            while next < g.len() && g[next] <= t0 {
-                sol.push(t0, x_start.clone());
-                next += 1;
-            }
-        }
-        None => sol.push(t0, x_start.clone()),
-    }
+    let mut next = record_start(&mut sol, grid, t0, &x_start);
 
     let cheap_dense = S::METHOD != Method::Dop853;
     // Step proposal after the first step in each mode seen so far, and the
@@ -695,16 +686,7 @@ where
         Ok(i) => i,
         Err(error) => return Err(Box::new(Incomplete { error, solution: sol })),
     };
-    let mut next = 0;
-    match grid {
-        Some(g) => {
-            while next < g.len() && g[next] <= t0 {
-                sol.push(t0, integ.x().clone());
-                next += 1;
-            }
-        }
-        None => sol.push(t0, integ.x().clone()),
-    }
+    let mut next = record_start(&mut sol, grid, t0, integ.x());
     while integ.t() < t_end {
         if let Err(error) = integ.step(t_end) {
             sol.stats = integ.stats();
@@ -739,6 +721,25 @@ fn widen(mut lo: f64, mut hi: f64, ta: f64, tb: f64, g: &impl Fn(f64) -> f64) ->
         }
     }
     (lo, hi)
+}
+
+/// Output at t0: every grid point at t0, or the initial point. Returns the
+/// index of the next grid point to fill.
+fn record_start<N: Dim>(sol: &mut Solution<N>, grid: Option<&[f64]>, t0: f64, x0: &State<N>) -> usize
+where
+    DefaultAllocator: Allocator<N>,
+{
+    let mut next = 0;
+    match grid {
+        Some(g) => {
+            while next < g.len() && g[next] <= t0 {
+                sol.push(t0, x0.clone());
+                next += 1;
+            }
+        }
+        None => sol.push(t0, x0.clone()),
+    }
+    next
 }
 
 /// Output of a step without events.
