@@ -225,7 +225,7 @@ impl Run {
 
 fn run_model<M: Model>(m: M, method: Method, t_end: f64, x0: &[f64], opts: &Options) -> Result<Run, Error>
 where
-    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<M::N>,
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<M::N> + nalgebra::allocator::Allocator<M::N, M::N>,
 {
     let n = m.dim().value();
     if x0.len() != n {

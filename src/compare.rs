@@ -24,11 +24,14 @@ pub struct Config {
     pub atol: f64,
     pub dt: f64,
     pub x0: Vec<f64>,
+    /// Also run the regularized model with the stiff method (Ros4).
+    pub stiff: bool,
 }
 
 impl Config {
     /// The defaults: ε = 2e-2, 1e-3, 1e-4, 1e-5; DP5 at rtol 1e-8, atol
-    /// 1e-10; grid 0.005 (the lesson's).
+    /// 1e-10, the regularized runs also with the stiff Ros4; grid 0.005 (the
+    /// lesson's).
     pub fn new(entry: &'static Entry, params: BTreeMap<&'static str, f64>) -> Self {
         Config {
             entry,
@@ -40,6 +43,7 @@ impl Config {
             atol: 1e-10,
             dt: 0.005,
             x0: entry.init.to_vec(),
+            stiff: true,
         }
     }
 
@@ -58,6 +62,8 @@ impl Config {
 pub struct Row {
     /// `None` for the ideal (exact) run.
     pub eps: Option<f64>,
+    /// The method of this run.
+    pub method: Method,
     /// max |x_tanh − x_ideal| over the grid (first state component).
     pub max_err: f64,
     /// Observed order in ε against the previous row.
@@ -81,15 +87,16 @@ pub struct Comparison {
 
 /// Run the comparison.
 pub fn compare(config: Config) -> Result<Comparison, Error> {
-    let run = |s: Switching| {
-        catalogue::run(config.entry, &config.params, config.method, config.t_end, &config.x0, &config.options(s))
+    let run_with = |m: Method, s: Switching| {
+        catalogue::run(config.entry, &config.params, m, config.t_end, &config.x0, &config.options(s))
     };
-    let ideal = run(Switching::Exact)?;
+    let ideal = run_with(config.method, Switching::Exact)?;
     if let Some(e) = &ideal.error {
         return Err(e.clone());
     }
     let mut rows = vec![Row {
         eps: None,
+        method: config.method,
         max_err: 0.0,
         order: None,
         rhs_evals: ideal.stats.rhs_evals,
@@ -100,31 +107,43 @@ pub fn compare(config: Config) -> Result<Comparison, Error> {
         failed: None,
     }];
     let mut regularized = Vec::new();
-    let mut prev: Option<(f64, f64)> = None;
-    for &eps in &config.eps {
-        let r = run(Switching::Tanh(eps))?;
-        let n = r.t.len().min(ideal.t.len());
-        let max_err = (0..n).map(|i| (r.x[i][0] - ideal.x[i][0]).abs()).fold(0.0, f64::max);
-        let failed = r.error.as_ref().map(|e| e.to_string());
-        let order = match (prev, &failed) {
-            (Some((e0, err0)), None) if max_err > 0.0 && err0 > 0.0 => Some((err0 / max_err).ln() / (e0 / eps).ln()),
-            _ => None,
-        };
-        if failed.is_none() {
-            prev = Some((eps, max_err));
+    let mut methods = vec![config.method];
+    if config.stiff && config.method != Method::Ros4 {
+        methods.push(Method::Ros4);
+    }
+    for &method in &methods {
+        let mut prev: Option<(f64, f64)> = None;
+        for &eps in &config.eps {
+            let r = run_with(method, Switching::Tanh(eps))?;
+            let n = r.t.len().min(ideal.t.len());
+            let max_err = (0..n).map(|i| (r.x[i][0] - ideal.x[i][0]).abs()).fold(0.0, f64::max);
+            let failed = r.error.as_ref().map(|e| e.to_string());
+            let order = match (prev, &failed) {
+                (Some((e0, err0)), None) if max_err > 0.0 && err0 > 0.0 => {
+                    Some((err0 / max_err).ln() / (e0 / eps).ln())
+                }
+                _ => None,
+            };
+            if failed.is_none() {
+                prev = Some((eps, max_err));
+            }
+            rows.push(Row {
+                eps: Some(eps),
+                method,
+                max_err,
+                order,
+                rhs_evals: r.stats.rhs_evals,
+                steps: r.stats.steps,
+                rejected: r.stats.rejected,
+                events: r.stats.events,
+                wall_s: r.wall_s,
+                failed,
+            });
+            // plots and traces: the main method's runs
+            if method == config.method {
+                regularized.push((eps, r));
+            }
         }
-        rows.push(Row {
-            eps: Some(eps),
-            max_err,
-            order,
-            rhs_evals: r.stats.rhs_evals,
-            steps: r.stats.steps,
-            rejected: r.stats.rejected,
-            events: r.stats.events,
-            wall_s: r.wall_s,
-            failed,
-        });
-        regularized.push((eps, r));
     }
     Ok(Comparison { config, ideal, regularized, rows })
 }
@@ -136,7 +155,7 @@ impl Comparison {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "model {}: ideal (exact, event-driven) vs tanh(v/eps) friction, method {}, rtol {:e}, atol {:e}, grid {} on [0, {}]",
+            "model {}: ideal (exact, event-driven, {}) vs tanh(v/eps) friction, rtol {:e}, atol {:e}, grid {} on [0, {}]",
             c.entry.name,
             c.method.name(),
             c.rtol,
@@ -146,8 +165,8 @@ impl Comparison {
         );
         let _ = writeln!(
             s,
-            "{:<10} {:>14} {:>8} {:>12} {:>10} {:>9} {:>7} {:>10}",
-            "eps", "max|dx|", "order", "rhs_evals", "steps", "rejected", "events", "wall_s"
+            "{:<10} {:<7} {:>14} {:>8} {:>12} {:>10} {:>9} {:>7} {:>10}",
+            "eps", "method", "max|dx|", "order", "rhs_evals", "steps", "rejected", "events", "wall_s"
         );
         for r in &self.rows {
             let eps = r.eps.map_or("ideal".to_string(), |e| format!("{e:.0e}"));
@@ -155,7 +174,8 @@ impl Comparison {
             let order = r.order.map_or("-".to_string(), |o| format!("{o:.2}"));
             let _ = writeln!(
                 s,
-                "{eps:<10} {err:>14} {order:>8} {:>12} {:>10} {:>9} {:>7} {:>10.4}{}",
+                "{eps:<10} {:<7} {err:>14} {order:>8} {:>12} {:>10} {:>9} {:>7} {:>10.4}{}",
+                r.method.name(),
                 r.rhs_evals,
                 r.steps,
                 r.rejected,
@@ -164,10 +184,6 @@ impl Comparison {
                 r.failed.as_ref().map(|f| format!("  FAILED: {f}")).unwrap_or_default()
             );
         }
-        let _ = writeln!(
-            s,
-            "stiff solver: not available yet (the regularized reference with an implicit method comes with the stiff-integrator work)"
-        );
         s
     }
 
@@ -190,10 +206,22 @@ impl Comparison {
         let file =
             std::fs::File::create(&path).map_err(|e| Error::Output { message: format!("{}: {e}", path.display()) })?;
         let mut w = csv::Writer::from_writer(file);
-        w.write_record(["eps", "max_abs_dx", "order", "rhs_evals", "steps", "rejected", "events", "wall_s", "failed"])?;
+        w.write_record([
+            "eps",
+            "method",
+            "max_abs_dx",
+            "order",
+            "rhs_evals",
+            "steps",
+            "rejected",
+            "events",
+            "wall_s",
+            "failed",
+        ])?;
         for r in &self.rows {
             w.write_record([
                 r.eps.map_or("ideal".into(), |e| e.to_string()),
+                r.method.name().to_string(),
                 r.max_err.to_string(),
                 r.order.map_or(String::new(), |o| o.to_string()),
                 r.rhs_evals.to_string(),

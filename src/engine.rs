@@ -227,6 +227,8 @@ where
             sol.stats.steps = s.steps;
             sol.stats.rejected = s.rejected;
             sol.stats.dense_evals = s.dense_evals;
+            sol.stats.jacobians = s.jacobians;
+            sol.stats.factorizations = s.factorizations;
             sol.stats.rhs_evals = wrapper.model_evals();
             sol.stats.event_evals = event_evals;
             sol.stats.guard_evals = guard_evals;

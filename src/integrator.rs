@@ -361,7 +361,8 @@ where
     }
     /// Counters so far.
     pub fn stats(&self) -> Stats {
-        self.stats
+        let (jacobians, factorizations) = self.scheme.linear_algebra();
+        Stats { jacobians, factorizations, ..self.stats }
     }
     /// The model.
     pub fn model(&self) -> &M {

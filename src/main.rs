@@ -79,7 +79,8 @@ enum Command {
         /// Set a parameter, NAME=VALUE (repeatable).
         #[arg(long = "set", value_name = "NAME=VALUE")]
         set: Vec<String>,
-        /// Method for both runs: dp5 or dop853.
+        /// Method for both runs: dp5, dop853 or ros4 (the regularized runs
+        /// are repeated with ros4 unless it is the method).
         #[arg(long, default_value = "dp5")]
         method: String,
         #[arg(long, default_value_t = 1e-8)]
@@ -260,7 +261,7 @@ fn compare_job(
     }
     cfg.method = method.parse()?;
     if cfg.method == Method::Rk4 {
-        return Err("compare needs an adaptive method (dp5 or dop853)".into());
+        return Err("compare needs an adaptive method (dp5, dop853 or ros4)".into());
     }
     cfg.rtol = positive(rtol, "rtol")?;
     cfg.atol = positive(atol, "atol")?;

@@ -317,3 +317,28 @@ impl Model for FrictionChain {
         x[2 * i + 1] - self.vb
     }
 }
+
+/// Robertson's chemical kinetics, the classic stiff test:
+/// `y1' = −0.04 y1 + 1e4 y2 y3`, `y2' = 0.04 y1 − 1e4 y2 y3 − 3e7 y2²`,
+/// `y3' = 3e7 y2²`, from (1, 0, 0). States `y1`, `y2`, `y3`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Robertson;
+
+impl Model for Robertson {
+    type N = Const<3>;
+    fn dim(&self) -> Const<3> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["y1".into(), "y2".into(), "y3".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, y: &SVector<f64, 3>, _mode: &Mode, dy: &mut SVector<f64, 3>) {
+        let r1 = 0.04 * y[0];
+        let r2 = 1e4 * y[1] * y[2];
+        let r3 = 3e7 * y[1] * y[1];
+        dy[0] = -r1 + r2;
+        dy[1] = r1 - r2 - r3;
+        dy[2] = r3;
+    }
+}

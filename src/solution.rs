@@ -32,6 +32,11 @@ pub struct Stats {
     pub event_evals: usize,
     /// Guard evaluations.
     pub guard_evals: usize,
+    /// Jacobian evaluations (implicit methods; each costs n + 1 RHS
+    /// evaluations by finite differences, included in `rhs_evals`).
+    pub jacobians: usize,
+    /// LU factorizations (implicit methods).
+    pub factorizations: usize,
 }
 
 /// The dense output of every accepted step, stored flat (no allocation per

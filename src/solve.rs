@@ -5,7 +5,7 @@ use nalgebra::{DefaultAllocator, allocator::Allocator};
 
 use crate::engine::run;
 use crate::error::Error;
-use crate::method::{Dop853, Dopri5, Method, Rk4};
+use crate::method::{Dop853, Dopri5, Method, Rk4, Ros4};
 use crate::model::{Model, State};
 use crate::options::Options;
 use crate::solution::{Incomplete, Solution};
@@ -33,12 +33,13 @@ pub fn solve<M: Model>(
     opts: &Options,
 ) -> SolveResult<M::N>
 where
-    DefaultAllocator: Allocator<M::N>,
+    DefaultAllocator: Allocator<M::N> + Allocator<M::N, M::N>,
 {
     match method {
         Method::Rk4 => run::<M, Rk4<M::N>>(model, t_span, x0, opts),
         Method::Dopri5 => run::<M, Dopri5<M::N>>(model, t_span, x0, opts),
         Method::Dop853 => run::<M, Dop853<M::N>>(model, t_span, x0, opts),
+        Method::Ros4 => run::<M, Ros4<M::N>>(model, t_span, x0, opts),
     }
 }
 

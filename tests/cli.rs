@@ -146,8 +146,8 @@ fn compare_prints_the_table_and_writes_its_files() {
     }
     // the regularized model converges to the ideal one at first order in ε
     let table = std::fs::read_to_string(dir.join("compare.csv")).unwrap();
-    let orders: Vec<f64> = table.lines().skip(1).filter_map(|l| l.split(',').nth(2)?.parse().ok()).collect();
-    assert_eq!(orders.len(), 2, "{table}");
+    let orders: Vec<f64> = table.lines().skip(1).filter_map(|l| l.split(',').nth(3)?.parse().ok()).collect();
+    assert_eq!(orders.len(), 4, "explicit and stiff rows: {table}");
     for o in orders {
         assert!(o > 0.7 && o < 1.3, "order {o} in {table}");
     }

@@ -16,7 +16,7 @@ use nalgebra::{DefaultAllocator, SVector, allocator::Allocator};
 /// Max-norm global error at t_end of a fixed-step run.
 fn fixed_step_error<M: Model>(model: &M, method: Method, h: f64, t_end: f64, x0: State<M::N>, exact: &[f64]) -> f64
 where
-    DefaultAllocator: Allocator<M::N>,
+    DefaultAllocator: Allocator<M::N> + Allocator<M::N, M::N>,
 {
     let opts = Options::default().fixed_step(h);
     let sol = solve(model, method, (0.0, t_end), x0, &opts).unwrap();

@@ -50,6 +50,8 @@ fn free_coulomb_oscillator_stops_by_the_kinetic_rule() {
     // one is the first with |k x| ≤ Fs = Fc = 0.4 → stop after 5 half-cycles.
     free_oscillator(0.4, 5, Method::Dop853);
     free_oscillator(0.4, 5, Method::Dopri5);
+    // the stiff method drives the event engine the same way
+    free_oscillator(0.4, 5, Method::Ros4);
 }
 
 #[test]

@@ -9,6 +9,7 @@
 pub mod dop853;
 pub mod dopri5;
 pub mod rk4;
+pub mod ros4;
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
@@ -18,6 +19,7 @@ use crate::model::{Mode, Model, State};
 pub use dop853::Dop853;
 pub use dopri5::Dopri5;
 pub use rk4::Rk4;
+pub use ros4::Ros4;
 
 /// The integration method of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -28,6 +30,9 @@ pub enum Method {
     Dopri5,
     /// Hairer's DOP853: 8th order, 5th and 3rd order error estimators, 7th-order dense output.
     Dop853,
+    /// L-stable 4-stage Rosenbrock method of order 4(3) for stiff problems
+    /// (finite-difference Jacobian, LU per step, cubic Hermite dense output).
+    Ros4,
 }
 
 impl Method {
@@ -37,6 +42,7 @@ impl Method {
             Method::Rk4 => "rk4",
             Method::Dopri5 => "dp5",
             Method::Dop853 => "dop853",
+            Method::Ros4 => "ros4",
         }
     }
 }
@@ -48,7 +54,8 @@ impl std::str::FromStr for Method {
             "rk4" => Ok(Method::Rk4),
             "dp5" | "dopri5" | "rk45" => Ok(Method::Dopri5),
             "dop853" => Ok(Method::Dop853),
-            other => Err(format!("unknown method '{other}' (expected rk4, dp5 or dop853)")),
+            "ros4" | "rosenbrock" => Ok(Method::Ros4),
+            other => Err(format!("unknown method '{other}' (expected rk4, dp5, dop853 or ros4)")),
         }
     }
 }
@@ -125,6 +132,11 @@ where
 
     /// After acceptance: the derivative at the new point into `f_new`.
     fn finish<M: Model<N = N>>(&mut self, f: &mut Field<'_, M>, t_new: f64, x_new: &State<N>, f_new: &mut State<N>);
+
+    /// Jacobian evaluations and LU factorizations so far (implicit methods).
+    fn linear_algebra(&self) -> (usize, usize) {
+        (0, 0)
+    }
 
     /// Build the dense output of the accepted step `[t, t + h]` (may cost
     /// RHS evaluations: DOP853 needs 3).

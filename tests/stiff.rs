@@ -1,0 +1,75 @@
+//! The Rosenbrock method: its order, a stiff reference problem, and the
+//! regularized friction model it exists for.
+
+mod common;
+
+use common::observed_orders;
+use filippov::catalogue::LessonModel;
+use filippov::problems::{ForcedOscillator, Robertson};
+use filippov::{Method, Options, Switching, solve};
+use nalgebra::SVector;
+
+#[test]
+fn ros4_is_fourth_order() {
+    let model = ForcedOscillator { omega0: 2.0, force: 1.0, omega: 0.7 };
+    let exact = model.exact(10.0, 0.5);
+    let h = [0.05, 0.025, 0.0125, 0.00625];
+    let err: Vec<f64> = h
+        .iter()
+        .map(|&h| {
+            let sol =
+                solve(model, Method::Ros4, (0.0, 10.0), SVector::from([0.5, 0.0]), &Options::default().fixed_step(h))
+                    .unwrap();
+            let (_, x) = sol.last().unwrap();
+            (x[0] - exact[0]).abs().max((x[1] - exact[1]).abs())
+        })
+        .collect();
+    let orders = observed_orders(&h, &err);
+    println!("ros4: err {err:?}, orders {orders:?}");
+    for o in orders {
+        assert!((o - 4.0).abs() < 0.3, "order {o}");
+    }
+}
+
+#[test]
+fn robertson_against_an_explicit_reference() {
+    // DOP853 at rtol 1e-10 is the reference (slow, but independent)
+    let t_end = 40.0;
+    let y0 = SVector::from([1.0, 0.0, 0.0]);
+    let reference =
+        solve(Robertson, Method::Dop853, (0.0, t_end), y0, &Options::default().rtol(1e-11).atol(1e-14)).unwrap();
+    let (_, r) = reference.last().unwrap();
+    let sol = solve(Robertson, Method::Ros4, (0.0, t_end), y0, &Options::default().rtol(1e-7).atol(1e-12)).unwrap();
+    let (_, y) = sol.last().unwrap();
+    println!("reference {r:?} ({} steps), ros4 {y:?}, {:?}", reference.stats.steps, sol.stats);
+    for i in 0..3 {
+        assert!((y[i] - r[i]).abs() <= 1e-5 * r[i].abs() + 1e-12, "component {i}: {} vs {}", y[i], r[i]);
+    }
+    // conservation y1 + y2 + y3 = 1 (the method is linear-invariant preserving)
+    assert!((y.sum() - 1.0).abs() < 1e-12);
+    // the point of a stiff method: far fewer evaluations than the explicit
+    // reference, whose steps are bounded by stability, not accuracy
+    assert!(
+        sol.stats.rhs_evals * 10 < reference.stats.rhs_evals,
+        "{} vs {}",
+        sol.stats.rhs_evals,
+        reference.stats.rhs_evals
+    );
+    assert!(sol.stats.jacobians > 0 && sol.stats.factorizations >= sol.stats.steps);
+}
+
+#[test]
+fn regularized_friction_is_cheap_with_the_stiff_method() {
+    // tanh(v/ε) with ε = 1e-5: explicit methods need steps ~ε·m/Fc
+    let model = LessonModel::lesson();
+    let opts = Options::default().rtol(1e-6).atol(1e-8).switching(Switching::Tanh(1e-5));
+    let x0 = SVector::from([0.4, 0.0]);
+    let explicit = solve(model, Method::Dopri5, (0.0, 20.0), x0, &opts).unwrap();
+    let stiff = solve(model, Method::Ros4, (0.0, 20.0), x0, &opts).unwrap();
+    println!("dp5 {:?}\nros4 {:?}", explicit.stats, stiff.stats);
+    let (_, a) = explicit.last().unwrap();
+    let (_, b) = stiff.last().unwrap();
+    assert!((a - b).amax() < 1e-3, "{a:?} vs {b:?}");
+    assert!(stiff.stats.rhs_evals * 10 < explicit.stats.rhs_evals);
+    assert!(stiff.stats.jacobians > 0);
+}
