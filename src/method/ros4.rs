@@ -83,8 +83,8 @@ where
     DefaultAllocator: Allocator<N> + Allocator<N, N>,
 {
     let n = a.nrows();
-    for k in 0..n {
-        b.swap_rows(k, piv[k]);
+    for (k, &p) in piv.iter().enumerate().take(n) {
+        b.swap_rows(k, p);
     }
     for i in 0..n {
         let mut v = b[i];
