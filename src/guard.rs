@@ -71,11 +71,24 @@ pub struct Guard {
     /// model reads [`Mode::is_sliding`](crate::Mode::is_sliding) and uses
     /// the sticking law while sliding.
     pub set_valued: bool,
+    /// The surface's multiplier enters only the state components of its
+    /// (affine) gradient: friction on its own block's velocity, say. When
+    /// every sliding surface is independent, the sliding field costs 2 model
+    /// evaluations however many surfaces slide (instead of k + 1 and a k×k
+    /// solve): what makes long chains of contacts linear in their length.
+    pub independent: bool,
 }
 
 impl Guard {
     fn new(name: impl Into<String>, kind: GuardKind) -> Self {
-        Guard { name: name.into(), kind, direction: Direction::Any, gradient: None, set_valued: false }
+        Guard {
+            name: name.into(),
+            kind,
+            direction: Direction::Any,
+            gradient: None,
+            set_valued: false,
+            independent: false,
+        }
     }
 
     /// A switching surface (discontinuous field).
@@ -113,6 +126,13 @@ impl Guard {
     /// Mark the surface as carrying a set-valued (sticking) law.
     pub fn set_valued(mut self) -> Self {
         self.set_valued = true;
+        self
+    }
+
+    /// Declare that the surface's multiplier only enters the state
+    /// components of its affine gradient (see [`Guard::independent`]).
+    pub fn independent(mut self) -> Self {
+        self.independent = true;
         self
     }
 }

@@ -308,7 +308,8 @@ impl Model for FrictionChain {
     fn guards(&self) -> Vec<Guard> {
         (0..self.n)
             .map(|i| {
-                let g = Guard::switching(format!("slip{i}")).affine(vec![(2 * i + 1, 1.0)]);
+                // friction i acts on block i only: its multiplier is independent
+                let g = Guard::switching(format!("slip{i}")).affine(vec![(2 * i + 1, 1.0)]).independent();
                 if self.fs > self.fc { g.set_valued() } else { g }
             })
             .collect()

@@ -156,6 +156,40 @@ where
         for a in 0..k {
             s.r0[a] = self.rate(s.sliding[a], t, x, &s.base, &s.mode, &mut s.tmp);
         }
+        let independent = s.sliding.iter().all(|&j| self.guards[j].independent && self.guards[j].gradient.is_some());
+        if independent {
+            // all multipliers at +1 at once: each only moves its own
+            // components, so one evaluation gives every diagonal rate
+            for &j in &s.sliding {
+                s.mode.set_sgn(j, 1.0);
+            }
+            if s.sides.is_empty() {
+                s.sides.push(s.base.clone());
+            }
+            self.eval_model(t, x, &s.mode, &mut s.sides[0]);
+            dx.copy_from(&s.base);
+            s.last_lambda.clear();
+            let mut ok = true;
+            for a in 0..k {
+                let j = s.sliding[a];
+                let r1 = self.rate(j, t, x, &s.sides[0], &s.mode, &mut s.tmp);
+                let d = r1 - s.r0[a];
+                ok &= d != 0.0 && d.is_finite();
+                let alpha = -s.r0[a] / d;
+                if let Some(grad) = &self.guards[j].gradient {
+                    for &(c, _) in grad {
+                        dx[c] = s.base[c] + alpha * (s.sides[0][c] - s.base[c]);
+                    }
+                }
+                s.last_lambda.push(2.0 * alpha - 1.0);
+            }
+            s.last_t = t;
+            s.last_x.copy_from(x);
+            if !ok {
+                dx.fill(f64::NAN);
+            }
+            return ok;
+        }
         for b in 0..k {
             let j = s.sliding[b];
             s.mode.set_sgn(j, 1.0);

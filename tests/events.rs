@@ -105,21 +105,47 @@ fn double_crossing_inside_one_step_is_found_twice() {
     }
 }
 
+/// The chain with the general (dense) multiplier solve: same model, guards
+/// not declared independent.
+struct Dense(FrictionChain);
+
+impl Model for Dense {
+    type N = nalgebra::Dyn;
+    fn dim(&self) -> nalgebra::Dyn {
+        self.0.dim()
+    }
+    fn rhs(&self, t: f64, x: &DVector<f64>, m: &Mode, dx: &mut DVector<f64>) {
+        self.0.rhs(t, x, m, dx)
+    }
+    fn guards(&self) -> Vec<Guard> {
+        self.0.guards().into_iter().map(|g| Guard { independent: false, ..g }).collect()
+    }
+    fn guard(&self, i: usize, t: f64, x: &DVector<f64>, m: &Mode) -> f64 {
+        self.0.guard(i, t, x, m)
+    }
+}
+
 #[test]
 fn two_contacts_stick_and_slip_at_the_same_instant() {
     // Two identical blocks, same start: the coupling spring stays unstressed
     // and each block follows the one-block belt cycle; both surfaces stick
-    // and release together (codimension 2).
+    // and release together (codimension 2). Checked with the diagonal
+    // (independent) and the general k×k multiplier solve.
     let chain = FrictionChain { n: 2, m: 1.0, k: 1.0, kc: 3.0, fc: 0.5, fs: 1.0, vb: 0.2 };
     let x0 = DVector::from_vec(vec![0.0, 0.2, 0.0, 0.2]);
-    let sol = solve(chain, Method::Dop853, (0.0, 30.0), x0, &tight()).unwrap();
+    let fast = solve(chain, Method::Dop853, (0.0, 30.0), x0.clone(), &tight()).unwrap();
+    let dense = solve(Dense(chain), Method::Dop853, (0.0, 30.0), x0, &tight()).unwrap();
+    assert!(dense.stats.rhs_evals > fast.stats.rhs_evals, "the general solve costs k + 1 evaluations");
+    for sol in [fast, dense] {
+        check_codim2_cycle(&sol);
+    }
+}
+
+fn check_codim2_cycle(sol: &filippov::Solution<nalgebra::Dyn>) {
     let pi = std::f64::consts::PI;
     let t_slip = 2.0 * (pi - (0.5f64 / 0.2).atan());
     let t_stick = 2.0 * 0.5 / 0.2;
     let period = t_slip + t_stick;
-    for e in &sol.events {
-        println!("t={:.12} guard {} {:?} {} -> {}", e.t, e.guard, e.kind, e.mode_before, e.mode_after);
-    }
     // events come in simultaneous pairs, one per block
     let ev: Vec<_> = sol.events.iter().filter(|e| e.t > 0.0).collect();
     assert!(ev.len() >= 8);
