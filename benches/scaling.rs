@@ -1,0 +1,56 @@
+//! A chain of N blocks on a belt (springs to the wall and between
+//! neighbours, stick–slip friction on each), N = 1, 10, 100, 1000: cost per
+//! simulated second and per event against N.
+//!
+//! ```text
+//! cargo bench --bench scaling
+//! ```
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use filippov::problems::FrictionChain;
+use filippov::{Method, Options, Stats, solve};
+use nalgebra::DVector;
+
+const T_END: f64 = 20.0;
+
+fn chain(n: usize) -> (FrictionChain, DVector<f64>) {
+    let model = FrictionChain { n, m: 1.0, k: 1.0, kc: 0.5, fc: 0.5, fs: 1.0, vb: 0.2 };
+    // stuck on the belt, staggered positions so that the blocks break loose
+    // at different times
+    let mut x0 = DVector::zeros(2 * n);
+    for i in 0..n {
+        x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
+        x0[2 * i + 1] = 0.2;
+    }
+    (model, x0)
+}
+
+fn run(n: usize) -> (Stats, usize) {
+    let (model, x0) = chain(n);
+    let sol = solve(model, Method::Dopri5, (0.0, T_END), x0, &Options::default().rtol(1e-8).atol(1e-10)).unwrap();
+    (sol.stats, sol.events.len())
+}
+
+fn scaling(c: &mut Criterion) {
+    let mut g = c.benchmark_group("scaling");
+    g.sample_size(10).warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(3));
+    for n in [1usize, 10, 100, 1000] {
+        let (s, events) = run(n);
+        println!(
+            "N = {n}: {events} events, {} steps ({} rejected), {} RHS evaluations ({} on events), {:.1} events per block per simulated second",
+            s.steps,
+            s.rejected,
+            s.rhs_evals,
+            s.event_evals,
+            events as f64 / (n as f64 * T_END)
+        );
+        g.bench_with_input(BenchmarkId::new("chain", n), &n, |b, &n| b.iter(|| black_box(run(n))));
+    }
+    g.finish();
+}
+
+criterion_group!(benches, scaling);
+criterion_main!(benches);
