@@ -12,7 +12,7 @@
 //! same model code runs exact (mode frozen inside each step), regularized or
 //! naive: the semantics is a choice of the run, not of the model.
 
-use nalgebra::{DefaultAllocator, Dim, OVector, allocator::Allocator};
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, allocator::Allocator};
 
 use crate::guard::Guard;
 
@@ -182,6 +182,17 @@ where
         let _ = (i, t, x, mode);
         f64::NAN
     }
+
+    /// The Jacobian `∂f/∂x` at `(t, x)` in the given (frozen) mode, for the
+    /// stiff method. Return `false` (the default) and the solver uses
+    /// forward differences instead.
+    fn jacobian(&self, t: f64, x: &State<Self::N>, mode: &Mode, jac: &mut OMatrix<f64, Self::N, Self::N>) -> bool
+    where
+        DefaultAllocator: Allocator<Self::N, Self::N>,
+    {
+        let _ = (t, x, mode, jac);
+        false
+    }
 }
 
 /// Every model behind a reference is a model (lets the caller keep ownership).
@@ -204,5 +215,11 @@ where
     }
     fn guard(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
         (**self).guard(i, t, x, mode)
+    }
+    fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
+    where
+        DefaultAllocator: Allocator<M::N, M::N>,
+    {
+        (**self).jacobian(t, x, mode, jac)
     }
 }

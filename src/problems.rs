@@ -342,4 +342,32 @@ impl Model for Robertson {
         dy[1] = r1 - r2 - r3;
         dy[2] = r3;
     }
+    fn jacobian(&self, _t: f64, y: &SVector<f64, 3>, _mode: &Mode, j: &mut nalgebra::SMatrix<f64, 3, 3>) -> bool {
+        *j = nalgebra::SMatrix::<f64, 3, 3>::new(
+            -0.04,
+            1e4 * y[2],
+            1e4 * y[1],
+            0.04,
+            -1e4 * y[2] - 6e7 * y[1],
+            -1e4 * y[1],
+            0.0,
+            6e7 * y[1],
+            0.0,
+        );
+        true
+    }
+}
+
+/// Robertson with the Jacobian left to finite differences (for comparison).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobertsonFd;
+
+impl Model for RobertsonFd {
+    type N = Const<3>;
+    fn dim(&self) -> Const<3> {
+        Const
+    }
+    fn rhs(&self, t: f64, y: &SVector<f64, 3>, mode: &Mode, dy: &mut SVector<f64, 3>) {
+        Robertson.rhs(t, y, mode, dy)
+    }
 }

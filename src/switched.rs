@@ -285,6 +285,15 @@ where
         self.model.state_names()
     }
 
+    fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut nalgebra::OMatrix<f64, M::N, M::N>) -> bool
+    where
+        DefaultAllocator: Allocator<M::N, M::N>,
+    {
+        // the model's Jacobian is that of its frozen-mode field: valid for an
+        // exact run off the sliding surfaces; elsewhere finite differences
+        self.semantics == Switching::Exact && !mode.any_sliding() && self.model.jacobian(t, x, mode, jac)
+    }
+
     fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         match self.semantics {
             Switching::Exact => {

@@ -5,7 +5,7 @@ mod common;
 
 use common::observed_orders;
 use filippov::catalogue::LessonModel;
-use filippov::problems::{ForcedOscillator, Robertson};
+use filippov::problems::{ForcedOscillator, Robertson, RobertsonFd};
 use filippov::{Method, Options, Switching, solve};
 use nalgebra::SVector;
 
@@ -56,6 +56,20 @@ fn robertson_against_an_explicit_reference() {
         reference.stats.rhs_evals
     );
     assert!(sol.stats.jacobians > 0 && sol.stats.factorizations >= sol.stats.steps);
+}
+
+#[test]
+fn a_model_jacobian_replaces_finite_differences() {
+    let y0 = SVector::from([1.0, 0.0, 0.0]);
+    let opts = Options::default().rtol(1e-7).atol(1e-12);
+    let exact_j = solve(Robertson, Method::Ros4, (0.0, 40.0), y0, &opts).unwrap();
+    let fd_j = solve(RobertsonFd, Method::Ros4, (0.0, 40.0), y0, &opts).unwrap();
+    let (_, a) = exact_j.last().unwrap();
+    let (_, b) = fd_j.last().unwrap();
+    println!("analytic {:?}\nfd {:?}", exact_j.stats, fd_j.stats);
+    assert!((a - b).amax() < 1e-7);
+    // n = 3 fewer evaluations per Jacobian
+    assert!(exact_j.stats.rhs_evals + 3 * exact_j.stats.jacobians <= fd_j.stats.rhs_evals + 3 * 20);
 }
 
 #[test]

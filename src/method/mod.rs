@@ -82,6 +82,16 @@ where
     }
 }
 
+impl<M: Model> Field<'_, M>
+where
+    DefaultAllocator: Allocator<M::N> + Allocator<M::N, M::N>,
+{
+    /// The model's own Jacobian, if it has one.
+    pub(crate) fn jacobian(&mut self, t: f64, x: &State<M::N>, jac: &mut nalgebra::OMatrix<f64, M::N, M::N>) -> bool {
+        self.model.jacobian(t, x, self.mode, jac)
+    }
+}
+
 /// Error scale per component (opaque: built by the integrator from the options): `atol_i + rtol_i·max(|x_i|, |x_new_i|)` as in
 /// Hairer's codes.
 pub struct Tolerances {

@@ -4,9 +4,9 @@
 //! regularized (stiff) reference: `tanh(v/ε)` friction has a Jacobian of
 //! about −Fc/(m ε) at v = 0.
 //!
-//! Each step: the Jacobian `J` by forward differences (n RHS evaluations,
-//! reused when a rejected step is retried from the same point) and `∂f/∂t`
-//! (1 evaluation), one LU of `G = I/(hγ) − J`, three stage evaluations
+//! Each step: the Jacobian `J` from the model (`Model::jacobian`) or by
+//! forward differences (n RHS evaluations), reused when a rejected step is
+//! retried from the same point, and `∂f/∂t` (1 evaluation), one LU of `G = I/(hγ) − J`, three stage evaluations
 //! (the fourth reuses the third), and `f(t + h, x_new)` after acceptance
 //! (the next step's first stage). Dense output: cubic Hermite from the end
 //! values and derivatives (third order).
@@ -134,8 +134,9 @@ where
         }
         self.jacobians += 1;
         let n = x.len();
+        let analytic = f.jacobian(t, x, &mut self.jac);
         self.y.copy_from(x);
-        for j in 0..n {
+        for j in (0..n).filter(|_| !analytic) {
             let delta = (f64::EPSILON * x[j].abs().max(1e-5)).sqrt();
             self.y[j] = x[j] + delta;
             f.eval(t, &self.y, &mut self.fy);
