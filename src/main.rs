@@ -36,7 +36,7 @@ enum Command {
         /// End time (default: the model's).
         #[arg(long)]
         t_end: Option<f64>,
-        /// Method: rk4, dp5, dop853.
+        /// Method: rk4, dp5, dop853, ros4 (stiff).
         #[arg(long, default_value = "dp5")]
         method: String,
         #[arg(long, default_value_t = 1e-8)]
