@@ -14,7 +14,7 @@ use crate::guard::Guard;
 use crate::method::Method;
 use crate::model::{Mode, Model, State};
 use crate::options::Options;
-use crate::problems::{CoulombOscillator, SlidingModeController, coulomb_force};
+use crate::problems::{CoulombOscillator, SlidingModeController, coulomb_force, lesson_acceleration};
 use crate::solution::{Solution, Stats};
 use crate::solve::solve;
 
@@ -344,11 +344,9 @@ impl Model for LessonModel {
         } else {
             self.input(t)
         };
-        // the same expression as the lesson's script (and problems::LessonTanh)
-        let spring = self.k * x[0] + self.k3 * x[0] * x[0] * x[0];
-        let friction = self.c * x[1] + coulomb_force(mode, 0, self.fc, self.fs);
+        let coulomb = coulomb_force(mode, 0, self.fc, self.fs);
         dx[0] = x[1];
-        dx[1] = (self.b * u - spring - friction) / self.m;
+        dx[1] = lesson_acceleration(self.m, self.c, self.k, self.k3, self.b * u, x[0], x[1], coulomb);
     }
     fn guards(&self) -> Vec<Guard> {
         let slip = Guard::switching("slip").affine(vec![(1, 1.0)]);

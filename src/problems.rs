@@ -168,13 +168,22 @@ impl Model for LessonTanh {
     }
     #[inline]
     fn rhs(&self, t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
-        let (pos, vel) = (x[0], x[1]);
         let u = self.input(t).clamp(-self.umax, self.umax);
-        let spring = self.k * pos + self.k3 * pos * pos * pos;
-        let friction = self.c * vel + self.fc * (vel / self.vs).tanh();
-        dx[0] = vel;
-        dx[1] = (self.b * u - spring - friction) / self.m;
+        let coulomb = self.fc * (x[1] / self.vs).tanh();
+        dx[0] = x[1];
+        dx[1] = lesson_acceleration(self.m, self.c, self.k, self.k3, self.b * u, x[0], x[1], coulomb);
     }
+}
+
+/// The lesson's `x''`: `(b u − (k x + k3 x³) − (c v + coulomb)) / m`, one
+/// expression shared by the tanh model and the ideal model so that the
+/// ideal model run with `tanh(v/vs)` is the lesson's model to the last bit.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn lesson_acceleration(m: f64, c: f64, k: f64, k3: f64, force: f64, x: f64, v: f64, coulomb: f64) -> f64 {
+    let spring = k * x + k3 * x * x * x;
+    let friction = c * v + coulomb;
+    (force - spring - friction) / m
 }
 
 /// Coulomb friction law seen from a model: kinetic `Fc` while slipping

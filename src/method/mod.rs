@@ -198,7 +198,30 @@ where
     }
 }
 
-/// Hermite-type leading coefficients shared by all three methods:
+/// The cubic Hermite interpolant of a step from its end values and
+/// derivatives (third order): the dense output of RK4 and Ros4.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn hermite_dense<N: Dim>(
+    out: &mut DenseStep<N>,
+    t: f64,
+    h: f64,
+    x: &State<N>,
+    x_new: &State<N>,
+    f0: &State<N>,
+    f_new: &State<N>,
+) where
+    DefaultAllocator: Allocator<N>,
+{
+    out.t0 = t;
+    out.h = h;
+    out.len = 4;
+    hermite_head(out, x, x_new, f0, h);
+    for i in 0..x.len() {
+        out.r[3][i] = out.r[1][i] - h * f_new[i] - out.r[2][i];
+    }
+}
+
+/// Hermite-type leading coefficients shared by all methods:
 /// `r0 = x`, `r1 = Δ`, `r2 = h·f0 − Δ` (Hairer's `bspl`).
 pub(crate) fn hermite_head<N: Dim>(out: &mut DenseStep<N>, x: &State<N>, x_new: &State<N>, f0: &State<N>, h: f64)
 where

@@ -5,7 +5,7 @@
 
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
-use super::{Field, Method, Scheme, Tolerances, combine, hermite_head};
+use super::{Field, Method, Scheme, Tolerances, combine, hermite_dense};
 use crate::dense::DenseStep;
 use crate::model::{Model, State};
 
@@ -69,12 +69,6 @@ where
         f_new: &State<N>,
         out: &mut DenseStep<N>,
     ) {
-        out.t0 = t;
-        out.h = h;
-        out.len = 4;
-        hermite_head(out, x, x_new, f0, h);
-        for i in 0..x.len() {
-            out.r[3][i] = out.r[1][i] - h * f_new[i] - out.r[2][i];
-        }
+        hermite_dense(out, t, h, x, x_new, f0, f_new);
     }
 }

@@ -16,7 +16,7 @@
 
 use nalgebra::{DefaultAllocator, Dim, OMatrix, U1, allocator::Allocator};
 
-use super::{Field, Method, Scheme, Tolerances, hermite_head};
+use super::{Field, Method, Scheme, Tolerances, hermite_dense};
 use crate::dense::DenseStep;
 use crate::model::{Model, State};
 
@@ -277,13 +277,7 @@ where
         f_new: &State<N>,
         out: &mut DenseStep<N>,
     ) {
-        out.t0 = t;
-        out.h = h;
-        out.len = 4;
-        hermite_head(out, x, x_new, f0, h);
-        for i in 0..x.len() {
-            out.r[3][i] = out.r[1][i] - h * f_new[i] - out.r[2][i];
-        }
+        hermite_dense(out, t, h, x, x_new, f0, f_new);
     }
 
     fn linear_algebra(&self) -> (usize, usize) {
