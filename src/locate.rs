@@ -99,8 +99,25 @@ impl GuardPoly {
     }
 }
 
+/// Pascal's triangle up to degree 8, built at compile time.
+const BINOMIAL: [[f64; MAX_COEFFS + 1]; MAX_COEFFS + 1] = {
+    let mut t = [[0.0; MAX_COEFFS + 1]; MAX_COEFFS + 1];
+    let mut n = 0;
+    while n <= MAX_COEFFS {
+        t[n][0] = 1.0;
+        let mut k = 1;
+        while k <= n {
+            t[n][k] = t[n - 1][k - 1] + if k < n { t[n - 1][k] } else { 0.0 };
+            k += 1;
+        }
+        n += 1;
+    }
+    t
+};
+
+#[inline]
 fn binomial(n: usize, k: usize) -> f64 {
-    (0..k).fold(1.0, |acc, i| acc * (n - i) as f64 / (i + 1) as f64)
+    BINOMIAL[n][k]
 }
 
 /// Sign changes of a coefficient sequence, zeros skipped.

@@ -238,6 +238,51 @@ where
     }
 }
 
+impl<M: Model> Switched<'_, M>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    /// The RHS on a sliding surface, or under the tanh and naive semantics.
+    #[inline(never)]
+    fn rhs_switched(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        match self.semantics {
+            Switching::Exact => {
+                self.sliding_field(t, x, mode, dx);
+            }
+            Switching::Naive | Switching::Tanh(_) => {
+                let mut s = self.scratch.borrow_mut();
+                s.mode.copy_from(mode);
+                for (i, g) in self.guards.iter().enumerate() {
+                    let h = || self.model.guard(i, t, x, mode);
+                    let v = match (g.kind, self.semantics) {
+                        (GuardKind::Switching, Switching::Tanh(eps)) => (h() / eps).tanh(),
+                        (GuardKind::Switching, _) => {
+                            let h = h();
+                            if h > 0.0 {
+                                1.0
+                            } else if h < 0.0 {
+                                -1.0
+                            } else {
+                                0.0
+                            }
+                        }
+                        (GuardKind::Kink, _) => {
+                            if h() < 0.0 {
+                                -1.0
+                            } else {
+                                1.0
+                            }
+                        }
+                        (GuardKind::Terminal | GuardKind::Observer, _) => mode.sgn(i),
+                    };
+                    s.mode.set_sgn(i, v);
+                }
+                self.eval_model(t, x, &s.mode, dx);
+            }
+        }
+    }
+}
+
 /// Gaussian elimination with partial pivoting on a small dense system
 /// (`a` row-major k×k, `b` overwritten with the solution). False if singular.
 fn solve_in_place(k: usize, a: &mut [f64], b: &mut [f64]) -> bool {
@@ -294,48 +339,13 @@ where
         self.semantics == Switching::Exact && !mode.any_sliding() && self.model.jacobian(t, x, mode, jac)
     }
 
+    #[inline]
     fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
-        match self.semantics {
-            Switching::Exact => {
-                if mode.any_sliding() {
-                    self.sliding_field(t, x, mode, dx);
-                } else {
-                    self.eval_model(t, x, mode, dx);
-                }
-            }
-            Switching::Naive | Switching::Tanh(_) => {
-                let mut s = self.scratch.borrow_mut();
-                s.mode.copy_from(mode);
-                for (i, g) in self.guards.iter().enumerate() {
-                    let v = match g.kind {
-                        GuardKind::Switching => {
-                            let h = self.model.guard(i, t, x, mode);
-                            match self.semantics {
-                                Switching::Tanh(eps) => (h / eps).tanh(),
-                                _ => {
-                                    if h > 0.0 {
-                                        1.0
-                                    } else if h < 0.0 {
-                                        -1.0
-                                    } else {
-                                        0.0
-                                    }
-                                }
-                            }
-                        }
-                        GuardKind::Kink => {
-                            if self.model.guard(i, t, x, mode) < 0.0 {
-                                -1.0
-                            } else {
-                                1.0
-                            }
-                        }
-                        GuardKind::Terminal | GuardKind::Observer => mode.sgn(i),
-                    };
-                    s.mode.set_sgn(i, v);
-                }
-                self.eval_model(t, x, &s.mode, dx);
-            }
+        // the hot path (exact, nothing sliding) stays small enough to inline
+        if self.semantics == Switching::Exact && !mode.any_sliding() {
+            self.eval_model(t, x, mode, dx);
+        } else {
+            self.rhs_switched(t, x, mode, dx);
         }
     }
 }
