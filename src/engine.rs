@@ -416,7 +416,7 @@ where
         let first = found[0];
         let tie = first.after + 4.0 * f64::EPSILON * first.after.abs().max(1.0);
         let group: Vec<Found> = found.iter().copied().filter(|f| f.before <= tie).collect();
-        let graze_only =
+        let lone_switching =
             group.len() == 1 && guards[first.guard].kind == GuardKind::Switching && first.reason == Reason::Zero;
 
         integ.ensure_dense();
@@ -463,7 +463,7 @@ where
                 (GuardKind::Switching, Reason::Zero) => {
                     let from = st.mode.sgn(i);
                     let (regular, fields) = two_sided(&wrapper, i, te, &x_event, &st.mode, &mut scratch, Some(from));
-                    if graze_only {
+                    if lone_switching {
                         side_fields = Some((i, fields));
                     }
                     let outcome = if regular == Outcome::Slide || gk.set_valued { Outcome::Slide } else { regular };
@@ -479,7 +479,7 @@ where
                         }
                         Outcome::Graze => {
                             logged.push((i, EventKind::Graze));
-                            graze_restart = graze_only;
+                            graze_restart = lone_switching;
                         }
                         Outcome::Repel => match opts.repelling {
                             Repelling::Error => {
@@ -488,7 +488,7 @@ where
                             }
                             Repelling::StayOnSide => {
                                 logged.push((i, EventKind::Graze));
-                                graze_restart = graze_only;
+                                graze_restart = lone_switching;
                             }
                         },
                     }
