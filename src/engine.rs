@@ -401,7 +401,7 @@ where
 
         if found.is_empty() {
             record_step(&mut sol, &mut integ, grid, &mut next, tb);
-            if let Err(e) = refresh_start(&wrapper, &mut st, tb, &integ.x().clone(), &mut guard_evals) {
+            if let Err(e) = refresh_start(&wrapper, &mut st, tb, integ.x(), &mut guard_evals) {
                 finish(&mut sol, &integ, event_evals, guard_evals);
                 return fail(e, sol);
             }

@@ -380,3 +380,164 @@ impl Model for RobertsonFd {
         Robertson.rhs(t, y, mode, dy)
     }
 }
+
+/// The lesson's worked example with ideal (set-valued) Coulomb friction and
+/// event-driven saturation: guard 0 `slip = x'` (switching), guards 1 and 2
+/// the saturation limits `u(t) = ±umax` (kinks). Run with
+/// `Switching::Tanh(vs)` it is exactly the lesson's tanh model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LessonModel {
+    pub m: f64,
+    pub c: f64,
+    pub k: f64,
+    pub k3: f64,
+    pub fc: f64,
+    pub fs: f64,
+    pub b: f64,
+    pub umax: f64,
+    pub a1: f64,
+    pub a3: f64,
+}
+
+impl LessonModel {
+    /// The lesson's parameters (`Fs = Fc`).
+    pub fn lesson() -> Self {
+        LessonModel { m: 1.0, c: 0.4, k: 4.0, k3: 8.0, fc: 0.8, fs: 0.8, b: 1.0, umax: 1.5, a1: 1.2, a3: 0.3 }
+    }
+
+    #[inline]
+    pub fn input(&self, t: f64) -> f64 {
+        self.a1 * t.sin() + self.a3 * (3.0 * t).sin()
+    }
+}
+
+impl Model for LessonModel {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        // the saturation branch comes from the kink guards' sides
+        let u = if mode.side(1) > 0.0 {
+            self.umax
+        } else if mode.side(2) < 0.0 {
+            -self.umax
+        } else {
+            self.input(t)
+        };
+        let coulomb = coulomb_force(mode, 0, self.fc, self.fs);
+        dx[0] = x[1];
+        dx[1] = lesson_acceleration(self.m, self.c, self.k, self.k3, self.b * u, x[0], x[1], coulomb);
+    }
+    fn guards(&self) -> Vec<Guard> {
+        let slip = Guard::switching("slip").affine(vec![(1, 1.0)]);
+        vec![if self.fs > self.fc { slip.set_valued() } else { slip }, Guard::kink("sat_hi"), Guard::kink("sat_lo")]
+    }
+    #[inline]
+    fn guard(&self, i: usize, t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        match i {
+            0 => x[1],
+            1 => self.input(t) - self.umax,
+            _ => self.input(t) + self.umax,
+        }
+    }
+}
+
+/// Block on a belt with Stribeck friction `Fs/(1 + δ|γ|)`, `γ = x' − vb`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StribeckBelt {
+    pub m: f64,
+    pub k: f64,
+    pub vb: f64,
+    pub fs: f64,
+    pub delta: f64,
+}
+
+impl Model for StribeckBelt {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        let gamma = x[1] - self.vb;
+        // stuck: any force up to Fs; slipping: the Stribeck curve
+        let friction = if mode.is_sliding(0) {
+            self.fs * mode.sgn(0)
+        } else {
+            mode.sgn(0) * self.fs / (1.0 + self.delta * gamma.abs())
+        };
+        dx[0] = x[1];
+        dx[1] = (-self.k * x[0] - friction) / self.m;
+    }
+    fn guards(&self) -> Vec<Guard> {
+        vec![Guard::switching("slip").affine(vec![(1, 1.0)])]
+    }
+    #[inline]
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        x[1] - self.vb
+    }
+}
+
+/// The relay feedback system of Johansson, Rantzer & Åström.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RelayFeedback {
+    pub xi: f64,
+    pub omega: f64,
+    pub sigma: f64,
+}
+
+impl Model for RelayFeedback {
+    type N = Const<3>;
+    fn dim(&self) -> Const<3> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x1".into(), "x2".into(), "x3".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 3>, mode: &Mode, dx: &mut SVector<f64, 3>) {
+        let (z, w) = (self.xi, self.omega);
+        let u = mode.sgn(0);
+        dx[0] = -(2.0 * z * w + 1.0) * x[0] + x[1] - u;
+        dx[1] = -(2.0 * z * w + w * w) * x[0] + x[2] + 2.0 * self.sigma * u;
+        dx[2] = -w * w * x[0] - u;
+    }
+    fn guards(&self) -> Vec<Guard> {
+        vec![Guard::switching("x1").affine(vec![(0, 1.0)])]
+    }
+    #[inline]
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 3>, _mode: &Mode) -> f64 {
+        x[0]
+    }
+}
+
+/// Damped pendulum.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pendulum {
+    pub g: f64,
+    pub l: f64,
+    pub d: f64,
+}
+
+impl Model for Pendulum {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["theta".into(), "omega".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -self.d * x[1] - self.g / self.l * x[0].sin();
+    }
+}

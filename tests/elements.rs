@@ -105,6 +105,8 @@ fn composed_blocks_follow_the_plain_functions() {
         worst = worst.max((sol.eval(t.min(12.0)).unwrap()[0] - x).abs());
     }
     println!("{} events; max deviation from the fixed-step plain model {worst:.2e}", sol.events.len());
-    // each switch costs the fixed-step run O(h) error: a few 1e-4 at most
-    assert!(worst < 1e-3, "{worst:e}");
+    // The fixed-step run is only first order at the discontinuities: each
+    // quantizer switch (a jump of 0.1·0.25 in the field) costs it up to
+    // h·0.025 = 2.5e-6, over ~40 switches ≤ 1e-4; kinks cost less.
+    assert!(worst < 2e-4, "{worst:e}");
 }

@@ -68,8 +68,11 @@ fn a_model_jacobian_replaces_finite_differences() {
     let (_, b) = fd_j.last().unwrap();
     println!("analytic {:?}\nfd {:?}", exact_j.stats, fd_j.stats);
     assert!((a - b).amax() < 1e-7);
-    // n = 3 fewer evaluations per Jacobian
-    assert!(exact_j.stats.rhs_evals + 3 * exact_j.stats.jacobians <= fd_j.stats.rhs_evals + 3 * 20);
+    // finite differences cost n = 3 evaluations per Jacobian; the analytic
+    // run saves nearly all of them (step counts differ by a few)
+    let saved = fd_j.stats.rhs_evals as f64 - exact_j.stats.rhs_evals as f64;
+    let expected = 3.0 * exact_j.stats.jacobians as f64;
+    assert!((saved - expected).abs() < 0.05 * expected, "saved {saved}, expected ~{expected}");
 }
 
 #[test]
