@@ -17,3 +17,79 @@ pub fn log_log_slope(x: &[f64], y: &[f64]) -> f64 {
     let sxx: f64 = lx.iter().map(|a| (a - mx) * (a - mx)).sum();
     sxy / sxx
 }
+
+use filippov::{Guard, Mode, Model};
+use nalgebra::{Const, SVector};
+
+/// Right-hand side of a closure model.
+pub type Rhs<const D: usize> = Box<dyn Fn(f64, &SVector<f64, D>, &Mode, &mut SVector<f64, D>) + Send + Sync>;
+/// Guard function of a closure model: `(i, t, x, mode) -> h_i`.
+pub type GuardFn<const D: usize> = Box<dyn Fn(usize, f64, &SVector<f64, D>, &Mode) -> f64 + Send + Sync>;
+
+/// A model written as closures, so that a reproduction is a few lines:
+/// `Closure::new(|t, x, m, dx| ..).guards(vec![..], |i, t, x, m| ..)`.
+pub struct Closure<const D: usize> {
+    pub rhs: Rhs<D>,
+    pub guards: Vec<Guard>,
+    pub guard: GuardFn<D>,
+}
+
+impl<const D: usize> Closure<D> {
+    pub fn new(rhs: impl Fn(f64, &SVector<f64, D>, &Mode, &mut SVector<f64, D>) + Send + Sync + 'static) -> Self {
+        Closure { rhs: Box::new(rhs), guards: Vec::new(), guard: Box::new(|_, _, _, _| f64::NAN) }
+    }
+
+    pub fn with_guards(
+        mut self,
+        guards: Vec<Guard>,
+        guard: impl Fn(usize, f64, &SVector<f64, D>, &Mode) -> f64 + Send + Sync + 'static,
+    ) -> Self {
+        self.guards = guards;
+        self.guard = Box::new(guard);
+        self
+    }
+}
+
+impl<const D: usize> Model for Closure<D> {
+    type N = Const<D>;
+    fn dim(&self) -> Const<D> {
+        Const
+    }
+    fn rhs(&self, t: f64, x: &SVector<f64, D>, mode: &Mode, dx: &mut SVector<f64, D>) {
+        (self.rhs)(t, x, mode, dx)
+    }
+    fn guards(&self) -> Vec<Guard> {
+        self.guards.clone()
+    }
+    fn guard(&self, i: usize, t: f64, x: &SVector<f64, D>, mode: &Mode) -> f64 {
+        (self.guard)(i, t, x, mode)
+    }
+}
+
+/// The adaptive methods every guarantee is tested with.
+pub const METHODS: [filippov::Method; 3] = [filippov::Method::Dopri5, filippov::Method::Dop853, filippov::Method::Ros4];
+
+/// Distance in units in the last place between two finite doubles of the same sign.
+pub fn ulps(a: f64, b: f64) -> u64 {
+    let (ia, ib) = (a.to_bits() as i64, b.to_bits() as i64);
+    (ia - ib).unsigned_abs()
+}
+
+/// `per_method! { name, ... }`: for each `fn name(method: Method)`, a module
+/// `name` with one test per adaptive method (`dopri5`, `dop853`, `ros4`),
+/// so a report shows which method fails.
+#[macro_export]
+macro_rules! per_method {
+    ($($name:ident),* $(,)?) => {
+        $(
+            mod $name {
+                #[test]
+                fn dopri5() { super::$name(filippov::Method::Dopri5) }
+                #[test]
+                fn dop853() { super::$name(filippov::Method::Dop853) }
+                #[test]
+                fn ros4() { super::$name(filippov::Method::Ros4) }
+            }
+        )*
+    };
+}
