@@ -452,14 +452,22 @@ proptest! {
     /// dip smaller than the method's error is not in the computed solution).
     #[test]
     fn affine_polynomial_guard_no_root_missed(
-        r1 in 0.05f64..0.9,
         log_delta in -6.0f64..-1.3,
-        r3 in 0.05f64..0.95,
+        r3_left in any::<bool>(),
+        a in 0.0f64..1.0,
+        b in 0.0f64..1.0,
     ) {
-        trace(&(&r1, &log_delta, &r3));
+        trace(&(&log_delta, &r3_left, &a, &b));
         let delta = 10f64.powf(log_delta);
+        // r3 on one side of the pair, ≥ 0.3 from it, all in [0.05, 0.95]
+        let (r1, r3) = if r3_left {
+            let r3 = 0.05 + a * 0.55;
+            (r3 + 0.3 + b * (0.95 - delta - r3 - 0.3), r3)
+        } else {
+            let r3 = 0.4 + a * 0.55;
+            (0.05 + b * (r3 - 0.3 - delta - 0.05), r3)
+        };
         let r2 = r1 + delta;
-        prop_assume!(r2 <= 0.95 && (r3 - r1).abs() >= 0.3 && (r3 - r2).abs() >= 0.3);
         let roots = [r1, r2, r3];
         let a = cubic(roots);
         let model = Closure::<3>::new(move |t, x, _m, dx| {
@@ -486,6 +494,59 @@ proptest! {
             for (g, r) in got.iter().zip(sorted) {
                 let tol = 1e-12 + e_y / dp(r).abs();
                 prop_assert_eq!(g.2, EventKind::Observer);
+                prop_assert!((g.0 - r).abs() <= tol, "{:?}: root {} found at {} (tol {:e})", method, r, g.0, tol);
+            }
+        }
+    }
+
+    /// Property 2a' (affine-declared, large steps): the same cubic as the
+    /// only state, y' = p'(t), at a random rtol in [1e-12, 1e-3] (atol =
+    /// rtol·1e-2): Dopri5 and Dop853 reproduce a cubic exactly at any
+    /// tolerance, so their steps grow as large as the controller allows and
+    /// the pair (and often all three roots) falls inside one step, the
+    /// scipy #9228 situation. Same documented separation and time tolerance
+    /// (E_y = 1e3·eps). Ros4's y has a truncation error bounded by
+    /// 1e3·(rtol·max|y| + atol): it runs only where the dip exceeds 10× that.
+    #[test]
+    fn affine_polynomial_guard_no_root_missed_with_large_steps(
+        log_delta in -6.0f64..-1.3,
+        r3_left in any::<bool>(),
+        a in 0.0f64..1.0,
+        b in 0.0f64..1.0,
+        log_rtol in -12.0f64..-3.0,
+    ) {
+        trace(&(&log_delta, &r3_left, &a, &b, &log_rtol));
+        let delta = 10f64.powf(log_delta);
+        let (r1, r3) = if r3_left {
+            let r3 = 0.05 + a * 0.55;
+            (r3 + 0.3 + b * (0.95 - delta - r3 - 0.3), r3)
+        } else {
+            let r3 = 0.4 + a * 0.55;
+            (0.05 + b * (r3 - 0.3 - delta - 0.05), r3)
+        };
+        let roots = [r1, r1 + delta, r3];
+        let c = cubic(roots);
+        let model = Closure::<1>::new(move |t, _x, _m, dx| dx[0] = c[1] + t * (2.0 * c[2] + t * 3.0 * c[3]))
+            .with_guards(vec![Guard::observer("y").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+        let mut sorted = roots;
+        sorted.sort_by(f64::total_cmp);
+        let dp = |t: f64| c[1] + t * (2.0 * c[2] + t * 3.0 * c[3]);
+        let rtol = 10f64.powf(log_rtol);
+        let opts = Options::default().rtol(rtol).atol(rtol * 1e-2);
+        for method in METHODS {
+            let e_y = if method == Method::Ros4 { 1e3 * (rtol + rtol * 1e-2) } else { 1e3 * f64::EPSILON };
+            if delta * delta / 4.0 * 0.3 < 10.0 * e_y {
+                continue;
+            }
+            let r = solve(&model, method, (0.0, 1.0), SVector::from([c[0]]), &opts);
+            let sol = match r {
+                Ok(s) => s,
+                Err(inc) => return Err(TestCaseError::fail(format!("{method:?}: {}", inc.error))),
+            };
+            let got = evs(&sol.events);
+            prop_assert_eq!(got.len(), 3, "{:?} rtol {:e}: roots {:?}, got {:?} ({} steps)", method, rtol, sorted, got, sol.stats.steps);
+            for (g, r) in got.iter().zip(sorted) {
+                let tol = 1e-12 + e_y / dp(r).abs();
                 prop_assert!((g.0 - r).abs() <= tol, "{:?}: root {} found at {} (tol {:e})", method, r, g.0, tol);
             }
         }
