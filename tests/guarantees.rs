@@ -419,6 +419,25 @@ fn time_dependent_guard_declared_affine_is_invalid(method: Method) {
     }
 }
 
+/// A non-linear guard declared affine with the right gradient at t0:
+/// h = x³ + x − 2 declared `affine([(0, 1)])`, x' = 1 from x0 = 0. ∂h/∂x = 1
+/// at x0, so a check of the declaration at t0 may pass; the affine
+/// extrapolation c·x + d with d = h(x0) = −2 puts the zero at x = 2, where
+/// the true guard is 8 (the true zero is x = 1, t = 1). The issue: check |h|
+/// at every located event; a mismatch is a typed error naming the guard.
+fn nonlinear_guard_declared_affine_is_caught(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
+        .with_guards(vec![Guard::observer("cubic").affine(vec![(0, 1.0)])], |_, _, x, _| x[0].powi(3) + x[0] - 2.0);
+    let r = solve(&model, method, (0.0, 3.0), v1(0.0), &issue_opts());
+    match r {
+        Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
+        Err(inc) => {
+            println!("{method:?}: {}", inc.error);
+            assert!(matches!(inc.error, Error::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+        }
+    }
+}
+
 /// A false `independent()`: guard x0 declared independent (multiplier
 /// enters only component 0), but the field `x0' = −sgn, x1' = +sgn` puts it
 /// into component 1 too. The issue: a mismatch is a typed error naming the
@@ -479,21 +498,34 @@ fn out_of_range_mode_index_is_a_typed_error_not_a_panic(method: Method) {
 /// (6σ). A restart that always takes the far end of a 4-ulp bracket (the
 /// defect) costs ~N·2|v|·(2 ulp)/A ≈ 1e6·3.2e-9 = 3e-3: outside the bound.
 /// Bias check: the energy increments between events, ΔE_k, must not be a
-/// constant: |Σ ΔE_k| ≤ 6·√N·rms(ΔE_k) (a biased walk has |Σ| ≈ N·mean).
+/// constant: |Σ ΔE_k| ≤ 6·√N·rms(ΔE_k) + N·4 eps·E (a biased walk has
+/// |Σ| ≈ N·mean; a bias at the rounding level of E is not the defect).
 fn bang_bang_energy_has_no_drift_over_1e6_events(method: Method) {
+    bang_bang_drift(method, 1e-8, 0.0, 283.0);
+}
+
+/// The issue's second figure: amplitude 1 at t ~ 1e6 (off by 1.5e-4 at
+/// t = 1e6 today). The problem is autonomous, so the last tenth [9e5, 1e6]
+/// carries the same float resolution at a tenth of the cost: half period
+/// 2√2 = 2.83, N = 3.5e4 crossings; |v| = √2, ulp(1e6) = 1.2e-10: per event
+/// 4δ/|v| = 3.3e-10, bound 6√N·3.3e-10 ≈ 3.7e-7 (a 2-ulp bias would cost
+/// N·3.3e-10 ≈ 1.2e-5).
+fn bang_bang_energy_has_no_drift_at_amplitude_1_to_t_1e6(method: Method) {
+    bang_bang_drift(method, 1.0, 9e5, 1e6);
+}
+
+fn bang_bang_drift(method: Method, a: f64, t0: f64, t_end: f64) {
     let model = Closure::<2>::new(|_t, x, m, dx| {
         dx[0] = x[1];
         dx[1] = -m.sgn(0);
     })
     .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
-    let a = 1e-8;
-    let t_end = 283.0;
     let half = 2.0 * (2.0 * a as f64).sqrt();
-    let n_exact = ((t_end - half / 2.0) / half).floor() as usize + 1; // zeros at half/2 + k·half
+    let n_exact = ((t_end - t0 - half / 2.0) / half).floor() as usize + 1; // zeros at t0 + half/2 + k·half
     let opts = Options::default().rtol(1e-12).atol(1e-14).max_steps(usize::MAX).max_events(10_000_000);
     {
         let start = Instant::now();
-        let r = solve(&model, method, (0.0, t_end), SVector::from([a, 0.0]), &opts);
+        let r = solve(&model, method, (t0, t_end), SVector::from([a, 0.0]), &opts);
         let sol = match r {
             Ok(s) => s,
             Err(inc) => panic!("{method:?}: {} after {} events", inc.error, inc.solution.events.len()),
@@ -517,7 +549,10 @@ fn bang_bang_energy_has_no_drift_over_1e6_events(method: Method) {
         let v = (2.0 * a as f64).sqrt();
         let bound = 6.0 * (n as f64).sqrt() * 4.0 * delta / v;
         assert!(rel_end.abs() < bound && rel_max < bound, "{method:?}: energy error {rel_end:.3e} / {rel_max:.3e} > {bound:.3e}");
-        assert!(sum.abs() <= 6.0 * (inc.len() as f64).sqrt() * rms + 4.0 * f64::EPSILON * a, "{method:?}: biased energy walk");
+        // a bias at the rounding level of E (4 eps per event) is allowed:
+        // 1e6·4 eps = 9e-10 relative, against the defect's 1e-3
+        let allowance = n as f64 * 4.0 * f64::EPSILON * a;
+        assert!(sum.abs() <= 6.0 * (inc.len() as f64).sqrt() * rms + allowance, "{method:?}: biased energy walk");
         // the count follows (a drifting energy changes the period ∝ √E)
         assert!(n.abs_diff(n_exact) <= 1, "{method:?}: {n} events, exact {n_exact}");
     }
@@ -721,6 +756,8 @@ per_method! {
     false_independent_declaration_is_invalid,
     out_of_range_mode_index_is_a_typed_error_not_a_panic,
     bang_bang_energy_has_no_drift_over_1e6_events,
+    bang_bang_energy_has_no_drift_at_amplitude_1_to_t_1e6,
+    nonlinear_guard_declared_affine_is_caught,
     restart_with_the_state_at_zero_does_not_underflow,
     observer_with_the_state_at_zero_does_not_underflow,
     extreme_scales_do_not_take_zero_length_steps,
