@@ -130,7 +130,8 @@ fn dip_near_step_end_both_zeros_found(method: Method) {
 /// kink only restarts).
 fn zero_at_a_representable_time_is_reported_exactly(method: Method) {
     for guard in [Guard::observer("t7"), Guard::kink("t7"), Guard::terminal("t7")] {
-        let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0).with_guards(vec![guard.clone()], |_, t, _, _| t - 7.0);
+        let model =
+            Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0).with_guards(vec![guard.clone()], |_, t, _, _| t - 7.0);
         {
             let sol = solve(&model, method, (0.0, 10.0), v1(0.0), &issue_opts()).unwrap();
             let ev = evs(&sol.events);
@@ -453,7 +454,11 @@ fn false_independent_declaration_is_invalid(method: Method) {
         let r = solve(&model, method, (0.0, 2.0), SVector::from([1.0, 0.0]), &issue_opts());
         match r {
             Ok(sol) => {
-                panic!("{method:?}: Ok with events {:?}, x(2) = {:?}", evs(&sol.events), sol.last().unwrap().1.as_slice())
+                panic!(
+                    "{method:?}: Ok with events {:?}, x(2) = {:?}",
+                    evs(&sol.events),
+                    sol.last().unwrap().1.as_slice()
+                )
             }
             Err(inc) => {
                 println!("{method:?}: {}", inc.error);
@@ -520,7 +525,7 @@ fn bang_bang_drift(method: Method, a: f64, t0: f64, t_end: f64) {
         dx[1] = -m.sgn(0);
     })
     .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
-    let half = 2.0 * (2.0 * a as f64).sqrt();
+    let half = 2.0 * (2.0 * a).sqrt();
     let n_exact = ((t_end - t0 - half / 2.0) / half).floor() as usize + 1; // zeros at t0 + half/2 + k·half
     let opts = Options::default().rtol(1e-12).atol(1e-14).max_steps(usize::MAX).max_events(10_000_000);
     {
@@ -546,9 +551,12 @@ fn bang_bang_drift(method: Method, a: f64, t0: f64, t_end: f64) {
             6.0 * (inc.len() as f64).sqrt() * rms
         );
         let delta = ulp(t_end);
-        let v = (2.0 * a as f64).sqrt();
+        let v = (2.0 * a).sqrt();
         let bound = 6.0 * (n as f64).sqrt() * 4.0 * delta / v;
-        assert!(rel_end.abs() < bound && rel_max < bound, "{method:?}: energy error {rel_end:.3e} / {rel_max:.3e} > {bound:.3e}");
+        assert!(
+            rel_end.abs() < bound && rel_max < bound,
+            "{method:?}: energy error {rel_end:.3e} / {rel_max:.3e} > {bound:.3e}"
+        );
         // a bias at the rounding level of E (4 eps per event) is allowed:
         // 1e6·4 eps = 9e-10 relative, against the defect's 1e-3
         let allowance = n as f64 * 4.0 * f64::EPSILON * a;
@@ -579,7 +587,8 @@ fn observer_invariance(method: Method, affine: bool) {
     };
     let plain = Closure::<2>::new(osc);
     let watched = if affine {
-        Closure::<2>::new(osc).with_guards(vec![Guard::observer("top").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 0.999)
+        Closure::<2>::new(osc)
+            .with_guards(vec![Guard::observer("top").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 0.999)
     } else {
         Closure::<2>::new(osc).with_guards(vec![Guard::observer("sq")], |_, _, x, _| x[0] * x[0] - 0.998)
     };
@@ -662,7 +671,12 @@ fn observer_with_the_state_at_zero_does_not_underflow(method: Method) {
 /// with Ok or a typed error, never with repeated identical times (today:
 /// 10⁶ steps of length 0 at t = 0).
 fn extreme_scales_do_not_take_zero_length_steps(method: Method) {
-    fn check<M: Model<N = nalgebra::Const<D>>, const D: usize>(method: Method, what: &str, model: M, x0: SVector<f64, D>) {
+    fn check<M: Model<N = nalgebra::Const<D>>, const D: usize>(
+        method: Method,
+        what: &str,
+        model: M,
+        x0: SVector<f64, D>,
+    ) {
         {
             let start = Instant::now();
             let r = solve(&model, method, (0.0, 1.0), x0, &Options::default());

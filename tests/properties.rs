@@ -56,7 +56,10 @@ fn ulp(t: f64) -> f64 {
     f64::from_bits(t.to_bits() + 1) - t
 }
 
-fn evs(events: &[Event]) -> Vec<(f64, usize, EventKind)> {
+/// An event as `(t, guard, kind)`.
+type Ev = (f64, usize, EventKind);
+
+fn evs(events: &[Event]) -> Vec<Ev> {
     events.iter().map(|e| (e.t, e.guard, e.kind)).collect()
 }
 
@@ -117,7 +120,7 @@ impl Strips {
     /// Cross; opposite sign (both point at the surface) ⇒ SlideBegin, and the
     /// motion stays on the surface for ever with the Filippov field
     /// α f_below + (1 − α) f_above, α g_below + (1 − α) g_above = 0.
-    fn exact(&self) -> (Vec<(f64, usize, EventKind)>, [f64; 2]) {
+    fn exact(&self) -> (Vec<Ev>, [f64; 2]) {
         let k = self.levels.len();
         let u0 = self.c[0] * self.x0[0] + self.c[1] * self.x0[1];
         let mut j = self.levels.iter().filter(|&&s| u0 > s).count();
@@ -130,7 +133,13 @@ impl Strips {
             let f = self.field(j);
             let u = self.c[0] * x[0] + self.c[1] * x[1];
             // next surface in the direction of motion: index of the level
-            let next = if g > 0.0 && j < k { Some(j) } else if g < 0.0 && j > 0 { Some(j - 1) } else { None };
+            let next = if g > 0.0 && j < k {
+                Some(j)
+            } else if g < 0.0 && j > 0 {
+                Some(j - 1)
+            } else {
+                None
+            };
             let Some(i) = next else {
                 return (events, adv(x, f, self.t_end - t));
             };
@@ -261,7 +270,8 @@ impl Cells {
     fn model(&self) -> Closure<2> {
         let k = self.c.len();
         let (b, a, c, d) = (self.b, self.a.clone(), self.c.clone(), self.d.clone());
-        let guards = (0..k).map(|i| Guard::switching(format!("l{i}")).affine(vec![(0, c[i][0]), (1, c[i][1])])).collect();
+        let guards =
+            (0..k).map(|i| Guard::switching(format!("l{i}")).affine(vec![(0, c[i][0]), (1, c[i][1])])).collect();
         Closure::<2>::new(move |_t, _x, m, dx| {
             let (mut u, mut v) = (b[0], b[1]);
             for (i, ai) in a.iter().enumerate() {
@@ -282,16 +292,16 @@ impl Cells {
     /// each cell; at line k the other side's normal speed decides: same sign
     /// ⇒ Cross, opposite (both point at the line) ⇒ SlideBegin, then the
     /// motion slides along the line with the constant Filippov field.
-    fn exact(&self) -> Option<(Vec<(f64, usize, EventKind)>, [f64; 2])> {
+    fn exact(&self) -> Option<(Vec<Ev>, [f64; 2])> {
         let k = self.c.len();
         let dot = |p: [f64; 2], q: [f64; 2]| p[0] * q[0] + p[1] * q[1];
         let mut sigma: Vec<f64> = (0..k).map(|i| self.h(i, self.x0).signum()).collect();
         let field = |sigma: &[f64], skip: Option<usize>| {
             let mut f = self.b;
-            for i in 0..k {
+            for (i, (ai, si)) in self.a.iter().zip(sigma).enumerate() {
                 if Some(i) != skip {
-                    f[0] += self.a[i][0] * sigma[i];
-                    f[1] += self.a[i][1] * sigma[i];
+                    f[0] += ai[0] * si;
+                    f[1] += ai[1] * si;
                 }
             }
             f
