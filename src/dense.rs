@@ -79,6 +79,15 @@ where
         }
     }
 
+    /// Evaluate the interpolant at the step fraction `θ ∈ [0, 1]` (finer
+    /// than `t` far from the origin: the event engine locates zeros in θ).
+    pub(crate) fn eval_theta_into(&self, th: f64, out: &mut State<N>) {
+        let r = &self.r[..self.len];
+        for (i, o) in out.as_mut_slice().iter_mut().enumerate() {
+            *o = nested_eval(th, r.iter().map(|c| c[i]));
+        }
+    }
+
     /// Evaluate the interpolant at `t`.
     pub fn eval(&self, t: f64) -> State<N> {
         let mut out = self.r[0].clone();

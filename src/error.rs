@@ -40,6 +40,11 @@ pub enum Error {
     #[error("initial state component {component} is not finite ({value})")]
     NonFiniteInitialState { component: usize, value: f64 },
 
+    /// A state handed to the integrator mid-run (a restart) holds NaN or
+    /// infinity.
+    #[error("state component {component} is not finite ({value}) at t = {t}")]
+    NonFiniteState { t: f64, component: usize, value: f64 },
+
     /// The model returned a NaN or infinite derivative at an accepted state
     /// (or at every trial state while the step was cut down repeatedly).
     #[error("model returned a non-finite derivative at t = {t} (component {component})")]
@@ -57,6 +62,11 @@ pub enum Error {
     /// out of range, non-finite coefficient).
     #[error("guard {guard} ({name}) is invalid: {reason}")]
     InvalidGuard { guard: usize, name: String, reason: &'static str },
+
+    /// The model read `mode.sgn(i)` or `mode.is_sliding(i)` for a guard it
+    /// does not declare.
+    #[error("the model read the mode of guard {index} at t = {t}, but declares {guards} guards")]
+    GuardIndexOutOfRange { t: f64, index: usize, guards: usize },
 
     /// A guard returned NaN or infinity.
     #[error("guard {guard} ({name}) is not finite at t = {t}")]

@@ -21,6 +21,24 @@ use crate::solution::Stats;
 /// controller's `fac_min`) before the model is blamed.
 const MAX_NON_FINITE_RETRIES: usize = 30;
 
+/// Smallest relative tolerance accepted (10 machine epsilons).
+const MIN_RTOL: f64 = 10.0 * f64::EPSILON;
+
+/// The smallest step relative to the run's span: a positive floor even at
+/// t = 0, so that no step has length zero (a run needing steps this small
+/// would need ~10^20 of them).
+const SPAN_FLOOR: f64 = 1e-5 * f64::EPSILON;
+
+/// `sqrt(Σ v_i²)` without overflow or underflow in the squares
+/// (infinite only if some `v_i` is).
+fn robust_norm(v: impl Iterator<Item = f64> + Clone) -> f64 {
+    let m = v.clone().fold(0.0_f64, |m, x| m.max(x.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    m * v.map(|x| (x / m) * (x / m)).sum::<f64>().sqrt()
+}
+
 /// An explicit Runge–Kutta integrator for one model and one method.
 pub struct Integrator<M, S>
 where
@@ -37,6 +55,8 @@ where
     min_step: f64,
     max_steps: usize,
     fixed_step: Option<f64>,
+    /// Start of the run (for the step floor relative to the span).
+    t_init: f64,
 
     t: f64,
     x: State<M::N>,
@@ -53,6 +73,20 @@ where
     dense_ready: bool,
     stats: Stats,
     attempts: usize,
+}
+
+/// A restart point must be finite (the caller's state, or the engine's).
+fn check_restart_point<N: Dim>(t: f64, x: &State<N>) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    if !t.is_finite() {
+        return Err(Error::NonFiniteTime { what: "restart time", value: t });
+    }
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(component) => Err(Error::NonFiniteState { t, component, value: x[component] }),
+        None => Ok(()),
+    }
 }
 
 impl<M, S> Integrator<M, S>
@@ -75,11 +109,36 @@ where
         if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(Error::NonFiniteInitialState { component, value });
         }
+        if n == 0 {
+            return Err(Error::DimensionMismatch {
+                what: "state (a model needs at least one component)",
+                expected: 1,
+                got: 0,
+            });
+        }
         opts.check_steps()?;
         let rtol = opts.rtol.expand(n, "rtol", true)?;
         let atol = opts.atol.expand(n, "atol", true)?;
         if let Some(component) = (0..n).find(|&i| rtol[i] == 0.0 && atol[i] == 0.0) {
             return Err(Error::InvalidTolerance { what: "rtol and atol (both zero)", component, value: 0.0 });
+        }
+        // Hairer's codes refuse rtol below ~10 ulp: the error estimate is
+        // then rounding noise and no step is ever accepted
+        if let Some(component) = (0..n).find(|&i| rtol[i] > 0.0 && rtol[i] < MIN_RTOL) {
+            return Err(Error::InvalidTolerance {
+                what: "rtol (below 10 machine epsilons, 2.2e-15: unattainable)",
+                component,
+                value: rtol[component],
+            });
+        }
+        // pure relative control has no scale at all when the whole state
+        // is exactly zero (the starting step would be 0/0)
+        if (0..n).all(|i| atol[i] == 0.0 && x0[i] == 0.0) {
+            return Err(Error::InvalidTolerance {
+                what: "atol (zero while the whole initial state is zero: relative control has no scale)",
+                component: 0,
+                value: 0.0,
+            });
         }
         if S::METHOD == Method::Rk4 && opts.fixed_step.is_none() {
             return Err(Error::InvalidStep { what: "fixed_step (RK4 needs one)", value: f64::NAN });
@@ -94,6 +153,7 @@ where
             min_step: opts.min_step,
             max_steps: opts.max_steps,
             fixed_step: opts.fixed_step,
+            t_init: t0,
             t: t0,
             f: zero(),
             t_prev: t0,
@@ -116,6 +176,11 @@ where
             (None, Some(h)) => h.min(this.max_step),
             (None, None) => this.initial_step(),
         };
+        if !(this.h_next > 0.0) {
+            // the starting-step norms overflowed: the field is too large
+            // for any representable step at this tolerance
+            return Err(Error::StepSizeUnderflow { t: t0, h: this.h_next, h_min: f64::MIN_POSITIVE });
+        }
         Ok(this)
     }
 
@@ -135,25 +200,32 @@ where
     /// `max_step`. Norms are sums of `(v_i / sc_i)²`, `sc_i = atol_i + rtol_i·|x_i|`.
     fn initial_step(&mut self) -> f64 {
         let n = self.x.len();
-        let sc = |tol: &Tolerances, i: usize, x: f64| tol.atol[i] + tol.rtol[i] * x.abs();
-        let (mut dnf, mut dny) = (0.0, 0.0);
-        for i in 0..n {
-            let s = sc(&self.tol, i, self.x[i]);
-            dnf += (self.f[i] / s).powi(2);
-            dny += (self.x[i] / s).powi(2);
+        let tol = &self.tol;
+        // a component without scale (atol = 0 at x = 0) carries no
+        // information for the starting step: it is left out of the norms
+        let unscaled = |i: usize, x: f64| tol.atol[i] + tol.rtol[i] * x.abs();
+        let sc = |i: usize, x: f64| {
+            let s = unscaled(i, x);
+            if s > 0.0 { s } else { f64::INFINITY }
+        };
+        // norms computed without squaring overflow: a field of 1e200 at
+        // atol 1e-9 gives a tiny h0 (and a step-size underflow that says
+        // so), not inf/inf = NaN
+        let (x, f) = (&self.x, &self.f);
+        let dnf = robust_norm((0..n).map(|i| f[i] / sc(i, x[i])));
+        let dny = robust_norm((0..n).map(|i| x[i] / sc(i, x[i])));
+        let h0 = if dnf <= 1e-5 || dny <= 1e-5 { 1e-6 } else { dny / dnf * 0.01 }.min(self.max_step);
+        if !(h0 > 0.0) || !h0.is_finite() {
+            return h0;
         }
-        let h0 = if dnf <= 1e-10 || dny <= 1e-10 { 1e-6 } else { (dny / dnf).sqrt() * 0.01 }.min(self.max_step);
         for i in 0..n {
             self.x_trial[i] = self.x[i] + h0 * self.f[i];
         }
         let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
         field.eval(self.t + h0, &self.x_trial, &mut self.f_trial);
-        let mut der2 = 0.0;
-        for i in 0..n {
-            let s = sc(&self.tol, i, self.x[i]);
-            der2 += ((self.f_trial[i] - self.f[i]) / s).powi(2);
-        }
-        let der12 = (der2.sqrt() / h0).max(dnf.sqrt());
+        let (x, f, f1) = (&self.x, &self.f, &self.f_trial);
+        let der2 = robust_norm((0..n).map(|i| (f1[i] - f[i]) / sc(i, x[i])));
+        let der12 = (der2 / h0).max(dnf);
         let h1 = if !der12.is_finite() {
             // The Euler probe left the model's domain: start tiny, the step
             // loop shrinks further if it must.
@@ -164,6 +236,14 @@ where
             (0.01 / der12).powf(1.0 / S::CONTROL_ORDER)
         };
         (100.0 * h0).min(h1).min(self.max_step)
+    }
+
+    /// The smallest step allowed at the current time before `t_stop`.
+    fn step_floor(&self, t_stop: f64) -> f64 {
+        self.min_step
+            .max(10.0 * f64::EPSILON * self.t.abs())
+            .max(SPAN_FLOOR * (t_stop - self.t_init).abs())
+            .max(f64::MIN_POSITIVE)
     }
 
     /// Take one accepted step, never past `t_stop` (the step is shortened to
@@ -182,7 +262,7 @@ where
                 return Err(Error::TooManySteps { t: self.t, max_steps: self.max_steps });
             }
             let remaining = t_stop - self.t;
-            let h_min = self.min_step.max(10.0 * f64::EPSILON * self.t.abs());
+            let h_min = self.step_floor(t_stop);
             let h_wanted = match self.fixed_step {
                 Some(h) => h,
                 None => self.h_next.min(self.max_step),
@@ -195,12 +275,20 @@ where
             }
             let slack = if self.fixed_step.is_some() { 1.0 + 1e-9 } else { 1.01 };
             let clamped = self.t + slack * h_wanted >= t_stop;
-            let (h, t_new) = if clamped { (remaining, t_stop) } else { (h_wanted, self.t + h_wanted) };
+            // The step actually taken is the representable difference
+            // t_new − t: the stages, the error estimate and the dense output
+            // all use that h, so the step covers exactly [t, t_new] however
+            // far t is from 0 (with h_wanted itself the interpolant would
+            // be off by the rounding of t + h, the same way every step).
+            let t_new = if clamped { t_stop } else { self.t + h_wanted };
+            let h = t_new - self.t;
 
             self.attempts += 1;
             let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
             let err = self.scheme.attempt(&mut field, self.t, &self.x, &self.f, h, &self.tol, &mut self.x_trial);
-            let finite = err.is_finite() && self.x_trial.iter().all(|v| v.is_finite());
+            // an infinite error with finite stages is just a very bad step
+            // (the scaled error overflowed): shrink, not the model's fault
+            let finite = !err.is_nan() && self.x_trial.iter().all(|v| v.is_finite());
             if !finite {
                 self.stats.rejected += 1;
                 non_finite += 1;
@@ -214,7 +302,8 @@ where
             let accept = !S::ADAPTIVE || self.fixed_step.is_some() || err <= 1.0;
             if !accept {
                 self.stats.rejected += 1;
-                self.h_next = self.controller.reject(h, err);
+                self.h_next =
+                    if err.is_finite() { self.controller.reject(h, err) } else { self.controller.reject_non_finite(h) };
                 continue;
             }
 
@@ -295,6 +384,7 @@ where
         if x.len() != self.x.len() || f.len() != self.x.len() {
             return Err(Error::DimensionMismatch { what: "restart state", expected: self.x.len(), got: x.len() });
         }
+        check_restart_point(t, x)?;
         if let Some(component) = f.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFiniteDerivative { t, component });
         }
@@ -314,6 +404,7 @@ where
         if x.len() != self.x.len() {
             return Err(Error::DimensionMismatch { what: "restart state", expected: self.x.len(), got: x.len() });
         }
+        check_restart_point(t, x)?;
         self.t = t;
         self.x.copy_from(x);
         self.mode = mode;

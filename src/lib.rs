@@ -35,7 +35,6 @@ pub mod event_log;
 pub mod guard;
 pub mod integrator;
 pub mod lab;
-mod locate;
 pub mod method;
 pub mod model;
 pub mod options;

@@ -32,12 +32,22 @@ pub type State<N> = OVector<f64, N>;
 ///   runs: the live `sgn(h_i)`).
 /// - [`Mode::is_sliding`] tells a set-valued law (static friction) that the
 ///   surface is "on": a friction law then reads `Fs·sgn` instead of `Fc·sgn`.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct Mode {
     sgn: Vec<f64>,
     sliding: Vec<bool>,
     /// How many entries of `sliding` are set (the RHS hot path asks).
     n_sliding: usize,
+    /// The first index asked for that the model does not have: the engine
+    /// turns it into [`Error::GuardIndexOutOfRange`](crate::Error) instead
+    /// of letting a silent 0 surface later as a wrong answer.
+    misuse: std::cell::Cell<Option<usize>>,
+}
+
+impl PartialEq for Mode {
+    fn eq(&self, other: &Self) -> bool {
+        self.sgn == other.sgn && self.sliding == other.sliding
+    }
 }
 
 impl Mode {
@@ -50,7 +60,7 @@ impl Mode {
     /// `-1.0`), none sliding.
     pub fn from_signs(sgn: Vec<f64>) -> Self {
         let sliding = vec![false; sgn.len()];
-        Mode { sgn, sliding, n_sliding: 0 }
+        Mode { sgn, sliding, n_sliding: 0, misuse: std::cell::Cell::new(None) }
     }
 
     /// Number of guards.
@@ -65,11 +75,28 @@ impl Mode {
 
     /// The value that stands for `sgn(h_i)` in the field (see the type docs).
     ///
-    /// Returns `0.0` for an index the model does not have, so that a
-    /// mismatch shows up in results rather than as a panic inside the solver.
+    /// For an index the model does not have it returns `0.0` and the run
+    /// ends with [`Error::GuardIndexOutOfRange`](crate::Error) at that time
+    /// (no panic inside the solver, no silent wrong answer).
     #[inline]
     pub fn sgn(&self, i: usize) -> f64 {
-        self.sgn.get(i).copied().unwrap_or(0.0)
+        match self.sgn.get(i) {
+            Some(&v) => v,
+            None => self.misused(i, 0.0),
+        }
+    }
+
+    #[cold]
+    fn misused<T>(&self, i: usize, v: T) -> T {
+        if self.misuse.get().is_none() {
+            self.misuse.set(Some(i));
+        }
+        v
+    }
+
+    /// The first out-of-range index read since the last call (and reset).
+    pub(crate) fn take_misuse(&self) -> Option<usize> {
+        self.misuse.take()
     }
 
     /// The side of guard `i`: `+1.0` or `-1.0` (the sign of `sgn`; `+1.0`
@@ -82,7 +109,10 @@ impl Mode {
     /// Is the motion sliding (sticking) on surface `i`?
     #[inline]
     pub fn is_sliding(&self, i: usize) -> bool {
-        self.sliding.get(i).copied().unwrap_or(false)
+        match self.sliding.get(i) {
+            Some(&v) => v,
+            None => self.misused(i, false),
+        }
     }
 
     /// Is any surface sliding?
@@ -127,6 +157,11 @@ impl Mode {
         self.sgn.clone_from(&other.sgn);
         self.sliding.clone_from(&other.sliding);
         self.n_sliding = other.n_sliding;
+    }
+
+    /// Side of guard `i` without the misuse check (engine bookkeeping).
+    pub(crate) fn raw_side(&self, i: usize) -> f64 {
+        if self.sgn[i] < 0.0 { -1.0 } else { 1.0 }
     }
 }
 
@@ -183,6 +218,25 @@ where
         f64::NAN
     }
 
+    /// The gradient of guard `i` with respect to the state, written into
+    /// `grad`, and its partial derivative in time, returned. The engine
+    /// uses it for the guard's rate `ḣ = ∂h/∂t + ∇h·f` (which decides
+    /// crossing, sliding and the sliding multiplier). `None` (the default):
+    /// the rate comes from the declared affine gradient, or else from a
+    /// central difference along the flow, scaled to the state and the step
+    /// (never to `t`), accurate to about 1e-10 relative.
+    fn guard_gradient(
+        &self,
+        i: usize,
+        t: f64,
+        x: &State<Self::N>,
+        mode: &Mode,
+        grad: &mut State<Self::N>,
+    ) -> Option<f64> {
+        let _ = (i, t, x, mode, grad);
+        None
+    }
+
     /// The Jacobian `∂f/∂x` at `(t, x)` in the given (frozen) mode, for the
     /// stiff method. Return `false` (the default) and the solver uses
     /// forward differences instead.
@@ -215,6 +269,9 @@ where
     }
     fn guard(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
         (**self).guard(i, t, x, mode)
+    }
+    fn guard_gradient(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode, grad: &mut State<M::N>) -> Option<f64> {
+        (**self).guard_gradient(i, t, x, mode, grad)
     }
     fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
     where

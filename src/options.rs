@@ -118,6 +118,12 @@ pub struct Options {
     /// happen within a time span shorter than `chatter_span·max(1, |t|)`
     /// (default 1e-9).
     pub chatter_span: f64,
+    /// Hard detection guarantee for guards that are not affine: every
+    /// excursion of such a guard to the other side of its surface that
+    /// lasts longer than this is found, whatever the guard's smoothness
+    /// (the engine samples it at least this densely). Default `None`: the
+    /// adaptive Hermite enclosure alone (see `docs/guarantees.md`).
+    pub guard_resolution: Option<f64>,
 }
 
 /// Number of consecutive events looked at by the chattering guard.
@@ -139,6 +145,7 @@ impl Default for Options {
             repelling: Repelling::Error,
             max_events: 1_000_000,
             chatter_span: 1e-9,
+            guard_resolution: None,
         }
     }
 }
@@ -208,6 +215,11 @@ impl Options {
         self.chatter_span = span;
         self
     }
+    /// See [`Options::guard_resolution`].
+    pub fn guard_resolution(mut self, dt: f64) -> Self {
+        self.guard_resolution = Some(dt);
+        self
+    }
 
     /// Check the step options (tolerances are checked against the dimension
     /// by the integrator).
@@ -235,6 +247,11 @@ impl Options {
         }
         if !(self.chatter_span >= 0.0 && self.chatter_span.is_finite()) {
             return Err(Error::InvalidStep { what: "chatter_span", value: self.chatter_span });
+        }
+        if let Some(r) = self.guard_resolution {
+            if !(r > 0.0 && r.is_finite()) {
+                return Err(Error::InvalidStep { what: "guard_resolution", value: r });
+            }
         }
         if let Some(h) = self.fixed_step {
             positive("fixed_step", h)?;

@@ -43,6 +43,23 @@ where
     last_t: f64,
     last_x: State<N>,
     last_lambda: Vec<f64>,
+    /// Attractivity of each sliding surface at the last evaluation:
+    /// `q− − q+`, the rate of the guard toward the surface from both sides
+    /// (positive: attracting; through zero: the sliding turns repelling).
+    last_attract: Vec<f64>,
+}
+
+/// What an evaluation of the sliding field found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum SlideEval {
+    Ok,
+    /// The multiplier system is singular (tangent surfaces, or a surface
+    /// whose two sides have equal rates).
+    Singular,
+    /// A side field (or a rate) is NaN or infinite: the model's fault.
+    NonFinite {
+        component: usize,
+    },
 }
 
 /// The user's model under a run's switching semantics.
@@ -55,7 +72,18 @@ where
     semantics: Switching,
     evals: Cell<usize>,
     scratch: RefCell<Scratch<M::N>>,
+    /// Gradient buffer for models that give guard gradients.
+    grad: RefCell<State<M::N>>,
+    /// The time scale of the run for difference quotients in time: the
+    /// current step size, set by the engine (never |t|).
+    time_scale: Cell<f64>,
+    /// First out-of-range mode index the model read.
+    misuse: Cell<Option<usize>>,
 }
+
+/// Relative step of the central differences for guard rates (≈ ε^(1/3),
+/// which balances truncation O(δ²) against rounding O(ε/δ)).
+const FD_REL: f64 = 6e-6;
 
 impl<'a, M: Model> Switched<'a, M>
 where
@@ -82,8 +110,24 @@ where
                 last_t: f64::NAN,
                 last_x: z(),
                 last_lambda: Vec::new(),
+                last_attract: Vec::new(),
             }),
+            grad: RefCell::new(z()),
+            time_scale: Cell::new(1.0),
+            misuse: Cell::new(None),
         }
+    }
+
+    /// Set the time scale for difference quotients (the step size).
+    pub(crate) fn set_time_scale(&self, h: f64) {
+        if h > 0.0 && h.is_finite() {
+            self.time_scale.set(h);
+        }
+    }
+
+    /// The first out-of-range mode index the model read, if any.
+    pub(crate) fn take_misuse(&self) -> Option<usize> {
+        self.misuse.take()
     }
 
     /// Model evaluations so far.
@@ -96,6 +140,16 @@ where
     pub(crate) fn eval_model(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         self.evals.set(self.evals.get() + 1);
         self.model.rhs(t, x, mode, dx);
+        if let Some(i) = mode.take_misuse() {
+            if self.misuse.get().is_none() {
+                self.misuse.set(Some(i));
+            }
+        }
+    }
+
+    /// The declared name of guard `i`.
+    pub(crate) fn guard_name(&self, i: usize) -> &str {
+        &self.guards[i].name
     }
 
     /// Guard `i` at `(t, x)`.
@@ -105,8 +159,12 @@ where
     }
 
     /// Rate of change of guard `i` along the field `f` at `(t, x)`:
-    /// `∇h·f` exactly for affine guards, else a central difference along
-    /// `(1, f)` in `(t, x)` (error O(δ²), δ ~ ε^(1/3)).
+    /// `∇h·f` exactly for affine guards, `∂h/∂t + ∇h·f` from the model's
+    /// [`Model::guard_gradient`] where it gives one, else a central
+    /// difference along `(1, f)` in `(t, x)`. The difference step is
+    /// `FD_REL` times the shorter of the state's time scale `‖x‖/‖f‖` and the
+    /// step size, and the time offsets are the representable ones actually
+    /// taken: the rate does not depend on where time starts.
     pub(crate) fn rate(
         &self,
         i: usize,
@@ -119,23 +177,37 @@ where
         if let Some(g) = &self.guards[i].gradient {
             return g.iter().map(|&(j, c)| c * f[j]).sum();
         }
-        let fmax = f.amax().max(1.0);
-        let delta = 6e-6 * (1.0 + t.abs()) / fmax;
+        if let Ok(mut grad) = self.grad.try_borrow_mut() {
+            if let Some(dt) = self.model.guard_gradient(i, t, x, mode, &mut grad) {
+                return dt + grad.dot(f);
+            }
+        }
+        // the state's own time scale; the step size where the state or the
+        // field is zero (never |t|, never a collapsing step: a difference
+        // step far below the state's scale is all rounding noise)
+        let (xs, fs) = (x.amax(), f.amax());
+        let h = self.time_scale.get();
+        let tau = if xs > 0.0 && fs > 0.0 { (xs / fs).max(h) } else { h };
+        let mut delta = FD_REL * tau;
+        // at least a few ulp of t, so that t ± δ moves
+        delta = delta.max(4.0 * f64::EPSILON * t.abs());
+        let (tp, tm) = (t + delta, t - delta);
+        let (dp, dm) = (tp - t, t - tm);
         tmp.copy_from(x);
-        tmp.axpy(delta, f, 1.0);
-        let hp = self.model.guard(i, t + delta, tmp, mode);
+        tmp.axpy(dp, f, 1.0);
+        let hp = self.model.guard(i, tp, tmp, mode);
         tmp.copy_from(x);
-        tmp.axpy(-delta, f, 1.0);
-        let hm = self.model.guard(i, t - delta, tmp, mode);
-        (hp - hm) / (2.0 * delta)
+        tmp.axpy(-dm, f, 1.0);
+        let hm = self.model.guard(i, tm, tmp, mode);
+        (hp - hm) / (dp + dm)
     }
 
     /// The sliding field at `(t, x)` for the surfaces marked sliding in
-    /// `mode` (costs `k + 1` model evaluations) into `dx`; the multipliers
-    /// `λ` (in the order of the guard indices) are kept for
-    /// [`Switched::cached_lambda`]. Returns false (and NaN in `dx`) if the
-    /// multiplier system is singular.
-    pub(crate) fn sliding_field(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) -> bool {
+    /// `mode` (costs `k + 1` model evaluations, 2 for independent
+    /// surfaces) into `dx`; the multipliers `λ` and attractivities (in the
+    /// order of the guard indices) are kept for [`Switched::cached_lambda`].
+    /// On failure `dx` holds NaN, so that a step through it is rejected.
+    pub(crate) fn sliding_field(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) -> SlideEval {
         let mut s = self.scratch.borrow_mut();
         let s = &mut *s;
         s.sliding.clear();
@@ -145,36 +217,50 @@ where
         for &j in &s.sliding {
             s.mode.set_sgn(j, -1.0);
         }
-        while s.sides.len() < k {
-            s.sides.push(s.base.clone());
-        }
         s.r0.resize(k, 0.0);
-        s.mat.resize(k * k, 0.0);
-        s.alpha.resize(k, 0.0);
+        s.last_lambda.clear();
+        s.last_attract.clear();
+        s.last_t = t;
+        s.last_x.copy_from(x);
 
+        let fail = |dx: &mut State<M::N>, e: SlideEval| {
+            dx.fill(f64::NAN);
+            e
+        };
         self.eval_model(t, x, &s.mode, &mut s.base);
+        if let Some(component) = s.base.iter().position(|v| !v.is_finite()) {
+            return fail(dx, SlideEval::NonFinite { component });
+        }
         for a in 0..k {
             s.r0[a] = self.rate(s.sliding[a], t, x, &s.base, &s.mode, &mut s.tmp);
         }
         let independent = s.sliding.iter().all(|&j| self.guards[j].independent && self.guards[j].gradient.is_some());
+        // side fields: one for independent surfaces, k otherwise (and the
+        // k×k system only then: a 10,000-contact chain must not allocate it)
+        let needed = if independent { 1 } else { k };
+        while s.sides.len() < needed {
+            s.sides.push(s.base.clone());
+        }
         if independent {
             // all multipliers at +1 at once: each only moves its own
             // components, so one evaluation gives every diagonal rate
             for &j in &s.sliding {
                 s.mode.set_sgn(j, 1.0);
             }
-            if s.sides.is_empty() {
-                s.sides.push(s.base.clone());
-            }
             self.eval_model(t, x, &s.mode, &mut s.sides[0]);
+            if let Some(component) = s.sides[0].iter().position(|v| !v.is_finite()) {
+                return fail(dx, SlideEval::NonFinite { component });
+            }
             dx.copy_from(&s.base);
-            s.last_lambda.clear();
-            let mut ok = true;
+            let mut singular = false;
             for a in 0..k {
                 let j = s.sliding[a];
                 let r1 = self.rate(j, t, x, &s.sides[0], &s.mode, &mut s.tmp);
                 let d = r1 - s.r0[a];
-                ok &= d != 0.0 && d.is_finite();
+                if !d.is_finite() || !s.r0[a].is_finite() {
+                    return fail(dx, SlideEval::NonFinite { component: 0 });
+                }
+                singular |= d == 0.0;
                 let alpha = -s.r0[a] / d;
                 if let Some(grad) = &self.guards[j].gradient {
                     for &(c, _) in grad {
@@ -182,25 +268,34 @@ where
                     }
                 }
                 s.last_lambda.push(2.0 * alpha - 1.0);
+                s.last_attract.push(-d);
             }
-            s.last_t = t;
-            s.last_x.copy_from(x);
-            if !ok {
-                dx.fill(f64::NAN);
+            if singular {
+                return fail(dx, SlideEval::Singular);
             }
-            return ok;
+            self.keep_on_surfaces(&s.sliding, dx);
+            return SlideEval::Ok;
         }
+        s.mat.resize(k * k, 0.0);
+        s.alpha.resize(k, 0.0);
         for b in 0..k {
             let j = s.sliding[b];
             s.mode.set_sgn(j, 1.0);
             self.eval_model(t, x, &s.mode, &mut s.sides[b]);
             s.mode.set_sgn(j, -1.0);
+            if let Some(component) = s.sides[b].iter().position(|v| !v.is_finite()) {
+                return fail(dx, SlideEval::NonFinite { component });
+            }
             for a in 0..k {
                 let r = self.rate(s.sliding[a], t, x, &s.sides[b], &s.mode, &mut s.tmp);
                 // ∂ḣ_a/∂μ_b with λ_b = −1 + μ_b: the two evaluations are 2 apart in λ.
                 s.mat[a * k + b] = r - s.r0[a];
             }
         }
+        if s.mat.iter().chain(&s.r0).any(|v| !v.is_finite()) {
+            return fail(dx, SlideEval::NonFinite { component: 0 });
+        }
+        s.last_attract.extend((0..k).map(|a| -s.mat[a * k + a]));
         // mat·α = −r0 with α_b = μ_b/2 the convex weight of side + of surface b.
         for a in 0..k {
             s.alpha[a] = -s.r0[a];
@@ -214,14 +309,28 @@ where
                 *d += alpha * (fs - fb);
             }
         }
-        s.last_lambda.clear();
         s.last_lambda.extend(s.alpha[..k].iter().map(|a| 2.0 * a - 1.0));
-        s.last_t = t;
-        s.last_x.copy_from(x);
         if !ok {
-            dx.fill(f64::NAN);
+            return fail(dx, SlideEval::Singular);
         }
-        ok
+        self.keep_on_surfaces(&s.sliding, dx);
+        SlideEval::Ok
+    }
+
+    /// Remove the rounding left by the multiplier solve from the sliding
+    /// field's normal part on each affine sliding surface (`(a/b)·b ≠ a` in
+    /// floating point): the state then stays on the surface to rounding,
+    /// over any length of stick, instead of creeping by ε per step.
+    fn keep_on_surfaces(&self, sliding: &[usize], dx: &mut State<M::N>) {
+        for &j in sliding {
+            if let Some(grad) = &self.guards[j].gradient {
+                let norm2: f64 = grad.iter().map(|&(_, c)| c * c).sum();
+                let normal: f64 = grad.iter().map(|&(c, w)| w * dx[c]).sum();
+                for &(c, w) in grad {
+                    dx[c] -= normal * w / norm2;
+                }
+            }
+        }
     }
 
     /// The multipliers of the last sliding evaluation if it was made at
@@ -229,12 +338,21 @@ where
     /// at the step end, so this is usually free).
     pub(crate) fn cached_lambda(&self, t: f64, x: &State<M::N>, out: &mut Vec<f64>) -> bool {
         let s = self.scratch.borrow();
-        if s.last_t == t && s.last_x == *x {
+        if s.last_t == t && s.last_x == *x && s.last_lambda.len() == s.sliding.len() {
             out.clone_from(&s.last_lambda);
             true
         } else {
             false
         }
+    }
+
+    /// Multipliers and attractivities of the last sliding evaluation
+    /// (wherever it was made), appended as `[λ_0.., A_0..]`.
+    pub(crate) fn last_sliding(&self, out: &mut Vec<f64>) {
+        let s = self.scratch.borrow();
+        out.clear();
+        out.extend_from_slice(&s.last_lambda);
+        out.extend_from_slice(&s.last_attract);
     }
 }
 
@@ -247,7 +365,7 @@ where
     fn rhs_switched(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         match self.semantics {
             Switching::Exact => {
-                self.sliding_field(t, x, mode, dx);
+                let _ = self.sliding_field(t, x, mode, dx);
             }
             Switching::Naive | Switching::Tanh(_) => {
                 let mut s = self.scratch.borrow_mut();

@@ -241,23 +241,64 @@ impl Model for Burst {
 }
 
 #[test]
-fn events_at_nearly_one_instant_stop_with_a_typed_error() {
-    let r = solve(Burst, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &Options::default());
+fn distinct_guards_at_nearly_one_instant_are_not_chattering() {
+    // 80 different surfaces 1e-12 apart: the normal life of a long chain,
+    // not a guard switching back and forth
+    let sol = solve(Burst, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &Options::default()).unwrap();
+    assert_eq!(sol.events.len(), 80);
+    assert!(
+        sol.events.windows(2).all(|w| w[1].t > w[0].t && w[1].guard == w[0].guard + 1),
+        "one guard at a time, in order"
+    );
+}
+
+/// The twisting controller `x'' = −2 sgn(x) − sgn(x')`: every crossing of
+/// x = 0 and of x' = 0 is transversal, and the half-turns shrink
+/// geometrically, so the switchings accumulate at a finite time (Zeno).
+struct Twisting;
+
+impl Model for Twisting {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, m: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -2.0 * m.sgn(0) - m.sgn(1);
+    }
+    fn guards(&self) -> Vec<Guard> {
+        vec![Guard::switching("x").affine(vec![(0, 1.0)]), Guard::switching("v").affine(vec![(1, 1.0)])]
+    }
+    fn guard(&self, i: usize, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
+        x[i]
+    }
+}
+
+#[test]
+fn zeno_accumulation_stops_with_a_typed_error() {
+    let r = solve(
+        Twisting,
+        Method::Dopri5,
+        (0.0, 20.0),
+        SVector::from([1.0, 0.0]),
+        &Options::default().rtol(1e-12).atol(1e-14),
+    );
     let inc = r.unwrap_err();
     match inc.error {
         Error::Chattering { t, events, span } => {
             println!("chattering at t = {t}: {events} events within {span:e}");
-            assert!((t - 1.0).abs() < 1e-9 && events == filippov::options::CHATTER_WINDOW && span < 1e-9);
+            // either the window (50 switchings of one guard within 1e-9·t) or
+            // the progress rule (a guard's third event at one instant)
+            assert!(events >= 3 && span <= 1e-9 * t.max(1.0));
+            // the accumulation time: each half-turn of x takes a fixed
+            // fraction of the one before, the sum is finite and below 20
+            assert!(t > 1.0 && t < 20.0);
         }
         ref e => panic!("unexpected {e:?}"),
     }
     // what happened before is kept: the events and the trajectory up to them
-    assert_eq!(inc.solution.events.len(), filippov::options::CHATTER_WINDOW + 1);
-    assert!(inc.solution.events.windows(2).all(|w| w[1].t > w[0].t), "one guard at a time, in order");
-    // With a wider window it passes: 80 distinct zeros, 80 events.
-    let sol =
-        solve(Burst, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &Options::default().chatter_span(0.0)).unwrap();
-    assert_eq!(sol.events.len(), 80);
+    assert!(inc.solution.events.len() > filippov::options::CHATTER_WINDOW);
+    assert!(inc.solution.events.windows(2).all(|w| w[1].t >= w[0].t), "in order");
 }
 
 /// A guard that returns NaN after t = 0.5.

@@ -625,7 +625,11 @@ fn observer_invariance(method: Method, affine: bool) {
 /// Issue 8 §3 (step size after an event). `x' = 1 + 0.5·sgn(x)`, x0 = −0.5:
 /// x = −0.5 + 0.5t crosses at t = 1 with x ≈ 0, then x = 1.5(t − 1):
 /// x(2) = 1.5 (constant fields: exact up to rounding, 1e-12). One Cross
-/// at 1 (4 ulp). Default options and the issue's tolerances.
+/// at 1: exact up to the rounding of the state itself, which each step's
+/// update `x + h·Σ b_i k_i` rounds by up to ulp(|x| ≤ 0.5), a time error of
+/// ulp(0.5)/|x'| = 2 ulp(1) per step before the crossing; with the 4 ulp of
+/// the location: (4 + 2·steps) ulp. Default options and the issue's
+/// tolerances.
 fn restart_with_the_state_at_zero_does_not_underflow(method: Method) {
     let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(0))
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
@@ -640,14 +644,19 @@ fn restart_with_the_state_at_zero_does_not_underflow(method: Method) {
             assert_eq!(t, 2.0);
             assert_eq!(sol.events.len(), 1, "{method:?}: {:?}", evs(&sol.events));
             assert_eq!(sol.events[0].kind, EventKind::Cross);
-            assert!(ulps(sol.events[0].t, 1.0) <= 4, "{method:?}: crossing at {}", sol.events[0].t);
+            let before = sol.t.iter().filter(|&&t| t < 1.0).count() as u64;
+            assert!(ulps(sol.events[0].t, 1.0) <= 4 + 2 * before, "{method:?}: crossing at {}", sol.events[0].t);
             assert!((x[0] - 1.5).abs() < 1e-12, "{method:?}: x(2) = {}", x[0]);
         }
     }
 }
 
 /// `y' = 100`, y(0) = −100, observer guard y on [0, 2], default options:
-/// y = 100(t − 1): one observer event at t = 1 (4 ulp), y(2) = 100 (1e-10).
+/// y = 100(t − 1): one observer event at t = 1, y(2) = 100 (1e-10). The
+/// event time is that of the computed solution: each step's update rounds
+/// y (|y| ≤ 100) by up to ulp(100) = 1.4e-14, a time error of
+/// ulp(100)/100 ≈ 1.3 ulp(1) per step before the zero, plus 4 ulp of
+/// location: (4 + 2·steps) ulp.
 fn observer_with_the_state_at_zero_does_not_underflow(method: Method) {
     let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 100.0)
         .with_guards(vec![Guard::observer("y").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
@@ -661,7 +670,8 @@ fn observer_with_the_state_at_zero_does_not_underflow(method: Method) {
         assert_eq!(t, 2.0);
         assert_eq!(sol.events.len(), 1, "{method:?}: {:?}", evs(&sol.events));
         assert_eq!(sol.events[0].kind, EventKind::Observer);
-        assert!(ulps(sol.events[0].t, 1.0) <= 4, "{method:?}: observer at {}", sol.events[0].t);
+        let before = sol.t.iter().filter(|&&t| t < 1.0).count() as u64;
+        assert!(ulps(sol.events[0].t, 1.0) <= 4 + 2 * before, "{method:?}: observer at {}", sol.events[0].t);
         assert!((y[0] - 100.0).abs() < 1e-10, "{method:?}: y(2) = {}", y[0]);
     }
 }

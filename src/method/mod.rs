@@ -102,7 +102,10 @@ pub struct Tolerances {
 impl Tolerances {
     #[inline(always)]
     pub(crate) fn scale(&self, i: usize, x: f64, x_new: f64) -> f64 {
-        self.atol[i] + self.rtol[i] * x.abs().max(x_new.abs())
+        // floored so that a component at exactly zero under pure relative
+        // control (atol = 0) gives a huge error (the step shrinks, and the
+        // run ends in a step-size underflow at that time), never 0/0 = NaN
+        (self.atol[i] + self.rtol[i] * x.abs().max(x_new.abs())).max(f64::MIN_POSITIVE)
     }
 }
 

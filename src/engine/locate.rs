@@ -1,18 +1,19 @@
-//! Finding where a guard changes sign inside one accepted step.
+//! Finding where a guard changes sign inside one accepted step, in the
+//! step fraction θ ∈ [0, 1] (whose resolution does not degrade with |t|).
 //!
 //! Two tools:
 //!
 //! - [`GuardPoly`]: a guard affine in the state composed with the dense
-//!   output is a polynomial in the step fraction θ (degree ≤ 7). Its real
-//!   roots in (0, 1] are isolated exactly: the roots of p lie in the
-//!   monotone pieces between consecutive roots of p′, which are found the
-//!   same way, recursively down to degree 1. So no crossing of an affine
-//!   guard inside an examined step is missed, however close two are.
+//!   output is a polynomial in θ (degree ≤ 7). Its real roots are isolated
+//!   exactly in the Bernstein basis (Descartes' rule of signs, de Casteljau
+//!   halving): no crossing of an affine guard is missed, however close two
+//!   are. The same basis certifies that a polynomial is nonnegative on
+//!   [0, 1] (all Bernstein coefficients ≥ 0), which the enclosure test of
+//!   non-affine guards uses.
 //! - [`bracket`]: Anderson–Björck (Illinois family) on any scalar function
-//!   of t with a sign change, keeping a bracket to the end and returning both
-//!   sides, so the caller can restart exactly on the side it needs. It stops
-//!   when the bracket is 4 ulp of t wide (relative, unlike `roots`'
-//!   absolute tolerance).
+//!   with a sign change, keeping a bracket to the end and returning both
+//!   sides and their values, so the caller can estimate the zero inside the
+//!   final bracket (unbiased) or take an exact zero where one was hit.
 
 use crate::dense::MAX_COEFFS;
 
@@ -24,6 +25,15 @@ pub(crate) struct GuardPoly {
 }
 
 impl GuardPoly {
+    /// A polynomial from ascending monomial coefficients (at most 9).
+    pub(crate) fn from_monomials(c: &[f64]) -> Self {
+        let mut acc = [0.0; MAX_COEFFS + 1];
+        acc[..c.len()].copy_from_slice(c);
+        let mut p = GuardPoly { c: acc, deg: c.len().saturating_sub(1) };
+        p.trim();
+        p
+    }
+
     /// Expand `d + nested(θ; r)` (Hairer's nested dense form, see
     /// [`crate::dense`]) into monomials.
     pub(crate) fn from_nested(r: &[f64], d: f64) -> Self {
@@ -64,7 +74,7 @@ impl GuardPoly {
         }
     }
 
-    #[inline]
+    #[cfg(test)]
     pub(crate) fn eval(&self, th: f64) -> f64 {
         let mut v = 0.0;
         for p in (0..=self.deg).rev() {
@@ -84,10 +94,34 @@ impl GuardPoly {
     /// first. Two roots are separated however close they are, down to a
     /// width of 2^-50; a touch without crossing (even multiplicity) is no
     /// descent.
+    #[cfg(test)]
     pub(crate) fn first_descent(&self) -> Option<(f64, f64)> {
+        self.first_descent_from(0.0)
+    }
+
+    /// [`GuardPoly::first_descent`] on `[θ0, 1]`.
+    pub(crate) fn first_descent_from(&self, th0: f64) -> Option<(f64, f64)> {
+        let b = self.bernstein();
+        let d = self.deg;
+        if th0 <= 0.0 {
+            return descent_in(&b[..=d], 0.0, 1.0, 0);
+        }
+        let (_, right) = split_at(&b[..=d], th0);
+        descent_in(&right[..=d], th0, 1.0, 0)
+    }
+
+    /// True if every Bernstein coefficient on [0, 1] is ≥ 0: then the
+    /// polynomial is ≥ 0 on [0, 1] (a certificate; the converse fails near
+    /// a double root, where the caller subdivides).
+    pub(crate) fn bernstein_nonnegative(&self) -> bool {
+        self.bernstein()[..=self.deg].iter().all(|&v| v >= 0.0)
+    }
+
+    /// Bernstein coefficients on [0, 1]:
+    /// `b_i = Σ_{j ≤ i} C(i, j) / C(d, j) a_j`.
+    fn bernstein(&self) -> [f64; MAX_COEFFS + 1] {
         let d = self.deg;
         let mut b = [0.0; MAX_COEFFS + 1];
-        // b_i = Σ_{j ≤ i} C(i, j) / C(d, j) a_j
         for (i, bi) in b.iter_mut().enumerate().take(d + 1) {
             let mut v = 0.0;
             for j in 0..=i {
@@ -95,8 +129,25 @@ impl GuardPoly {
             }
             *bi = v;
         }
-        descent_in(&b[..=d], 0.0, 1.0, 0)
+        b
     }
+}
+
+/// de Casteljau subdivision of Bernstein coefficients at fraction `s`.
+fn split_at(b: &[f64], s: f64) -> ([f64; MAX_COEFFS + 1], [f64; MAX_COEFFS + 1]) {
+    let d = b.len() - 1;
+    let mut left = [0.0; MAX_COEFFS + 1];
+    let mut right = [0.0; MAX_COEFFS + 1];
+    let mut w = [0.0; MAX_COEFFS + 1];
+    w[..=d].copy_from_slice(b);
+    for k in 0..=d {
+        left[k] = w[0];
+        right[d - k] = w[d - k];
+        for j in 0..d - k {
+            w[j] = (1.0 - s) * w[j] + s * w[j + 1];
+        }
+    }
+    (left, right)
 }
 
 /// Pascal's triangle up to degree 8, built at compile time.
@@ -139,23 +190,28 @@ fn variations(b: &[f64]) -> usize {
 /// `[lo, hi]` (its end values are `b[0]` and `b[d]`).
 fn descent_in(b: &[f64], lo: f64, hi: f64, depth: usize) -> Option<(f64, f64)> {
     let d = b.len() - 1;
+    // Starting exactly on the surface (b[0] = 0, after a restart there) and
+    // moving to the other side at once: the descent is at `lo` itself.
+    // Descartes' rule counts roots in the open interval only, so this case
+    // is decided by the first nonzero coefficient.
+    let starts_down = b[0] == 0.0 && b.iter().find(|&&v| v != 0.0).is_some_and(|&v| v < 0.0);
+    if starts_down {
+        if b[d] < 0.0 {
+            return Some((lo, hi));
+        }
+        if depth >= 50 {
+            return None;
+        }
+        let (left, right) = split_at(b, 0.5);
+        let mid = 0.5 * (lo + hi);
+        return descent_in(&left[..=d], lo, mid, depth + 1).or_else(|| descent_in(&right[..=d], mid, hi, depth + 1));
+    }
     match variations(b) {
         0 => None,
         1 => (b[0] >= 0.0 && b[d] < 0.0).then_some((lo, hi)),
         _ if depth >= 50 => (b[0] >= 0.0 && b[d] < 0.0).then_some((lo, hi)),
         _ => {
-            // de Casteljau at the midpoint
-            let mut left = [0.0; MAX_COEFFS + 1];
-            let mut right = [0.0; MAX_COEFFS + 1];
-            let mut w = [0.0; MAX_COEFFS + 1];
-            w[..=d].copy_from_slice(b);
-            for k in 0..=d {
-                left[k] = w[0];
-                right[d - k] = w[d - k];
-                for j in 0..d - k {
-                    w[j] = 0.5 * (w[j] + w[j + 1]);
-                }
-            }
+            let (left, right) = split_at(b, 0.5);
             let mid = 0.5 * (lo + hi);
             descent_in(&left[..=d], lo, mid, depth + 1).or_else(|| {
                 // the left piece ended on the positive side (or at zero)
@@ -165,144 +221,118 @@ fn descent_in(b: &[f64], lo: f64, hi: f64, depth: usize) -> Option<(f64, f64)> {
     }
 }
 
-/// First point where `g` (a guard times its side, `g(ta) = ga ≥ 0`) turns
-/// negative in `[ta, tb]`, for guards that are not affine: sample 8 equal
-/// sub-intervals; failing a sign change, if the lowest interior sample is a
-/// local minimum within half of `min(ga, gb)` of zero, search the dip by
-/// golden section. Returns a bracket `(lo, hi)` with `g(lo) ≥ 0 > g(hi)` and
-/// the number of evaluations of `g`. A pair of zeros closer together than
-/// a sub-interval with no sampled dip between them is not seen.
-pub(crate) fn sampled_descent(
-    ta: f64,
-    tb: f64,
-    ga: f64,
-    gb: f64,
-    mut g: impl FnMut(f64) -> f64,
-) -> (Option<(f64, f64)>, usize) {
-    const SAMPLES: usize = 8;
-    let mut evals = 0;
-    let mut samples = [(ta, ga); SAMPLES + 1];
-    for k in 1..=SAMPLES {
-        let t = if k == SAMPLES { tb } else { ta + (tb - ta) * k as f64 / SAMPLES as f64 };
-        let v = if k == SAMPLES { gb } else { g(t) };
-        evals += usize::from(k != SAMPLES);
-        samples[k] = (t, v);
-        if v < 0.0 && samples[k - 1].1 >= 0.0 {
-            return (Some((samples[k - 1].0, t)), evals);
-        }
-    }
-    let m = (1..SAMPLES).min_by(|&a, &b| samples[a].1.total_cmp(&samples[b].1)).unwrap_or(1);
-    let (tm, gm) = samples[m];
-    let is_dip = gm < 0.5 * ga.min(gb) && gm <= samples[m - 1].1 && gm <= samples[m + 1].1;
-    if !is_dip {
-        return (None, evals);
-    }
-    // golden section for the minimum of g on the two sub-intervals around tm
-    const PHI: f64 = 0.618_033_988_749_894_9;
-    let left = samples[m - 1].0;
-    let (mut lo, mut hi) = (left, samples[m + 1].0);
-    let (mut c, mut d) = (hi - PHI * (hi - lo), lo + PHI * (hi - lo));
-    let (mut gc, mut gd) = (g(c), g(d));
-    evals += 2;
-    for _ in 0..60 {
-        if gc < 0.0 {
-            return (Some((left, c)), evals);
-        }
-        if gd < 0.0 {
-            // g ≥ 0 on [left, c] is not known: bracket from the left sample
-            return (Some((left, d)), evals);
-        }
-        if hi - lo <= 4.0 * f64::EPSILON * tm.abs().max(1.0) {
-            break;
-        }
-        if gc < gd {
-            hi = d;
-            d = c;
-            gd = gc;
-            c = hi - PHI * (hi - lo);
-            gc = g(c);
-        } else {
-            lo = c;
-            c = d;
-            gc = gd;
-            d = lo + PHI * (hi - lo);
-            gd = g(d);
-        }
-        evals += 1;
-    }
-    (None, evals)
-}
-
-/// The result of bracketing: the last point still on the old side and the
-/// first point on the new side, at most 4 ulp apart.
+/// The result of bracketing: the last point still on the old side
+/// (`g ≥ 0`) and the first on the new side (`g < 0`), with their values.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Bracket {
     pub(crate) before: f64,
     pub(crate) after: f64,
+    pub(crate) g_before: f64,
+    pub(crate) g_after: f64,
     pub(crate) evals: usize,
 }
 
+impl Bracket {
+    /// The zero: exact where `g` was found to be exactly zero (a guard
+    /// zero at a representable time is reported at that time), otherwise
+    /// the secant through the two final values, inside the bracket. Taking
+    /// either end instead would bias every restart by up to the bracket
+    /// width, always the same way.
+    pub(crate) fn zero(&self) -> f64 {
+        if self.g_before == 0.0 {
+            return self.before;
+        }
+        let s = self.g_before / (self.g_before - self.g_after);
+        if s.is_finite() {
+            (self.before + s * (self.after - self.before)).clamp(self.before, self.after)
+        } else {
+            self.after
+        }
+    }
+}
+
 /// Anderson–Björck bracketing of the first point where `g` becomes negative
-/// in `[a, b]`, given `g(a) ≥ 0 > g(b)` (g is the guard times the old side).
-pub(crate) fn bracket(mut a: f64, mut ga: f64, mut b: f64, mut gb: f64, mut g: impl FnMut(f64) -> f64) -> Bracket {
+/// in `[a, b]`, given `g(a) ≥ 0 > g(b)` (g is the guard times the old
+/// side), down to a bracket of width `tol(a, b)` (re-evaluated as the
+/// bracket shrinks, so a tolerance relative to the event's time works).
+/// `Err(c)` if `g(c)` is NaN.
+pub(crate) fn bracket(
+    mut a: f64,
+    ga: f64,
+    mut b: f64,
+    gb: f64,
+    tol: impl Fn(f64, f64) -> f64,
+    mut g: impl FnMut(f64) -> f64,
+) -> Result<Bracket, f64> {
     let mut evals = 0;
+    // true values at the ends, and the (Anderson–Björck scaled) ones that
+    // the secant uses
+    let (mut va, mut vb) = (ga, gb);
+    let (mut fa, mut fb) = (ga, gb);
     let mut last_side = 0i8; // which end moved last: -1 left, +1 right
-    let mut zero_run = 0; // consecutive exact zeros at the left end
-    for it in 0..200 {
-        let tol = 4.0 * f64::EPSILON * a.abs().max(b.abs()).max(f64::MIN_POSITIVE);
-        if b - a <= tol {
+    // the left end is an exact zero: one probe just past it decides
+    // between an isolated zero and a plateau, whose end is then halved for
+    let mut plateau = false;
+    for it in 0..400 {
+        let width = b - a;
+        // a plateau's end is halved for down to a quarter of the tolerance:
+        // either end of the final bracket may then be reported
+        let tol = if plateau && va == 0.0 { 0.25 * tol(a, b) } else { tol(a, b) };
+        if width <= tol {
             break;
         }
-        // Secant of the (Anderson–Björck scaled) end values; bisect every
-        // 8th iteration or when the secant falls outside, to bound the worst
-        // case. When the secant would move the same end again by less than
-        // the tolerance, step just past it instead, to close the bracket from
-        // the other side (secant methods converge from one side only).
-        let mut c = if ga == 0.0 {
-            // a is an exact zero: the first negative point is just past it,
-            // unless g is zero over a plateau (rounding): search its end with
-            // doubling steps
-            a + tol * f64::powi(2.0, zero_run.min(1000))
+        // Secant of the scaled end values; bisect every 8th iteration, when
+        // the secant falls outside, or when the left end is an exact zero
+        // (a plateau of g = 0: its end is found by halving). When the secant
+        // would move the same end again by less than the tolerance, step
+        // just past it instead, to close the bracket from the other side.
+        let mut c = if va == 0.0 && !plateau {
+            plateau = true;
+            a + 0.5 * tol
+        } else if va == 0.0 || it % 8 == 7 {
+            0.5 * (a + b)
         } else {
-            let s = if it % 8 != 7 { b - gb * (b - a) / (gb - ga) } else { 0.5 * (a + b) };
+            let s = b - fb * (b - a) / (fb - fa);
             if last_side == 1 && (b - s) < tol {
-                b - tol
+                b - 0.5 * tol
             } else if last_side == -1 && (s - a) < tol {
-                a + tol
+                a + 0.5 * tol
             } else {
                 s
             }
         };
         if !(c > a && c < b) {
             c = 0.5 * (a + b);
+            if !(c > a && c < b) {
+                break;
+            }
         }
         let gc = g(c);
         evals += 1;
         if gc.is_nan() {
-            // A guard that cannot be evaluated here: keep the bracket.
-            break;
+            return Err(c);
         }
-        zero_run = if gc == 0.0 { zero_run + 1 } else { 0 };
         if gc < 0.0 {
-            // right end moves; Anderson–Björck scaling of the fixed left end
             if last_side == 1 {
-                let m = 1.0 - gc / gb;
-                ga *= if m > 0.0 { m } else { 0.5 };
+                let m = 1.0 - gc / fb;
+                fa *= if m > 0.0 { m } else { 0.5 };
             }
             b = c;
-            gb = gc;
+            vb = gc;
+            fb = gc;
             last_side = 1;
         } else {
             if last_side == -1 {
-                let m = 1.0 - gc / ga.max(f64::MIN_POSITIVE);
-                gb *= if m > 0.0 { m } else { 0.5 };
+                let m = 1.0 - gc / fa.max(f64::MIN_POSITIVE);
+                fb *= if m > 0.0 { m } else { 0.5 };
             }
             a = c;
-            ga = gc;
+            va = gc;
+            fa = gc;
             last_side = -1;
         }
     }
-    Bracket { before: a, after: b, evals }
+    Ok(Bracket { before: a, after: b, g_before: va, g_after: vb, evals })
 }
 
 #[cfg(test)]
@@ -340,7 +370,7 @@ mod tests {
         assert!((0.5 - 1e-5..=0.5 + 1e-5).contains(&a) && b >= 0.5 + 1e-5, "({a}, {b})");
         // conditioning: rounding of p (~ε·0.25) over its slope 2e-5 ≈ 1.4e-12
         let g = |t: f64| neg.eval(t);
-        let br = bracket(a, g(a), b, g(b), g);
+        let br = bracket(a, g(a), b, g(b), |_, _| 4.0 * f64::EPSILON, g).unwrap();
         assert!((br.after - (0.5 + 1e-5)).abs() < 1e-11);
         // a touch without crossing is no descent: (θ − 0.3)²
         let mut t = [0.0; MAX_COEFFS + 1];
@@ -381,7 +411,7 @@ mod tests {
         ];
         let (mut ours, mut brent) = (0, 0);
         for (name, f, a, b) in cases {
-            let br = bracket(a, f(a), b, f(b), f);
+            let br = bracket(a, f(a), b, f(b), |_, _| 4.0 * f64::EPSILON, f).unwrap();
             assert!(f(br.before) >= 0.0 && f(br.after) < 0.0, "{name}");
             let mut n = 0;
             let r = roots::find_root_brent(
@@ -408,11 +438,63 @@ mod tests {
     fn bracket_is_tight_and_ordered() {
         let root = 0.7390851332151607; // cos x = x
         let g = |t: f64| t.cos() - t;
-        let br = bracket(0.0, g(0.0), 1.0, g(1.0), g);
+        let br = bracket(0.0, g(0.0), 1.0, g(1.0), |_, _| 4.0 * f64::EPSILON, g).unwrap();
         assert!(g(br.before) >= 0.0 && g(br.after) < 0.0);
         assert!(br.after - br.before <= 4.0 * f64::EPSILON);
         // the root lies in the bracket, 4 ulp wide
         assert!(br.before <= root + f64::EPSILON && br.after >= root - f64::EPSILON);
         assert!(br.evals < 20, "{} evaluations: {br:?}", br.evals);
+    }
+}
+
+#[cfg(test)]
+mod more_tests {
+    use super::*;
+
+    #[test]
+    fn exact_zero_at_a_representable_point_is_returned_exactly() {
+        // g = 7 − t on [5, 9]: the secant lands on 7 exactly
+        let g = |t: f64| 7.0 - t;
+        let br = bracket(5.0, g(5.0), 9.0, g(9.0), |_, _| 4.0 * f64::EPSILON * 9.0, g).unwrap();
+        assert_eq!(br.zero(), 7.0, "{br:?}");
+    }
+
+    #[test]
+    fn plateau_end_is_located_to_the_tolerance() {
+        // zero on [0.25, 0.5], negative after
+        let g = |t: f64| {
+            if t < 0.25 {
+                0.25 - t
+            } else if t <= 0.5 {
+                0.0
+            } else {
+                0.5 - t
+            }
+        };
+        let br = bracket(0.0, g(0.0), 1.0, g(1.0), |_, _| 4.0 * f64::EPSILON, g).unwrap();
+        assert!((br.zero() - 0.5).abs() <= 4.0 * f64::EPSILON, "{br:?}");
+    }
+
+    #[test]
+    fn nan_inside_is_reported() {
+        let g = |t: f64| if t > 0.3 && t < 0.6 { f64::NAN } else { 0.5 - t };
+        assert!(bracket(0.0, 0.5, 1.0, -0.5, |_, _| 4.0 * f64::EPSILON, g).is_err());
+    }
+
+    #[test]
+    fn descent_from_an_inner_start_skips_earlier_roots() {
+        // (θ − 0.2)(θ − 0.6): falls through 0.2... no: positive, negative on
+        // (0.2, 0.6), positive; from θ0 = 0.7 there is no descent
+        let p = GuardPoly::from_monomials(&[0.12, -0.8, 1.0]);
+        assert!(p.first_descent().is_some());
+        assert_eq!(p.first_descent_from(0.7), None);
+        let (a, b) = p.first_descent_from(0.1).unwrap();
+        assert!(a <= 0.2 && b >= 0.2 && b < 0.6);
+    }
+
+    #[test]
+    fn bernstein_certificate() {
+        assert!(GuardPoly::from_monomials(&[1.0, -1.0, 0.5]).bernstein_nonnegative());
+        assert!(!GuardPoly::from_monomials(&[0.1, -1.0, 1.0]).bernstein_nonnegative());
     }
 }

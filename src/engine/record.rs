@@ -1,0 +1,112 @@
+//! Stage 5, record: the trajectory output (steps or grid, dense history),
+//! the event log, and the safeguards that watch it (event budget,
+//! chattering).
+
+use std::collections::VecDeque;
+
+use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
+
+use crate::error::Error;
+use crate::integrator::Integrator;
+use crate::method::Scheme;
+use crate::model::{Model, State};
+use crate::options::CHATTER_WINDOW;
+use crate::solution::Solution;
+
+/// Output at t0: every grid point at t0, or the initial point. Returns the
+/// index of the next grid point to fill.
+pub(crate) fn record_start<N: Dim>(sol: &mut Solution<N>, grid: Option<&[f64]>, t0: f64, x0: &State<N>) -> usize
+where
+    DefaultAllocator: Allocator<N>,
+{
+    let mut next = 0;
+    match grid {
+        Some(g) => {
+            while next < g.len() && g[next] <= t0 {
+                sol.push(t0, x0.clone());
+                next += 1;
+            }
+        }
+        None => sol.push(t0, x0.clone()),
+    }
+    next
+}
+
+/// Output of a step without events (or whose events only record).
+pub(crate) fn record_step<M: Model, S: Scheme<M::N>>(
+    sol: &mut Solution<M::N>,
+    integ: &mut Integrator<M, S>,
+    grid: Option<&[f64]>,
+    next: &mut usize,
+    tb: f64,
+) where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let grid_due = grid.is_some_and(|g| *next < g.len() && g[*next] <= tb);
+    if grid_due || sol.wants_dense() {
+        integ.ensure_dense();
+        let dense = integ.dense_ref();
+        if let Some(g) = grid {
+            while *next < g.len() && g[*next] <= tb {
+                let tg = g[*next];
+                // the step end is known exactly; everything else from the interpolant
+                let xg = if tg == tb { integ.x().clone() } else { dense.eval(tg) };
+                sol.push(tg, xg);
+                *next += 1;
+            }
+        }
+        sol.push_dense(integ.dense_ref());
+    }
+    if grid.is_none() {
+        sol.push(tb, integ.x().clone());
+    }
+}
+
+/// The chattering / Zeno guard: the same guard switching
+/// [`CHATTER_WINDOW`] times within a span shorter than
+/// `chatter_span·max(1, |t|)`. Many *different* surfaces switching at
+/// nearly one instant (a long friction chain coming to rest) is not
+/// chattering and is not stopped.
+pub(crate) struct ChatterMonitor {
+    recent: Vec<VecDeque<f64>>,
+    span: f64,
+}
+
+impl ChatterMonitor {
+    pub(crate) fn new(guards: usize, span: f64) -> Self {
+        ChatterMonitor { recent: (0..guards).map(|_| VecDeque::new()).collect(), span }
+    }
+
+    /// Note an event of `guard` at `t`.
+    pub(crate) fn note(&mut self, guard: usize, t: f64) -> Result<(), Error> {
+        let q = &mut self.recent[guard];
+        q.push_back(t);
+        if q.len() > CHATTER_WINDOW {
+            q.pop_front();
+            let span = t - q[0];
+            if span <= self.span * t.abs().max(1.0) {
+                return Err(Error::Chattering { t, events: CHATTER_WINDOW, span });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distinct_guards_at_one_instant_are_not_chattering() {
+        let mut m = ChatterMonitor::new(200, 1e-9);
+        for g in 0..200 {
+            m.note(g, 1.0 + 1e-13 * g as f64).unwrap();
+        }
+        let mut m = ChatterMonitor::new(2, 1e-9);
+        let mut res = Ok(());
+        for k in 0..=CHATTER_WINDOW {
+            res = res.and(m.note(0, 1.0 + 1e-12 * k as f64));
+        }
+        assert!(matches!(res, Err(Error::Chattering { .. })));
+    }
+}
