@@ -60,6 +60,10 @@ const ENCLOSURE_SAFETY: f64 = 2.0;
 /// units of its largest sampled value.
 const SLOPE_RESOLUTION: f64 = 4.0;
 
+/// Widest window (fraction of a piece) between the enclosure bands'
+/// crossings in which the first zero is bracketed.
+const BAND_WINDOW: f64 = 0.125;
+
 /// First zero of an affine guard on `[th0, 1]`: `r` are the nested
 /// dense-output coefficients of `side·∇h·p`, `ga = g(0)` (exact), `gb`
 /// the model's value at θ = 1. `Err(θ)` if a value is NaN.
@@ -195,17 +199,39 @@ pub(crate) fn traced_zero(
         let resolved =
             s0.abs().max(s1.abs()) <= SLOPE_RESOLUTION * g_size && discrepancy <= 0.25 * g_size && w <= max_width;
         let at_limit = p.depth >= MAX_TRACE_DEPTH || (evals + 3 > MAX_TRACE_SAMPLES && w <= max_width);
-        let crossing = p.gb < 0.0 || gm < 0.0;
-        if crossing && (resolved || at_limit) {
-            // a resolved piece with a sign change: bracket its first half if
-            // the midpoint is already past the surface
-            found = Some(if gm < 0.0 { (p.a, p.ga, m, gm) } else { (p.a, p.ga, p.b, p.gb) });
-            break;
-        }
-        if !crossing {
-            let noise = 8.0 * f64::EPSILON * g_size;
-            let bound = 16.0 * ENCLOSURE_SAFETY * (discrepancy + noise);
-            if resolved && enclosure_nonnegative(p.ga, s0, p.gb, s1, bound) {
+        let noise = 8.0 * f64::EPSILON * g_size;
+        let bound = 16.0 * ENCLOSURE_SAFETY * (discrepancy + noise);
+        if gm < 0.0 || p.gb < 0.0 {
+            if at_limit {
+                found = Some(if gm < 0.0 { (p.a, p.ga, m, gm) } else { (p.a, p.ga, p.b, p.gb) });
+                break;
+            }
+            // A sign change on the piece. Its first zero lies where the
+            // enclosure's band crosses the surface: after the lower band's
+            // first negative point s_L (g ≥ 0 before it) and before the upper
+            // band's s_U (g < 0 there). Once that window is narrow it holds
+            // the first zero alone, up to an excursion shallower than the
+            // band; otherwise the piece is halved.
+            if gm >= 0.0 && resolved {
+                let (lower, upper) = enclosure(p.ga, s0, p.gb, s1, bound);
+                if let (Some(sl), Some(su)) = (lower.first_negative(), upper.first_negative()) {
+                    if su >= sl && su - sl <= BAND_WINDOW {
+                        let (tl, tu) = (p.a + sl * w, p.a + su * w);
+                        let (gl, gu) = (if sl > 0.0 { g(tl) } else { p.ga }, g(tu));
+                        evals += 2;
+                        if gl.is_nan() || gu.is_nan() {
+                            return Err(tl);
+                        }
+                        if gl >= 0.0 && gu < 0.0 {
+                            found = Some((tl, gl, tu, gu));
+                            break;
+                        }
+                    }
+                }
+            }
+        } else {
+            let (lower, _) = enclosure(p.ga, s0, p.gb, s1, bound);
+            if resolved && lower.bernstein_nonnegative() {
                 continue;
             }
             // the budget bounds the work on touches and plateaus; it never
@@ -241,14 +267,17 @@ pub(crate) fn traced_zero(
     Ok(Trace { zero: Some(br), evals: evals + n })
 }
 
-/// Is `H(s) − bound·s²(1−s)² ≥ 0` on [0, 1] certified by its Bernstein
-/// coefficients? `H` is the cubic Hermite with end values `g0, g1` and
-/// end slopes `s0, s1` (per unit of s).
-fn enclosure_nonnegative(g0: f64, s0: f64, g1: f64, s1: f64, bound: f64) -> bool {
+/// The enclosure of a piece: `H(s) ∓ bound·s²(1−s)²`, with `H` the cubic
+/// Hermite with end values `g0, g1` and end slopes `s0, s1` (per unit of s).
+fn enclosure(g0: f64, s0: f64, g1: f64, s1: f64, bound: f64) -> (GuardPoly, GuardPoly) {
     // H = g0 + s0 s + a2 s² + a3 s³; s²(1−s)² = s² − 2s³ + s⁴
     let a2 = 3.0 * (g1 - g0) - 2.0 * s0 - s1;
     let a3 = 2.0 * (g0 - g1) + s0 + s1;
-    GuardPoly::from_monomials(&[g0, s0, a2 - bound, a3 + 2.0 * bound, -bound]).bernstein_nonnegative()
+    let band = |sign: f64| {
+        let b = sign * bound;
+        GuardPoly::from_monomials(&[g0, s0, a2 - b, a3 + 2.0 * b, -b])
+    };
+    (band(1.0), band(-1.0))
 }
 
 /// Where the sliding conditions first fail inside a step.

@@ -74,7 +74,7 @@ impl GuardPoly {
         }
     }
 
-    #[cfg(test)]
+    #[inline]
     pub(crate) fn eval(&self, th: f64) -> f64 {
         let mut v = 0.0;
         for p in (0..=self.deg).rev() {
@@ -94,7 +94,6 @@ impl GuardPoly {
     /// first. Two roots are separated however close they are, down to a
     /// width of 2^-50; a touch without crossing (even multiplicity) is no
     /// descent.
-    #[cfg(test)]
     pub(crate) fn first_descent(&self) -> Option<(f64, f64)> {
         self.first_descent_from(0.0)
     }
@@ -108,6 +107,27 @@ impl GuardPoly {
         }
         let (_, right) = split_at(&b[..=d], th0);
         descent_in(&right[..=d], th0, 1.0, 0)
+    }
+
+    /// The first point of [0, 1] where the polynomial is negative, to a
+    /// relative 1e-6 (from the left: the polynomial is ≥ 0 before it);
+    /// `None` if it never is.
+    pub(crate) fn first_negative(&self) -> Option<f64> {
+        if self.eval(0.0) < 0.0 {
+            return Some(0.0);
+        }
+        let (mut lo, mut hi) = self.first_descent()?;
+        if !(self.eval(hi) < 0.0) {
+            return Some(hi);
+        }
+        if self.eval(lo) < 0.0 {
+            return Some(lo);
+        }
+        while hi - lo > 1e-6 * hi {
+            let mid = 0.5 * (lo + hi);
+            if self.eval(mid) < 0.0 { hi = mid } else { lo = mid }
+        }
+        Some(hi)
     }
 
     /// True if every Bernstein coefficient on [0, 1] is ≥ 0: then the
