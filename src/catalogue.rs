@@ -19,6 +19,44 @@ pub use crate::problems::{LessonModel, Pendulum, RelayFeedback, StribeckBelt};
 use crate::solution::{Solution, Stats};
 use crate::solve::solve;
 
+/// The valid values of a catalogue parameter (always finite).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Range {
+    /// Any finite value.
+    Any,
+    /// `v > 0` (a mass, a length, a stiffness).
+    Positive,
+    /// `v >= 0` (a damping, a friction force, a decay rate).
+    NonNegative,
+    /// `lo <= v <= hi`.
+    Closed(f64, f64),
+}
+
+impl Range {
+    /// Is `v` valid?
+    pub fn contains(self, v: f64) -> bool {
+        v.is_finite()
+            && match self {
+                Range::Any => true,
+                Range::Positive => v > 0.0,
+                Range::NonNegative => v >= 0.0,
+                Range::Closed(lo, hi) => (lo..=hi).contains(&v),
+            }
+    }
+}
+
+impl std::fmt::Display for Range {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        use crate::display::num;
+        match self {
+            Range::Any => write!(f, "finite"),
+            Range::Positive => write!(f, "> 0"),
+            Range::NonNegative => write!(f, ">= 0"),
+            Range::Closed(lo, hi) => write!(f, "in [{}, {}]", num(*lo), num(*hi)),
+        }
+    }
+}
+
 /// One parameter of a catalogue model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Param {
@@ -26,16 +64,20 @@ pub struct Param {
     pub default: f64,
     pub unit: &'static str,
     pub doc: &'static str,
-    /// Must be strictly positive (a mass, a length, a stiffness).
-    pub positive: bool,
+    /// The values for which the model means something.
+    pub range: Range,
 }
 
 const fn p(name: &'static str, default: f64, unit: &'static str, doc: &'static str) -> Param {
-    Param { name, default, unit, doc, positive: false }
+    Param { name, default, unit, doc, range: Range::Any }
 }
 
 const fn pos(name: &'static str, default: f64, unit: &'static str, doc: &'static str) -> Param {
-    Param { name, default, unit, doc, positive: true }
+    Param { name, default, unit, doc, range: Range::Positive }
+}
+
+const fn nonneg(name: &'static str, default: f64, unit: &'static str, doc: &'static str) -> Param {
+    Param { name, default, unit, doc, range: Range::NonNegative }
 }
 
 /// A catalogue entry.
@@ -56,11 +98,11 @@ pub const CATALOGUE: &[Entry] = &[
         doc: "m x'' + c x' + k x + k3 x^3 + F(x') = b sat(u(t); umax), u = a1 sin t + a3 sin 3t; Coulomb friction Fc (static Fs)",
         params: &[
             pos("m", 1.0, "kg", "mass"),
-            p("c", 0.4, "N s/m", "viscous damping"),
+            nonneg("c", 0.4, "N s/m", "viscous damping"),
             p("k", 4.0, "N/m", "linear stiffness"),
             p("k3", 8.0, "N/m^3", "cubic stiffness"),
-            p("Fc", 0.8, "N", "kinetic (Coulomb) friction"),
-            p("Fs", f64::NAN, "N", "static friction (default: Fc)"),
+            nonneg("Fc", 0.8, "N", "kinetic (Coulomb) friction"),
+            nonneg("Fs", f64::NAN, "N", "static friction (default: Fc)"),
             pos("vs", 0.02, "m/s", "tanh smoothing velocity of the lesson (the default regularization width)"),
             p("b", 1.0, "N", "input gain"),
             pos("umax", 1.5, "-", "saturation limit of the input"),
@@ -77,9 +119,9 @@ pub const CATALOGUE: &[Entry] = &[
         params: &[
             pos("m", 1.0, "kg", "mass"),
             pos("k", 1.0, "N/m", "stiffness"),
-            p("c", 0.0, "N s/m", "viscous damping"),
-            p("Fc", 0.1, "N", "kinetic friction"),
-            p("Fs", f64::NAN, "N", "static friction (default: Fc)"),
+            nonneg("c", 0.0, "N s/m", "viscous damping"),
+            nonneg("Fc", 0.1, "N", "kinetic friction"),
+            nonneg("Fs", f64::NAN, "N", "static friction (default: Fc)"),
             p("vb", 0.0, "m/s", "belt speed"),
         ],
         states: &["x", "xdot"],
@@ -93,8 +135,8 @@ pub const CATALOGUE: &[Entry] = &[
             pos("m", 1.0, "kg", "mass"),
             pos("k", 1.0, "N/m", "stiffness"),
             p("vb", 0.2, "m/s", "belt speed"),
-            p("Fs", 1.0, "N", "static friction (and friction at zero slip)"),
-            p("delta", 3.0, "s/m", "Stribeck decay"),
+            nonneg("Fs", 1.0, "N", "static friction (and friction at zero slip)"),
+            nonneg("delta", 3.0, "s/m", "Stribeck decay (negative: Fs/(1 + delta |g|) is singular)"),
         ],
         states: &["x", "xdot"],
         init: &[0.0, 0.2],
@@ -104,7 +146,7 @@ pub const CATALOGUE: &[Entry] = &[
         name: "relay",
         doc: "relay feedback x' = A x - b sgn(x1) (Johansson et al.), A = [[-(2 xi w + 1), 1, 0], [-(2 xi w + w^2), 0, 1], [-w^2, 0, 0]], b = (1, -2 sigma, 1)",
         params: &[
-            p("xi", 0.05, "-", "damping ratio"),
+            nonneg("xi", 0.05, "-", "damping ratio"),
             pos("omega", 10.0, "rad/s", "natural frequency"),
             p("sigma", -1.0, "-", "zero of the input vector"),
         ],
@@ -126,7 +168,7 @@ pub const CATALOGUE: &[Entry] = &[
         params: &[
             pos("g", 9.81, "m/s^2", "gravity"),
             pos("l", 1.0, "m", "length"),
-            p("d", 0.0, "1/s", "damping per unit mass"),
+            nonneg("d", 0.0, "1/s", "damping per unit mass"),
         ],
         states: &["theta", "omega"],
         init: &[1.0, 0.0],
@@ -150,11 +192,17 @@ pub fn resolve(entry: &Entry, set: &BTreeMap<String, f64>) -> Result<BTreeMap<&'
     let mut out = BTreeMap::new();
     for prm in entry.params {
         let v = set.get(prm.name).copied().unwrap_or(prm.default);
-        if set.contains_key(prm.name) && !v.is_finite() {
-            return Err(format!("parameter {} = {v} is not finite", prm.name));
-        }
-        if prm.positive && (v <= 0.0 || v.is_nan()) {
-            return Err(format!("parameter {} = {v} must be positive ({})", prm.name, prm.doc));
+        // a NaN default means "derived" (Fs defaults to Fc below)
+        let derived = !set.contains_key(prm.name) && v.is_nan();
+        if !derived && !prm.range.contains(v) {
+            return Err(format!(
+                "parameter {} = {} out of range: must be {} ({}, model '{}')",
+                prm.name,
+                crate::display::num(v),
+                prm.range,
+                prm.doc,
+                entry.name
+            ));
         }
         out.insert(prm.name, v);
     }
@@ -163,12 +211,11 @@ pub fn resolve(entry: &Entry, set: &BTreeMap<String, f64>) -> Result<BTreeMap<&'
         if fs.is_nan() {
             out.insert("Fs", fc);
         } else if fs < fc {
-            return Err(format!("static friction Fs = {fs} below kinetic Fc = {fc}"));
-        }
-    }
-    for name in ["Fc", "Fs"] {
-        if out.get(name).is_some_and(|&v| v < 0.0) {
-            return Err(format!("friction {name} must not be negative"));
+            return Err(format!(
+                "static friction Fs = {} below kinetic Fc = {}: must be Fs >= Fc",
+                crate::display::num(fs),
+                crate::display::num(fc)
+            ));
         }
     }
     Ok(out)
@@ -216,11 +263,11 @@ impl Run {
         )
     }
 
-    /// Write the event log as CSV.
+    /// Write the event log as CSV, all or nothing.
     pub fn write_events_csv(&self, path: &std::path::Path) -> Result<(), Error> {
-        let file =
-            std::fs::File::create(path).map_err(|e| Error::Output { message: format!("{}: {e}", path.display()) })?;
-        crate::event_log::write_events_csv(std::io::BufWriter::new(file), &self.events, &self.guard_names, &self.names)
+        crate::solution::write_atomic(path, |w| {
+            crate::event_log::write_events_csv(w, &self.events, &self.guard_names, &self.names)
+        })
     }
 }
 
@@ -293,6 +340,6 @@ pub fn run(
         }
         "smc" => run_model(SlidingModeController { k: g("k"), c: g("c") }, method, t_end, x0, opts),
         "pendulum" => run_model(Pendulum { g: g("g"), l: g("l"), d: g("d") }, method, t_end, x0, opts),
-        other => Err(Error::Output { message: format!("unknown model '{other}'") }),
+        other => Err(Error::UnknownModel { name: other.to_string() }),
     }
 }

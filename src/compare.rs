@@ -26,6 +26,10 @@ pub struct Config {
     pub x0: Vec<f64>,
     /// Also run the regularized model with the stiff method (Ros4).
     pub stiff: bool,
+    /// Step budget of each run. A regularized run with an explicit method
+    /// whose predicted step count (it grows like 1/ε, extrapolated from a
+    /// cheaper run) exceeds it is not started: its row says why.
+    pub max_steps: usize,
 }
 
 impl Config {
@@ -44,6 +48,7 @@ impl Config {
             dt: 0.005,
             x0: entry.init.to_vec(),
             stiff: true,
+            max_steps: 20_000_000,
         }
     }
 
@@ -53,7 +58,7 @@ impl Config {
             .atol(self.atol)
             .uniform_grid(0.0, self.t_end, self.dt)
             .switching(switching)
-            .max_steps(20_000_000)
+            .max_steps(self.max_steps)
     }
 }
 
@@ -64,8 +69,12 @@ pub struct Row {
     pub eps: Option<f64>,
     /// The method of this run.
     pub method: Method,
-    /// max |x_tanh − x_ideal| over the grid (first state component).
+    /// max |x_tanh − x_ideal| over the grid (first state component); NaN
+    /// for a run that was not started.
     pub max_err: f64,
+    /// `max_err` covers only the part of the grid reached before the run
+    /// failed.
+    pub partial: bool,
     /// Observed order in ε against the previous row.
     pub order: Option<f64>,
     pub rhs_evals: usize,
@@ -105,6 +114,7 @@ pub fn compare(config: Config) -> Result<Comparison, Error> {
         events: ideal.stats.events,
         wall_s: ideal.wall_s,
         failed: None,
+        partial: false,
     }];
     let mut regularized = Vec::new();
     let mut methods = vec![config.method];
@@ -113,11 +123,51 @@ pub fn compare(config: Config) -> Result<Comparison, Error> {
     }
     for &method in &methods {
         let mut prev: Option<(f64, f64)> = None;
+        // (eps, steps) of the cheapest-to-extrapolate completed run: the step
+        // count of an explicit method grows like 1/eps (the tanh law is stiff)
+        let mut calibration: Option<(f64, usize)> = None;
         for &eps in &config.eps {
+            if method != Method::Ros4 {
+                if calibration.is_none() && eps < 1e-2 {
+                    // a cheap pilot run to predict the cost
+                    let pilot = run_with(method, Switching::Tanh(1e-2))?;
+                    if pilot.error.is_none() {
+                        calibration = Some((1e-2, pilot.stats.steps));
+                    }
+                }
+                if let Some((e0, s0)) = calibration {
+                    let predicted = s0 as f64 * (e0 / eps).max(1.0);
+                    if predicted > config.max_steps as f64 {
+                        rows.push(Row {
+                            eps: Some(eps),
+                            method,
+                            max_err: f64::NAN,
+                            partial: false,
+                            order: None,
+                            rhs_evals: 0,
+                            steps: 0,
+                            rejected: 0,
+                            events: 0,
+                            wall_s: 0.0,
+                            failed: Some(format!(
+                                "not run: would need about {} steps (extrapolated as 1/eps from eps = {}), budget {}",
+                                crate::display::num(predicted.round()),
+                                crate::display::num(e0),
+                                config.max_steps
+                            )),
+                        });
+                        continue;
+                    }
+                }
+            }
             let r = run_with(method, Switching::Tanh(eps))?;
+            if r.error.is_none() && calibration.is_none_or(|(e0, _)| eps < e0) {
+                calibration = Some((eps, r.stats.steps));
+            }
             let n = r.t.len().min(ideal.t.len());
             let max_err = (0..n).map(|i| (r.x[i][0] - ideal.x[i][0]).abs()).fold(0.0, f64::max);
             let failed = r.error.as_ref().map(|e| e.to_string());
+            let partial = failed.is_some() && n < ideal.t.len();
             let order = match (prev, &failed) {
                 (Some((e0, err0)), None) if max_err > 0.0 && err0 > 0.0 => {
                     Some((err0 / max_err).ln() / (e0 / eps).ln())
@@ -132,6 +182,7 @@ pub fn compare(config: Config) -> Result<Comparison, Error> {
                 method,
                 max_err,
                 order,
+                partial,
                 rhs_evals: r.stats.rhs_evals,
                 steps: r.stats.steps,
                 rejected: r.stats.rejected,
@@ -170,7 +221,13 @@ impl Comparison {
         );
         for r in &self.rows {
             let eps = r.eps.map_or("ideal".to_string(), |e| format!("{e:.0e}"));
-            let err = if r.eps.is_none() { "-".to_string() } else { format!("{:.3e}", r.max_err) };
+            let err = if r.eps.is_none() || r.max_err.is_nan() {
+                "-".to_string()
+            } else if r.partial {
+                format!("{:.3e}*", r.max_err)
+            } else {
+                format!("{:.3e}", r.max_err)
+            };
             let order = r.order.map_or("-".to_string(), |o| format!("{o:.2}"));
             let _ = writeln!(
                 s,
@@ -181,30 +238,22 @@ impl Comparison {
                 r.rejected,
                 r.events,
                 r.wall_s,
-                r.failed.as_ref().map(|f| format!("  FAILED: {f}")).unwrap_or_default()
+                match &r.failed {
+                    Some(f) if r.steps == 0 && r.max_err.is_nan() => format!("  SKIPPED, {f}"),
+                    Some(f) => format!("  FAILED: {f}"),
+                    None => String::new(),
+                }
             );
+        }
+        if self.rows.iter().any(|r| r.partial) {
+            let _ = writeln!(s, "* over the part of the grid reached before the run failed");
         }
         s
     }
 
-    /// Write the CSV traces, the event log, the table and the SVG plots
-    /// into `dir`; returns the files written.
-    pub fn write(&self, dir: &Path) -> Result<Vec<String>, Error> {
-        std::fs::create_dir_all(dir).map_err(|e| Error::Output { message: format!("{}: {e}", dir.display()) })?;
-        let mut files = Vec::new();
-        let mut put = |name: String| {
-            files.push(dir.join(&name).display().to_string());
-            dir.join(name)
-        };
-        self.ideal.write_csv(&put("ideal.csv".into()))?;
-        self.ideal.write_events_csv(&put("ideal_events.csv".into()))?;
-        for (eps, r) in &self.regularized {
-            r.write_csv(&put(format!("tanh_eps{eps:.0e}.csv")))?;
-        }
-        // the table as CSV
-        let path = put("compare.csv".into());
-        let file =
-            std::fs::File::create(&path).map_err(|e| Error::Output { message: format!("{}: {e}", path.display()) })?;
+    /// The table as CSV (`max_abs_dx` empty for a run not started;
+    /// `partial` true where it covers only part of the grid).
+    fn write_table_csv(&self, file: impl std::io::Write) -> std::io::Result<()> {
         let mut w = csv::Writer::from_writer(file);
         w.write_record([
             "eps",
@@ -217,12 +266,13 @@ impl Comparison {
             "events",
             "wall_s",
             "failed",
+            "partial",
         ])?;
         for r in &self.rows {
             w.write_record([
                 r.eps.map_or("ideal".into(), |e| e.to_string()),
                 r.method.name().to_string(),
-                r.max_err.to_string(),
+                if r.max_err.is_nan() { String::new() } else { r.max_err.to_string() },
                 r.order.map_or(String::new(), |o| o.to_string()),
                 r.rhs_evals.to_string(),
                 r.steps.to_string(),
@@ -230,9 +280,30 @@ impl Comparison {
                 r.events.to_string(),
                 r.wall_s.to_string(),
                 r.failed.clone().unwrap_or_default(),
+                r.partial.to_string(),
             ])?;
         }
         w.flush()?;
+        Ok(())
+    }
+
+    /// Write the CSV traces, the event log, the table and the SVG plots
+    /// into `dir`; returns the files written.
+    pub fn write(&self, dir: &Path) -> Result<Vec<String>, Error> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::output(dir, e))?;
+        let mut files = Vec::new();
+        let mut put = |name: String| {
+            files.push(dir.join(&name).display().to_string());
+            dir.join(name)
+        };
+        self.ideal.write_csv(&put("ideal.csv".into()))?;
+        self.ideal.write_events_csv(&put("ideal_events.csv".into()))?;
+        for (eps, r) in &self.regularized {
+            r.write_csv(&put(format!("tanh_eps{eps:.0e}.csv")))?;
+        }
+        // the table as CSV
+        let path = put("compare.csv".into());
+        crate::solution::write_atomic(&path, |file| self.write_table_csv(file))?;
 
         let names: Vec<String> = self.regularized.iter().map(|(e, _)| format!("tanh, eps = {e:.0e}")).collect();
         let trace = |r: &Run, j: usize| r.t.iter().zip(&r.x).map(|(t, x)| (*t, x[j])).collect::<Vec<_>>();

@@ -567,14 +567,7 @@ where
             sol.push(te, x_event.clone());
         }
         for (guard, kind) in logged {
-            sol.events.push(Event {
-                t: te,
-                guard,
-                kind,
-                mode_before: mode_before.clone(),
-                mode_after: mode_after.clone(),
-                x: x_event.iter().copied().collect(),
-            });
+            sol.log_event(te, guard, kind, &mode_before, &mode_after, x_event.as_slice(), opts);
         }
 
         // Safeguards.
@@ -976,14 +969,7 @@ where
     let after = st.mode.label();
     for (guard, kind) in logged {
         if kind == EventKind::SlideBegin {
-            events.push(Event {
-                t: t0,
-                guard,
-                kind,
-                mode_before: before.clone(),
-                mode_after: after.clone(),
-                x: x.iter().copied().collect(),
-            });
+            events.push(Event::record(t0, guard, kind, &before, &after, x.as_slice(), opts));
         }
     }
     Ok(())

@@ -1,6 +1,9 @@
 //! Typed errors. Every variant carries the data needed to understand it
 //! (the time, the offending value, the limit); none is a bare string.
 
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
 use thiserror::Error;
 
 /// Why a run could not start or could not finish.
@@ -28,9 +31,21 @@ pub enum Error {
     #[error("invalid step option {what} = {value}")]
     InvalidStep { what: &'static str, value: f64 },
 
-    /// The output grid is not sorted, or leaves the time span.
-    #[error("output grid invalid at index {index} (t = {t}): {reason}")]
-    InvalidGrid { index: usize, t: f64, reason: &'static str },
+    /// The output grid is invalid: a point is not finite, not sorted or
+    /// outside the time span (`index`, `t`); a uniform grid's spacing is not
+    /// finite and positive (`t` holds the spacing); or the grid is too large
+    /// (`points`: the number of points it would have had, as `f64` because it
+    /// may exceed `usize`; see [`MAX_GRID_POINTS`](crate::options::MAX_GRID_POINTS)
+    /// and [`MAX_STORED_VALUES`](crate::solution::MAX_STORED_VALUES)).
+    #[error("{}", grid_message(*.index, *.t, .reason, *.points))]
+    InvalidGrid { index: usize, t: f64, reason: &'static str, points: Option<f64> },
+
+    /// The run would store more numbers than
+    /// [`MAX_STORED_VALUES`](crate::solution::MAX_STORED_VALUES) (trajectory,
+    /// dense history or event states): storing stopped at `t`, the solution
+    /// holds what fit.
+    #[error("output too large at t = {}: the {what} would exceed {limit} stored numbers ({hint})", crate::display::num(*.t))]
+    OutputTooLarge { t: f64, what: &'static str, limit: usize, hint: &'static str },
 
     /// A vector handed in does not have the model's dimension.
     #[error("dimension mismatch for {what}: model has {expected} components, got {got}")]
@@ -85,19 +100,78 @@ pub enum Error {
     #[error("sliding on {surfaces} surfaces at t = {t} is singular (no unique multiplier)")]
     SingularSliding { t: f64, surfaces: usize },
 
-    /// Writing output failed (file system or CSV encoding).
-    #[error("output failed: {message}")]
-    Output { message: String },
+    /// Writing an output file failed. `path` is the file asked for; the
+    /// underlying [`std::io::Error`] is the error's
+    /// [`source`](std::error::Error::source) (as an [`IoError`]). A failed
+    /// write leaves no partial file: output goes to a temporary file beside
+    /// `path`, renamed onto it only when complete.
+    #[error("cannot write {}: {source}", .path.display())]
+    Output {
+        path: PathBuf,
+        #[source]
+        source: IoError,
+    },
+
+    /// A catalogue run was asked for a model the catalogue does not have.
+    #[error("unknown model '{name}'")]
+    UnknownModel { name: String },
 }
 
-impl From<csv::Error> for Error {
-    fn from(e: csv::Error) -> Self {
-        Error::Output { message: e.to_string() }
+fn grid_message(index: usize, t: f64, reason: &str, points: Option<f64>) -> String {
+    use crate::display::num;
+    match points {
+        Some(p) => format!("output grid invalid: it would have {} points, {reason}", num(p)),
+        None => format!("output grid invalid at index {index} (t = {}): {reason}", num(t)),
     }
 }
 
-impl From<std::io::Error> for Error {
+/// The [`std::io::Error`] behind an [`Error::Output`], shared so that
+/// [`Error`] stays `Clone` (two `IoError`s are equal when their kind and
+/// message are). Dereferences to the `std::io::Error`.
+#[derive(Debug, Clone)]
+pub struct IoError(pub Arc<std::io::Error>);
+
+impl IoError {
+    /// The underlying I/O error.
+    pub fn io(&self) -> &std::io::Error {
+        &self.0
+    }
+}
+
+impl From<std::io::Error> for IoError {
     fn from(e: std::io::Error) -> Self {
-        Error::Output { message: e.to_string() }
+        IoError(Arc::new(e))
+    }
+}
+
+impl std::ops::Deref for IoError {
+    type Target = std::io::Error;
+    fn deref(&self) -> &std::io::Error {
+        &self.0
+    }
+}
+
+impl PartialEq for IoError {
+    fn eq(&self, other: &Self) -> bool {
+        self.0.kind() == other.0.kind() && self.0.to_string() == other.0.to_string()
+    }
+}
+
+impl std::fmt::Display for IoError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for IoError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&*self.0)
+    }
+}
+
+impl Error {
+    /// An output error for `path` from an I/O error.
+    pub(crate) fn output(path: &Path, e: std::io::Error) -> Self {
+        Error::Output { path: path.to_path_buf(), source: e.into() }
     }
 }

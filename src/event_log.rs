@@ -39,7 +39,54 @@ impl EventKind {
     }
 }
 
-/// One located event.
+/// The side of one guard: `+`, `-` or sliding (`s`), as in
+/// [`Mode::label`](crate::Mode::label).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+pub enum Side {
+    /// `h > 0` (or `sgn = +1`).
+    Plus,
+    /// `h < 0`.
+    Minus,
+    /// Sliding (sticking) on the surface.
+    Sliding,
+}
+
+impl Side {
+    /// The label character: `+`, `-` or `s`.
+    pub fn as_char(self) -> char {
+        match self {
+            Side::Plus => '+',
+            Side::Minus => '-',
+            Side::Sliding => 's',
+        }
+    }
+
+    /// The side of guard `i` in a mode label (`+` for an index the label
+    /// does not have).
+    fn of(label: &str, i: usize) -> Side {
+        match label.as_bytes().get(i) {
+            Some(b'-') => Side::Minus,
+            Some(b's') => Side::Sliding,
+            _ => Side::Plus,
+        }
+    }
+}
+
+impl std::fmt::Display for Side {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.as_char())
+    }
+}
+
+/// One located event: what changed, and the state only when asked for.
+///
+/// A record is a few dozen bytes whatever the model's size: the guards
+/// involved at one instant each get a record (same `t`) with their own side
+/// before and after. The state at the event costs `8·n` bytes and is kept
+/// according to [`Options::event_states`](crate::Options::event_states)
+/// (by default for models with at most
+/// [`AUTO_EVENT_STATE_MAX`](crate::options::AUTO_EVENT_STATE_MAX)
+/// components).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Event {
     /// Event time.
@@ -48,30 +95,54 @@ pub struct Event {
     pub guard: usize,
     /// What happened.
     pub kind: EventKind,
-    /// Mode label before (one character per guard: `+`, `-`, `s`).
-    pub mode_before: String,
-    /// Mode label after.
-    pub mode_after: String,
-    /// State at the event (after projection onto a sliding surface).
+    /// The guard's side just before the event.
+    pub side_before: Side,
+    /// The guard's side just after.
+    pub side_after: Side,
+    /// State at the event (after projection onto a sliding surface); empty
+    /// when the run does not keep event states.
     pub x: Vec<f64>,
 }
 
-/// Write an event log as CSV: `t,guard,kind,name,mode_before,mode_after,<state names>`.
+impl Event {
+    /// The record of guard `guard` at `t`, from the mode labels before and
+    /// after the event (one character per guard) and the state, which is
+    /// kept if `opts` asks for it.
+    pub(crate) fn record(
+        t: f64,
+        guard: usize,
+        kind: EventKind,
+        before: &str,
+        after: &str,
+        x: &[f64],
+        opts: &crate::Options,
+    ) -> Event {
+        let x = if opts.keeps_event_states(x.len()) { x.to_vec() } else { Vec::new() };
+        Event { t, guard, kind, side_before: Side::of(before, guard), side_after: Side::of(after, guard), x }
+    }
+}
+
+/// Write an event log as CSV: `t,guard,kind,name,side_before,side_after`,
+/// then the state names when the events hold states.
 pub(crate) fn write_events_csv<W: Write>(
     w: W,
     events: &[Event],
     guard_names: &[String],
     state_names: &[String],
-) -> Result<(), crate::Error> {
+) -> std::io::Result<()> {
     let mut wtr = csv::WriterBuilder::new().has_headers(false).from_writer(w);
-    let mut header = vec!["t", "guard", "kind", "name", "mode_before", "mode_after"];
-    header.extend(state_names.iter().map(String::as_str));
+    let with_state = events.iter().any(|e| !e.x.is_empty())
+        || (events.is_empty() && state_names.len() <= crate::options::AUTO_EVENT_STATE_MAX);
+    let mut header = vec!["t", "guard", "kind", "name", "side_before", "side_after"];
+    if with_state {
+        header.extend(state_names.iter().map(String::as_str));
+    }
     wtr.write_record(&header)?;
     #[derive(Serialize)]
-    struct Row<'a>(f64, usize, &'a str, &'a str, &'a str, &'a str, &'a [f64]);
+    struct Row<'a>(f64, usize, &'a str, &'a str, char, char, &'a [f64]);
     for e in events {
         let name = guard_names.get(e.guard).map(String::as_str).unwrap_or("");
-        wtr.serialize(Row(e.t, e.guard, e.kind.name(), name, &e.mode_before, &e.mode_after, &e.x))?;
+        wtr.serialize(Row(e.t, e.guard, e.kind.name(), name, e.side_before.as_char(), e.side_after.as_char(), &e.x))?;
     }
     wtr.flush()?;
     Ok(())

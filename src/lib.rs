@@ -28,6 +28,7 @@ pub mod catalogue;
 pub mod compare;
 mod controller;
 pub mod dense;
+pub mod display;
 pub mod elements;
 mod engine;
 pub mod error;
@@ -47,12 +48,12 @@ mod switched;
 
 pub use dense::DenseStep;
 pub use error::Error;
-pub use event_log::{Event, EventKind};
+pub use event_log::{Event, EventKind, Side};
 pub use guard::{Direction, Guard, GuardKind};
 pub use integrator::Integrator;
 pub use method::{Dop853, Dopri5, Method, Rk4, Scheme};
 pub use model::{Mode, Model, State};
-pub use options::{Options, Repelling, Switching, Tolerance};
+pub use options::{EventStates, Options, Repelling, Switching, Tolerance};
 pub use solution::{Incomplete, Solution, Stats};
 pub use solve::{SolveResult, solve};
 

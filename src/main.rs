@@ -9,11 +9,18 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use filippov::catalogue::{self, CATALOGUE, Entry};
 use filippov::compare::{Config, compare};
+use filippov::display::num;
 use filippov::plot::{Series, line_plot};
 use filippov::{Method, Options, Switching};
 
 #[derive(Parser)]
-#[command(name = "filippov", version, about = "Event-driven simulation of nonsmooth dynamical systems")]
+#[command(
+    name = "filippov",
+    version,
+    about = "Event-driven simulation of nonsmooth dynamical systems",
+    subcommand_required = true,
+    arg_required_else_help = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -28,33 +35,33 @@ enum Command {
         /// Model name (see `filippov models`).
         model: String,
         /// Set a parameter, NAME=VALUE (repeatable).
-        #[arg(long = "set", value_name = "NAME=VALUE")]
+        #[arg(long = "set", value_name = "NAME=VALUE", allow_hyphen_values = true)]
         set: Vec<String>,
         /// Set an initial state component, STATE=VALUE (repeatable).
-        #[arg(long = "init", value_name = "STATE=VALUE")]
+        #[arg(long = "init", value_name = "STATE=VALUE", allow_hyphen_values = true)]
         init: Vec<String>,
         /// End time (default: the model's).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         t_end: Option<f64>,
         /// Method: rk4, dp5, dop853, ros4 (stiff).
         #[arg(long, default_value = "dp5")]
         method: String,
-        #[arg(long, default_value_t = 1e-8)]
+        #[arg(long, default_value_t = 1e-8, allow_negative_numbers = true)]
         rtol: f64,
-        #[arg(long, default_value_t = 1e-10)]
+        #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
         atol: f64,
         /// Fixed step (RK4; for dp5/dop853 switches error control off).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         h: Option<f64>,
         /// Output grid spacing (default: every accepted step and event).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         grid: Option<f64>,
         /// Switching semantics: exact, naive or tanh:EPS.
-        #[arg(long, default_value = "exact")]
+        #[arg(long, default_value = "exact", allow_hyphen_values = true)]
         switching: String,
         /// Largest number of steps.
-        #[arg(long, default_value_t = 1_000_000)]
-        max_steps: usize,
+        #[arg(long, default_value_t = 1_000_000, allow_negative_numbers = true)]
+        max_steps: i64,
         /// Trajectory CSV (`t,<states>`).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -74,18 +81,18 @@ enum Command {
         #[arg(default_value = "lesson")]
         model: String,
         /// Comma-separated regularization widths.
-        #[arg(long, default_value = "2e-2,1e-3,1e-4,1e-5")]
+        #[arg(long, default_value = "2e-2,1e-3,1e-4,1e-5", allow_hyphen_values = true)]
         eps: String,
         /// Set a parameter, NAME=VALUE (repeatable).
-        #[arg(long = "set", value_name = "NAME=VALUE")]
+        #[arg(long = "set", value_name = "NAME=VALUE", allow_hyphen_values = true)]
         set: Vec<String>,
         /// Method for both runs: dp5, dop853 or ros4 (the regularized runs
         /// are repeated with ros4 unless it is the method).
         #[arg(long, default_value = "dp5")]
         method: String,
-        #[arg(long, default_value_t = 1e-8)]
+        #[arg(long, default_value_t = 1e-8, allow_negative_numbers = true)]
         rtol: f64,
-        #[arg(long, default_value_t = 1e-10)]
+        #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
         atol: f64,
         /// Where the CSV traces and SVG plots go.
         #[arg(long, default_value = "out/compare")]
@@ -100,10 +107,20 @@ macro_rules! out {
     }};
 }
 
+/// Quote user text for a one-line message: control characters escaped,
+/// long text shortened.
+fn quote(s: &str) -> String {
+    let mut q: String = s.chars().take(60).flat_map(char::escape_default).collect();
+    if s.chars().count() > 60 {
+        q.push_str("...");
+    }
+    format!("'{q}'")
+}
+
 fn parse_value(s: &str, what: &str) -> Result<f64, String> {
-    let v: f64 = s.trim().parse().map_err(|_| format!("{what}: '{s}' is not a number"))?;
+    let v: f64 = s.trim().parse().map_err(|_| format!("{what}: {} is not a number", quote(s)))?;
     if !v.is_finite() {
-        return Err(format!("{what}: '{s}' is not finite"));
+        return Err(format!("{what}: {} is not finite", quote(s)));
     }
     Ok(v)
 }
@@ -111,8 +128,8 @@ fn parse_value(s: &str, what: &str) -> Result<f64, String> {
 fn parse_assignments(items: &[String], what: &str) -> Result<BTreeMap<String, f64>, String> {
     let mut out = BTreeMap::new();
     for item in items {
-        let (name, value) = item.split_once('=').ok_or_else(|| format!("{what} '{item}' is not NAME=VALUE"))?;
-        out.insert(name.trim().to_string(), parse_value(value, &format!("{what} {name}"))?);
+        let (name, value) = item.split_once('=').ok_or_else(|| format!("{what} {} is not NAME=VALUE", quote(item)))?;
+        out.insert(name.trim().to_string(), parse_value(value, &format!("{what} {}", quote(name.trim())))?);
     }
     Ok(out)
 }
@@ -120,7 +137,7 @@ fn parse_assignments(items: &[String], what: &str) -> Result<BTreeMap<String, f6
 fn model_entry(name: &str) -> Result<&'static Entry, String> {
     catalogue::entry(name).ok_or_else(|| {
         let names: Vec<&str> = CATALOGUE.iter().map(|e| e.name).collect();
-        format!("unknown model '{name}' (models: {})", names.join(", "))
+        format!("unknown model {} (models: {})", quote(name), names.join(", "))
     })
 }
 
@@ -131,24 +148,25 @@ fn parse_switching(s: &str) -> Result<Switching, String> {
         _ => match s.strip_prefix("tanh:") {
             Some(eps) => {
                 let e = parse_value(eps, "tanh width")?;
-                if e > 0.0 { Ok(Switching::Tanh(e)) } else { Err(format!("tanh width {e} must be positive")) }
+                if e > 0.0 { Ok(Switching::Tanh(e)) } else { Err(format!("tanh width {} must be positive", num(e))) }
             }
-            None => Err(format!("unknown switching '{s}' (exact, naive or tanh:EPS)")),
+            None => Err(format!("unknown switching {} (exact, naive or tanh:EPS)", quote(s))),
         },
     }
 }
 
 fn positive(v: f64, what: &str) -> Result<f64, String> {
-    if v > 0.0 && v.is_finite() { Ok(v) } else { Err(format!("{what} = {v} must be positive and finite")) }
+    if v > 0.0 && v.is_finite() { Ok(v) } else { Err(format!("{what} = {} must be positive and finite", num(v))) }
 }
 
 fn models() {
     for e in CATALOGUE {
         out!("{}: {}", e.name, e.doc);
-        out!("  states: {} (initial {:?}), t_end {}", e.states.join(", "), e.init, e.t_end);
+        let init: Vec<String> = e.init.iter().map(|v| num(*v)).collect();
+        out!("  states: {} (initial {}), t_end {}", e.states.join(", "), init.join(", "), num(e.t_end));
         for p in e.params {
-            let default = if p.default.is_nan() { "(see doc)".to_string() } else { p.default.to_string() };
-            out!("  {:<8} = {:<10} [{}] {}", p.name, default, p.unit, p.doc);
+            let default = if p.default.is_nan() { "(see doc)".to_string() } else { num(p.default) };
+            out!("  {:<8} = {:<10} [{}] {} (valid: {})", p.name, default, p.unit, p.doc, p.range);
         }
     }
 }
@@ -165,7 +183,7 @@ fn simulate(
     h: Option<f64>,
     grid: Option<f64>,
     switching: &str,
-    max_steps: usize,
+    max_steps: i64,
     out: Option<PathBuf>,
     events: Option<PathBuf>,
     plot: Option<PathBuf>,
@@ -175,36 +193,47 @@ fn simulate(
     let params = catalogue::resolve(entry, &parse_assignments(set, "parameter")?)?;
     let mut x0 = entry.init.to_vec();
     for (name, v) in parse_assignments(init, "initial state")? {
-        let i =
-            entry.states.iter().position(|s| *s == name).ok_or_else(|| {
-                format!("model '{model}' has no state '{name}' (states: {})", entry.states.join(", "))
-            })?;
+        let i = entry.states.iter().position(|s| *s == name).ok_or_else(|| {
+            format!("model '{model}' has no state {} (states: {})", quote(&name), entry.states.join(", "))
+        })?;
         x0[i] = v;
     }
     let t_end = t_end.unwrap_or(entry.t_end);
     if !(t_end > 0.0 && t_end.is_finite()) {
-        return Err(format!("t-end {t_end} must be after t0 = 0"));
+        return Err(format!("t-end = {} must be finite and after t0 = 0", num(t_end)));
+    }
+    if max_steps < 1 {
+        return Err(format!("max-steps = {max_steps} must be a positive integer"));
     }
     let method: Method = method.parse()?;
     let mut opts = Options::default()
         .rtol(positive(rtol, "rtol")?)
         .atol(positive(atol, "atol")?)
         .switching(parse_switching(switching)?)
-        .max_steps(max_steps);
+        .max_steps(usize::try_from(max_steps).unwrap_or(usize::MAX));
     if let Some(h) = h {
         opts = opts.fixed_step(positive(h, "h")?);
     } else if method == Method::Rk4 {
         return Err("rk4 needs a step size: --h H".into());
     }
     if let Some(dt) = grid {
-        opts = opts.uniform_grid(0.0, t_end, positive(dt, "grid")?);
+        opts = opts.try_uniform_grid(0.0, t_end, positive(dt, "grid")?).map_err(|e| e.to_string())?;
     }
     let run = catalogue::run(entry, &params, method, t_end, &x0, &opts).map_err(|e| e.to_string())?;
+    // Write everything that can be written; every failure is reported, the
+    // solver's first.
+    let mut problems: Vec<String> = Vec::new();
+    let mut trace_written = false;
     if let Some(path) = &out {
-        run.write_csv(path).map_err(|e| e.to_string())?;
+        match run.write_csv(path) {
+            Ok(()) => trace_written = true,
+            Err(e) => problems.push(e.to_string()),
+        }
     }
     if let Some(path) = &events {
-        run.write_events_csv(path).map_err(|e| e.to_string())?;
+        if let Err(e) = run.write_events_csv(path) {
+            problems.push(e.to_string());
+        }
     }
     if let Some(path) = &plot {
         let series: Vec<Series> = run
@@ -217,28 +246,40 @@ fn simulate(
                 markers: false,
             })
             .collect();
-        line_plot(path, &format!("{model} ({})", method.name()), "t", "state", &series, false)
-            .map_err(|e| e.to_string())?;
+        if let Err(e) = line_plot(path, &format!("{model} ({})", method.name()), "t", "state", &series, false) {
+            problems.push(e.to_string());
+        }
     }
     if stats {
         let s = run.stats;
         eprintln!(
             "{{\"fevals\": {}, \"steps\": {}, \"rejected\": {}, \"events\": {}, \"event_evals\": {}, \"dense_evals\": {}, \"guard_evals\": {}, \"wall_s\": {}}}",
-            s.rhs_evals, s.steps, s.rejected, s.events, s.event_evals, s.dense_evals, s.guard_evals, run.wall_s
+            s.rhs_evals,
+            s.steps,
+            s.rejected,
+            s.events,
+            s.event_evals,
+            s.dense_evals,
+            s.guard_evals,
+            num(run.wall_s)
         );
     }
     if out.is_none() {
         if let (Some(t), Some(x)) = (run.t.last(), run.x.last()) {
+            let label = if run.error.is_some() { "last point before the failure: " } else { "" };
             out!(
-                "t = {t}: {}",
-                run.names.iter().zip(x).map(|(n, v)| format!("{n} = {v}")).collect::<Vec<_>>().join(", ")
+                "{label}t = {}: {}",
+                num(*t),
+                run.names.iter().zip(x).map(|(n, v)| format!("{n} = {}", num(*v))).collect::<Vec<_>>().join(", ")
             );
         }
     }
-    match run.error {
-        Some(e) => Err(format!("{e} (trajectory up to the failure written)")),
-        None => Ok(()),
-    }
+    let solver = run
+        .error
+        .as_ref()
+        .map(|e| if trace_written { format!("{e} (trajectory up to the failure written)") } else { e.to_string() });
+    let all: Vec<String> = solver.into_iter().chain(problems).collect();
+    if all.is_empty() { Ok(()) } else { Err(all.join("; also: ")) }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -265,6 +306,9 @@ fn compare_job(
     }
     cfg.rtol = positive(rtol, "rtol")?;
     cfg.atol = positive(atol, "atol")?;
+    if cfg.eps.iter().any(|&e| e > 1e6) {
+        return Err("eps above 1e6: the regularized law is no friction at all".into());
+    }
     let c = compare(cfg).map_err(|e| e.to_string())?;
     let _ = write!(std::io::stdout(), "{}", c.table());
     let files = c.write(&out_dir).map_err(|e| e.to_string())?;
@@ -275,6 +319,11 @@ fn compare_job(
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
+        Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            // `filippov` alone: the help, but it is not a successful run
+            let _ = e.print();
+            return ExitCode::from(2);
+        }
         Err(e) if !e.use_stderr() => {
             // --help, --version
             let _ = e.print();
@@ -284,6 +333,10 @@ fn main() -> ExitCode {
             // one line, like every other error
             let text = e.render().to_string();
             let first = text.lines().next().unwrap_or("invalid arguments").trim_start_matches("error: ");
+            let first: String = first
+                .chars()
+                .flat_map(|c| if c.is_control() { c.escape_default().collect::<Vec<_>>() } else { vec![c] })
+                .collect();
             eprintln!("error: {first} (see filippov --help)");
             return ExitCode::from(2);
         }
@@ -319,6 +372,8 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            // one line whatever the message holds
+            let e: String = e.chars().map(|c| if c == '\n' || c == '\r' { ' ' } else { c }).collect();
             eprintln!("error: {e}");
             ExitCode::FAILURE
         }

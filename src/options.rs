@@ -113,12 +113,49 @@ pub struct Options {
     pub repelling: Repelling,
     /// Largest number of events in a run (default 1,000,000).
     pub max_events: usize,
+    /// Whether each event record keeps the full state (default
+    /// [`EventStates::Auto`]: only for models with at most
+    /// [`AUTO_EVENT_STATE_MAX`] components).
+    pub event_states: EventStates,
+    /// An invalid [`Options::uniform_grid`] request (spacing not finite and
+    /// positive, reversed span, more than [`MAX_GRID_POINTS`] points): the
+    /// builder cannot fail, so the error is kept here and the run returns it
+    /// before the first step. Use [`Options::try_uniform_grid`] to get it at
+    /// once.
+    pub grid_error: Option<Error>,
     /// Chattering / Zeno guard: the run stops with
     /// [`Error::Chattering`] when [`CHATTER_WINDOW`] consecutive events
     /// happen within a time span shorter than `chatter_span·max(1, |t|)`
     /// (default 1e-9).
     pub chatter_span: f64,
 }
+
+/// Whether event records keep the state at the event ([`Event::x`](crate::Event::x)).
+///
+/// An event always records its time, guard, kind and the guard's side before
+/// and after (a few bytes); the state costs `8·n` bytes per event, which for a
+/// 10,000-block friction chain (n = 20,000) is 160 KB per event.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum EventStates {
+    /// Keep the state for models with at most [`AUTO_EVENT_STATE_MAX`]
+    /// components, drop it for larger ones (default).
+    #[default]
+    Auto,
+    /// Always keep it (memory: events × n × 8 bytes, bounded by
+    /// [`MAX_STORED_VALUES`](crate::solution::MAX_STORED_VALUES)).
+    Always,
+    /// Never keep it ([`Event::x`](crate::Event::x) is empty).
+    Never,
+}
+
+/// Largest state dimension for which [`EventStates::Auto`] keeps event states.
+pub const AUTO_EVENT_STATE_MAX: usize = 64;
+
+/// Largest number of points [`Options::uniform_grid`] builds (80 MB of
+/// times; the states on it are checked against
+/// [`MAX_STORED_VALUES`](crate::solution::MAX_STORED_VALUES) when the run
+/// starts).
+pub const MAX_GRID_POINTS: usize = 10_000_000;
 
 /// Number of consecutive events looked at by the chattering guard.
 pub const CHATTER_WINDOW: usize = 50;
@@ -138,6 +175,8 @@ impl Default for Options {
             switching: Switching::Exact,
             repelling: Repelling::Error,
             max_events: 1_000_000,
+            event_states: EventStates::Auto,
+            grid_error: None,
             chatter_span: 1e-9,
         }
     }
@@ -175,18 +214,49 @@ impl Options {
     /// Output on this grid through dense output.
     pub fn grid(mut self, grid: Vec<f64>) -> Self {
         self.grid = Some(grid);
+        self.grid_error = None;
         self
     }
-    /// Output on the uniform grid `t0, t0 + dt, ...` up to `t_end` (inclusive
-    /// within a relative 1e-12, so a span that is a multiple of `dt` ends on it).
+    /// Output on the uniform grid `t0, t0 + dt, t0 + 2 dt, ...` below
+    /// `t_end`, and always `t_end` itself (a last point within a relative
+    /// 1e-12 of `t_end` becomes `t_end`, so a span that is a multiple of
+    /// `dt` does not end on two nearly equal points).
+    ///
+    /// An invalid request (`dt` NaN, infinite, zero or negative; `t0` or
+    /// `t_end` not finite or `t_end < t0`; more than [`MAX_GRID_POINTS`]
+    /// points) sets no grid: it is kept in [`Options::grid_error`] and the
+    /// run fails with [`Error::InvalidGrid`] before the first step.
+    ///
+    /// ```
+    /// use filippov::Options;
+    /// let opts = Options::default().uniform_grid(0.0, 20.0, 7.0);
+    /// assert_eq!(opts.grid, Some(vec![0.0, 7.0, 14.0, 20.0]));
+    /// let bad = Options::default().uniform_grid(0.0, 1.0, 1e-300);
+    /// assert!(bad.grid.is_none() && bad.grid_error.is_some());
+    /// ```
     pub fn uniform_grid(self, t0: f64, t_end: f64, dt: f64) -> Self {
-        let n = if dt > 0.0 && dt.is_finite() && t_end > t0 {
-            ((t_end - t0) / dt * (1.0 + 1e-12)).floor() as usize
-        } else {
-            0
-        };
-        let grid = (0..=n).map(|i| (t0 + i as f64 * dt).min(t_end)).collect();
-        self.grid(grid)
+        match uniform(t0, t_end, dt) {
+            Ok(grid) => self.grid(grid),
+            Err(e) => Options { grid: None, grid_error: Some(e), ..self },
+        }
+    }
+    /// [`Options::uniform_grid`] that returns the invalid request as an
+    /// error at once.
+    pub fn try_uniform_grid(self, t0: f64, t_end: f64, dt: f64) -> Result<Self, Error> {
+        uniform(t0, t_end, dt).map(|grid| self.grid(grid))
+    }
+    /// Keep (or drop) the state in each event record (see [`EventStates`]).
+    pub fn event_states(mut self, e: EventStates) -> Self {
+        self.event_states = e;
+        self
+    }
+    /// Does an event record of a model with `n` components keep the state?
+    pub fn keeps_event_states(&self, n: usize) -> bool {
+        match self.event_states {
+            EventStates::Auto => n <= AUTO_EVENT_STATE_MAX,
+            EventStates::Always => true,
+            EventStates::Never => false,
+        }
     }
     pub fn dense_output(mut self, on: bool) -> Self {
         self.dense_output = on;
@@ -210,8 +280,11 @@ impl Options {
     }
 
     /// Check the step options (tolerances are checked against the dimension
-    /// by the integrator).
+    /// by the integrator) and a kept invalid grid request.
     pub(crate) fn check_steps(&self) -> Result<(), Error> {
+        if let Some(e) = &self.grid_error {
+            return Err(e.clone());
+        }
         let positive = |what, v: f64| {
             if v > 0.0 && !v.is_nan() { Ok(()) } else { Err(Error::InvalidStep { what, value: v }) }
         };
@@ -244,4 +317,36 @@ impl Options {
         }
         Ok(())
     }
+}
+
+/// The uniform grid of [`Options::uniform_grid`], or why there is none.
+fn uniform(t0: f64, t_end: f64, dt: f64) -> Result<Vec<f64>, Error> {
+    let bad = |index, t, reason| Error::InvalidGrid { index, t, reason, points: None };
+    if !t0.is_finite() {
+        return Err(bad(0, t0, "uniform grid start is not finite"));
+    }
+    if !t_end.is_finite() {
+        return Err(bad(0, t_end, "uniform grid end is not finite"));
+    }
+    if !(dt > 0.0 && dt.is_finite()) {
+        return Err(bad(0, dt, "uniform grid spacing must be finite and positive"));
+    }
+    if t_end < t0 {
+        return Err(bad(0, t_end, "uniform grid ends before it starts"));
+    }
+    let ratio = (t_end - t0) / dt;
+    if !(ratio < MAX_GRID_POINTS as f64) {
+        return Err(Error::InvalidGrid {
+            index: 0,
+            t: dt,
+            reason: "more than MAX_GRID_POINTS = 10000000",
+            points: Some(ratio.ceil() + 1.0),
+        });
+    }
+    // intervals below t_end (up to rounding), then t_end itself
+    let intervals = (ratio * (1.0 - 1e-12)).ceil();
+    let k = intervals.max(0.0) as usize;
+    let mut grid: Vec<f64> = (0..k).map(|i| (t0 + i as f64 * dt).min(t_end)).collect();
+    grid.push(t_end);
+    Ok(grid)
 }

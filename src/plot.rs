@@ -14,8 +14,10 @@ pub struct Series<'a> {
     pub markers: bool,
 }
 
-fn out_err(e: impl std::fmt::Display) -> Error {
-    Error::Output { message: format!("plot: {e}") }
+/// A drawing failure (plotters renders into memory, so this is not an I/O
+/// failure of the file system) as an output error for `path`.
+fn draw_err(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> Error + '_ {
+    move |e| Error::output(path, std::io::Error::other(format!("plot: {e}")))
 }
 
 const COLORS: [RGBColor; 6] = [
@@ -49,8 +51,11 @@ fn bounds(series: &[Series<'_>], log: bool) -> Option<(f64, f64, f64, f64)> {
     })
 }
 
-/// Write a line plot as SVG. With `log_log`, both axes are logarithmic and
-/// non-positive points are left out.
+/// Write a line plot as SVG, all or nothing (rendered in memory, then
+/// written with [`write_atomic`](crate::solution::write_atomic)). With
+/// `log_log`, both axes are logarithmic and non-positive points are left
+/// out. Without any finite point (a run that failed before its first
+/// output) the plot has empty axes on [0, 1] and says so in the title.
 pub fn line_plot(
     path: &Path,
     title: &str,
@@ -59,13 +64,34 @@ pub fn line_plot(
     series: &[Series<'_>],
     log_log: bool,
 ) -> Result<(), Error> {
-    let (x0, x1, y0, y1) = bounds(series, log_log).ok_or_else(|| out_err("nothing to plot"))?;
-    let root = SVGBackend::new(path, (900, 560)).into_drawing_area();
-    root.fill(&WHITE).map_err(out_err)?;
+    let mut svg = String::new();
+    render(&mut svg, path, title, x_label, y_label, series, log_log)?;
+    crate::solution::write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes()))
+}
+
+fn render(
+    svg: &mut String,
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series<'_>],
+    log_log: bool,
+) -> Result<(), Error> {
+    let out_err = |e: &dyn std::fmt::Display| draw_err(path)(e);
+    let (bounds, title) = match bounds(series, log_log) {
+        Some(b) => (b, title.to_string()),
+        None if log_log => ((0.1, 10.0, 0.1, 10.0), format!("{title} (no finite points)")),
+        None => ((0.0, 1.0, 0.0, 1.0), format!("{title} (no finite points)")),
+    };
+    let (x0, x1, y0, y1) = bounds;
+    let title = title.as_str();
+    let root = SVGBackend::with_string(svg, (900, 560)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| out_err(&e))?;
     macro_rules! draw {
         ($chart:expr) => {{
             let mut chart = $chart;
-            chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(out_err)?;
+            chart.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(|e| out_err(&e))?;
             for (k, s) in series.iter().enumerate() {
                 let color = COLORS[k % COLORS.len()];
                 let pts: Vec<(f64, f64)> = s
@@ -76,11 +102,13 @@ pub fn line_plot(
                     .collect();
                 chart
                     .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
-                    .map_err(out_err)?
+                    .map_err(|e| out_err(&e))?
                     .label(s.name)
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
                 if s.markers {
-                    chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled()))).map_err(out_err)?;
+                    chart
+                        .draw_series(pts.iter().map(|&p| Circle::new(p, 4, color.filled())))
+                        .map_err(|e| out_err(&e))?;
                 }
             }
             chart
@@ -88,16 +116,16 @@ pub fn line_plot(
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
                 .draw()
-                .map_err(out_err)?;
+                .map_err(|e| out_err(&e))?;
         }};
     }
     let mut builder = ChartBuilder::on(&root);
     builder.caption(title, ("sans-serif", 20)).margin(12).x_label_area_size(40).y_label_area_size(70);
     if log_log {
-        draw!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()).map_err(out_err)?);
+        draw!(builder.build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale()).map_err(|e| out_err(&e))?);
     } else {
-        draw!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(out_err)?);
+        draw!(builder.build_cartesian_2d(x0..x1, y0..y1).map_err(|e| out_err(&e))?);
     }
-    root.present().map_err(out_err)?;
+    root.present().map_err(|e| out_err(&e))?;
     Ok(())
 }

@@ -39,6 +39,20 @@ pub struct Stats {
     pub factorizations: usize,
 }
 
+/// Largest number of `f64` values a run stores (2^28, 2 GiB): output points
+/// (`1 + n` per point), dense history (`n` per coefficient, 4 to 8
+/// coefficients per step, plus 4 per step) and event states (`n` per event).
+/// A grid whose states would not fit is [`Error::InvalidGrid`] before the
+/// first step; otherwise, once the budget is spent, nothing more is stored
+/// and the run ends with [`Error::OutputTooLarge`] (the solution holds what
+/// fit). A run without a grid stores one state per accepted step: give
+/// large models a grid.
+#[cfg(not(test))]
+pub const MAX_STORED_VALUES: usize = 1 << 28;
+/// Largest number of `f64` values a run stores (small in unit tests).
+#[cfg(test)]
+pub const MAX_STORED_VALUES: usize = 10_000;
+
 /// The dense output of every accepted step, stored flat (no allocation per
 /// step beyond amortised growth).
 #[derive(Debug, Clone, Default)]
@@ -107,6 +121,10 @@ where
     /// The terminal event that stopped the run, if one did: `(t, guard)`.
     pub terminated: Option<(f64, usize)>,
     dense: Option<DenseHistory>,
+    /// Values stored so far (against [`MAX_STORED_VALUES`]).
+    stored: usize,
+    /// What overflowed the storage budget first, and when.
+    overflow: Option<(f64, &'static str)>,
 }
 
 /// One CSV record: `t` then the state, serialized as a flat sequence.
@@ -118,7 +136,7 @@ fn write_trace<'a, W: Write>(
     w: W,
     names: &[String],
     rows: impl Iterator<Item = (f64, &'a [f64])>,
-) -> Result<(), Error> {
+) -> std::io::Result<()> {
     let mut wtr = csv::WriterBuilder::new().has_headers(false).from_writer(w);
     let header: Vec<&str> = std::iter::once("t").chain(names.iter().map(String::as_str)).collect();
     wtr.write_record(&header)?;
@@ -129,15 +147,54 @@ fn write_trace<'a, W: Write>(
     Ok(())
 }
 
-/// A trace `t,<names>` as CSV to a file.
+/// Write a file all or nothing: `write` fills a temporary file beside
+/// `path` (same directory, so the rename cannot cross file systems), which
+/// is renamed onto `path` only when everything was written and flushed. On
+/// any failure the temporary file is removed and `path` is untouched; the
+/// error names `path` and keeps the I/O error as its source.
+pub fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), Error> {
+    let fail = |e| Error::output(path, e);
+    let name = path.file_name().ok_or_else(|| {
+        fail(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name (ends in '..' or '/')"))
+    })?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    // a name no other writer uses: process id and a per-process counter
+    static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".{}.{k}.tmp", std::process::id()));
+    let tmp = dir.join(tmp_name);
+    let file = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp).map_err(fail)?;
+    let result = (|| {
+        let mut w = std::io::BufWriter::new(&file);
+        write(&mut w)?;
+        w.flush()?;
+        drop(w);
+        file.sync_data()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        drop(file);
+        let _ = std::fs::remove_file(&tmp);
+        return Err(fail(e));
+    }
+    Ok(())
+}
+
+/// A trace `t,<names>` as CSV to a file, all or nothing.
 pub(crate) fn write_trace_csv<'a>(
     path: &Path,
     names: &[String],
     rows: impl Iterator<Item = (f64, &'a [f64])>,
 ) -> Result<(), Error> {
-    let file =
-        std::fs::File::create(path).map_err(|e| Error::Output { message: format!("{}: {e}", path.display()) })?;
-    write_trace(std::io::BufWriter::new(file), names, rows)
+    write_atomic(path, |w| write_trace(w, names, rows))
 }
 
 impl<N: Dim> Solution<N>
@@ -156,18 +213,73 @@ where
             guard_names: Vec::new(),
             terminated: None,
             dense: dense.then(|| DenseHistory { n, ..Default::default() }),
+            stored: 0,
+            overflow: None,
+        }
+    }
+
+    /// Count `values` against the storage budget; false (and the overflow
+    /// noted) when they do not fit.
+    fn budget(&mut self, values: usize, t: f64, what: &'static str) -> bool {
+        if self.overflow.is_some() {
+            return false;
+        }
+        match self.stored.checked_add(values) {
+            Some(total) if total <= MAX_STORED_VALUES => {
+                self.stored = total;
+                true
+            }
+            _ => {
+                self.overflow = Some((t, what));
+                false
+            }
         }
     }
 
     pub(crate) fn push(&mut self, t: f64, x: State<N>) {
-        self.t.push(t);
-        self.x.push(x);
+        if self.budget(1 + x.len(), t, "trajectory") {
+            self.t.push(t);
+            self.x.push(x);
+        }
     }
 
     pub(crate) fn push_dense(&mut self, d: &DenseStep<N>) {
-        if let Some(h) = self.dense.as_mut() {
-            h.push(d);
+        let values = 4 + d.len() * self.names.len();
+        if self.dense.is_some() && self.budget(values, d.t_start(), "dense history") {
+            if let Some(h) = self.dense.as_mut() {
+                h.push(d);
+            }
         }
+    }
+
+    /// Log an event (see [`Event::record`]); its state counts against the
+    /// storage budget.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn log_event(
+        &mut self,
+        t: f64,
+        guard: usize,
+        kind: crate::EventKind,
+        before: &str,
+        after: &str,
+        x: &[f64],
+        opts: &crate::Options,
+    ) {
+        let mut e = Event::record(t, guard, kind, before, after, x, opts);
+        if !e.x.is_empty() && !self.budget(e.x.len(), t, "event states") {
+            e.x = Vec::new();
+        }
+        self.events.push(e);
+    }
+
+    /// The storage overflow as an error, if one happened.
+    pub(crate) fn overflow_error(&self) -> Option<Error> {
+        self.overflow.map(|(t, what)| Error::OutputTooLarge {
+            t,
+            what,
+            limit: MAX_STORED_VALUES,
+            hint: "give an output grid, lower max_steps, or turn dense output or event states off",
+        })
     }
 
     pub(crate) fn wants_dense(&self) -> bool {
@@ -194,38 +306,45 @@ where
         self.x.iter().filter_map(|x| x.get(i).copied()).collect()
     }
 
-    /// Evaluate the dense output at any `t` inside the integrated span.
-    /// `None` if the run kept no dense output
-    /// ([`Options::dense_output`](crate::Options::dense_output)) or `t` is outside.
+    /// Evaluate the dense output at any `t` from the start to the last time
+    /// the run reached (the terminal event's time if one stopped it; the
+    /// failure time of an incomplete run). `None` if the run kept no dense
+    /// output ([`Options::dense_output`](crate::Options::dense_output)) or
+    /// `t` is outside. Works with any grid, an empty one included.
     pub fn eval(&self, t: f64) -> Option<State<N>> {
         let hist = self.dense.as_ref()?;
-        let mut out = self.x.first()?.clone();
+        if let Some((t_term, _)) = self.terminated {
+            if t > t_term {
+                return None;
+            }
+        }
+        let n = hist.n;
+        let mut out = State::<N>::zeros_generic(N::from_usize(n), nalgebra::U1);
         hist.eval_into(t, out.as_mut_slice()).then_some(out)
     }
 
     /// Write the trajectory as CSV (`t,<names>`) to any writer.
-    pub fn write_csv_to<W: Write>(&self, w: W) -> Result<(), Error> {
+    pub fn write_csv_to<W: Write>(&self, w: W) -> std::io::Result<()> {
         write_trace(w, &self.names, self.t.iter().copied().zip(self.x.iter().map(|x| x.as_slice())))
     }
 
-    /// Write the event log as CSV (`t,guard,kind,name,mode_before,mode_after,<state names>`).
-    pub fn write_events_csv_to<W: Write>(&self, w: W) -> Result<(), Error> {
+    /// Write the event log as CSV (`t,guard,kind,name,side_before,side_after`,
+    /// then the state names when the events hold states).
+    pub fn write_events_csv_to<W: Write>(&self, w: W) -> std::io::Result<()> {
         write_events_csv(w, &self.events, &self.guard_names, &self.names)
     }
 
-    /// Write the event log as CSV to a file.
+    /// Write the event log as CSV to a file, all or nothing (see
+    /// [`write_atomic`]).
     pub fn write_events_csv(&self, path: impl AsRef<Path>) -> Result<(), Error> {
-        let file = std::fs::File::create(path.as_ref())
-            .map_err(|e| Error::Output { message: format!("{}: {e}", path.as_ref().display()) })?;
-        self.write_events_csv_to(std::io::BufWriter::new(file))
+        write_atomic(path.as_ref(), |w| self.write_events_csv_to(w))
     }
 
     /// Write the trajectory as CSV (`t,<names>`) to a file (the lesson's
-    /// trace format `t,x,xdot` for a model with states `x`, `xdot`).
+    /// trace format `t,x,xdot` for a model with states `x`, `xdot`), all or
+    /// nothing (see [`write_atomic`]).
     pub fn write_csv(&self, path: impl AsRef<Path>) -> Result<(), Error> {
-        let file = std::fs::File::create(path.as_ref())
-            .map_err(|e| Error::Output { message: format!("{}: {e}", path.as_ref().display()) })?;
-        self.write_csv_to(std::io::BufWriter::new(file))
+        write_atomic(path.as_ref(), |w| self.write_csv_to(w))
     }
 }
 

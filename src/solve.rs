@@ -1,14 +1,14 @@
 //! The entry point: checks, then the event engine (which for a model
 //! without guards is a plain step loop).
 
-use nalgebra::{DefaultAllocator, allocator::Allocator};
+use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
 use crate::engine::run;
 use crate::error::Error;
 use crate::method::{Dop853, Dopri5, Method, Rk4, Ros4};
 use crate::model::{Model, State};
 use crate::options::Options;
-use crate::solution::{Incomplete, Solution};
+use crate::solution::{Incomplete, MAX_STORED_VALUES, Solution};
 
 /// Result of a run: the solution, or the error with the partial solution.
 pub type SolveResult<N> = Result<Solution<N>, Box<Incomplete<N>>>;
@@ -35,12 +35,49 @@ pub fn solve<M: Model>(
 where
     DefaultAllocator: Allocator<M::N> + Allocator<M::N, M::N>,
 {
-    match method {
+    if let Err(error) = check_storage(model.dim().value(), opts) {
+        let solution = Solution::new(model.state_names(), method, opts.dense_output);
+        return Err(Box::new(Incomplete { error, solution }));
+    }
+    let result = match method {
         Method::Rk4 => run::<M, Rk4<M::N>>(model, t_span, x0, opts),
         Method::Dopri5 => run::<M, Dopri5<M::N>>(model, t_span, x0, opts),
         Method::Dop853 => run::<M, Dop853<M::N>>(model, t_span, x0, opts),
         Method::Ros4 => run::<M, Ros4<M::N>>(model, t_span, x0, opts),
+    };
+    // a storage overflow cut the output short: that is the first cause
+    match result {
+        Ok(solution) => match solution.overflow_error() {
+            Some(error) => Err(Box::new(Incomplete { error, solution })),
+            None => Ok(solution),
+        },
+        Err(mut inc) => {
+            if let Some(error) = inc.solution.overflow_error() {
+                inc.error = error;
+            }
+            Err(inc)
+        }
     }
+}
+
+/// Before anything runs: a kept invalid grid request, and a grid whose
+/// states would not fit in [`MAX_STORED_VALUES`].
+fn check_storage(n: usize, opts: &Options) -> Result<(), Error> {
+    if let Some(e) = &opts.grid_error {
+        return Err(e.clone());
+    }
+    if let Some(g) = &opts.grid {
+        let values = g.len() as f64 * (n as f64 + 1.0);
+        if values > MAX_STORED_VALUES as f64 {
+            return Err(Error::InvalidGrid {
+                index: 0,
+                t: g.first().copied().unwrap_or(f64::NAN),
+                reason: "whose states would exceed MAX_STORED_VALUES = 2^28 numbers",
+                points: Some(g.len() as f64),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Check the span and the grid before anything runs.
@@ -67,7 +104,7 @@ pub(crate) fn check_span(t_span: (f64, f64), grid: Option<&[f64]>) -> Result<(),
                 None
             };
             if let Some(reason) = reason {
-                return Err(Error::InvalidGrid { index, t, reason });
+                return Err(Error::InvalidGrid { index, t, reason, points: None });
             }
         }
     }

@@ -2,7 +2,7 @@
 //! terminal events, and the safeguards (repelling, chattering, NaN guards).
 
 use filippov::problems::{FrictionChain, Oscillator, SlidingModeController};
-use filippov::{Error, EventKind, Guard, Method, Mode, Model, Options, Repelling, Switching, solve};
+use filippov::{Error, EventKind, Guard, Method, Mode, Model, Options, Repelling, Side, Switching, solve};
 use nalgebra::{Const, DVector, SVector};
 
 fn tight() -> Options {
@@ -159,8 +159,9 @@ fn check_codim2_cycle(sol: &filippov::Solution<nalgebra::Dyn>) {
         let c = (j / 2) as f64;
         let t_exact = if j % 2 == 0 { 5.0 + c * period } else { 5.0 + c * period + t_slip };
         assert!((pair[0].t - t_exact).abs() < 1e-9, "pair {j}: {} vs {t_exact}", pair[0].t);
-        let expected = if j % 2 == 0 { "--" } else { "ss" };
-        assert_eq!(pair[0].mode_after, expected);
+        // both blocks slip (mode "--") or both stick ("ss")
+        let expected = if j % 2 == 0 { Side::Minus } else { Side::Sliding };
+        assert_eq!((pair[0].side_after, pair[1].side_after), (expected, expected));
     }
 }
 
@@ -331,7 +332,7 @@ fn event_log_csv_has_the_documented_columns() {
     sol.write_events_csv_to(&mut buf).unwrap();
     let text = String::from_utf8(buf).unwrap();
     let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("t,guard,kind,name,mode_before,mode_after,x1,x2"));
+    assert_eq!(lines.next(), Some("t,guard,kind,name,side_before,side_after,x1,x2"));
     let row: Vec<&str> = lines.next().unwrap().split(',').collect();
     assert_eq!(&row[1..6], &["0", "slide_begin", "s", "+", "s"]);
 }

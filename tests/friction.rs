@@ -23,7 +23,7 @@ fn free_oscillator(fs: f64, expected_half_cycles: usize, method: Method) {
     let ev = &sol.events;
     println!("{method:?} Fs={fs}: {} events, stats {:?}", ev.len(), sol.stats);
     for e in ev {
-        println!("  t={:.15} {:?} x={:?} {}->{}", e.t, e.kind, e.x, e.mode_before, e.mode_after);
+        println!("  t={:.15} {:?} x={:?} {}->{}", e.t, e.kind, e.x, e.side_before, e.side_after);
     }
     assert_eq!(ev.len(), expected_half_cycles, "one event per half-cycle");
     let drop = 2.0 * model.fc / model.k;
