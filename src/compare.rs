@@ -99,6 +99,16 @@ pub fn compare(config: Config) -> Result<Comparison, Error> {
     let run_with = |m: Method, s: Switching| {
         catalogue::run(config.entry, &config.params, m, config.t_end, &config.x0, &config.options(s))
     };
+    // The stiff method's cost does not grow like 1/eps, so it cannot be
+    // predicted that way; it stays within a small multiple of the ideal
+    // run's steps where the regularization means anything (lesson: 3,871 to
+    // 7,375 steps against 365). A run that needs 1000 times the ideal run's
+    // steps is stopped there instead of running for minutes.
+    let run_stiff = |s: Switching, ideal_steps: usize| {
+        let budget = config.max_steps.min((1000 * ideal_steps).max(100_000));
+        let opts = config.options(s).max_steps(budget);
+        catalogue::run(config.entry, &config.params, Method::Ros4, config.t_end, &config.x0, &opts)
+    };
     let ideal = run_with(config.method, Switching::Exact)?;
     if let Some(e) = &ideal.error {
         return Err(e.clone());
@@ -160,7 +170,11 @@ pub fn compare(config: Config) -> Result<Comparison, Error> {
                     }
                 }
             }
-            let r = run_with(method, Switching::Tanh(eps))?;
+            let r = if method == Method::Ros4 {
+                run_stiff(Switching::Tanh(eps), ideal.stats.steps)?
+            } else {
+                run_with(method, Switching::Tanh(eps))?
+            };
             if r.error.is_none() && calibration.is_none_or(|(e0, _)| eps < e0) {
                 calibration = Some((eps, r.stats.steps));
             }

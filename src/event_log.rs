@@ -95,7 +95,8 @@ pub struct Event {
     pub guard: usize,
     /// What happened.
     pub kind: EventKind,
-    /// The guard's side just before the event.
+    /// The guard's side just before the event (for a motion that starts on
+    /// a sliding surface, logged as `slide_begin` at `t0`: `Sliding`).
     pub side_before: Side,
     /// The guard's side just after.
     pub side_after: Side,

@@ -381,3 +381,39 @@ where
         Some(&self.error)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    // Unit tests see MAX_STORED_VALUES = 10,000, so that the budget is
+    // reached without gigabytes.
+    use super::MAX_STORED_VALUES;
+    use crate::problems::Oscillator;
+    use crate::{Error, Method, Options, solve};
+    use nalgebra::SVector;
+
+    #[test]
+    fn storage_beyond_the_budget_stops_and_is_output_too_large() {
+        assert_eq!(MAX_STORED_VALUES, 10_000);
+        let x0 = SVector::from([1.0, 0.0]);
+        // every accepted step: 3 values each, 10,000 steps
+        let opts = Options::default().max_step(1e-3);
+        let inc = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), x0, &opts).unwrap_err();
+        assert!(
+            matches!(inc.error, Error::OutputTooLarge { what: "trajectory", limit: 10_000, .. }),
+            "{:?}",
+            inc.error
+        );
+        assert_eq!(inc.solution.len(), 10_000 / 3);
+        assert!(inc.solution.t.last().unwrap() < &10.0);
+        // the dense history (DP5: 5 coefficients × 2 + 4 per step)
+        let opts = Options::default().max_step(1e-2).dense_output(true).grid(vec![0.0, 10.0]);
+        let inc = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), x0, &opts).unwrap_err();
+        let Error::OutputTooLarge { t, what, .. } = inc.error else { panic!("{:?}", inc.error) };
+        assert_eq!(what, "dense history");
+        assert!(t > 0.0 && t < 10.0);
+        assert!(inc.solution.eval(0.5 * t).is_some() && inc.solution.eval(t + 0.1).is_none());
+        // within the budget nothing changes
+        let opts = Options::default().max_step(1e-2).grid(vec![0.0, 10.0]);
+        assert!(solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), x0, &opts).is_ok());
+    }
+}

@@ -1,8 +1,8 @@
 //! Solution output: grids, CSV trace format, run-time-sized states.
 
-use filippov::problems::{Oscillator, OscillatorBank};
-use filippov::{Method, Options, solve};
-use nalgebra::{DVector, SVector};
+use filippov::problems::{FrictionChain, Oscillator, OscillatorBank, SlidingModeController};
+use filippov::{Error, EventKind, EventStates, Guard, Method, Mode, Model, Options, Side, solve};
+use nalgebra::{Const, DVector, SVector};
 
 #[test]
 fn csv_trace_has_lesson_header_and_round_trips() {
@@ -31,13 +31,233 @@ fn csv_file_write_reports_bad_path() {
     let sol = solve(model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
     let e = sol.write_csv("/nonexistent-dir/x.csv").unwrap_err();
     assert!(matches!(e, filippov::Error::Output { .. }));
-    let dir = std::env::temp_dir().join(format!("filippov-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("trace.csv");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("trace.csv");
     sol.write_csv(&path).unwrap();
     let text = std::fs::read_to_string(&path).unwrap();
     assert_eq!(text.lines().count(), sol.len() + 1);
-    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The io::Error somewhere in an error's source chain.
+fn io_source<'a>(e: &'a (dyn std::error::Error + 'static)) -> Option<&'a std::io::Error> {
+    let mut cur = e.source();
+    while let Some(s) = cur {
+        if let Some(io) = s.downcast_ref::<std::io::Error>() {
+            return Some(io);
+        }
+        cur = s.source();
+    }
+    None
+}
+
+#[test]
+fn output_errors_name_the_path_and_keep_the_io_error_as_source() {
+    let model = Oscillator { omega: 1.0 };
+    let sol = solve(model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
+    for e in [
+        sol.write_csv("/nonexistent-dir/x.csv").unwrap_err(),
+        sol.write_events_csv("/nonexistent-dir/x.csv").unwrap_err(),
+    ] {
+        let Error::Output { path, source } = &e else { panic!("{e:?}") };
+        assert_eq!(path, std::path::Path::new("/nonexistent-dir/x.csv"));
+        assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
+        assert!(e.to_string().contains("/nonexistent-dir/x.csv"), "{e}");
+        let io = io_source(&e).expect("an io::Error in the source chain");
+        assert_eq!(io.kind(), std::io::ErrorKind::NotFound);
+    }
+}
+
+#[test]
+fn a_failed_write_leaves_the_target_untouched_and_no_temporary_file() {
+    // The rename onto an existing directory fails after all the data was
+    // written: the directory stays as it was and the temporary file is gone.
+    let model = Oscillator { omega: 1.0 };
+    let sol = solve(model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("taken");
+    std::fs::create_dir(&target).unwrap();
+    std::fs::write(target.join("keep"), "old").unwrap();
+    let e = sol.write_csv(&target).unwrap_err();
+    assert!(e.to_string().contains("taken"), "{e}");
+    assert!(io_source(&e).is_some());
+    assert_eq!(std::fs::read_to_string(target.join("keep")).unwrap(), "old");
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names, ["taken"], "no temporary file left");
+    // an existing file is replaced only by a complete one
+    let file = dir.path().join("trace.csv");
+    std::fs::write(&file, "old").unwrap();
+    sol.write_csv(&file).unwrap();
+    assert_eq!(std::fs::read_to_string(&file).unwrap().lines().count(), sol.len() + 1);
+}
+
+#[test]
+fn uniform_grid_is_t0_plus_multiples_of_dt_and_always_t_end() {
+    let g = |t0, t1, dt| Options::default().uniform_grid(t0, t1, dt).grid.unwrap();
+    assert_eq!(g(0.0, 20.0, 7.0), [0.0, 7.0, 14.0, 20.0]);
+    assert_eq!(g(0.0, 20.0, 100.0), [0.0, 20.0]);
+    assert_eq!(g(0.0, 1.0, 0.25), [0.0, 0.25, 0.5, 0.75, 1.0]);
+    assert_eq!(g(0.0, 0.3, 0.1), [0.0, 0.1, 0.2, 0.3], "no second point next to t_end");
+    assert_eq!(g(0.0, 20.0, 0.5).len(), 41);
+    assert_eq!(g(1.0, 1.0, 0.5), [1.0]);
+    // and a run on it ends at t_end
+    let opts = Options::default().uniform_grid(0.0, 20.0, 7.0);
+    let sol = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 20.0), SVector::from([1.0, 0.0]), &opts).unwrap();
+    assert_eq!(sol.t, [0.0, 7.0, 14.0, 20.0]);
+}
+
+#[test]
+fn unreasonable_uniform_grids_are_invalid_grid_errors_with_their_size() {
+    let run = |opts: &Options| {
+        solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), opts).unwrap_err()
+    };
+    for (t0, t1, dt, points) in [
+        (0.0, 1.0, 1e-300, Some(1e300)),
+        (0.0, 1e308, 3.0, Some(1e308 / 3.0)),
+        (0.0, 10.0, 1e-12, Some(1e13)),
+        (-1e308, 1e308, 1.0, Some(f64::INFINITY)),
+        (0.0, 1.0, 0.0, None),
+        (0.0, 1.0, -0.1, None),
+        (0.0, 1.0, f64::NAN, None),
+        (0.0, 1.0, f64::INFINITY, None),
+        (0.0, f64::NAN, 0.1, None),
+        (1.0, 0.0, 0.1, None),
+    ] {
+        let opts = Options::default().uniform_grid(t0, t1, dt);
+        assert!(opts.grid.is_none(), "{dt}: nothing allocated");
+        let inc = run(&opts);
+        let Error::InvalidGrid { points: p, .. } = &inc.error else { panic!("{dt}: {:?}", inc.error) };
+        match (points, p) {
+            (Some(want), Some(got)) => {
+                assert!(got / want > 0.999 && got / want < 1.001 || (want.is_infinite() && got.is_infinite()))
+            }
+            (None, None) => {}
+            _ => panic!("{t0} {t1} {dt}: points {p:?}"),
+        }
+        assert!(inc.solution.is_empty());
+        assert!(Options::default().try_uniform_grid(t0, t1, dt).is_err());
+        // one line, and compact numbers
+        let msg = inc.error.to_string();
+        assert!(!msg.contains('\n') && msg.len() < 200, "{msg}");
+    }
+    // a later valid grid replaces the kept error
+    let opts = Options::default().uniform_grid(0.0, 1.0, 0.0).uniform_grid(0.0, 1.0, 0.5);
+    assert!(opts.grid_error.is_none());
+}
+
+#[test]
+fn a_grid_whose_states_would_not_fit_is_refused_before_the_run() {
+    // 2^19 components on 600 points: 3.1e8 numbers > MAX_STORED_VALUES
+    let bank = OscillatorBank { n: 1 << 18 };
+    let opts = Options::default().uniform_grid(0.0, 1.0, 1.0 / 599.0);
+    assert_eq!(opts.grid.as_ref().unwrap().len(), 600);
+    let inc = solve(bank, Method::Dopri5, (0.0, 1.0), DVector::zeros(1 << 19), &opts).unwrap_err();
+    assert!(matches!(inc.error, Error::InvalidGrid { points: Some(p), .. } if p == 600.0), "{:?}", inc.error);
+    assert_eq!(inc.solution.stats.steps, 0);
+}
+
+/// x' = 1 from 0 with a terminal guard at x = 0.5.
+struct Ramp;
+
+impl Model for Ramp {
+    type N = Const<1>;
+    fn dim(&self) -> Const<1> {
+        Const
+    }
+    fn rhs(&self, _t: f64, _x: &SVector<f64, 1>, _mode: &Mode, dx: &mut SVector<f64, 1>) {
+        dx[0] = 1.0;
+    }
+    fn guards(&self) -> Vec<Guard> {
+        vec![Guard::terminal("half").affine(vec![(0, 1.0)])]
+    }
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 1>, _m: &Mode) -> f64 {
+        x[0] - 0.5
+    }
+}
+
+#[test]
+fn eval_stops_at_the_last_time_reached_and_works_without_grid_points() {
+    let opts = Options::default().dense_output(true).max_step(0.3);
+    let sol = solve(Ramp, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &opts).unwrap();
+    let (t_term, _) = sol.terminated.unwrap();
+    assert!((t_term - 0.5).abs() < 1e-12);
+    assert!((sol.eval(0.4).unwrap()[0] - 0.4).abs() < 1e-12);
+    assert!(sol.eval(t_term).is_some());
+    assert!(sol.eval(0.9).is_none(), "no extrapolation past the terminal event");
+    assert!(sol.eval(t_term + 1e-9).is_none());
+    // an empty grid with dense output on: eval still answers
+    let opts = Options::default().dense_output(true).grid(vec![]);
+    let sol = solve(Oscillator { omega: 1.0 }, Method::Dop853, (0.0, 2.0), SVector::from([1.0, 0.0]), &opts).unwrap();
+    assert!(sol.is_empty());
+    let x = sol.eval(1.0).expect("dense output without output points");
+    assert!((x[0] - 1f64.cos()).abs() < 1e-5);
+    assert!(sol.eval(2.5).is_none());
+}
+
+#[test]
+fn event_records_hold_the_guard_sides_and_the_state_only_when_kept() {
+    // a small model keeps the state by default
+    let sol = solve(
+        SlidingModeController { k: 1.0, c: 1.0 },
+        Method::Dopri5,
+        (0.0, 3.0),
+        SVector::from([1.0, 0.0]),
+        &Options::default(),
+    )
+    .unwrap();
+    let e = &sol.events[0];
+    assert_eq!((e.kind, e.side_before, e.side_after), (EventKind::SlideBegin, Side::Plus, Side::Sliding));
+    assert_eq!(e.x.len(), 2);
+    let never = Options::default().event_states(EventStates::Never);
+    let sol =
+        solve(SlidingModeController { k: 1.0, c: 1.0 }, Method::Dopri5, (0.0, 3.0), SVector::from([1.0, 0.0]), &never)
+            .unwrap();
+    assert!(sol.events[0].x.is_empty());
+    let mut csv = Vec::new();
+    sol.write_events_csv_to(&mut csv).unwrap();
+    assert!(String::from_utf8(csv).unwrap().starts_with("t,guard,kind,name,side_before,side_after\n"));
+
+    // a chain of 40 blocks (80 components > AUTO_EVENT_STATE_MAX) does not
+    let chain = FrictionChain { n: 40, m: 1.0, k: 1.0, kc: 0.5, fc: 0.5, fs: 1.0, vb: 0.2 };
+    let mut x0 = DVector::zeros(80);
+    for i in 0..40 {
+        x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
+        x0[2 * i + 1] = 0.2;
+    }
+    let opts = Options::default().rtol(1e-8).atol(1e-10);
+    let sol = solve(chain, Method::Dopri5, (0.0, 5.0), x0.clone(), &opts).unwrap();
+    assert!(sol.events.len() > 40);
+    assert!(sol.events.iter().all(|e| e.x.is_empty()));
+    // each record is a few dozen bytes, independent of the model size
+    assert!(std::mem::size_of::<filippov::Event>() <= 64);
+    let all = solve(chain, Method::Dopri5, (0.0, 5.0), x0, &opts.event_states(EventStates::Always)).unwrap();
+    assert_eq!(all.events.len(), sol.events.len());
+    assert!(all.events.iter().all(|e| e.x.len() == 80));
+    for (a, b) in all.events.iter().zip(&sol.events) {
+        assert_eq!(
+            (a.t, a.guard, a.kind, a.side_before, a.side_after),
+            (b.t, b.guard, b.kind, b.side_before, b.side_after)
+        );
+        // after t0 an event changes its guard's side (a start on the
+        // surface is logged as slide_begin at t0 with both sides `s`)
+        assert!(a.side_before != a.side_after || a.t == 0.0, "{a:?}");
+    }
+    let mut csv = Vec::new();
+    all.write_events_csv_to(&mut csv).unwrap();
+    let text = String::from_utf8(csv).unwrap();
+    assert!(text.lines().next().unwrap().ends_with(",x39,v39"));
+}
+
+#[test]
+fn docs_examples_write_only_into_temporary_directories() {
+    // `cargo test` runs the README's and the guide's examples: none may
+    // write into the working directory (a literal relative path).
+    let root = env!("CARGO_MANIFEST_DIR");
+    for doc in ["README.md", "docs/guide.md"] {
+        let text = std::fs::read_to_string(format!("{root}/{doc}")).unwrap();
+        for call in ["write_csv(\"", "write_events_csv(\"", "File::create(\"", "line_plot(\""] {
+            assert!(!text.contains(call), "{doc} writes into the working directory: {call}");
+        }
+    }
 }
 
 #[test]
