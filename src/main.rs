@@ -41,26 +41,26 @@ enum Command {
         #[arg(long = "init", value_name = "STATE=VALUE", allow_hyphen_values = true)]
         init: Vec<String>,
         /// End time (default: the model's).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_hyphen_values = true)]
         t_end: Option<f64>,
         /// Method: rk4, dp5, dop853, ros4 (stiff).
         #[arg(long, default_value = "dp5")]
         method: String,
-        #[arg(long, default_value_t = 1e-8, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 1e-8, allow_hyphen_values = true)]
         rtol: f64,
-        #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
         atol: f64,
         /// Fixed step (RK4; for dp5/dop853 switches error control off).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_hyphen_values = true)]
         h: Option<f64>,
         /// Output grid spacing (default: every accepted step and event).
-        #[arg(long, allow_negative_numbers = true)]
+        #[arg(long, allow_hyphen_values = true)]
         grid: Option<f64>,
         /// Switching semantics: exact, naive or tanh:EPS.
         #[arg(long, default_value = "exact", allow_hyphen_values = true)]
         switching: String,
         /// Largest number of steps.
-        #[arg(long, default_value_t = 1_000_000, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 1_000_000, allow_hyphen_values = true)]
         max_steps: i64,
         /// Trajectory CSV (`t,<states>`).
         #[arg(long)]
@@ -90,9 +90,9 @@ enum Command {
         /// are repeated with ros4 unless it is the method).
         #[arg(long, default_value = "dp5")]
         method: String,
-        #[arg(long, default_value_t = 1e-8, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 1e-8, allow_hyphen_values = true)]
         rtol: f64,
-        #[arg(long, default_value_t = 1e-10, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
         atol: f64,
         /// Where the CSV traces and SVG plots go.
         #[arg(long, default_value = "out/compare")]
