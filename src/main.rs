@@ -117,6 +117,21 @@ fn quote(s: &str) -> String {
     format!("'{q}'")
 }
 
+/// A message as one line of reasonable length: control characters
+/// escaped, cut after 400 characters (clap echoes values whole).
+fn one_line(s: &str) -> String {
+    const MAX: usize = 400;
+    let mut out = String::new();
+    for (k, c) in s.chars().enumerate() {
+        if k == MAX {
+            out.push_str("...");
+            break;
+        }
+        if c.is_control() { out.extend(c.escape_default()) } else { out.push(c) }
+    }
+    out
+}
+
 fn parse_value(s: &str, what: &str) -> Result<f64, String> {
     let v: f64 = s.trim().parse().map_err(|_| format!("{what}: {} is not a number", quote(s)))?;
     if !v.is_finite() {
@@ -333,11 +348,7 @@ fn main() -> ExitCode {
             // one line, like every other error
             let text = e.render().to_string();
             let first = text.lines().next().unwrap_or("invalid arguments").trim_start_matches("error: ");
-            let first: String = first
-                .chars()
-                .flat_map(|c| if c.is_control() { c.escape_default().collect::<Vec<_>>() } else { vec![c] })
-                .collect();
-            eprintln!("error: {first} (see filippov --help)");
+            eprintln!("error: {} (see filippov --help)", one_line(first));
             return ExitCode::from(2);
         }
     };
@@ -373,8 +384,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // one line whatever the message holds
-            let e: String = e.chars().map(|c| if c == '\n' || c == '\r' { ' ' } else { c }).collect();
-            eprintln!("error: {e}");
+            eprintln!("error: {}", one_line(&e));
             ExitCode::FAILURE
         }
     }
