@@ -117,6 +117,35 @@ fn quote(s: &str) -> String {
     format!("'{q}'")
 }
 
+/// Numbers in a library message in their compact form ([`num`]): a time of
+/// 1e-300 prints as `1e-300`, not 300 digits. Only runs of number
+/// characters longer than 17 that read as an `f64` are rewritten, to the
+/// same value.
+fn compact_numbers(s: &str) -> String {
+    let is_num = |c: char| c.is_ascii_digit() || matches!(c, '.' | 'e' | 'E' | '-' | '+');
+    let mut out = String::with_capacity(s.len());
+    let mut run = String::new();
+    let flush = |run: &mut String, out: &mut String| {
+        match run.parse::<f64>() {
+            Ok(v) if run.len() > 17 && run.starts_with(|c: char| c.is_ascii_digit() || c == '-') => {
+                out.push_str(&num(v))
+            }
+            _ => out.push_str(run),
+        }
+        run.clear();
+    };
+    for c in s.chars() {
+        if is_num(c) {
+            run.push(c);
+        } else {
+            flush(&mut run, &mut out);
+            out.push(c);
+        }
+    }
+    flush(&mut run, &mut out);
+    out
+}
+
 /// A message as one line of reasonable length: control characters
 /// escaped, cut after 400 characters (clap echoes values whole).
 fn one_line(s: &str) -> String {
@@ -384,7 +413,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // one line whatever the message holds
-            eprintln!("error: {}", one_line(&e));
+            eprintln!("error: {}", one_line(&compact_numbers(&e)));
             ExitCode::FAILURE
         }
     }

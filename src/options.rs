@@ -335,7 +335,7 @@ fn uniform(t0: f64, t_end: f64, dt: f64) -> Result<Vec<f64>, Error> {
         return Err(bad(0, t_end, "uniform grid ends before it starts"));
     }
     let ratio = (t_end - t0) / dt;
-    if !(ratio < MAX_GRID_POINTS as f64) {
+    if ratio.is_nan() || ratio >= MAX_GRID_POINTS as f64 {
         return Err(Error::InvalidGrid {
             index: 0,
             t: dt,

@@ -280,6 +280,21 @@ fn numbers_print_compactly() {
     assert!(out.contains("theta = -8.15761525477615e24"), "{out}");
     let line = one_line_error(&["simulate", "lesson", "--t-end", "-1e-300"]);
     assert!(line.contains("-1e-300") && line.len() < 100, "{line}");
+    // the solver's messages too: a failure at t = 5e-310
+    let line = one_line_error(&[
+        "simulate",
+        "lesson",
+        "--method",
+        "rk4",
+        "--h",
+        "1e-310",
+        "--t-end",
+        "1e-300",
+        "--max-steps",
+        "5",
+    ]);
+    assert!(line.contains("too many steps") && line.contains("at t = 5e-310"), "{line}");
+    assert!(line.len() < 100, "{line}");
 }
 
 #[test]

@@ -219,7 +219,7 @@ fn simulate_case(r: &mut Rng, dir: &std::path::Path) -> Case {
         valid = false;
     }
     if let Some(dt) = grid {
-        if !(t_end / dt < 1e7) {
+        if t_end / dt >= 1e7 {
             valid = false;
         }
         if t_end / dt > 1e5 {

@@ -1,0 +1,66 @@
+//! Memory of a long run of a large friction chain: N blocks on a belt
+//! (springs to the wall and between neighbours, stick–slip friction on
+//! each), the setup of `benches/scaling.rs`, output on a grid of 0.01.
+//!
+//! ```text
+//! cargo build --release --example chain_memory
+//! /usr/bin/time -v target/release/examples/chain_memory 10000 5.0          # event states: auto (dropped)
+//! /usr/bin/time -v target/release/examples/chain_memory 10000 0.5 always   # keep the state per event
+//! ```
+//!
+//! Prints the events, steps, wall time and the peak resident set size
+//! (`VmHWM`); numbers in `docs/benchmarks.md`.
+
+use std::process::ExitCode;
+use std::time::Instant;
+
+use filippov::problems::FrictionChain;
+use filippov::{EventStates, Method, Options, solve};
+use nalgebra::DVector;
+
+fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().collect();
+    let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10_000);
+    let t_end: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(0.5);
+    let states = match args.get(3).map(String::as_str) {
+        None | Some("auto") => EventStates::Auto,
+        Some("always") => EventStates::Always,
+        Some("never") => EventStates::Never,
+        Some(other) => {
+            eprintln!("error: event states '{other}': auto, always or never");
+            return ExitCode::FAILURE;
+        }
+    };
+    let model = FrictionChain { n, m: 1.0, k: 1.0, kc: 0.5, fc: 0.5, fs: 1.0, vb: 0.2 };
+    let mut x0 = DVector::zeros(2 * n);
+    for i in 0..n {
+        x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
+        x0[2 * i + 1] = 0.2;
+    }
+    let opts = Options::default().rtol(1e-8).atol(1e-10).uniform_grid(0.0, t_end, 0.01).event_states(states);
+    let start = Instant::now();
+    let sol = match solve(model, Method::Dopri5, (0.0, t_end), x0, &opts) {
+        Ok(s) => s,
+        Err(inc) => {
+            eprintln!("error: {inc}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let wall = start.elapsed().as_secs_f64();
+    let kept = sol.events.iter().filter(|e| !e.x.is_empty()).count();
+    println!(
+        "N = {n}, t_end = {t_end}, event states {states:?}: {} events ({kept} with state), {} steps, {} output points, {wall:.1} s, peak RSS {:.0} MB",
+        sol.events.len(),
+        sol.stats.steps,
+        sol.len(),
+        peak_rss_mb().unwrap_or(f64::NAN)
+    );
+    ExitCode::SUCCESS
+}
