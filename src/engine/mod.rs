@@ -614,7 +614,7 @@ where
         let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
         let te = view.time(th);
         view.state_into(th, &mut self.x_event);
-        let label_before = self.st.mode.label();
+        let mode_before = self.st.mode.clone();
         let mut logged = Vec::new();
         for f in group {
             let i = f.guard;
@@ -633,12 +633,11 @@ where
                 logged.push((i, EventKind::Observer));
             }
         }
-        let label_after = self.st.mode.label();
         if self.opts.grid.is_none() && !logged.is_empty() {
             self.sol.push(te, self.x_event.clone());
         }
         for (guard, kind) in logged {
-            self.log_event(te, guard, kind, &label_before, &label_after)?;
+            self.log_event(te, guard, kind, &mode_before)?;
         }
         for f in group {
             // searched again from the first point of the bracket on the new
@@ -739,7 +738,7 @@ where
         }
 
         let evals_before = self.w.model_evals();
-        let mode_before = self.st.mode.label();
+        let mode_before = self.st.mode.clone();
         let mut logged: Vec<(usize, EventKind)> = Vec::new();
         let mut new_slides: Vec<usize> = Vec::new();
         let mut fallback: Vec<(usize, Outcome)> = Vec::new();
@@ -841,12 +840,11 @@ where
         }
         if let Some(i) = terminal {
             // the run ends at the zero: nothing to restart
-            let mode_after = self.st.mode.label();
             if self.opts.grid.is_none() {
                 self.sol.push(te, self.x_event.clone());
             }
             for (guard, kind) in logged {
-                self.log_event(te, guard, kind, &mode_before, &mode_after)?;
+                self.log_event(te, guard, kind, &mode_before)?;
             }
             self.sol.terminated = Some((te, i));
             return Ok(true);
@@ -863,7 +861,6 @@ where
             &mut logged,
             &mut self.scratch,
         )?;
-        let mode_after = self.st.mode.label();
 
         // Restart, with the derivative already computed where there is one:
         // the sliding field of the joint check, or the new side's field of a
@@ -882,7 +879,7 @@ where
         }
         self.check_misuse(te)?;
         let key = mode_key(&self.st.mode);
-        if mode_after != mode_before {
+        if self.st.mode != mode_before {
             let h = match self.step_memory.get(&key) {
                 Some(&h) => h,
                 None => self.integ.proposed_step().min(self.integ.estimate_initial_step()),
@@ -915,21 +912,14 @@ where
             self.sol.push(te, x_restart);
         }
         for (guard, kind) in logged {
-            self.log_event(te, guard, kind, &mode_before, &mode_after)?;
+            self.log_event(te, guard, kind, &mode_before)?;
         }
         Ok(false)
     }
 
     /// One event record, with the budget and chattering checks.
-    fn log_event(&mut self, t: f64, guard: usize, kind: EventKind, before: &str, after: &str) -> Result<(), Error> {
-        self.sol.events.push(Event {
-            t,
-            guard,
-            kind,
-            mode_before: before.to_string(),
-            mode_after: after.to_string(),
-            x: self.x_event.iter().copied().collect(),
-        });
+    fn log_event(&mut self, t: f64, guard: usize, kind: EventKind, before: &Mode) -> Result<(), Error> {
+        self.sol.log_event(t, guard, kind, (before, &self.st.mode), self.x_event.as_slice(), self.opts);
         if self.sol.events.len() > self.opts.max_events {
             return Err(Error::TooManyEvents { t, max_events: self.opts.max_events });
         }
@@ -1067,19 +1057,15 @@ where
             st.mode.set_sgn(i, sign(r));
         }
     }
-    let before = st.mode.label();
+    let before = st.mode.clone();
     resolve_sliding(w, st.guards, &mut st.mode, t0, x, &new_slides, &fallback, &mut logged, &mut tmp)?;
-    let after = st.mode.label();
     for (guard, kind) in logged {
         if kind == EventKind::SlideBegin {
-            events.push(Event {
-                t: t0,
-                guard,
-                kind,
-                mode_before: before.clone(),
-                mode_after: after.clone(),
-                x: x.iter().copied().collect(),
-            });
+            // a motion that starts on a surface comes from neither side:
+            // logged from its slipping side (+) into sliding
+            let mut from = before.clone();
+            from.set_sliding(guard, false);
+            events.push(Event::record(t0, guard, kind, (&from, &st.mode), x.as_slice(), opts));
         }
     }
     Ok(())
