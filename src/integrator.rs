@@ -176,7 +176,7 @@ where
             (None, Some(h)) => h.min(this.max_step),
             (None, None) => this.initial_step(),
         };
-        if !(this.h_next > 0.0) {
+        if this.h_next.is_nan() || this.h_next <= 0.0 {
             // the starting-step norms overflowed: the field is too large
             // for any representable step at this tolerance
             return Err(Error::StepSizeUnderflow { t: t0, h: this.h_next, h_min: f64::MIN_POSITIVE });
@@ -215,7 +215,7 @@ where
         let dnf = robust_norm((0..n).map(|i| f[i] / sc(i, x[i])));
         let dny = robust_norm((0..n).map(|i| x[i] / sc(i, x[i])));
         let h0 = if dnf <= 1e-5 || dny <= 1e-5 { 1e-6 } else { dny / dnf * 0.01 }.min(self.max_step);
-        if !(h0 > 0.0) || !h0.is_finite() {
+        if h0.is_nan() || h0 <= 0.0 || !h0.is_finite() {
             return h0;
         }
         for i in 0..n {

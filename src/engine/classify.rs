@@ -69,6 +69,10 @@ pub(crate) fn repeated_outcome(q_minus: f64, q_plus: f64) -> Outcome {
     if q_minus >= 0.0 && q_plus <= 0.0 { Outcome::Slide } else { regular_outcome(q_minus, q_plus, None) }
 }
 
+/// The rates `(q−, q+)` of a surface's guard along its two side fields,
+/// and the fields `[f−, f+]`.
+pub(crate) type SideFields<N> = ((f64, f64), [State<N>; 2]);
+
 /// Fields on both sides of surface `i` at `(t, x)` (other surfaces as in
 /// `mode`) and their rates `(q−, q+)`. The fields `[f−, f+]` come back
 /// too: one of them is the restart derivative after a crossing.
@@ -79,7 +83,7 @@ pub(crate) fn two_sided<M: Model>(
     x: &State<M::N>,
     mode: &Mode,
     tmp: &mut State<M::N>,
-) -> Result<((f64, f64), [State<M::N>; 2]), Error>
+) -> Result<SideFields<M::N>, Error>
 where
     DefaultAllocator: Allocator<M::N>,
 {

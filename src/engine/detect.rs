@@ -42,7 +42,7 @@ pub(crate) const THETA_TOL: f64 = 4.0 * f64::EPSILON;
 pub(crate) fn theta_tolerance(ta: f64, h: f64) -> impl Fn(f64, f64) -> f64 {
     move |a, b| {
         let t = (ta + a * h).abs().max((ta + b * h).abs());
-        (4.0 * f64::EPSILON * t / h).min(THETA_TOL).max(f64::MIN_POSITIVE)
+        (4.0 * f64::EPSILON * t / h).clamp(f64::MIN_POSITIVE, THETA_TOL)
     }
 }
 
@@ -290,6 +290,11 @@ pub(crate) struct ExitScan {
     pub(crate) variation: f64,
 }
 
+/// A margin that is negative or NaN: the condition it measures fails.
+fn fails(margin: f64) -> bool {
+    margin.is_nan() || margin < 0.0
+}
+
 /// The sliding condition of surface `a` from a sample `[λ_0.., A_0..]` of
 /// `k` surfaces: `≥ 0` while it slides (multiplier inside its bound and
 /// the surface attracting), `< 0` once it does not. The attractivity is
@@ -351,7 +356,7 @@ pub(crate) fn exit_along_step(
         variation = variation.max(hi - lo);
     }
     for w in pts.windows(2) {
-        let out: Vec<usize> = (0..k).filter(|&a| !(sliding_margin(&w[1].1, k, a, a_ref[a]) >= 0.0)).collect();
+        let out: Vec<usize> = (0..k).filter(|&a| fails(sliding_margin(&w[1].1, k, a, a_ref[a]))).collect();
         if !out.is_empty() {
             return ExitScan { first: Some((w[0].0, w[1].0, out)), variation };
         }
@@ -378,7 +383,7 @@ mod tests {
         // 0.093 − 0.61θ + θ²
         let p = GuardPoly::from_monomials(&[0.093, -0.61, 1.0]);
         let (a, b) = p.first_descent().expect("two roots at 0.3 and 0.31");
-        assert!(a <= 0.3 && b >= 0.3 && b < 0.31);
+        assert!(a <= 0.3 && (0.3..0.31).contains(&b));
     }
 
     #[test]

@@ -117,7 +117,7 @@ impl GuardPoly {
             return Some(0.0);
         }
         let (mut lo, mut hi) = self.first_descent()?;
-        if !(self.eval(hi) < 0.0) {
+        if self.eval(hi) >= 0.0 || self.eval(hi).is_nan() {
             return Some(hi);
         }
         if self.eval(lo) < 0.0 {
@@ -509,7 +509,7 @@ mod more_tests {
         assert!(p.first_descent().is_some());
         assert_eq!(p.first_descent_from(0.7), None);
         let (a, b) = p.first_descent_from(0.1).unwrap();
-        assert!(a <= 0.2 && b >= 0.2 && b < 0.6);
+        assert!(a <= 0.2 && (0.2..0.6).contains(&b));
     }
 
     #[test]

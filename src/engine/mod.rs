@@ -215,10 +215,7 @@ where
     }
     let wrapper = Switched::new(&model, &guards, opts.switching);
     wrapper.set_time_scale(1e-3 * (t_span.1 - t_span.0));
-    let mut engine = match Engine::<M, S>::start(&wrapper, &guards, t_span, x0, opts, sol) {
-        Ok(e) => e,
-        Err(failed) => return Err(failed),
-    };
+    let mut engine = Engine::<M, S>::start(&wrapper, &guards, t_span, x0, opts, sol)?;
     match engine.run_to_end() {
         Ok(()) => {
             engine.finish();
@@ -498,11 +495,7 @@ where
                 .iter()
                 .map(|c| side * grad.iter().map(|&(j, cj)| cj * c[j]).sum::<f64>())
                 .collect();
-            let z = affine_zero(&r, ga, gb, th0, &tol);
-            if std::env::var("ENGINE_DEBUG").is_ok() {
-                eprintln!("affine {i} th0 {th0} ga {ga} gb {gb} side {side} -> {z:?}");
-            }
-            z
+            affine_zero(&r, ga, gb, th0, &tol)
         } else {
             let d1 = side * self.st.d_end[i] * hstep;
             let (g0, d0) = if th0 <= 0.0 {
@@ -619,13 +612,10 @@ where
         for f in group {
             let i = f.guard;
             let g = &self.st.guards[i];
-            match &g.gradient {
-                Some(grad) => {
-                    let h = self.w.guard(i, te, &self.x_event, &self.st.mode);
-                    let ends = (self.st.h_start[i], self.st.h_end[i]);
-                    checks::check_located_zero(g, i, te, h, ends, grad, &self.x_event)?;
-                }
-                None => {}
+            if let Some(grad) = &g.gradient {
+                let h = self.w.guard(i, te, &self.x_event, &self.st.mode);
+                let ends = (self.st.h_start[i], self.st.h_end[i]);
+                checks::check_located_zero(g, i, te, h, ends, grad, &self.x_event)?;
             }
             let from = self.st.mode.raw_side(i);
             self.st.mode.set_sgn(i, -from);
@@ -691,15 +681,6 @@ where
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         let guards = self.st.guards;
         let th = group[0].theta();
-        if std::env::var("ENGINE_DEBUG").is_ok() {
-            eprintln!(
-                "event t {ta} {:?} theta {th:e} h {:e} side {} off {:?}",
-                group[0].br,
-                tb - ta,
-                self.st.mode.raw_side(group[0].guard),
-                self.st.offset[group[0].guard]
-            );
-        }
         let te;
         {
             let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
@@ -780,7 +761,7 @@ where
                     let lam = sample[a];
                     let a_ref = self.st.lambda_start.get(k + a).copied().unwrap_or(1.0);
                     let attract = sample[k + a] / a_ref.abs().max(f64::MIN_POSITIVE);
-                    let repelling = !(attract >= 1.0 - lam.abs()) || eval == SlideEval::Singular;
+                    let repelling = attract.is_nan() || attract < 1.0 - lam.abs() || eval == SlideEval::Singular;
                     if repelling && self.opts.repelling == Repelling::Error {
                         return Err(Error::RepellingSurface { t: te, guard: i, name: gk.name.clone() });
                     }
