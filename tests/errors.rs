@@ -191,3 +191,74 @@ fn state_names_must_match_dimension() {
     let e = err_of(solve(Misnamed, Method::Dopri5, (0.0, 1.0), x0(), &Options::default()));
     assert!(matches!(e, Error::DimensionMismatch { what: "state names", .. }));
 }
+
+/// Issue 9: each error names the real cause.
+mod causes {
+    use super::*;
+    use filippov::problems::CoulombOscillator;
+    use filippov::{Dopri5, Integrator};
+
+    fn belt(fc: f64, fs: f64) -> CoulombOscillator {
+        CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc, fs, vb: 0.0 }
+    }
+
+    #[test]
+    fn nan_parameter_in_a_model_with_guards_is_a_non_finite_derivative() {
+        // at rest on the surface at t0: the two side fields are NaN (was
+        // RepellingSurface at t0)
+        for x0 in [SVector::from([0.5, 0.0]), SVector::from([0.5, 0.3])] {
+            let e = err_of(solve(belt(f64::NAN, f64::NAN), Method::Dopri5, (0.0, 5.0), x0, &Options::default()));
+            assert!(matches!(e, Error::NonFiniteDerivative { .. }), "{x0:?}: {e:?}");
+        }
+    }
+
+    #[test]
+    fn nan_static_friction_is_a_non_finite_derivative() {
+        // stuck at t0 (|k x| < Fs would hold it): the sticking law's bound is
+        // NaN, so the sliding field is (was SingularSliding)
+        let e = err_of(solve(belt(0.4, f64::NAN), Method::Dopri5, (0.0, 5.0), SVector::from([0.1, 0.0]), &Options::default()));
+        assert!(matches!(e, Error::NonFiniteDerivative { t, .. } if t == 0.0), "{e:?}");
+    }
+
+    #[test]
+    fn zero_atol_with_a_zero_state_is_an_invalid_tolerance() {
+        let e = err_of(solve(osc(), Method::Dopri5, (0.0, 1.0), SVector::from([0.0, 0.0]), &Options::default().atol(0.0)));
+        assert!(matches!(e, Error::InvalidTolerance { what, .. } if what.starts_with("atol")), "{e:?}");
+    }
+
+    #[test]
+    fn unattainable_rtol_is_an_invalid_tolerance() {
+        let e = err_of(solve(osc(), Method::Dop853, (0.0, 1.0), x0(), &Options::default().rtol(1e-300).atol(1e-300)));
+        assert!(matches!(e, Error::InvalidTolerance { what, .. } if what.starts_with("rtol")), "{e:?}");
+    }
+
+    /// A model without state components.
+    struct Empty;
+
+    impl Model for Empty {
+        type N = Const<0>;
+        fn dim(&self) -> Const<0> {
+            Const
+        }
+        fn rhs(&self, _t: f64, _x: &SVector<f64, 0>, _m: &Mode, _dx: &mut SVector<f64, 0>) {}
+    }
+
+    #[test]
+    fn zero_dimensional_model_is_a_dimension_error() {
+        let r = solve(Empty, Method::Dopri5, (0.0, 1.0), SVector::<f64, 0>::zeros(), &Options::default());
+        let e = r.expect_err("no state").error;
+        assert!(matches!(e, Error::DimensionMismatch { expected: 1, got: 0, .. }), "{e:?}");
+    }
+
+    #[test]
+    fn restart_with_a_non_finite_state_is_refused() {
+        let mut integ =
+            Integrator::<_, Dopri5<_>>::new(osc(), Mode::smooth(), 0.0, x0(), &Options::default()).unwrap();
+        integ.step(1.0).unwrap();
+        let bad = SVector::from([f64::NAN, 0.0]);
+        let e = integ.restart(0.5, &bad, Mode::smooth()).unwrap_err();
+        assert!(matches!(e, Error::NonFiniteState { component: 0, .. }), "{e:?}");
+        let e = integ.restart(f64::INFINITY, &x0(), Mode::smooth()).unwrap_err();
+        assert!(matches!(e, Error::NonFiniteTime { .. }), "{e:?}");
+    }
+}
