@@ -216,13 +216,20 @@ mod causes {
     fn nan_static_friction_is_a_non_finite_derivative() {
         // stuck at t0 (|k x| < Fs would hold it): the sticking law's bound is
         // NaN, so the sliding field is (was SingularSliding)
-        let e = err_of(solve(belt(0.4, f64::NAN), Method::Dopri5, (0.0, 5.0), SVector::from([0.1, 0.0]), &Options::default()));
+        let e = err_of(solve(
+            belt(0.4, f64::NAN),
+            Method::Dopri5,
+            (0.0, 5.0),
+            SVector::from([0.1, 0.0]),
+            &Options::default(),
+        ));
         assert!(matches!(e, Error::NonFiniteDerivative { t, .. } if t == 0.0), "{e:?}");
     }
 
     #[test]
     fn zero_atol_with_a_zero_state_is_an_invalid_tolerance() {
-        let e = err_of(solve(osc(), Method::Dopri5, (0.0, 1.0), SVector::from([0.0, 0.0]), &Options::default().atol(0.0)));
+        let e =
+            err_of(solve(osc(), Method::Dopri5, (0.0, 1.0), SVector::from([0.0, 0.0]), &Options::default().atol(0.0)));
         assert!(matches!(e, Error::InvalidTolerance { what, .. } if what.starts_with("atol")), "{e:?}");
     }
 
@@ -252,8 +259,7 @@ mod causes {
 
     #[test]
     fn restart_with_a_non_finite_state_is_refused() {
-        let mut integ =
-            Integrator::<_, Dopri5<_>>::new(osc(), Mode::smooth(), 0.0, x0(), &Options::default()).unwrap();
+        let mut integ = Integrator::<_, Dopri5<_>>::new(osc(), Mode::smooth(), 0.0, x0(), &Options::default()).unwrap();
         integ.step(1.0).unwrap();
         let bad = SVector::from([f64::NAN, 0.0]);
         let e = integ.restart(0.5, &bad, Mode::smooth()).unwrap_err();

@@ -267,6 +267,12 @@ pub(crate) fn traced_zero(
     Ok(Trace { zero: Some(br), evals: evals + n })
 }
 
+/// Is the lower band `H − bound·s²(1−s)²` of a piece nonnegative
+/// (Bernstein certificate)?
+pub(crate) fn cleared(g0: f64, s0: f64, g1: f64, s1: f64, bound: f64) -> bool {
+    enclosure(g0, s0, g1, s1, bound).0.bernstein_nonnegative()
+}
+
 /// The enclosure of a piece: `H(s) ∓ bound·s²(1−s)²`, with `H` the cubic
 /// Hermite with end values `g0, g1` and end slopes `s0, s1` (per unit of s).
 fn enclosure(g0: f64, s0: f64, g1: f64, s1: f64, bound: f64) -> (GuardPoly, GuardPoly) {

@@ -43,7 +43,7 @@ use crate::error::Error;
 use crate::event_log::{Event, EventKind};
 use crate::guard::{Guard, GuardKind};
 use crate::integrator::Integrator;
-use crate::method::Scheme;
+use crate::method::{Method, Scheme};
 use crate::model::{Mode, Model, State};
 use crate::options::{Options, Repelling, Switching};
 use crate::solution::{Incomplete, Solution};
@@ -147,6 +147,9 @@ struct EngineState<'g> {
     offset: Vec<(f64, f64)>,
     /// `[λ.., A..]` of the sliding surfaces at the start of the step.
     lambda_start: Vec<f64>,
+    /// DOP853: the quartic part of the interpolant along each affine guard
+    /// (per h⁴), last measured (NaN: not yet).
+    quartic: Vec<f64>,
     /// Time of each guard's last event, and how many events it had in a
     /// row at that very instant (the progress rule).
     last_event: Vec<f64>,
@@ -256,6 +259,11 @@ where
     xbuf: State<M::N>,
 }
 
+/// How much the interpolant's quartic part may grow from one step to the
+/// next (per h⁴) before DOP853's dense-free clearing of an affine guard
+/// could be wrong.
+const QUARTIC_SAFETY: f64 = 4.0;
+
 /// Longest stretch (θ units) over which a surface offset fades.
 const OFFSET_FADE_MAX: f64 = 1e-3;
 
@@ -297,6 +305,7 @@ where
             d_end: vec![0.0; m],
             offset: vec![(0.0, 0.0); m],
             lambda_start: Vec::new(),
+            quartic: vec![f64::NAN; m],
             last_event: vec![f64::NAN; m],
             repeats: vec![0; m],
             chatter: ChatterMonitor::new(m, opts.chatter_span),
@@ -388,7 +397,6 @@ where
                 record_step(&mut self.sol, &mut self.integ, self.opts.grid.as_deref(), &mut self.next, tb);
                 continue;
             }
-            self.integ.ensure_dense();
             let mut found = self.detect(0.0)?;
             self.exits(&mut found)?;
             // groups of record-only events (observers) are logged and the
@@ -451,16 +459,76 @@ where
             }
         }
         let mut found = Vec::new();
+        let mut pending = Vec::new();
         for wi in 0..self.st.watched.len() {
             let i = self.st.watched[wi];
-            if self.st.mode.is_sliding(i) {
+            if self.st.mode.is_sliding(i) || self.cleared_without_dense(i) {
                 continue;
+            }
+            pending.push(i);
+        }
+        if pending.is_empty() {
+            return Ok(found);
+        }
+        self.integ.ensure_dense();
+        for i in pending {
+            if S::METHOD == Method::Dop853 {
+                self.measure_quartic(i);
             }
             if let Some(f) = self.zero_of(i, th0, ta, tb)? {
                 found.push(f);
             }
         }
         Ok(found)
+    }
+
+    /// DOP853 only (its dense output costs 3 more evaluations; the other
+    /// methods' is free and always used): an affine guard whose cubic
+    /// Hermite trace (from the end values and rates, known without the
+    /// interpolant), widened by 4× the quartic part of the interpolant
+    /// measured on the last step that built it (scaled by h⁴), stays on
+    /// the old side is cleared without building the interpolant.
+    fn cleared_without_dense(&self, i: usize) -> bool {
+        if S::METHOD != Method::Dop853 {
+            return false;
+        }
+        let (Some(grad), q) = (&self.st.guards[i].gradient, self.st.quartic[i]) else { return false };
+        if !q.is_finite() {
+            return false;
+        }
+        let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        let h = tb - ta;
+        let side = self.st.mode.raw_side(i);
+        let rate = |f: &State<M::N>| side * grad.iter().map(|&(j, c)| c * f[j]).sum::<f64>() * h;
+        let (ga, gb) = (side * self.st.h_start[i], side * self.st.h_end[i]);
+        let (s0, s1) = (rate(self.integ.derivative_prev()), rate(self.integ.derivative()));
+        let noise = 64.0 * f64::EPSILON * ga.abs().max(gb.abs());
+        let bound = 16.0 * QUARTIC_SAFETY * (q * h.powi(4) + noise);
+        detect::cleared(ga, s0, gb, s1, bound)
+    }
+
+    /// The quartic part of the interpolant along affine guard `i`: its
+    /// deviation from the cubic Hermite at mid-step, per h⁴.
+    fn measure_quartic(&mut self, i: usize) {
+        let Some(grad) = &self.st.guards[i].gradient else { return };
+        let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        let h = tb - ta;
+        let dense = self.integ.dense_ref();
+        let r: Vec<f64> =
+            dense.coefficients().iter().map(|c| grad.iter().map(|&(j, cj)| cj * c[j]).sum::<f64>()).collect();
+        // nested form: the first four coefficients are the cubic Hermite,
+        // the rest is θ²(1−θ)²·Q(θ): at θ = ½ the deviation is Q(½)/16
+        if r.len() <= 4 {
+            self.st.quartic[i] = 0.0;
+            return;
+        }
+        let full = crate::dense::nested_eval(0.5, r.iter().copied());
+        let cubic = crate::dense::nested_eval(0.5, r[..4].iter().copied());
+        let q = (full - cubic).abs() / h.powi(4);
+        let old = self.st.quartic[i];
+        // forget slowly: a step that happens to cross Q's zero at mid-step
+        // must not switch the margin off
+        self.st.quartic[i] = if old.is_finite() { q.max(0.5 * old) } else { q };
     }
 
     fn non_finite_guard(&self, i: usize, t: f64) -> Error {
@@ -529,6 +597,7 @@ where
         }
         let k = sliding.len();
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        self.integ.ensure_dense();
         let before = self.w.model_evals();
         let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
         let (w, mode) = (self.w, &self.st.mode);
@@ -603,6 +672,7 @@ where
     /// cannot change the trajectory.
     fn record_only_group(&mut self, group: &[Found], found: &mut Vec<Found>) -> Result<(), Error> {
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        self.integ.ensure_dense();
         let th = group[0].theta();
         let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
         let te = view.time(th);
@@ -679,6 +749,7 @@ where
     /// the run ended (terminal event).
     fn event(&mut self, group: &[Found]) -> Result<bool, Error> {
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        self.integ.ensure_dense();
         let guards = self.st.guards;
         let th = group[0].theta();
         let te;
