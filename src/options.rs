@@ -124,9 +124,10 @@ pub struct Options {
     /// once.
     pub grid_error: Option<Error>,
     /// Chattering / Zeno guard: the run stops with
-    /// [`Error::Chattering`] when [`CHATTER_WINDOW`] consecutive events
-    /// happen within a time span shorter than `chatter_span·max(1, |t|)`
-    /// (default 1e-9).
+    /// [`Error::Chattering`] when the same guard switches
+    /// [`CHATTER_WINDOW`] times within a time span shorter than
+    /// `chatter_span·max(1, |t|)` (default 1e-9). Many different guards
+    /// switching at nearly one instant is not chattering.
     pub chatter_span: f64,
     /// Hard detection guarantee for guards that are not affine: every
     /// excursion of such a guard to the other side of its surface that
