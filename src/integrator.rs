@@ -257,6 +257,7 @@ where
         // keeps returning NaN, the model is the cause, not the step size.
         let mut non_finite = 0;
         let mut bad_component = 0;
+        let mut rejected_here = false;
         loop {
             if self.attempts >= self.max_steps {
                 return Err(Error::TooManySteps { t: self.t, max_steps: self.max_steps });
@@ -266,6 +267,14 @@ where
             let h_wanted = match self.fixed_step {
                 Some(h) => h,
                 None => self.h_next.min(self.max_step),
+            };
+            // A proposal below the floor that no rejection produced (a
+            // starting step from a state at ~0, a restart after an event)
+            // is raised to the floor; only rejections down to it fail.
+            let h_wanted = if h_wanted < h_min && non_finite == 0 && !rejected_here && self.fixed_step.is_none() {
+                h_min
+            } else {
+                h_wanted
             };
             if h_wanted < h_min && remaining > h_wanted {
                 if non_finite > 0 {
@@ -301,6 +310,7 @@ where
             }
             let accept = !S::ADAPTIVE || self.fixed_step.is_some() || err <= 1.0;
             if !accept {
+                rejected_here = true;
                 self.stats.rejected += 1;
                 self.h_next =
                     if err.is_finite() { self.controller.reject(h, err) } else { self.controller.reject_non_finite(h) };

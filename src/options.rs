@@ -126,8 +126,9 @@ pub struct Options {
     /// Chattering / Zeno guard: the run stops with
     /// [`Error::Chattering`] when the same guard switches
     /// [`CHATTER_WINDOW`] times within a time span shorter than
-    /// `chatter_span·max(1, |t|)` (default 1e-9). Many different guards
-    /// switching at nearly one instant is not chattering.
+    /// `chatter_span·max(1, t_end − t0)` (default 1e-9), or within 64 ulp of
+    /// `t`: the same for any time origin. Many different guards switching
+    /// at nearly one instant is not chattering.
     pub chatter_span: f64,
     /// Hard detection guarantee for guards that are not affine: every
     /// excursion of such a guard to the other side of its surface that

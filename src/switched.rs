@@ -324,10 +324,14 @@ where
     fn keep_on_surfaces(&self, sliding: &[usize], dx: &mut State<M::N>) {
         for &j in sliding {
             if let Some(grad) = &self.guards[j].gradient {
-                let norm2: f64 = grad.iter().map(|&(_, c)| c * c).sum();
-                let normal: f64 = grad.iter().map(|&(c, w)| w * dx[c]).sum();
-                for &(c, w) in grad {
-                    dx[c] -= normal * w / norm2;
+                // in units of the largest coefficient: 1e-300 squared is 0
+                let scale = grad.iter().fold(0.0_f64, |m, &(_, w)| m.max(w.abs()));
+                let norm2: f64 = grad.iter().map(|&(_, w)| (w / scale) * (w / scale)).sum();
+                let normal: f64 = grad.iter().map(|&(c, w)| (w / scale) * dx[c]).sum();
+                if norm2 > 0.0 && normal.is_finite() {
+                    for &(c, w) in grad {
+                        dx[c] -= normal * (w / scale) / norm2;
+                    }
                 }
             }
         }

@@ -116,10 +116,12 @@ pub(crate) fn project<N: nalgebra::Dim>(grad: &[(usize, f64)], h: f64, x: &mut S
 where
     DefaultAllocator: Allocator<N>,
 {
-    let norm2: f64 = grad.iter().map(|&(_, c)| c * c).sum();
+    // in units of the largest coefficient (1e-300 squared is 0)
+    let scale = grad.iter().fold(0.0_f64, |m, &(_, c)| m.max(c.abs()));
+    let norm2: f64 = grad.iter().map(|&(_, c)| (c / scale) * (c / scale)).sum();
     if norm2 > 0.0 && h.is_finite() {
         for &(j, c) in grad {
-            x[j] -= h * c / norm2;
+            x[j] -= (h / scale) * (c / scale) / norm2;
         }
     }
 }

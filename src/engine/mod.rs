@@ -250,8 +250,9 @@ where
     /// mode whose first step is pending.
     step_memory: HashMap<u64, f64>,
     pending_memory: Option<u64>,
-    /// The guard's value where a search resumes inside a step.
+    /// The guard's value and θ-slope where a search resumes inside a step.
     resume_value: f64,
+    resume_slope: f64,
     /// Offsets of the non-affine guards of the event being handled.
     pending_offsets: Vec<(usize, f64)>,
     scratch: State<M::N>,
@@ -308,7 +309,7 @@ where
             quartic: vec![f64::NAN; m],
             last_event: vec![f64::NAN; m],
             repeats: vec![0; m],
-            chatter: ChatterMonitor::new(m, opts.chatter_span),
+            chatter: ChatterMonitor::new(m, opts.chatter_span, t_end - t0),
         };
         let mut x_start = x0.clone();
         let mut start_events = Vec::new();
@@ -338,6 +339,7 @@ where
             pending_memory: None,
             pending_offsets: Vec::new(),
             resume_value: 0.0,
+            resume_slope: 0.0,
             scratch: zero.clone(),
             x_event: zero.clone(),
             xbuf: zero,
@@ -569,11 +571,11 @@ where
             let (g0, d0) = if th0 <= 0.0 {
                 (ga, side * self.st.d_start[i] * hstep)
             } else {
-                // resuming after a record-only event of this guard at th0:
-                // it starts on its surface; its slope from the trace
-                let delta = 1e-6 * (1.0 - th0);
-                let d = (trace((th0 + delta).min(1.0)) - trace(th0)) / delta;
-                (self.resume_value, d)
+                // resuming after a record-only event of this guard: its
+                // slope there is the one the bracket measured at the zero
+                // (a difference over any wider stretch could step over a
+                // close second zero)
+                (self.resume_value, self.resume_slope)
             };
             let max_width = self.opts.guard_resolution.map_or(f64::INFINITY, |r| r / hstep);
             traced_zero(th0, g0, d0, gb, d1, max_width, &tol, &mut trace).map(|tr| tr.zero)
@@ -738,6 +740,7 @@ where
             self.guard_evals += 1;
             if g > noise {
                 self.resume_value = g;
+                self.resume_slope = slope;
                 return Some(th);
             }
             width *= 2.0;
@@ -971,10 +974,10 @@ where
 
     /// One event record, with the budget and chattering checks.
     fn log_event(&mut self, t: f64, guard: usize, kind: EventKind, before: &Mode) -> Result<(), Error> {
-        self.sol.log_event(t, guard, kind, (before, &self.st.mode), self.x_event.as_slice(), self.opts);
-        if self.sol.events.len() > self.opts.max_events {
+        if self.sol.events.len() >= self.opts.max_events {
             return Err(Error::TooManyEvents { t, max_events: self.opts.max_events });
         }
+        self.sol.log_event(t, guard, kind, (before, &self.st.mode), self.x_event.as_slice(), self.opts);
         self.st.chatter.note(guard, t)
     }
 

@@ -64,17 +64,21 @@ pub(crate) fn record_step<M: Model, S: Scheme<M::N>>(
 
 /// The chattering / Zeno guard: the same guard switching
 /// [`CHATTER_WINDOW`] times within a span shorter than
-/// `chatter_span·max(1, |t|)`. Many *different* surfaces switching at
-/// nearly one instant (a long friction chain coming to rest) is not
-/// chattering and is not stopped.
+/// `chatter_span·max(1, t_end − t0)`, or within 64 ulp of t (an
+/// accumulation at the clock's resolution). The threshold does not depend
+/// on where time starts. Many *different* surfaces switching at nearly one
+/// instant (a long friction chain coming to rest) is not chattering.
 pub(crate) struct ChatterMonitor {
     recent: Vec<VecDeque<f64>>,
     span: f64,
 }
 
 impl ChatterMonitor {
-    pub(crate) fn new(guards: usize, span: f64) -> Self {
-        ChatterMonitor { recent: (0..guards).map(|_| VecDeque::new()).collect(), span }
+    pub(crate) fn new(guards: usize, chatter_span: f64, run_length: f64) -> Self {
+        ChatterMonitor {
+            recent: (0..guards).map(|_| VecDeque::new()).collect(),
+            span: chatter_span * run_length.max(1.0),
+        }
     }
 
     /// Note an event of `guard` at `t`.
@@ -84,7 +88,7 @@ impl ChatterMonitor {
         if q.len() > CHATTER_WINDOW {
             q.pop_front();
             let span = t - q[0];
-            if span <= self.span * t.abs().max(1.0) {
+            if span <= self.span.max(64.0 * f64::EPSILON * t.abs()) {
                 return Err(Error::Chattering { t, events: CHATTER_WINDOW, span });
             }
         }
@@ -98,11 +102,11 @@ mod tests {
 
     #[test]
     fn distinct_guards_at_one_instant_are_not_chattering() {
-        let mut m = ChatterMonitor::new(200, 1e-9);
+        let mut m = ChatterMonitor::new(200, 1e-9, 1.0);
         for g in 0..200 {
             m.note(g, 1.0 + 1e-13 * g as f64).unwrap();
         }
-        let mut m = ChatterMonitor::new(2, 1e-9);
+        let mut m = ChatterMonitor::new(2, 1e-9, 1.0);
         let mut res = Ok(());
         for k in 0..=CHATTER_WINDOW {
             res = res.and(m.note(0, 1.0 + 1e-12 * k as f64));
