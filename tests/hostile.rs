@@ -1002,6 +1002,65 @@ fn starting_step_below_the_floor_is_clamped(method: Method) {
     assert!((x[0] - 1.0).abs() < 1e-14, "{method:?}: x(2) = {}", x[0]);
 }
 
+/// Non-affine close pair inside a long step: x' = 0 on [0, 100] (steps
+/// grow to ~90), observer guards h0 = 1e-14 − (t − 50)² and
+/// h1 = 1e-28 − (t − 50)⁴: each has zeros at 50 ± 1e-7, 2e-7 apart, more
+/// than 2^-30·100 = 9.3e-8 of any step, and a 4th derivative constant
+/// along the flow (0 and −24: no aliasing). Both pairs must be found, times
+/// to 1e-12 (4 ulp of θ over a step ≤ 100 is 9e-14).
+fn nonaffine_close_pair_in_a_long_step(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 0.0)
+        .with_guards(vec![Guard::observer("sq"), Guard::observer("quart")], |i, t, _, _| {
+            if i == 0 { 1e-14 - (t - 50.0).powi(2) } else { 1e-28 - (t - 50.0).powi(4) }
+        });
+    let sol = ok!(solve(&model, method, (0.0, 100.0), v1(0.0), &opts()), method);
+    let ev = evs(&sol.events);
+    println!("{method:?}: {ev:?} steps {:?}", sol.t);
+    for g in 0..2 {
+        let z: Vec<f64> = ev.iter().filter(|e| e.1 == g).map(|e| e.0).collect();
+        assert_eq!(z.len(), 2, "{method:?}: guard {g}: {ev:?}");
+        assert!(
+            (z[0] - (50.0 - 1e-7)).abs() < 1e-12 && (z[1] - (50.0 + 1e-7)).abs() < 1e-12,
+            "{method:?}: guard {g}: {z:?}"
+        );
+    }
+}
+
+/// The same close pair for a kink guard (restart at each zero) and a
+/// switching guard: x' = 0 plus `sgn`-independent field, h = 1e-14 − (t − 50)²
+/// on [0, 100]: two events at 50 ± 1e-7 (1e-12), for each kind.
+fn nonaffine_close_pair_kink_and_switching(method: Method) {
+    for g in [Guard::kink("k"), Guard::switching("s")] {
+        let kind = g.kind;
+        let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 0.0)
+            .with_guards(vec![g], |_, t, _, _| 1e-14 - (t - 50.0).powi(2));
+        let what = format!("{kind:?} {method:?}");
+        let sol = ok!(solve(&model, method, (0.0, 100.0), v1(0.0), &opts()), what);
+        let ev = evs(&sol.events);
+        println!("{what}: {ev:?}");
+        assert_eq!(ev.len(), 2, "{what}: {ev:?}");
+        assert!((ev[0].0 - (50.0 - 1e-7)).abs() < 1e-12 && (ev[1].0 - (50.0 + 1e-7)).abs() < 1e-12, "{what}: {ev:?}");
+    }
+}
+
+/// Affine observer close pair: x' = 2(t − 50), x(0) = 2500 ⇒ x = (t − 50)²
+/// (DP5/DOP853 exact on the quadratic up to rounding: ~10 steps ×
+/// ulp(2500) = 4.5e-12 in x); observer `1e-8 − x` declared affine: zeros at
+/// 50 ± 1e-4, each within (4.5e-12 rounding)/(slope 2e-4) = 2.3e-8 ⇒ 1e-7. Ros4 (not exact): its
+/// error at rtol 1e-10 on |x| ≤ 2500 could reach 2.5e-7 ≫ 1e-8: skipped.
+fn affine_observer_close_pair(method: Method) {
+    if method == Method::Ros4 {
+        return;
+    }
+    let model = Closure::<1>::new(|t, _x, _m, dx| dx[0] = 2.0 * (t - 50.0))
+        .with_guards(vec![Guard::observer("pair").affine(vec![(0, -1.0)])], |_, _, x, _| 1e-8 - x[0]);
+    let sol = ok!(solve(&model, method, (0.0, 100.0), v1(2500.0), &opts()), method);
+    let ev = evs(&sol.events);
+    println!("{method:?}: {ev:?}");
+    assert_eq!(ev.len(), 2, "{method:?}: {ev:?}");
+    assert!((ev[0].0 - (50.0 - 1e-4)).abs() < 1e-7 && (ev[1].0 - (50.0 + 1e-4)).abs() < 1e-7, "{method:?}: {ev:?}");
+}
+
 per_method! {
     zero_exactly_at_t_end_is_reported,
     start_on_surface_both_fields_pointing_plus,
@@ -1038,6 +1097,9 @@ per_method! {
     zero_exactly_at_a_fixed_step_end,
     zero_inside_a_fixed_step,
     kink_zeno_at_one_instant_is_chattering,
+    nonaffine_close_pair_in_a_long_step,
+    nonaffine_close_pair_kink_and_switching,
+    affine_observer_close_pair,
     starting_step_below_the_floor_is_clamped,
     every_kind_with_zero_at_a_fixed_step_end,
     sliding_on_a_moving_surface_at_1e9,
