@@ -155,3 +155,35 @@ where
     }
     Ok(())
 }
+
+/// While surface `i` slides at `(t, x)`: its two sides (with the sliding
+/// law in force) may differ only in the components of its gradient.
+pub(crate) fn check_independent<M: Model>(
+    w: &Switched<'_, M>,
+    guards: &[Guard],
+    i: usize,
+    t: f64,
+    x: &State<M::N>,
+    mode: &Mode,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let grad = guards[i].gradient.as_deref().unwrap_or(&[]);
+    let mut m = mode.clone();
+    let mut minus = x.clone();
+    let mut plus = x.clone();
+    m.set_sgn(i, -1.0);
+    w.eval_model(t, x, &m, &mut minus);
+    m.set_sgn(i, 1.0);
+    w.eval_model(t, x, &m, &mut plus);
+    let outside = (0..x.len()).any(|j| minus[j] != plus[j] && !grad.iter().any(|&(c, _)| c == j));
+    if outside {
+        return Err(Error::InvalidGuard {
+            guard: i,
+            name: guards[i].name.clone(),
+            reason: "declared independent, but its side changes state components outside its gradient",
+        });
+    }
+    Ok(())
+}

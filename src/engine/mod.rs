@@ -250,6 +250,8 @@ where
     /// mode whose first step is pending.
     step_memory: HashMap<u64, f64>,
     pending_memory: Option<u64>,
+    /// Independent surfaces whose declaration was checked while sliding.
+    independence_checked: Vec<bool>,
     /// The guard's value and θ-slope where a search resumes inside a step.
     resume_value: f64,
     resume_slope: f64,
@@ -265,8 +267,10 @@ where
 /// could be wrong.
 const QUARTIC_SAFETY: f64 = 4.0;
 
-/// Longest stretch (θ units) over which a surface offset fades.
-const OFFSET_FADE_MAX: f64 = 1e-3;
+/// Longest stretch (θ units) over which a surface offset fades: the whole
+/// step (where the clock cannot resolve the departure, as in a step a few
+/// ulp of t long, the motion still takes that long to leave).
+const OFFSET_FADE_MAX: f64 = 1.0;
 
 /// The offset of a non-affine guard that restarts on its surface: what the
 /// location leaves unknown (the values at the final bracket's ends, and the
@@ -340,6 +344,7 @@ where
             pending_offsets: Vec::new(),
             resume_value: 0.0,
             resume_slope: 0.0,
+            independence_checked: vec![false; guards.len()],
             scratch: zero.clone(),
             x_event: zero.clone(),
             xbuf: zero,
@@ -583,9 +588,29 @@ where
         self.guard_evals += evals;
         match result {
             Ok(Some(br)) if br.zero() > th0 || th0 == 0.0 => Ok(Some(Found { guard: i, reason: Reason::Zero, br })),
+            Ok(_) if gb == 0.0 && ga > 0.0 && self.leaves_at_step_end(i, side) => {
+                // exactly on the surface at the step's end and moving to the
+                // other side: the event is here (deferring it to the next
+                // step would cost a step and repeat the output point)
+                Ok(Some(Found {
+                    guard: i,
+                    reason: Reason::Zero,
+                    br: Bracket { before: 1.0, after: 1.0, g_before: 0.0, g_after: 0.0, evals: 0 },
+                }))
+            }
             Ok(_) => Ok(None),
             Err(th) => Err(self.non_finite_guard(i, view.time(th))),
         }
+    }
+
+    /// Does guard `i` (side `side`), exactly zero at the step's end, move to
+    /// the other side there along the current field?
+    fn leaves_at_step_end(&self, i: usize, side: f64) -> bool {
+        let rate = match &self.st.guards[i].gradient {
+            Some(grad) => grad.iter().map(|&(j, c)| c * self.integ.derivative()[j]).sum::<f64>(),
+            None => self.st.d_end[i],
+        };
+        side * rate < 0.0
     }
 
     /// Exits from sliding along the step: the multipliers and
@@ -695,7 +720,8 @@ where
                 logged.push((i, EventKind::Observer));
             }
         }
-        if self.opts.grid.is_none() && !logged.is_empty() {
+        // (at the step's end the step's own output point follows)
+        if self.opts.grid.is_none() && !logged.is_empty() && te < tb {
             self.sol.push(te, self.x_event.clone());
         }
         for (guard, kind) in logged {
@@ -725,8 +751,23 @@ where
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         let br = &f.br;
         let slope = (br.g_before - br.g_after).abs() / (br.after - br.before).max(f64::MIN_POSITIVE);
-        let scale = self.st.h_start[i].abs().max(self.st.h_end[i].abs());
-        let noise = 4.0 * br.g_before.abs().max(br.g_after.abs()) + 64.0 * f64::EPSILON * scale;
+        // the rounding level at the zero: what the final bracket's values
+        // show, and for an affine guard the rounding of its polynomial (the
+        // step's end values say nothing about it)
+        let poly_noise = match &self.st.guards[i].gradient {
+            Some(grad) => {
+                let terms: f64 = self
+                    .integ
+                    .dense_ref()
+                    .coefficients()
+                    .iter()
+                    .map(|c| grad.iter().map(|&(j, cj)| (cj * c[j]).abs()).sum::<f64>())
+                    .sum();
+                16.0 * f64::EPSILON * (terms + self.st.h_start[i].abs())
+            }
+            None => 0.0,
+        };
+        let noise = (4.0 * br.g_before.abs().max(br.g_after.abs())).max(poly_noise);
         let mut width = (8.0 * (br.after - br.before)).max(if slope > 0.0 { 4.0 * noise / slope } else { 0.0 });
         let side = self.st.mode.raw_side(i); // already the new side
         let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
@@ -937,7 +978,13 @@ where
         if self.st.mode != mode_before {
             let h = match self.step_memory.get(&key) {
                 Some(&h) => h,
-                None => self.integ.proposed_step().min(self.integ.estimate_initial_step()),
+                // Hairer's starting step scales with ‖x‖, which says nothing
+                // for a state at ~0 (a crossing at the origin): not below
+                // 1e-3 of the kept proposal (the controller shrinks from there)
+                None => {
+                    let kept = self.integ.proposed_step();
+                    kept.min(self.integ.estimate_initial_step()).max(1e-3 * kept)
+                }
             };
             self.integ.set_proposed_step(h);
             self.pending_memory = Some(key);
@@ -963,13 +1010,30 @@ where
         } else {
             self.st.lambda_start.clear();
         }
-        if self.opts.grid.is_none() {
+        // (an event at the very start of a step is at the last output
+        // point already)
+        if self.opts.grid.is_none() && self.sol.last().is_none_or(|(t, _)| t < te) {
             self.sol.push(te, x_restart);
         }
         for (guard, kind) in logged {
             self.log_event(te, guard, kind, &mode_before)?;
         }
+        self.check_new_independent(&new_slides, te)?;
         Ok(false)
+    }
+
+    /// The first time an `independent()` surface slides, its declaration is
+    /// checked in the state where it matters (at t0 a coupling can be
+    /// invisible: the component that carries it may be zero there).
+    fn check_new_independent(&mut self, new_slides: &[usize], t: f64) -> Result<(), Error> {
+        for &i in new_slides {
+            if self.st.guards[i].independent && self.st.mode.is_sliding(i) && !self.independence_checked[i] {
+                self.independence_checked[i] = true;
+                let x = self.integ.x().clone();
+                checks::check_independent(self.w, self.st.guards, i, t, &x, &self.st.mode)?;
+            }
+        }
+        Ok(())
     }
 
     /// One event record, with the budget and chattering checks.
