@@ -350,6 +350,24 @@ where
         }
     }
 
+    /// `[λ.., A..]` of the last sliding evaluation if it was made at
+    /// exactly `(t, x)` and succeeded.
+    pub(crate) fn cached_sliding(&self, t: f64, x: &State<M::N>, out: &mut Vec<f64>) -> bool {
+        let s = self.scratch.borrow();
+        let k = s.sliding.len();
+        let ok = s.last_t == t
+            && s.last_x == *x
+            && s.last_lambda.len() == k
+            && s.last_attract.len() == k
+            && s.last_lambda.iter().chain(&s.last_attract).all(|v| v.is_finite());
+        if ok {
+            out.clear();
+            out.extend_from_slice(&s.last_lambda);
+            out.extend_from_slice(&s.last_attract);
+        }
+        ok
+    }
+
     /// Multipliers and attractivities of the last sliding evaluation
     /// (wherever it was made), appended as `[λ_0.., A_0..]`.
     pub(crate) fn last_sliding(&self, out: &mut Vec<f64>) {

@@ -74,6 +74,14 @@ pub(crate) fn affine_zero(
     th0: f64,
     tol: &impl Fn(f64, f64) -> f64,
 ) -> Result<Option<Bracket>, f64> {
+    // Exact quick exclusion without the expansion: in the nested form every
+    // multiplier θ, 1 − θ lies in [0, 1], so |g(θ) − g(0)| ≤ Σ_{k≥1} |r_k|.
+    // A guard farther from its surface than that cannot reach it (most
+    // steps of most guards: a long chain pays O(1) per guard and step).
+    let reach: f64 = r[1..].iter().map(|v| v.abs()).sum();
+    if th0 <= 0.0 && gb >= 0.0 && ga > reach * (1.0 + 1e-12) + f64::MIN_POSITIVE {
+        return Ok(None);
+    }
     let p = GuardPoly::from_nested(r, ga - r[0]);
     // roots are isolated on the monomial expansion, values for the
     // bracketing come from the nested form (fewer roundings: the located

@@ -564,13 +564,12 @@ where
             side * w.guard(i, view.time(th), xbuf, mode) + shift(th)
         };
         let result = if let Some(grad) = &self.st.guards[i].gradient {
-            let r: Vec<f64> = view
-                .dense
-                .coefficients()
-                .iter()
-                .map(|c| side * grad.iter().map(|&(j, cj)| cj * c[j]).sum::<f64>())
-                .collect();
-            affine_zero(&r, ga, gb, th0, &tol)
+            let coeffs = view.dense.coefficients();
+            let mut r = [0.0; crate::dense::MAX_COEFFS];
+            for (rk, c) in r.iter_mut().zip(coeffs) {
+                *rk = side * grad.iter().map(|&(j, cj)| cj * c[j]).sum::<f64>();
+            }
+            affine_zero(&r[..coeffs.len()], ga, gb, th0, &tol)
         } else {
             let d1 = side * self.st.d_end[i] * hstep;
             let (g0, d0) = if th0 <= 0.0 {
@@ -643,8 +642,12 @@ where
                 failure = Some((t, SlideEval::NonFinite { component: 0 }));
             }
         };
+        // at the step's end the last stage already evaluated the sliding
+        // field (every method's last stage is at (t_b, x_b)): reuse it
         let mut end = Vec::new();
-        at(1.0, &mut end);
+        if !w.cached_sliding(tb, view.x_end, &mut end) {
+            at(1.0, &mut end);
+        }
         let a_ref: Vec<f64> = (0..k)
             .map(|a| if self.st.lambda_start.len() == 2 * k { self.st.lambda_start[k + a] } else { end[k + a] })
             .collect();
@@ -659,7 +662,13 @@ where
                 };
                 let (glo, ghi) = (g(lo).max(0.0), g(hi));
                 if ghi < 0.0 {
-                    if let Ok(br) = bracket(lo, glo, hi, ghi, theta_tolerance(ta, tb - ta), &mut g) {
+                    // an exit leaves tangentially (the restart error is second
+                    // order in the time error): 4 ulp of t is enough, and each
+                    // evaluation here costs a sliding field
+                    let h = tb - ta;
+                    let tol =
+                        |a: f64, b: f64| 4.0 * f64::EPSILON * (ta + a * h).abs().max((ta + b * h).abs()).max(h) / h;
+                    if let Ok(br) = bracket(lo, glo, hi, ghi, tol, &mut g) {
                         located.push(Found { guard: sliding[a], reason: Reason::Exit, br });
                     }
                 }
