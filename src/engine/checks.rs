@@ -106,21 +106,9 @@ where
     if independent.is_empty() {
         return Ok(());
     }
-    let mut base = x0.clone();
-    let mut flipped = x0.clone();
-    w.eval_model(t0, x0, mode, &mut base);
     let stride = independent.len().div_ceil(MAX_INDEPENDENCE_CHECKS);
-    let mut m = mode.clone();
     for &i in independent.iter().step_by(stride) {
-        let grad = guards[i].gradient.as_deref().unwrap_or(&[]);
-        let side = m.raw_side(i);
-        m.set_sgn(i, -side);
-        w.eval_model(t0, x0, &m, &mut flipped);
-        m.set_sgn(i, side);
-        let outside = (0..n).any(|j| flipped[j] != base[j] && !grad.iter().any(|&(c, _)| c == j));
-        if outside {
-            return Err(invalid(i, "declared independent, but its side changes state components outside its gradient"));
-        }
+        check_independent(w, guards, i, t0, x0, mode)?;
     }
     Ok(())
 }
