@@ -291,8 +291,12 @@ pub(crate) fn bracket(
     let (mut fa, mut fb) = (ga, gb);
     let mut last_side = 0i8; // which end moved last: -1 left, +1 right
     // the left end is an exact zero: one probe just past it decides
-    // between an isolated zero and a plateau, whose end is then halved for
+    // between an isolated zero and a plateau; a plateau's end is searched by
+    // doubling steps from the left end (plateaus of rounding are a few ulp
+    // long: halving the whole bracket would cost ~50 evaluations), then
+    // halving once the bracket is that short
     let mut plateau = false;
+    let mut step = 0.0;
     for it in 0..400 {
         let width = b - a;
         // a plateau's end is halved for down to a quarter of the tolerance:
@@ -308,8 +312,13 @@ pub(crate) fn bracket(
         // just past it instead, to close the bracket from the other side.
         let mut c = if va == 0.0 && !plateau {
             plateau = true;
+            step = tol;
             a + 0.5 * tol
-        } else if va == 0.0 || it % 8 == 7 {
+        } else if va == 0.0 {
+            let c = (a + step).min(0.5 * (a + b));
+            step *= 2.0;
+            c
+        } else if it % 8 == 7 {
             0.5 * (a + b)
         } else {
             let s = b - fb * (b - a) / (fb - fa);
@@ -516,5 +525,21 @@ mod more_tests {
     fn bernstein_certificate() {
         assert!(GuardPoly::from_monomials(&[1.0, -1.0, 0.5]).bernstein_nonnegative());
         assert!(!GuardPoly::from_monomials(&[0.1, -1.0, 1.0]).bernstein_nonnegative());
+    }
+}
+
+#[cfg(test)]
+mod plateau_tests {
+    use super::*;
+
+    /// A rounding plateau (g exactly 0 over a few ulp) at the far end of a
+    /// wide bracket: found by doubling, not by halving the whole bracket.
+    #[test]
+    fn short_plateau_in_a_wide_bracket_is_cheap() {
+        let z = 0.381_407_663_821_796_3;
+        let g = |t: f64| if (t - z).abs() <= 4.0 * f64::EPSILON { 0.0 } else { z - t };
+        let br = bracket(0.0, g(0.0), 0.5, g(0.5), |_, _| 1e-13, g).unwrap();
+        assert!(br.before <= z + 4.0 * f64::EPSILON + 1e-13 && br.after >= z + 4.0 * f64::EPSILON - 1e-13, "{br:?}");
+        assert!(br.evals <= 20, "{} evaluations: {br:?}", br.evals);
     }
 }

@@ -450,35 +450,32 @@ where
     /// non-sliding watched guard on `[th0, 1]` (all of them for `th0 = 0`).
     fn detect(&mut self, th0: f64) -> Result<Vec<Found>, Error> {
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
-        let x_end = self.integ.x().clone();
-        let f_end = self.integ.derivative().clone();
-        for wi in 0..self.st.watched.len() {
-            let i = self.st.watched[wi];
-            let hb = self.w.guard(i, tb, &x_end, &self.st.mode);
-            self.guard_evals += 1;
-            if !hb.is_finite() {
-                return Err(self.non_finite_guard(i, tb));
-            }
-            self.st.h_end[i] = hb;
-            if self.st.guards[i].gradient.is_none() && !self.st.mode.is_sliding(i) {
-                self.st.d_end[i] = self.w.rate(i, tb, &x_end, &f_end, &self.st.mode, &mut self.scratch);
-                self.guard_evals += 2;
+        {
+            // the step end's values and rates (disjoint borrows: no copy of
+            // the state per step)
+            let (w, st, integ, scratch) = (self.w, &mut self.st, &self.integ, &mut self.scratch);
+            let (x_end, f_end) = (integ.x(), integ.derivative());
+            for &i in &st.watched {
+                let hb = w.guard(i, tb, x_end, &st.mode);
+                self.guard_evals += 1;
+                if !hb.is_finite() {
+                    return Err(Error::NonFiniteGuard { t: tb, guard: i, name: st.guards[i].name.clone() });
+                }
+                st.h_end[i] = hb;
+                if st.guards[i].gradient.is_none() && !st.mode.is_sliding(i) {
+                    st.d_end[i] = w.rate(i, tb, x_end, f_end, &st.mode, scratch);
+                    self.guard_evals += 2;
+                }
             }
         }
         let mut found = Vec::new();
-        let mut pending = Vec::new();
         for wi in 0..self.st.watched.len() {
             let i = self.st.watched[wi];
             if self.st.mode.is_sliding(i) || self.cleared_without_dense(i) {
                 continue;
             }
-            pending.push(i);
-        }
-        if pending.is_empty() {
-            return Ok(found);
-        }
-        self.integ.ensure_dense();
-        for i in pending {
+            // built once per step, on the first guard that needs it
+            self.integ.ensure_dense();
             if S::METHOD == Method::Dop853 {
                 self.measure_quartic(i);
             }
@@ -520,9 +517,12 @@ where
         let Some(grad) = &self.st.guards[i].gradient else { return };
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         let h = tb - ta;
-        let dense = self.integ.dense_ref();
-        let r: Vec<f64> =
-            dense.coefficients().iter().map(|c| grad.iter().map(|&(j, cj)| cj * c[j]).sum::<f64>()).collect();
+        let coeffs = self.integ.dense_ref().coefficients();
+        let mut buf = [0.0; crate::dense::MAX_COEFFS];
+        for (rk, c) in buf.iter_mut().zip(coeffs) {
+            *rk = grad.iter().map(|&(j, cj)| cj * c[j]).sum::<f64>();
+        }
+        let r = &buf[..coeffs.len()];
         // nested form: the first four coefficients are the cubic Hermite,
         // the rest is θ²(1−θ)²·Q(θ): at θ = ½ the deviation is Q(½)/16
         if r.len() <= 4 {
@@ -970,7 +970,7 @@ where
         // Restart, with the derivative already computed where there is one:
         // the sliding field of the joint check, or the new side's field of a
         // lone crossing or graze (the state did not move since).
-        let known = if !self.st.sliding().is_empty() {
+        let known = if self.st.mode.any_sliding() {
             Some(self.scratch.clone())
         } else {
             match &side_fields {
@@ -1012,7 +1012,7 @@ where
         for (i, off) in std::mem::take(&mut self.pending_offsets) {
             self.st.offset[i] = (off, 0.0);
         }
-        if !self.st.sliding().is_empty() {
+        if self.st.mode.any_sliding() {
             let k = self.st.sliding().len();
             self.w.last_sliding(&mut self.st.lambda_start);
             self.st.lambda_start.resize(2 * k, f64::NAN);
