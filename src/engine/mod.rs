@@ -53,7 +53,7 @@ use crate::switched::{SlideEval, Switched};
 use classify::{Outcome, project, regular_outcome, repeated_outcome, resolve_sliding, sign, sliding_error, two_sided};
 use detect::{THETA_TOL, affine_zero, exit_along_step, sliding_margin, theta_tolerance, traced_zero};
 use locate::{Bracket, bracket};
-use record::{ChatterMonitor, record_start, record_step};
+use record::{ChatterMonitor, grid_until, record_start, record_step};
 
 /// Why a guard is in an event group.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -812,12 +812,7 @@ where
             view.state_into(th, &mut self.x_event);
             // grid output up to the event from the old mode's step
             if let Some(g) = self.opts.grid.as_deref() {
-                while self.next < g.len() && g[self.next] <= te {
-                    let tg = g[self.next];
-                    let xg = if tg == tb { self.integ.x().clone() } else { view.dense.eval(tg) };
-                    self.sol.push(tg, xg);
-                    self.next += 1;
-                }
+                grid_until(&mut self.sol, g, &mut self.next, view.dense, (tb, self.integ.x()), te);
             }
         }
         self.sol.push_dense(self.integ.dense_ref());

@@ -6,6 +6,7 @@ use std::collections::VecDeque;
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
+use crate::dense::DenseStep;
 use crate::error::Error;
 use crate::integrator::Integrator;
 use crate::method::Scheme;
@@ -47,18 +48,33 @@ pub(crate) fn record_step<M: Model, S: Scheme<M::N>>(
         integ.ensure_dense();
         let dense = integ.dense_ref();
         if let Some(g) = grid {
-            while *next < g.len() && g[*next] <= tb {
-                let tg = g[*next];
-                // the step end is known exactly; everything else from the interpolant
-                let xg = if tg == tb { integ.x().clone() } else { dense.eval(tg) };
-                sol.push(tg, xg);
-                *next += 1;
-            }
+            grid_until(sol, g, next, dense, (tb, integ.x()), tb);
         }
         sol.push_dense(integ.dense_ref());
     }
     if grid.is_none() {
         sol.push(tb, integ.x().clone());
+    }
+}
+
+/// The grid points of the last step up to `limit` (its end, or an event
+/// inside it): the step end `(tb, x_end)` is known exactly, everything
+/// else comes from the interpolant.
+pub(crate) fn grid_until<N: Dim>(
+    sol: &mut Solution<N>,
+    grid: &[f64],
+    next: &mut usize,
+    dense: &DenseStep<N>,
+    (tb, x_end): (f64, &State<N>),
+    limit: f64,
+) where
+    DefaultAllocator: Allocator<N>,
+{
+    while *next < grid.len() && grid[*next] <= limit {
+        let tg = grid[*next];
+        let xg = if tg == tb { x_end.clone() } else { dense.eval(tg) };
+        sol.push(tg, xg);
+        *next += 1;
     }
 }
 
