@@ -202,6 +202,29 @@ where
         (hp - hm) / (dp + dm)
     }
 
+    /// Guard `i` a small step ahead of `(t, x)` along `(1, f)` (the step of
+    /// [`Switched::rate`]): where the motion goes next, for a guard that is
+    /// exactly zero at `t` (a central difference would straddle `t` and
+    /// read a corner or a touch as a crossing).
+    pub(crate) fn guard_ahead(
+        &self,
+        i: usize,
+        t: f64,
+        x: &State<M::N>,
+        f: &State<M::N>,
+        mode: &Mode,
+        tmp: &mut State<M::N>,
+    ) -> f64 {
+        let (xs, fs) = (x.amax(), f.amax());
+        let h = self.time_scale.get();
+        let tau = if xs > 0.0 && fs > 0.0 { (xs / fs).max(h) } else { h };
+        let delta = (FD_REL * tau).max(4.0 * f64::EPSILON * t.abs());
+        let tp = t + delta;
+        tmp.copy_from(x);
+        tmp.axpy(tp - t, f, 1.0);
+        self.model.guard(i, tp, tmp, mode)
+    }
+
     /// The sliding field at `(t, x)` for the surfaces marked sliding in
     /// `mode` (costs `k + 1` model evaluations, 2 for independent
     /// surfaces) into `dx`; the multipliers `λ` and attractivities (in the

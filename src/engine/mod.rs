@@ -586,30 +586,41 @@ where
         };
         self.guard_evals += evals;
         match result {
-            Ok(Some(br)) if br.zero() > th0 || th0 == 0.0 => Ok(Some(Found { guard: i, reason: Reason::Zero, br })),
-            Ok(_) if gb == 0.0 && ga > 0.0 && self.leaves_at_step_end(i, side) => {
-                // exactly on the surface at the step's end and moving to the
-                // other side: the event is here (deferring it to the next
-                // step would cost a step and repeat the output point)
-                Ok(Some(Found {
-                    guard: i,
-                    reason: Reason::Zero,
-                    br: Bracket { before: 1.0, after: 1.0, g_before: 0.0, g_after: 0.0, evals: 0 },
-                }))
+            Ok(Some(br)) if br.zero() > th0 || th0 == 0.0 => {
+                return Ok(Some(Found { guard: i, reason: Reason::Zero, br }));
             }
-            Ok(_) => Ok(None),
-            Err(th) => Err(self.non_finite_guard(i, view.time(th))),
+            Ok(_) => {}
+            Err(th) => return Err(self.non_finite_guard(i, view.time(th))),
         }
+        if th0 <= 0.0 && gb == 0.0 && ga > 0.0 && self.leaves_at_step_end(i, side) {
+            // exactly on the surface at the step's end and moving to the
+            // other side: the event is here (deferring it to the next step
+            // would cost a step and repeat the output point)
+            let br = Bracket { before: 1.0, after: 1.0, g_before: 0.0, g_after: 0.0, evals: 0 };
+            return Ok(Some(Found { guard: i, reason: Reason::Zero, br }));
+        }
+        Ok(None)
     }
 
     /// Does guard `i` (side `side`), exactly zero at the step's end, move to
-    /// the other side there along the current field?
-    fn leaves_at_step_end(&self, i: usize, side: f64) -> bool {
-        let rate = match &self.st.guards[i].gradient {
-            Some(grad) => grad.iter().map(|&(j, c)| c * self.integ.derivative()[j]).sum::<f64>(),
-            None => self.st.d_end[i],
-        };
-        side * rate < 0.0
+    /// the other side there along the current field? For an affine guard its
+    /// rate along the step's own field (the trace's slope at θ = 1). Another
+    /// guard is left to the next step's trace, except at t_end, where its
+    /// value a small step ahead decides (a central difference across t_b
+    /// would read a corner or a touch as leaving).
+    fn leaves_at_step_end(&mut self, i: usize, side: f64) -> bool {
+        let (tb, x, f) = (self.integ.t(), self.integ.x(), self.integ.derivative());
+        match &self.st.guards[i].gradient {
+            Some(grad) => side * grad.iter().map(|&(j, c)| c * f[j]).sum::<f64>() < 0.0,
+            // before t_end the next step's trace locates it (a plateau that
+            // starts here, however short, included); at t_end there is no
+            // next step
+            None if tb < self.t_end => false,
+            None => {
+                self.guard_evals += 1;
+                side * self.w.guard_ahead(i, tb, x, f, &self.st.mode, &mut self.scratch) < 0.0
+            }
+        }
     }
 
     /// Exits from sliding along the step: the multipliers and
@@ -730,7 +741,7 @@ where
             }
         }
         // (at the step's end the step's own output point follows)
-        if self.opts.grid.is_none() && !logged.is_empty() && te < tb {
+        if self.opts.grid.is_none() && !logged.is_empty() && te < tb && self.sol.last().is_none_or(|(t, _)| t < te) {
             self.sol.push(te, self.x_event.clone());
         }
         for (guard, kind) in logged {
@@ -940,7 +951,7 @@ where
         }
         if let Some(i) = terminal {
             // the run ends at the zero: nothing to restart
-            if self.opts.grid.is_none() {
+            if self.opts.grid.is_none() && self.sol.last().is_none_or(|(t, _)| t < te) {
                 self.sol.push(te, self.x_event.clone());
             }
             for (guard, kind) in logged {
