@@ -18,8 +18,8 @@ use std::f64::consts::PI;
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use filippov::problems::CoulombOscillator;
 use filippov::{Dop853, Integrator, Method, Mode, Options, Stats, solve};
+use filippov_problems::CoulombOscillator;
 use nalgebra::SVector;
 
 const HALF_CYCLES: usize = 100;

@@ -14,9 +14,9 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use filippov::catalogue::LessonModel;
-use filippov::problems::CoulombOscillator;
 use filippov::{Method, Model, Options, Switching, solve};
+use filippov_problems::CoulombOscillator;
+use filippov_problems::LessonModel;
 use nalgebra::{Const, DefaultAllocator, SVector, allocator::Allocator};
 
 const RTOL: f64 = 1e-6;

@@ -11,8 +11,8 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use filippov::problems::LessonTanh;
 use filippov::{Method, Mode, Model, Options, solve};
+use filippov_problems::LessonTanh;
 use nalgebra::SVector;
 
 fn lesson(c: &mut Criterion) {
@@ -36,7 +36,7 @@ fn lesson(c: &mut Criterion) {
     }
     // The ideal model, event-driven (what benches/scipy/lesson.py's
     // `ideal_events` does by hand with solve_ivp).
-    let ideal = filippov::catalogue::LessonModel::lesson();
+    let ideal = filippov_problems::LessonModel::lesson();
     let ideal_opts = Options::default().rtol(1e-8).atol(1e-10);
     let sol = solve(ideal, Method::Dopri5, (0.0, 20.0), x0, &ideal_opts).expect("ideal lesson model solves");
     counts.push(("ideal_exact_dp5_rtol1e-8", sol.stats));

@@ -10,8 +10,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use filippov::problems::FrictionChain;
 use filippov::{Method, Options, Stats, solve};
+use filippov_problems::FrictionChain;
 use nalgebra::DVector;
 
 const T_END: f64 = 20.0;

@@ -14,8 +14,8 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use filippov::problems::FrictionChain;
 use filippov::{EventStates, Method, Options, solve};
+use filippov_problems::FrictionChain;
 use nalgebra::DVector;
 
 fn peak_rss_mb() -> Option<f64> {

@@ -17,8 +17,8 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use filippov::catalogue::LessonModel;
 use filippov::{EventKind, Method, Options, Solution, Switching, solve};
+use filippov_problems::LessonModel;
 use nalgebra::{Const, SVector};
 
 fn report(name: &str, r: &Result<Solution<Const<2>>, String>) {

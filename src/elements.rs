@@ -17,7 +17,7 @@
 //! assert_eq!(s.eval(2.0, &mode, 3), 1.5);
 //! ```
 
-use crate::guard::Guard;
+use crate::model::Guard;
 use crate::model::Mode;
 
 // ---- plain functions (memoryless) ----
@@ -233,7 +233,7 @@ impl Friction {
         vec![if self.fs > self.fc { g.set_valued() } else { g }]
     }
     pub fn eval(&self, mode: &Mode, base: usize) -> f64 {
-        crate::problems::coulomb_force(mode, base, self.fc, self.fs)
+        coulomb_force(mode, base, self.fc, self.fs)
     }
 }
 
@@ -263,6 +263,14 @@ impl Quantizer {
         let above = (0..self.n_guards()).filter(|&e| mode.side(base + e) > 0.0).count();
         (above as f64 - self.levels as f64) * self.delta
     }
+}
+
+/// Coulomb friction law seen from a model: kinetic `Fc` while slipping
+/// (`mode.sgn(i) = ±1`), static `Fs·λ`, `λ ∈ [−1, 1]` while stuck. The force
+/// opposes the relative velocity.
+#[inline]
+pub fn coulomb_force(mode: &Mode, i: usize, fc: f64, fs: f64) -> f64 {
+    if mode.is_sliding(i) { fs * mode.sgn(i) } else { fc * mode.sgn(i) }
 }
 
 #[cfg(test)]

@@ -181,7 +181,7 @@ impl std::error::Error for IoError {
 
 impl Error {
     /// An output error for `path` from an I/O error.
-    pub(crate) fn output(path: &Path, e: std::io::Error) -> Self {
+    pub fn output(path: &Path, e: std::io::Error) -> Self {
         Error::Output { path: path.to_path_buf(), source: e.into() }
     }
 }

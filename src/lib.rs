@@ -4,13 +4,9 @@
 //! and stick–slip, saturation, dead-zones, relays, quantizers — on top of
 //! adaptive Runge–Kutta integrators with dense output.
 //!
-//! This release holds the smooth core: the [`Model`] trait, the methods
-//! ([`Method::Rk4`], [`Method::Dopri5`], [`Method::Dop853`]) with error
-//! control and dense output, the step-by-step [`Integrator`] that the event
-//! engine drives, and the [`Solution`] with grid output and CSV export.
-//!
 //! ```
-//! use filippov::{solve, Method, Options, problems::LessonTanh};
+//! use filippov::{solve, Method, Options};
+//! use filippov_problems::LessonTanh;
 //! use nalgebra::SVector;
 //!
 //! // The lesson's worked example with the lesson's scipy settings.
@@ -24,37 +20,27 @@
 //! assert!(csv.starts_with(b"t,x,xdot\n"));
 //! ```
 
-pub mod catalogue;
-pub mod compare;
-mod controller;
-pub mod dense;
 pub mod display;
 pub mod elements;
-mod engine;
 pub mod error;
-pub mod event_log;
-pub mod guard;
-pub mod integrator;
-pub mod lab;
-pub mod method;
+mod events;
+mod integration;
 pub mod model;
 pub mod options;
-pub mod plot;
-pub mod problems;
 pub mod solution;
-pub mod solve;
-mod switched;
+mod solve;
 
-pub use dense::DenseStep;
 pub use error::Error;
-pub use event_log::{Event, EventKind, Side};
-pub use guard::{Direction, Guard, GuardKind};
-pub use integrator::Integrator;
-pub use method::{Dop853, Dopri5, Method, Rk4, Scheme};
-pub use model::{Mode, Model, State};
+pub use integration::Method;
+pub use integration::Stats;
+pub use integration::dense::DenseStep;
+pub use integration::integrator::Integrator;
+pub use integration::method::{Dop853, Dopri5, Rk4, Scheme};
+pub use model::{Direction, Guard, GuardKind, Mode, Model, State};
 pub use options::{EventStates, Options, Repelling, Switching, Tolerance};
-pub use solution::{Incomplete, Solution, Stats};
-pub use solve::{SolveResult, solve};
+pub use solution::log::{Event, EventKind, Side};
+pub use solution::{Incomplete, Solution, SolveResult};
+pub use solve::solve;
 
 // The README's and the guide's examples are compiled and run as doctests.
 #[cfg(doctest)]

@@ -369,3 +369,34 @@ fn uniform(t0: f64, t_end: f64, dt: f64) -> Result<Vec<f64>, Error> {
     grid.push(t_end);
     Ok(grid)
 }
+
+/// Check the span and the grid before anything runs.
+pub(crate) fn check_span(t_span: (f64, f64), grid: Option<&[f64]>) -> Result<(), Error> {
+    let (t0, t_end) = t_span;
+    if !t0.is_finite() {
+        return Err(Error::NonFiniteTime { what: "t0", value: t0 });
+    }
+    if !t_end.is_finite() {
+        return Err(Error::NonFiniteTime { what: "t_end", value: t_end });
+    }
+    if t_end <= t0 {
+        return Err(Error::EmptyOrReversedSpan { t0, t_end });
+    }
+    if let Some(g) = grid {
+        for (index, &t) in g.iter().enumerate() {
+            let reason = if !t.is_finite() {
+                Some("not finite")
+            } else if t < t0 || t > t_end {
+                Some("outside the time span")
+            } else if index > 0 && t < g[index - 1] {
+                Some("not sorted")
+            } else {
+                None
+            };
+            if let Some(reason) = reason {
+                return Err(Error::InvalidGrid { index, t, reason, points: None });
+            }
+        }
+    }
+    Ok(())
+}

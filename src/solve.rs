@@ -3,20 +3,18 @@
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use crate::engine::run;
 use crate::error::Error;
-use crate::method::{Dop853, Dopri5, Method, Rk4, Ros4};
+use crate::events::run;
+use crate::integration::method::{Dop853, Dopri5, Method, Rk4, Ros4};
 use crate::model::{Model, State};
 use crate::options::Options;
-use crate::solution::{Incomplete, MAX_STORED_VALUES, Solution};
-
-/// Result of a run: the solution, or the error with the partial solution.
-pub type SolveResult<N> = Result<Solution<N>, Box<Incomplete<N>>>;
+use crate::solution::{Incomplete, MAX_STORED_VALUES, Solution, SolveResult};
 
 /// Integrate `model` over `t_span = (t0, t_end)` from `x0`.
 ///
 /// ```
-/// use filippov::{solve, Method, Options, problems::Oscillator};
+/// use filippov::{solve, Method, Options};
+/// use filippov_problems::Oscillator;
 /// use nalgebra::SVector;
 ///
 /// let model = Oscillator { omega: 2.0 };
@@ -75,37 +73,6 @@ fn check_storage(n: usize, opts: &Options) -> Result<(), Error> {
                 reason: "whose states would exceed MAX_STORED_VALUES = 2^28 numbers",
                 points: Some(g.len() as f64),
             });
-        }
-    }
-    Ok(())
-}
-
-/// Check the span and the grid before anything runs.
-pub(crate) fn check_span(t_span: (f64, f64), grid: Option<&[f64]>) -> Result<(), Error> {
-    let (t0, t_end) = t_span;
-    if !t0.is_finite() {
-        return Err(Error::NonFiniteTime { what: "t0", value: t0 });
-    }
-    if !t_end.is_finite() {
-        return Err(Error::NonFiniteTime { what: "t_end", value: t_end });
-    }
-    if t_end <= t0 {
-        return Err(Error::EmptyOrReversedSpan { t0, t_end });
-    }
-    if let Some(g) = grid {
-        for (index, &t) in g.iter().enumerate() {
-            let reason = if !t.is_finite() {
-                Some("not finite")
-            } else if t < t0 || t > t_end {
-                Some("outside the time span")
-            } else if index > 0 && t < g[index - 1] {
-                Some("not sorted")
-            } else {
-                None
-            };
-            if let Some(reason) = reason {
-                return Err(Error::InvalidGrid { index, t, reason, points: None });
-            }
         }
     }
     Ok(())

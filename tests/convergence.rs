@@ -9,8 +9,8 @@
 mod common;
 
 use common::{log_log_slope, observed_orders};
-use filippov::problems::{Exponential, ForcedOscillator, Oscillator};
 use filippov::{Method, Model, Options, State, solve};
+use filippov_problems::{Exponential, ForcedOscillator, Oscillator};
 use nalgebra::{DefaultAllocator, SVector, allocator::Allocator};
 
 /// Max-norm global error at t_end of a fixed-step run.

@@ -8,8 +8,8 @@
 mod common;
 
 use common::observed_orders;
-use filippov::problems::ForcedOscillator;
 use filippov::{Dop853, Dopri5, Integrator, Mode, Options, Rk4, Scheme, solve};
+use filippov_problems::ForcedOscillator;
 use nalgebra::{Const, SVector};
 
 const MODEL: ForcedOscillator = ForcedOscillator { omega0: 2.0, force: 1.0, omega: 0.7 };

@@ -1,8 +1,8 @@
 //! Bad input and failures mid-run come back as typed errors, never as a
 //! panic, and a mid-run failure keeps the trajectory computed so far.
 
-use filippov::problems::{Exponential, Oscillator, OscillatorBank};
 use filippov::{Error, Method, Mode, Model, Options, solve};
+use filippov_problems::{Exponential, Oscillator, OscillatorBank};
 use nalgebra::{Const, DVector, SVector};
 
 fn osc() -> Oscillator {
@@ -195,8 +195,8 @@ fn state_names_must_match_dimension() {
 /// Issue 9: each error names the real cause.
 mod causes {
     use super::*;
-    use filippov::problems::CoulombOscillator;
     use filippov::{Dopri5, Integrator};
+    use filippov_problems::CoulombOscillator;
 
     fn belt(fc: f64, fs: f64) -> CoulombOscillator {
         CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc, fs, vb: 0.0 }

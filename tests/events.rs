@@ -1,8 +1,8 @@
 //! Event engine: sliding modes, double crossings, codimension-2 sticking,
 //! terminal events, and the safeguards (repelling, chattering, NaN guards).
 
-use filippov::problems::{FrictionChain, Oscillator, SlidingModeController};
 use filippov::{Error, EventKind, Guard, Method, Mode, Model, Options, Repelling, Side, Switching, solve};
+use filippov_problems::{FrictionChain, Oscillator, SlidingModeController};
 use nalgebra::{Const, DVector, SVector};
 
 fn tight() -> Options {

@@ -5,8 +5,8 @@
 
 use std::f64::consts::PI;
 
-use filippov::problems::CoulombOscillator;
 use filippov::{EventKind, Method, Options, solve};
+use filippov_problems::CoulombOscillator;
 use nalgebra::SVector;
 
 fn tight() -> Options {
@@ -129,7 +129,7 @@ impl filippov::Model for LoadedBlock {
         nalgebra::Const
     }
     fn rhs(&self, t: f64, x: &SVector<f64, 2>, mode: &filippov::Mode, dx: &mut SVector<f64, 2>) {
-        let friction = filippov::problems::coulomb_force(mode, 0, self.fc, self.fs);
+        let friction = filippov::elements::coulomb_force(mode, 0, self.fc, self.fs);
         dx[0] = x[1];
         dx[1] = self.f0 * (self.omega * t).sin() - friction;
     }

@@ -13,8 +13,8 @@ use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
 use common::{Closure, ulps};
-use filippov::problems::{Exponential, FrictionChain, Oscillator};
 use filippov::{Direction, Error, EventKind, Guard, Method, Mode, Model, Options, Repelling, solve};
+use filippov_problems::{Exponential, FrictionChain, Oscillator};
 use nalgebra::{DVector, SVector};
 
 fn issue_opts() -> Options {

@@ -11,8 +11,8 @@ use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
 use common::{Closure, ulps};
-use filippov::problems::CoulombOscillator;
 use filippov::{Direction, Error, EventKind, Guard, Method, Options, Repelling, solve};
+use filippov_problems::CoulombOscillator;
 use nalgebra::SVector;
 
 fn opts() -> Options {

@@ -22,8 +22,8 @@
 mod common;
 
 use common::{Closure, METHODS};
-use filippov::problems::{CoulombOscillator, FrictionChain};
 use filippov::{Event, EventKind, Guard, Method, Options, solve};
+use filippov_problems::{CoulombOscillator, FrictionChain};
 use nalgebra::{DVector, SVector};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;

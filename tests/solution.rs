@@ -1,7 +1,7 @@
 //! Solution output: grids, CSV trace format, run-time-sized states.
 
-use filippov::problems::{FrictionChain, Oscillator, OscillatorBank, SlidingModeController};
 use filippov::{Error, EventKind, EventStates, Guard, Method, Mode, Model, Options, Side, solve};
+use filippov_problems::{FrictionChain, Oscillator, OscillatorBank, SlidingModeController};
 use nalgebra::{Const, DVector, SVector};
 
 #[test]

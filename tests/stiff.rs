@@ -4,9 +4,9 @@
 mod common;
 
 use common::observed_orders;
-use filippov::catalogue::LessonModel;
-use filippov::problems::{ForcedOscillator, Robertson, RobertsonFd};
 use filippov::{Method, Options, Switching, solve};
+use filippov_problems::LessonModel;
+use filippov_problems::{ForcedOscillator, Robertson, RobertsonFd};
 use nalgebra::SVector;
 
 #[test]

@@ -1,0 +1,323 @@
+//! The built-in model catalogue used by the `filippov` CLI: each model with
+//! its parameters (defaults, units), its state names and a default initial
+//! state, runnable under any method and switching semantics without knowing
+//! its state dimension at compile time.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use nalgebra::Dim;
+
+use filippov::Error;
+use filippov::Method;
+use filippov::options::Options;
+use filippov::{Model, State};
+// re-exported: the catalogue's models, where the CLI's users look for them
+use filippov::Solution;
+use filippov::solve;
+use filippov_problems::{CoulombOscillator, SlidingModeController};
+pub use filippov_problems::{LessonModel, Pendulum, RelayFeedback, StribeckBelt};
+
+/// The valid values of a catalogue parameter (always finite).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Range {
+    /// Any finite value.
+    Any,
+    /// `v > 0` (a mass, a length, a stiffness).
+    Positive,
+    /// `v >= 0` (a damping, a friction force, a decay rate).
+    NonNegative,
+    /// `lo <= v <= hi`.
+    Closed(f64, f64),
+}
+
+impl Range {
+    /// Is `v` valid?
+    pub fn contains(self, v: f64) -> bool {
+        v.is_finite()
+            && match self {
+                Range::Any => true,
+                Range::Positive => v > 0.0,
+                Range::NonNegative => v >= 0.0,
+                Range::Closed(lo, hi) => (lo..=hi).contains(&v),
+            }
+    }
+}
+
+impl std::fmt::Display for Range {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        use filippov::display::num;
+        match self {
+            Range::Any => write!(f, "finite"),
+            Range::Positive => write!(f, "> 0"),
+            Range::NonNegative => write!(f, ">= 0"),
+            Range::Closed(lo, hi) => write!(f, "in [{}, {}]", num(*lo), num(*hi)),
+        }
+    }
+}
+
+/// One parameter of a catalogue model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Param {
+    pub name: &'static str,
+    pub default: f64,
+    pub unit: &'static str,
+    pub doc: &'static str,
+    /// The values for which the model means something.
+    pub range: Range,
+}
+
+const fn p(name: &'static str, default: f64, unit: &'static str, doc: &'static str) -> Param {
+    Param { name, default, unit, doc, range: Range::Any }
+}
+
+const fn pos(name: &'static str, default: f64, unit: &'static str, doc: &'static str) -> Param {
+    Param { name, default, unit, doc, range: Range::Positive }
+}
+
+const fn nonneg(name: &'static str, default: f64, unit: &'static str, doc: &'static str) -> Param {
+    Param { name, default, unit, doc, range: Range::NonNegative }
+}
+
+/// A catalogue entry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Entry {
+    pub name: &'static str,
+    pub doc: &'static str,
+    pub params: &'static [Param],
+    pub states: &'static [&'static str],
+    pub init: &'static [f64],
+    pub t_end: f64,
+}
+
+/// The catalogue.
+pub const CATALOGUE: &[Entry] = &[
+    Entry {
+        name: "lesson",
+        doc: "m x'' + c x' + k x + k3 x^3 + F(x') = b sat(u(t); umax), u = a1 sin t + a3 sin 3t; Coulomb friction Fc (static Fs)",
+        params: &[
+            pos("m", 1.0, "kg", "mass"),
+            nonneg("c", 0.4, "N s/m", "viscous damping"),
+            p("k", 4.0, "N/m", "linear stiffness"),
+            p("k3", 8.0, "N/m^3", "cubic stiffness"),
+            nonneg("Fc", 0.8, "N", "kinetic (Coulomb) friction"),
+            nonneg("Fs", f64::NAN, "N", "static friction (default: Fc)"),
+            pos("vs", 0.02, "m/s", "tanh smoothing velocity of the lesson (the default regularization width)"),
+            p("b", 1.0, "N", "input gain"),
+            pos("umax", 1.5, "-", "saturation limit of the input"),
+            p("a1", 1.2, "-", "input amplitude at 1 rad/s"),
+            p("a3", 0.3, "-", "input amplitude at 3 rad/s"),
+        ],
+        states: &["x", "xdot"],
+        init: &[0.4, 0.0],
+        t_end: 20.0,
+    },
+    Entry {
+        name: "coulomb",
+        doc: "m x'' + c x' + k x + F(x' - vb) = 0: Coulomb friction (kinetic Fc, static Fs) against a belt at vb",
+        params: &[
+            pos("m", 1.0, "kg", "mass"),
+            pos("k", 1.0, "N/m", "stiffness"),
+            nonneg("c", 0.0, "N s/m", "viscous damping"),
+            nonneg("Fc", 0.1, "N", "kinetic friction"),
+            nonneg("Fs", f64::NAN, "N", "static friction (default: Fc)"),
+            p("vb", 0.0, "m/s", "belt speed"),
+        ],
+        states: &["x", "xdot"],
+        init: &[1.0, 0.0],
+        t_end: 20.0,
+    },
+    Entry {
+        name: "stribeck-belt",
+        doc: "m x'' + k x = -sgn(g) Fs/(1 + delta |g|), g = x' - vb: Stribeck friction on a belt, static bound Fs",
+        params: &[
+            pos("m", 1.0, "kg", "mass"),
+            pos("k", 1.0, "N/m", "stiffness"),
+            p("vb", 0.2, "m/s", "belt speed"),
+            nonneg("Fs", 1.0, "N", "static friction (and friction at zero slip)"),
+            nonneg("delta", 3.0, "s/m", "Stribeck decay (negative: Fs/(1 + delta |g|) is singular)"),
+        ],
+        states: &["x", "xdot"],
+        init: &[0.0, 0.2],
+        t_end: 40.0,
+    },
+    Entry {
+        name: "relay",
+        doc: "relay feedback x' = A x - b sgn(x1) (Johansson et al.), A = [[-(2 xi w + 1), 1, 0], [-(2 xi w + w^2), 0, 1], [-w^2, 0, 0]], b = (1, -2 sigma, 1)",
+        params: &[
+            nonneg("xi", 0.05, "-", "damping ratio"),
+            pos("omega", 10.0, "rad/s", "natural frequency"),
+            p("sigma", -1.0, "-", "zero of the input vector"),
+        ],
+        states: &["x1", "x2", "x3"],
+        init: &[0.1, 0.0, 0.0],
+        t_end: 10.0,
+    },
+    Entry {
+        name: "smc",
+        doc: "sliding-mode controller x1' = x2, x2' = -k sgn(x2 + c x1)",
+        params: &[pos("k", 1.0, "m/s^2", "control authority"), pos("c", 1.0, "1/s", "surface slope")],
+        states: &["x1", "x2"],
+        init: &[1.0, 0.0],
+        t_end: 8.0,
+    },
+    Entry {
+        name: "pendulum",
+        doc: "theta'' + (d/m) theta' + (g/l) sin theta = 0 (smooth)",
+        params: &[
+            pos("g", 9.81, "m/s^2", "gravity"),
+            pos("l", 1.0, "m", "length"),
+            nonneg("d", 0.0, "1/s", "damping per unit mass"),
+        ],
+        states: &["theta", "omega"],
+        init: &[1.0, 0.0],
+        t_end: 10.0,
+    },
+];
+
+/// Look a model up by name.
+pub fn entry(name: &str) -> Option<&'static Entry> {
+    CATALOGUE.iter().find(|e| e.name == name)
+}
+
+/// Resolved parameter values of an entry (defaults overridden by `set`).
+pub fn resolve(entry: &Entry, set: &BTreeMap<String, f64>) -> Result<BTreeMap<&'static str, f64>, String> {
+    for name in set.keys() {
+        if !entry.params.iter().any(|p| p.name == name) {
+            let known: Vec<&str> = entry.params.iter().map(|p| p.name).collect();
+            return Err(format!("model '{}' has no parameter '{name}' (parameters: {})", entry.name, known.join(", ")));
+        }
+    }
+    let mut out = BTreeMap::new();
+    for prm in entry.params {
+        let v = set.get(prm.name).copied().unwrap_or(prm.default);
+        // a NaN default means "derived" (Fs defaults to Fc below)
+        let derived = !set.contains_key(prm.name) && v.is_nan();
+        if !derived && !prm.range.contains(v) {
+            return Err(format!(
+                "parameter {} = {} out of range: must be {} ({}, model '{}')",
+                prm.name,
+                filippov::display::num(v),
+                prm.range,
+                prm.doc,
+                entry.name
+            ));
+        }
+        out.insert(prm.name, v);
+    }
+    // static friction defaults to kinetic
+    if let (Some(fs), Some(&fc)) = (out.get("Fs").copied(), out.get("Fc")) {
+        if fs.is_nan() {
+            out.insert("Fs", fc);
+        } else if fs < fc {
+            return Err(format!(
+                "static friction Fs = {} below kinetic Fc = {}: must be Fs >= Fc",
+                filippov::display::num(fs),
+                filippov::display::num(fc)
+            ));
+        }
+    }
+    Ok(out)
+}
+
+/// A finished (or failed) run of a catalogue model, with the state
+/// dimension erased. Dereferences to its [`Solution`].
+#[derive(Debug, Clone)]
+pub struct Run {
+    /// What was computed (all of it, or up to the error).
+    pub solution: Solution<nalgebra::Dyn>,
+    /// Wall-clock time of the run in seconds.
+    pub wall_s: f64,
+    /// The error that stopped the run early, if any (the rest is what was
+    /// computed before it).
+    pub error: Option<Error>,
+}
+
+impl std::ops::Deref for Run {
+    type Target = Solution<nalgebra::Dyn>;
+    fn deref(&self) -> &Solution<nalgebra::Dyn> {
+        &self.solution
+    }
+}
+
+impl Run {
+    fn from_solution<N: nalgebra::Dim>(sol: Solution<N>, wall_s: f64, error: Option<Error>) -> Self
+    where
+        nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
+    {
+        Run { solution: sol.into_dyn(), wall_s, error }
+    }
+}
+
+fn run_model<M: Model>(m: M, method: Method, t_end: f64, x0: &[f64], opts: &Options) -> Result<Run, Error>
+where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<M::N> + nalgebra::allocator::Allocator<M::N, M::N>,
+{
+    let n = m.dim().value();
+    if x0.len() != n {
+        return Err(Error::DimensionMismatch { what: "initial state", expected: n, got: x0.len() });
+    }
+    let x = State::<M::N>::from_iterator_generic(m.dim(), nalgebra::U1, x0.iter().copied());
+    let start = Instant::now();
+    let r = solve(m, method, (0.0, t_end), x, opts);
+    let wall = start.elapsed().as_secs_f64();
+    Ok(match r {
+        Ok(sol) => Run::from_solution(sol, wall, None),
+        Err(inc) => {
+            let inc = *inc;
+            Run::from_solution(inc.solution, wall, Some(inc.error))
+        }
+    })
+}
+
+/// Run a catalogue model.
+pub fn run(
+    entry: &Entry,
+    params: &BTreeMap<&'static str, f64>,
+    method: Method,
+    t_end: f64,
+    x0: &[f64],
+    opts: &Options,
+) -> Result<Run, Error> {
+    let g = |name: &str| params.get(name).copied().unwrap_or(f64::NAN);
+    match entry.name {
+        "lesson" => run_model(
+            LessonModel {
+                m: g("m"),
+                c: g("c"),
+                k: g("k"),
+                k3: g("k3"),
+                fc: g("Fc"),
+                fs: g("Fs"),
+                b: g("b"),
+                umax: g("umax"),
+                a1: g("a1"),
+                a3: g("a3"),
+            },
+            method,
+            t_end,
+            x0,
+            opts,
+        ),
+        "coulomb" => run_model(
+            CoulombOscillator { m: g("m"), k: g("k"), c: g("c"), fc: g("Fc"), fs: g("Fs"), vb: g("vb") },
+            method,
+            t_end,
+            x0,
+            opts,
+        ),
+        "stribeck-belt" => run_model(
+            StribeckBelt { m: g("m"), k: g("k"), vb: g("vb"), fs: g("Fs"), delta: g("delta") },
+            method,
+            t_end,
+            x0,
+            opts,
+        ),
+        "relay" => {
+            run_model(RelayFeedback { xi: g("xi"), omega: g("omega"), sigma: g("sigma") }, method, t_end, x0, opts)
+        }
+        "smc" => run_model(SlidingModeController { k: g("k"), c: g("c") }, method, t_end, x0, opts),
+        "pendulum" => run_model(Pendulum { g: g("g"), l: g("l"), d: g("d") }, method, t_end, x0, opts),
+        other => Err(Error::UnknownModel { name: other.to_string() }),
+    }
+}

@@ -1,0 +1,368 @@
+//! The main job: the same model run exact (event-driven, ideal Coulomb
+//! friction) and regularized (`sgn → tanh(h/ε)`) for a list of ε, at the
+//! same tolerances, compared on a common output grid.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use crate::catalogue::{self, Entry, Run};
+use crate::plot::{Series, line_plot};
+use filippov::Error;
+use filippov::Method;
+use filippov::options::{Options, Switching};
+
+/// What to compare.
+#[derive(Debug, Clone)]
+pub struct Config {
+    pub entry: &'static Entry,
+    pub params: BTreeMap<&'static str, f64>,
+    pub method: Method,
+    pub eps: Vec<f64>,
+    pub t_end: f64,
+    pub rtol: f64,
+    pub atol: f64,
+    pub dt: f64,
+    pub x0: Vec<f64>,
+    /// Also run the regularized model with the stiff method (Ros4).
+    pub stiff: bool,
+    /// Step budget of each run. A regularized run with an explicit method
+    /// whose predicted step count (it grows like 1/ε, extrapolated from a
+    /// cheaper run) exceeds it is not started: its row says why.
+    pub max_steps: usize,
+}
+
+impl Config {
+    /// The defaults: ε = 2e-2, 1e-3, 1e-4, 1e-5; DP5 at rtol 1e-8, atol
+    /// 1e-10, the regularized runs also with the stiff Ros4; grid 0.005 (the
+    /// lesson's).
+    pub fn new(entry: &'static Entry, params: BTreeMap<&'static str, f64>) -> Self {
+        Config {
+            entry,
+            params,
+            method: Method::Dopri5,
+            eps: vec![2e-2, 1e-3, 1e-4, 1e-5],
+            t_end: entry.t_end,
+            rtol: 1e-8,
+            atol: 1e-10,
+            dt: 0.005,
+            x0: entry.init.to_vec(),
+            stiff: true,
+            max_steps: 20_000_000,
+        }
+    }
+
+    fn options(&self, switching: Switching) -> Options {
+        Options::default()
+            .rtol(self.rtol)
+            .atol(self.atol)
+            .uniform_grid(0.0, self.t_end, self.dt)
+            .switching(switching)
+            .max_steps(self.max_steps)
+    }
+}
+
+/// One line of the comparison table.
+#[derive(Debug, Clone)]
+pub struct Row {
+    /// `None` for the ideal (exact) run.
+    pub eps: Option<f64>,
+    /// The method of this run.
+    pub method: Method,
+    /// max |x_tanh − x_ideal| over the grid (first state component); NaN
+    /// for a run that was not started.
+    pub max_err: f64,
+    /// `max_err` covers only the part of the grid reached before the run
+    /// failed.
+    pub partial: bool,
+    /// Observed order in ε against the previous row.
+    pub order: Option<f64>,
+    pub rhs_evals: usize,
+    pub steps: usize,
+    pub rejected: usize,
+    pub events: usize,
+    pub wall_s: f64,
+    /// The run's error, if it stopped early.
+    pub failed: Option<String>,
+}
+
+/// The comparison: the ideal run, the regularized runs, the table.
+pub struct Comparison {
+    pub config: Config,
+    pub ideal: Run,
+    pub regularized: Vec<(f64, Run)>,
+    pub rows: Vec<Row>,
+}
+
+/// Run the comparison.
+pub fn compare(config: Config) -> Result<Comparison, Error> {
+    let run_with = |m: Method, s: Switching| {
+        catalogue::run(config.entry, &config.params, m, config.t_end, &config.x0, &config.options(s))
+    };
+    // The stiff method's cost does not grow like 1/eps, so it cannot be
+    // predicted that way; it stays within a small multiple of the ideal
+    // run's steps where the regularization means anything (lesson: 3,871 to
+    // 7,375 steps against 365). A run that needs 1000 times the ideal run's
+    // steps is stopped there instead of running for minutes.
+    let run_stiff = |s: Switching, ideal_steps: usize| {
+        let budget = config.max_steps.min((1000 * ideal_steps).max(100_000));
+        let opts = config.options(s).max_steps(budget);
+        catalogue::run(config.entry, &config.params, Method::Ros4, config.t_end, &config.x0, &opts)
+    };
+    let ideal = run_with(config.method, Switching::Exact)?;
+    if let Some(e) = &ideal.error {
+        return Err(e.clone());
+    }
+    let mut rows = vec![Row {
+        eps: None,
+        method: config.method,
+        max_err: 0.0,
+        order: None,
+        rhs_evals: ideal.stats.rhs_evals,
+        steps: ideal.stats.steps,
+        rejected: ideal.stats.rejected,
+        events: ideal.stats.events,
+        wall_s: ideal.wall_s,
+        failed: None,
+        partial: false,
+    }];
+    let mut regularized = Vec::new();
+    let mut methods = vec![config.method];
+    if config.stiff && config.method != Method::Ros4 {
+        methods.push(Method::Ros4);
+    }
+    for &method in &methods {
+        let mut prev: Option<(f64, f64)> = None;
+        // (eps, steps) of the cheapest-to-extrapolate completed run: the step
+        // count of an explicit method grows like 1/eps (the tanh law is stiff)
+        let mut calibration: Option<(f64, usize)> = None;
+        for &eps in &config.eps {
+            if method != Method::Ros4 {
+                if calibration.is_none() && eps < 1e-2 {
+                    // a cheap pilot run to predict the cost
+                    let pilot = run_with(method, Switching::Tanh(1e-2))?;
+                    if pilot.error.is_none() {
+                        calibration = Some((1e-2, pilot.stats.steps));
+                    }
+                }
+                if let Some((e0, s0)) = calibration {
+                    let predicted = s0 as f64 * (e0 / eps).max(1.0);
+                    if predicted > config.max_steps as f64 {
+                        rows.push(Row {
+                            eps: Some(eps),
+                            method,
+                            max_err: f64::NAN,
+                            partial: false,
+                            order: None,
+                            rhs_evals: 0,
+                            steps: 0,
+                            rejected: 0,
+                            events: 0,
+                            wall_s: 0.0,
+                            failed: Some(format!(
+                                "not run: would need about {} steps (extrapolated as 1/eps from eps = {}), budget {}",
+                                filippov::display::num(predicted.round()),
+                                filippov::display::num(e0),
+                                config.max_steps
+                            )),
+                        });
+                        continue;
+                    }
+                }
+            }
+            let r = if method == Method::Ros4 {
+                run_stiff(Switching::Tanh(eps), ideal.stats.steps)?
+            } else {
+                run_with(method, Switching::Tanh(eps))?
+            };
+            if r.error.is_none() && calibration.is_none_or(|(e0, _)| eps < e0) {
+                calibration = Some((eps, r.stats.steps));
+            }
+            let n = r.t.len().min(ideal.t.len());
+            let max_err = (0..n).map(|i| (r.x[i][0] - ideal.x[i][0]).abs()).fold(0.0, f64::max);
+            let failed = r.error.as_ref().map(|e| e.to_string());
+            let partial = failed.is_some() && n < ideal.t.len();
+            let order = match (prev, &failed) {
+                (Some((e0, err0)), None) if max_err > 0.0 && err0 > 0.0 => {
+                    Some((err0 / max_err).ln() / (e0 / eps).ln())
+                }
+                _ => None,
+            };
+            if failed.is_none() {
+                prev = Some((eps, max_err));
+            }
+            rows.push(Row {
+                eps: Some(eps),
+                method,
+                max_err,
+                order,
+                partial,
+                rhs_evals: r.stats.rhs_evals,
+                steps: r.stats.steps,
+                rejected: r.stats.rejected,
+                events: r.stats.events,
+                wall_s: r.wall_s,
+                failed,
+            });
+            // plots and traces: the main method's runs
+            if method == config.method {
+                regularized.push((eps, r));
+            }
+        }
+    }
+    Ok(Comparison { config, ideal, regularized, rows })
+}
+
+impl Comparison {
+    /// The table as text.
+    pub fn table(&self) -> String {
+        let c = &self.config;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "model {}: ideal (exact, event-driven, {}) vs tanh(v/eps) friction, rtol {:e}, atol {:e}, grid {} on [0, {}]",
+            c.entry.name,
+            c.method.name(),
+            c.rtol,
+            c.atol,
+            c.dt,
+            c.t_end
+        );
+        let _ = writeln!(
+            s,
+            "{:<10} {:<7} {:>14} {:>8} {:>12} {:>10} {:>9} {:>7} {:>10}",
+            "eps", "method", "max|dx|", "order", "rhs_evals", "steps", "rejected", "events", "wall_s"
+        );
+        for r in &self.rows {
+            let eps = r.eps.map_or("ideal".to_string(), |e| format!("{e:.0e}"));
+            let err = if r.eps.is_none() || r.max_err.is_nan() {
+                "-".to_string()
+            } else if r.partial {
+                format!("{:.3e}*", r.max_err)
+            } else {
+                format!("{:.3e}", r.max_err)
+            };
+            let order = r.order.map_or("-".to_string(), |o| format!("{o:.2}"));
+            let _ = writeln!(
+                s,
+                "{eps:<10} {:<7} {err:>14} {order:>8} {:>12} {:>10} {:>9} {:>7} {:>10.4}{}",
+                r.method.name(),
+                r.rhs_evals,
+                r.steps,
+                r.rejected,
+                r.events,
+                r.wall_s,
+                match &r.failed {
+                    Some(f) if r.steps == 0 && r.max_err.is_nan() => format!("  SKIPPED, {f}"),
+                    Some(f) => format!("  FAILED: {f}"),
+                    None => String::new(),
+                }
+            );
+        }
+        if self.rows.iter().any(|r| r.partial) {
+            let _ = writeln!(s, "* over the part of the grid reached before the run failed");
+        }
+        s
+    }
+
+    /// The table as CSV (`max_abs_dx` empty for a run not started;
+    /// `partial` true where it covers only part of the grid).
+    fn write_table_csv(&self, file: impl std::io::Write) -> std::io::Result<()> {
+        let mut w = csv::Writer::from_writer(file);
+        w.write_record([
+            "eps",
+            "method",
+            "max_abs_dx",
+            "order",
+            "rhs_evals",
+            "steps",
+            "rejected",
+            "events",
+            "wall_s",
+            "failed",
+            "partial",
+        ])?;
+        for r in &self.rows {
+            w.write_record([
+                r.eps.map_or("ideal".into(), |e| e.to_string()),
+                r.method.name().to_string(),
+                if r.max_err.is_nan() { String::new() } else { r.max_err.to_string() },
+                r.order.map_or(String::new(), |o| o.to_string()),
+                r.rhs_evals.to_string(),
+                r.steps.to_string(),
+                r.rejected.to_string(),
+                r.events.to_string(),
+                r.wall_s.to_string(),
+                r.failed.clone().unwrap_or_default(),
+                r.partial.to_string(),
+            ])?;
+        }
+        w.flush()?;
+        Ok(())
+    }
+
+    /// Write the CSV traces, the event log, the table and the SVG plots
+    /// into `dir`; returns the files written.
+    pub fn write(&self, dir: &Path) -> Result<Vec<String>, Error> {
+        std::fs::create_dir_all(dir).map_err(|e| Error::output(dir, e))?;
+        let mut files = Vec::new();
+        let mut put = |name: String| {
+            files.push(dir.join(&name).display().to_string());
+            dir.join(name)
+        };
+        self.ideal.write_csv(put("ideal.csv".into()))?;
+        self.ideal.write_events_csv(put("ideal_events.csv".into()))?;
+        for (eps, r) in &self.regularized {
+            r.write_csv(put(format!("tanh_eps{eps:.0e}.csv")))?;
+        }
+        // the table as CSV
+        let path = put("compare.csv".into());
+        filippov::solution::write_atomic(&path, |file| self.write_table_csv(file))?;
+
+        let names: Vec<String> = self.regularized.iter().map(|(e, _)| format!("tanh, eps = {e:.0e}")).collect();
+        let trace = |r: &Run, j: usize| r.t.iter().zip(&r.x).map(|(t, x)| (*t, x[j])).collect::<Vec<_>>();
+        let phase = |r: &Run| r.x.iter().map(|x| (x[0], x[1])).collect::<Vec<_>>();
+        let state0 = &self.ideal.names[0];
+        let mut traces = Vec::new();
+        let mut phases = Vec::new();
+        for ((_, r), name) in self.regularized.iter().zip(&names) {
+            traces.push(Series { name, points: trace(r, 0), markers: false });
+            phases.push(Series { name, points: phase(r), markers: false });
+        }
+        // the ideal run last, drawn on top
+        traces.push(Series { name: "ideal (exact)", points: trace(&self.ideal, 0), markers: false });
+        phases.push(Series { name: "ideal (exact)", points: phase(&self.ideal), markers: false });
+        let title = format!("{}: ideal vs regularized friction", self.config.entry.name);
+        line_plot(&put("traces.svg".into()), &title, "t", state0, &traces, false)?;
+        if self.ideal.names.len() >= 2 {
+            line_plot(
+                &put("phase.svg".into()),
+                &format!("{title}: phase portrait"),
+                state0,
+                &self.ideal.names[1],
+                &phases,
+                false,
+            )?;
+        }
+        let errs: Vec<(f64, f64)> =
+            self.rows.iter().filter(|r| r.failed.is_none()).filter_map(|r| r.eps.map(|e| (e, r.max_err))).collect();
+        if errs.len() >= 2 {
+            // a reference line of slope 1 through the smallest ε
+            let (e_min, err_min) =
+                errs.iter().copied().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
+            let reference: Vec<(f64, f64)> = errs.iter().map(|&(e, _)| (e, err_min * e / e_min)).collect();
+            line_plot(
+                &put("error.svg".into()),
+                &format!("{}: max |x_tanh - x_ideal| against eps", self.config.entry.name),
+                "eps",
+                "max |dx|",
+                &[
+                    Series { name: "max |dx| on the grid", points: errs, markers: true },
+                    Series { name: "slope 1", points: reference, markers: false },
+                ],
+                true,
+            )?;
+        }
+        Ok(files)
+    }
+}

@@ -1,0 +1,420 @@
+//! The `filippov` command line: the model catalogue, single runs, and the
+//! ideal-vs-regularized comparison (the main job).
+
+use std::collections::BTreeMap;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use filippov::display::num;
+use filippov::{Method, Options, Switching};
+use filippov_cli::catalogue::{self, CATALOGUE, Entry};
+use filippov_cli::compare::{Config, compare};
+use filippov_cli::plot::{Series, line_plot};
+
+#[derive(Parser)]
+#[command(
+    name = "filippov",
+    version,
+    about = "Event-driven simulation of nonsmooth dynamical systems",
+    subcommand_required = true,
+    arg_required_else_help = true
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the built-in models, their parameters and states.
+    Models,
+    /// Simulate one model.
+    Simulate {
+        /// Model name (see `filippov models`).
+        model: String,
+        /// Set a parameter, NAME=VALUE (repeatable).
+        #[arg(long = "set", value_name = "NAME=VALUE", allow_hyphen_values = true)]
+        set: Vec<String>,
+        /// Set an initial state component, STATE=VALUE (repeatable).
+        #[arg(long = "init", value_name = "STATE=VALUE", allow_hyphen_values = true)]
+        init: Vec<String>,
+        /// End time (default: the model's).
+        #[arg(long, allow_hyphen_values = true)]
+        t_end: Option<f64>,
+        /// Method: rk4, dp5, dop853, ros4 (stiff).
+        #[arg(long, default_value = "dp5")]
+        method: String,
+        #[arg(long, default_value_t = 1e-8, allow_hyphen_values = true)]
+        rtol: f64,
+        #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
+        atol: f64,
+        /// Fixed step (RK4; for dp5/dop853 switches error control off).
+        #[arg(long, allow_hyphen_values = true)]
+        h: Option<f64>,
+        /// Output grid spacing (default: every accepted step and event).
+        #[arg(long, allow_hyphen_values = true)]
+        grid: Option<f64>,
+        /// Switching semantics: exact, naive or tanh:EPS.
+        #[arg(long, default_value = "exact", allow_hyphen_values = true)]
+        switching: String,
+        /// Largest number of steps.
+        #[arg(long, default_value_t = 1_000_000, allow_hyphen_values = true)]
+        max_steps: i64,
+        /// Trajectory CSV (`t,<states>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Event log CSV (`t,guard,kind,...`).
+        #[arg(long)]
+        events: Option<PathBuf>,
+        /// SVG plot of the states against time.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+        /// Print run statistics as one JSON object on stderr.
+        #[arg(long)]
+        stats: bool,
+    },
+    /// The main job: ideal vs regularized friction, side by side.
+    Compare {
+        /// Model name (default: the lesson's worked example).
+        #[arg(default_value = "lesson")]
+        model: String,
+        /// Comma-separated regularization widths.
+        #[arg(long, default_value = "2e-2,1e-3,1e-4,1e-5", allow_hyphen_values = true)]
+        eps: String,
+        /// Set a parameter, NAME=VALUE (repeatable).
+        #[arg(long = "set", value_name = "NAME=VALUE", allow_hyphen_values = true)]
+        set: Vec<String>,
+        /// Method for both runs: dp5, dop853 or ros4 (the regularized runs
+        /// are repeated with ros4 unless it is the method).
+        #[arg(long, default_value = "dp5")]
+        method: String,
+        #[arg(long, default_value_t = 1e-8, allow_hyphen_values = true)]
+        rtol: f64,
+        #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
+        atol: f64,
+        /// Where the CSV traces and SVG plots go.
+        #[arg(long, default_value = "out/compare")]
+        out_dir: PathBuf,
+    },
+}
+
+/// Print to stdout, ignoring a closed pipe (`filippov models | head`).
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// Quote user text for a one-line message: control characters escaped,
+/// long text shortened.
+fn quote(s: &str) -> String {
+    let mut q: String = s.chars().take(60).flat_map(char::escape_default).collect();
+    if s.chars().count() > 60 {
+        q.push_str("...");
+    }
+    format!("'{q}'")
+}
+
+/// Numbers in a library message in their compact form ([`num`]): a time of
+/// 1e-300 prints as `1e-300`, not 300 digits. Only runs of number
+/// characters longer than 17 that read as an `f64` are rewritten, to the
+/// same value.
+fn compact_numbers(s: &str) -> String {
+    let is_num = |c: char| c.is_ascii_digit() || matches!(c, '.' | 'e' | 'E' | '-' | '+');
+    let mut out = String::with_capacity(s.len());
+    let mut run = String::new();
+    let flush = |run: &mut String, out: &mut String| {
+        match run.parse::<f64>() {
+            Ok(v) if run.len() > 17 && run.starts_with(|c: char| c.is_ascii_digit() || c == '-') => {
+                out.push_str(&num(v))
+            }
+            _ => out.push_str(run),
+        }
+        run.clear();
+    };
+    for c in s.chars() {
+        if is_num(c) {
+            run.push(c);
+        } else {
+            flush(&mut run, &mut out);
+            out.push(c);
+        }
+    }
+    flush(&mut run, &mut out);
+    out
+}
+
+/// A message as one line of reasonable length: control characters
+/// escaped, cut after 400 characters (clap echoes values whole).
+fn one_line(s: &str) -> String {
+    const MAX: usize = 400;
+    let mut out = String::new();
+    for (k, c) in s.chars().enumerate() {
+        if k == MAX {
+            out.push_str("...");
+            break;
+        }
+        if c.is_control() { out.extend(c.escape_default()) } else { out.push(c) }
+    }
+    out
+}
+
+fn parse_value(s: &str, what: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| format!("{what}: {} is not a number", quote(s)))?;
+    if !v.is_finite() {
+        return Err(format!("{what}: {} is not finite", quote(s)));
+    }
+    Ok(v)
+}
+
+fn parse_assignments(items: &[String], what: &str) -> Result<BTreeMap<String, f64>, String> {
+    let mut out = BTreeMap::new();
+    for item in items {
+        let (name, value) = item.split_once('=').ok_or_else(|| format!("{what} {} is not NAME=VALUE", quote(item)))?;
+        out.insert(name.trim().to_string(), parse_value(value, &format!("{what} {}", quote(name.trim())))?);
+    }
+    Ok(out)
+}
+
+fn model_entry(name: &str) -> Result<&'static Entry, String> {
+    catalogue::entry(name).ok_or_else(|| {
+        let names: Vec<&str> = CATALOGUE.iter().map(|e| e.name).collect();
+        format!("unknown model {} (models: {})", quote(name), names.join(", "))
+    })
+}
+
+fn parse_switching(s: &str) -> Result<Switching, String> {
+    match s {
+        "exact" => Ok(Switching::Exact),
+        "naive" => Ok(Switching::Naive),
+        _ => match s.strip_prefix("tanh:") {
+            Some(eps) => {
+                let e = parse_value(eps, "tanh width")?;
+                if e > 0.0 { Ok(Switching::Tanh(e)) } else { Err(format!("tanh width {} must be positive", num(e))) }
+            }
+            None => Err(format!("unknown switching {} (exact, naive or tanh:EPS)", quote(s))),
+        },
+    }
+}
+
+fn positive(v: f64, what: &str) -> Result<f64, String> {
+    if v > 0.0 && v.is_finite() { Ok(v) } else { Err(format!("{what} = {} must be positive and finite", num(v))) }
+}
+
+fn models() {
+    for e in CATALOGUE {
+        out!("{}: {}", e.name, e.doc);
+        let init: Vec<String> = e.init.iter().map(|v| num(*v)).collect();
+        out!("  states: {} (initial {}), t_end {}", e.states.join(", "), init.join(", "), num(e.t_end));
+        for p in e.params {
+            let default = if p.default.is_nan() { "(see doc)".to_string() } else { num(p.default) };
+            out!("  {:<8} = {:<10} [{}] {} (valid: {})", p.name, default, p.unit, p.doc, p.range);
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn simulate(
+    model: &str,
+    set: &[String],
+    init: &[String],
+    t_end: Option<f64>,
+    method: &str,
+    rtol: f64,
+    atol: f64,
+    h: Option<f64>,
+    grid: Option<f64>,
+    switching: &str,
+    max_steps: i64,
+    out: Option<PathBuf>,
+    events: Option<PathBuf>,
+    plot: Option<PathBuf>,
+    stats: bool,
+) -> Result<(), String> {
+    let entry = model_entry(model)?;
+    let params = catalogue::resolve(entry, &parse_assignments(set, "parameter")?)?;
+    let mut x0 = entry.init.to_vec();
+    for (name, v) in parse_assignments(init, "initial state")? {
+        let i = entry.states.iter().position(|s| *s == name).ok_or_else(|| {
+            format!("model '{model}' has no state {} (states: {})", quote(&name), entry.states.join(", "))
+        })?;
+        x0[i] = v;
+    }
+    let t_end = t_end.unwrap_or(entry.t_end);
+    if !(t_end > 0.0 && t_end.is_finite()) {
+        return Err(format!("t-end = {} must be finite and after t0 = 0", num(t_end)));
+    }
+    if max_steps < 1 {
+        return Err(format!("max-steps = {max_steps} must be a positive integer"));
+    }
+    let method: Method = method.parse()?;
+    let mut opts = Options::default()
+        .rtol(positive(rtol, "rtol")?)
+        .atol(positive(atol, "atol")?)
+        .switching(parse_switching(switching)?)
+        .max_steps(usize::try_from(max_steps).unwrap_or(usize::MAX));
+    if let Some(h) = h {
+        opts = opts.fixed_step(positive(h, "h")?);
+    } else if method == Method::Rk4 {
+        return Err("rk4 needs a step size: --h H".into());
+    }
+    if let Some(dt) = grid {
+        opts = opts.try_uniform_grid(0.0, t_end, positive(dt, "grid")?).map_err(|e| e.to_string())?;
+    }
+    let run = catalogue::run(entry, &params, method, t_end, &x0, &opts).map_err(|e| e.to_string())?;
+    // Write everything that can be written; every failure is reported, the
+    // solver's first.
+    let mut problems: Vec<String> = Vec::new();
+    let mut trace_written = false;
+    if let Some(path) = &out {
+        match run.write_csv(path) {
+            Ok(()) => trace_written = true,
+            Err(e) => problems.push(e.to_string()),
+        }
+    }
+    if let Some(path) = &events {
+        if let Err(e) = run.write_events_csv(path) {
+            problems.push(e.to_string());
+        }
+    }
+    if let Some(path) = &plot {
+        let series: Vec<Series> = run
+            .names
+            .iter()
+            .enumerate()
+            .map(|(j, name)| Series {
+                name,
+                points: run.t.iter().zip(&run.x).map(|(t, x)| (*t, x[j])).collect(),
+                markers: false,
+            })
+            .collect();
+        if let Err(e) = line_plot(path, &format!("{model} ({})", method.name()), "t", "state", &series, false) {
+            problems.push(e.to_string());
+        }
+    }
+    if stats {
+        let s = run.stats;
+        eprintln!(
+            "{{\"fevals\": {}, \"steps\": {}, \"rejected\": {}, \"events\": {}, \"event_evals\": {}, \"dense_evals\": {}, \"guard_evals\": {}, \"wall_s\": {}}}",
+            s.rhs_evals,
+            s.steps,
+            s.rejected,
+            s.events,
+            s.event_evals,
+            s.dense_evals,
+            s.guard_evals,
+            num(run.wall_s)
+        );
+    }
+    if out.is_none() {
+        if let (Some(t), Some(x)) = (run.t.last(), run.x.last()) {
+            let label = if run.error.is_some() { "last point before the failure: " } else { "" };
+            out!(
+                "{label}t = {}: {}",
+                num(*t),
+                run.names.iter().zip(x).map(|(n, v)| format!("{n} = {}", num(*v))).collect::<Vec<_>>().join(", ")
+            );
+        }
+    }
+    let solver = run
+        .error
+        .as_ref()
+        .map(|e| if trace_written { format!("{e} (trajectory up to the failure written)") } else { e.to_string() });
+    let all: Vec<String> = solver.into_iter().chain(problems).collect();
+    if all.is_empty() { Ok(()) } else { Err(all.join("; also: ")) }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn compare_job(
+    model: &str,
+    eps: &str,
+    set: &[String],
+    method: &str,
+    rtol: f64,
+    atol: f64,
+    out_dir: PathBuf,
+) -> Result<(), String> {
+    let entry = model_entry(model)?;
+    let params = catalogue::resolve(entry, &parse_assignments(set, "parameter")?)?;
+    let mut cfg = Config::new(entry, params);
+    cfg.eps =
+        eps.split(',').map(|e| parse_value(e, "eps").and_then(|v| positive(v, "eps"))).collect::<Result<_, _>>()?;
+    if cfg.eps.is_empty() {
+        return Err("no eps given".into());
+    }
+    cfg.method = method.parse()?;
+    if cfg.method == Method::Rk4 {
+        return Err("compare needs an adaptive method (dp5, dop853 or ros4)".into());
+    }
+    cfg.rtol = positive(rtol, "rtol")?;
+    cfg.atol = positive(atol, "atol")?;
+    if cfg.eps.iter().any(|&e| e > 1e6) {
+        return Err("eps above 1e6: the regularized law is no friction at all".into());
+    }
+    let c = compare(cfg).map_err(|e| e.to_string())?;
+    let _ = write!(std::io::stdout(), "{}", c.table());
+    let files = c.write(&out_dir).map_err(|e| e.to_string())?;
+    out!("wrote {}", files.join(", "));
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) if e.kind() == clap::error::ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            // `filippov` alone: the help, but it is not a successful run
+            let _ = e.print();
+            return ExitCode::from(2);
+        }
+        Err(e) if !e.use_stderr() => {
+            // --help, --version
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        Err(e) => {
+            // one line, like every other error
+            let text = e.render().to_string();
+            let first = text.lines().next().unwrap_or("invalid arguments").trim_start_matches("error: ");
+            eprintln!("error: {} (see filippov --help)", one_line(first));
+            return ExitCode::from(2);
+        }
+    };
+    let result = match cli.command {
+        Command::Models => {
+            models();
+            Ok(())
+        }
+        Command::Simulate {
+            model,
+            set,
+            init,
+            t_end,
+            method,
+            rtol,
+            atol,
+            h,
+            grid,
+            switching,
+            max_steps,
+            out,
+            events,
+            plot,
+            stats,
+        } => simulate(
+            &model, &set, &init, t_end, &method, rtol, atol, h, grid, &switching, max_steps, out, events, plot, stats,
+        ),
+        Command::Compare { model, eps, set, method, rtol, atol, out_dir } => {
+            compare_job(&model, &eps, &set, &method, rtol, atol, out_dir)
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // one line whatever the message holds
+            eprintln!("error: {}", one_line(&compact_numbers(&e)));
+            ExitCode::FAILURE
+        }
+    }
+}

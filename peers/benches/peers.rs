@@ -1,0 +1,243 @@
+//! Work-precision against Rust peers on the same problems, tolerances and
+//! error measure (max-norm error of the state at t_end against a reference).
+//!
+//! ```text
+//! cargo bench --features peers --bench peers
+//! ```
+//!
+//! Peers: `ode_solvers` 0.6 (nalgebra 0.34: states converted through arrays)
+//! and `differential-equations` 0.7 (`[f64; 2]` states). Every solver stores
+//! every accepted step (its default output), so the work is the same.
+//! Before timing, the bench prints one line per configuration: error, RHS
+//! evaluations, accepted and rejected steps.
+//!
+//! Output: every solver records every accepted step (filippov without a
+//! grid, ode_solvers with `OutputType::Sparse`, differential-equations by
+//! default), so the output work is the same. (ode_solvers 0.6.2's `Dense`
+//! output with a single increment returned a wrong end state here, so it is
+//! not used.) Controller parameters are each library's defaults, which for
+//! ode_solvers are Hairer's, as ours.
+
+use std::hint::black_box;
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use differential_equations::prelude::{ExplicitRungeKutta, IVP, ODE};
+use filippov::{Method, Mode, Model, Options, solve};
+use filippov_problems::{ForcedOscillator, LessonTanh};
+use nalgebra::SVector;
+
+/// One problem in the three solvers' vocabularies.
+#[derive(Clone, Copy)]
+enum Problem {
+    Lesson(LessonTanh),
+    Forced(ForcedOscillator),
+}
+
+impl Problem {
+    fn name(&self) -> &'static str {
+        match self {
+            Problem::Lesson(_) => "lesson_tanh",
+            Problem::Forced(_) => "forced_oscillator",
+        }
+    }
+    fn x0(&self) -> [f64; 2] {
+        match self {
+            Problem::Lesson(_) => LessonTanh::X0,
+            Problem::Forced(_) => [0.5, 0.0],
+        }
+    }
+    fn t_end(&self) -> f64 {
+        20.0
+    }
+    #[inline(always)]
+    fn rhs(&self, t: f64, x: &[f64; 2], dx: &mut [f64; 2]) {
+        let mut d = SVector::<f64, 2>::zeros();
+        let xs = SVector::from(*x);
+        match self {
+            Problem::Lesson(m) => m.rhs(t, &xs, &Mode::smooth(), &mut d),
+            Problem::Forced(m) => m.rhs(t, &xs, &Mode::smooth(), &mut d),
+        }
+        *dx = d.into();
+    }
+    /// Reference state at t_end: the closed form, or DOP853 at rtol 1e-13
+    /// (agrees with scipy's DOP853 to ~6e-11, see tests/lesson_reference.rs).
+    fn reference(&self) -> [f64; 2] {
+        match self {
+            Problem::Forced(m) => m.exact(self.t_end(), 0.5),
+            Problem::Lesson(m) => {
+                let opts = Options::default().rtol(1e-13).atol(1e-15);
+                let sol = solve(m, Method::Dop853, (0.0, 20.0), SVector::from(self.x0()), &opts).unwrap();
+                let (_, x) = sol.last().unwrap();
+                [x[0], x[1]]
+            }
+        }
+    }
+}
+
+impl ode_solvers::System<f64, ode_solvers::Vector2<f64>> for Problem {
+    fn system(&self, t: f64, y: &ode_solvers::Vector2<f64>, dy: &mut ode_solvers::Vector2<f64>) {
+        let mut d = [0.0; 2];
+        self.rhs(t, &[y[0], y[1]], &mut d);
+        dy[0] = d[0];
+        dy[1] = d[1];
+    }
+}
+
+impl ODE<f64, [f64; 2]> for Problem {
+    fn diff(&self, t: f64, y: &[f64; 2], dydt: &mut [f64; 2]) {
+        self.rhs(t, y, dydt);
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Solver {
+    Filippov,
+    OdeSolvers,
+    DiffEq,
+}
+
+struct Outcome {
+    x: [f64; 2],
+    fevals: usize,
+    steps: usize,
+    rejected: usize,
+}
+
+fn run(solver: Solver, p: Problem, method: Method, rtol: f64) -> Result<Outcome, String> {
+    let atol = rtol * 1e-2;
+    let (t0, t1) = (0.0, p.t_end());
+    let x0 = p.x0();
+    match solver {
+        Solver::Filippov => {
+            let opts = Options::default().rtol(rtol).atol(atol);
+            let sol = match p {
+                Problem::Lesson(m) => solve(m, method, (t0, t1), SVector::from(x0), &opts),
+                Problem::Forced(m) => solve(m, method, (t0, t1), SVector::from(x0), &opts),
+            }
+            .map_err(|e| e.to_string())?;
+            let (_, x) = sol.last().unwrap();
+            Ok(Outcome {
+                x: [x[0], x[1]],
+                fevals: sol.stats.rhs_evals,
+                steps: sol.stats.steps,
+                rejected: sol.stats.rejected,
+            })
+        }
+        Solver::OdeSolvers => {
+            let y0 = ode_solvers::Vector2::new(x0[0], x0[1]);
+            let (stats, y) = match method {
+                Method::Dopri5 => {
+                    let mut s = ode_solvers::Dopri5::from_param(
+                        p,
+                        t0,
+                        t1,
+                        t1 - t0,
+                        y0,
+                        rtol,
+                        atol,
+                        0.9,
+                        0.04,
+                        0.2,
+                        10.0,
+                        t1 - t0,
+                        0.0,
+                        1_000_000,
+                        u32::MAX, // no stiffness detection (filippov has none)
+                        ode_solvers::OutputType::Sparse,
+                    );
+                    let st = s.integrate().map_err(|e| format!("{e:?}"))?;
+                    (st, *s.y_out().last().unwrap())
+                }
+                _ => {
+                    let mut s = ode_solvers::Dop853::from_param(
+                        p,
+                        t0,
+                        t1,
+                        t1 - t0,
+                        y0,
+                        rtol,
+                        atol,
+                        0.9,
+                        0.0,
+                        0.333,
+                        6.0,
+                        t1 - t0,
+                        0.0,
+                        1_000_000,
+                        u32::MAX, // no stiffness detection (filippov has none)
+                        ode_solvers::OutputType::Sparse,
+                    );
+                    let st = s.integrate().map_err(|e| format!("{e:?}"))?;
+                    (st, *s.y_out().last().unwrap())
+                }
+            };
+            Ok(Outcome {
+                x: [y[0], y[1]],
+                fevals: stats.num_eval as usize,
+                steps: stats.accepted_steps as usize,
+                rejected: stats.rejected_steps as usize,
+            })
+        }
+        Solver::DiffEq => {
+            let sol = match method {
+                Method::Dopri5 => {
+                    IVP::ode(&p, t0, t1, x0).method(ExplicitRungeKutta::dopri5().rtol(rtol).atol(atol)).solve().unwrap()
+                }
+                _ => {
+                    IVP::ode(&p, t0, t1, x0).method(ExplicitRungeKutta::dop853().rtol(rtol).atol(atol)).solve().unwrap()
+                }
+            };
+            let (_, y) = sol.last().unwrap();
+            Ok(Outcome { x: *y, fevals: sol.evals.function, steps: sol.steps.accepted, rejected: sol.steps.rejected })
+        }
+    }
+}
+
+fn peers(c: &mut Criterion) {
+    let problems = [
+        Problem::Lesson(LessonTanh::default()),
+        Problem::Forced(ForcedOscillator { omega0: 2.0, force: 1.0, omega: 0.7 }),
+    ];
+    let solvers = [Solver::Filippov, Solver::OdeSolvers, Solver::DiffEq];
+    for p in problems {
+        let reference = p.reference();
+        for (method, rtols) in [(Method::Dopri5, [1e-6, 1e-8, 1e-10]), (Method::Dop853, [1e-8, 1e-10, 1e-12])] {
+            let mut g = c.benchmark_group(format!("peers/{}/{}", p.name(), method.name()));
+            for rtol in rtols {
+                for solver in solvers {
+                    let o = match run(solver, p, method, rtol) {
+                        Ok(o) => o,
+                        Err(e) => {
+                            println!("WP {} {} rtol={rtol:.0e} {solver:?}: FAILED ({e})", p.name(), method.name());
+                            continue;
+                        }
+                    };
+                    let err = (o.x[0] - reference[0]).abs().max((o.x[1] - reference[1]).abs());
+                    println!(
+                        "WP {} {} rtol={rtol:.0e} {solver:?}: err={err:.3e} fevals={} steps={} rejected={}",
+                        p.name(),
+                        method.name(),
+                        o.fevals,
+                        o.steps,
+                        o.rejected
+                    );
+                    g.bench_with_input(
+                        BenchmarkId::new(format!("{solver:?}"), format!("{rtol:.0e}")),
+                        &rtol,
+                        |b, &r| b.iter(|| run(solver, black_box(p), method, r).map(|o| o.x)),
+                    );
+                }
+            }
+            g.finish();
+        }
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default()
+        .warm_up_time(std::time::Duration::from_secs(1))
+        .measurement_time(std::time::Duration::from_secs(2));
+    targets = peers
+}
+criterion_main!(benches);

@@ -1,0 +1,1 @@
+//! Peer-solver benchmarks live in `benches/peers.rs`: `cargo bench -p filippov-peers`.

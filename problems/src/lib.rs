@@ -1,0 +1,535 @@
+//! Test problems with known solutions, shared by tests, benches and
+//! examples (one place, so a bench measures exactly what a test checks).
+
+use nalgebra::{Const, DVector, Dyn, SVector};
+
+use filippov::elements::coulomb_force;
+use filippov::{Guard, Mode, Model};
+
+/// Undamped oscillator `x'' = −ω² x`; states `x`, `xdot`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Oscillator {
+    pub omega: f64,
+}
+
+impl Oscillator {
+    /// Exact solution from `x(0) = x0`, `x'(0) = v0`.
+    pub fn exact(&self, t: f64, x0: f64, v0: f64) -> [f64; 2] {
+        let (s, c) = (self.omega * t).sin_cos();
+        [x0 * c + v0 / self.omega * s, -x0 * self.omega * s + v0 * c]
+    }
+}
+
+impl Model for Oscillator {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -self.omega * self.omega * x[0];
+    }
+}
+
+/// Dahlquist's test equation `y' = λ y`; state `y`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Exponential {
+    pub lambda: f64,
+}
+
+impl Model for Exponential {
+    type N = Const<1>;
+    fn dim(&self) -> Const<1> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["y".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 1>, _mode: &Mode, dx: &mut SVector<f64, 1>) {
+        dx[0] = self.lambda * x[0];
+    }
+}
+
+/// Forced, undamped oscillator `x'' + ω0² x = F cos(Ω t)` (non-autonomous);
+/// states `x`, `xdot`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForcedOscillator {
+    pub omega0: f64,
+    pub force: f64,
+    pub omega: f64,
+}
+
+impl ForcedOscillator {
+    /// Exact solution from `x(0) = x0`, `x'(0) = 0` (requires `Ω ≠ ω0`).
+    pub fn exact(&self, t: f64, x0: f64) -> [f64; 2] {
+        let a = self.force / (self.omega0.powi(2) - self.omega.powi(2));
+        let c = x0 - a;
+        [
+            c * (self.omega0 * t).cos() + a * (self.omega * t).cos(),
+            -c * self.omega0 * (self.omega0 * t).sin() - a * self.omega * (self.omega * t).sin(),
+        ]
+    }
+}
+
+impl Model for ForcedOscillator {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = self.force * (self.omega * t).cos() - self.omega0 * self.omega0 * x[0];
+    }
+}
+
+/// `n` uncoupled oscillators `x_i'' = −ω_i² x_i` with `ω_i = 1 + i/n`, as a
+/// run-time-sized (`Dyn`) state `[x_0, v_0, x_1, v_1, ...]`: checks that the
+/// `DVector` path gives the same answers as the `SVector` one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OscillatorBank {
+    pub n: usize,
+}
+
+impl OscillatorBank {
+    pub fn omega(&self, i: usize) -> f64 {
+        1.0 + i as f64 / self.n as f64
+    }
+}
+
+impl Model for OscillatorBank {
+    type N = Dyn;
+    fn dim(&self) -> Dyn {
+        Dyn(2 * self.n)
+    }
+    fn state_names(&self) -> Vec<String> {
+        (0..self.n).flat_map(|i| [format!("x{i}"), format!("v{i}")]).collect()
+    }
+    fn rhs(&self, _t: f64, x: &DVector<f64>, _mode: &Mode, dx: &mut DVector<f64>) {
+        for i in 0..self.n {
+            let w = self.omega(i);
+            dx[2 * i] = x[2 * i + 1];
+            dx[2 * i + 1] = -w * w * x[2 * i];
+        }
+    }
+}
+
+/// The lesson's worked example with regularized friction:
+/// `m x'' + c x' + k x + k3 x³ + Fc·tanh(x'/vs) = b·sat(u(t); umax)`,
+/// `u(t) = a1 sin t + a3 sin 3t`; states `x`, `xdot`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LessonTanh {
+    pub m: f64,
+    pub c: f64,
+    pub k: f64,
+    pub k3: f64,
+    pub fc: f64,
+    pub vs: f64,
+    pub b: f64,
+    pub umax: f64,
+    pub a1: f64,
+    pub a3: f64,
+}
+
+impl Default for LessonTanh {
+    /// The lesson's parameters: m=1, c=0.4, k=4, k3=8, Fc=0.8, vs=0.02, b=1,
+    /// umax=1.5, u = 1.2 sin t + 0.3 sin 3t.
+    fn default() -> Self {
+        LessonTanh { m: 1.0, c: 0.4, k: 4.0, k3: 8.0, fc: 0.8, vs: 0.02, b: 1.0, umax: 1.5, a1: 1.2, a3: 0.3 }
+    }
+}
+
+impl LessonTanh {
+    /// The lesson's initial state `x(0) = 0.4, x'(0) = 0`.
+    pub const X0: [f64; 2] = [0.4, 0.0];
+
+    /// The input signal.
+    #[inline]
+    pub fn input(&self, t: f64) -> f64 {
+        self.a1 * t.sin() + self.a3 * (3.0 * t).sin()
+    }
+}
+
+impl Model for LessonTanh {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        let u = self.input(t).clamp(-self.umax, self.umax);
+        let coulomb = self.fc * (x[1] / self.vs).tanh();
+        dx[0] = x[1];
+        dx[1] = lesson_acceleration(self.m, self.c, self.k, self.k3, self.b * u, x[0], x[1], coulomb);
+    }
+}
+
+/// The lesson's `x''`: `(b u − (k x + k3 x³) − (c v + coulomb)) / m`, one
+/// expression shared by the tanh model and the ideal model so that the
+/// ideal model run with `tanh(v/vs)` is the lesson's model to the last bit.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn lesson_acceleration(m: f64, c: f64, k: f64, k3: f64, force: f64, x: f64, v: f64, coulomb: f64) -> f64 {
+    let spring = k * x + k3 * x * x * x;
+    let friction = c * v + coulomb;
+    (force - spring - friction) / m
+}
+
+/// Mass–spring with viscous damping and Coulomb friction against a belt
+/// moving at `vb`: `m x'' + c x' + k x + F(x' − vb) = 0`, kinetic friction
+/// `Fc`, static `Fs ≥ Fc`. States `x`, `xdot`; one switching guard
+/// `slip = x' − vb` (set-valued). With `vb = 0`, `c = 0` the free Coulomb
+/// oscillator; with `vb > 0` the stick–slip oscillator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoulombOscillator {
+    pub m: f64,
+    pub k: f64,
+    pub c: f64,
+    pub fc: f64,
+    pub fs: f64,
+    pub vb: f64,
+}
+
+impl Model for CoulombOscillator {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        let friction = coulomb_force(mode, 0, self.fc, self.fs);
+        dx[0] = x[1];
+        dx[1] = (-self.k * x[0] - self.c * x[1] - friction) / self.m;
+    }
+    fn guards(&self) -> Vec<Guard> {
+        let g = Guard::switching("slip").affine(vec![(1, 1.0)]);
+        // the sticking law differs from the Filippov hull only if Fs > Fc
+        vec![if self.fs > self.fc { g.set_valued() } else { g }]
+    }
+    #[inline]
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        x[1] - self.vb
+    }
+}
+
+/// The classical sliding-mode controller `x1' = x2`, `x2' = −k·sgn(x2 + c·x1)`:
+/// reaches the surface `s = x2 + c x1 = 0` in finite time, then slides on it
+/// with `x1' = −c x1`. States `x1`, `x2`; one switching guard `s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlidingModeController {
+    pub k: f64,
+    pub c: f64,
+}
+
+impl SlidingModeController {
+    /// Reaching time from `(x1, x2) = (x10, 0)` with `x10 > 0` (first phase
+    /// `x2' = −k`): the positive root of `(c k / 2) t² + k t − c x10 = 0`.
+    pub fn reaching_time(&self, x10: f64) -> f64 {
+        let (k, c) = (self.k, self.c);
+        (-k + (k * k + 2.0 * c * c * k * x10).sqrt()) / (c * k)
+    }
+}
+
+impl Model for SlidingModeController {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x1".into(), "x2".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -self.k * mode.sgn(0);
+    }
+    fn guards(&self) -> Vec<Guard> {
+        vec![Guard::switching("s").affine(vec![(0, self.c), (1, 1.0)])]
+    }
+    #[inline]
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        x[1] + self.c * x[0]
+    }
+}
+
+/// A chain of `n` blocks on a belt moving at `vb` (Burridge–Knopoff-like):
+/// each block `m x_i'' = −k x_i + kc (x_{i−1} − 2 x_i + x_{i+1}) − F_i`,
+/// free ends (missing neighbours dropped), Coulomb friction on
+/// `x_i' − vb` with kinetic `Fc`, static `Fs`. State `[x_0, v_0, x_1, v_1, ...]`
+/// (`Dyn`); guard `i` is `slip{i} = v_i − vb`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionChain {
+    pub n: usize,
+    pub m: f64,
+    pub k: f64,
+    pub kc: f64,
+    pub fc: f64,
+    pub fs: f64,
+    pub vb: f64,
+}
+
+impl Model for FrictionChain {
+    type N = Dyn;
+    fn dim(&self) -> Dyn {
+        Dyn(2 * self.n)
+    }
+    fn state_names(&self) -> Vec<String> {
+        (0..self.n).flat_map(|i| [format!("x{i}"), format!("v{i}")]).collect()
+    }
+    fn rhs(&self, _t: f64, x: &DVector<f64>, mode: &Mode, dx: &mut DVector<f64>) {
+        let n = self.n;
+        for i in 0..n {
+            let xi = x[2 * i];
+            let mut coupling = 0.0;
+            if i > 0 {
+                coupling += x[2 * i - 2] - xi;
+            }
+            if i + 1 < n {
+                coupling += x[2 * i + 2] - xi;
+            }
+            let friction = coulomb_force(mode, i, self.fc, self.fs);
+            dx[2 * i] = x[2 * i + 1];
+            dx[2 * i + 1] = (-self.k * xi + self.kc * coupling - friction) / self.m;
+        }
+    }
+    fn guards(&self) -> Vec<Guard> {
+        (0..self.n)
+            .map(|i| {
+                // friction i acts on block i only: its multiplier is independent
+                let g = Guard::switching(format!("slip{i}")).affine(vec![(2 * i + 1, 1.0)]).independent();
+                if self.fs > self.fc { g.set_valued() } else { g }
+            })
+            .collect()
+    }
+    fn guard(&self, i: usize, _t: f64, x: &DVector<f64>, _mode: &Mode) -> f64 {
+        x[2 * i + 1] - self.vb
+    }
+}
+
+/// Robertson's chemical kinetics, the classic stiff test:
+/// `y1' = −0.04 y1 + 1e4 y2 y3`, `y2' = 0.04 y1 − 1e4 y2 y3 − 3e7 y2²`,
+/// `y3' = 3e7 y2²`, from (1, 0, 0). States `y1`, `y2`, `y3`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Robertson;
+
+impl Model for Robertson {
+    type N = Const<3>;
+    fn dim(&self) -> Const<3> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["y1".into(), "y2".into(), "y3".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, y: &SVector<f64, 3>, _mode: &Mode, dy: &mut SVector<f64, 3>) {
+        let r1 = 0.04 * y[0];
+        let r2 = 1e4 * y[1] * y[2];
+        let r3 = 3e7 * y[1] * y[1];
+        dy[0] = -r1 + r2;
+        dy[1] = r1 - r2 - r3;
+        dy[2] = r3;
+    }
+    fn jacobian(&self, _t: f64, y: &SVector<f64, 3>, _mode: &Mode, j: &mut nalgebra::SMatrix<f64, 3, 3>) -> bool {
+        *j = nalgebra::SMatrix::<f64, 3, 3>::new(
+            -0.04,
+            1e4 * y[2],
+            1e4 * y[1],
+            0.04,
+            -1e4 * y[2] - 6e7 * y[1],
+            -1e4 * y[1],
+            0.0,
+            6e7 * y[1],
+            0.0,
+        );
+        true
+    }
+}
+
+/// Robertson with the Jacobian left to finite differences (for comparison).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobertsonFd;
+
+impl Model for RobertsonFd {
+    type N = Const<3>;
+    fn dim(&self) -> Const<3> {
+        Const
+    }
+    fn rhs(&self, t: f64, y: &SVector<f64, 3>, mode: &Mode, dy: &mut SVector<f64, 3>) {
+        Robertson.rhs(t, y, mode, dy)
+    }
+}
+
+/// The lesson's worked example with ideal (set-valued) Coulomb friction and
+/// event-driven saturation: guard 0 `slip = x'` (switching), guards 1 and 2
+/// the saturation limits `u(t) = ±umax` (kinks). Run with
+/// `Switching::Tanh(vs)` it is exactly the lesson's tanh model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LessonModel {
+    pub m: f64,
+    pub c: f64,
+    pub k: f64,
+    pub k3: f64,
+    pub fc: f64,
+    pub fs: f64,
+    pub b: f64,
+    pub umax: f64,
+    pub a1: f64,
+    pub a3: f64,
+}
+
+impl LessonModel {
+    /// The lesson's parameters (`Fs = Fc`).
+    pub fn lesson() -> Self {
+        LessonModel { m: 1.0, c: 0.4, k: 4.0, k3: 8.0, fc: 0.8, fs: 0.8, b: 1.0, umax: 1.5, a1: 1.2, a3: 0.3 }
+    }
+
+    #[inline]
+    pub fn input(&self, t: f64) -> f64 {
+        self.a1 * t.sin() + self.a3 * (3.0 * t).sin()
+    }
+}
+
+impl Model for LessonModel {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        // the saturation branch comes from the kink guards' sides
+        let u = if mode.side(1) > 0.0 {
+            self.umax
+        } else if mode.side(2) < 0.0 {
+            -self.umax
+        } else {
+            self.input(t)
+        };
+        let coulomb = coulomb_force(mode, 0, self.fc, self.fs);
+        dx[0] = x[1];
+        dx[1] = lesson_acceleration(self.m, self.c, self.k, self.k3, self.b * u, x[0], x[1], coulomb);
+    }
+    fn guards(&self) -> Vec<Guard> {
+        let slip = Guard::switching("slip").affine(vec![(1, 1.0)]);
+        vec![if self.fs > self.fc { slip.set_valued() } else { slip }, Guard::kink("sat_hi"), Guard::kink("sat_lo")]
+    }
+    #[inline]
+    fn guard(&self, i: usize, t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        match i {
+            0 => x[1],
+            1 => self.input(t) - self.umax,
+            _ => self.input(t) + self.umax,
+        }
+    }
+}
+
+/// Block on a belt with Stribeck friction `Fs/(1 + δ|γ|)`, `γ = x' − vb`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StribeckBelt {
+    pub m: f64,
+    pub k: f64,
+    pub vb: f64,
+    pub fs: f64,
+    pub delta: f64,
+}
+
+impl Model for StribeckBelt {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x".into(), "xdot".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        let gamma = x[1] - self.vb;
+        // stuck: any force up to Fs; slipping: the Stribeck curve
+        let friction = if mode.is_sliding(0) {
+            self.fs * mode.sgn(0)
+        } else {
+            mode.sgn(0) * self.fs / (1.0 + self.delta * gamma.abs())
+        };
+        dx[0] = x[1];
+        dx[1] = (-self.k * x[0] - friction) / self.m;
+    }
+    fn guards(&self) -> Vec<Guard> {
+        vec![Guard::switching("slip").affine(vec![(1, 1.0)])]
+    }
+    #[inline]
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        x[1] - self.vb
+    }
+}
+
+/// The relay feedback system of Johansson, Rantzer & Åström.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RelayFeedback {
+    pub xi: f64,
+    pub omega: f64,
+    pub sigma: f64,
+}
+
+impl Model for RelayFeedback {
+    type N = Const<3>;
+    fn dim(&self) -> Const<3> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["x1".into(), "x2".into(), "x3".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 3>, mode: &Mode, dx: &mut SVector<f64, 3>) {
+        let (z, w) = (self.xi, self.omega);
+        let u = mode.sgn(0);
+        dx[0] = -(2.0 * z * w + 1.0) * x[0] + x[1] - u;
+        dx[1] = -(2.0 * z * w + w * w) * x[0] + x[2] + 2.0 * self.sigma * u;
+        dx[2] = -w * w * x[0] - u;
+    }
+    fn guards(&self) -> Vec<Guard> {
+        vec![Guard::switching("x1").affine(vec![(0, 1.0)])]
+    }
+    #[inline]
+    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 3>, _mode: &Mode) -> f64 {
+        x[0]
+    }
+}
+
+/// Damped pendulum.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pendulum {
+    pub g: f64,
+    pub l: f64,
+    pub d: f64,
+}
+
+impl Model for Pendulum {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        vec!["theta".into(), "omega".into()]
+    }
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -self.d * x[1] - self.g / self.l * x[0].sin();
+    }
+}

@@ -1,0 +1,177 @@
+//! Checks of a model's guard declarations: statically when the run starts,
+//! against the model's own `guard()` at t0, and at every located zero of an
+//! affine guard. A declaration that does not match the guard function
+//! would give wrong events silently; here it is a typed error naming the
+//! guard.
+
+use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
+
+use crate::error::Error;
+use crate::events::switched::Switched;
+use crate::model::Guard;
+use crate::model::{Mode, Model, State};
+
+/// Most independent-surface declarations checked at t0 (spread over the
+/// guards: a systematic mistake in a model shows up in any of them).
+const MAX_INDEPENDENCE_CHECKS: usize = 64;
+
+/// Relative agreement required between a declared affine gradient and the
+/// guard function (rounding of a sum of n terms is far below it).
+const AFFINE_RTOL: f64 = 1e-9;
+
+/// Check the guard declarations against the model's dimension.
+pub(crate) fn validate_guards(guards: &[Guard], n: usize) -> Result<(), Error> {
+    for (i, g) in guards.iter().enumerate() {
+        if let Some(grad) = &g.gradient {
+            if grad.iter().any(|&(j, _)| j >= n) {
+                return Err(Error::InvalidGuard {
+                    guard: i,
+                    name: g.name.clone(),
+                    reason: "gradient index out of range",
+                });
+            }
+            if grad.iter().any(|&(_, c)| !c.is_finite()) || grad.iter().all(|&(_, c)| c == 0.0) {
+                return Err(Error::InvalidGuard {
+                    guard: i,
+                    name: g.name.clone(),
+                    reason: "gradient not finite or zero",
+                });
+            }
+        }
+        if g.independent && g.gradient.is_none() {
+            return Err(Error::InvalidGuard {
+                guard: i,
+                name: g.name.clone(),
+                reason: "declared independent without an affine gradient",
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The scale of an affine guard's value at `x`: `Σ|c_j x_j|`.
+fn affine_scale<N: Dim>(grad: &[(usize, f64)], x: &State<N>) -> f64
+where
+    DefaultAllocator: Allocator<N>,
+{
+    grad.iter().map(|&(j, c)| (c * x[j]).abs()).sum()
+}
+
+/// At t0: every affine guard moves with its declared gradient (checked
+/// along one direction that touches every component, which an affine
+/// function must follow exactly for any step) and not with time; every
+/// independent surface's side changes only the components of its gradient.
+pub(crate) fn check_declarations<M: Model>(
+    w: &Switched<'_, M>,
+    guards: &[Guard],
+    t0: f64,
+    t_end: f64,
+    x0: &State<M::N>,
+    mode: &Mode,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let n = x0.len();
+    let scale = x0.amax().max(1.0);
+    let delta = 1e-3 * scale;
+    // a fixed direction with all components nonzero and unequal
+    let dir = |j: usize| 1.0 + 0.5 * ((j as f64) * 1.618_033_988_749_895).fract();
+    let mut x1 = x0.clone();
+    for j in 0..n {
+        x1[j] += delta * dir(j);
+    }
+    let t1 = t0 + 0.37 * (t_end - t0);
+    let invalid =
+        |i: usize, reason: &'static str| Error::InvalidGuard { guard: i, name: guards[i].name.clone(), reason };
+    for (i, g) in guards.iter().enumerate() {
+        let Some(grad) = &g.gradient else { continue };
+        let h0 = w.guard(i, t0, x0, mode);
+        let h1 = w.guard(i, t0, &x1, mode);
+        let ht = w.guard(i, t1, x0, mode);
+        if !(h0.is_finite() && h1.is_finite()) {
+            continue; // the initial check reports a non-finite guard with its time
+        }
+        let expected: f64 = grad.iter().map(|&(j, c)| c * delta * dir(j)).sum();
+        let tol =
+            AFFINE_RTOL * (h0.abs() + h1.abs() + affine_scale(grad, x0) + affine_scale(grad, &x1)) + f64::MIN_POSITIVE;
+        if ((h1 - h0) - expected).abs() > tol {
+            return Err(invalid(i, "declared affine, but guard() does not change with the declared gradient"));
+        }
+        if ht.is_finite() && (ht - h0).abs() > tol {
+            return Err(invalid(i, "declared affine, but guard() depends on time"));
+        }
+    }
+    let independent: Vec<usize> = (0..guards.len()).filter(|&i| guards[i].independent).collect();
+    if independent.is_empty() {
+        return Ok(());
+    }
+    let stride = independent.len().div_ceil(MAX_INDEPENDENCE_CHECKS);
+    for &i in independent.iter().step_by(stride) {
+        check_independent(w, guards, i, t0, x0, mode)?;
+    }
+    Ok(())
+}
+
+/// At a located zero of an affine switching surface or kink: the model's
+/// own guard value must be zero there, to rounding (a wrong gradient puts
+/// the polynomial's zero somewhere the guard is not).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn check_located_zero<N: Dim>(
+    g: &Guard,
+    i: usize,
+    t: f64,
+    h: f64,
+    ends: (f64, f64),
+    grad: &[(usize, f64)],
+    x: &State<N>,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    if !h.is_finite() {
+        return Err(Error::NonFiniteGuard { t, guard: i, name: g.name.clone() });
+    }
+    // the guard's scale over the step: its end values and its terms here
+    let tol = 1e-6 * (ends.0.abs() + ends.1.abs() + affine_scale(grad, x)) + f64::MIN_POSITIVE;
+    if h.abs() > tol {
+        return Err(Error::InvalidGuard {
+            guard: i,
+            name: g.name.clone(),
+            reason: "guard() is not zero where its declared affine gradient places the crossing",
+        });
+    }
+    Ok(())
+}
+
+/// While surface `i` slides at `(t, x)`: its two sides (with the sliding
+/// law in force) may differ only in the components of its gradient.
+pub(crate) fn check_independent<M: Model>(
+    w: &Switched<'_, M>,
+    guards: &[Guard],
+    i: usize,
+    t: f64,
+    x: &State<M::N>,
+    mode: &Mode,
+) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let grad = guards[i].gradient.as_deref().unwrap_or(&[]);
+    let mut m = mode.clone();
+    let mut minus = x.clone();
+    let mut plus = x.clone();
+    m.set_sgn(i, -1.0);
+    w.eval_model(t, x, &m, &mut minus);
+    m.set_sgn(i, 1.0);
+    w.eval_model(t, x, &m, &mut plus);
+    let outside = (0..x.len()).any(|j| minus[j] != plus[j] && !grad.iter().any(|&(c, _)| c == j));
+    if outside {
+        return Err(Error::InvalidGuard {
+            guard: i,
+            name: guards[i].name.clone(),
+            reason: "declared independent, but its side changes state components outside its gradient",
+        });
+    }
+    Ok(())
+}

@@ -1,0 +1,132 @@
+//! Stage 5, record: the trajectory output (steps or grid, dense history),
+//! the event log, and the safeguards that watch it (event budget,
+//! chattering).
+
+use std::collections::VecDeque;
+
+use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
+
+use crate::error::Error;
+use crate::integration::dense::DenseStep;
+use crate::integration::integrator::Integrator;
+use crate::integration::method::Scheme;
+use crate::model::{Model, State};
+use crate::options::CHATTER_WINDOW;
+use crate::solution::Solution;
+
+/// Output at t0: every grid point at t0, or the initial point. Returns the
+/// index of the next grid point to fill.
+pub(crate) fn record_start<N: Dim>(sol: &mut Solution<N>, grid: Option<&[f64]>, t0: f64, x0: &State<N>) -> usize
+where
+    DefaultAllocator: Allocator<N>,
+{
+    let mut next = 0;
+    match grid {
+        Some(g) => {
+            while next < g.len() && g[next] <= t0 {
+                sol.push(t0, x0.clone());
+                next += 1;
+            }
+        }
+        None => sol.push(t0, x0.clone()),
+    }
+    next
+}
+
+/// Output of a step without events (or whose events only record).
+pub(crate) fn record_step<M: Model, S: Scheme<M::N>>(
+    sol: &mut Solution<M::N>,
+    integ: &mut Integrator<M, S>,
+    grid: Option<&[f64]>,
+    next: &mut usize,
+    tb: f64,
+) where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let grid_due = grid.is_some_and(|g| *next < g.len() && g[*next] <= tb);
+    if grid_due || sol.wants_dense() {
+        integ.ensure_dense();
+        let dense = integ.dense_ref();
+        if let Some(g) = grid {
+            grid_until(sol, g, next, dense, (tb, integ.x()), tb);
+        }
+        sol.push_dense(integ.dense_ref());
+    }
+    if grid.is_none() {
+        sol.push(tb, integ.x().clone());
+    }
+}
+
+/// The grid points of the last step up to `limit` (its end, or an event
+/// inside it): the step end `(tb, x_end)` is known exactly, everything
+/// else comes from the interpolant.
+pub(crate) fn grid_until<N: Dim>(
+    sol: &mut Solution<N>,
+    grid: &[f64],
+    next: &mut usize,
+    dense: &DenseStep<N>,
+    (tb, x_end): (f64, &State<N>),
+    limit: f64,
+) where
+    DefaultAllocator: Allocator<N>,
+{
+    while *next < grid.len() && grid[*next] <= limit {
+        let tg = grid[*next];
+        let xg = if tg == tb { x_end.clone() } else { dense.eval(tg) };
+        sol.push(tg, xg);
+        *next += 1;
+    }
+}
+
+/// The chattering / Zeno guard: the same guard switching
+/// [`CHATTER_WINDOW`] times within a span shorter than
+/// `chatter_span·max(1, t_end − t0)`, or within 64 ulp of t (an
+/// accumulation at the clock's resolution). The threshold does not depend
+/// on where time starts. Many *different* surfaces switching at nearly one
+/// instant (a long friction chain coming to rest) is not chattering.
+pub(crate) struct ChatterMonitor {
+    recent: Vec<VecDeque<f64>>,
+    span: f64,
+}
+
+impl ChatterMonitor {
+    pub(crate) fn new(guards: usize, chatter_span: f64, run_length: f64) -> Self {
+        ChatterMonitor {
+            recent: (0..guards).map(|_| VecDeque::new()).collect(),
+            span: chatter_span * run_length.max(1.0),
+        }
+    }
+
+    /// Note an event of `guard` at `t`.
+    pub(crate) fn note(&mut self, guard: usize, t: f64) -> Result<(), Error> {
+        let q = &mut self.recent[guard];
+        q.push_back(t);
+        if q.len() > CHATTER_WINDOW {
+            q.pop_front();
+            let span = t - q[0];
+            if span <= self.span.max(64.0 * f64::EPSILON * t.abs()) {
+                return Err(Error::Chattering { t, events: CHATTER_WINDOW, span });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distinct_guards_at_one_instant_are_not_chattering() {
+        let mut m = ChatterMonitor::new(200, 1e-9, 1.0);
+        for g in 0..200 {
+            m.note(g, 1.0 + 1e-13 * g as f64).unwrap();
+        }
+        let mut m = ChatterMonitor::new(2, 1e-9, 1.0);
+        let mut res = Ok(());
+        for k in 0..=CHATTER_WINDOW {
+            res = res.and(m.note(0, 1.0 + 1e-12 * k as f64));
+        }
+        assert!(matches!(res, Err(Error::Chattering { .. })));
+    }
+}

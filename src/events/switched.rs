@@ -1,0 +1,514 @@
+//! The model as the integrator sees it under a run's switching semantics.
+//!
+//! [`Switched`] wraps the user's model and is itself a [`Model`]:
+//!
+//! - **exact**: the mode is frozen; on surfaces where the motion slides it
+//!   evaluates the Filippov sliding field. For `k` sliding surfaces it
+//!   evaluates the model `k + 1` times, at `λ = −1` for all and with each
+//!   `λ_j = +1` in turn, and solves for the multipliers that make every
+//!   sliding guard stationary (`Σ_j ∂ḣ_i/∂λ_j μ_j = −ḣ_i`). The field is
+//!   the matching convex combination of the evaluated fields: Filippov's
+//!   convex combination for one surface, the codimension-k hull for several.
+//!   A set-valued law (static friction) enters because the model reads
+//!   `mode.is_sliding(i)` and uses its sticking law in these evaluations.
+//! - **tanh(ε)**: `sgn(h)` of every switching surface becomes
+//!   `tanh(h/ε)`, computed live; kinks are evaluated live.
+//! - **naive**: `sgn(h)` and kinks evaluated live: no events.
+//!
+//! Every model evaluation is counted here, so the run's statistics report
+//! true model calls (a sliding RHS is `k + 1` of them).
+
+use std::cell::{Cell, RefCell};
+
+use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
+
+use crate::model::{Guard, GuardKind};
+use crate::model::{Mode, Model, State};
+use crate::options::Switching;
+
+/// Scratch space of the wrapper (allocated once per run).
+struct Scratch<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    mode: Mode,
+    base: State<N>,
+    sides: Vec<State<N>>,
+    tmp: State<N>,
+    sliding: Vec<usize>,
+    r0: Vec<f64>,
+    mat: Vec<f64>,
+    alpha: Vec<f64>,
+    /// Multipliers of the last sliding evaluation and where it was made.
+    last_t: f64,
+    last_x: State<N>,
+    last_lambda: Vec<f64>,
+    /// Attractivity of each sliding surface at the last evaluation:
+    /// `q− − q+`, the rate of the guard toward the surface from both sides
+    /// (positive: attracting; through zero: the sliding turns repelling).
+    last_attract: Vec<f64>,
+}
+
+/// What an evaluation of the sliding field found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum SlideEval {
+    Ok,
+    /// The multiplier system is singular (tangent surfaces, or a surface
+    /// whose two sides have equal rates).
+    Singular,
+    /// A side field (or a rate) is NaN or infinite: the model's fault.
+    NonFinite {
+        component: usize,
+    },
+}
+
+/// The user's model under a run's switching semantics.
+pub(crate) struct Switched<'a, M: Model>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    model: &'a M,
+    guards: &'a [Guard],
+    semantics: Switching,
+    evals: Cell<usize>,
+    scratch: RefCell<Scratch<M::N>>,
+    /// Gradient buffer for models that give guard gradients.
+    grad: RefCell<State<M::N>>,
+    /// The time scale of the run for difference quotients in time: the
+    /// current step size, set by the engine (never |t|).
+    time_scale: Cell<f64>,
+    /// First out-of-range mode index the model read.
+    misuse: Cell<Option<usize>>,
+}
+
+/// Relative step of the central differences for guard rates (≈ ε^(1/3),
+/// which balances truncation O(δ²) against rounding O(ε/δ)).
+const FD_REL: f64 = 6e-6;
+
+impl<'a, M: Model> Switched<'a, M>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    pub(crate) fn new(model: &'a M, guards: &'a [Guard], semantics: Switching) -> Self {
+        let dim = model.dim();
+        let z = || State::<M::N>::zeros_generic(dim, U1);
+        let m = guards.len();
+        Switched {
+            model,
+            guards,
+            semantics,
+            evals: Cell::new(0),
+            scratch: RefCell::new(Scratch {
+                mode: Mode::from_signs(vec![1.0; m]),
+                base: z(),
+                sides: Vec::new(),
+                tmp: z(),
+                sliding: Vec::with_capacity(m),
+                r0: Vec::new(),
+                mat: Vec::new(),
+                alpha: Vec::new(),
+                last_t: f64::NAN,
+                last_x: z(),
+                last_lambda: Vec::new(),
+                last_attract: Vec::new(),
+            }),
+            grad: RefCell::new(z()),
+            time_scale: Cell::new(1.0),
+            misuse: Cell::new(None),
+        }
+    }
+
+    /// Set the time scale for difference quotients (the step size).
+    pub(crate) fn set_time_scale(&self, h: f64) {
+        if h > 0.0 && h.is_finite() {
+            self.time_scale.set(h);
+        }
+    }
+
+    /// The first out-of-range mode index the model read, if any.
+    pub(crate) fn take_misuse(&self) -> Option<usize> {
+        self.misuse.take()
+    }
+
+    /// Model evaluations so far.
+    pub(crate) fn model_evals(&self) -> usize {
+        self.evals.get()
+    }
+
+    /// One counted model evaluation in the given mode.
+    #[inline]
+    pub(crate) fn eval_model(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        self.evals.set(self.evals.get() + 1);
+        self.model.rhs(t, x, mode, dx);
+        if let Some(i) = mode.take_misuse() {
+            if self.misuse.get().is_none() {
+                self.misuse.set(Some(i));
+            }
+        }
+    }
+
+    /// The declared name of guard `i`.
+    pub(crate) fn guard_name(&self, i: usize) -> &str {
+        &self.guards[i].name
+    }
+
+    /// Guard `i` at `(t, x)`.
+    #[inline]
+    pub(crate) fn guard(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
+        self.model.guard(i, t, x, mode)
+    }
+
+    /// Rate of change of guard `i` along the field `f` at `(t, x)`:
+    /// `∇h·f` exactly for affine guards, `∂h/∂t + ∇h·f` from the model's
+    /// [`Model::guard_gradient`] where it gives one, else a central
+    /// difference along `(1, f)` in `(t, x)`. The difference step is
+    /// `FD_REL` times the shorter of the state's time scale `‖x‖/‖f‖` and the
+    /// step size, and the time offsets are the representable ones actually
+    /// taken: the rate does not depend on where time starts.
+    pub(crate) fn rate(
+        &self,
+        i: usize,
+        t: f64,
+        x: &State<M::N>,
+        f: &State<M::N>,
+        mode: &Mode,
+        tmp: &mut State<M::N>,
+    ) -> f64 {
+        if let Some(g) = &self.guards[i].gradient {
+            return g.iter().map(|&(j, c)| c * f[j]).sum();
+        }
+        if let Ok(mut grad) = self.grad.try_borrow_mut() {
+            if let Some(dt) = self.model.guard_gradient(i, t, x, mode, &mut grad) {
+                return dt + grad.dot(f);
+            }
+        }
+        // the state's own time scale; the step size where the state or the
+        // field is zero (never |t|, never a collapsing step: a difference
+        // step far below the state's scale is all rounding noise)
+        let (xs, fs) = (x.amax(), f.amax());
+        let h = self.time_scale.get();
+        let tau = if xs > 0.0 && fs > 0.0 { (xs / fs).max(h) } else { h };
+        let mut delta = FD_REL * tau;
+        // at least a few ulp of t, so that t ± δ moves
+        delta = delta.max(4.0 * f64::EPSILON * t.abs());
+        let (tp, tm) = (t + delta, t - delta);
+        let (dp, dm) = (tp - t, t - tm);
+        tmp.copy_from(x);
+        tmp.axpy(dp, f, 1.0);
+        let hp = self.model.guard(i, tp, tmp, mode);
+        tmp.copy_from(x);
+        tmp.axpy(-dm, f, 1.0);
+        let hm = self.model.guard(i, tm, tmp, mode);
+        (hp - hm) / (dp + dm)
+    }
+
+    /// Guard `i` a small step ahead of `(t, x)` along `(1, f)` (the step of
+    /// [`Switched::rate`]): where the motion goes next, for a guard that is
+    /// exactly zero at `t` (a central difference would straddle `t` and
+    /// read a corner or a touch as a crossing).
+    pub(crate) fn guard_ahead(
+        &self,
+        i: usize,
+        t: f64,
+        x: &State<M::N>,
+        f: &State<M::N>,
+        mode: &Mode,
+        tmp: &mut State<M::N>,
+    ) -> f64 {
+        let (xs, fs) = (x.amax(), f.amax());
+        let h = self.time_scale.get();
+        let tau = if xs > 0.0 && fs > 0.0 { (xs / fs).max(h) } else { h };
+        let delta = (FD_REL * tau).max(4.0 * f64::EPSILON * t.abs());
+        let tp = t + delta;
+        tmp.copy_from(x);
+        tmp.axpy(tp - t, f, 1.0);
+        self.model.guard(i, tp, tmp, mode)
+    }
+
+    /// The sliding field at `(t, x)` for the surfaces marked sliding in
+    /// `mode` (costs `k + 1` model evaluations, 2 for independent
+    /// surfaces) into `dx`; the multipliers `λ` and attractivities (in the
+    /// order of the guard indices) are kept for [`Switched::cached_lambda`].
+    /// On failure `dx` holds NaN, so that a step through it is rejected.
+    pub(crate) fn sliding_field(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) -> SlideEval {
+        let mut s = self.scratch.borrow_mut();
+        let s = &mut *s;
+        s.sliding.clear();
+        s.sliding.extend((0..mode.len()).filter(|&i| mode.is_sliding(i)));
+        let k = s.sliding.len();
+        s.mode.copy_from(mode);
+        for &j in &s.sliding {
+            s.mode.set_sgn(j, -1.0);
+        }
+        s.r0.resize(k, 0.0);
+        s.last_lambda.clear();
+        s.last_attract.clear();
+        s.last_t = t;
+        s.last_x.copy_from(x);
+
+        let fail = |dx: &mut State<M::N>, e: SlideEval| {
+            dx.fill(f64::NAN);
+            e
+        };
+        self.eval_model(t, x, &s.mode, &mut s.base);
+        if let Some(component) = s.base.iter().position(|v| !v.is_finite()) {
+            return fail(dx, SlideEval::NonFinite { component });
+        }
+        for a in 0..k {
+            s.r0[a] = self.rate(s.sliding[a], t, x, &s.base, &s.mode, &mut s.tmp);
+        }
+        let independent = s.sliding.iter().all(|&j| self.guards[j].independent && self.guards[j].gradient.is_some());
+        // side fields: one for independent surfaces, k otherwise (and the
+        // k×k system only then: a 10,000-contact chain must not allocate it)
+        let needed = if independent { 1 } else { k };
+        while s.sides.len() < needed {
+            s.sides.push(s.base.clone());
+        }
+        if independent {
+            // all multipliers at +1 at once: each only moves its own
+            // components, so one evaluation gives every diagonal rate
+            for &j in &s.sliding {
+                s.mode.set_sgn(j, 1.0);
+            }
+            self.eval_model(t, x, &s.mode, &mut s.sides[0]);
+            if let Some(component) = s.sides[0].iter().position(|v| !v.is_finite()) {
+                return fail(dx, SlideEval::NonFinite { component });
+            }
+            dx.copy_from(&s.base);
+            let mut singular = false;
+            for a in 0..k {
+                let j = s.sliding[a];
+                let r1 = self.rate(j, t, x, &s.sides[0], &s.mode, &mut s.tmp);
+                let d = r1 - s.r0[a];
+                if !d.is_finite() || !s.r0[a].is_finite() {
+                    return fail(dx, SlideEval::NonFinite { component: 0 });
+                }
+                singular |= d == 0.0;
+                let alpha = -s.r0[a] / d;
+                if let Some(grad) = &self.guards[j].gradient {
+                    for &(c, _) in grad {
+                        dx[c] = s.base[c] + alpha * (s.sides[0][c] - s.base[c]);
+                    }
+                }
+                s.last_lambda.push(2.0 * alpha - 1.0);
+                s.last_attract.push(-d);
+            }
+            if singular {
+                return fail(dx, SlideEval::Singular);
+            }
+            self.keep_on_surfaces(&s.sliding, dx);
+            return SlideEval::Ok;
+        }
+        s.mat.resize(k * k, 0.0);
+        s.alpha.resize(k, 0.0);
+        for b in 0..k {
+            let j = s.sliding[b];
+            s.mode.set_sgn(j, 1.0);
+            self.eval_model(t, x, &s.mode, &mut s.sides[b]);
+            s.mode.set_sgn(j, -1.0);
+            if let Some(component) = s.sides[b].iter().position(|v| !v.is_finite()) {
+                return fail(dx, SlideEval::NonFinite { component });
+            }
+            for a in 0..k {
+                let r = self.rate(s.sliding[a], t, x, &s.sides[b], &s.mode, &mut s.tmp);
+                // ∂ḣ_a/∂μ_b with λ_b = −1 + μ_b: the two evaluations are 2 apart in λ.
+                s.mat[a * k + b] = r - s.r0[a];
+            }
+        }
+        if s.mat.iter().chain(&s.r0).any(|v| !v.is_finite()) {
+            return fail(dx, SlideEval::NonFinite { component: 0 });
+        }
+        s.last_attract.extend((0..k).map(|a| -s.mat[a * k + a]));
+        // mat·α = −r0 with α_b = μ_b/2 the convex weight of side + of surface b.
+        for a in 0..k {
+            s.alpha[a] = -s.r0[a];
+        }
+        let ok = solve_in_place(k, &mut s.mat, &mut s.alpha);
+        dx.copy_from(&s.base);
+        for b in 0..k {
+            let alpha = s.alpha[b];
+            let (base, side) = (&s.base, &s.sides[b]);
+            for (d, (fb, fs)) in dx.iter_mut().zip(base.iter().zip(side.iter())) {
+                *d += alpha * (fs - fb);
+            }
+        }
+        s.last_lambda.extend(s.alpha[..k].iter().map(|a| 2.0 * a - 1.0));
+        if !ok {
+            return fail(dx, SlideEval::Singular);
+        }
+        self.keep_on_surfaces(&s.sliding, dx);
+        SlideEval::Ok
+    }
+
+    /// Remove the rounding left by the multiplier solve from the sliding
+    /// field's normal part on each affine sliding surface (`(a/b)·b ≠ a` in
+    /// floating point): the state then stays on the surface to rounding,
+    /// over any length of stick, instead of creeping by ε per step.
+    fn keep_on_surfaces(&self, sliding: &[usize], dx: &mut State<M::N>) {
+        for &j in sliding {
+            if let Some(grad) = &self.guards[j].gradient {
+                // in units of the largest coefficient: 1e-300 squared is 0
+                let scale = grad.iter().fold(0.0_f64, |m, &(_, w)| m.max(w.abs()));
+                let norm2: f64 = grad.iter().map(|&(_, w)| (w / scale) * (w / scale)).sum();
+                let normal: f64 = grad.iter().map(|&(c, w)| (w / scale) * dx[c]).sum();
+                if norm2 > 0.0 && normal.is_finite() {
+                    for &(c, w) in grad {
+                        dx[c] -= normal * (w / scale) / norm2;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The multipliers of the last sliding evaluation if it was made at
+    /// exactly `(t, x)` (the integrator's last stage of an accepted step is
+    /// at the step end, so this is usually free).
+    pub(crate) fn cached_lambda(&self, t: f64, x: &State<M::N>, out: &mut Vec<f64>) -> bool {
+        let s = self.scratch.borrow();
+        if s.last_t == t && s.last_x == *x && s.last_lambda.len() == s.sliding.len() {
+            out.clone_from(&s.last_lambda);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// `[λ.., A..]` of the last sliding evaluation if it was made at
+    /// exactly `(t, x)` and succeeded.
+    pub(crate) fn cached_sliding(&self, t: f64, x: &State<M::N>, out: &mut Vec<f64>) -> bool {
+        let s = self.scratch.borrow();
+        let k = s.sliding.len();
+        let ok = s.last_t == t
+            && s.last_x == *x
+            && s.last_lambda.len() == k
+            && s.last_attract.len() == k
+            && s.last_lambda.iter().chain(&s.last_attract).all(|v| v.is_finite());
+        if ok {
+            out.clear();
+            out.extend_from_slice(&s.last_lambda);
+            out.extend_from_slice(&s.last_attract);
+        }
+        ok
+    }
+
+    /// Multipliers and attractivities of the last sliding evaluation
+    /// (wherever it was made), appended as `[λ_0.., A_0..]`.
+    pub(crate) fn last_sliding(&self, out: &mut Vec<f64>) {
+        let s = self.scratch.borrow();
+        out.clear();
+        out.extend_from_slice(&s.last_lambda);
+        out.extend_from_slice(&s.last_attract);
+    }
+}
+
+impl<M: Model> Switched<'_, M>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    /// The RHS on a sliding surface, or under the tanh and naive semantics.
+    #[inline(never)]
+    fn rhs_switched(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        match self.semantics {
+            Switching::Exact => {
+                let _ = self.sliding_field(t, x, mode, dx);
+            }
+            Switching::Naive | Switching::Tanh(_) => {
+                let mut s = self.scratch.borrow_mut();
+                s.mode.copy_from(mode);
+                for (i, g) in self.guards.iter().enumerate() {
+                    let h = || self.model.guard(i, t, x, mode);
+                    let v = match (g.kind, self.semantics) {
+                        (GuardKind::Switching, Switching::Tanh(eps)) => (h() / eps).tanh(),
+                        (GuardKind::Switching, _) => {
+                            let h = h();
+                            if h > 0.0 {
+                                1.0
+                            } else if h < 0.0 {
+                                -1.0
+                            } else {
+                                0.0
+                            }
+                        }
+                        (GuardKind::Kink, _) => {
+                            if h() < 0.0 {
+                                -1.0
+                            } else {
+                                1.0
+                            }
+                        }
+                        (GuardKind::Terminal | GuardKind::Observer, _) => mode.sgn(i),
+                    };
+                    s.mode.set_sgn(i, v);
+                }
+                self.eval_model(t, x, &s.mode, dx);
+            }
+        }
+    }
+}
+
+/// Gaussian elimination with partial pivoting on a small dense system
+/// (`a` row-major k×k, `b` overwritten with the solution). False if singular.
+fn solve_in_place(k: usize, a: &mut [f64], b: &mut [f64]) -> bool {
+    for col in 0..k {
+        let piv = (col..k).max_by(|&i, &j| a[i * k + col].abs().total_cmp(&a[j * k + col].abs())).unwrap_or(col);
+        let scale = a.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        if a[piv * k + col].abs() <= 1e-14 * scale || a[piv * k + col].is_nan() {
+            return false;
+        }
+        if piv != col {
+            for c in 0..k {
+                a.swap(piv * k + c, col * k + c);
+            }
+            b.swap(piv, col);
+        }
+        for r in col + 1..k {
+            let f = a[r * k + col] / a[col * k + col];
+            for c in col..k {
+                a[r * k + c] -= f * a[col * k + c];
+            }
+            b[r] -= f * b[col];
+        }
+    }
+    for r in (0..k).rev() {
+        let mut v = b[r];
+        for c in r + 1..k {
+            v -= a[r * k + c] * b[c];
+        }
+        b[r] = v / a[r * k + r];
+    }
+    true
+}
+
+impl<M: Model> Model for Switched<'_, M>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    type N = M::N;
+
+    fn dim(&self) -> M::N {
+        self.model.dim()
+    }
+
+    fn state_names(&self) -> Vec<String> {
+        self.model.state_names()
+    }
+
+    fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut nalgebra::OMatrix<f64, M::N, M::N>) -> bool
+    where
+        DefaultAllocator: Allocator<M::N, M::N>,
+    {
+        // the model's Jacobian is that of its frozen-mode field: valid for an
+        // exact run off the sliding surfaces; elsewhere finite differences
+        self.semantics == Switching::Exact && !mode.any_sliding() && self.model.jacobian(t, x, mode, jac)
+    }
+
+    #[inline]
+    fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        // the hot path (exact, nothing sliding) stays small enough to inline
+        if self.semantics == Switching::Exact && !mode.any_sliding() {
+            self.eval_model(t, x, mode, dx);
+        } else {
+            self.rhs_switched(t, x, mode, dx);
+        }
+    }
+}

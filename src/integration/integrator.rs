@@ -1,0 +1,476 @@
+//! The stepper: advances a model one accepted step at a time.
+//!
+//! This is the piece the event engine drives. After each [`Integrator::step`]
+//! the caller sees the accepted step `[t_prev, t]`, may ask for its dense
+//! output ([`Integrator::dense`], built lazily, so a run that never looks
+//! between steps never pays for it), and may [`Integrator::restart`] from a
+//! new time, state and mode (after an event) while keeping the step size.
+//! Nothing in here allocates after construction.
+
+use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
+
+use crate::error::Error;
+use crate::integration::Stats;
+use crate::integration::controller::Controller;
+use crate::integration::dense::DenseStep;
+use crate::integration::method::{Field, Method, Scheme, Tolerances};
+use crate::model::{Mode, Model, State};
+use crate::options::Options;
+
+/// Consecutive non-finite trial steps tolerated (each cuts `h` by the
+/// controller's `fac_min`) before the model is blamed.
+const MAX_NON_FINITE_RETRIES: usize = 30;
+
+/// Smallest relative tolerance accepted (10 machine epsilons).
+const MIN_RTOL: f64 = 10.0 * f64::EPSILON;
+
+/// The smallest step relative to the run's span: a positive floor even at
+/// t = 0, so that no step has length zero (a run needing steps this small
+/// would need ~10^20 of them).
+const SPAN_FLOOR: f64 = 1e-5 * f64::EPSILON;
+
+/// `sqrt(Σ v_i²)` without overflow or underflow in the squares
+/// (infinite only if some `v_i` is).
+fn robust_norm(v: impl Iterator<Item = f64> + Clone) -> f64 {
+    let m = v.clone().fold(0.0_f64, |m, x| m.max(x.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    m * v.map(|x| (x / m) * (x / m)).sum::<f64>().sqrt()
+}
+
+/// An explicit Runge–Kutta integrator for one model and one method.
+pub struct Integrator<M, S>
+where
+    M: Model,
+    S: Scheme<M::N>,
+    DefaultAllocator: Allocator<M::N>,
+{
+    model: M,
+    mode: Mode,
+    scheme: S,
+    tol: Tolerances,
+    controller: Controller,
+    max_step: f64,
+    min_step: f64,
+    max_steps: usize,
+    fixed_step: Option<f64>,
+    /// Start of the run (for the step floor relative to the span).
+    t_init: f64,
+
+    t: f64,
+    x: State<M::N>,
+    f: State<M::N>,
+    t_prev: f64,
+    x_prev: State<M::N>,
+    f_prev: State<M::N>,
+    /// Proposed size of the next step.
+    h_next: f64,
+
+    x_trial: State<M::N>,
+    f_trial: State<M::N>,
+    dense: DenseStep<M::N>,
+    dense_ready: bool,
+    stats: Stats,
+    attempts: usize,
+}
+
+/// A restart point must be finite (the caller's state, or the engine's).
+fn check_restart_point<N: Dim>(t: f64, x: &State<N>) -> Result<(), Error>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    if !t.is_finite() {
+        return Err(Error::NonFiniteTime { what: "restart time", value: t });
+    }
+    match x.iter().position(|v| !v.is_finite()) {
+        Some(component) => Err(Error::NonFiniteState { t, component, value: x[component] }),
+        None => Ok(()),
+    }
+}
+
+impl<M, S> Integrator<M, S>
+where
+    M: Model,
+    S: Scheme<M::N>,
+    DefaultAllocator: Allocator<M::N>,
+{
+    /// Set up at `(t0, x0)` with the given mode: checks the options against
+    /// the model, evaluates `f(t0, x0)` and picks the first step.
+    pub fn new(model: M, mode: Mode, t0: f64, x0: State<M::N>, opts: &Options) -> Result<Self, Error> {
+        let dim = model.dim();
+        let n = dim.value();
+        if !t0.is_finite() {
+            return Err(Error::NonFiniteTime { what: "t0", value: t0 });
+        }
+        if x0.len() != n {
+            return Err(Error::DimensionMismatch { what: "initial state", expected: n, got: x0.len() });
+        }
+        if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(Error::NonFiniteInitialState { component, value });
+        }
+        if n == 0 {
+            return Err(Error::DimensionMismatch {
+                what: "state (a model needs at least one component)",
+                expected: 1,
+                got: 0,
+            });
+        }
+        opts.check_steps()?;
+        let rtol = opts.rtol.expand(n, "rtol", true)?;
+        let atol = opts.atol.expand(n, "atol", true)?;
+        if let Some(component) = (0..n).find(|&i| rtol[i] == 0.0 && atol[i] == 0.0) {
+            return Err(Error::InvalidTolerance { what: "rtol and atol (both zero)", component, value: 0.0 });
+        }
+        // Hairer's codes refuse rtol below ~10 ulp: the error estimate is
+        // then rounding noise and no step is ever accepted
+        if let Some(component) = (0..n).find(|&i| rtol[i] > 0.0 && rtol[i] < MIN_RTOL) {
+            return Err(Error::InvalidTolerance {
+                what: "rtol (below 10 machine epsilons, 2.2e-15: unattainable)",
+                component,
+                value: rtol[component],
+            });
+        }
+        // pure relative control has no scale at all when the whole state
+        // is exactly zero (the starting step would be 0/0)
+        if (0..n).all(|i| atol[i] == 0.0 && x0[i] == 0.0) {
+            return Err(Error::InvalidTolerance {
+                what: "atol (zero while the whole initial state is zero: relative control has no scale)",
+                component: 0,
+                value: 0.0,
+            });
+        }
+        if S::METHOD == Method::Rk4 && opts.fixed_step.is_none() {
+            return Err(Error::InvalidStep { what: "fixed_step (RK4 needs one)", value: f64::NAN });
+        }
+        let (fac_min, fac_max, beta) = S::CONTROLLER;
+        let zero = || State::<M::N>::zeros_generic(dim, U1);
+        let mut this = Integrator {
+            scheme: S::new(dim),
+            tol: Tolerances { rtol, atol },
+            controller: Controller::new(S::CONTROL_ORDER, fac_min, fac_max, beta),
+            max_step: opts.max_step,
+            min_step: opts.min_step,
+            max_steps: opts.max_steps,
+            fixed_step: opts.fixed_step,
+            t_init: t0,
+            t: t0,
+            f: zero(),
+            t_prev: t0,
+            x_prev: x0.clone(),
+            f_prev: zero(),
+            h_next: 0.0,
+            x_trial: zero(),
+            f_trial: zero(),
+            dense: DenseStep::new(dim),
+            dense_ready: false,
+            stats: Stats::default(),
+            attempts: 0,
+            x: x0,
+            model,
+            mode,
+        };
+        this.eval_derivative_at_current()?;
+        this.h_next = match (opts.fixed_step, opts.first_step) {
+            (Some(h), _) => h,
+            (None, Some(h)) => h.min(this.max_step),
+            (None, None) => this.initial_step(),
+        };
+        if this.h_next.is_nan() || this.h_next <= 0.0 {
+            // the starting-step norms overflowed: the field is too large
+            // for any representable step at this tolerance
+            return Err(Error::StepSizeUnderflow { t: t0, h: this.h_next, h_min: f64::MIN_POSITIVE });
+        }
+        Ok(this)
+    }
+
+    /// `f(t, x)` at the current point into `self.f`, which must be finite.
+    fn eval_derivative_at_current(&mut self) -> Result<(), Error> {
+        let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
+        field.eval(self.t, &self.x, &mut self.f);
+        match self.f.iter().position(|v| !v.is_finite()) {
+            Some(component) => Err(Error::NonFiniteDerivative { t: self.t, component }),
+            None => Ok(()),
+        }
+    }
+
+    /// Hairer's starting step (`hinit` of `dopri5.f`): a first guess from
+    /// `‖x‖/‖f‖`, one explicit Euler step to estimate the second derivative,
+    /// then `h = (0.01 / max(‖f‖, ‖f'‖))^(1/q)`, bounded by `100·h0` and
+    /// `max_step`. Norms are sums of `(v_i / sc_i)²`, `sc_i = atol_i + rtol_i·|x_i|`.
+    fn initial_step(&mut self) -> f64 {
+        let n = self.x.len();
+        let tol = &self.tol;
+        // a component without scale (atol = 0 at x = 0) carries no
+        // information for the starting step: it is left out of the norms
+        let unscaled = |i: usize, x: f64| tol.atol[i] + tol.rtol[i] * x.abs();
+        let sc = |i: usize, x: f64| {
+            let s = unscaled(i, x);
+            if s > 0.0 { s } else { f64::INFINITY }
+        };
+        // norms computed without squaring overflow: a field of 1e200 at
+        // atol 1e-9 gives a tiny h0 (and a step-size underflow that says
+        // so), not inf/inf = NaN
+        let (x, f) = (&self.x, &self.f);
+        let dnf = robust_norm((0..n).map(|i| f[i] / sc(i, x[i])));
+        let dny = robust_norm((0..n).map(|i| x[i] / sc(i, x[i])));
+        let h0 = if dnf <= 1e-5 || dny <= 1e-5 { 1e-6 } else { dny / dnf * 0.01 }.min(self.max_step);
+        if h0.is_nan() || h0 <= 0.0 || !h0.is_finite() {
+            return h0;
+        }
+        for i in 0..n {
+            self.x_trial[i] = self.x[i] + h0 * self.f[i];
+        }
+        let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
+        field.eval(self.t + h0, &self.x_trial, &mut self.f_trial);
+        let (x, f, f1) = (&self.x, &self.f, &self.f_trial);
+        let der2 = robust_norm((0..n).map(|i| (f1[i] - f[i]) / sc(i, x[i])));
+        let der12 = (der2 / h0).max(dnf);
+        let h1 = if !der12.is_finite() {
+            // The Euler probe left the model's domain: start tiny, the step
+            // loop shrinks further if it must.
+            h0 * 1e-3
+        } else if der12 <= 1e-15 {
+            (h0 * 1e-3).max(1e-6)
+        } else {
+            (0.01 / der12).powf(1.0 / S::CONTROL_ORDER)
+        };
+        (100.0 * h0).min(h1).min(self.max_step)
+    }
+
+    /// The smallest step allowed at the current time before `t_stop`.
+    fn step_floor(&self, t_stop: f64) -> f64 {
+        self.min_step
+            .max(10.0 * f64::EPSILON * self.t.abs())
+            .max(SPAN_FLOOR * (t_stop - self.t_init).abs())
+            .max(f64::MIN_POSITIVE)
+    }
+
+    /// Take one accepted step, never past `t_stop` (the step is shortened to
+    /// end exactly on it when it would come within 1 % of it).
+    pub fn step(&mut self, t_stop: f64) -> Result<(), Error> {
+        if t_stop <= self.t || t_stop.is_nan() {
+            return Err(Error::EmptyOrReversedSpan { t0: self.t, t_end: t_stop });
+        }
+        // Consecutive trial steps with non-finite stages, and the component
+        // that went bad last: if the step shrinks to nothing while the model
+        // keeps returning NaN, the model is the cause, not the step size.
+        let mut non_finite = 0;
+        let mut bad_component = 0;
+        let mut rejected_here = false;
+        loop {
+            if self.attempts >= self.max_steps {
+                return Err(Error::TooManySteps { t: self.t, max_steps: self.max_steps });
+            }
+            let remaining = t_stop - self.t;
+            let h_min = self.step_floor(t_stop);
+            let h_wanted = match self.fixed_step {
+                Some(h) => h,
+                None => self.h_next.min(self.max_step),
+            };
+            // A proposal below the floor that no rejection produced (a
+            // starting step from a state at ~0, a restart after an event)
+            // is raised to the floor; only rejections down to it fail.
+            let h_wanted = if h_wanted < h_min && non_finite == 0 && !rejected_here && self.fixed_step.is_none() {
+                h_min
+            } else {
+                h_wanted
+            };
+            if h_wanted < h_min && remaining > h_wanted {
+                if non_finite > 0 {
+                    return Err(Error::NonFiniteDerivative { t: self.t, component: bad_component });
+                }
+                return Err(Error::StepSizeUnderflow { t: self.t, h: h_wanted, h_min });
+            }
+            let slack = if self.fixed_step.is_some() { 1.0 + 1e-9 } else { 1.01 };
+            let clamped = self.t + slack * h_wanted >= t_stop;
+            // The step actually taken is the representable difference
+            // t_new − t: the stages, the error estimate and the dense output
+            // all use that h, so the step covers exactly [t, t_new] however
+            // far t is from 0 (with h_wanted itself the interpolant would
+            // be off by the rounding of t + h, the same way every step).
+            let t_new = if clamped { t_stop } else { self.t + h_wanted };
+            let h = t_new - self.t;
+
+            self.attempts += 1;
+            let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
+            let err = self.scheme.attempt(&mut field, self.t, &self.x, &self.f, h, &self.tol, &mut self.x_trial);
+            // an infinite error with finite stages is just a very bad step
+            // (the scaled error overflowed): shrink, not the model's fault
+            let finite = !err.is_nan() && self.x_trial.iter().all(|v| v.is_finite());
+            if !finite {
+                self.stats.rejected += 1;
+                non_finite += 1;
+                bad_component = self.x_trial.iter().position(|v| !v.is_finite()).unwrap_or(0);
+                if non_finite > MAX_NON_FINITE_RETRIES || self.fixed_step.is_some() {
+                    return Err(Error::NonFiniteDerivative { t: self.t, component: bad_component });
+                }
+                self.h_next = self.controller.reject_non_finite(h);
+                continue;
+            }
+            let accept = !S::ADAPTIVE || self.fixed_step.is_some() || err <= 1.0;
+            if !accept {
+                rejected_here = true;
+                self.stats.rejected += 1;
+                self.h_next =
+                    if err.is_finite() { self.controller.reject(h, err) } else { self.controller.reject_non_finite(h) };
+                continue;
+            }
+
+            self.scheme.finish(&mut field, t_new, &self.x_trial, &mut self.f_trial);
+            if let Some(component) = self.f_trial.iter().position(|v| !v.is_finite()) {
+                return Err(Error::NonFiniteDerivative { t: t_new, component });
+            }
+            if self.fixed_step.is_none() {
+                let proposal = self.controller.accept(h, err);
+                // A step cut short to land on t_stop says little about the
+                // field: keep the longer of the two proposals, so that an
+                // output time or an event does not collapse the step size.
+                self.h_next = if clamped { proposal.max(h_wanted) } else { proposal };
+            }
+            std::mem::swap(&mut self.x_prev, &mut self.x);
+            std::mem::swap(&mut self.x, &mut self.x_trial);
+            std::mem::swap(&mut self.f_prev, &mut self.f);
+            std::mem::swap(&mut self.f, &mut self.f_trial);
+            self.t_prev = self.t;
+            self.t = t_new;
+            self.dense_ready = false;
+            self.stats.steps += 1;
+            return Ok(());
+        }
+    }
+
+    /// The dense output of the last accepted step (built on first request;
+    /// DOP853 spends 3 RHS evaluations on it, the others none).
+    ///
+    /// Before the first step it is an empty interpolant.
+    pub fn dense(&mut self) -> &DenseStep<M::N> {
+        if !self.dense_ready && self.stats.steps > 0 {
+            let before = self.stats.rhs_evals;
+            let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
+            self.scheme.dense(
+                &mut field,
+                self.t_prev,
+                self.t - self.t_prev,
+                &self.x_prev,
+                &self.x,
+                &self.f_prev,
+                &self.f,
+                &mut self.dense,
+            );
+            self.stats.dense_evals += self.stats.rhs_evals - before;
+            self.dense_ready = true;
+        }
+        &self.dense
+    }
+
+    /// Build the dense output of the last accepted step if not yet built
+    /// (then read it with [`Integrator::dense_ref`]).
+    pub fn ensure_dense(&mut self) {
+        let _ = self.dense();
+    }
+
+    /// The dense output of the last accepted step, as built by
+    /// [`Integrator::ensure_dense`] or [`Integrator::dense`] (empty or stale
+    /// otherwise).
+    pub fn dense_ref(&self) -> &DenseStep<M::N> {
+        &self.dense
+    }
+
+    /// Derivative at the start of the last accepted step.
+    pub fn derivative_prev(&self) -> &State<M::N> {
+        &self.f_prev
+    }
+
+    /// Restart from a new point and mode with the derivative already known
+    /// (the event engine computed it while classifying): no RHS evaluation.
+    pub fn restart_with_derivative(
+        &mut self,
+        t: f64,
+        x: &State<M::N>,
+        mode: Mode,
+        f: &State<M::N>,
+    ) -> Result<(), Error> {
+        if x.len() != self.x.len() || f.len() != self.x.len() {
+            return Err(Error::DimensionMismatch { what: "restart state", expected: self.x.len(), got: x.len() });
+        }
+        check_restart_point(t, x)?;
+        if let Some(component) = f.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFiniteDerivative { t, component });
+        }
+        self.t = t;
+        self.x.copy_from(x);
+        self.f.copy_from(f);
+        self.mode = mode;
+        self.dense_ready = false;
+        Ok(())
+    }
+
+    /// Restart from a new point and mode (after an event): evaluates the
+    /// new derivative and keeps the current step-size proposal, so that the
+    /// step does not collapse after an event. The last step's dense output
+    /// must be read before: it is invalid afterwards.
+    pub fn restart(&mut self, t: f64, x: &State<M::N>, mode: Mode) -> Result<(), Error> {
+        if x.len() != self.x.len() {
+            return Err(Error::DimensionMismatch { what: "restart state", expected: self.x.len(), got: x.len() });
+        }
+        check_restart_point(t, x)?;
+        self.t = t;
+        self.x.copy_from(x);
+        self.mode = mode;
+        self.dense_ready = false;
+        self.eval_derivative_at_current()
+    }
+
+    /// Replace the proposal for the next step (the event engine does this
+    /// after a change of mode, see `engine`).
+    pub fn set_proposed_step(&mut self, h: f64) {
+        if h > 0.0 && h.is_finite() {
+            self.h_next = h.min(self.max_step);
+        }
+    }
+
+    /// Hairer's starting-step estimate at the current point (one RHS
+    /// evaluation), for a restart into a field not seen before.
+    pub fn estimate_initial_step(&mut self) -> f64 {
+        self.initial_step()
+    }
+
+    /// Current time (end of the last accepted step).
+    pub fn t(&self) -> f64 {
+        self.t
+    }
+    /// Current state.
+    pub fn x(&self) -> &State<M::N> {
+        &self.x
+    }
+    /// Derivative at the current state.
+    pub fn derivative(&self) -> &State<M::N> {
+        &self.f
+    }
+    /// Start of the last accepted step.
+    pub fn t_prev(&self) -> f64 {
+        self.t_prev
+    }
+    /// State at the start of the last accepted step.
+    pub fn x_prev(&self) -> &State<M::N> {
+        &self.x_prev
+    }
+    /// The step size the controller proposes next.
+    pub fn proposed_step(&self) -> f64 {
+        self.h_next
+    }
+    /// Counters so far.
+    pub fn stats(&self) -> Stats {
+        let (jacobians, factorizations) = self.scheme.linear_algebra();
+        Stats { jacobians, factorizations, ..self.stats }
+    }
+    /// The model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+    /// The current mode.
+    pub fn mode(&self) -> &Mode {
+        &self.mode
+    }
+}

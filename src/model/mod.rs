@@ -1,0 +1,284 @@
+//! The model interface: what a user writes.
+//!
+//! A model is a vector field `x' = f(t, x)` on a nalgebra vector whose
+//! dimension type is the model's choice: `Const<N>` (a stack-allocated
+//! `SVector`, `Copy`, the fast path) or `Dyn` (sized at run time, e.g. a chain
+//! of N blocks read from a config). The integrator never allocates per step
+//! for either: it owns a fixed set of work vectors sized once.
+//!
+//! The right-hand side receives the run's [`Mode`]: the frozen state of the
+//! model's switching surfaces. A smooth model ignores it. A nonsmooth model
+//! writes `mode.sgn(i)` where it would write `sgn(h_i(t, x))`, so that the
+//! same model code runs exact (mode frozen inside each step), regularized or
+//! naive: the semantics is a choice of the run, not of the model.
+
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, allocator::Allocator};
+
+pub mod guard;
+
+pub use guard::{Direction, Guard, GuardKind};
+
+/// A state vector of dimension `N` (`SVector<f64, K>` for `N = Const<K>`,
+/// `DVector<f64>` for `N = Dyn`).
+pub type State<N> = OVector<f64, N>;
+
+/// The switching state that a model's right-hand side sees.
+///
+/// One entry per guard of the model (see [`Model::guards`]). A smooth model
+/// has no guards and never looks at it. The event engine freezes it inside
+/// each step, so every Runge–Kutta step sees a smooth field.
+///
+/// - [`Mode::sgn`] stands for `sgn(h_i)`: `±1` on either side of a
+///   switching surface; while sliding, the multiplier `λ ∈ [−1, 1]` that
+///   keeps the motion on the surface (regularized runs: `tanh(h_i/ε)`; naive
+///   runs: the live `sgn(h_i)`).
+/// - [`Mode::is_sliding`] tells a set-valued law (static friction) that the
+///   surface is "on": a friction law then reads `Fs·sgn` instead of `Fc·sgn`.
+#[derive(Debug, Clone, Default)]
+pub struct Mode {
+    sgn: Vec<f64>,
+    sliding: Vec<bool>,
+    /// How many entries of `sliding` are set (the RHS hot path asks).
+    n_sliding: usize,
+    /// The first index asked for that the model does not have: the engine
+    /// turns it into [`Error::GuardIndexOutOfRange`](crate::Error) instead
+    /// of letting a silent 0 surface later as a wrong answer.
+    misuse: std::cell::Cell<Option<usize>>,
+}
+
+impl PartialEq for Mode {
+    fn eq(&self, other: &Self) -> bool {
+        self.sgn == other.sgn && self.sliding == other.sliding
+    }
+}
+
+impl Mode {
+    /// The mode of a model without guards.
+    pub fn smooth() -> Self {
+        Mode::default()
+    }
+
+    /// A mode with the given value of `sgn` for each guard (`+1.0` or
+    /// `-1.0`), none sliding.
+    pub fn from_signs(sgn: Vec<f64>) -> Self {
+        let sliding = vec![false; sgn.len()];
+        Mode { sgn, sliding, n_sliding: 0, misuse: std::cell::Cell::new(None) }
+    }
+
+    /// Number of guards.
+    pub fn len(&self) -> usize {
+        self.sgn.len()
+    }
+
+    /// True for a model without guards.
+    pub fn is_empty(&self) -> bool {
+        self.sgn.is_empty()
+    }
+
+    /// The value that stands for `sgn(h_i)` in the field (see the type docs).
+    ///
+    /// For an index the model does not have it returns `0.0` and the run
+    /// ends with [`Error::GuardIndexOutOfRange`](crate::Error) at that time
+    /// (no panic inside the solver, no silent wrong answer).
+    #[inline]
+    pub fn sgn(&self, i: usize) -> f64 {
+        match self.sgn.get(i) {
+            Some(&v) => v,
+            None => self.misused(i, 0.0),
+        }
+    }
+
+    #[cold]
+    fn misused<T>(&self, i: usize, v: T) -> T {
+        if self.misuse.get().is_none() {
+            self.misuse.set(Some(i));
+        }
+        v
+    }
+
+    /// The first out-of-range index read since the last call (and reset).
+    pub(crate) fn take_misuse(&self) -> Option<usize> {
+        self.misuse.take()
+    }
+
+    /// The side of guard `i`: `+1.0` or `-1.0` (the sign of `sgn`; `+1.0`
+    /// for a multiplier of exactly zero). For selecting a branch at a kink.
+    #[inline]
+    pub fn side(&self, i: usize) -> f64 {
+        if self.sgn(i) < 0.0 { -1.0 } else { 1.0 }
+    }
+
+    /// Is the motion sliding (sticking) on surface `i`?
+    #[inline]
+    pub fn is_sliding(&self, i: usize) -> bool {
+        match self.sliding.get(i) {
+            Some(&v) => v,
+            None => self.misused(i, false),
+        }
+    }
+
+    /// Is any surface sliding?
+    #[inline]
+    pub fn any_sliding(&self) -> bool {
+        self.n_sliding > 0
+    }
+
+    /// Compact label for logs: one character per guard, `+`, `-`, or `s`
+    /// (sliding).
+    pub fn label(&self) -> String {
+        (0..self.len())
+            .map(|i| {
+                if self.is_sliding(i) {
+                    's'
+                } else if self.sgn(i) < 0.0 {
+                    '-'
+                } else {
+                    '+'
+                }
+            })
+            .collect()
+    }
+
+    pub(crate) fn set_sgn(&mut self, i: usize, v: f64) {
+        self.sgn[i] = v;
+    }
+
+    pub(crate) fn set_sliding(&mut self, i: usize, on: bool) {
+        if self.sliding[i] != on {
+            self.sliding[i] = on;
+            if on {
+                self.n_sliding += 1;
+            } else {
+                self.n_sliding -= 1;
+            }
+        }
+    }
+
+    /// Copy another mode's content without reallocating.
+    pub(crate) fn copy_from(&mut self, other: &Mode) {
+        self.sgn.clone_from(&other.sgn);
+        self.sliding.clone_from(&other.sliding);
+        self.n_sliding = other.n_sliding;
+    }
+
+    /// Side of guard `i` without the misuse check (engine bookkeeping).
+    pub(crate) fn raw_side(&self, i: usize) -> f64 {
+        if self.sgn[i] < 0.0 { -1.0 } else { 1.0 }
+    }
+}
+
+/// A dynamical system `x' = f(t, x)`, written once by the user.
+///
+/// ```
+/// use filippov::{Model, Mode, State};
+/// use nalgebra::{Const, SVector};
+///
+/// /// Undamped oscillator x'' = -w^2 x.
+/// struct Oscillator { w: f64 }
+///
+/// impl Model for Oscillator {
+///     type N = Const<2>;
+///     fn dim(&self) -> Const<2> { Const }
+///     fn state_names(&self) -> Vec<String> { vec!["x".into(), "xdot".into()] }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+///         dx[0] = x[1];
+///         dx[1] = -self.w * self.w * x[0];
+///     }
+/// }
+/// # let _ = Oscillator { w: 1.0 };
+/// ```
+pub trait Model
+where
+    DefaultAllocator: Allocator<Self::N>,
+{
+    /// The dimension type of the state: `Const<K>` or `Dyn`.
+    type N: Dim;
+
+    /// The dimension of the state (for `Const<K>` simply `Const`).
+    fn dim(&self) -> Self::N;
+
+    /// One name per state component, used as CSV column headers.
+    /// Defaults to `x0, x1, ...`.
+    fn state_names(&self) -> Vec<String> {
+        (0..self.dim().value()).map(|i| format!("x{i}")).collect()
+    }
+
+    /// Evaluate the field: write `f(t, x)` into `dx` with the switching
+    /// state `mode` frozen. Must not read `dx` (its content is arbitrary).
+    fn rhs(&self, t: f64, x: &State<Self::N>, mode: &Mode, dx: &mut State<Self::N>);
+
+    /// The model's guards, in the order of their indices (called once per
+    /// run). Default: none, a smooth model.
+    fn guards(&self) -> Vec<Guard> {
+        Vec::new()
+    }
+
+    /// Value of guard `i` at `(t, x)` in the given mode (a moving surface,
+    /// such as a quantizer's next level, may depend on the mode).
+    fn guard(&self, i: usize, t: f64, x: &State<Self::N>, mode: &Mode) -> f64 {
+        let _ = (i, t, x, mode);
+        f64::NAN
+    }
+
+    /// The gradient of guard `i` with respect to the state, written into
+    /// `grad`, and its partial derivative in time, returned. The engine
+    /// uses it for the guard's rate `ḣ = ∂h/∂t + ∇h·f` (which decides
+    /// crossing, sliding and the sliding multiplier). `None` (the default):
+    /// the rate comes from the declared affine gradient, or else from a
+    /// central difference along the flow, scaled to the state and the step
+    /// (never to `t`), accurate to about 1e-10 relative.
+    fn guard_gradient(
+        &self,
+        i: usize,
+        t: f64,
+        x: &State<Self::N>,
+        mode: &Mode,
+        grad: &mut State<Self::N>,
+    ) -> Option<f64> {
+        let _ = (i, t, x, mode, grad);
+        None
+    }
+
+    /// The Jacobian `∂f/∂x` at `(t, x)` in the given (frozen) mode, for the
+    /// stiff method. Return `false` (the default) and the solver uses
+    /// forward differences instead.
+    fn jacobian(&self, t: f64, x: &State<Self::N>, mode: &Mode, jac: &mut OMatrix<f64, Self::N, Self::N>) -> bool
+    where
+        DefaultAllocator: Allocator<Self::N, Self::N>,
+    {
+        let _ = (t, x, mode, jac);
+        false
+    }
+}
+
+/// Every model behind a reference is a model (lets the caller keep ownership).
+impl<M: Model + ?Sized> Model for &M
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    type N = M::N;
+    fn dim(&self) -> M::N {
+        (**self).dim()
+    }
+    fn state_names(&self) -> Vec<String> {
+        (**self).state_names()
+    }
+    fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        (**self).rhs(t, x, mode, dx)
+    }
+    fn guards(&self) -> Vec<Guard> {
+        (**self).guards()
+    }
+    fn guard(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
+        (**self).guard(i, t, x, mode)
+    }
+    fn guard_gradient(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode, grad: &mut State<M::N>) -> Option<f64> {
+        (**self).guard_gradient(i, t, x, mode, grad)
+    }
+    fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
+    where
+        DefaultAllocator: Allocator<M::N, M::N>,
+    {
+        (**self).jacobian(t, x, mode, jac)
+    }
+}

@@ -1,0 +1,423 @@
+//! The result of a run: output points, dense history, counters, the event
+//! log, CSV export.
+
+pub mod log;
+
+use std::io::Write;
+use std::path::Path;
+
+use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
+use serde::Serialize;
+
+use crate::error::Error;
+pub use crate::integration::Stats;
+use crate::integration::dense::{DenseStep, nested_eval_strided};
+use crate::integration::method::Method;
+use crate::model::State;
+use log::{Event, write_events_csv};
+
+/// Largest number of `f64` values a run stores (2^28, 2 GiB): output points
+/// (`1 + n` per point), dense history (`n` per coefficient, 4 to 8
+/// coefficients per step, plus 4 per step) and event states (`n` per event).
+/// A grid whose states would not fit is [`Error::InvalidGrid`] before the
+/// first step; otherwise, once the budget is spent, nothing more is stored
+/// and the run ends with [`Error::OutputTooLarge`] (the solution holds what
+/// fit). A run without a grid stores one state per accepted step: give
+/// large models a grid.
+#[cfg(not(test))]
+pub const MAX_STORED_VALUES: usize = 1 << 28;
+/// Largest number of `f64` values a run stores (small in unit tests).
+#[cfg(test)]
+pub const MAX_STORED_VALUES: usize = 10_000;
+
+/// Result of a run: the solution, or the error with the partial solution.
+pub type SolveResult<N> = Result<Solution<N>, Box<Incomplete<N>>>;
+
+/// The dense output of every accepted step, stored flat (no allocation per
+/// step beyond amortised growth).
+#[derive(Debug, Clone, Default)]
+struct DenseHistory {
+    n: usize,
+    start: Vec<f64>,
+    h: Vec<f64>,
+    offset: Vec<usize>,
+    len: Vec<u8>,
+    data: Vec<f64>,
+}
+
+impl DenseHistory {
+    fn push<N: Dim>(&mut self, d: &DenseStep<N>)
+    where
+        DefaultAllocator: Allocator<N>,
+    {
+        self.start.push(d.t_start());
+        self.h.push(d.t_end() - d.t_start());
+        self.offset.push(self.data.len());
+        self.len.push(d.len() as u8);
+        d.append_to(&mut self.data);
+    }
+
+    fn eval_into(&self, t: f64, out: &mut [f64]) -> bool {
+        if self.start.is_empty() {
+            return false;
+        }
+        let first = self.start[0];
+        let last = self.start.len() - 1;
+        let t_last = self.start[last] + self.h[last];
+        if !(t >= first && t <= t_last) {
+            return false;
+        }
+        let k = self.start.partition_point(|&s| s <= t).saturating_sub(1);
+        let theta = (t - self.start[k]) / self.h[k];
+        let data = &self.data[self.offset[k]..];
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = nested_eval_strided(theta, data, self.len[k] as usize, self.n, i);
+        }
+        true
+    }
+}
+
+/// A trajectory: the output points, the state names, the counters and,
+/// when asked for, the dense output of every step.
+#[derive(Debug, Clone)]
+pub struct Solution<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Output times (the grid, or every accepted step).
+    pub t: Vec<f64>,
+    /// States at the output times.
+    pub x: Vec<State<N>>,
+    /// One name per state component (CSV header after `t`).
+    pub names: Vec<String>,
+    /// Work counters.
+    pub stats: Stats,
+    /// The method that produced it.
+    pub method: Method,
+    /// The event log (empty for a model without guards).
+    pub events: Vec<Event>,
+    /// One name per guard (for the event log).
+    pub guard_names: Vec<String>,
+    /// The terminal event that stopped the run, if one did: `(t, guard)`.
+    pub terminated: Option<(f64, usize)>,
+    dense: Option<DenseHistory>,
+    /// Values stored so far (against [`MAX_STORED_VALUES`]).
+    stored: usize,
+    /// What overflowed the storage budget first, and when.
+    overflow: Option<(f64, &'static str)>,
+}
+
+/// One CSV record: `t` then the state, serialized as a flat sequence.
+#[derive(Serialize)]
+struct Row<'a>(f64, &'a [f64]);
+
+/// A trace `t,<names>` as CSV to any writer.
+fn write_trace<'a, W: Write>(
+    w: W,
+    names: &[String],
+    rows: impl Iterator<Item = (f64, &'a [f64])>,
+) -> std::io::Result<()> {
+    let mut wtr = csv::WriterBuilder::new().has_headers(false).from_writer(w);
+    let header: Vec<&str> = std::iter::once("t").chain(names.iter().map(String::as_str)).collect();
+    wtr.write_record(&header)?;
+    for (t, x) in rows {
+        wtr.serialize(Row(t, x))?;
+    }
+    wtr.flush()?;
+    Ok(())
+}
+
+/// Write a file all or nothing: `write` fills a temporary file beside
+/// `path` (same directory, so the rename cannot cross file systems), which
+/// is renamed onto `path` only when everything was written and flushed. On
+/// any failure the temporary file is removed and `path` is untouched; the
+/// error names `path` and keeps the I/O error as its source.
+pub fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), Error> {
+    let fail = |e| Error::output(path, e);
+    let name = path.file_name().ok_or_else(|| {
+        fail(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name (ends in '..' or '/')"))
+    })?;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    // a name no other writer uses: process id and a per-process counter
+    static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let k = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".{}.{k}.tmp", std::process::id()));
+    let tmp = dir.join(tmp_name);
+    let file = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp).map_err(fail)?;
+    let result = (|| {
+        let mut w = std::io::BufWriter::new(&file);
+        write(&mut w)?;
+        w.flush()?;
+        drop(w);
+        file.sync_data()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        drop(file);
+        let _ = std::fs::remove_file(&tmp);
+        return Err(fail(e));
+    }
+    Ok(())
+}
+
+impl<N: Dim> Solution<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    pub(crate) fn new(names: Vec<String>, method: Method, dense: bool) -> Self {
+        let n = names.len();
+        Solution {
+            t: Vec::new(),
+            x: Vec::new(),
+            names,
+            stats: Stats::default(),
+            method,
+            events: Vec::new(),
+            guard_names: Vec::new(),
+            terminated: None,
+            dense: dense.then(|| DenseHistory { n, ..Default::default() }),
+            stored: 0,
+            overflow: None,
+        }
+    }
+
+    /// Count `values` against the storage budget; false (and the overflow
+    /// noted) when they do not fit.
+    fn budget(&mut self, values: usize, t: f64, what: &'static str) -> bool {
+        if self.overflow.is_some() {
+            return false;
+        }
+        match self.stored.checked_add(values) {
+            Some(total) if total <= MAX_STORED_VALUES => {
+                self.stored = total;
+                true
+            }
+            _ => {
+                self.overflow = Some((t, what));
+                false
+            }
+        }
+    }
+
+    pub(crate) fn push(&mut self, t: f64, x: State<N>) {
+        if self.budget(1 + x.len(), t, "trajectory") {
+            self.t.push(t);
+            self.x.push(x);
+        }
+    }
+
+    pub(crate) fn push_dense(&mut self, d: &DenseStep<N>) {
+        let values = 4 + d.len() * self.names.len();
+        if self.dense.is_some() && self.budget(values, d.t_start(), "dense history") {
+            if let Some(h) = self.dense.as_mut() {
+                h.push(d);
+            }
+        }
+    }
+
+    /// Log an event (see [`Event::record`]); its state counts against the
+    /// storage budget.
+    pub(crate) fn log_event(
+        &mut self,
+        t: f64,
+        guard: usize,
+        kind: crate::EventKind,
+        modes: (&crate::Mode, &crate::Mode),
+        x: &[f64],
+        opts: &crate::Options,
+    ) {
+        let mut e = Event::record(t, guard, kind, modes, x, opts);
+        if !e.x.is_empty() && !self.budget(e.x.len(), t, "event states") {
+            e.x = Vec::new();
+        }
+        self.events.push(e);
+    }
+
+    /// The storage overflow as an error, if one happened.
+    pub(crate) fn overflow_error(&self) -> Option<Error> {
+        self.overflow.map(|(t, what)| Error::OutputTooLarge {
+            t,
+            what,
+            limit: MAX_STORED_VALUES,
+            hint: "give an output grid, lower max_steps, or turn dense output or event states off",
+        })
+    }
+
+    pub(crate) fn wants_dense(&self) -> bool {
+        self.dense.is_some()
+    }
+
+    /// The same solution with the state dimension erased (`Dyn`): for
+    /// collections of runs of models of different sizes.
+    #[must_use]
+    pub fn into_dyn(self) -> Solution<nalgebra::Dyn> {
+        Solution::<nalgebra::Dyn> {
+            t: self.t,
+            x: self.x.iter().map(|v| nalgebra::DVector::from_column_slice(v.as_slice())).collect(),
+            names: self.names,
+            stats: self.stats,
+            method: self.method,
+            events: self.events,
+            guard_names: self.guard_names,
+            terminated: self.terminated,
+            dense: self.dense,
+            stored: self.stored,
+            overflow: self.overflow,
+        }
+    }
+
+    /// Number of output points.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    /// True when nothing was recorded.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+
+    /// The last output point.
+    pub fn last(&self) -> Option<(f64, &State<N>)> {
+        self.t.last().copied().zip(self.x.last())
+    }
+
+    /// Time series of component `i` (empty if `i` is out of range).
+    pub fn component(&self, i: usize) -> Vec<f64> {
+        self.x.iter().filter_map(|x| x.get(i).copied()).collect()
+    }
+
+    /// Evaluate the dense output at any `t` from the start to the last time
+    /// the run reached (the terminal event's time if one stopped it; the
+    /// failure time of an incomplete run). `None` if the run kept no dense
+    /// output ([`Options::dense_output`](crate::Options::dense_output)) or
+    /// `t` is outside. Works with any grid, an empty one included.
+    pub fn eval(&self, t: f64) -> Option<State<N>> {
+        let hist = self.dense.as_ref()?;
+        if let Some((t_term, _)) = self.terminated {
+            if t > t_term {
+                return None;
+            }
+        }
+        let n = hist.n;
+        let mut out = State::<N>::zeros_generic(N::from_usize(n), nalgebra::U1);
+        hist.eval_into(t, out.as_mut_slice()).then_some(out)
+    }
+
+    /// Write the trajectory as CSV (`t,<names>`) to any writer.
+    pub fn write_csv_to<W: Write>(&self, w: W) -> std::io::Result<()> {
+        write_trace(w, &self.names, self.t.iter().copied().zip(self.x.iter().map(|x| x.as_slice())))
+    }
+
+    /// Write the event log as CSV (`t,guard,kind,name,side_before,side_after`,
+    /// then the state names when the events hold states).
+    pub fn write_events_csv_to<W: Write>(&self, w: W) -> std::io::Result<()> {
+        write_events_csv(w, &self.events, &self.guard_names, &self.names)
+    }
+
+    /// Write the event log as CSV to a file, all or nothing (see
+    /// [`write_atomic`]).
+    pub fn write_events_csv(&self, path: impl AsRef<Path>) -> Result<(), Error> {
+        write_atomic(path.as_ref(), |w| self.write_events_csv_to(w))
+    }
+
+    /// Write the trajectory as CSV (`t,<names>`) to a file (the lesson's
+    /// trace format `t,x,xdot` for a model with states `x`, `xdot`), all or
+    /// nothing (see [`write_atomic`]).
+    pub fn write_csv(&self, path: impl AsRef<Path>) -> Result<(), Error> {
+        write_atomic(path.as_ref(), |w| self.write_csv_to(w))
+    }
+}
+
+/// A run that stopped early: the error and everything computed before it.
+#[derive(Debug, Clone)]
+pub struct Incomplete<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Why it stopped.
+    pub error: Error,
+    /// The trajectory up to the failure (output points, dense history, counters).
+    pub solution: Solution<N>,
+}
+
+impl<N: Dim> std::fmt::Display for Incomplete<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.solution.last() {
+            Some((t, _)) => write!(f, "{} (trajectory kept up to t = {t})", self.error),
+            None => write!(f, "{}", self.error),
+        }
+    }
+}
+
+impl<N: Dim> std::error::Error for Incomplete<N>
+where
+    DefaultAllocator: Allocator<N>,
+    State<N>: std::fmt::Debug,
+{
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.error)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    // Unit tests see MAX_STORED_VALUES = 10,000, so that the budget is
+    // reached without gigabytes.
+    use super::MAX_STORED_VALUES;
+    use crate::{Mode, Model};
+    use nalgebra::Const;
+
+    /// x'' = -x (the test problems live in their own crate).
+    struct Oscillator {
+        omega: f64,
+    }
+    impl Model for Oscillator {
+        type N = Const<2>;
+        fn dim(&self) -> Const<2> {
+            Const
+        }
+        fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+            dx[0] = x[1];
+            dx[1] = -self.omega * self.omega * x[0];
+        }
+    }
+    use crate::{Error, Method, Options, solve};
+    use nalgebra::SVector;
+
+    #[test]
+    fn storage_beyond_the_budget_stops_and_is_output_too_large() {
+        assert_eq!(MAX_STORED_VALUES, 10_000);
+        let x0 = SVector::from([1.0, 0.0]);
+        // every accepted step: 3 values each, 10,000 steps
+        let opts = Options::default().max_step(1e-3);
+        let inc = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), x0, &opts).unwrap_err();
+        assert!(
+            matches!(inc.error, Error::OutputTooLarge { what: "trajectory", limit: 10_000, .. }),
+            "{:?}",
+            inc.error
+        );
+        assert_eq!(inc.solution.len(), 10_000 / 3);
+        assert!(inc.solution.t.last().unwrap() < &10.0);
+        // the dense history (DP5: 5 coefficients × 2 + 4 per step)
+        let opts = Options::default().max_step(1e-2).dense_output(true).grid(vec![0.0, 10.0]);
+        let inc = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), x0, &opts).unwrap_err();
+        let Error::OutputTooLarge { t, what, .. } = inc.error else { panic!("{:?}", inc.error) };
+        assert_eq!(what, "dense history");
+        assert!(t > 0.0 && t < 10.0);
+        assert!(inc.solution.eval(0.5 * t).is_some() && inc.solution.eval(t + 0.1).is_none());
+        // within the budget nothing changes
+        let opts = Options::default().max_step(1e-2).grid(vec![0.0, 10.0]);
+        assert!(solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), x0, &opts).is_ok());
+    }
+}
