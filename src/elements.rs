@@ -3,22 +3,28 @@
 //! as a building block that brings its own guards, so that a model composed
 //! from blocks is simulated exactly by the event engine.
 //!
-//! A block's guards are numbered from a base index the model chooses; the
-//! block evaluates from the mode's frozen sides, never from the live sign.
+//! A block declares its guards in the model's [`Guards`] when it is built
+//! and keeps their handles: its `eval` reads the mode's frozen sides through
+//! them (never the live sign), and its `guard_value(id, ..)` answers for its
+//! own guards only, so that a model's [`Model::guard`](crate::Model::guard)
+//! dispatches without index arithmetic.
 //!
 //! ```
 //! use filippov::elements::{sat, Saturation};
-//! use filippov::Mode;
+//! use filippov::{Guard, Guards, Mode};
 //! assert_eq!(sat(2.0, 1.5), 1.5);
-//! let s = Saturation { limit: 1.5 };
-//! // guards at base 3: `u − U` (index 3) and `u + U` (index 4)
-//! assert_eq!(s.guard_values(2.0), [0.5, 3.5]);
-//! let mode = Mode::from_signs(vec![1.0, 1.0, 1.0, 1.0, 1.0]); // above the upper limit
-//! assert_eq!(s.eval(2.0, &mode, 3), 1.5);
+//! let mut guards = Guards::new();
+//! let slip = guards.add(Guard::switching("slip"));
+//! let s = Saturation::new(1.5, &mut guards, "sat"); // `sat_hi = u − U`, `sat_lo = u + U`
+//! assert_eq!(guards.name(s.hi()), Some("sat_hi"));
+//! assert_eq!(s.guard_value(s.hi(), 2.0), Some(0.5));
+//! assert_eq!(s.guard_value(slip, 2.0), None); // not the block's guard
+//! let mode = Mode::for_guards(&guards, vec![1.0, 1.0, 1.0]); // above the upper limit
+//! assert_eq!(s.eval(2.0, &mode), 1.5);
 //! ```
 
-use crate::model::Guard;
 use crate::model::Mode;
+use crate::model::{Guard, GuardId, Guards};
 
 // ---- plain functions (memoryless) ----
 
@@ -123,26 +129,55 @@ impl Backlash {
 
 // ---- building blocks with guards ----
 
-/// Saturation as a block: two kinks, `u − U` (upper) and `u + U` (lower).
+/// Saturation as a block: two kinks, `{name}_hi = u − U` and
+/// `{name}_lo = u + U`.
+///
+/// The limit is read at every call: changing it after construction changes
+/// the block (its guards are kinks either way).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Saturation {
+    /// The limit `U`.
     pub limit: f64,
+    hi: GuardId,
+    lo: GuardId,
 }
 
 impl Saturation {
-    /// The block's guards (`{name}_hi`, `{name}_lo`).
-    pub fn guards(&self, name: &str) -> Vec<Guard> {
-        vec![Guard::kink(format!("{name}_hi")), Guard::kink(format!("{name}_lo"))]
+    /// A saturation at `±limit` whose two guards are declared in `guards`.
+    pub fn new(limit: f64, guards: &mut Guards, name: &str) -> Self {
+        let hi = guards.add(Guard::kink(format!("{name}_hi")));
+        let lo = guards.add(Guard::kink(format!("{name}_lo")));
+        Saturation { limit, hi, lo }
     }
-    /// Values of the two guards for input `u`.
+    /// The upper limit's guard `u − U`.
+    pub fn hi(&self) -> GuardId {
+        self.hi
+    }
+    /// The lower limit's guard `u + U`.
+    pub fn lo(&self) -> GuardId {
+        self.lo
+    }
+    /// Values of the two guards (upper, lower) for input `u`.
     pub fn guard_values(&self, u: f64) -> [f64; 2] {
         [u - self.limit, u + self.limit]
     }
-    /// Output from the frozen sides of guards `base`, `base + 1`.
-    pub fn eval(&self, u: f64, mode: &Mode, base: usize) -> f64 {
-        if mode.side(base) > 0.0 {
+    /// The value of guard `id` for input `u` if `id` is one of this block's
+    /// guards, `None` otherwise (so that a model's `guard()` can dispatch).
+    pub fn guard_value(&self, id: GuardId, u: f64) -> Option<f64> {
+        if id == self.hi {
+            Some(u - self.limit)
+        } else if id == self.lo {
+            Some(u + self.limit)
+        } else {
+            None
+        }
+    }
+    /// Output from the frozen sides of the block's guards.
+    #[inline]
+    pub fn eval(&self, u: f64, mode: &Mode) -> f64 {
+        if mode.side(self.hi) > 0.0 {
             self.limit
-        } else if mode.side(base + 1) < 0.0 {
+        } else if mode.side(self.lo) < 0.0 {
             -self.limit
         } else {
             u
@@ -150,23 +185,51 @@ impl Saturation {
     }
 }
 
-/// Dead-zone as a block: two kinks, `x − d` and `x + d`.
+/// Dead-zone as a block: two kinks, `{name}_hi = x − d` and
+/// `{name}_lo = x + d`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DeadZone {
+    /// The half-width `d`.
     pub d: f64,
+    hi: GuardId,
+    lo: GuardId,
 }
 
 impl DeadZone {
-    pub fn guards(&self, name: &str) -> Vec<Guard> {
-        vec![Guard::kink(format!("{name}_hi")), Guard::kink(format!("{name}_lo"))]
+    /// A dead-zone of half-width `d` whose two guards are declared in `guards`.
+    pub fn new(d: f64, guards: &mut Guards, name: &str) -> Self {
+        let hi = guards.add(Guard::kink(format!("{name}_hi")));
+        let lo = guards.add(Guard::kink(format!("{name}_lo")));
+        DeadZone { d, hi, lo }
     }
+    /// The upper edge's guard `x − d`.
+    pub fn hi(&self) -> GuardId {
+        self.hi
+    }
+    /// The lower edge's guard `x + d`.
+    pub fn lo(&self) -> GuardId {
+        self.lo
+    }
+    /// Values of the two guards (upper, lower) for input `x`.
     pub fn guard_values(&self, x: f64) -> [f64; 2] {
         [x - self.d, x + self.d]
     }
-    pub fn eval(&self, x: f64, mode: &Mode, base: usize) -> f64 {
-        if mode.side(base) > 0.0 {
+    /// The value of guard `id` for input `x` if it is one of this block's.
+    pub fn guard_value(&self, id: GuardId, x: f64) -> Option<f64> {
+        if id == self.hi {
+            Some(x - self.d)
+        } else if id == self.lo {
+            Some(x + self.d)
+        } else {
+            None
+        }
+    }
+    /// Output from the frozen sides of the block's guards.
+    #[inline]
+    pub fn eval(&self, x: f64, mode: &Mode) -> f64 {
+        if mode.side(self.hi) > 0.0 {
             x - self.d
-        } else if mode.side(base + 1) < 0.0 {
+        } else if mode.side(self.lo) < 0.0 {
             x + self.d
         } else {
             0.0
@@ -178,15 +241,29 @@ impl DeadZone {
 /// a relay in a feedback loop can slide).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Relay {
+    /// The output amplitude `M`.
     pub m: f64,
+    id: GuardId,
 }
 
 impl Relay {
-    pub fn guards(&self, name: &str) -> Vec<Guard> {
-        vec![Guard::switching(name.to_string())]
+    /// A relay of amplitude `m` whose guard `name` is declared in `guards`.
+    pub fn new(m: f64, guards: &mut Guards, name: &str) -> Self {
+        let id = guards.add(Guard::switching(name));
+        Relay { m, id }
     }
-    pub fn eval(&self, mode: &Mode, base: usize) -> f64 {
-        self.m * mode.sgn(base)
+    /// The relay's switching surface.
+    pub fn id(&self) -> GuardId {
+        self.id
+    }
+    /// The guard's value (the input `u`) if `id` is the relay's guard.
+    pub fn guard_value(&self, id: GuardId, u: f64) -> Option<f64> {
+        (id == self.id).then_some(u)
+    }
+    /// Output `M·sgn` from the mode (the sliding multiplier on the surface).
+    #[inline]
+    pub fn eval(&self, mode: &Mode) -> f64 {
+        self.m * mode.sgn(self.id)
     }
 }
 
@@ -198,79 +275,157 @@ impl Relay {
 /// `u > off`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HysteresisRelayBlock {
+    /// Switch-on threshold.
     pub on: f64,
+    /// Switch-off threshold (`off < on`).
     pub off: f64,
+    /// Output amplitude.
     pub m: f64,
+    id: GuardId,
 }
 
 impl HysteresisRelayBlock {
-    pub fn guards(&self, name: &str) -> Vec<Guard> {
-        vec![Guard::kink(name.to_string())]
+    /// A hysteresis relay whose guard `name` is declared in `guards`.
+    pub fn new(on: f64, off: f64, m: f64, guards: &mut Guards, name: &str) -> Self {
+        let id = guards.add(Guard::kink(name));
+        HysteresisRelayBlock { on, off, m, id }
     }
-    /// Guard value for input `u` in the current state.
-    pub fn guard_value(&self, u: f64, mode: &Mode, base: usize) -> f64 {
-        if mode.side(base) > 0.0 { u - self.off } else { u - self.on }
+    /// The relay's guard.
+    pub fn id(&self) -> GuardId {
+        self.id
     }
-    pub fn eval(&self, mode: &Mode, base: usize) -> f64 {
-        self.m * mode.side(base)
+    /// Guard value for input `u` in the current state, if `id` is the
+    /// relay's guard.
+    pub fn guard_value(&self, id: GuardId, u: f64, mode: &Mode) -> Option<f64> {
+        (id == self.id).then(|| if mode.side(self.id) > 0.0 { u - self.off } else { u - self.on })
+    }
+    /// Output `±M` from the relay's state.
+    #[inline]
+    pub fn eval(&self, mode: &Mode) -> f64 {
+        self.m * mode.side(self.id)
     }
 }
 
-/// Coulomb friction with stiction as a block: one set-valued switching
-/// surface on the relative velocity; `Fc·sgn` while slipping, `Fs·λ` while
-/// stuck.
+/// Coulomb friction with stiction as a block: one switching surface on the
+/// relative velocity, affine in the velocity's state component,
+/// set-valued when `Fs > Fc`; `Fc·sgn` while slipping, `Fs·λ` while stuck.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Friction {
+    /// Kinetic friction force.
     pub fc: f64,
+    /// Static friction force (`≥ Fc`).
     pub fs: f64,
+    id: GuardId,
+    velocity_index: usize,
 }
 
 impl Friction {
-    /// The guard; `velocity_index` is the state component of the velocity
-    /// (the guard is then affine: `x[velocity_index] − v_ref`).
-    pub fn guards(&self, name: &str, velocity_index: usize) -> Vec<Guard> {
-        let g = Guard::switching(name.to_string()).affine(vec![(velocity_index, 1.0)]);
-        vec![if self.fs > self.fc { g.set_valued() } else { g }]
+    /// Friction on the velocity `x[velocity_index]`: the guard `name`,
+    /// `x[velocity_index] − v_ref`, is declared affine in `guards` (and
+    /// set-valued if `fs > fc`).
+    pub fn new(fc: f64, fs: f64, guards: &mut Guards, name: &str, velocity_index: usize) -> Self {
+        let id = guards.add(Guard::switching(name).affine(vec![(velocity_index, 1.0)]));
+        let f = Friction { fc, fs, id, velocity_index };
+        f.refresh(guards);
+        f
     }
-    pub fn eval(&self, mode: &Mode, base: usize) -> f64 {
-        coulomb_force(mode, base, self.fc, self.fs)
+    /// The friction's switching surface.
+    pub fn id(&self) -> GuardId {
+        self.id
+    }
+    /// The state component of the velocity.
+    pub fn velocity_index(&self) -> usize {
+        self.velocity_index
+    }
+    /// Bring the guard's declaration in `guards` up to date with `fc`, `fs`
+    /// (set-valued exactly when `Fs > Fc`): for a model that changes them
+    /// after construction, on the declaration it returns from
+    /// [`Model::guards`](crate::Model::guards). Does nothing for a `guards`
+    /// that is not the block's.
+    pub fn refresh(&self, guards: &mut Guards) {
+        if let Some(g) = guards.get_mut(self.id) {
+            g.set_valued = self.fs > self.fc;
+        }
+    }
+    /// The guard's value, the relative velocity `v − v_ref`, if `id` is the
+    /// friction's guard.
+    pub fn guard_value(&self, id: GuardId, relative_velocity: f64) -> Option<f64> {
+        (id == self.id).then_some(relative_velocity)
+    }
+    /// The friction force (opposing the relative velocity).
+    #[inline]
+    pub fn eval(&self, mode: &Mode) -> f64 {
+        coulomb_force(mode, self.id, self.fc, self.fs)
     }
 }
 
 /// A quantizer `Δ·round(u/Δ)` over `levels` levels either side of zero,
 /// as a block: one switching guard per level edge `u − (j + ½)Δ`,
-/// `j = −levels … levels − 1`. (Edges beyond the range are not watched: the
-/// output saturates at `±levels·Δ`.)
+/// `j = −levels … levels − 1`, named `{name}_edge{e}`. (Edges beyond the
+/// range are not watched: the output saturates at `±levels·Δ`.)
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Quantizer {
+    /// The quantum `Δ`.
     pub delta: f64,
-    pub levels: usize,
+    levels: usize,
+    first: GuardId,
 }
 
 impl Quantizer {
+    /// A quantizer whose `2·levels` edge guards are declared in `guards`.
+    pub fn new(delta: f64, levels: usize, guards: &mut Guards, name: &str) -> Self {
+        let mut first = None;
+        for e in 0..2 * levels {
+            let id = guards.add(Guard::switching(format!("{name}_edge{e}")));
+            first.get_or_insert(id);
+        }
+        // an empty quantizer: a handle no mode has (never read)
+        let first = first.unwrap_or_else(|| GuardId::new(guards.len(), guards.set()));
+        Quantizer { delta, levels, first }
+    }
+    /// Levels either side of zero.
+    pub fn levels(&self) -> usize {
+        self.levels
+    }
+    /// Number of guards (`2·levels`).
     pub fn n_guards(&self) -> usize {
         2 * self.levels
     }
-    pub fn guards(&self, name: &str) -> Vec<Guard> {
-        (0..self.n_guards()).map(|e| Guard::switching(format!("{name}_edge{e}"))).collect()
+    /// The handle of edge `e` (`0 … 2·levels − 1`).
+    ///
+    /// # Panics
+    ///
+    /// If `e` is out of range.
+    pub fn edge(&self, e: usize) -> GuardId {
+        assert!(e < self.n_guards(), "Quantizer::edge: edge {e} of {}", self.n_guards());
+        GuardId::new(self.first.index() + e, self.first.set())
     }
-    /// Value of edge guard `e` for input `u`.
-    pub fn guard_value(&self, e: usize, u: f64) -> f64 {
+    /// The edge number of `id` if it is one of this block's guards.
+    pub fn edge_of(&self, id: GuardId) -> Option<usize> {
+        let e = id.index().wrapping_sub(self.first.index());
+        (id.set() == self.first.set() && e < self.n_guards()).then_some(e)
+    }
+    /// Value of edge `e` for input `u`.
+    pub fn edge_value(&self, e: usize, u: f64) -> f64 {
         u - (e as f64 - self.levels as f64 + 0.5) * self.delta
     }
+    /// The value of guard `id` for input `u` if it is one of this block's.
+    pub fn guard_value(&self, id: GuardId, u: f64) -> Option<f64> {
+        self.edge_of(id).map(|e| self.edge_value(e, u))
+    }
     /// Output: the number of edges the input is above, from the frozen sides.
-    pub fn eval(&self, mode: &Mode, base: usize) -> f64 {
-        let above = (0..self.n_guards()).filter(|&e| mode.side(base + e) > 0.0).count();
+    pub fn eval(&self, mode: &Mode) -> f64 {
+        let above = (0..self.n_guards()).filter(|&e| mode.side(self.edge(e)) > 0.0).count();
         (above as f64 - self.levels as f64) * self.delta
     }
 }
 
 /// Coulomb friction law seen from a model: kinetic `Fc` while slipping
-/// (`mode.sgn(i) = ±1`), static `Fs·λ`, `λ ∈ [−1, 1]` while stuck. The force
-/// opposes the relative velocity.
+/// (`mode.sgn(id) = ±1`), static `Fs·λ`, `λ ∈ [−1, 1]` while stuck. The
+/// force opposes the relative velocity.
 #[inline]
-pub fn coulomb_force(mode: &Mode, i: usize, fc: f64, fs: f64) -> f64 {
-    if mode.is_sliding(i) { fs * mode.sgn(i) } else { fc * mode.sgn(i) }
+pub fn coulomb_force(mode: &Mode, id: GuardId, fc: f64, fs: f64) -> f64 {
+    if mode.is_sliding(id) { fs * mode.sgn(id) } else { fc * mode.sgn(id) }
 }
 
 #[cfg(test)]
@@ -305,12 +460,40 @@ mod tests {
 
     #[test]
     fn quantizer_block_counts_edges() {
-        let q = Quantizer { delta: 0.1, levels: 3 };
+        let mut guards = Guards::new();
+        let _other = guards.add(Guard::kink("before"));
+        let q = Quantizer::new(0.1, 3, &mut guards, "q");
+        assert_eq!(guards.len(), 7);
+        assert_eq!(guards.name(q.edge(5)), Some("q_edge5"));
+        assert_eq!(q.edge_of(q.edge(2)), Some(2));
+        assert_eq!(q.edge_of(_other), None);
         for &u in &[-0.27, -0.04, 0.0, 0.06, 0.16, 0.24] {
-            let signs: Vec<f64> =
-                (0..q.n_guards()).map(|e| if q.guard_value(e, u) > 0.0 { 1.0 } else { -1.0 }).collect();
-            let mode = Mode::from_signs(signs);
-            assert!((q.eval(&mode, 0) - quantize(u, 0.1)).abs() < 1e-12, "u = {u}");
+            let signs: Vec<f64> = guards
+                .ids()
+                .map(|id| match q.guard_value(id, u) {
+                    Some(h) if h > 0.0 => 1.0,
+                    Some(_) => -1.0,
+                    None => 1.0,
+                })
+                .collect();
+            let mode = Mode::for_guards(&guards, signs);
+            assert!((q.eval(&mode) - quantize(u, 0.1)).abs() < 1e-12, "u = {u}");
         }
+    }
+
+    #[test]
+    fn blocks_dispatch_their_own_guards() {
+        let mut guards = Guards::new();
+        let s = Saturation::new(1.5, &mut guards, "sat");
+        let d = DeadZone::new(0.1, &mut guards, "dz");
+        let r = Relay::new(2.0, &mut guards, "relay");
+        assert_eq!(s.guard_value(s.lo(), 2.0), Some(3.5));
+        assert_eq!(s.guard_value(d.hi(), 2.0), None);
+        assert_eq!(d.guard_value(d.hi(), 0.3), Some(0.3 - 0.1));
+        assert_eq!(r.guard_value(r.id(), -0.5), Some(-0.5));
+        let mode = Mode::for_guards(&guards, vec![-1.0, 1.0, 1.0, 1.0, -1.0]);
+        assert_eq!(s.eval(0.7, &mode), 0.7);
+        assert!((d.eval(0.3, &mode) - 0.2).abs() < 1e-15);
+        assert_eq!(r.eval(&mode), -2.0);
     }
 }

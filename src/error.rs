@@ -125,6 +125,17 @@ pub enum Error {
     /// A catalogue run was asked for a model the catalogue does not have.
     #[error("unknown model '{name}'")]
     UnknownModel { name: String },
+
+    /// The model read the mode (`mode.sgn(id)`, `is_sliding`, `side`) with
+    /// a [`GuardId`](crate::GuardId) of another [`Guards`](crate::Guards)
+    /// declaration than the one [`Model::guards`](crate::Model::guards)
+    /// returned (an element block built against another `Guards`, a handle
+    /// kept from another model).
+    #[error(
+        "the model read the mode of a guard handle from another Guards declaration (index {index}) at t = {t}; \
+         build every handle from the Guards that Model::guards returns"
+    )]
+    ForeignGuardHandle { t: f64, index: usize },
 }
 
 fn grid_message(index: usize, t: f64, reason: &str, points: Option<f64>) -> String {

@@ -36,7 +36,7 @@ pub use integration::Stats;
 pub use integration::dense::DenseStep;
 pub use integration::integrator::Integrator;
 pub use integration::method::{Dop853, Dopri5, Rk4, Scheme};
-pub use model::{Direction, Guard, GuardKind, Mode, Model, State};
+pub use model::{Direction, Guard, GuardId, GuardKind, Guards, Mode, Model, State};
 pub use options::{EventStates, Options, Repelling, Switching, Tolerance};
 pub use solution::log::{Event, EventKind, Side};
 pub use solution::{Incomplete, Solution, SolveResult};

@@ -4,7 +4,7 @@
 use nalgebra::{Const, DVector, Dyn, SVector};
 
 use filippov::elements::coulomb_force;
-use filippov::{Guard, Mode, Model};
+use filippov::{Guard, GuardId, Guards, Mode, Model};
 
 /// Undamped oscillator `x'' = −ω² x`; states `x`, `xdot`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -191,7 +191,10 @@ pub fn lesson_acceleration(m: f64, c: f64, k: f64, k3: f64, force: f64, x: f64, 
 /// `Fc`, static `Fs ≥ Fc`. States `x`, `xdot`; one switching guard
 /// `slip = x' − vb` (set-valued). With `vb = 0`, `c = 0` the free Coulomb
 /// oscillator; with `vb > 0` the stick–slip oscillator.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// The parameters are read at every call: changing them after
+/// construction changes the model (the guard's `set_valued` included).
+#[derive(Debug, Clone, PartialEq)]
 pub struct CoulombOscillator {
     pub m: f64,
     pub k: f64,
@@ -199,6 +202,23 @@ pub struct CoulombOscillator {
     pub fc: f64,
     pub fs: f64,
     pub vb: f64,
+    guards: Guards,
+    slip: GuardId,
+}
+
+impl CoulombOscillator {
+    /// Mass `m`, spring `k`, viscous damping `c`, kinetic and static
+    /// friction `fc ≤ fs`, belt speed `vb`.
+    pub fn new(m: f64, k: f64, c: f64, fc: f64, fs: f64, vb: f64) -> Self {
+        let mut guards = Guards::new();
+        let slip = guards.add(Guard::switching("slip").affine(vec![(1, 1.0)]));
+        CoulombOscillator { m, k, c, fc, fs, vb, guards, slip }
+    }
+
+    /// The friction's switching surface `slip = x' − vb`.
+    pub fn slip(&self) -> GuardId {
+        self.slip
+    }
 }
 
 impl Model for CoulombOscillator {
@@ -211,31 +231,46 @@ impl Model for CoulombOscillator {
     }
     #[inline]
     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
-        let friction = coulomb_force(mode, 0, self.fc, self.fs);
+        let friction = coulomb_force(mode, self.slip, self.fc, self.fs);
         dx[0] = x[1];
         dx[1] = (-self.k * x[0] - self.c * x[1] - friction) / self.m;
     }
-    fn guards(&self) -> Vec<Guard> {
-        let g = Guard::switching("slip").affine(vec![(1, 1.0)]);
+    fn guards(&self) -> Guards {
+        let mut g = self.guards.clone();
         // the sticking law differs from the Filippov hull only if Fs > Fc
-        vec![if self.fs > self.fc { g.set_valued() } else { g }]
+        g[self.slip].set_valued = self.fs > self.fc;
+        g
     }
     #[inline]
-    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
-        x[1] - self.vb
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        if id == self.slip { x[1] - self.vb } else { f64::NAN }
     }
 }
 
 /// The classical sliding-mode controller `x1' = x2`, `x2' = −k·sgn(x2 + c·x1)`:
 /// reaches the surface `s = x2 + c x1 = 0` in finite time, then slides on it
 /// with `x1' = −c x1`. States `x1`, `x2`; one switching guard `s`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SlidingModeController {
     pub k: f64,
     pub c: f64,
+    guards: Guards,
+    s: GuardId,
 }
 
 impl SlidingModeController {
+    /// Gain `k`, surface slope `c`.
+    pub fn new(k: f64, c: f64) -> Self {
+        let mut guards = Guards::new();
+        let s = guards.add(Guard::switching("s"));
+        SlidingModeController { k, c, guards, s }
+    }
+
+    /// The sliding surface `s = x2 + c x1`.
+    pub fn surface(&self) -> GuardId {
+        self.s
+    }
+
     /// Reaching time from `(x1, x2) = (x10, 0)` with `x10 > 0` (first phase
     /// `x2' = −k`): the positive root of `(c k / 2) t² + k t − c x10 = 0`.
     pub fn reaching_time(&self, x10: f64) -> f64 {
@@ -255,14 +290,16 @@ impl Model for SlidingModeController {
     #[inline]
     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
         dx[0] = x[1];
-        dx[1] = -self.k * mode.sgn(0);
+        dx[1] = -self.k * mode.sgn(self.s);
     }
-    fn guards(&self) -> Vec<Guard> {
-        vec![Guard::switching("s").affine(vec![(0, self.c), (1, 1.0)])]
+    fn guards(&self) -> Guards {
+        let mut g = self.guards.clone();
+        g[self.s].gradient = Some(vec![(0, self.c), (1, 1.0)]);
+        g
     }
     #[inline]
-    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
-        x[1] + self.c * x[0]
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        if id == self.s { x[1] + self.c * x[0] } else { f64::NAN }
     }
 }
 
@@ -270,16 +307,47 @@ impl Model for SlidingModeController {
 /// each block `m x_i'' = −k x_i + kc (x_{i−1} − 2 x_i + x_{i+1}) − F_i`,
 /// free ends (missing neighbours dropped), Coulomb friction on
 /// `x_i' − vb` with kinetic `Fc`, static `Fs`. State `[x_0, v_0, x_1, v_1, ...]`
-/// (`Dyn`); guard `i` is `slip{i} = v_i − vb`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// (`Dyn`); guard `i` ([`FrictionChain::slip`]) is `slip{i} = v_i − vb`.
+#[derive(Debug, Clone, PartialEq)]
 pub struct FrictionChain {
-    pub n: usize,
+    n: usize,
     pub m: f64,
     pub k: f64,
     pub kc: f64,
     pub fc: f64,
     pub fs: f64,
     pub vb: f64,
+    guards: Guards,
+    slips: Vec<GuardId>,
+}
+
+impl FrictionChain {
+    /// `n` blocks of mass `m`, springs `k` to the wall and `kc` between
+    /// neighbours, kinetic and static friction `fc ≤ fs`, belt speed `vb`.
+    pub fn new(n: usize, m: f64, k: f64, kc: f64, fc: f64, fs: f64, vb: f64) -> Self {
+        let mut guards = Guards::new();
+        let slips = (0..n)
+            .map(|i| {
+                // friction i acts on block i only: its multiplier is independent
+                guards.add(Guard::switching(format!("slip{i}")).affine(vec![(2 * i + 1, 1.0)]).independent())
+            })
+            .collect();
+        FrictionChain { n, m, k, kc, fc, fs, vb, guards, slips }
+    }
+
+    /// Number of blocks (fixed at construction: one guard each).
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// The friction surface of block `i`.
+    ///
+    /// # Panics
+    ///
+    /// If `i ≥ n`.
+    pub fn slip(&self, i: usize) -> GuardId {
+        self.slips[i]
+    }
 }
 
 impl Model for FrictionChain {
@@ -301,22 +369,21 @@ impl Model for FrictionChain {
             if i + 1 < n {
                 coupling += x[2 * i + 2] - xi;
             }
-            let friction = coulomb_force(mode, i, self.fc, self.fs);
+            let friction = coulomb_force(mode, self.slips[i], self.fc, self.fs);
             dx[2 * i] = x[2 * i + 1];
             dx[2 * i + 1] = (-self.k * xi + self.kc * coupling - friction) / self.m;
         }
     }
-    fn guards(&self) -> Vec<Guard> {
-        (0..self.n)
-            .map(|i| {
-                // friction i acts on block i only: its multiplier is independent
-                let g = Guard::switching(format!("slip{i}")).affine(vec![(2 * i + 1, 1.0)]).independent();
-                if self.fs > self.fc { g.set_valued() } else { g }
-            })
-            .collect()
+    fn guards(&self) -> Guards {
+        let mut g = self.guards.clone();
+        for &id in &self.slips {
+            g[id].set_valued = self.fs > self.fc;
+        }
+        g
     }
-    fn guard(&self, i: usize, _t: f64, x: &DVector<f64>, _mode: &Mode) -> f64 {
-        x[2 * i + 1] - self.vb
+    fn guard(&self, id: GuardId, _t: f64, x: &DVector<f64>, _mode: &Mode) -> f64 {
+        // block i's guard is the i-th declared
+        if self.guards.contains(id) { x[2 * id.index() + 1] - self.vb } else { f64::NAN }
     }
 }
 
@@ -374,10 +441,13 @@ impl Model for RobertsonFd {
 }
 
 /// The lesson's worked example with ideal (set-valued) Coulomb friction and
-/// event-driven saturation: guard 0 `slip = x'` (switching), guards 1 and 2
-/// the saturation limits `u(t) = ±umax` (kinks). Run with
+/// event-driven saturation: guard `slip = x'` (switching), guards `sat_hi`,
+/// `sat_lo` the saturation limits `u(t) = ±umax` (kinks). Run with
 /// `Switching::Tanh(vs)` it is exactly the lesson's tanh model.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Built by [`LessonModel::lesson`]; the parameters are read at every call,
+/// so a study changes them on the model (`m.a1 = 2.0`).
+#[derive(Debug, Clone, PartialEq)]
 pub struct LessonModel {
     pub m: f64,
     pub c: f64,
@@ -389,12 +459,50 @@ pub struct LessonModel {
     pub umax: f64,
     pub a1: f64,
     pub a3: f64,
+    guards: Guards,
+    slip: GuardId,
+    sat_hi: GuardId,
+    sat_lo: GuardId,
 }
 
 impl LessonModel {
     /// The lesson's parameters (`Fs = Fc`).
     pub fn lesson() -> Self {
-        LessonModel { m: 1.0, c: 0.4, k: 4.0, k3: 8.0, fc: 0.8, fs: 0.8, b: 1.0, umax: 1.5, a1: 1.2, a3: 0.3 }
+        let mut guards = Guards::new();
+        let slip = guards.add(Guard::switching("slip").affine(vec![(1, 1.0)]));
+        let sat_hi = guards.add(Guard::kink("sat_hi"));
+        let sat_lo = guards.add(Guard::kink("sat_lo"));
+        LessonModel {
+            m: 1.0,
+            c: 0.4,
+            k: 4.0,
+            k3: 8.0,
+            fc: 0.8,
+            fs: 0.8,
+            b: 1.0,
+            umax: 1.5,
+            a1: 1.2,
+            a3: 0.3,
+            guards,
+            slip,
+            sat_hi,
+            sat_lo,
+        }
+    }
+
+    /// The friction's switching surface `slip = x'`.
+    pub fn slip(&self) -> GuardId {
+        self.slip
+    }
+
+    /// The upper saturation limit's kink `u(t) − umax`.
+    pub fn sat_hi(&self) -> GuardId {
+        self.sat_hi
+    }
+
+    /// The lower saturation limit's kink `u(t) + umax`.
+    pub fn sat_lo(&self) -> GuardId {
+        self.sat_lo
     }
 
     #[inline]
@@ -414,39 +522,61 @@ impl Model for LessonModel {
     #[inline]
     fn rhs(&self, t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
         // the saturation branch comes from the kink guards' sides
-        let u = if mode.side(1) > 0.0 {
+        let u = if mode.side(self.sat_hi) > 0.0 {
             self.umax
-        } else if mode.side(2) < 0.0 {
+        } else if mode.side(self.sat_lo) < 0.0 {
             -self.umax
         } else {
             self.input(t)
         };
-        let coulomb = coulomb_force(mode, 0, self.fc, self.fs);
+        let coulomb = coulomb_force(mode, self.slip, self.fc, self.fs);
         dx[0] = x[1];
         dx[1] = lesson_acceleration(self.m, self.c, self.k, self.k3, self.b * u, x[0], x[1], coulomb);
     }
-    fn guards(&self) -> Vec<Guard> {
-        let slip = Guard::switching("slip").affine(vec![(1, 1.0)]);
-        vec![if self.fs > self.fc { slip.set_valued() } else { slip }, Guard::kink("sat_hi"), Guard::kink("sat_lo")]
+    fn guards(&self) -> Guards {
+        let mut g = self.guards.clone();
+        g[self.slip].set_valued = self.fs > self.fc;
+        g
     }
     #[inline]
-    fn guard(&self, i: usize, t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
-        match i {
-            0 => x[1],
-            1 => self.input(t) - self.umax,
-            _ => self.input(t) + self.umax,
+    fn guard(&self, id: GuardId, t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        if id == self.slip {
+            x[1]
+        } else if id == self.sat_hi {
+            self.input(t) - self.umax
+        } else if id == self.sat_lo {
+            self.input(t) + self.umax
+        } else {
+            f64::NAN
         }
     }
 }
 
 /// Block on a belt with Stribeck friction `Fs/(1 + δ|γ|)`, `γ = x' − vb`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StribeckBelt {
     pub m: f64,
     pub k: f64,
     pub vb: f64,
     pub fs: f64,
     pub delta: f64,
+    guards: Guards,
+    slip: GuardId,
+}
+
+impl StribeckBelt {
+    /// Mass `m`, spring `k`, belt speed `vb`, static friction `fs`, Stribeck
+    /// decay `delta`.
+    pub fn new(m: f64, k: f64, vb: f64, fs: f64, delta: f64) -> Self {
+        let mut guards = Guards::new();
+        let slip = guards.add(Guard::switching("slip").affine(vec![(1, 1.0)]));
+        StribeckBelt { m, k, vb, fs, delta, guards, slip }
+    }
+
+    /// The friction's switching surface `slip = x' − vb`.
+    pub fn slip(&self) -> GuardId {
+        self.slip
+    }
 }
 
 impl Model for StribeckBelt {
@@ -461,29 +591,45 @@ impl Model for StribeckBelt {
     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
         let gamma = x[1] - self.vb;
         // stuck: any force up to Fs; slipping: the Stribeck curve
-        let friction = if mode.is_sliding(0) {
-            self.fs * mode.sgn(0)
+        let friction = if mode.is_sliding(self.slip) {
+            self.fs * mode.sgn(self.slip)
         } else {
-            mode.sgn(0) * self.fs / (1.0 + self.delta * gamma.abs())
+            mode.sgn(self.slip) * self.fs / (1.0 + self.delta * gamma.abs())
         };
         dx[0] = x[1];
         dx[1] = (-self.k * x[0] - friction) / self.m;
     }
-    fn guards(&self) -> Vec<Guard> {
-        vec![Guard::switching("slip").affine(vec![(1, 1.0)])]
+    fn guards(&self) -> Guards {
+        self.guards.clone()
     }
     #[inline]
-    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
-        x[1] - self.vb
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        if id == self.slip { x[1] - self.vb } else { f64::NAN }
     }
 }
 
 /// The relay feedback system of Johansson, Rantzer & Åström.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RelayFeedback {
     pub xi: f64,
     pub omega: f64,
     pub sigma: f64,
+    guards: Guards,
+    relay: GuardId,
+}
+
+impl RelayFeedback {
+    /// Damping `xi`, frequency `omega`, zero `sigma`.
+    pub fn new(xi: f64, omega: f64, sigma: f64) -> Self {
+        let mut guards = Guards::new();
+        let relay = guards.add(Guard::switching("x1").affine(vec![(0, 1.0)]));
+        RelayFeedback { xi, omega, sigma, guards, relay }
+    }
+
+    /// The relay's switching surface `x1`.
+    pub fn surface(&self) -> GuardId {
+        self.relay
+    }
 }
 
 impl Model for RelayFeedback {
@@ -497,17 +643,17 @@ impl Model for RelayFeedback {
     #[inline]
     fn rhs(&self, _t: f64, x: &SVector<f64, 3>, mode: &Mode, dx: &mut SVector<f64, 3>) {
         let (z, w) = (self.xi, self.omega);
-        let u = mode.sgn(0);
+        let u = mode.sgn(self.relay);
         dx[0] = -(2.0 * z * w + 1.0) * x[0] + x[1] - u;
         dx[1] = -(2.0 * z * w + w * w) * x[0] + x[2] + 2.0 * self.sigma * u;
         dx[2] = -w * w * x[0] - u;
     }
-    fn guards(&self) -> Vec<Guard> {
-        vec![Guard::switching("x1").affine(vec![(0, 1.0)])]
+    fn guards(&self) -> Guards {
+        self.guards.clone()
     }
     #[inline]
-    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 3>, _mode: &Mode) -> f64 {
-        x[0]
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 3>, _mode: &Mode) -> f64 {
+        if id == self.relay { x[0] } else { f64::NAN }
     }
 }
 

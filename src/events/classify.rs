@@ -163,7 +163,7 @@ where
     let mut lam = Vec::new();
     let mut f = tmp.clone();
     loop {
-        let sliding: Vec<usize> = (0..mode.len()).filter(|&i| mode.is_sliding(i)).collect();
+        let sliding: Vec<usize> = (0..mode.len()).filter(|&i| mode.is_sliding_at(i)).collect();
         if sliding.is_empty() {
             break;
         }
@@ -191,7 +191,7 @@ where
         logged.push((j, if is_new { EventKind::Cross } else { EventKind::SlideEnd }));
     }
     for &i in new_slides {
-        if mode.is_sliding(i) {
+        if mode.is_sliding_at(i) {
             logged.push((i, EventKind::SlideBegin));
         }
     }

@@ -45,7 +45,7 @@ use crate::integration::dense::DenseStep;
 use crate::integration::integrator::Integrator;
 use crate::integration::method::{Method, Scheme};
 use crate::model::{Guard, GuardKind};
-use crate::model::{Mode, Model, State};
+use crate::model::{Misuse, Mode, Model, State};
 use crate::options::check_span;
 use crate::options::{Options, Repelling, Switching};
 use crate::solution::SolveResult;
@@ -161,7 +161,7 @@ struct EngineState<'g> {
 
 impl EngineState<'_> {
     fn sliding(&self) -> Vec<usize> {
-        (0..self.mode.len()).filter(|&i| self.mode.is_sliding(i)).collect()
+        (0..self.mode.len()).filter(|&i| self.mode.is_sliding_at(i)).collect()
     }
 }
 
@@ -171,7 +171,7 @@ fn mode_key(mode: &Mode) -> u64 {
     use std::hash::{Hash, Hasher};
     let mut h = std::collections::hash_map::DefaultHasher::new();
     for i in 0..mode.len() {
-        (mode.raw_side(i) > 0.0, mode.is_sliding(i)).hash(&mut h);
+        (mode.raw_side(i) > 0.0, mode.is_sliding_at(i)).hash(&mut h);
     }
     h.finish()
 }
@@ -207,9 +207,10 @@ where
     if x0.len() != n {
         return fail(Error::DimensionMismatch { what: "initial state", expected: n, got: x0.len() }, sol);
     }
-    let guards = model.guards();
-    sol.guard_names = guards.iter().map(|g| g.name.clone()).collect();
-    if let Err(e) = checks::validate_guards(&guards, n) {
+    let declared = model.guards();
+    sol.set_guards(&declared);
+    let guards = declared.as_slice();
+    if let Err(e) = checks::validate_guards(guards, n) {
         return fail(e, sol);
     }
     if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
@@ -218,9 +219,9 @@ where
     if guards.is_empty() {
         return run_smooth::<M, S>(model, t_span, x0, opts, sol);
     }
-    let wrapper = Switched::new(&model, &guards, opts.switching);
+    let wrapper = Switched::new(&model, &declared, opts.switching);
     wrapper.set_time_scale(1e-3 * (t_span.1 - t_span.0));
-    let mut engine = Engine::<M, S>::start(&wrapper, &guards, t_span, x0, opts, sol)?;
+    let mut engine = Engine::<M, S>::start(&wrapper, guards, t_span, x0, opts, sol)?;
     match engine.run_to_end() {
         Ok(()) => {
             engine.finish();
@@ -305,7 +306,7 @@ where
         let mut st = EngineState {
             guards,
             watched,
-            mode: Mode::from_signs(vec![1.0; m]),
+            mode: Mode::of_set(w.set(), m),
             h_start: vec![0.0; m],
             h_end: vec![0.0; m],
             d_start: vec![0.0; m],
@@ -383,10 +384,11 @@ where
         stats.events = self.sol.events.len();
     }
 
-    /// A mode index the model does not have ends the run.
+    /// A mode read the model should not have made (an index it does not
+    /// have, a handle of another declaration) ends the run.
     fn check_misuse(&self, t: f64) -> Result<(), Error> {
         match self.w.take_misuse() {
-            Some(index) => Err(Error::GuardIndexOutOfRange { t, index, guards: self.st.guards.len() }),
+            Some(m) => Err(misuse_error(m, t, self.st.guards.len())),
             None => Ok(()),
         }
     }
@@ -464,7 +466,7 @@ where
                     return Err(Error::NonFiniteGuard { t: tb, guard: i, name: st.guards[i].name.clone() });
                 }
                 st.h_end[i] = hb;
-                if st.guards[i].gradient.is_none() && !st.mode.is_sliding(i) {
+                if st.guards[i].gradient.is_none() && !st.mode.is_sliding_at(i) {
                     st.d_end[i] = w.rate(i, tb, x_end, f_end, &st.mode, scratch);
                     self.guard_evals += 2;
                 }
@@ -473,7 +475,7 @@ where
         let mut found = Vec::new();
         for wi in 0..self.st.watched.len() {
             let i = self.st.watched[wi];
-            if self.st.mode.is_sliding(i) || self.cleared_without_dense(i) {
+            if self.st.mode.is_sliding_at(i) || self.cleared_without_dense(i) {
                 continue;
             }
             // built once per step, on the first guard that needs it
@@ -959,7 +961,7 @@ where
             for (guard, kind) in logged {
                 self.log_event(te, guard, kind, &mode_before)?;
             }
-            self.sol.terminated = Some((te, i));
+            self.sol.terminated = Some((te, self.st.mode.id(i)));
             return Ok(true);
         }
         // joint check of the sliding set (active set on the multiplier bounds)
@@ -1044,7 +1046,7 @@ where
     /// invisible: the component that carries it may be zero there).
     fn check_new_independent(&mut self, new_slides: &[usize], t: f64) -> Result<(), Error> {
         for &i in new_slides {
-            if self.st.guards[i].independent && self.st.mode.is_sliding(i) && !self.independence_checked[i] {
+            if self.st.guards[i].independent && self.st.mode.is_sliding_at(i) && !self.independence_checked[i] {
                 self.independence_checked[i] = true;
                 let x = self.integ.x().clone();
                 checks::check_independent(self.w, self.st.guards, i, t, &x, &self.st.mode)?;
@@ -1075,7 +1077,7 @@ where
                 return Err(self.non_finite_guard(i, t));
             }
             self.st.h_start[i] = h;
-            if self.st.guards[i].gradient.is_none() && !self.st.mode.is_sliding(i) {
+            if self.st.guards[i].gradient.is_none() && !self.st.mode.is_sliding_at(i) {
                 self.st.d_start[i] = self.w.rate(i, t, x, f, &self.st.mode, &mut self.scratch);
                 self.guard_evals += 2;
             }
@@ -1103,7 +1105,7 @@ where
         Err(error) => return fail(error, sol),
     };
     let misuse = |integ: &Integrator<M, S>, t: f64| {
-        integ.mode().take_misuse().map(|index| Error::GuardIndexOutOfRange { t, index, guards: 0 })
+        integ.mode().take_misuse().map(|m| misuse_error(m, t, 0))
     };
     let mut next = record_start(&mut sol, grid, t0, integ.x());
     if let Some(e) = misuse(&integ, t0) {
@@ -1124,6 +1126,14 @@ where
     }
     sol.stats = integ.stats();
     Ok(sol)
+}
+
+/// The error for a misuse of the mode at `t` by a model with `guards` guards.
+fn misuse_error(m: Misuse, t: f64, guards: usize) -> Error {
+    match m {
+        Misuse::OutOfRange(index) => Error::GuardIndexOutOfRange { t, index, guards },
+        Misuse::Foreign(index) => Error::ForeignGuardHandle { t, index },
+    }
 }
 
 /// The mode at t0: each guard's side; a switching surface exactly at zero

@@ -10,7 +10,7 @@
 //!   the matching convex combination of the evaluated fields: Filippov's
 //!   convex combination for one surface, the codimension-k hull for several.
 //!   A set-valued law (static friction) enters because the model reads
-//!   `mode.is_sliding(i)` and uses its sticking law in these evaluations.
+//!   `mode.is_sliding_at(i)` and uses its sticking law in these evaluations.
 //! - **tanh(ε)**: `sgn(h)` of every switching surface becomes
 //!   `tanh(h/ε)`, computed live; kinks are evaluated live.
 //! - **naive**: `sgn(h)` and kinks evaluated live: no events.
@@ -22,7 +22,7 @@ use std::cell::{Cell, RefCell};
 
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
-use crate::model::{Guard, GuardKind};
+use crate::model::{Guard, GuardId, GuardKind, Guards, Misuse};
 use crate::model::{Mode, Model, State};
 use crate::options::Switching;
 
@@ -69,6 +69,8 @@ where
 {
     model: &'a M,
     guards: &'a [Guard],
+    /// The id of the run's declaration (the handles passed to the model).
+    set: u32,
     semantics: Switching,
     evals: Cell<usize>,
     scratch: RefCell<Scratch<M::N>>,
@@ -77,8 +79,8 @@ where
     /// The time scale of the run for difference quotients in time: the
     /// current step size, set by the engine (never |t|).
     time_scale: Cell<f64>,
-    /// First out-of-range mode index the model read.
-    misuse: Cell<Option<usize>>,
+    /// The first misuse of the mode by the model.
+    misuse: Cell<Option<Misuse>>,
 }
 
 /// Relative step of the central differences for guard rates (≈ ε^(1/3),
@@ -89,17 +91,18 @@ impl<'a, M: Model> Switched<'a, M>
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    pub(crate) fn new(model: &'a M, guards: &'a [Guard], semantics: Switching) -> Self {
+    pub(crate) fn new(model: &'a M, declared: &'a Guards, semantics: Switching) -> Self {
         let dim = model.dim();
         let z = || State::<M::N>::zeros_generic(dim, U1);
-        let m = guards.len();
+        let m = declared.len();
         Switched {
             model,
-            guards,
+            guards: declared.as_slice(),
+            set: declared.set(),
             semantics,
             evals: Cell::new(0),
             scratch: RefCell::new(Scratch {
-                mode: Mode::from_signs(vec![1.0; m]),
+                mode: Mode::of_set(declared.set(), m),
                 base: z(),
                 sides: Vec::new(),
                 tmp: z(),
@@ -125,9 +128,20 @@ where
         }
     }
 
-    /// The first out-of-range mode index the model read, if any.
-    pub(crate) fn take_misuse(&self) -> Option<usize> {
+    /// The first misuse of the mode by the model, if any.
+    pub(crate) fn take_misuse(&self) -> Option<Misuse> {
         self.misuse.take()
+    }
+
+    /// The id of the run's guard declaration.
+    pub(crate) fn set(&self) -> u32 {
+        self.set
+    }
+
+    /// The handle of guard `i` (what the model's `guard()` receives).
+    #[inline]
+    fn id(&self, i: usize) -> GuardId {
+        GuardId::new(i, self.set)
     }
 
     /// Model evaluations so far.
@@ -140,9 +154,9 @@ where
     pub(crate) fn eval_model(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         self.evals.set(self.evals.get() + 1);
         self.model.rhs(t, x, mode, dx);
-        if let Some(i) = mode.take_misuse() {
+        if let Some(m) = mode.take_misuse() {
             if self.misuse.get().is_none() {
-                self.misuse.set(Some(i));
+                self.misuse.set(Some(m));
             }
         }
     }
@@ -155,7 +169,7 @@ where
     /// Guard `i` at `(t, x)`.
     #[inline]
     pub(crate) fn guard(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
-        self.model.guard(i, t, x, mode)
+        self.model.guard(self.id(i), t, x, mode)
     }
 
     /// Rate of change of guard `i` along the field `f` at `(t, x)`:
@@ -178,7 +192,7 @@ where
             return g.iter().map(|&(j, c)| c * f[j]).sum();
         }
         if let Ok(mut grad) = self.grad.try_borrow_mut() {
-            if let Some(dt) = self.model.guard_gradient(i, t, x, mode, &mut grad) {
+            if let Some(dt) = self.model.guard_gradient(self.id(i), t, x, mode, &mut grad) {
                 return dt + grad.dot(f);
             }
         }
@@ -195,10 +209,10 @@ where
         let (dp, dm) = (tp - t, t - tm);
         tmp.copy_from(x);
         tmp.axpy(dp, f, 1.0);
-        let hp = self.model.guard(i, tp, tmp, mode);
+        let hp = self.model.guard(self.id(i), tp, tmp, mode);
         tmp.copy_from(x);
         tmp.axpy(-dm, f, 1.0);
-        let hm = self.model.guard(i, tm, tmp, mode);
+        let hm = self.model.guard(self.id(i), tm, tmp, mode);
         (hp - hm) / (dp + dm)
     }
 
@@ -222,7 +236,7 @@ where
         let tp = t + delta;
         tmp.copy_from(x);
         tmp.axpy(tp - t, f, 1.0);
-        self.model.guard(i, tp, tmp, mode)
+        self.model.guard(self.id(i), tp, tmp, mode)
     }
 
     /// The sliding field at `(t, x)` for the surfaces marked sliding in
@@ -234,7 +248,7 @@ where
         let mut s = self.scratch.borrow_mut();
         let s = &mut *s;
         s.sliding.clear();
-        s.sliding.extend((0..mode.len()).filter(|&i| mode.is_sliding(i)));
+        s.sliding.extend((0..mode.len()).filter(|&i| mode.is_sliding_at(i)));
         let k = s.sliding.len();
         s.mode.copy_from(mode);
         for &j in &s.sliding {
@@ -416,7 +430,7 @@ where
                 let mut s = self.scratch.borrow_mut();
                 s.mode.copy_from(mode);
                 for (i, g) in self.guards.iter().enumerate() {
-                    let h = || self.model.guard(i, t, x, mode);
+                    let h = || self.model.guard(self.id(i), t, x, mode);
                     let v = match (g.kind, self.semantics) {
                         (GuardKind::Switching, Switching::Tanh(eps)) => (h() / eps).tanh(),
                         (GuardKind::Switching, _) => {
@@ -436,7 +450,7 @@ where
                                 1.0
                             }
                         }
-                        (GuardKind::Terminal | GuardKind::Observer, _) => mode.sgn(i),
+                        (GuardKind::Terminal | GuardKind::Observer, _) => mode.sgn_at(i),
                     };
                     s.mode.set_sgn(i, v);
                 }

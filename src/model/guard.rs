@@ -1,10 +1,12 @@
 //! Guard functions: what a model declares at its switching surfaces.
 //!
 //! A guard is a scalar function `h_i(t, x)` whose sign selects a branch of
-//! the model. Its [`GuardKind`] says what a zero of it means:
+//! the model. A model declares its guards in a [`Guards`] list, which hands
+//! out a typed [`GuardId`] for each. A guard's [`GuardKind`] says what a zero
+//! of it means:
 //!
 //! - [`GuardKind::Switching`]: a switching surface of a discontinuous field
-//!   (`sgn` of a velocity, a relay). The model reads `mode.sgn(i)`; on the
+//!   (`sgn` of a velocity, a relay). The model reads `mode.sgn(id)`; on the
 //!   surface it may slide (Filippov), and with a set-valued law (static
 //!   friction `Fs ≥ Fc`) stick.
 //! - [`GuardKind::Kink`]: the field is continuous but not smooth there
@@ -134,5 +136,249 @@ impl Guard {
     pub fn independent(mut self) -> Self {
         self.independent = true;
         self
+    }
+}
+
+/// The source of declaration ids: every [`Guards::new`] takes the next one
+/// (0 is reserved for [`Guards::none`]).
+static NEXT_SET: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(1);
+
+fn fresh_set() -> u32 {
+    let set = NEXT_SET.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    // 2³² declarations in one process: wrapping would make two of them share
+    // an id, so that a foreign handle could pass for a native one
+    assert!(set != 0, "filippov: more than 2^32 - 1 guard declarations in one process");
+    set
+}
+
+/// A handle to one guard of a model: what [`Guards::add`] returns, what the
+/// model passes to [`Mode::sgn`](crate::Mode::sgn) and receives in
+/// [`Model::guard`](crate::Model::guard), and what the event log names
+/// ([`Event::guard`](crate::Event::guard)).
+///
+/// A handle knows the declaration ([`Guards`]) it comes from: reading the
+/// mode with a handle of another declaration ends the run with
+/// [`Error::ForeignGuardHandle`](crate::Error::ForeignGuardHandle) instead
+/// of silently reading some other guard's side.
+///
+/// Handles order by index first (the order of declaration), then by
+/// declaration.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct GuardId {
+    index: u32,
+    set: u32,
+}
+
+impl GuardId {
+    pub(crate) fn new(index: usize, set: u32) -> Self {
+        let index = u32::try_from(index).expect("filippov: more than 2^32 - 1 guards in one declaration");
+        GuardId { index, set }
+    }
+
+    /// The dense index of the guard in its declaration (the order of
+    /// [`Guards::add`] calls; the `guard` column of the events CSV).
+    #[inline]
+    pub fn index(self) -> usize {
+        self.index as usize
+    }
+
+    /// The id of the declaration the handle comes from.
+    #[inline]
+    pub(crate) fn set(self) -> u32 {
+        self.set
+    }
+}
+
+impl std::fmt::Display for GuardId {
+    /// The guard's index (as in the events CSV).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.index)
+    }
+}
+
+/// A model's guard declarations: built once (usually in the model's
+/// constructor), each [`add`](Guards::add) returning the [`GuardId`] the
+/// model then uses everywhere: in its right-hand side
+/// ([`Mode::sgn`](crate::Mode::sgn), [`Mode::is_sliding`](crate::Mode::is_sliding),
+/// [`Mode::side`](crate::Mode::side)), in [`Model::guard`](crate::Model::guard)
+/// (which guard is asked for), and in the event log. No index has to line
+/// up by hand.
+///
+/// Each `Guards::new()` is a declaration of its own (a fresh id from a
+/// process-wide counter): a handle from one declaration is not valid in a
+/// run of another. A clone is the *same* declaration (its handles are valid
+/// in both copies, so a model can return a clone of its declaration from
+/// [`Model::guards`](crate::Model::guards)).
+///
+/// [`Guards::none`] (also [`Default`]) is the empty declaration of a smooth
+/// model; the first [`add`](Guards::add) to it gives it a fresh id, so a
+/// default-constructed `Guards` is as good as `Guards::new()`.
+///
+/// ```
+/// use filippov::{solve, EventKind, Guard, GuardId, Guards, Method, Mode, Model, Options};
+/// use nalgebra::{Const, SVector};
+///
+/// /// x'' = −sgn(x): a relay oscillator with one switching surface.
+/// struct RelayOsc { guards: Guards, s: GuardId }
+///
+/// impl RelayOsc {
+///     fn new() -> Self {
+///         let mut guards = Guards::new();
+///         let s = guards.add(Guard::switching("s").affine(vec![(0, 1.0)]));
+///         RelayOsc { guards, s }
+///     }
+/// }
+///
+/// impl Model for RelayOsc {
+///     type N = Const<2>;
+///     fn dim(&self) -> Const<2> { Const }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+///         dx[0] = x[1];
+///         dx[1] = -mode.sgn(self.s); // stands for −sgn(x)
+///     }
+///     fn guards(&self) -> Guards { self.guards.clone() }
+///     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+///         if id == self.s { x[0] } else { f64::NAN }
+///     }
+/// }
+///
+/// let model = RelayOsc::new();
+/// let sol = solve(&model, Method::Dopri5, (0.0, 3.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
+/// // x = 1 − t²/2 reaches 0 at √2
+/// let first = &sol.events[0];
+/// assert_eq!(first.guard, model.s);
+/// assert_eq!(first.kind, EventKind::Cross);
+/// assert_eq!(sol.guard_name(first.guard), Some("s"));
+/// assert!((first.t - 2f64.sqrt()).abs() < 1e-9);
+/// ```
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Guards {
+    guards: Vec<Guard>,
+    set: u32,
+}
+
+impl Guards {
+    /// An empty declaration with a fresh id.
+    pub fn new() -> Self {
+        Guards { guards: Vec::new(), set: fresh_set() }
+    }
+
+    /// The empty declaration of a smooth model (the default of
+    /// [`Model::guards`](crate::Model::guards)). Allocates nothing; the first
+    /// [`add`](Guards::add) gives it a fresh id.
+    pub const fn none() -> Self {
+        Guards { guards: Vec::new(), set: 0 }
+    }
+
+    /// Declare a guard; returns its handle.
+    pub fn add(&mut self, guard: Guard) -> GuardId {
+        if self.set == 0 {
+            self.set = fresh_set();
+        }
+        let id = GuardId::new(self.guards.len(), self.set);
+        self.guards.push(guard);
+        id
+    }
+
+    /// Number of guards.
+    pub fn len(&self) -> usize {
+        self.guards.len()
+    }
+
+    /// True when there are no guards (a smooth model).
+    pub fn is_empty(&self) -> bool {
+        self.guards.is_empty()
+    }
+
+    /// Is `id` a handle of this declaration?
+    pub fn contains(&self, id: GuardId) -> bool {
+        id.set == self.set && id.index() < self.guards.len()
+    }
+
+    /// The declaration of guard `id`; `None` for a handle of another
+    /// declaration.
+    pub fn get(&self, id: GuardId) -> Option<&Guard> {
+        if id.set == self.set { self.guards.get(id.index()) } else { None }
+    }
+
+    /// The declaration of guard `id`, to change it (for a declaration that
+    /// depends on parameters set after construction, e.g. `set_valued` when
+    /// `Fs > Fc`); `None` for a handle of another declaration.
+    pub fn get_mut(&mut self, id: GuardId) -> Option<&mut Guard> {
+        if id.set == self.set { self.guards.get_mut(id.index()) } else { None }
+    }
+
+    /// The name of guard `id`; `None` for a handle of another declaration.
+    pub fn name(&self, id: GuardId) -> Option<&str> {
+        self.get(id).map(|g| g.name.as_str())
+    }
+
+    /// The handle of the guard at index `i` (low-level: for generated models
+    /// and tests that count guards), `None` out of range.
+    pub fn id_at(&self, i: usize) -> Option<GuardId> {
+        (i < self.guards.len()).then(|| GuardId::new(i, self.set))
+    }
+
+    /// Every handle, in index order.
+    pub fn ids(&self) -> impl ExactSizeIterator<Item = GuardId> + '_ {
+        let set = self.set;
+        (0..self.guards.len()).map(move |i| GuardId::new(i, set))
+    }
+
+    /// Every guard with its handle, in index order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = (GuardId, &Guard)> + '_ {
+        let set = self.set;
+        self.guards.iter().enumerate().map(move |(i, g)| (GuardId::new(i, set), g))
+    }
+
+    /// The declarations in index order.
+    pub fn as_slice(&self) -> &[Guard] {
+        &self.guards
+    }
+
+    /// The id of this declaration (0 for an empty `none()`).
+    pub(crate) fn set(&self) -> u32 {
+        self.set
+    }
+}
+
+/// `guards[id]`: the declaration of guard `id`.
+///
+/// # Panics
+///
+/// For a handle of another declaration (use [`Guards::get`] to test).
+impl std::ops::Index<GuardId> for Guards {
+    type Output = Guard;
+    fn index(&self, id: GuardId) -> &Guard {
+        self.get(id).expect("guard handle from another Guards declaration")
+    }
+}
+
+/// `guards[id] = ...`, `guards[id].set_valued = ...`.
+///
+/// # Panics
+///
+/// For a handle of another declaration (use [`Guards::get_mut`] to test).
+impl std::ops::IndexMut<GuardId> for Guards {
+    fn index_mut(&mut self, id: GuardId) -> &mut Guard {
+        self.get_mut(id).expect("guard handle from another Guards declaration")
+    }
+}
+
+/// The low-level path: a declaration (with a fresh id) from guards in index
+/// order, for generated models and tests that read the mode by index
+/// ([`Mode::sgn_at`](crate::Mode::sgn_at)) and dispatch on
+/// [`GuardId::index`].
+///
+/// ```
+/// use filippov::{Guard, Guards};
+/// let guards: Guards = vec![Guard::switching("a"), Guard::kink("b")].into_iter().collect();
+/// let b = guards.id_at(1).unwrap();
+/// assert_eq!(guards.name(b), Some("b"));
+/// assert_eq!(b.index(), 1);
+/// ```
+impl FromIterator<Guard> for Guards {
+    fn from_iter<I: IntoIterator<Item = Guard>>(iter: I) -> Self {
+        Guards { guards: iter.into_iter().collect(), set: fresh_set() }
     }
 }

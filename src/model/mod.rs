@@ -8,7 +8,8 @@
 //!
 //! The right-hand side receives the run's [`Mode`]: the frozen state of the
 //! model's switching surfaces. A smooth model ignores it. A nonsmooth model
-//! writes `mode.sgn(i)` where it would write `sgn(h_i(t, x))`, so that the
+//! declares its guards once ([`Guards`], each with a [`GuardId`] handle) and
+//! writes `mode.sgn(id)` where it would write `sgn(h(t, x))`, so that the
 //! same model code runs exact (mode frozen inside each step), regularized or
 //! naive: the semantics is a choice of the run, not of the model.
 
@@ -16,34 +17,68 @@ use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, allocator::Allocator};
 
 pub mod guard;
 
-pub use guard::{Direction, Guard, GuardKind};
+pub use guard::{Direction, Guard, GuardId, GuardKind, Guards};
 
 /// A state vector of dimension `N` (`SVector<f64, K>` for `N = Const<K>`,
 /// `DVector<f64>` for `N = Dyn`).
 pub type State<N> = OVector<f64, N>;
 
+/// A read of the mode the model should not have made: recorded by the
+/// [`Mode`] (no panic inside the solver) and turned into an error by the
+/// engine at the time it happened.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Misuse {
+    /// An index (or a handle's index) beyond the model's guards.
+    OutOfRange(usize),
+    /// A handle of another [`Guards`] declaration than the run's.
+    Foreign(usize),
+}
+
 /// The switching state that a model's right-hand side sees.
 ///
-/// One entry per guard of the model (see [`Model::guards`]). A smooth model
-/// has no guards and never looks at it. The event engine freezes it inside
-/// each step, so every Runge–Kutta step sees a smooth field.
+/// One entry per guard of the model (see [`Model::guards`]), read with the
+/// guard's [`GuardId`]. A smooth model has no guards and never looks at it.
+/// The event engine freezes it inside each step, so every Runge–Kutta step
+/// sees a smooth field.
 ///
-/// - [`Mode::sgn`] stands for `sgn(h_i)`: `±1` on either side of a
+/// - [`Mode::sgn`] stands for `sgn(h)`: `±1` on either side of a
 ///   switching surface; while sliding, the multiplier `λ ∈ [−1, 1]` that
-///   keeps the motion on the surface (regularized runs: `tanh(h_i/ε)`; naive
-///   runs: the live `sgn(h_i)`).
+///   keeps the motion on the surface (regularized runs: `tanh(h/ε)`; naive
+///   runs: the live `sgn(h)`).
 /// - [`Mode::is_sliding`] tells a set-valued law (static friction) that the
 ///   surface is "on": a friction law then reads `Fs·sgn` instead of `Fc·sgn`.
+/// - [`Mode::side`] is the side `±1`, for selecting a branch at a kink.
+///
+/// A mode belongs to the run's [`Guards`] declaration: a handle of another
+/// declaration, or an index beyond the model's guards, reads as `0.0` /
+/// `false` and ends the run with an error at that time
+/// ([`Error::ForeignGuardHandle`](crate::Error::ForeignGuardHandle),
+/// [`Error::GuardIndexOutOfRange`](crate::Error::GuardIndexOutOfRange)).
+///
+/// ```
+/// use filippov::{Guard, Guards, Mode};
+/// let mut guards = Guards::new();
+/// let slip = guards.add(Guard::switching("slip"));
+/// let sat_hi = guards.add(Guard::kink("sat_hi"));
+/// let mode = Mode::for_guards(&guards, vec![-1.0, 1.0]);
+/// assert_eq!(mode.sgn(slip), -1.0);
+/// assert_eq!(mode.side(sat_hi), 1.0);
+/// assert!(!mode.is_sliding(slip));
+/// assert_eq!(mode.sgn_at(0), -1.0); // the low-level index path
+/// assert_eq!(mode.label(), "-+");
+/// ```
 #[derive(Debug, Clone, Default)]
 pub struct Mode {
     sgn: Vec<f64>,
     sliding: Vec<bool>,
     /// How many entries of `sliding` are set (the RHS hot path asks).
     n_sliding: usize,
-    /// The first index asked for that the model does not have: the engine
-    /// turns it into [`Error::GuardIndexOutOfRange`](crate::Error) instead
-    /// of letting a silent 0 surface later as a wrong answer.
-    misuse: std::cell::Cell<Option<usize>>,
+    /// The id of the run's declaration ([`Guards`]); 0: a mode not tied to
+    /// one ([`Mode::from_signs`]), which range-checks handles only.
+    set: u32,
+    /// The first misuse since the last check: the engine turns it into an
+    /// error instead of letting a silent 0 surface later as a wrong answer.
+    misuse: std::cell::Cell<Option<Misuse>>,
 }
 
 impl PartialEq for Mode {
@@ -59,10 +94,28 @@ impl Mode {
     }
 
     /// A mode with the given value of `sgn` for each guard (`+1.0` or
-    /// `-1.0`), none sliding.
+    /// `-1.0`), none sliding, not tied to a declaration: handles of any
+    /// [`Guards`] are only range-checked. For calling a model's `rhs` by
+    /// hand (benchmarks); prefer [`Mode::for_guards`], which checks handles.
     pub fn from_signs(sgn: Vec<f64>) -> Self {
         let sliding = vec![false; sgn.len()];
-        Mode { sgn, sliding, n_sliding: 0, misuse: std::cell::Cell::new(None) }
+        Mode { sgn, sliding, n_sliding: 0, set: 0, misuse: std::cell::Cell::new(None) }
+    }
+
+    /// A mode of the declaration `guards` with the given value of `sgn` for
+    /// each guard (in index order), none sliding.
+    ///
+    /// # Panics
+    ///
+    /// If `sgn` does not have one entry per guard.
+    pub fn for_guards(guards: &Guards, sgn: Vec<f64>) -> Self {
+        assert_eq!(sgn.len(), guards.len(), "Mode::for_guards: one sign per guard");
+        Mode { set: guards.set(), ..Mode::from_signs(sgn) }
+    }
+
+    /// The engine's mode of a run: `m` guards of declaration `set`, all `+`.
+    pub(crate) fn of_set(set: u32, m: usize) -> Self {
+        Mode { set, ..Mode::from_signs(vec![1.0; m]) }
     }
 
     /// Number of guards.
@@ -75,46 +128,82 @@ impl Mode {
         self.sgn.is_empty()
     }
 
-    /// The value that stands for `sgn(h_i)` in the field (see the type docs).
-    ///
-    /// For an index the model does not have it returns `0.0` and the run
-    /// ends with [`Error::GuardIndexOutOfRange`](crate::Error) at that time
-    /// (no panic inside the solver, no silent wrong answer).
+    /// The dense index of a handle, if it belongs to this mode's declaration
+    /// (two integer compares; the range check follows at the read).
     #[inline]
-    pub fn sgn(&self, i: usize) -> f64 {
-        match self.sgn.get(i) {
-            Some(&v) => v,
-            None => self.misused(i, 0.0),
+    fn slot(&self, id: GuardId) -> Result<usize, Misuse> {
+        if id.set() == self.set || self.set == 0 { Ok(id.index()) } else { Err(Misuse::Foreign(id.index())) }
+    }
+
+    /// The value that stands for `sgn(h)` of guard `id` in the field (see
+    /// the type docs).
+    ///
+    /// For a handle of another declaration, or beyond the model's guards,
+    /// it returns `0.0` and the run ends with an error at that time (no
+    /// panic inside the solver, no silent wrong answer).
+    #[inline]
+    pub fn sgn(&self, id: GuardId) -> f64 {
+        match self.slot(id) {
+            Ok(i) => self.sgn_at(i),
+            Err(m) => self.misused(m, 0.0),
         }
     }
 
+    /// Is the motion sliding (sticking) on surface `id`? (Misuse as for
+    /// [`Mode::sgn`]: `false` and an error.)
+    #[inline]
+    pub fn is_sliding(&self, id: GuardId) -> bool {
+        match self.slot(id) {
+            Ok(i) => self.is_sliding_at(i),
+            Err(m) => self.misused(m, false),
+        }
+    }
+
+    /// The side of guard `id`: `+1.0` or `-1.0` (the sign of `sgn`; `+1.0`
+    /// for a multiplier of exactly zero). For selecting a branch at a kink.
+    #[inline]
+    pub fn side(&self, id: GuardId) -> f64 {
+        if self.sgn(id) < 0.0 { -1.0 } else { 1.0 }
+    }
+
+    /// Low-level: [`Mode::sgn`] of the guard at index `i` (for generated
+    /// models and tests that number their guards). An index the model does
+    /// not have reads `0.0` and ends the run with
+    /// [`Error::GuardIndexOutOfRange`](crate::Error::GuardIndexOutOfRange).
+    #[inline]
+    pub fn sgn_at(&self, i: usize) -> f64 {
+        match self.sgn.get(i) {
+            Some(&v) => v,
+            None => self.misused(Misuse::OutOfRange(i), 0.0),
+        }
+    }
+
+    /// Low-level: [`Mode::is_sliding`] by index (checked as [`Mode::sgn_at`]).
+    #[inline]
+    pub fn is_sliding_at(&self, i: usize) -> bool {
+        match self.sliding.get(i) {
+            Some(&v) => v,
+            None => self.misused(Misuse::OutOfRange(i), false),
+        }
+    }
+
+    /// Low-level: [`Mode::side`] by index (checked as [`Mode::sgn_at`]).
+    #[inline]
+    pub fn side_at(&self, i: usize) -> f64 {
+        if self.sgn_at(i) < 0.0 { -1.0 } else { 1.0 }
+    }
+
     #[cold]
-    fn misused<T>(&self, i: usize, v: T) -> T {
+    fn misused<T>(&self, m: Misuse, v: T) -> T {
         if self.misuse.get().is_none() {
-            self.misuse.set(Some(i));
+            self.misuse.set(Some(m));
         }
         v
     }
 
-    /// The first out-of-range index read since the last call (and reset).
-    pub(crate) fn take_misuse(&self) -> Option<usize> {
+    /// The first misuse since the last call (and reset).
+    pub(crate) fn take_misuse(&self) -> Option<Misuse> {
         self.misuse.take()
-    }
-
-    /// The side of guard `i`: `+1.0` or `-1.0` (the sign of `sgn`; `+1.0`
-    /// for a multiplier of exactly zero). For selecting a branch at a kink.
-    #[inline]
-    pub fn side(&self, i: usize) -> f64 {
-        if self.sgn(i) < 0.0 { -1.0 } else { 1.0 }
-    }
-
-    /// Is the motion sliding (sticking) on surface `i`?
-    #[inline]
-    pub fn is_sliding(&self, i: usize) -> bool {
-        match self.sliding.get(i) {
-            Some(&v) => v,
-            None => self.misused(i, false),
-        }
     }
 
     /// Is any surface sliding?
@@ -128,15 +217,20 @@ impl Mode {
     pub fn label(&self) -> String {
         (0..self.len())
             .map(|i| {
-                if self.is_sliding(i) {
+                if self.sliding[i] {
                     's'
-                } else if self.sgn(i) < 0.0 {
+                } else if self.sgn[i] < 0.0 {
                     '-'
                 } else {
                     '+'
                 }
             })
             .collect()
+    }
+
+    /// The handle of the guard at index `i` of this mode's declaration.
+    pub(crate) fn id(&self, i: usize) -> GuardId {
+        GuardId::new(i, self.set)
     }
 
     pub(crate) fn set_sgn(&mut self, i: usize, v: f64) {
@@ -159,6 +253,7 @@ impl Mode {
         self.sgn.clone_from(&other.sgn);
         self.sliding.clone_from(&other.sliding);
         self.n_sliding = other.n_sliding;
+        self.set = other.set;
     }
 
     /// Side of guard `i` without the misuse check (engine bookkeeping).
@@ -207,20 +302,31 @@ where
     /// state `mode` frozen. Must not read `dx` (its content is arbitrary).
     fn rhs(&self, t: f64, x: &State<Self::N>, mode: &Mode, dx: &mut State<Self::N>);
 
-    /// The model's guards, in the order of their indices (called once per
-    /// run). Default: none, a smooth model.
-    fn guards(&self) -> Vec<Guard> {
-        Vec::new()
+    /// The model's guard declarations (called once per run, at its start).
+    /// Default: [`Guards::none`], a smooth model.
+    ///
+    /// A model usually builds its [`Guards`] in its constructor, keeps the
+    /// handles, and returns a clone here (a clone is the same declaration:
+    /// its handles stay valid). A declaration that depends on parameters
+    /// (`set_valued` when `Fs > Fc`) can be adjusted on the clone through
+    /// [`Guards::get_mut`].
+    fn guards(&self) -> Guards {
+        Guards::none()
     }
 
-    /// Value of guard `i` at `(t, x)` in the given mode (a moving surface,
-    /// such as a quantizer's next level, may depend on the mode).
-    fn guard(&self, i: usize, t: f64, x: &State<Self::N>, mode: &Mode) -> f64 {
-        let _ = (i, t, x, mode);
+    /// Value of guard `id` (a handle of the declaration [`Model::guards`]
+    /// returned) at `(t, x)` in the given mode (a moving surface, such as a
+    /// quantizer's next level, may depend on the mode).
+    ///
+    /// The default, `NaN`, stands for "not handled": a declared guard that
+    /// this function does not handle ends the run at `t0` with
+    /// [`Error::NonFiniteGuard`](crate::Error::NonFiniteGuard) naming it.
+    fn guard(&self, id: GuardId, t: f64, x: &State<Self::N>, mode: &Mode) -> f64 {
+        let _ = (id, t, x, mode);
         f64::NAN
     }
 
-    /// The gradient of guard `i` with respect to the state, written into
+    /// The gradient of guard `id` with respect to the state, written into
     /// `grad`, and its partial derivative in time, returned. The engine
     /// uses it for the guard's rate `ḣ = ∂h/∂t + ∇h·f` (which decides
     /// crossing, sliding and the sliding multiplier). `None` (the default):
@@ -229,13 +335,13 @@ where
     /// (never to `t`), accurate to about 1e-10 relative.
     fn guard_gradient(
         &self,
-        i: usize,
+        id: GuardId,
         t: f64,
         x: &State<Self::N>,
         mode: &Mode,
         grad: &mut State<Self::N>,
     ) -> Option<f64> {
-        let _ = (i, t, x, mode, grad);
+        let _ = (id, t, x, mode, grad);
         None
     }
 
@@ -266,14 +372,14 @@ where
     fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         (**self).rhs(t, x, mode, dx)
     }
-    fn guards(&self) -> Vec<Guard> {
+    fn guards(&self) -> Guards {
         (**self).guards()
     }
-    fn guard(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
-        (**self).guard(i, t, x, mode)
+    fn guard(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
+        (**self).guard(id, t, x, mode)
     }
-    fn guard_gradient(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode, grad: &mut State<M::N>) -> Option<f64> {
-        (**self).guard_gradient(i, t, x, mode, grad)
+    fn guard_gradient(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode, grad: &mut State<M::N>) -> Option<f64> {
+        (**self).guard_gradient(id, t, x, mode, grad)
     }
     fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
     where

@@ -4,6 +4,8 @@ use std::io::Write;
 
 use serde::Serialize;
 
+use crate::model::GuardId;
+
 /// What happened at an event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -63,7 +65,7 @@ impl Side {
 
     /// The side of guard `i` in a mode.
     pub(crate) fn of(mode: &crate::Mode, i: usize) -> Side {
-        if mode.is_sliding(i) {
+        if mode.is_sliding_at(i) {
             Side::Sliding
         } else if mode.raw_side(i) < 0.0 {
             Side::Minus
@@ -92,8 +94,10 @@ impl std::fmt::Display for Side {
 pub struct Event {
     /// Event time.
     pub t: f64,
-    /// Index of the guard.
-    pub guard: usize,
+    /// The guard: the handle the model holds (compare with `==`); its
+    /// [`index`](crate::GuardId::index) is the `guard` column of the CSV,
+    /// its name [`Solution::guard_name`](crate::Solution::guard_name).
+    pub guard: GuardId,
     /// What happened.
     pub kind: EventKind,
     /// The guard's side just before the event (for a motion that starts on
@@ -118,7 +122,8 @@ impl Event {
         opts: &crate::Options,
     ) -> Event {
         let x = if opts.keeps_event_states(x.len()) { x.to_vec() } else { Vec::new() };
-        Event { t, guard, kind, side_before: Side::of(before, guard), side_after: Side::of(after, guard), x }
+        let (side_before, side_after) = (Side::of(before, guard), Side::of(after, guard));
+        Event { t, guard: after.id(guard), kind, side_before, side_after, x }
     }
 }
 
@@ -141,8 +146,9 @@ pub(crate) fn write_events_csv<W: Write>(
     #[derive(Serialize)]
     struct Row<'a>(f64, usize, &'a str, &'a str, char, char, &'a [f64]);
     for e in events {
-        let name = guard_names.get(e.guard).map(String::as_str).unwrap_or("");
-        wtr.serialize(Row(e.t, e.guard, e.kind.name(), name, e.side_before.as_char(), e.side_after.as_char(), &e.x))?;
+        let i = e.guard.index();
+        let name = guard_names.get(i).map(String::as_str).unwrap_or("");
+        wtr.serialize(Row(e.t, i, e.kind.name(), name, e.side_before.as_char(), e.side_after.as_char(), &e.x))?;
     }
     wtr.flush()?;
     Ok(())

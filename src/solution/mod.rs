@@ -13,7 +13,7 @@ use crate::error::Error;
 pub use crate::integration::Stats;
 use crate::integration::dense::{DenseStep, nested_eval_strided};
 use crate::integration::method::Method;
-use crate::model::State;
+use crate::model::{GuardId, Guards, State};
 use log::{Event, write_events_csv};
 
 /// Largest number of `f64` values a run stores (2^28, 2 GiB): output points
@@ -96,10 +96,13 @@ where
     pub method: Method,
     /// The event log (empty for a model without guards).
     pub events: Vec<Event>,
-    /// One name per guard (for the event log).
+    /// One name per guard, in index order (for the event log; see also
+    /// [`Solution::guard_name`]).
     pub guard_names: Vec<String>,
     /// The terminal event that stopped the run, if one did: `(t, guard)`.
-    pub terminated: Option<(f64, usize)>,
+    pub terminated: Option<(f64, GuardId)>,
+    /// The id of the run's guard declaration (for [`Solution::guard_name`]).
+    guard_set: u32,
     dense: Option<DenseHistory>,
     /// Values stored so far (against [`MAX_STORED_VALUES`]).
     stored: usize,
@@ -183,6 +186,7 @@ where
             events: Vec::new(),
             guard_names: Vec::new(),
             terminated: None,
+            guard_set: 0,
             dense: dense.then(|| DenseHistory { n, ..Default::default() }),
             stored: 0,
             overflow: None,
@@ -268,10 +272,29 @@ where
             events: self.events,
             guard_names: self.guard_names,
             terminated: self.terminated,
+            guard_set: self.guard_set,
             dense: self.dense,
             stored: self.stored,
             overflow: self.overflow,
         }
+    }
+
+    /// The run's guard declaration: names and the handles' declaration id.
+    pub(crate) fn set_guards(&mut self, guards: &Guards) {
+        self.guard_names = guards.as_slice().iter().map(|g| g.name.clone()).collect();
+        self.guard_set = guards.set();
+    }
+
+    /// The declared name of guard `id` (an event's [`Event::guard`], or a
+    /// handle the model holds); `None` for a handle of another declaration
+    /// than the run's.
+    pub fn guard_name(&self, id: GuardId) -> Option<&str> {
+        if id.set() == self.guard_set { self.guard_names.get(id.index()).map(String::as_str) } else { None }
+    }
+
+    /// The events of guard `id`, in time order.
+    pub fn events_of(&self, id: GuardId) -> impl Iterator<Item = &Event> + '_ {
+        self.events.iter().filter(move |e| e.guard == id)
     }
 
     /// Number of output points.
