@@ -18,7 +18,7 @@ use std::f64::consts::PI;
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use filippov::{Dop853, Integrator, Method, Mode, Options, Stats, solve};
+use filippov::{Dop853, Integrator, Method, Mode, Model, Options, Stats, solve};
 use filippov_problems::CoulombOscillator;
 use nalgebra::SVector;
 
@@ -26,7 +26,7 @@ const HALF_CYCLES: usize = 100;
 
 fn free() -> CoulombOscillator {
     // 100 half-cycles of amplitude loss 2Fc/k = 0.002 from x0 = 1: never stops
-    CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc: 0.001, fs: 0.001, vb: 0.0 }
+    CoulombOscillator::new(1.0, 1.0, 0.0, 0.001, 0.001, 0.0)
 }
 
 fn opts() -> Options {
@@ -46,12 +46,18 @@ fn with_events() -> (SVector<f64, 2>, Stats, usize) {
 /// The same trajectory, switched by an oracle at t = jπ (ω = 1).
 fn oracle() -> (SVector<f64, 2>, Stats) {
     let model = free();
+    let guards = model.guards();
     let o = opts();
     // x0 > 0 at rest: the first half-cycle moves down (sgn = −1)
     let mut sign = -1.0;
-    let mut integ =
-        Integrator::<_, Dop853<_>>::new(model, Mode::from_signs(vec![sign]), 0.0, SVector::from([1.0, 0.0]), &o)
-            .unwrap();
+    let mut integ = Integrator::<_, Dop853<_>>::new(
+        &model,
+        Mode::for_guards(&guards, vec![sign]),
+        0.0,
+        SVector::from([1.0, 0.0]),
+        &o,
+    )
+    .unwrap();
     for j in 1..=HALF_CYCLES + 1 {
         let t_switch = (j as f64 * PI).min(t_end());
         while integ.t() < t_switch {
@@ -61,14 +67,14 @@ fn oracle() -> (SVector<f64, 2>, Stats) {
             sign = -sign;
             let mut x = *integ.x();
             x[1] = 0.0; // the oracle knows the turning point exactly
-            integ.restart(t_switch, &x, Mode::from_signs(vec![sign])).unwrap();
+            integ.restart(t_switch, &x, Mode::for_guards(&guards, vec![sign])).unwrap();
         }
     }
     (*integ.x(), integ.stats())
 }
 
 fn belt() -> CoulombOscillator {
-    CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc: 0.5, fs: 1.0, vb: 0.2 }
+    CoulombOscillator::new(1.0, 1.0, 0.0, 0.5, 1.0, 0.2)
 }
 
 fn belt_period() -> f64 {

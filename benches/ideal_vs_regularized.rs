@@ -57,9 +57,9 @@ where
 
 fn ideal_vs_regularized(c: &mut Criterion) {
     let eps = [1e-2, 1e-3, 1e-4, 1e-5, 1e-6];
-    group(c, "lesson", LessonModel::lesson(), 20.0, [0.4, 0.0], &eps);
-    let belt = CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc: 0.5, fs: 0.5, vb: 0.2 };
-    group(c, "belt", belt, 20.0, [0.0, 0.2], &eps);
+    group(c, "lesson", &LessonModel::lesson(), 20.0, [0.4, 0.0], &eps);
+    let belt = CoulombOscillator::new(1.0, 1.0, 0.0, 0.5, 0.5, 0.2);
+    group(c, "belt", &belt, 20.0, [0.0, 0.2], &eps);
 }
 
 criterion_group!(benches, ideal_vs_regularized);

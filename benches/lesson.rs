@@ -38,10 +38,10 @@ fn lesson(c: &mut Criterion) {
     // `ideal_events` does by hand with solve_ivp).
     let ideal = filippov_problems::LessonModel::lesson();
     let ideal_opts = Options::default().rtol(1e-8).atol(1e-10);
-    let sol = solve(ideal, Method::Dopri5, (0.0, 20.0), x0, &ideal_opts).expect("ideal lesson model solves");
+    let sol = solve(&ideal, Method::Dopri5, (0.0, 20.0), x0, &ideal_opts).expect("ideal lesson model solves");
     counts.push(("ideal_exact_dp5_rtol1e-8", sol.stats));
     g.bench_function("ideal_exact_dp5_rtol1e-8", |b| {
-        b.iter(|| solve(black_box(ideal), Method::Dopri5, (0.0, 20.0), black_box(x0), &ideal_opts).unwrap())
+        b.iter(|| solve(black_box(&ideal), Method::Dopri5, (0.0, 20.0), black_box(x0), &ideal_opts).unwrap())
     });
     // The bare model: as many RHS calls as the DP5 run with the lesson's settings.
     let n = counts[0].1.rhs_evals;

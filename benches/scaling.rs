@@ -17,7 +17,7 @@ use nalgebra::DVector;
 const T_END: f64 = 20.0;
 
 fn chain(n: usize) -> (FrictionChain, DVector<f64>) {
-    let model = FrictionChain { n, m: 1.0, k: 1.0, kc: 0.5, fc: 0.5, fs: 1.0, vb: 0.2 };
+    let model = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
     // stuck on the belt, staggered positions so that the blocks break loose
     // at different times
     let mut x0 = DVector::zeros(2 * n);

@@ -38,7 +38,7 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let model = FrictionChain { n, m: 1.0, k: 1.0, kc: 0.5, fc: 0.5, fs: 1.0, vb: 0.2 };
+    let model = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
     let mut x0 = DVector::zeros(2 * n);
     for i in 0..n {
         x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);

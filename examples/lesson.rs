@@ -45,13 +45,14 @@ fn main() -> ExitCode {
         return ExitCode::FAILURE;
     }
     let nonlinear = LessonModel::lesson();
-    let linear = LessonModel { k3: 0.0, fc: 0.0, fs: 0.0, umax: 1e9, ..nonlinear };
+    let mut linear = nonlinear.clone();
+    (linear.k3, linear.fc, linear.fs, linear.umax) = (0.0, 0.0, 0.0, 1e9);
     let x0 = SVector::from([0.4, 0.0]);
     let scipy = Options::default().rtol(1e-7).atol(1e-9).max_step(0.01);
-    let run = |m: LessonModel, o: &Options| solve(m, Method::Dopri5, (0.0, 20.0), x0, o).map_err(|e| e.to_string());
+    let run = |m: &LessonModel, o: &Options| solve(m, Method::Dopri5, (0.0, 20.0), x0, o).map_err(|e| e.to_string());
 
     // 1. the lesson's script
-    for (name, m) in [("nonlinear", nonlinear), ("linear", linear)] {
+    for (name, m) in [("nonlinear", &nonlinear), ("linear", &linear)] {
         let r = run(m, &scipy.clone().switching(Switching::Tanh(0.02)));
         report(&format!("lesson tanh, {name}"), &r);
         if let Ok(sol) = &r {
@@ -64,18 +65,19 @@ fn main() -> ExitCode {
         }
     }
     // 2. ideal friction, event-driven, same settings
-    let ideal = run(nonlinear, &scipy);
+    let ideal = run(&nonlinear, &scipy);
     report("ideal friction, exact", &ideal);
     // 3. saturation active
-    let active = LessonModel { a1: 2.0, ..nonlinear };
-    let sat = run(active, &Options::default().rtol(1e-9).atol(1e-11));
+    let mut active = nonlinear.clone();
+    active.a1 = 2.0;
+    let sat = run(&active, &Options::default().rtol(1e-9).atol(1e-11));
     report("saturation active (a1 = 2)", &sat);
     if let Ok(s) = &sat {
         let kinks: Vec<String> = s
             .events
             .iter()
             .filter(|e| e.kind == EventKind::Kink)
-            .map(|e| format!("{:.4} ({})", e.t, s.guard_names[e.guard]))
+            .map(|e| format!("{:.4} ({})", e.t, s.guard_name(e.guard).unwrap_or("?")))
             .collect();
         println!("  kink events at u = ±umax: {}", kinks.join(", "));
         let path = out.join("lesson_saturation_events.csv");

@@ -1,13 +1,14 @@
 //! Models composed from element blocks, against closed forms.
 
 use filippov::elements::{DeadZone, HysteresisRelayBlock, Quantizer, Saturation};
-use filippov::{EventKind, Guard, Method, Mode, Model, Options, solve};
+use filippov::{EventKind, GuardId, Guards, Method, Mode, Model, Options, solve};
 use nalgebra::{Const, SVector};
 
 /// x' = −x − M·r(x): a relay with hysteresis in feedback (r switches on
 /// above `a`, off below `−a`). Limit cycle between ±a with period
 /// T = 2 ln((M + a)/(M − a)).
 struct HysteresisLoop {
+    guards: Guards,
     relay: HysteresisRelayBlock,
 }
 
@@ -17,20 +18,22 @@ impl Model for HysteresisLoop {
         Const
     }
     fn rhs(&self, _t: f64, x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
-        dx[0] = -x[0] - self.relay.eval(mode, 0);
+        dx[0] = -x[0] - self.relay.eval(mode);
     }
-    fn guards(&self) -> Vec<Guard> {
-        self.relay.guards("relay")
+    fn guards(&self) -> Guards {
+        self.guards.clone()
     }
-    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 1>, mode: &Mode) -> f64 {
-        self.relay.guard_value(x[0], mode, 0)
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 1>, mode: &Mode) -> f64 {
+        self.relay.guard_value(id, x[0], mode).unwrap_or(f64::NAN)
     }
 }
 
 #[test]
 fn relay_with_hysteresis_has_the_closed_form_period() {
     let (m, a) = (1.0, 0.4);
-    let model = HysteresisLoop { relay: HysteresisRelayBlock { on: a, off: -a, m } };
+    let mut guards = Guards::new();
+    let relay = HysteresisRelayBlock::new(a, -a, m, &mut guards, "relay");
+    let model = HysteresisLoop { guards, relay };
     let sol =
         solve(model, Method::Dop853, (0.0, 20.0), SVector::from([0.0]), &Options::default().rtol(1e-12).atol(1e-14))
             .unwrap();
@@ -52,6 +55,7 @@ fn relay_with_hysteresis_has_the_closed_form_period() {
 /// and a quantized read-out, checking that block outputs match the plain
 /// functions along the run.
 struct Blocks {
+    guards: Guards,
     sat: Saturation,
     dz: DeadZone,
     q: Quantizer,
@@ -63,32 +67,35 @@ impl Model for Blocks {
         Const
     }
     fn rhs(&self, t: f64, x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
-        let u = self.sat.eval(2.0 * t.sin(), mode, 0);
-        dx[0] = u - self.dz.eval(x[0], mode, 2) - 0.1 * self.q.eval(mode, 4);
+        let u = self.sat.eval(2.0 * t.sin(), mode);
+        dx[0] = u - self.dz.eval(x[0], mode) - 0.1 * self.q.eval(mode);
     }
-    fn guards(&self) -> Vec<Guard> {
-        let mut g = self.sat.guards("sat");
-        g.extend(self.dz.guards("dz"));
-        g.extend(self.q.guards("q"));
-        g
+    fn guards(&self) -> Guards {
+        self.guards.clone()
     }
-    fn guard(&self, i: usize, t: f64, x: &SVector<f64, 1>, _mode: &Mode) -> f64 {
-        match i {
-            0 | 1 => self.sat.guard_values(2.0 * t.sin())[i],
-            2 | 3 => self.dz.guard_values(x[0])[i - 2],
-            _ => self.q.guard_value(i - 4, x[0]),
-        }
+    fn guard(&self, id: GuardId, t: f64, x: &SVector<f64, 1>, _mode: &Mode) -> f64 {
+        self.sat
+            .guard_value(id, 2.0 * t.sin())
+            .or_else(|| self.dz.guard_value(id, x[0]))
+            .or_else(|| self.q.guard_value(id, x[0]))
+            .unwrap_or(f64::NAN)
     }
 }
 
 #[test]
 fn composed_blocks_follow_the_plain_functions() {
     use filippov::elements::{deadzone, quantize, sat};
-    let model =
-        Blocks { sat: Saturation { limit: 1.5 }, dz: DeadZone { d: 0.2 }, q: Quantizer { delta: 0.25, levels: 8 } };
+    let mut guards = Guards::new();
+    let model = Blocks {
+        sat: Saturation::new(1.5, &mut guards, "sat"),
+        dz: DeadZone::new(0.2, &mut guards, "dz"),
+        q: Quantizer::new(0.25, 8, &mut guards, "q"),
+        guards,
+    };
     let opts = Options::default().rtol(1e-10).atol(1e-12).dense_output(true);
     let sol = solve(&model, Method::Dop853, (0.0, 12.0), SVector::from([0.0]), &opts).unwrap();
-    let kinds: std::collections::BTreeSet<_> = sol.events.iter().map(|e| sol.guard_names[e.guard].clone()).collect();
+    let kinds: std::collections::BTreeSet<_> =
+        sol.events.iter().map(|e| sol.guard_name(e.guard).unwrap().to_string()).collect();
     assert!(kinds.contains("sat_hi") && kinds.contains("sat_lo") && kinds.contains("dz_hi"), "{kinds:?}");
     // the exact run against a fine fixed-step run of the plain-function model
     let plain = |t: f64, x: f64| sat(2.0 * t.sin(), 1.5) - deadzone(x, 0.2) - 0.1 * quantize(x, 0.25);

@@ -199,7 +199,7 @@ mod causes {
     use filippov_problems::CoulombOscillator;
 
     fn belt(fc: f64, fs: f64) -> CoulombOscillator {
-        CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc, fs, vb: 0.0 }
+        CoulombOscillator::new(1.0, 1.0, 0.0, fc, fs, 0.0)
     }
 
     #[test]

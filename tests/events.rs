@@ -11,12 +11,12 @@ fn tight() -> Options {
 
 #[test]
 fn sliding_mode_controller_reaches_then_decays_exponentially() {
-    let model = SlidingModeController { k: 1.0, c: 1.0 };
+    let model = SlidingModeController::new(1.0, 1.0);
     let x10 = 1.0;
     let t_r = model.reaching_time(x10);
     for method in [Method::Dop853, Method::Dopri5] {
         let opts = tight().dense_output(true);
-        let sol = solve(model, method, (0.0, 8.0), SVector::from([x10, 0.0]), &opts).unwrap();
+        let sol = solve(&model, method, (0.0, 8.0), SVector::from([x10, 0.0]), &opts).unwrap();
         println!(
             "{method:?}: events {:?}, stats {:?}",
             sol.events.iter().map(|e| (e.t, e.kind)).collect::<Vec<_>>(),
@@ -59,11 +59,11 @@ impl Model for PeakWatch {
     fn rhs(&self, t: f64, x: &SVector<f64, 2>, m: &Mode, dx: &mut SVector<f64, 2>) {
         Oscillator { omega: 1.0 }.rhs(t, x, m, dx)
     }
-    fn guards(&self) -> Vec<Guard> {
+    fn guards(&self) -> filippov::Guards {
         let g = Guard::observer("peak");
-        vec![if self.affine { g.affine(vec![(0, 1.0)]) } else { g }]
+        [if self.affine { g.affine(vec![(0, 1.0)]) } else { g }].into_iter().collect()
     }
-    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
+    fn guard(&self, _i: filippov::GuardId, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
         if self.affine { x[0] - self.level } else { x[0] * x[0] * x[0] - self.level.powi(3) }
     }
 }
@@ -117,10 +117,15 @@ impl Model for Dense {
     fn rhs(&self, t: f64, x: &DVector<f64>, m: &Mode, dx: &mut DVector<f64>) {
         self.0.rhs(t, x, m, dx)
     }
-    fn guards(&self) -> Vec<Guard> {
-        self.0.guards().into_iter().map(|g| Guard { independent: false, ..g }).collect()
+    fn guards(&self) -> filippov::Guards {
+        // the same declaration (the chain's handles stay valid), edited
+        let mut g = self.0.guards();
+        for i in 0..self.0.n() {
+            g[self.0.slip(i)].independent = false;
+        }
+        g
     }
-    fn guard(&self, i: usize, t: f64, x: &DVector<f64>, m: &Mode) -> f64 {
+    fn guard(&self, i: filippov::GuardId, t: f64, x: &DVector<f64>, m: &Mode) -> f64 {
         self.0.guard(i, t, x, m)
     }
 }
@@ -131,9 +136,9 @@ fn two_contacts_stick_and_slip_at_the_same_instant() {
     // and each block follows the one-block belt cycle; both surfaces stick
     // and release together (codimension 2). Checked with the diagonal
     // (independent) and the general k×k multiplier solve.
-    let chain = FrictionChain { n: 2, m: 1.0, k: 1.0, kc: 3.0, fc: 0.5, fs: 1.0, vb: 0.2 };
+    let chain = FrictionChain::new(2, 1.0, 1.0, 3.0, 0.5, 1.0, 0.2);
     let x0 = DVector::from_vec(vec![0.0, 0.2, 0.0, 0.2]);
-    let fast = solve(chain, Method::Dop853, (0.0, 30.0), x0.clone(), &tight()).unwrap();
+    let fast = solve(&chain, Method::Dop853, (0.0, 30.0), x0.clone(), &tight()).unwrap();
     let dense = solve(Dense(chain), Method::Dop853, (0.0, 30.0), x0, &tight()).unwrap();
     assert!(dense.stats.rhs_evals > fast.stats.rhs_evals, "the general solve costs k + 1 evaluations");
     for sol in [fast, dense] {
@@ -152,7 +157,7 @@ fn check_codim2_cycle(sol: &filippov::Solution<nalgebra::Dyn>) {
     for pair in ev.chunks(2) {
         assert_eq!(pair.len(), 2);
         assert_eq!(pair[0].t, pair[1].t, "both contacts at one instant");
-        assert_ne!(pair[0].guard, pair[1].guard);
+        assert_ne!(pair[0].guard.index(), pair[1].guard.index());
         assert_eq!(pair[0].kind, pair[1].kind);
     }
     for (j, pair) in ev.chunks(2).enumerate() {
@@ -170,16 +175,16 @@ fn two_blocks_held_by_static_friction_do_not_creep() {
     // Both blocks start at rest on a still floor with the springs loaded
     // below the static limit (net spring forces −0.8 and 0.7, Fs = 1): they
     // must stay exactly where they are.
-    let chain = FrictionChain { n: 2, m: 1.0, k: 1.0, kc: 1.0, fc: 0.5, fs: 1.0, vb: 0.0 };
+    let chain = FrictionChain::new(2, 1.0, 1.0, 1.0, 0.5, 1.0, 0.0);
     let x0 = DVector::from_vec(vec![0.3, 0.0, -0.2, 0.0]);
-    let sol = solve(chain, Method::Dop853, (0.0, 100.0), x0.clone(), &tight()).unwrap();
+    let sol = solve(&chain, Method::Dop853, (0.0, 100.0), x0.clone(), &tight()).unwrap();
     assert_eq!(sol.events.len(), 2, "both stick at t = 0: {:?}", sol.events);
     assert!(sol.events.iter().all(|e| e.kind == EventKind::SlideBegin && e.t == 0.0));
     let (_, x) = sol.last().unwrap();
     assert_eq!(*x, x0, "no creep");
     // The regularized model cannot hold it: the blocks creep.
     let reg =
-        solve(chain, Method::Dop853, (0.0, 100.0), x0.clone(), &Options::default().switching(Switching::Tanh(1e-3)))
+        solve(&chain, Method::Dop853, (0.0, 100.0), x0.clone(), &Options::default().switching(Switching::Tanh(1e-3)))
             .unwrap();
     let (_, xr) = reg.last().unwrap();
     println!("tanh(1e-3) after 100 s: {xr:?}");
@@ -195,12 +200,12 @@ impl Model for Repeller {
         Const
     }
     fn rhs(&self, _t: f64, _x: &SVector<f64, 1>, m: &Mode, dx: &mut SVector<f64, 1>) {
-        dx[0] = m.sgn(0);
+        dx[0] = m.sgn_at(0);
     }
-    fn guards(&self) -> Vec<Guard> {
-        vec![Guard::switching("x").affine(vec![(0, 1.0)])]
+    fn guards(&self) -> filippov::Guards {
+        vec![Guard::switching("x").affine(vec![(0, 1.0)])].into_iter().collect()
     }
-    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 1>, _m: &Mode) -> f64 {
+    fn guard(&self, _i: filippov::GuardId, _t: f64, x: &SVector<f64, 1>, _m: &Mode) -> f64 {
         x[0]
     }
 }
@@ -233,11 +238,11 @@ impl Model for Burst {
     fn rhs(&self, _t: f64, _x: &SVector<f64, 1>, _m: &Mode, dx: &mut SVector<f64, 1>) {
         dx[0] = 1.0;
     }
-    fn guards(&self) -> Vec<Guard> {
+    fn guards(&self) -> filippov::Guards {
         (0..80).map(|i| Guard::observer(format!("g{i}")).affine(vec![(0, 1.0)])).collect()
     }
-    fn guard(&self, i: usize, _t: f64, x: &SVector<f64, 1>, _m: &Mode) -> f64 {
-        x[0] - 1.0 - i as f64 * 1e-12
+    fn guard(&self, i: filippov::GuardId, _t: f64, x: &SVector<f64, 1>, _m: &Mode) -> f64 {
+        x[0] - 1.0 - i.index() as f64 * 1e-12
     }
 }
 
@@ -248,7 +253,7 @@ fn distinct_guards_at_nearly_one_instant_are_not_chattering() {
     let sol = solve(Burst, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &Options::default()).unwrap();
     assert_eq!(sol.events.len(), 80);
     assert!(
-        sol.events.windows(2).all(|w| w[1].t > w[0].t && w[1].guard == w[0].guard + 1),
+        sol.events.windows(2).all(|w| w[1].t > w[0].t && w[1].guard.index() == w[0].guard.index() + 1),
         "one guard at a time, in order"
     );
 }
@@ -265,13 +270,15 @@ impl Model for Twisting {
     }
     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, m: &Mode, dx: &mut SVector<f64, 2>) {
         dx[0] = x[1];
-        dx[1] = -2.0 * m.sgn(0) - m.sgn(1);
+        dx[1] = -2.0 * m.sgn_at(0) - m.sgn_at(1);
     }
-    fn guards(&self) -> Vec<Guard> {
+    fn guards(&self) -> filippov::Guards {
         vec![Guard::switching("x").affine(vec![(0, 1.0)]), Guard::switching("v").affine(vec![(1, 1.0)])]
+            .into_iter()
+            .collect()
     }
-    fn guard(&self, i: usize, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
-        x[i]
+    fn guard(&self, i: filippov::GuardId, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
+        x[i.index()]
     }
 }
 
@@ -313,10 +320,10 @@ impl Model for BadGuard {
     fn rhs(&self, _t: f64, _x: &SVector<f64, 1>, _m: &Mode, dx: &mut SVector<f64, 1>) {
         dx[0] = 1.0;
     }
-    fn guards(&self) -> Vec<Guard> {
-        vec![Guard::observer("bad")]
+    fn guards(&self) -> filippov::Guards {
+        vec![Guard::observer("bad")].into_iter().collect()
     }
-    fn guard(&self, _i: usize, t: f64, _x: &SVector<f64, 1>, _m: &Mode) -> f64 {
+    fn guard(&self, _i: filippov::GuardId, t: f64, _x: &SVector<f64, 1>, _m: &Mode) -> f64 {
         if t < 0.5 { 1.0 } else { f64::NAN }
     }
 }
@@ -341,10 +348,12 @@ impl Model for Drop {
         dx[0] = x[1];
         dx[1] = -9.81;
     }
-    fn guards(&self) -> Vec<Guard> {
+    fn guards(&self) -> filippov::Guards {
         vec![Guard::terminal("floor").affine(vec![(0, 1.0)]).direction(filippov::Direction::Falling)]
+            .into_iter()
+            .collect()
     }
-    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
+    fn guard(&self, _i: filippov::GuardId, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
         x[0]
     }
 }
@@ -354,7 +363,7 @@ fn terminal_event_stops_the_run_exactly() {
     let sol = solve(Drop, Method::Dopri5, (0.0, 10.0), SVector::from([2.0, 0.0]), &Options::default()).unwrap();
     let t_hit = (2.0f64 * 2.0 / 9.81).sqrt();
     let (t, x) = sol.last().unwrap();
-    assert_eq!(sol.terminated.map(|(_, g)| g), Some(0));
+    assert_eq!(sol.terminated.map(|(_, g)| g.index()), Some(0));
     assert!((t - t_hit).abs() < 1e-14, "{t} vs {t_hit}");
     assert!(x[0] <= 0.0 && x[0] > -1e-13);
     assert_eq!(sol.events.len(), 1);
@@ -367,8 +376,8 @@ fn terminal_event_stops_the_run_exactly() {
 
 #[test]
 fn event_log_csv_has_the_documented_columns() {
-    let model = SlidingModeController { k: 1.0, c: 1.0 };
-    let sol = solve(model, Method::Dopri5, (0.0, 3.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
+    let model = SlidingModeController::new(1.0, 1.0);
+    let sol = solve(&model, Method::Dopri5, (0.0, 3.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
     let mut buf = Vec::new();
     sol.write_events_csv_to(&mut buf).unwrap();
     let text = String::from_utf8(buf).unwrap();

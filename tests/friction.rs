@@ -16,10 +16,10 @@ fn tight() -> Options {
 /// Free Coulomb oscillator from rest: half-cycles of π/ω, amplitude loss
 /// 2Fc/k per half-cycle, stop at the first turning point with |k x| ≤ Fs.
 fn free_oscillator(fs: f64, expected_half_cycles: usize, method: Method) {
-    let model = CoulombOscillator { m: 2.0, k: 8.0, c: 0.0, fc: 0.4, fs, vb: 0.0 };
+    let model = CoulombOscillator::new(2.0, 8.0, 0.0, 0.4, fs, 0.0);
     let omega = (model.k / model.m).sqrt();
     let x0 = 0.525;
-    let sol = solve(model, method, (0.0, 40.0), SVector::from([x0, 0.0]), &tight()).unwrap();
+    let sol = solve(&model, method, (0.0, 40.0), SVector::from([x0, 0.0]), &tight()).unwrap();
     let ev = &sol.events;
     println!("{method:?} Fs={fs}: {} events, stats {:?}", ev.len(), sol.stats);
     for e in ev {
@@ -65,7 +65,7 @@ fn static_friction_stops_it_earlier() {
 /// and slip (a circular arc about x = Fc/k in the (x, v/ω) plane).
 #[test]
 fn belt_stick_slip_cycle_has_closed_form_period() {
-    let model = CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc: 0.5, fs: 1.0, vb: 0.2 };
+    let model = CoulombOscillator::new(1.0, 1.0, 0.0, 0.5, 1.0, 0.2);
     let omega = (model.k / model.m).sqrt();
     let a0 = (model.fs - model.fc) / model.k;
     let t_slip = 2.0 / omega * (PI - (a0 * omega / model.vb).atan());
@@ -76,7 +76,7 @@ fn belt_stick_slip_cycle_has_closed_form_period() {
     let cycles = 6;
     let t_end = t_first + cycles as f64 * period + 0.5 * t_stick;
     for method in [Method::Dop853, Method::Dopri5] {
-        let sol = solve(model, method, (0.0, t_end), SVector::from([0.0, model.vb]), &tight()).unwrap();
+        let sol = solve(&model, method, (0.0, t_end), SVector::from([0.0, model.vb]), &tight()).unwrap();
         let ev = &sol.events;
         println!("{method:?}: period {period:.12}, {} events, {:?}", ev.len(), sol.stats);
         // the start on the surface is logged as a slide_begin at t = 0
@@ -121,6 +121,16 @@ struct LoadedBlock {
     omega: f64,
     fc: f64,
     fs: f64,
+    guards: filippov::Guards,
+    slip: filippov::GuardId,
+}
+
+impl LoadedBlock {
+    fn new(f0: f64, omega: f64, fc: f64, fs: f64) -> Self {
+        let mut guards = filippov::Guards::new();
+        let slip = guards.add(filippov::Guard::switching("slip").affine(vec![(1, 1.0)]).set_valued());
+        LoadedBlock { f0, omega, fc, fs, guards, slip }
+    }
 }
 
 impl filippov::Model for LoadedBlock {
@@ -129,21 +139,21 @@ impl filippov::Model for LoadedBlock {
         nalgebra::Const
     }
     fn rhs(&self, t: f64, x: &SVector<f64, 2>, mode: &filippov::Mode, dx: &mut SVector<f64, 2>) {
-        let friction = filippov::elements::coulomb_force(mode, 0, self.fc, self.fs);
+        let friction = filippov::elements::coulomb_force(mode, self.slip, self.fc, self.fs);
         dx[0] = x[1];
         dx[1] = self.f0 * (self.omega * t).sin() - friction;
     }
-    fn guards(&self) -> Vec<filippov::Guard> {
-        vec![filippov::Guard::switching("slip").affine(vec![(1, 1.0)]).set_valued()]
+    fn guards(&self) -> filippov::Guards {
+        self.guards.clone()
     }
-    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 2>, _m: &filippov::Mode) -> f64 {
-        x[1]
+    fn guard(&self, id: filippov::GuardId, _t: f64, x: &SVector<f64, 2>, _m: &filippov::Mode) -> f64 {
+        if id == self.slip { x[1] } else { f64::NAN }
     }
 }
 
 #[test]
 fn break_loose_under_a_time_dependent_load() {
-    let m = LoadedBlock { f0: 2.0, omega: 0.1, fc: 0.5, fs: 1.0 };
+    let m = LoadedBlock::new(2.0, 0.1, 0.5, 1.0);
     let t_star = (m.fs / m.f0).asin() / m.omega; // π/6 / 0.1 ≈ 5.236
     // re-stick: Newton on v(t) = (F0/ω)(cos ωt* − cos ωt) − Fc (t − t*)
     let v = |t: f64| m.f0 / m.omega * ((m.omega * t_star).cos() - (m.omega * t).cos()) - m.fc * (t - t_star);

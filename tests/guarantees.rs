@@ -27,7 +27,7 @@ fn v1(x: f64) -> SVector<f64, 1> {
 
 /// Times and kinds of a run's events (for messages).
 fn evs(events: &[filippov::Event]) -> Vec<(f64, usize, EventKind)> {
-    events.iter().map(|e| (e.t, e.guard, e.kind)).collect()
+    events.iter().map(|e| (e.t, e.guard.index(), e.kind)).collect()
 }
 
 fn ulp(t: f64) -> f64 {
@@ -70,7 +70,7 @@ fn affine_observer_finds_both_roots_of_a_double_dip_in_one_step(method: Method) 
 /// exact to the locator's bracket (4 ulp, ~1e-14 at t = 10) and the field is
 /// piecewise constant, integrated exactly: x(10) to 159·(4 ulp) ≲ 1e-11.
 fn sin50_case(method: Method, opts: &Options, what: &str) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn_at(0))
         .with_guards(vec![Guard::switching("sin50t")], |_, t, _, _| (50.0 * t).sin());
     let exact_end = PI / 50.0 - (10.0 - 159.0 * PI / 50.0);
     {
@@ -108,7 +108,7 @@ fn sin50t_all_159_crossings_max_step_0_1(method: Method) {
 /// is a function of t evaluated to ~1e-16, slope ±0.02 there: times to
 /// ~1e-14; x(2) to ~1e-12).
 fn dip_near_step_end_both_zeros_found(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
         .with_guards(vec![Guard::switching("dip")], |_, t, _, _| (t - 1.0) * (t - 1.0) - 1e-4);
     {
         let sol = solve(&model, method, (0.0, 2.0), v1(0.0), &Options::default()).unwrap();
@@ -172,7 +172,7 @@ fn curved_sliding_exact(tau_end: f64) -> (f64, [f64; 2]) {
 fn curved_sliding_model() -> Closure<2> {
     Closure::<2>::new(|_t, x, m, dx| {
         dx[0] = x[1];
-        dx[1] = -m.sgn(0);
+        dx[1] = -m.sgn_at(0);
     })
     .with_guards(vec![Guard::switching("s")], |_, _, x, _| x[0] + x[1] + 0.2 * x[1] * x[1] * x[1])
 }
@@ -231,7 +231,7 @@ fn curved_sliding_is_independent_of_absolute_time(method: Method) {
 /// classification needs the − side field: NaN ⇒ NonFiniteDerivative at t ≈ 1
 /// (today: Ok with two grazes, x(2) = −1).
 fn nan_side_field_is_a_typed_error_not_a_graze(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = if m.sgn(0) > 0.0 { -1.0 } else { f64::NAN })
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = if m.sgn_at(0) > 0.0 { -1.0 } else { f64::NAN })
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let r = solve(&model, method, (0.0, 2.0), v1(1.0), &issue_opts());
@@ -251,7 +251,7 @@ fn nan_side_field_is_a_typed_error_not_a_graze(method: Method) {
 
 /// Same on the other side: NaN for sgn > 0, `x' = +1` below, from x0 = −1.
 fn nan_plus_side_field_is_a_typed_error(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = if m.sgn(0) < 0.0 { 1.0 } else { f64::NAN })
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = if m.sgn_at(0) < 0.0 { 1.0 } else { f64::NAN })
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let r = solve(&model, method, (0.0, 2.0), v1(-1.0), &issue_opts());
@@ -269,7 +269,7 @@ fn nan_plus_side_field_is_a_typed_error(method: Method) {
 /// sliding): `x' = −sgn(x)` from 1 reaches x = 0 at t = 1 and slides.
 /// The sliding field is NaN ⇒ NonFiniteDerivative at t ≈ 1.
 fn nan_sliding_field_is_a_typed_error(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = if m.is_sliding(0) { f64::NAN } else { -m.sgn(0) })
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = if m.is_sliding_at(0) { f64::NAN } else { -m.sgn_at(0) })
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let r = solve(&model, method, (0.0, 2.0), v1(1.0), &issue_opts());
@@ -286,7 +286,7 @@ fn nan_sliding_field_is_a_typed_error(method: Method) {
 /// A switching guard that turns NaN at t = 1.5 (non-affine) while the field
 /// is smooth: NonFiniteGuard with t in [1.5, 1.5 + max_step].
 fn nan_switching_guard_is_a_typed_error(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
         .with_guards(vec![Guard::switching("g")], |_, t, x, _| if t < 1.5 { x[0] + 10.0 } else { f64::NAN });
     {
         let r = solve(&model, method, (0.0, 3.0), v1(0.0), &issue_opts().max_step(0.1));
@@ -305,7 +305,7 @@ fn nan_switching_guard_is_a_typed_error(method: Method) {
 /// cos t > 0, both repelling for t > π/2. Default Repelling::Error ⇒
 /// RepellingSurface at t = π/2 (the rates are functions of t: 1e-9).
 fn sliding_surface_turning_repelling_is_detected_at_pi_over_2(method: Method) {
-    let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = -t.cos() * m.sgn(0))
+    let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = -t.cos() * m.sgn_at(0))
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let r = solve(&model, method, (0.0, 3.0), v1(0.5), &issue_opts());
@@ -329,7 +329,7 @@ fn sliding_surface_turning_repelling_is_detected_at_pi_over_2(method: Method) {
 /// from x > 0, so it leaves on that side): SlideEnd at π/2, then
 /// x' = −cos t from x(π/2) = 0: x(3) = 1 − sin 3.
 fn sliding_surface_turning_repelling_stay_on_side_leaves_at_pi_over_2(method: Method) {
-    let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = -t.cos() * m.sgn(0))
+    let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = -t.cos() * m.sgn_at(0))
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let opts = issue_opts().repelling(Repelling::StayOnSide);
@@ -355,7 +355,7 @@ fn sliding_surface_turning_repelling_stay_on_side_leaves_at_pi_over_2(method: Me
 /// ulp(1000) = 1.1e-13: 1e-11.
 fn graze_loop_on_a_fast_guard_at_large_t_is_impossible(method: Method) {
     let w = 2.0 * PI * 100.0;
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn_at(0))
         .with_guards(vec![Guard::switching("fast")], move |_, t, _, _| (w * t).sin() - 0.2);
     let a = 0.2f64.asin() / (2.0 * PI);
     let mut zeros: Vec<f64> = (0..10).flat_map(|k| [(k as f64 + a) / 100.0, (k as f64 + 0.5 - a) / 100.0]).collect();
@@ -446,8 +446,8 @@ fn nonlinear_guard_declared_affine_is_caught(method: Method) {
 /// λ = 0, x1(2) = 1.)
 fn false_independent_declaration_is_invalid(method: Method) {
     let model = Closure::<2>::new(|_t, _x, m, dx| {
-        dx[0] = -m.sgn(0);
-        dx[1] = m.sgn(0);
+        dx[0] = -m.sgn_at(0);
+        dx[1] = m.sgn_at(0);
     })
     .with_guards(vec![Guard::switching("x0").affine(vec![(0, 1.0)]).independent()], |_, _, x, _| x[0]);
     {
@@ -468,11 +468,11 @@ fn false_independent_declaration_is_invalid(method: Method) {
     }
 }
 
-/// `mode.sgn(1)` with one guard: today returns 0 silently (x' = 0, Ok).
+/// `mode.sgn_at(1)` with one guard: today returns 0 silently (x' = 0, Ok).
 /// Required: a run that returns Err (some typed error; the variant is left
 /// to the engine) and does not panic.
 fn out_of_range_mode_index_is_a_typed_error_not_a_panic(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = -m.sgn(1))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = -m.sgn_at(1))
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
@@ -522,7 +522,7 @@ fn bang_bang_energy_has_no_drift_at_amplitude_1_to_t_1e6(method: Method) {
 fn bang_bang_drift(method: Method, a: f64, t0: f64, t_end: f64) {
     let model = Closure::<2>::new(|_t, x, m, dx| {
         dx[0] = x[1];
-        dx[1] = -m.sgn(0);
+        dx[1] = -m.sgn_at(0);
     })
     .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     let half = 2.0 * (2.0 * a).sqrt();
@@ -631,7 +631,7 @@ fn observer_invariance(method: Method, affine: bool) {
 /// the location: (4 + 2·steps) ulp. Default options and the issue's
 /// tolerances.
 fn restart_with_the_state_at_zero_does_not_underflow(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     for opts in [Options::default(), issue_opts()] {
         {
@@ -714,7 +714,7 @@ fn extreme_scales_do_not_take_zero_length_steps(method: Method) {
 /// x = Fs/k = 1, i.e. until t ≈ 5.2 > 3. Times: v error ~ 10·rtol ⇒ time
 /// error / (0.5 cos t) ≲ 1e-9.
 fn sixty_contacts_sticking_at_nearly_one_instant_are_not_chattering(method: Method) {
-    let chain = FrictionChain { n: 60, m: 1.0, k: 1.0, kc: 1.0, fc: 0.5, fs: 1.0, vb: 0.2 };
+    let chain = FrictionChain::new(60, 1.0, 1.0, 1.0, 0.5, 1.0, 0.2);
     let x0 = DVector::from_iterator(120, (0..60).flat_map(|i| [0.0, i as f64 * 1e-12]));
     {
         let r = solve(chain, method, (0.0, 3.0), x0.clone(), &issue_opts());
@@ -726,10 +726,10 @@ fn sixty_contacts_sticking_at_nearly_one_instant_are_not_chattering(method: Meth
         let mut seen = [false; 60];
         for e in &sol.events {
             assert_eq!(e.kind, EventKind::SlideBegin);
-            assert!(!seen[e.guard], "{method:?}: guard {} twice", e.guard);
-            seen[e.guard] = true;
-            let ti = ((0.2 - e.guard as f64 * 1e-12) / 0.5).asin();
-            assert!((e.t - ti).abs() < 1e-9, "{method:?}: block {} sticks at {} vs {ti}", e.guard, e.t);
+            assert!(!seen[e.guard.index()], "{method:?}: guard {} twice", e.guard.index());
+            seen[e.guard.index()] = true;
+            let ti = ((0.2 - e.guard.index() as f64 * 1e-12) / 0.5).asin();
+            assert!((e.t - ti).abs() < 1e-9, "{method:?}: block {} sticks at {} vs {ti}", e.guard.index(), e.t);
         }
     }
 }

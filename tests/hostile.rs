@@ -28,7 +28,7 @@ fn v2(a: f64, b: f64) -> SVector<f64, 2> {
 }
 
 fn evs(events: &[filippov::Event]) -> Vec<(f64, usize, EventKind)> {
-    events.iter().map(|e| (e.t, e.guard, e.kind)).collect()
+    events.iter().map(|e| (e.t, e.guard.index(), e.kind)).collect()
 }
 
 fn next_up(x: f64) -> f64 {
@@ -68,7 +68,7 @@ fn zero_exactly_at_t_end_is_reported(method: Method) {
 /// motion leaves into `+` at once: x(t) = 1.5 t exactly, x(1) = 1.5.
 /// (Starting with `−` and staying there would give 0.5.)
 fn start_on_surface_both_fields_pointing_plus(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     let sol = ok!(solve(&model, method, (0.0, 1.0), v1(0.0), &opts()), method);
     let (_, x) = sol.last().unwrap();
@@ -79,7 +79,7 @@ fn start_on_surface_both_fields_pointing_plus(method: Method) {
 /// Starting exactly on an attracting surface: x' = −sgn(x), x(0) = 0 ⇒
 /// Filippov sliding from t0: x ≡ 0 (λ = 0), one SlideBegin at t0.
 fn start_on_attracting_surface_slides(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = -m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = -m.sgn_at(0))
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     let sol = ok!(solve(&model, method, (0.0, 1.0), v1(0.0), &opts()), method);
     let (_, x) = sol.last().unwrap();
@@ -95,7 +95,7 @@ fn start_on_attracting_surface_slides(method: Method) {
 /// into `+`. Crossings at π, 2π, 3π on [0, 10]; x(10) = π − π + π − (10 − 3π)
 /// = 4π − 10. Times to ~1e-12, x(10) to 1e-10.
 fn nonaffine_time_guard_zero_at_t0(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn_at(0))
         .with_guards(vec![Guard::switching("sin")], |_, t, _, _| t.sin());
     let sol = ok!(solve(&model, method, (0.0, 10.0), v1(0.0), &opts()), method);
     let (_, x) = sol.last().unwrap();
@@ -116,7 +116,7 @@ fn nonaffine_time_guard_zero_at_t0(method: Method) {
 /// x(2) = 1 + 2.75·1.2 = 4.3 (the 1-ulp leg is invisible): to 1e-12.
 fn two_switching_guards_one_ulp_apart(method: Method) {
     let b = next_up(1.0);
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 2.0 + 0.5 * m.sgn(0) + 0.25 * m.sgn(1)).with_guards(
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 2.0 + 0.5 * m.sgn_at(0) + 0.25 * m.sgn_at(1)).with_guards(
         vec![Guard::switching("a").affine(vec![(0, 1.0)]), Guard::switching("b").affine(vec![(0, 1.0)])],
         move |i, _, x, _| if i == 0 { x[0] - 1.0 } else { x[0] - b },
     );
@@ -174,7 +174,7 @@ fn affine_guard_extreme_coefficients(method: Method) {
 /// x(1) = 0.5 to 1e-12, one SlideBegin at 0.5.
 fn affine_switching_guard_huge_coefficient_slides(method: Method) {
     for c in [1e300, 1e-300] {
-        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = -m.sgn(0))
+        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = -m.sgn_at(0))
             .with_guards(vec![Guard::switching("c").affine(vec![(0, c)])], move |_, _, x, _| c * x[0] - c * 0.5);
         let sol = ok!(solve(&model, method, (0.0, 1.0), v1(0.0), &opts()), format!("c = {c:e} {method:?}"));
         let (_, x) = sol.last().unwrap();
@@ -250,7 +250,7 @@ fn two_ulp_span_with_event(method: Method) {
 /// be lost to `t + δ == t`.
 fn time_guard_crossings_at_1e9(method: Method) {
     for t0 in [0.0, 1e9] {
-        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn(0))
+        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn_at(0))
             .with_guards(vec![Guard::switching("s")], move |_, t, _, _| (t - t0 - 0.5).sin());
         let sol = ok!(solve(&model, method, (t0, t0 + 10.0), v1(0.0), &opts()), format!("t0 = {t0} {method:?}"));
         let (_, x) = sol.last().unwrap();
@@ -276,7 +276,7 @@ fn time_guard_crossings_at_1e9(method: Method) {
 fn fast_switching_shifted_to_1e9_is_not_chattering(method: Method) {
     let exact = PI / 1000.0 - (1.0 - 158.5 * PI / 500.0);
     for t0 in [0.0, 1e9] {
-        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn(0))
+        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn_at(0))
             .with_guards(vec![Guard::switching("c")], move |_, t, _, _| (500.0 * (t - t0)).cos());
         let sol = ok!(solve(&model, method, (t0, t0 + 1.0), v1(0.0), &opts()), format!("t0 = {t0} {method:?}"));
         let (_, x) = sol.last().unwrap();
@@ -293,7 +293,7 @@ fn fast_switching_shifted_to_1e9_is_not_chattering(method: Method) {
 /// t0, cf. the cos case, DOP853 runs; with it, see the report.)
 fn fast_switching_zero_at_t0_1e9(method: Method) {
     let t0 = 1e9;
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn_at(0))
         .with_guards(vec![Guard::switching("s")], move |_, t, _, _| (500.0 * (t - t0)).sin());
     let sol = ok!(solve(&model, method, (t0, t0 + 1.0), v1(0.0), &opts().chatter_span(0.0)), method);
     let n = sol.events.iter().filter(|e| e.t > t0).count();
@@ -329,7 +329,7 @@ fn graze_and_near_graze(method: Method) {
             let g = if affine { g.affine(vec![(0, 1.0)]) } else { g };
             let model = Closure::<2>::new(|_t, x, m, dx| {
                 dx[0] = x[1];
-                dx[1] = -1.5 - 0.5 * m.sgn(0);
+                dx[1] = -1.5 - 0.5 * m.sgn_at(0);
             })
             .with_guards(vec![g], |_, _, x, _| x[0]);
             let x0 = -0.5 + eps;
@@ -391,7 +391,7 @@ fn rising_terminal_ignores_first_falling_zero(method: Method) {
 /// without it.
 fn observer_and_switching_at_the_same_instant(method: Method) {
     let rhs =
-        |_t: f64, _x: &SVector<f64, 1>, m: &filippov::Mode, dx: &mut SVector<f64, 1>| dx[0] = 1.0 + 0.5 * m.sgn(0);
+        |_t: f64, _x: &SVector<f64, 1>, m: &filippov::Mode, dx: &mut SVector<f64, 1>| dx[0] = 1.0 + 0.5 * m.sgn_at(0);
     let base =
         Closure::<1>::new(rhs).with_guards(vec![Guard::switching("s").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 1.0);
     let with = Closure::<1>::new(rhs).with_guards(
@@ -416,7 +416,7 @@ fn observer_and_switching_at_the_same_instant(method: Method) {
 /// Terminal at the same instant as a switching crossing: same model,
 /// terminal guard `x − 1`: stop at t = 2 with x = 1.
 fn terminal_at_the_same_instant_as_a_crossing(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(0)).with_guards(
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0)).with_guards(
         vec![Guard::switching("s").affine(vec![(0, 1.0)]), Guard::terminal("stop").affine(vec![(0, 1.0)])],
         |_, _, x, _| x[0] - 1.0,
     );
@@ -424,7 +424,7 @@ fn terminal_at_the_same_instant_as_a_crossing(method: Method) {
     let (t, x) = sol.last().unwrap();
     println!("{method:?}: {:?} terminated {:?} end ({t}, {})", evs(&sol.events), sol.terminated, x[0]);
     let term = sol.terminated.expect("terminated");
-    assert_eq!(term.1, 1, "{method:?}");
+    assert_eq!(term.1.index(), 1, "{method:?}");
     assert!((term.0 - 2.0).abs() < 1e-14 && (t - 2.0).abs() < 1e-14, "{method:?}: {term:?} {t}");
     assert!((x[0] - 1.0).abs() < 1e-14, "{method:?}: x = {}", x[0]);
 }
@@ -452,7 +452,7 @@ fn guard_resolution_finds_a_narrow_smooth_excursion(method: Method) {
 /// excursion (1e-3 long) must be found: crossings at 0.4995 and 0.5005
 /// (the bracket closes on the jump: 1e-12), x(1) = −(1 − 1e-3) + 1e-3 = −0.998.
 fn guard_resolution_finds_a_pulse_discontinuous_in_t(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn_at(0))
         .with_guards(vec![Guard::switching("pulse")], |_, t, _, _| if (t - 0.5).abs() < 5e-4 { 1.0 } else { -1.0 });
     let sol = ok!(solve(&model, method, (0.0, 1.0), v1(0.0), &opts().guard_resolution(1e-4)), method);
     let (_, x) = sol.last().unwrap();
@@ -578,7 +578,7 @@ fn time_dependent_affine_switching_guard(method: Method) {
         if f(m) < 0.0 { lo = m } else { hi = m }
     }
     let root = lo;
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
         .with_guards(vec![Guard::switching("td").affine(vec![(0, 1.0)])], move |_, t, x, _| {
             x[0] - 2.0 + 0.5 * (2.0 * PI * t / p).sin()
         });
@@ -604,8 +604,8 @@ fn time_dependent_affine_switching_guard(method: Method) {
 /// Expected: InvalidGuard, or x1(4) = 5 to 1e-8.
 fn false_independent_invisible_at_t0(method: Method) {
     let model = Closure::<3>::new(|_t, x, m, dx| {
-        dx[0] = -m.sgn(0) + 0.5;
-        dx[1] = x[2] * m.sgn(0);
+        dx[0] = -m.sgn_at(0) + 0.5;
+        dx[1] = x[2] * m.sgn_at(0);
         dx[2] = 1.0;
     })
     .with_guards(vec![Guard::switching("x0").affine(vec![(0, 1.0)]).independent()], |_, _, x, _| x[0]);
@@ -633,8 +633,10 @@ fn false_independent_invisible_at_t0(method: Method) {
 /// rates as an attracting surface on which the field (independent of λ)
 /// has no multiplier, SingularSliding. Never hang, never panic.
 fn mode_dependent_guard_zeno_at_one_instant_is_chattering(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
-        .with_guards(vec![Guard::switching("flip")], |_, _, x, m| if m.sgn(0) > 0.0 { 1.0 - x[0] } else { x[0] - 1.0 });
+    let model =
+        Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0).with_guards(vec![Guard::switching("flip")], |_, _, x, m| {
+            if m.sgn_at(0) > 0.0 { 1.0 - x[0] } else { x[0] - 1.0 }
+        });
     let start = Instant::now();
     let r = solve(&model, method, (0.0, 2.0), v1(0.0), &opts());
     let dt = start.elapsed();
@@ -656,7 +658,7 @@ fn mode_dependent_guard_zeno_at_one_instant_is_chattering(method: Method) {
 /// max_events(10) the run stops with TooManyEvents after at most 10 events,
 /// near the 10th/11th crossing (10π/50 = 0.628, 11π/50 = 0.691).
 fn max_events_is_enforced(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn_at(0))
         .with_guards(vec![Guard::switching("s")], |_, t, _, _| (50.0 * t).sin());
     let r = solve(&model, method, (0.0, 10.0), v1(0.0), &opts().max_events(10));
     match r {
@@ -691,8 +693,8 @@ fn codim2_enter_and_leave(method: Method) {
             if indep { g.independent() } else { g }
         };
         let model = Closure::<2>::new(|t, _x, m, dx| {
-            dx[0] = -m.sgn(0) + (t - 2.0) / 2.0;
-            dx[1] = -m.sgn(1) + 0.5;
+            dx[0] = -m.sgn_at(0) + (t - 2.0) / 2.0;
+            dx[1] = -m.sgn_at(1) + 0.5;
         })
         .with_guards(vec![g("a", 0), g("b", 1)], |i, _, x, _| x[i]);
         let what = format!("independent {indep} {method:?}");
@@ -718,7 +720,7 @@ fn codim2_enter_and_leave(method: Method) {
 /// |kx| = 0 ≤ Fs: sticks for ever). Events after t0: Cross at π, 2π, 3π, 4π,
 /// SlideBegin at 5π; x(20) = 0, v(20) = 0. Times 1e-7, states 1e-8.
 fn coulomb_oscillator_stops_at_5pi(method: Method) {
-    let model = CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc: 0.1, fs: 0.15, vb: 0.0 };
+    let model = CoulombOscillator::new(1.0, 1.0, 0.0, 0.1, 0.15, 0.0);
     let sol = ok!(solve(model, method, (0.0, 20.0), v2(1.0, 0.0), &opts()), method);
     let (_, x) = sol.last().unwrap();
     let ev: Vec<_> = evs(&sol.events).into_iter().filter(|e| e.0 > 1e-9).collect();
@@ -738,7 +740,7 @@ fn coulomb_oscillator_stops_at_5pi(method: Method) {
 /// both side rates are 0.5 > 0: a crossing into `+`, where x' = t − 0.5:
 /// x(3) = ∫₁³ (t − 0.5) dt = 4 − 1 = 3 (polynomial: 1e-9).
 fn stay_on_side_does_not_alter_a_crossing(method: Method) {
-    let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = 0.5 + m.sgn(0) * (t - 1.0))
+    let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = 0.5 + m.sgn_at(0) * (t - 1.0))
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     let sol = ok!(solve(&model, method, (0.0, 3.0), v1(-1.0), &opts().repelling(Repelling::StayOnSide)), method);
     let (_, x) = sol.last().unwrap();
@@ -754,7 +756,7 @@ fn stay_on_side_does_not_alter_a_crossing(method: Method) {
 /// fields point away). Default policy ⇒ RepellingSurface at t0 = 0;
 /// StayOnSide ⇒ some side, |x(1)| = 1.
 fn repelling_at_t0(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn_at(0))
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     match solve(&model, method, (0.0, 1.0), v1(0.0), &opts()) {
         Ok(sol) => panic!("{method:?}: Ok {:?} x = {}", evs(&sol.events), sol.last().unwrap().1[0]),
@@ -780,7 +782,7 @@ fn repelling_at_t0(method: Method) {
 /// at 2 (to 4 ulp), x(4) = 4 (piecewise constant field: exact for every
 /// method, including RK4) to 1e-12; no repeated output times.
 fn zero_exactly_at_a_fixed_step_end(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
         .with_guards(vec![Guard::switching("s").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 1.0);
     let sol = ok!(solve(&model, method, (0.0, 4.0), v1(0.0), &opts().fixed_step(0.25)), method);
     let (t, x) = sol.last().unwrap();
@@ -795,7 +797,7 @@ fn zero_exactly_at_a_fixed_step_end(method: Method) {
 
 /// Fixed step 0.3 (the zero at t = 2 is inside a step): same answers.
 fn zero_inside_a_fixed_step(method: Method) {
-    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(0))
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
         .with_guards(vec![Guard::switching("s").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 1.0);
     let sol = ok!(solve(&model, method, (0.0, 4.0), v1(0.0), &opts().fixed_step(0.3)), method);
     let (t, x) = sol.last().unwrap();
@@ -811,7 +813,7 @@ fn zero_inside_a_fixed_step(method: Method) {
 /// adaptive methods; RK4 error h⁴ ≈ 1e-8 per unit time: times to 1e-5.
 #[test]
 fn rk4_coulomb_oscillator_stops_at_5pi() {
-    let model = CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc: 0.1, fs: 0.15, vb: 0.0 };
+    let model = CoulombOscillator::new(1.0, 1.0, 0.0, 0.1, 0.15, 0.0);
     let sol = ok!(solve(model, Method::Rk4, (0.0, 20.0), v2(1.0, 0.0), &Options::default().fixed_step(0.01)), "rk4");
     let (_, x) = sol.last().unwrap();
     let ev: Vec<_> = evs(&sol.events).into_iter().filter(|e| e.0 > 1e-9).collect();
@@ -850,7 +852,7 @@ fn graze_rk4() {
     for eps in [0.0, 1e-12] {
         let model = Closure::<2>::new(|_t, x, m, dx| {
             dx[0] = x[1];
-            dx[1] = -1.5 - 0.5 * m.sgn(0);
+            dx[1] = -1.5 - 0.5 * m.sgn_at(0);
         })
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
         let x0 = -0.5 + eps;
@@ -875,7 +877,7 @@ fn graze_rk4() {
 /// at one instant ⇒ Chattering at t = 1, promptly.
 fn kink_zeno_at_one_instant_is_chattering(method: Method) {
     let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
-        .with_guards(vec![Guard::kink("flip")], |_, _, x, m| if m.sgn(0) > 0.0 { 1.0 - x[0] } else { x[0] - 1.0 });
+        .with_guards(vec![Guard::kink("flip")], |_, _, x, m| if m.sgn_at(0) > 0.0 { 1.0 - x[0] } else { x[0] - 1.0 });
     let start = Instant::now();
     let r = solve(&model, method, (0.0, 2.0), v1(0.0), &opts());
     assert!(start.elapsed() < Duration::from_secs(10), "{method:?}: {:?}", start.elapsed());
@@ -901,7 +903,7 @@ fn kink_zeno_at_one_instant_is_chattering(method: Method) {
 /// with T_s = 2π − 2θ1 = 3.9026; stick begins at 5 + T_s and 10 + 2T_s.
 /// On [0, 20]: x(20) = 0 + vb (20 − (10 + 2 T_s)). Times to 1e-6, x to 1e-6.
 fn stick_slip_on_a_belt(method: Method) {
-    let model = CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc: 0.5, fs: 1.0, vb: 0.2 };
+    let model = CoulombOscillator::new(1.0, 1.0, 0.0, 0.5, 1.0, 0.2);
     let ts = 2.0 * PI - 2.0 * 0.5f64.atan2(0.2);
     let sol = ok!(solve(model, method, (0.0, 20.0), v2(0.0, 0.2), &opts()), method);
     let (_, x) = sol.last().unwrap();
@@ -985,7 +987,7 @@ fn sliding_on_a_moving_surface_at_1e9(method: Method) {
     }
     let tr = lo;
     for t0 in [0.0, 1e9] {
-        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = -2.0 * m.sgn(0))
+        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = -2.0 * m.sgn_at(0))
             .with_guards(vec![Guard::switching("moving")], move |_, t, x, _| x[0] - (t - t0).sin());
         let what = format!("t0 = {t0} {method:?}");
         let sol = ok!(solve(&model, method, (t0, t0 + 10.0), v1(0.5), &opts()), what);

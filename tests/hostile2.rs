@@ -47,7 +47,7 @@ fn v2(a: f64, b: f64) -> SVector<f64, 2> {
 }
 
 fn evs(events: &[filippov::Event]) -> Vec<(f64, usize, EventKind)> {
-    events.iter().map(|e| (e.t, e.guard, e.kind)).collect()
+    events.iter().map(|e| (e.t, e.guard.index(), e.kind)).collect()
 }
 
 fn next_up(x: f64) -> f64 {
@@ -255,7 +255,7 @@ fn oscillator_ladder(method: Method, omega: f64, rtol: f64) {
             }
         }
         exact.sort_by(f64::total_cmp);
-        let got: Vec<f64> = sol.events.iter().filter(|e| e.guard == i).map(|e| e.t).collect();
+        let got: Vec<f64> = sol.events.iter().filter(|e| e.guard.index() == i).map(|e| e.t).collect();
         assert_eq!(got.len(), exact.len(), "{method:?} ω = {omega} rtol {rtol} c = {c}: {got:?} vs {exact:?}");
         for (g, e) in got.iter().zip(&exact) {
             assert!((g - e).abs() < 0.05 / omega, "{method:?} ω = {omega} c = {c}: {g} vs {e}");
@@ -385,7 +385,7 @@ fn affine_zero_at_fixed_step_end(method: Method) {
 /// Cross at 1, output strictly increasing.
 fn switching_cross_at_fixed_step_end(method: Method) {
     for h in [0.25, 0.5, 0.125] {
-        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(0))
+        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
             .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 0.5);
         let sol = ok!(solve(&model, method, (0.0, 2.0), v1(0.0), &opts().fixed_step(h)), method);
         let ev = evs(&sol.events);
@@ -408,7 +408,7 @@ fn switching_cross_at_fixed_step_end(method: Method) {
 /// (symmetric), to 1e-12. A Graze is acceptable, a mode change is not.
 fn switching_touch_at_step_end(method: Method) {
     for o in [opts().fixed_step(0.25), opts().fixed_step(0.5), opts()] {
-        let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = (1.0 - t) * (1.0 + 0.5 * m.sgn(0)))
+        let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = (1.0 - t) * (1.0 + 0.5 * m.sgn_at(0)))
             .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 0.5);
         let sol = ok!(solve(&model, method, (0.0, 2.0), v1(0.25), &o), method);
         let ev = evs(&sol.events);
@@ -532,7 +532,7 @@ mod rk4 {
     #[test]
     fn touch_switching_fixed() {
         for h in [0.25, 0.5] {
-            let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = (1.0 - t) * (1.0 + 0.5 * m.sgn(0)))
+            let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = (1.0 - t) * (1.0 + 0.5 * m.sgn_at(0)))
                 .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 0.5);
             let sol = ok!(solve(&model, Method::Rk4, (0.0, 2.0), v1(0.25), &opts().fixed_step(h)), h);
             let ev = evs(&sol.events);
@@ -555,7 +555,7 @@ mod rk4 {
         let t_end = 5.3 * 2.0 * std::f64::consts::PI;
         let sol = ok!(solve(&model, Method::Rk4, (0.0, t_end), v2(1.0, 0.0), &opts().fixed_step(0.5)), "rk4");
         for (i, &c) in cs.iter().enumerate() {
-            let n = sol.events.iter().filter(|e| e.guard == i).count();
+            let n = sol.events.iter().filter(|e| e.guard.index() == i).count();
             // 5 full periods ⇒ 10 zeros, plus in the last 0.3 period: +a at 2π·5 + a if a < 0.3·2π
             let a = c.acos();
             let extra = usize::from(a < 0.3 * 2.0 * std::f64::consts::PI);

@@ -60,7 +60,7 @@ fn ulp(t: f64) -> f64 {
 type Ev = (f64, usize, EventKind);
 
 fn evs(events: &[Event]) -> Vec<Ev> {
-    events.iter().map(|e| (e.t, e.guard, e.kind)).collect()
+    events.iter().map(|e| (e.t, e.guard.index(), e.kind)).collect()
 }
 
 /// With `FILIPPOV_TRACE_CASES` set, print each case before it runs (a case
@@ -93,7 +93,7 @@ impl Strips {
         [self.g[j] * c[0] + self.tau[j] * p[0], self.g[j] * c[1] + self.tau[j] * p[1]]
     }
 
-    /// The model: f = f_0 + Σ_k (f_k − f_{k−1})·(1 + σ_k)/2 with σ_k = mode.sgn(k−1):
+    /// The model: f = f_0 + Σ_k (f_k − f_{k−1})·(1 + σ_k)/2 with σ_k = mode.sgn_at(k−1):
     /// f_j in strip j, and on surface k with multiplier λ the Filippov
     /// combination of the two strips' fields.
     fn model(&self) -> Closure<2> {
@@ -104,7 +104,7 @@ impl Strips {
         Closure::<2>::new(move |_t, _x, m, dx| {
             let (mut a, mut b) = (f[0][0], f[0][1]);
             for i in 1..=k {
-                let w = 0.5 * (1.0 + m.sgn(i - 1));
+                let w = 0.5 * (1.0 + m.sgn_at(i - 1));
                 a += (f[i][0] - f[i - 1][0]) * w;
                 b += (f[i][1] - f[i - 1][1]) * w;
             }
@@ -275,8 +275,8 @@ impl Cells {
         Closure::<2>::new(move |_t, _x, m, dx| {
             let (mut u, mut v) = (b[0], b[1]);
             for (i, ai) in a.iter().enumerate() {
-                u += ai[0] * m.sgn(i);
-                v += ai[1] * m.sgn(i);
+                u += ai[0] * m.sgn_at(i);
+                v += ai[1] * m.sgn_at(i);
             }
             dx[0] = u;
             dx[1] = v;
@@ -631,7 +631,7 @@ fn compare_shift<M: filippov::Model<N = nalgebra::Const<2>>>(
 ) -> Result<(), TestCaseError> {
     let t_end = t0 + t;
     let span = t_end - t0;
-    let run = |a: f64, b: f64| solve(model, method, (a, b), SVector::from(x0), opts);
+    let run = |a: f64, b: f64| solve(&model, method, (a, b), SVector::from(x0), opts);
     let reference = match run(0.0, span) {
         Ok(s) => s,
         Err(inc) => {
@@ -700,7 +700,7 @@ proptest! {
         log_t0 in 0.0f64..7.0,
     ) {
         trace(&(&c, &fc, &ratio, &vb, &x0, &v0, &log_t0));
-        let model = CoulombOscillator { m: 1.0, k: 1.0, c, fc, fs: fc * ratio, vb };
+        let model = CoulombOscillator::new(1.0, 1.0, c, fc, fc * ratio, vb);
         let t0 = 10f64.powf(log_t0);
         let opts = Options::default().rtol(1e-10).atol(1e-12);
         for method in METHODS {
@@ -720,7 +720,7 @@ proptest! {
         trace(&(&x0, &v0, &log_t0));
         let model = Closure::<2>::new(|_t, x, m, dx| {
             dx[0] = x[1];
-            dx[1] = -m.sgn(0);
+            dx[1] = -m.sgn_at(0);
         })
         .with_guards(vec![Guard::switching("s")], |_, _, x, _| x[0] + x[1] + 0.2 * x[1] * x[1] * x[1]);
         prop_assume!((x0 + v0 + 0.2 * v0 * v0 * v0).abs() > 1e-3);
@@ -792,7 +792,7 @@ proptest! {
         let pc = p.clone();
         let swc = sw.clone();
         let model = Closure::<1>::new(move |_t, _x, m, dx| {
-            let s: f64 = (0..k).filter(|&i| swc[i]).map(|i| m.sgn(i)).sum();
+            let s: f64 = (0..k).filter(|&i| swc[i]).map(|i| m.sgn_at(i)).sum();
             dx[0] = 2.0 + 0.001 * s / kf;
         })
         .with_guards(guards, move |i, _t, x, _m| x[0] - pc[i]);
@@ -819,12 +819,12 @@ proptest! {
             prop_assert_eq!(sol.events.len(), k, "{:?}", method);
             let mut seen = vec![false; k];
             for e in &sol.events {
-                prop_assert!(!seen[e.guard], "{:?}: guard {} twice", method, e.guard);
-                seen[e.guard] = true;
-                let kind = if sw[e.guard] { EventKind::Cross } else { EventKind::Observer };
-                prop_assert_eq!(e.kind, kind, "{:?}: guard {}", method, e.guard);
-                let te = exact[e.guard];
-                prop_assert!((e.t - te).abs() <= 1e-12 * te.max(1.0), "{:?}: guard {} at {} vs {}", method, e.guard, e.t, te);
+                prop_assert!(!seen[e.guard.index()], "{:?}: guard {} twice", method, e.guard.index());
+                seen[e.guard.index()] = true;
+                let kind = if sw[e.guard.index()] { EventKind::Cross } else { EventKind::Observer };
+                prop_assert_eq!(e.kind, kind, "{:?}: guard {}", method, e.guard.index());
+                let te = exact[e.guard.index()];
+                prop_assert!((e.t - te).abs() <= 1e-12 * te.max(1.0), "{:?}: guard {} at {} vs {}", method, e.guard.index(), e.t, te);
             }
         }
     }
@@ -853,7 +853,7 @@ proptest! {
         trace(&(&n, &log_eps, &fc, &vb_frac, &perm_seed));
         let eps = 10f64.powf(log_eps);
         let vb = vb_frac * fc;
-        let chain = FrictionChain { n, m: 1.0, k: 1.0, kc: 1.0, fc, fs: 2.0 * fc, vb };
+        let chain = FrictionChain::new(n, 1.0, 1.0, 1.0, fc, 2.0 * fc, vb);
         // a deterministic permutation from the seed (xorshift)
         let mut order: Vec<usize> = (0..n).collect();
         let mut s = perm_seed | 1;
@@ -873,7 +873,7 @@ proptest! {
         let t_end = t_stick(0.0) + 0.5;
         let opts = Options::default().rtol(1e-10).atol(1e-12);
         for method in METHODS {
-            let r = solve(chain, method, (0.0, t_end), x0.clone(), &opts);
+            let r = solve(&chain, method, (0.0, t_end), x0.clone(), &opts);
             let sol = match r {
                 Ok(s) => s,
                 Err(inc) => return Err(TestCaseError::fail(format!(
@@ -883,10 +883,10 @@ proptest! {
             let mut seen = vec![false; n];
             for e in &sol.events {
                 prop_assert_eq!(e.kind, EventKind::SlideBegin);
-                prop_assert!(!seen[e.guard], "{:?}: guard {} twice", method, e.guard);
-                seen[e.guard] = true;
-                let te = t_stick(vi[e.guard]);
-                prop_assert!((e.t - te).abs() <= 1e-8, "{:?}: block {} sticks at {} vs {}", method, e.guard, e.t, te);
+                prop_assert!(!seen[e.guard.index()], "{:?}: guard {} twice", method, e.guard.index());
+                seen[e.guard.index()] = true;
+                let te = t_stick(vi[e.guard.index()]);
+                prop_assert!((e.t - te).abs() <= 1e-8, "{:?}: block {} sticks at {} vs {}", method, e.guard.index(), e.t, te);
             }
         }
     }

@@ -8,7 +8,7 @@ use nalgebra::{Const, DVector, SVector};
 fn csv_trace_has_lesson_header_and_round_trips() {
     let model = Oscillator { omega: 1.0 };
     let opts = Options::default().rtol(1e-9).uniform_grid(0.0, 2.0, 0.5);
-    let sol = solve(model, Method::Dopri5, (0.0, 2.0), SVector::from([1.0, 0.0]), &opts).unwrap();
+    let sol = solve(&model, Method::Dopri5, (0.0, 2.0), SVector::from([1.0, 0.0]), &opts).unwrap();
     let mut buf = Vec::new();
     sol.write_csv_to(&mut buf).unwrap();
     let text = String::from_utf8(buf).unwrap();
@@ -28,7 +28,7 @@ fn csv_trace_has_lesson_header_and_round_trips() {
 #[test]
 fn csv_file_write_reports_bad_path() {
     let model = Oscillator { omega: 1.0 };
-    let sol = solve(model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
+    let sol = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
     let e = sol.write_csv("/nonexistent-dir/x.csv").unwrap_err();
     assert!(matches!(e, filippov::Error::Output { .. }));
     let dir = tempfile::tempdir().unwrap();
@@ -53,7 +53,7 @@ fn io_source<'a>(e: &'a (dyn std::error::Error + 'static)) -> Option<&'a std::io
 #[test]
 fn output_errors_name_the_path_and_keep_the_io_error_as_source() {
     let model = Oscillator { omega: 1.0 };
-    let sol = solve(model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
+    let sol = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
     for e in [
         sol.write_csv("/nonexistent-dir/x.csv").unwrap_err(),
         sol.write_events_csv("/nonexistent-dir/x.csv").unwrap_err(),
@@ -72,7 +72,7 @@ fn a_failed_write_leaves_the_target_untouched_and_no_temporary_file() {
     // The rename onto an existing directory fails after all the data was
     // written: the directory stays as it was and the temporary file is gone.
     let model = Oscillator { omega: 1.0 };
-    let sol = solve(model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
+    let sol = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let target = dir.path().join("taken");
     std::fs::create_dir(&target).unwrap();
@@ -166,10 +166,10 @@ impl Model for Ramp {
     fn rhs(&self, _t: f64, _x: &SVector<f64, 1>, _mode: &Mode, dx: &mut SVector<f64, 1>) {
         dx[0] = 1.0;
     }
-    fn guards(&self) -> Vec<Guard> {
-        vec![Guard::terminal("half").affine(vec![(0, 1.0)])]
+    fn guards(&self) -> filippov::Guards {
+        vec![Guard::terminal("half").affine(vec![(0, 1.0)])].into_iter().collect()
     }
-    fn guard(&self, _i: usize, _t: f64, x: &SVector<f64, 1>, _m: &Mode) -> f64 {
+    fn guard(&self, _i: filippov::GuardId, _t: f64, x: &SVector<f64, 1>, _m: &Mode) -> f64 {
         x[0] - 0.5
     }
 }
@@ -197,7 +197,7 @@ fn eval_stops_at_the_last_time_reached_and_works_without_grid_points() {
 fn event_records_hold_the_guard_sides_and_the_state_only_when_kept() {
     // a small model keeps the state by default
     let sol = solve(
-        SlidingModeController { k: 1.0, c: 1.0 },
+        SlidingModeController::new(1.0, 1.0),
         Method::Dopri5,
         (0.0, 3.0),
         SVector::from([1.0, 0.0]),
@@ -209,7 +209,7 @@ fn event_records_hold_the_guard_sides_and_the_state_only_when_kept() {
     assert_eq!(e.x.len(), 2);
     let never = Options::default().event_states(EventStates::Never);
     let sol =
-        solve(SlidingModeController { k: 1.0, c: 1.0 }, Method::Dopri5, (0.0, 3.0), SVector::from([1.0, 0.0]), &never)
+        solve(SlidingModeController::new(1.0, 1.0), Method::Dopri5, (0.0, 3.0), SVector::from([1.0, 0.0]), &never)
             .unwrap();
     assert!(sol.events[0].x.is_empty());
     let mut csv = Vec::new();
@@ -217,25 +217,25 @@ fn event_records_hold_the_guard_sides_and_the_state_only_when_kept() {
     assert!(String::from_utf8(csv).unwrap().starts_with("t,guard,kind,name,side_before,side_after\n"));
 
     // a chain of 40 blocks (80 components > AUTO_EVENT_STATE_MAX) does not
-    let chain = FrictionChain { n: 40, m: 1.0, k: 1.0, kc: 0.5, fc: 0.5, fs: 1.0, vb: 0.2 };
+    let chain = FrictionChain::new(40, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
     let mut x0 = DVector::zeros(80);
     for i in 0..40 {
         x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
         x0[2 * i + 1] = 0.2;
     }
     let opts = Options::default().rtol(1e-8).atol(1e-10);
-    let sol = solve(chain, Method::Dopri5, (0.0, 5.0), x0.clone(), &opts).unwrap();
+    let sol = solve(&chain, Method::Dopri5, (0.0, 5.0), x0.clone(), &opts).unwrap();
     assert!(sol.events.len() > 40);
     assert!(sol.events.iter().all(|e| e.x.is_empty()));
     // each record is a few dozen bytes, independent of the model size
     assert!(std::mem::size_of::<filippov::Event>() <= 64);
-    let all = solve(chain, Method::Dopri5, (0.0, 5.0), x0, &opts.event_states(EventStates::Always)).unwrap();
+    let all = solve(&chain, Method::Dopri5, (0.0, 5.0), x0, &opts.event_states(EventStates::Always)).unwrap();
     assert_eq!(all.events.len(), sol.events.len());
     assert!(all.events.iter().all(|e| e.x.len() == 80));
     for (a, b) in all.events.iter().zip(&sol.events) {
         assert_eq!(
-            (a.t, a.guard, a.kind, a.side_before, a.side_after),
-            (b.t, b.guard, b.kind, b.side_before, b.side_after)
+            (a.t, a.guard.index(), a.kind, a.side_before, a.side_after),
+            (b.t, b.guard.index(), b.kind, b.side_before, b.side_after)
         );
         // after t0 an event changes its guard's side (a start on the
         // surface is logged as slide_begin at t0 with both sides `s`)
@@ -263,7 +263,7 @@ fn docs_examples_write_only_into_temporary_directories() {
 #[test]
 fn without_grid_every_accepted_step_is_recorded() {
     let model = Oscillator { omega: 1.0 };
-    let sol = solve(model, Method::Dop853, (0.0, 5.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
+    let sol = solve(&model, Method::Dop853, (0.0, 5.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
     assert_eq!(sol.len(), sol.stats.steps + 1);
     assert_eq!(sol.t[0], 0.0);
     assert_eq!(*sol.t.last().unwrap(), 5.0);
@@ -280,7 +280,7 @@ fn without_grid_every_accepted_step_is_recorded() {
 fn dopri5_evaluation_count_is_fsal() {
     let model = Oscillator { omega: 1.0 };
     let opts = Options::default().uniform_grid(0.0, 5.0, 0.01);
-    let sol = solve(model, Method::Dopri5, (0.0, 5.0), SVector::from([1.0, 0.0]), &opts).unwrap();
+    let sol = solve(&model, Method::Dopri5, (0.0, 5.0), SVector::from([1.0, 0.0]), &opts).unwrap();
     let s = sol.stats;
     assert_eq!(s.rhs_evals, 2 + 6 * (s.steps + s.rejected));
     assert_eq!(sol.len(), 501);
@@ -311,7 +311,7 @@ fn dynamic_and_static_states_agree() {
 fn grid_point_at_t0_and_repeated_points() {
     let model = Oscillator { omega: 1.0 };
     let opts = Options::default().grid(vec![0.0, 0.0, 0.3, 0.3, 1.0]);
-    let sol = solve(model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &opts).unwrap();
+    let sol = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &opts).unwrap();
     assert_eq!(sol.t, vec![0.0, 0.0, 0.3, 0.3, 1.0]);
     assert_eq!(sol.x[0], SVector::from([1.0, 0.0]));
     assert_eq!(sol.x[2], sol.x[3]);

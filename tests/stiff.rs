@@ -18,7 +18,7 @@ fn ros4_is_fourth_order() {
         .iter()
         .map(|&h| {
             let sol =
-                solve(model, Method::Ros4, (0.0, 10.0), SVector::from([0.5, 0.0]), &Options::default().fixed_step(h))
+                solve(&model, Method::Ros4, (0.0, 10.0), SVector::from([0.5, 0.0]), &Options::default().fixed_step(h))
                     .unwrap();
             let (_, x) = sol.last().unwrap();
             (x[0] - exact[0]).abs().max((x[1] - exact[1]).abs())
@@ -81,8 +81,8 @@ fn regularized_friction_is_cheap_with_the_stiff_method() {
     let model = LessonModel::lesson();
     let opts = Options::default().rtol(1e-6).atol(1e-8).switching(Switching::Tanh(1e-5));
     let x0 = SVector::from([0.4, 0.0]);
-    let explicit = solve(model, Method::Dopri5, (0.0, 20.0), x0, &opts).unwrap();
-    let stiff = solve(model, Method::Ros4, (0.0, 20.0), x0, &opts).unwrap();
+    let explicit = solve(&model, Method::Dopri5, (0.0, 20.0), x0, &opts).unwrap();
+    let stiff = solve(&model, Method::Ros4, (0.0, 20.0), x0, &opts).unwrap();
     println!("dp5 {:?}\nros4 {:?}", explicit.stats, stiff.stats);
     let (_, a) = explicit.last().unwrap();
     let (_, b) = stiff.last().unwrap();

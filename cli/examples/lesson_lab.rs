@@ -37,10 +37,15 @@ fn main() {
     let opts = Options::default().rtol(1e-10).atol(1e-12).uniform_grid(0.0, 20.0, 0.01);
     for (name, base) in [
         ("nonlinear (ideal friction)", LessonModel::lesson()),
-        ("linear-ish", LessonModel { k3: 0.0, fc: 0.0, fs: 0.0, umax: 1e9, ..LessonModel::lesson() }),
+        ("linear-ish", {
+            let mut m = LessonModel::lesson();
+            (m.k3, m.fc, m.fs, m.umax) = (0.0, 0.0, 0.0, 1e9);
+            m
+        }),
     ] {
         let y = |a1: f64, a3: f64| -> Vec<f64> {
-            let m = LessonModel { a1, a3, ..base };
+            let mut m = base.clone();
+            (m.a1, m.a3) = (a1, a3);
             solve(m, Method::Dop853, (0.0, 20.0), SVector::from([0.0, 0.0]), &opts)
                 .map(|s| s.component(0))
                 .unwrap_or_default()

@@ -281,42 +281,25 @@ pub fn run(
 ) -> Result<Run, Error> {
     let g = |name: &str| params.get(name).copied().unwrap_or(f64::NAN);
     match entry.name {
-        "lesson" => run_model(
-            LessonModel {
-                m: g("m"),
-                c: g("c"),
-                k: g("k"),
-                k3: g("k3"),
-                fc: g("Fc"),
-                fs: g("Fs"),
-                b: g("b"),
-                umax: g("umax"),
-                a1: g("a1"),
-                a3: g("a3"),
-            },
-            method,
-            t_end,
-            x0,
-            opts,
-        ),
-        "coulomb" => run_model(
-            CoulombOscillator { m: g("m"), k: g("k"), c: g("c"), fc: g("Fc"), fs: g("Fs"), vb: g("vb") },
-            method,
-            t_end,
-            x0,
-            opts,
-        ),
-        "stribeck-belt" => run_model(
-            StribeckBelt { m: g("m"), k: g("k"), vb: g("vb"), fs: g("Fs"), delta: g("delta") },
-            method,
-            t_end,
-            x0,
-            opts,
-        ),
-        "relay" => {
-            run_model(RelayFeedback { xi: g("xi"), omega: g("omega"), sigma: g("sigma") }, method, t_end, x0, opts)
+        "lesson" => {
+            let mut m = LessonModel::lesson();
+            (m.m, m.c, m.k, m.k3) = (g("m"), g("c"), g("k"), g("k3"));
+            (m.fc, m.fs, m.b, m.umax) = (g("Fc"), g("Fs"), g("b"), g("umax"));
+            (m.a1, m.a3) = (g("a1"), g("a3"));
+            run_model(m, method, t_end, x0, opts)
         }
-        "smc" => run_model(SlidingModeController { k: g("k"), c: g("c") }, method, t_end, x0, opts),
+        "coulomb" => run_model(
+            CoulombOscillator::new(g("m"), g("k"), g("c"), g("Fc"), g("Fs"), g("vb")),
+            method,
+            t_end,
+            x0,
+            opts,
+        ),
+        "stribeck-belt" => {
+            run_model(StribeckBelt::new(g("m"), g("k"), g("vb"), g("Fs"), g("delta")), method, t_end, x0, opts)
+        }
+        "relay" => run_model(RelayFeedback::new(g("xi"), g("omega"), g("sigma")), method, t_end, x0, opts),
+        "smc" => run_model(SlidingModeController::new(g("k"), g("c")), method, t_end, x0, opts),
         "pendulum" => run_model(Pendulum { g: g("g"), l: g("l"), d: g("d") }, method, t_end, x0, opts),
         other => Err(Error::UnknownModel { name: other.to_string() }),
     }

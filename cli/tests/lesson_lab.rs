@@ -28,13 +28,15 @@ fn superposition_holds_only_for_the_linear_model() {
     let opts = Options::default().rtol(1e-10).atol(1e-12).uniform_grid(0.0, 20.0, 0.01);
     let stat = |base: LessonModel| {
         let y = |a1: f64, a3: f64| {
-            solve(LessonModel { a1, a3, ..base }, Method::Dop853, (0.0, 20.0), SVector::from([0.0, 0.0]), &opts)
-                .unwrap()
-                .component(0)
+            let mut m = base.clone();
+            (m.a1, m.a3) = (a1, a3);
+            solve(m, Method::Dop853, (0.0, 20.0), SVector::from([0.0, 0.0]), &opts).unwrap().component(0)
         };
         superposition_statistic(&y(1.2, 0.0), &y(0.0, 0.3), &y(1.2, 0.3))
     };
-    let linear = stat(LessonModel { k3: 0.0, fc: 0.0, fs: 0.0, umax: 1e9, ..LessonModel::lesson() });
+    let mut linear = LessonModel::lesson();
+    (linear.k3, linear.fc, linear.fs, linear.umax) = (0.0, 0.0, 0.0, 1e9);
+    let linear = stat(linear);
     let nonlinear = stat(LessonModel::lesson());
     println!("linear {linear:e}, nonlinear {nonlinear:e}");
     // linear: only the integration errors (rtol 1e-10) break it
@@ -44,9 +46,10 @@ fn superposition_holds_only_for_the_linear_model() {
 
 #[test]
 fn active_saturation_produces_kink_events_at_the_limits() {
-    let m = LessonModel { a1: 2.0, ..LessonModel::lesson() };
+    let mut m = LessonModel::lesson();
+    m.a1 = 2.0;
     let sol =
-        solve(m, Method::Dop853, (0.0, 20.0), SVector::from([0.4, 0.0]), &Options::default().rtol(1e-10).atol(1e-12))
+        solve(&m, Method::Dop853, (0.0, 20.0), SVector::from([0.4, 0.0]), &Options::default().rtol(1e-10).atol(1e-12))
             .unwrap();
     let kinks: Vec<_> = sol.events.iter().filter(|e| e.kind == EventKind::Kink).collect();
     assert!(kinks.len() >= 4, "{} kinks", kinks.len());

@@ -1104,9 +1104,7 @@ where
         Ok(i) => i,
         Err(error) => return fail(error, sol),
     };
-    let misuse = |integ: &Integrator<M, S>, t: f64| {
-        integ.mode().take_misuse().map(|m| misuse_error(m, t, 0))
-    };
+    let misuse = |integ: &Integrator<M, S>, t: f64| integ.mode().take_misuse().map(|m| misuse_error(m, t, 0));
     let mut next = record_start(&mut sol, grid, t0, integ.x());
     if let Some(e) = misuse(&integ, t0) {
         sol.stats = integ.stats();

@@ -18,12 +18,13 @@ pub fn log_log_slope(x: &[f64], y: &[f64]) -> f64 {
     sxy / sxx
 }
 
-use filippov::{Guard, Mode, Model};
+use filippov::{Guard, GuardId, Guards, Mode, Model};
 use nalgebra::{Const, SVector};
 
 /// Right-hand side of a closure model.
 pub type Rhs<const D: usize> = Box<dyn Fn(f64, &SVector<f64, D>, &Mode, &mut SVector<f64, D>) + Send + Sync>;
-/// Guard function of a closure model: `(i, t, x, mode) -> h_i`.
+/// Guard function of a closure model: `(i, t, x, mode) -> h_i`, by index
+/// (the low-level path: the closures read the mode with `sgn_at(i)`).
 pub type GuardFn<const D: usize> = Box<dyn Fn(usize, f64, &SVector<f64, D>, &Mode) -> f64 + Send + Sync>;
 
 /// A model written as closures, so that a reproduction is a few lines:
@@ -58,11 +59,12 @@ impl<const D: usize> Model for Closure<D> {
     fn rhs(&self, t: f64, x: &SVector<f64, D>, mode: &Mode, dx: &mut SVector<f64, D>) {
         (self.rhs)(t, x, mode, dx)
     }
-    fn guards(&self) -> Vec<Guard> {
-        self.guards.clone()
+    fn guards(&self) -> Guards {
+        // a declaration per run, in index order (the closures use indices)
+        self.guards.iter().cloned().collect()
     }
-    fn guard(&self, i: usize, t: f64, x: &SVector<f64, D>, mode: &Mode) -> f64 {
-        (self.guard)(i, t, x, mode)
+    fn guard(&self, id: GuardId, t: f64, x: &SVector<f64, D>, mode: &Mode) -> f64 {
+        (self.guard)(id.index(), t, x, mode)
     }
 }
 
