@@ -56,7 +56,21 @@ impl Direction {
     }
 }
 
-/// The declaration of one guard.
+/// The declaration of one guard (added to a model's [`Guards`], which
+/// returns its handle).
+///
+/// ```
+/// use filippov::{Direction, Guard, GuardKind, Guards};
+/// let mut guards = Guards::new();
+/// // friction on the velocity x[1]: affine, with a static friction law
+/// let slip = guards.add(Guard::switching("slip").affine(vec![(1, 1.0)]).set_valued());
+/// // stop when x[0] falls through 0
+/// let floor = guards.add(Guard::terminal("floor").affine(vec![(0, 1.0)]).direction(Direction::Falling));
+/// assert_eq!(guards[slip].kind, GuardKind::Switching);
+/// assert!(guards[slip].set_valued);
+/// assert_eq!(guards[floor].direction, Direction::Falling);
+/// assert_eq!(guards.name(floor), Some("floor"));
+/// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct Guard {
     /// Name for the event log (e.g. `stick`, `sat_hi`).

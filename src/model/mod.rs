@@ -264,6 +264,10 @@ impl Mode {
 
 /// A dynamical system `x' = f(t, x)`, written once by the user.
 ///
+/// A smooth model implements `dim` and `rhs`; a nonsmooth one also
+/// declares its guards ([`Model::guards`], see [`Guards`] for a complete
+/// example with handles) and evaluates them ([`Model::guard`]).
+///
 /// ```
 /// use filippov::{Model, Mode, State};
 /// use nalgebra::{Const, SVector};
@@ -281,6 +285,37 @@ impl Mode {
 ///     }
 /// }
 /// # let _ = Oscillator { w: 1.0 };
+/// ```
+///
+/// With a guard: a bouncing-free drop to the floor, stopped by a terminal
+/// guard, the handle kept by the model.
+///
+/// ```
+/// use filippov::{solve, Direction, Guard, GuardId, Guards, Method, Mode, Model, Options};
+/// use nalgebra::{Const, SVector};
+///
+/// struct Drop { guards: Guards, floor: GuardId }
+///
+/// impl Model for Drop {
+///     type N = Const<2>;
+///     fn dim(&self) -> Const<2> { Const }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+///         dx[0] = x[1];
+///         dx[1] = -9.81;
+///     }
+///     fn guards(&self) -> Guards { self.guards.clone() }
+///     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+///         if id == self.floor { x[0] } else { f64::NAN }
+///     }
+/// }
+///
+/// let mut guards = Guards::new();
+/// let floor = guards.add(Guard::terminal("floor").affine(vec![(0, 1.0)]).direction(Direction::Falling));
+/// let model = Drop { guards, floor };
+/// let sol = solve(&model, Method::Dopri5, (0.0, 10.0), SVector::from([2.0, 0.0]), &Options::default()).unwrap();
+/// let (t_stop, guard) = sol.terminated.unwrap();
+/// assert_eq!(guard, model.floor);
+/// assert!((t_stop - (4.0f64 / 9.81).sqrt()).abs() < 1e-12);
 /// ```
 pub trait Model
 where
