@@ -1,24 +1,38 @@
-//! Typed errors. Every variant carries the data needed to understand it
-//! (the time, the offending value, the limit); none is a bare string.
+//! Typed errors, split by when they happen. Every variant carries the data
+//! needed to understand it (the time, the offending value, the limit); none
+//! is a bare string.
+//!
+//! - [`SetupError`]: the run could not start (invalid options, span, grid,
+//!   initial state, guard declarations). Nothing was integrated.
+//! - [`RunError`]: the run started and stopped at a time `t`
+//!   ([`RunError::t`]); [`solve`](crate::solve) returns it inside
+//!   [`Incomplete`](crate::Incomplete) with the trajectory up to `t`.
+//! - [`OutputError`]: writing a file failed.
+//!
+//! [`Error`] is any of the three, for callers that collect them with `?`.
+//! [`SolveError`] is what [`solve`](crate::solve) returns: a setup error
+//! (no trajectory) or a run error with its partial trajectory.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 use thiserror::Error;
 
-/// Why a run could not start or could not finish.
-///
-/// Errors raised before the first step (bad tolerances, a reversed span, a
-/// wrong-sized initial state) come back from the constructors; errors raised
-/// mid-run come back inside [`Incomplete`](crate::Incomplete) together with the
-/// trajectory computed up to that point.
+use crate::integration::Method;
+use crate::model::State;
+use crate::solution::{Incomplete, Solution};
+
+/// Why a run could not start: found before the first step, nothing was
+/// integrated.
 #[derive(Debug, Clone, PartialEq, Error)]
-pub enum Error {
+#[non_exhaustive]
+pub enum SetupError {
     /// The time span is empty (`t_end == t0`) or reversed (`t_end < t0`).
     #[error("time span [{t0}, {t_end}] is empty or reversed: filippov integrates forward in time")]
     EmptyOrReversedSpan { t0: f64, t_end: f64 },
 
-    /// A time in the span or the output grid is NaN or infinite.
+    /// A time in the span is NaN or infinite.
     #[error("time value {value} for {what} is not finite")]
     NonFiniteTime { what: &'static str, value: f64 },
 
@@ -26,8 +40,9 @@ pub enum Error {
     #[error("invalid tolerance {what} = {value} (component {component}): must be finite and positive")]
     InvalidTolerance { what: &'static str, component: usize, value: f64 },
 
-    /// A step-size option (`h`, `max_step`, `min_step`, `first_step`) is not finite and positive,
-    /// or `min_step > max_step`.
+    /// A step-size option (`h`, `max_step`, `min_step`, `first_step`, the
+    /// tanh width, `chatter_span`, `guard_resolution`) is not finite and
+    /// positive, or `min_step > max_step`.
     #[error("invalid step option {what} = {value}")]
     InvalidStep { what: &'static str, value: f64 },
 
@@ -40,13 +55,6 @@ pub enum Error {
     #[error("{}", grid_message(*.index, *.t, .reason, *.points))]
     InvalidGrid { index: usize, t: f64, reason: &'static str, points: Option<f64> },
 
-    /// The run would store more numbers than
-    /// [`MAX_STORED_VALUES`](crate::solution::MAX_STORED_VALUES) (trajectory,
-    /// dense history or event states): storing stopped at `t`, the solution
-    /// holds what fit.
-    #[error("output too large at t = {}: the {what} would exceed {limit} stored numbers ({hint})", crate::display::num(*.t))]
-    OutputTooLarge { t: f64, what: &'static str, limit: usize, hint: &'static str },
-
     /// A vector handed in does not have the model's dimension.
     #[error("dimension mismatch for {what}: model has {expected} components, got {got}")]
     DimensionMismatch { what: &'static str, expected: usize, got: usize },
@@ -55,7 +63,27 @@ pub enum Error {
     #[error("initial state component {component} is not finite ({value})")]
     NonFiniteInitialState { component: usize, value: f64 },
 
-    /// A state handed to the integrator mid-run (a restart) holds NaN or
+    /// A guard declaration is inconsistent with the model (gradient index
+    /// out of range, non-finite coefficient, an affine declaration that the
+    /// guard function does not follow at t0).
+    #[error("guard {guard} ({name}) is invalid: {reason}")]
+    InvalidGuard { guard: usize, name: String, reason: &'static str },
+
+    /// An implicit method handed to [`solve`](crate::solve), which takes the
+    /// explicit methods only: use [`solve_stiff`](crate::solve_stiff).
+    #[error(
+        "method {} is implicit and needs an N×N Jacobian: call solve_stiff (solve takes rk4, dp5 and dop853)",
+        .method.name()
+    )]
+    NeedsSolveStiff { method: Method },
+}
+
+/// Why a run stopped before `t_end`: every variant carries the time `t`
+/// it happened at ([`RunError::t`]).
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum RunError {
+    /// A state reached mid-run (a restart after an event) holds NaN or
     /// infinity.
     #[error("state component {component} is not finite ({value}) at t = {t}")]
     NonFiniteState { t: f64, component: usize, value: f64 },
@@ -73,10 +101,11 @@ pub enum Error {
     #[error("too many steps: {max_steps} steps used up at t = {t}")]
     TooManySteps { t: f64, max_steps: usize },
 
-    /// A guard declaration is inconsistent with the model (gradient index
-    /// out of range, non-finite coefficient).
-    #[error("guard {guard} ({name}) is invalid: {reason}")]
-    InvalidGuard { guard: usize, name: String, reason: &'static str },
+    /// A guard declaration contradicted by the model mid-run (an affine
+    /// guard not zero where its declared gradient places the crossing; an
+    /// independent surface whose side changes other components).
+    #[error("guard {guard} ({name}) is invalid at t = {t}: {reason}")]
+    InvalidGuard { t: f64, guard: usize, name: String, reason: &'static str },
 
     /// The model read `mode.sgn(i)` or `mode.is_sliding(i)` for a guard it
     /// does not declare.
@@ -110,21 +139,40 @@ pub enum Error {
     #[error("sliding on {surfaces} surfaces at t = {t} is singular (no unique multiplier)")]
     SingularSliding { t: f64, surfaces: usize },
 
-    /// Writing an output file failed. `path` is the file asked for; the
-    /// underlying [`std::io::Error`] is the error's
-    /// [`source`](std::error::Error::source) (as an [`IoError`]). A failed
-    /// write leaves no partial file: output goes to a temporary file beside
-    /// `path`, renamed onto it only when complete.
-    #[error("cannot write {}: {source}", .path.display())]
-    Output {
-        path: PathBuf,
-        #[source]
-        source: IoError,
-    },
+    /// The run would store more numbers than
+    /// [`MAX_STORED_VALUES`](crate::solution::MAX_STORED_VALUES) (trajectory,
+    /// dense history or event states): storing stopped at `t`, the solution
+    /// holds what fit.
+    #[error("output too large at t = {}: the {what} would exceed {limit} stored numbers ({hint})", crate::display::num(*.t))]
+    OutputTooLarge { t: f64, what: &'static str, limit: usize, hint: &'static str },
 
-    /// A catalogue run was asked for a model the catalogue does not have.
-    #[error("unknown model '{name}'")]
-    UnknownModel { name: String },
+    /// An internal consistency check of the solver failed at `t` (a bug:
+    /// please report it with the model).
+    #[error("internal error at t = {t}: {what}")]
+    Internal { t: f64, what: &'static str },
+}
+
+impl RunError {
+    /// The time the run stopped at (finite: the last time the run reached,
+    /// or the located time of the event that failed).
+    pub fn t(&self) -> f64 {
+        match *self {
+            RunError::NonFiniteState { t, .. }
+            | RunError::NonFiniteDerivative { t, .. }
+            | RunError::StepSizeUnderflow { t, .. }
+            | RunError::TooManySteps { t, .. }
+            | RunError::InvalidGuard { t, .. }
+            | RunError::GuardIndexOutOfRange { t, .. }
+            | RunError::NonFiniteGuard { t, .. }
+            | RunError::RepellingSurface { t, .. }
+            | RunError::Chattering { t, .. }
+            | RunError::TooManyEvents { t, .. }
+            | RunError::UnlocatedEvent { t, .. }
+            | RunError::SingularSliding { t, .. }
+            | RunError::OutputTooLarge { t, .. }
+            | RunError::Internal { t, .. } => t,
+        }
+    }
 }
 
 fn grid_message(index: usize, t: f64, reason: &str, points: Option<f64>) -> String {
@@ -135,53 +183,201 @@ fn grid_message(index: usize, t: f64, reason: &str, points: Option<f64>) -> Stri
     }
 }
 
-/// The [`std::io::Error`] behind an [`Error::Output`], shared so that
-/// [`Error`] stays `Clone` (two `IoError`s are equal when their kind and
-/// message are). Dereferences to the `std::io::Error`.
-#[derive(Debug, Clone)]
-pub struct IoError(pub Arc<std::io::Error>);
+/// Writing an output file failed. A failed write leaves no partial file:
+/// output goes to a temporary file beside [`path`](OutputError::path),
+/// renamed onto it only when complete. The underlying [`std::io::Error`] is
+/// the [`source`](std::error::Error::source).
+///
+/// `Clone` (the I/O error is shared); two output errors are equal when
+/// their paths, I/O error kinds and messages are.
+#[derive(Debug, Clone, Error)]
+#[error("cannot write {}: {source}", .path.display())]
+pub struct OutputError {
+    path: PathBuf,
+    #[source]
+    source: Arc<std::io::Error>,
+}
 
-impl IoError {
+impl OutputError {
+    /// The error of writing `path`.
+    pub fn new(path: impl AsRef<Path>, source: std::io::Error) -> Self {
+        OutputError { path: path.as_ref().to_path_buf(), source: Arc::new(source) }
+    }
+
+    /// The file asked for.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
     /// The underlying I/O error.
-    pub fn io(&self) -> &std::io::Error {
-        &self.0
+    pub fn io_error(&self) -> &std::io::Error {
+        &self.source
     }
 }
 
-impl From<std::io::Error> for IoError {
-    fn from(e: std::io::Error) -> Self {
-        IoError(Arc::new(e))
-    }
-}
-
-impl std::ops::Deref for IoError {
-    type Target = std::io::Error;
-    fn deref(&self) -> &std::io::Error {
-        &self.0
-    }
-}
-
-impl PartialEq for IoError {
+impl PartialEq for OutputError {
     fn eq(&self, other: &Self) -> bool {
-        self.0.kind() == other.0.kind() && self.0.to_string() == other.0.to_string()
+        self.path == other.path
+            && self.source.kind() == other.source.kind()
+            && self.source.to_string() == other.source.to_string()
     }
 }
 
-impl std::fmt::Display for IoError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        self.0.fmt(f)
-    }
-}
-
-impl std::error::Error for IoError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        Some(&*self.0)
-    }
+/// Any error of the library: a run that could not start, a run that
+/// stopped, a file that could not be written. Every kind converts into it
+/// with `?` (a [`SolveError`] drops its partial trajectory on the way).
+#[derive(Debug, Clone, PartialEq, Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The run could not start.
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    /// The run stopped at a time `t`.
+    #[error(transparent)]
+    Run(#[from] RunError),
+    /// Writing a file failed.
+    #[error(transparent)]
+    Output(#[from] OutputError),
 }
 
 impl Error {
-    /// An output error for `path` from an I/O error.
-    pub fn output(path: &Path, e: std::io::Error) -> Self {
-        Error::Output { path: path.to_path_buf(), source: e.into() }
+    /// The time of a run error.
+    pub fn t(&self) -> Option<f64> {
+        match self {
+            Error::Run(e) => Some(e.t()),
+            _ => None,
+        }
+    }
+}
+
+/// What [`solve`](crate::solve) returns on failure: the run could not start
+/// (no trajectory), or it stopped at a time `t` with everything computed up
+/// to there.
+///
+/// ```
+/// use filippov::{solve, Method, Options, SetupError, SolveError};
+/// use filippov_problems::Oscillator;
+/// use filippov::nalgebra::SVector;
+///
+/// let reversed = (1.0, 0.0);
+/// let r = solve(Oscillator { omega: 1.0 }, Method::Dopri5, reversed, SVector::from([1.0, 0.0]), &Options::default());
+/// match r {
+///     Err(SolveError::Setup(SetupError::EmptyOrReversedSpan { .. })) => {}
+///     Err(SolveError::Run(inc)) => panic!("stopped at {}: {}", inc.error.t(), inc.solution.len()),
+///     other => panic!("{other:?}"),
+/// }
+/// ```
+#[derive(Debug, Clone)]
+pub enum SolveError<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Found before the first step: nothing was integrated.
+    Setup(SetupError),
+    /// The run stopped at [`RunError::t`]; the trajectory up to there is
+    /// kept.
+    Run(Box<Incomplete<N>>),
+}
+
+impl<N: Dim> SolveError<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// The setup error, if the run could not start.
+    pub fn setup_error(&self) -> Option<&SetupError> {
+        match self {
+            SolveError::Setup(e) => Some(e),
+            SolveError::Run(_) => None,
+        }
+    }
+
+    /// The run error, if the run started and stopped early.
+    pub fn run_error(&self) -> Option<&RunError> {
+        match self {
+            SolveError::Setup(_) => None,
+            SolveError::Run(inc) => Some(&inc.error),
+        }
+    }
+
+    /// The partial trajectory of a run that stopped early.
+    pub fn solution(&self) -> Option<&Solution<N>> {
+        match self {
+            SolveError::Setup(_) => None,
+            SolveError::Run(inc) => Some(&inc.solution),
+        }
+    }
+
+    /// The stopped run (error and partial trajectory), if the run started.
+    pub fn into_incomplete(self) -> Option<Box<Incomplete<N>>> {
+        match self {
+            SolveError::Setup(_) => None,
+            SolveError::Run(inc) => Some(inc),
+        }
+    }
+
+    /// The error without the trajectory.
+    pub fn error(&self) -> Error {
+        match self {
+            SolveError::Setup(e) => Error::Setup(e.clone()),
+            SolveError::Run(inc) => Error::Run(inc.error.clone()),
+        }
+    }
+}
+
+impl<N: Dim> From<SetupError> for SolveError<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn from(e: SetupError) -> Self {
+        SolveError::Setup(e)
+    }
+}
+
+impl<N: Dim> From<Box<Incomplete<N>>> for SolveError<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn from(inc: Box<Incomplete<N>>) -> Self {
+        SolveError::Run(inc)
+    }
+}
+
+impl<N: Dim> From<SolveError<N>> for Error
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn from(e: SolveError<N>) -> Self {
+        match e {
+            SolveError::Setup(e) => Error::Setup(e),
+            SolveError::Run(inc) => Error::Run(inc.error),
+        }
+    }
+}
+
+impl<N: Dim> std::fmt::Display for SolveError<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SolveError::Setup(e) => e.fmt(f),
+            SolveError::Run(inc) => inc.fmt(f),
+        }
+    }
+}
+
+impl<N: Dim> std::error::Error for SolveError<N>
+where
+    DefaultAllocator: Allocator<N>,
+    State<N>: std::fmt::Debug,
+{
+    /// A setup error has no source (its message is the whole story); a run
+    /// error's source is the [`RunError`] (the message adds where the
+    /// trajectory ends).
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            SolveError::Setup(e) => e.source(),
+            SolveError::Run(inc) => Some(&inc.error),
+        }
     }
 }

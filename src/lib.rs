@@ -7,7 +7,7 @@
 //! ```
 //! use filippov::{solve, Method, Options};
 //! use filippov_problems::LessonTanh;
-//! use nalgebra::SVector;
+//! use filippov::nalgebra::SVector; // the nalgebra filippov is built with
 //!
 //! // The lesson's worked example with the lesson's scipy settings.
 //! let model = LessonTanh::default();
@@ -30,17 +30,18 @@ pub mod options;
 pub mod solution;
 mod solve;
 
-pub use error::Error;
+/// The `nalgebra` this crate is built with (states are its vectors): use it
+/// as `filippov::nalgebra` so that the versions always match.
+pub use nalgebra;
+
+pub use error::{Error, OutputError, RunError, SetupError, SolveError};
 pub use integration::Method;
 pub use integration::Stats;
-pub use integration::dense::DenseStep;
-pub use integration::integrator::Integrator;
-pub use integration::method::{Dop853, Dopri5, Rk4, Scheme};
 pub use model::{Direction, Guard, GuardKind, Mode, Model, State};
-pub use options::{EventStates, Options, Repelling, Switching, Tolerance};
+pub use options::{EventStates, Options, Repelling, Semantics, Tolerance};
 pub use solution::log::{Event, EventKind, Side};
 pub use solution::{Incomplete, Solution, SolveResult};
-pub use solve::solve;
+pub use solve::{solve, solve_stiff};
 
 // The README's and the guide's examples are compiled and run as doctests.
 #[cfg(doctest)]

@@ -1,6 +1,6 @@
 //! Run options: tolerances, step limits, output grid.
 
-use crate::error::Error;
+use crate::error::SetupError;
 
 /// A tolerance: one value for all components, or one per component.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,12 +29,12 @@ impl From<&[f64]> for Tolerance {
 
 impl Tolerance {
     /// Expand to one value per component, checking each.
-    pub(crate) fn expand(&self, n: usize, what: &'static str, allow_zero: bool) -> Result<Vec<f64>, Error> {
+    pub(crate) fn expand(&self, n: usize, what: &'static str, allow_zero: bool) -> Result<Vec<f64>, SetupError> {
         let values = match self {
             Tolerance::Scalar(v) => vec![*v; n],
             Tolerance::PerComponent(v) => {
                 if v.len() != n {
-                    return Err(Error::DimensionMismatch { what, expected: n, got: v.len() });
+                    return Err(SetupError::DimensionMismatch { what, expected: n, got: v.len() });
                 }
                 v.clone()
             }
@@ -42,17 +42,21 @@ impl Tolerance {
         for (component, &value) in values.iter().enumerate() {
             let ok = value.is_finite() && (value > 0.0 || (allow_zero && value == 0.0));
             if !ok {
-                return Err(Error::InvalidTolerance { what, component, value });
+                return Err(SetupError::InvalidTolerance { what, component, value });
             }
         }
         Ok(values)
     }
 }
 
-/// How the model's switching surfaces are treated in a run: the semantics
-/// is a choice of the run, not of the model.
+/// How a run treats the `sgn` of the model's switching surfaces (guards of
+/// kind [`GuardKind::Switching`](crate::GuardKind::Switching)) and its kinks:
+/// exactly and event-driven, regularized by `tanh(h/ε)`, or naively as a
+/// live sign. The semantics is a choice of the run, not of the model
+/// ([`Options::semantics`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Switching {
+#[non_exhaustive]
+pub enum Semantics {
     /// Event-driven and exact (default): modes frozen inside steps, events
     /// located on the dense output, Filippov sliding and sticking.
     Exact,
@@ -68,8 +72,9 @@ pub enum Switching {
 /// What to do at a repelling switching surface (both side fields point away:
 /// the forward solution is not unique).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum Repelling {
-    /// Stop with [`Error::RepellingSurface`] (default).
+    /// Stop with [`RunError::RepellingSurface`](crate::RunError::RepellingSurface) (default).
     Error,
     /// Continue on the side the trajectory came from (ignore the
     /// non-uniqueness; one of the admissible forward solutions).
@@ -84,6 +89,7 @@ pub enum Repelling {
 /// assert_eq!(opts.max_step, 0.01);
 /// ```
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct Options {
     /// Relative tolerance (default 1e-6).
     pub rtol: Tolerance,
@@ -91,7 +97,7 @@ pub struct Options {
     pub atol: Tolerance,
     /// Largest step (default: unbounded).
     pub max_step: f64,
-    /// Smallest step before [`Error::StepSizeUnderflow`]; the solver never
+    /// Smallest step before [`RunError::StepSizeUnderflow`](crate::RunError::StepSizeUnderflow); the solver never
     /// goes below 10 ulp of `t` whatever this says (default 0).
     pub min_step: f64,
     /// First step; `None` uses Hairer's starting-step heuristic.
@@ -107,8 +113,9 @@ pub struct Options {
     /// Keep the dense output of every accepted step, so that
     /// [`Solution::eval`](crate::Solution::eval) works anywhere in the span.
     pub dense_output: bool,
-    /// Semantics of switching surfaces (default [`Switching::Exact`]).
-    pub switching: Switching,
+    /// How the run treats the switching surfaces' `sgn` (default
+    /// [`Semantics::Exact`]).
+    pub semantics: Semantics,
     /// Policy at repelling surfaces (default [`Repelling::Error`]).
     pub repelling: Repelling,
     /// Largest number of events in a run (default 1,000,000).
@@ -120,11 +127,10 @@ pub struct Options {
     /// An invalid [`Options::uniform_grid`] request (spacing not finite and
     /// positive, reversed span, more than [`MAX_GRID_POINTS`] points): the
     /// builder cannot fail, so the error is kept here and the run returns it
-    /// before the first step. Use [`Options::try_uniform_grid`] to get it at
-    /// once.
-    pub grid_error: Option<Error>,
+    /// before the first step (read it with [`Options::grid_error`]).
+    grid_error: Option<SetupError>,
     /// Chattering / Zeno guard: the run stops with
-    /// [`Error::Chattering`] when the same guard switches
+    /// [`RunError::Chattering`](crate::RunError::Chattering) when the same guard switches
     /// [`CHATTER_WINDOW`] times within a time span shorter than
     /// `chatter_span·max(1, t_end − t0)` (default 1e-9), or within 64 ulp of
     /// `t`: the same for any time origin. Many different guards switching
@@ -144,6 +150,7 @@ pub struct Options {
 /// and after (a few bytes); the state costs `8·n` bytes per event, which for a
 /// 10,000-block friction chain (n = 20,000) is 160 KB per event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
 pub enum EventStates {
     /// Keep the state for models with at most [`AUTO_EVENT_STATE_MAX`]
     /// components, drop it for larger ones (default).
@@ -180,7 +187,7 @@ impl Default for Options {
             max_steps: 1_000_000,
             grid: None,
             dense_output: false,
-            switching: Switching::Exact,
+            semantics: Semantics::Exact,
             repelling: Repelling::Error,
             max_events: 1_000_000,
             event_states: EventStates::Auto,
@@ -192,35 +199,43 @@ impl Default for Options {
 }
 
 impl Options {
+    #[must_use = "the options are returned, not changed in place"]
     pub fn rtol(mut self, rtol: impl Into<Tolerance>) -> Self {
         self.rtol = rtol.into();
         self
     }
+    #[must_use = "the options are returned, not changed in place"]
     pub fn atol(mut self, atol: impl Into<Tolerance>) -> Self {
         self.atol = atol.into();
         self
     }
+    #[must_use = "the options are returned, not changed in place"]
     pub fn max_step(mut self, h: f64) -> Self {
         self.max_step = h;
         self
     }
+    #[must_use = "the options are returned, not changed in place"]
     pub fn min_step(mut self, h: f64) -> Self {
         self.min_step = h;
         self
     }
+    #[must_use = "the options are returned, not changed in place"]
     pub fn first_step(mut self, h: f64) -> Self {
         self.first_step = Some(h);
         self
     }
+    #[must_use = "the options are returned, not changed in place"]
     pub fn fixed_step(mut self, h: f64) -> Self {
         self.fixed_step = Some(h);
         self
     }
+    #[must_use = "the options are returned, not changed in place"]
     pub fn max_steps(mut self, n: usize) -> Self {
         self.max_steps = n;
         self
     }
     /// Output on this grid through dense output.
+    #[must_use = "the options are returned, not changed in place"]
     pub fn grid(mut self, grid: Vec<f64>) -> Self {
         self.grid = Some(grid);
         self.grid_error = None;
@@ -234,15 +249,16 @@ impl Options {
     /// An invalid request (`dt` NaN, infinite, zero or negative; `t0` or
     /// `t_end` not finite or `t_end < t0`; more than [`MAX_GRID_POINTS`]
     /// points) sets no grid: it is kept in [`Options::grid_error`] and the
-    /// run fails with [`Error::InvalidGrid`] before the first step.
+    /// run fails with [`SetupError::InvalidGrid`] before the first step.
     ///
     /// ```
     /// use filippov::Options;
     /// let opts = Options::default().uniform_grid(0.0, 20.0, 7.0);
     /// assert_eq!(opts.grid, Some(vec![0.0, 7.0, 14.0, 20.0]));
     /// let bad = Options::default().uniform_grid(0.0, 1.0, 1e-300);
-    /// assert!(bad.grid.is_none() && bad.grid_error.is_some());
+    /// assert!(bad.grid.is_none() && bad.grid_error().is_some());
     /// ```
+    #[must_use = "the options are returned, not changed in place"]
     pub fn uniform_grid(self, t0: f64, t_end: f64, dt: f64) -> Self {
         match uniform(t0, t_end, dt) {
             Ok(grid) => self.grid(grid),
@@ -251,10 +267,17 @@ impl Options {
     }
     /// [`Options::uniform_grid`] that returns the invalid request as an
     /// error at once.
-    pub fn try_uniform_grid(self, t0: f64, t_end: f64, dt: f64) -> Result<Self, Error> {
+    #[must_use = "the options are returned, not changed in place"]
+    pub fn try_uniform_grid(self, t0: f64, t_end: f64, dt: f64) -> Result<Self, SetupError> {
         uniform(t0, t_end, dt).map(|grid| self.grid(grid))
     }
+    /// The invalid [`Options::uniform_grid`] request kept for the run, if
+    /// any (cleared by a later [`Options::grid`]).
+    pub fn grid_error(&self) -> Option<&SetupError> {
+        self.grid_error.as_ref()
+    }
     /// Keep (or drop) the state in each event record (see [`EventStates`]).
+    #[must_use = "the options are returned, not changed in place"]
     pub fn event_states(mut self, e: EventStates) -> Self {
         self.event_states = e;
         self
@@ -267,27 +290,34 @@ impl Options {
             EventStates::Never => false,
         }
     }
+    #[must_use = "the options are returned, not changed in place"]
     pub fn dense_output(mut self, on: bool) -> Self {
         self.dense_output = on;
         self
     }
-    pub fn switching(mut self, s: Switching) -> Self {
-        self.switching = s;
+    /// How the run treats the switching surfaces' `sgn` (see [`Semantics`]).
+    #[must_use = "the options are returned, not changed in place"]
+    pub fn semantics(mut self, s: Semantics) -> Self {
+        self.semantics = s;
         self
     }
+    #[must_use = "the options are returned, not changed in place"]
     pub fn repelling(mut self, r: Repelling) -> Self {
         self.repelling = r;
         self
     }
+    #[must_use = "the options are returned, not changed in place"]
     pub fn max_events(mut self, n: usize) -> Self {
         self.max_events = n;
         self
     }
+    #[must_use = "the options are returned, not changed in place"]
     pub fn chatter_span(mut self, span: f64) -> Self {
         self.chatter_span = span;
         self
     }
     /// See [`Options::guard_resolution`].
+    #[must_use = "the options are returned, not changed in place"]
     pub fn guard_resolution(mut self, dt: f64) -> Self {
         self.guard_resolution = Some(dt);
         self
@@ -295,43 +325,43 @@ impl Options {
 
     /// Check the step options (tolerances are checked against the dimension
     /// by the integrator) and a kept invalid grid request.
-    pub(crate) fn check_steps(&self) -> Result<(), Error> {
+    pub(crate) fn check_steps(&self) -> Result<(), SetupError> {
         if let Some(e) = &self.grid_error {
             return Err(e.clone());
         }
         let positive = |what, v: f64| {
-            if v > 0.0 && !v.is_nan() { Ok(()) } else { Err(Error::InvalidStep { what, value: v }) }
+            if v > 0.0 && !v.is_nan() { Ok(()) } else { Err(SetupError::InvalidStep { what, value: v }) }
         };
         positive("max_step", self.max_step)?;
         if !(self.min_step >= 0.0 && self.min_step.is_finite()) {
-            return Err(Error::InvalidStep { what: "min_step", value: self.min_step });
+            return Err(SetupError::InvalidStep { what: "min_step", value: self.min_step });
         }
         if self.min_step > self.max_step {
-            return Err(Error::InvalidStep { what: "min_step (above max_step)", value: self.min_step });
+            return Err(SetupError::InvalidStep { what: "min_step (above max_step)", value: self.min_step });
         }
         if let Some(h) = self.first_step {
             positive("first_step", h)?;
             if !h.is_finite() {
-                return Err(Error::InvalidStep { what: "first_step", value: h });
+                return Err(SetupError::InvalidStep { what: "first_step", value: h });
             }
         }
-        if let Switching::Tanh(eps) = self.switching {
+        if let Semantics::Tanh(eps) = self.semantics {
             if !(eps > 0.0 && eps.is_finite()) {
-                return Err(Error::InvalidStep { what: "tanh regularization width", value: eps });
+                return Err(SetupError::InvalidStep { what: "tanh regularization width", value: eps });
             }
         }
         if !(self.chatter_span >= 0.0 && self.chatter_span.is_finite()) {
-            return Err(Error::InvalidStep { what: "chatter_span", value: self.chatter_span });
+            return Err(SetupError::InvalidStep { what: "chatter_span", value: self.chatter_span });
         }
         if let Some(r) = self.guard_resolution {
             if !(r > 0.0 && r.is_finite()) {
-                return Err(Error::InvalidStep { what: "guard_resolution", value: r });
+                return Err(SetupError::InvalidStep { what: "guard_resolution", value: r });
             }
         }
         if let Some(h) = self.fixed_step {
             positive("fixed_step", h)?;
             if !h.is_finite() {
-                return Err(Error::InvalidStep { what: "fixed_step", value: h });
+                return Err(SetupError::InvalidStep { what: "fixed_step", value: h });
             }
         }
         Ok(())
@@ -339,8 +369,8 @@ impl Options {
 }
 
 /// The uniform grid of [`Options::uniform_grid`], or why there is none.
-fn uniform(t0: f64, t_end: f64, dt: f64) -> Result<Vec<f64>, Error> {
-    let bad = |index, t, reason| Error::InvalidGrid { index, t, reason, points: None };
+fn uniform(t0: f64, t_end: f64, dt: f64) -> Result<Vec<f64>, SetupError> {
+    let bad = |index, t, reason| SetupError::InvalidGrid { index, t, reason, points: None };
     if !t0.is_finite() {
         return Err(bad(0, t0, "uniform grid start is not finite"));
     }
@@ -355,7 +385,7 @@ fn uniform(t0: f64, t_end: f64, dt: f64) -> Result<Vec<f64>, Error> {
     }
     let ratio = (t_end - t0) / dt;
     if ratio.is_nan() || ratio >= MAX_GRID_POINTS as f64 {
-        return Err(Error::InvalidGrid {
+        return Err(SetupError::InvalidGrid {
             index: 0,
             t: dt,
             reason: "more than MAX_GRID_POINTS = 10000000",
@@ -371,16 +401,16 @@ fn uniform(t0: f64, t_end: f64, dt: f64) -> Result<Vec<f64>, Error> {
 }
 
 /// Check the span and the grid before anything runs.
-pub(crate) fn check_span(t_span: (f64, f64), grid: Option<&[f64]>) -> Result<(), Error> {
+pub(crate) fn check_span(t_span: (f64, f64), grid: Option<&[f64]>) -> Result<(), SetupError> {
     let (t0, t_end) = t_span;
     if !t0.is_finite() {
-        return Err(Error::NonFiniteTime { what: "t0", value: t0 });
+        return Err(SetupError::NonFiniteTime { what: "t0", value: t0 });
     }
     if !t_end.is_finite() {
-        return Err(Error::NonFiniteTime { what: "t_end", value: t_end });
+        return Err(SetupError::NonFiniteTime { what: "t_end", value: t_end });
     }
     if t_end <= t0 {
-        return Err(Error::EmptyOrReversedSpan { t0, t_end });
+        return Err(SetupError::EmptyOrReversedSpan { t0, t_end });
     }
     if let Some(g) = grid {
         for (index, &t) in g.iter().enumerate() {
@@ -394,7 +424,7 @@ pub(crate) fn check_span(t_span: (f64, f64), grid: Option<&[f64]>) -> Result<(),
                 None
             };
             if let Some(reason) = reason {
-                return Err(Error::InvalidGrid { index, t, reason, points: None });
+                return Err(SetupError::InvalidGrid { index, t, reason, points: None });
             }
         }
     }

@@ -8,13 +8,14 @@ use std::time::Instant;
 
 use nalgebra::Dim;
 
-use filippov::Error;
+use crate::CliError;
+use filippov::{RunError, SetupError, SolveError};
 use filippov::Method;
 use filippov::options::Options;
 use filippov::{Model, State};
 // re-exported: the catalogue's models, where the CLI's users look for them
 use filippov::Solution;
-use filippov::solve;
+use filippov::solve_stiff;
 use filippov_problems::{CoulombOscillator, SlidingModeController};
 pub use filippov_problems::{LessonModel, Pendulum, RelayFeedback, StribeckBelt};
 
@@ -230,7 +231,7 @@ pub struct Run {
     pub wall_s: f64,
     /// The error that stopped the run early, if any (the rest is what was
     /// computed before it).
-    pub error: Option<Error>,
+    pub error: Option<RunError>,
 }
 
 impl std::ops::Deref for Run {
@@ -241,7 +242,7 @@ impl std::ops::Deref for Run {
 }
 
 impl Run {
-    fn from_solution<N: nalgebra::Dim>(sol: Solution<N>, wall_s: f64, error: Option<Error>) -> Self
+    fn from_solution<N: nalgebra::Dim>(sol: Solution<N>, wall_s: f64, error: Option<RunError>) -> Self
     where
         nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
     {
@@ -249,21 +250,22 @@ impl Run {
     }
 }
 
-fn run_model<M: Model>(m: M, method: Method, t_end: f64, x0: &[f64], opts: &Options) -> Result<Run, Error>
+fn run_model<M: Model>(m: M, method: Method, t_end: f64, x0: &[f64], opts: &Options) -> Result<Run, CliError>
 where
     nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<M::N> + nalgebra::allocator::Allocator<M::N, M::N>,
 {
     let n = m.dim().value();
     if x0.len() != n {
-        return Err(Error::DimensionMismatch { what: "initial state", expected: n, got: x0.len() });
+        return Err(SetupError::DimensionMismatch { what: "initial state", expected: n, got: x0.len() }.into());
     }
     let x = State::<M::N>::from_iterator_generic(m.dim(), nalgebra::U1, x0.iter().copied());
     let start = Instant::now();
-    let r = solve(m, method, (0.0, t_end), x, opts);
+    let r = solve_stiff(m, method, (0.0, t_end), x, opts);
     let wall = start.elapsed().as_secs_f64();
     Ok(match r {
         Ok(sol) => Run::from_solution(sol, wall, None),
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => return Err(e.into()),
+        Err(SolveError::Run(inc)) => {
             let inc = *inc;
             Run::from_solution(inc.solution, wall, Some(inc.error))
         }
@@ -278,7 +280,7 @@ pub fn run(
     t_end: f64,
     x0: &[f64],
     opts: &Options,
-) -> Result<Run, Error> {
+) -> Result<Run, CliError> {
     let g = |name: &str| params.get(name).copied().unwrap_or(f64::NAN);
     match entry.name {
         "lesson" => run_model(
@@ -318,6 +320,6 @@ pub fn run(
         }
         "smc" => run_model(SlidingModeController { k: g("k"), c: g("c") }, method, t_end, x0, opts),
         "pendulum" => run_model(Pendulum { g: g("g"), l: g("l"), d: g("d") }, method, t_end, x0, opts),
-        other => Err(Error::UnknownModel { name: other.to_string() }),
+        other => Err(CliError::UnknownModel { name: other.to_string() }),
     }
 }

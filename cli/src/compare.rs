@@ -8,9 +8,10 @@ use std::path::Path;
 
 use crate::catalogue::{self, Entry, Run};
 use crate::plot::{Series, line_plot};
-use filippov::Error;
+use crate::CliError;
+use filippov::OutputError;
 use filippov::Method;
-use filippov::options::{Options, Switching};
+use filippov::options::{Options, Semantics};
 
 /// What to compare.
 #[derive(Debug, Clone)]
@@ -52,12 +53,12 @@ impl Config {
         }
     }
 
-    fn options(&self, switching: Switching) -> Options {
+    fn options(&self, semantics: Semantics) -> Options {
         Options::default()
             .rtol(self.rtol)
             .atol(self.atol)
             .uniform_grid(0.0, self.t_end, self.dt)
-            .switching(switching)
+            .semantics(semantics)
             .max_steps(self.max_steps)
     }
 }
@@ -95,8 +96,8 @@ pub struct Comparison {
 }
 
 /// Run the comparison.
-pub fn compare(config: Config) -> Result<Comparison, Error> {
-    let run_with = |m: Method, s: Switching| {
+pub fn compare(config: Config) -> Result<Comparison, CliError> {
+    let run_with = |m: Method, s: Semantics| {
         catalogue::run(config.entry, &config.params, m, config.t_end, &config.x0, &config.options(s))
     };
     // The stiff method's cost does not grow like 1/eps, so it cannot be
@@ -104,14 +105,14 @@ pub fn compare(config: Config) -> Result<Comparison, Error> {
     // run's steps where the regularization means anything (lesson: 3,871 to
     // 7,375 steps against 365). A run that needs 1000 times the ideal run's
     // steps is stopped there instead of running for minutes.
-    let run_stiff = |s: Switching, ideal_steps: usize| {
+    let run_stiff = |s: Semantics, ideal_steps: usize| {
         let budget = config.max_steps.min((1000 * ideal_steps).max(100_000));
         let opts = config.options(s).max_steps(budget);
         catalogue::run(config.entry, &config.params, Method::Ros4, config.t_end, &config.x0, &opts)
     };
-    let ideal = run_with(config.method, Switching::Exact)?;
+    let ideal = run_with(config.method, Semantics::Exact)?;
     if let Some(e) = &ideal.error {
-        return Err(e.clone());
+        return Err(e.clone().into());
     }
     let mut rows = vec![Row {
         eps: None,
@@ -140,7 +141,7 @@ pub fn compare(config: Config) -> Result<Comparison, Error> {
             if method != Method::Ros4 {
                 if calibration.is_none() && eps < 1e-2 {
                     // a cheap pilot run to predict the cost
-                    let pilot = run_with(method, Switching::Tanh(1e-2))?;
+                    let pilot = run_with(method, Semantics::Tanh(1e-2))?;
                     if pilot.error.is_none() {
                         calibration = Some((1e-2, pilot.stats.steps));
                     }
@@ -171,9 +172,9 @@ pub fn compare(config: Config) -> Result<Comparison, Error> {
                 }
             }
             let r = if method == Method::Ros4 {
-                run_stiff(Switching::Tanh(eps), ideal.stats.steps)?
+                run_stiff(Semantics::Tanh(eps), ideal.stats.steps)?
             } else {
-                run_with(method, Switching::Tanh(eps))?
+                run_with(method, Semantics::Tanh(eps))?
             };
             if r.error.is_none() && calibration.is_none_or(|(e0, _)| eps < e0) {
                 calibration = Some((eps, r.stats.steps));
@@ -303,8 +304,8 @@ impl Comparison {
 
     /// Write the CSV traces, the event log, the table and the SVG plots
     /// into `dir`; returns the files written.
-    pub fn write(&self, dir: &Path) -> Result<Vec<String>, Error> {
-        std::fs::create_dir_all(dir).map_err(|e| Error::output(dir, e))?;
+    pub fn write(&self, dir: &Path) -> Result<Vec<String>, OutputError> {
+        std::fs::create_dir_all(dir).map_err(|e| OutputError::new(dir, e))?;
         let mut files = Vec::new();
         let mut put = |name: String| {
             files.push(dir.join(&name).display().to_string());

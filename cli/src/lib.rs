@@ -5,5 +5,8 @@
 
 pub mod catalogue;
 pub mod compare;
+pub mod error;
 pub mod lab;
 pub mod plot;
+
+pub use error::CliError;

@@ -8,7 +8,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use filippov::display::num;
-use filippov::{Method, Options, Switching};
+use filippov::{Method, Options, Semantics};
 use filippov_cli::catalogue::{self, CATALOGUE, Entry};
 use filippov_cli::compare::{Config, compare};
 use filippov_cli::plot::{Series, line_plot};
@@ -56,8 +56,9 @@ enum Command {
         /// Output grid spacing (default: every accepted step and event).
         #[arg(long, allow_hyphen_values = true)]
         grid: Option<f64>,
-        /// Switching semantics: exact, naive or tanh:EPS.
-        #[arg(long, default_value = "exact", allow_hyphen_values = true)]
+        /// How the run treats sgn (the semantics): exact, naive or tanh:EPS
+        /// (also --semantics).
+        #[arg(long, alias = "semantics", default_value = "exact", allow_hyphen_values = true)]
         switching: String,
         /// Largest number of steps.
         #[arg(long, default_value_t = 1_000_000, allow_hyphen_values = true)]
@@ -185,14 +186,14 @@ fn model_entry(name: &str) -> Result<&'static Entry, String> {
     })
 }
 
-fn parse_switching(s: &str) -> Result<Switching, String> {
+fn parse_semantics(s: &str) -> Result<Semantics, String> {
     match s {
-        "exact" => Ok(Switching::Exact),
-        "naive" => Ok(Switching::Naive),
+        "exact" => Ok(Semantics::Exact),
+        "naive" => Ok(Semantics::Naive),
         _ => match s.strip_prefix("tanh:") {
             Some(eps) => {
                 let e = parse_value(eps, "tanh width")?;
-                if e > 0.0 { Ok(Switching::Tanh(e)) } else { Err(format!("tanh width {} must be positive", num(e))) }
+                if e > 0.0 { Ok(Semantics::Tanh(e)) } else { Err(format!("tanh width {} must be positive", num(e))) }
             }
             None => Err(format!("unknown switching {} (exact, naive or tanh:EPS)", quote(s))),
         },
@@ -253,7 +254,7 @@ fn simulate(
     let mut opts = Options::default()
         .rtol(positive(rtol, "rtol")?)
         .atol(positive(atol, "atol")?)
-        .switching(parse_switching(switching)?)
+        .semantics(parse_semantics(switching)?)
         .max_steps(usize::try_from(max_steps).unwrap_or(usize::MAX));
     if let Some(h) = h {
         opts = opts.fixed_step(positive(h, "h")?);

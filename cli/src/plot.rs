@@ -4,7 +4,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use filippov::Error;
+use filippov::OutputError;
 
 /// One named series of `(x, y)` points.
 pub struct Series<'a> {
@@ -16,8 +16,8 @@ pub struct Series<'a> {
 
 /// A drawing failure (plotters renders into memory, so this is not an I/O
 /// failure of the file system) as an output error for `path`.
-fn draw_err(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> Error + '_ {
-    move |e| Error::output(path, std::io::Error::other(format!("plot: {e}")))
+fn draw_err(path: &Path) -> impl Fn(&dyn std::fmt::Display) -> OutputError + '_ {
+    move |e| OutputError::new(path, std::io::Error::other(format!("plot: {e}")))
 }
 
 const COLORS: [RGBColor; 6] = [
@@ -63,7 +63,7 @@ pub fn line_plot(
     y_label: &str,
     series: &[Series<'_>],
     log_log: bool,
-) -> Result<(), Error> {
+) -> Result<(), OutputError> {
     let mut svg = String::new();
     render(&mut svg, path, title, x_label, y_label, series, log_log)?;
     filippov::solution::write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes()))
@@ -77,7 +77,7 @@ fn render(
     y_label: &str,
     series: &[Series<'_>],
     log_log: bool,
-) -> Result<(), Error> {
+) -> Result<(), OutputError> {
     let out_err = |e: &dyn std::fmt::Display| draw_err(path)(e);
     let (bounds, title) = match bounds(series, log_log) {
         Some(b) => (b, title.to_string()),

@@ -6,7 +6,7 @@
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use crate::error::Error;
+use crate::error::{RunError, SetupError};
 use crate::events::switched::Switched;
 use crate::model::Guard;
 use crate::model::{Mode, Model, State};
@@ -20,18 +20,18 @@ const MAX_INDEPENDENCE_CHECKS: usize = 64;
 const AFFINE_RTOL: f64 = 1e-9;
 
 /// Check the guard declarations against the model's dimension.
-pub(crate) fn validate_guards(guards: &[Guard], n: usize) -> Result<(), Error> {
+pub(crate) fn validate_guards(guards: &[Guard], n: usize) -> Result<(), SetupError> {
     for (i, g) in guards.iter().enumerate() {
         if let Some(grad) = &g.gradient {
             if grad.iter().any(|&(j, _)| j >= n) {
-                return Err(Error::InvalidGuard {
+                return Err(SetupError::InvalidGuard {
                     guard: i,
                     name: g.name.clone(),
                     reason: "gradient index out of range",
                 });
             }
             if grad.iter().any(|&(_, c)| !c.is_finite()) || grad.iter().all(|&(_, c)| c == 0.0) {
-                return Err(Error::InvalidGuard {
+                return Err(SetupError::InvalidGuard {
                     guard: i,
                     name: g.name.clone(),
                     reason: "gradient not finite or zero",
@@ -39,7 +39,7 @@ pub(crate) fn validate_guards(guards: &[Guard], n: usize) -> Result<(), Error> {
             }
         }
         if g.independent && g.gradient.is_none() {
-            return Err(Error::InvalidGuard {
+            return Err(SetupError::InvalidGuard {
                 guard: i,
                 name: g.name.clone(),
                 reason: "declared independent without an affine gradient",
@@ -68,7 +68,7 @@ pub(crate) fn check_declarations<M: Model>(
     t_end: f64,
     x0: &State<M::N>,
     mode: &Mode,
-) -> Result<(), Error>
+) -> Result<(), SetupError>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -83,7 +83,7 @@ where
     }
     let t1 = t0 + 0.37 * (t_end - t0);
     let invalid =
-        |i: usize, reason: &'static str| Error::InvalidGuard { guard: i, name: guards[i].name.clone(), reason };
+        |i: usize, reason: &'static str| SetupError::InvalidGuard { guard: i, name: guards[i].name.clone(), reason };
     for (i, g) in guards.iter().enumerate() {
         let Some(grad) = &g.gradient else { continue };
         let h0 = w.guard(i, t0, x0, mode);
@@ -108,7 +108,10 @@ where
     }
     let stride = independent.len().div_ceil(MAX_INDEPENDENCE_CHECKS);
     for &i in independent.iter().step_by(stride) {
-        check_independent(w, guards, i, t0, x0, mode)?;
+        // a contradiction found at t0 is a setup error
+        if let Err(RunError::InvalidGuard { guard, name, reason, .. }) = check_independent(w, guards, i, t0, x0, mode) {
+            return Err(SetupError::InvalidGuard { guard, name, reason });
+        }
     }
     Ok(())
 }
@@ -125,17 +128,18 @@ pub(crate) fn check_located_zero<N: Dim>(
     ends: (f64, f64),
     grad: &[(usize, f64)],
     x: &State<N>,
-) -> Result<(), Error>
+) -> Result<(), RunError>
 where
     DefaultAllocator: Allocator<N>,
 {
     if !h.is_finite() {
-        return Err(Error::NonFiniteGuard { t, guard: i, name: g.name.clone() });
+        return Err(RunError::NonFiniteGuard { t, guard: i, name: g.name.clone() });
     }
     // the guard's scale over the step: its end values and its terms here
     let tol = 1e-6 * (ends.0.abs() + ends.1.abs() + affine_scale(grad, x)) + f64::MIN_POSITIVE;
     if h.abs() > tol {
-        return Err(Error::InvalidGuard {
+        return Err(RunError::InvalidGuard {
+            t,
             guard: i,
             name: g.name.clone(),
             reason: "guard() is not zero where its declared affine gradient places the crossing",
@@ -153,7 +157,7 @@ pub(crate) fn check_independent<M: Model>(
     t: f64,
     x: &State<M::N>,
     mode: &Mode,
-) -> Result<(), Error>
+) -> Result<(), RunError>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -167,7 +171,8 @@ where
     w.eval_model(t, x, &m, &mut plus);
     let outside = (0..x.len()).any(|j| minus[j] != plus[j] && !grad.iter().any(|&(c, _)| c == j));
     if outside {
-        return Err(Error::InvalidGuard {
+        return Err(RunError::InvalidGuard {
+            t,
             guard: i,
             name: guards[i].name.clone(),
             reason: "declared independent, but its side changes state components outside its gradient",

@@ -7,12 +7,12 @@
 //! back → a graze, mode kept. The sliding set is then checked jointly
 //! (active set): a surface whose multiplier leaves [−1, 1] slips to the
 //! side of its sign. A NaN or infinite side field ends the run with
-//! [`Error::NonFiniteDerivative`] naming the time: it is never read as a
+//! [`RunError::NonFiniteDerivative`] naming the time: it is never read as a
 //! graze.
 
 use nalgebra::{DefaultAllocator, allocator::Allocator};
 
-use crate::error::Error;
+use crate::error::RunError;
 use crate::events::switched::{SlideEval, Switched};
 use crate::model::Guard;
 use crate::model::{Mode, Model, State};
@@ -83,7 +83,7 @@ pub(crate) fn two_sided<M: Model>(
     x: &State<M::N>,
     mode: &Mode,
     tmp: &mut State<M::N>,
-) -> Result<SideFields<M::N>, Error>
+) -> Result<SideFields<M::N>, RunError>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -97,7 +97,7 @@ where
     w.rhs(t, x, &m, &mut f_plus);
     for f in [&f_minus, &f_plus] {
         if let Some(component) = f.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFiniteDerivative { t, component });
+            return Err(RunError::NonFiniteDerivative { t, component });
         }
     }
     m.set_sgn(i, -1.0);
@@ -105,7 +105,7 @@ where
     m.set_sgn(i, 1.0);
     let q_plus = w.rate(i, t, x, &f_plus, &m, tmp);
     if !q_minus.is_finite() || !q_plus.is_finite() {
-        return Err(Error::NonFiniteGuard { t, guard: i, name: w.guard_name(i).to_string() });
+        return Err(RunError::NonFiniteGuard { t, guard: i, name: w.guard_name(i).to_string() });
     }
     Ok(((q_minus, q_plus), [f_minus, f_plus]))
 }
@@ -127,10 +127,10 @@ where
 }
 
 /// The error for a failed sliding evaluation at `t`.
-pub(crate) fn sliding_error(e: SlideEval, t: f64, surfaces: usize) -> Error {
+pub(crate) fn sliding_error(e: SlideEval, t: f64, surfaces: usize) -> RunError {
     match e {
-        SlideEval::NonFinite { component } => Error::NonFiniteDerivative { t, component },
-        _ => Error::SingularSliding { t, surfaces },
+        SlideEval::NonFinite { component } => RunError::NonFiniteDerivative { t, component },
+        _ => RunError::SingularSliding { t, surfaces },
     }
 }
 
@@ -150,7 +150,7 @@ pub(crate) fn resolve_sliding<M: Model>(
     fallback: &[(usize, Outcome)],
     logged: &mut Vec<(usize, EventKind)>,
     tmp: &mut State<M::N>,
-) -> Result<(), Error>
+) -> Result<(), RunError>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -173,7 +173,7 @@ where
         }
         w.cached_lambda(t, x, &mut lam);
         if let Some(a) = lam.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFiniteGuard { t, guard: sliding[a], name: guards[sliding[a]].name.clone() });
+            return Err(RunError::NonFiniteGuard { t, guard: sliding[a], name: guards[sliding[a]].name.clone() });
         }
         let worst = (0..sliding.len())
             .max_by(|&a, &b| lam[a].abs().total_cmp(&lam[b].abs()))

@@ -25,7 +25,7 @@
 //!
 //! Progress: an event of a guard at the same instant as its previous event
 //! is resolved without the graze option (a second-order entry slides), and
-//! a third one at that instant ends the run with [`Error::Chattering`]: the
+//! a third one at that instant ends the run with [`RunError::Chattering`]: the
 //! engine never loops.
 
 mod checks;
@@ -39,7 +39,7 @@ use std::collections::HashMap;
 
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
-use crate::error::Error;
+use crate::error::{Error, RunError, SetupError, SolveError};
 use crate::events::switched::{SlideEval, Switched};
 use crate::integration::dense::DenseStep;
 use crate::integration::integrator::Integrator;
@@ -47,7 +47,7 @@ use crate::integration::method::{Method, Scheme};
 use crate::model::{Guard, GuardKind};
 use crate::model::{Mode, Model, State};
 use crate::options::check_span;
-use crate::options::{Options, Repelling, Switching};
+use crate::options::{Options, Repelling, Semantics};
 use crate::solution::SolveResult;
 use crate::solution::log::{Event, EventKind};
 use crate::solution::{Incomplete, Solution};
@@ -177,11 +177,24 @@ fn mode_key(mode: &Mode) -> u64 {
 }
 
 /// Stop the run with `error`, keeping the partial solution.
-fn fail<N: Dim>(error: Error, solution: Solution<N>) -> SolveResult<N>
+fn fail<N: Dim>(error: RunError, solution: Solution<N>) -> SolveResult<N>
 where
     DefaultAllocator: Allocator<N>,
 {
-    Err(Box::new(Incomplete { error, solution }))
+    Err(SolveError::Run(Box::new(Incomplete { error, solution })))
+}
+
+/// A failure of the integrator's construction: a setup error (nothing
+/// ran), or a run error at t0 (the model's field there).
+fn start_failure<N: Dim>(error: Error, solution: Solution<N>) -> SolveError<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    match error {
+        Error::Setup(e) => SolveError::Setup(e),
+        Error::Run(error) => SolveError::Run(Box::new(Incomplete { error, solution })),
+        Error::Output(_) => unreachable!("the integrator writes no files"),
+    }
 }
 
 pub(crate) fn run<M: Model, S: Scheme<M::N>>(
@@ -198,27 +211,23 @@ where
     let n = model.dim().value();
     if sol.names.len() != n {
         let got = sol.names.len();
-        return fail(Error::DimensionMismatch { what: "state names", expected: n, got }, sol);
+        return Err(SetupError::DimensionMismatch { what: "state names", expected: n, got }.into());
     }
     let grid = opts.grid.as_deref();
-    if let Err(e) = check_span(t_span, grid).and_then(|_| opts.check_steps()) {
-        return fail(e, sol);
-    }
+    check_span(t_span, grid).and_then(|_| opts.check_steps())?;
     if x0.len() != n {
-        return fail(Error::DimensionMismatch { what: "initial state", expected: n, got: x0.len() }, sol);
+        return Err(SetupError::DimensionMismatch { what: "initial state", expected: n, got: x0.len() }.into());
     }
     let guards = model.guards();
     sol.guard_names = guards.iter().map(|g| g.name.clone()).collect();
-    if let Err(e) = checks::validate_guards(&guards, n) {
-        return fail(e, sol);
-    }
+    checks::validate_guards(&guards, n)?;
     if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return fail(Error::NonFiniteInitialState { component, value }, sol);
+        return Err(SetupError::NonFiniteInitialState { component, value }.into());
     }
     if guards.is_empty() {
         return run_smooth::<M, S>(model, t_span, x0, opts, sol);
     }
-    let wrapper = Switched::new(&model, &guards, opts.switching);
+    let wrapper = Switched::new(&model, &guards, opts.semantics);
     wrapper.set_time_scale(1e-3 * (t_span.1 - t_span.0));
     let mut engine = Engine::<M, S>::start(&wrapper, &guards, t_span, x0, opts, sol)?;
     match engine.run_to_end() {
@@ -293,12 +302,12 @@ where
         x0: State<M::N>,
         opts: &'a Options,
         mut sol: Solution<M::N>,
-    ) -> Result<Self, Box<Incomplete<M::N>>> {
+    ) -> Result<Self, SolveError<M::N>> {
         let (t0, t_end) = t_span;
         let m = guards.len();
         let watched: Vec<usize> = (0..m)
             .filter(|&i| {
-                opts.switching == Switching::Exact
+                opts.semantics == Semantics::Exact
                     || matches!(guards[i].kind, GuardKind::Terminal | GuardKind::Observer)
             })
             .collect();
@@ -319,16 +328,15 @@ where
         };
         let mut x_start = x0.clone();
         let mut start_events = Vec::new();
-        let setup = checks::check_declarations(w, guards, t0, t_end, &x0, &st.mode)
-            .and_then(|_| initial_mode(w, &mut st, t0, &mut x_start, opts, &mut start_events));
-        if let Err(e) = setup {
+        checks::check_declarations(w, guards, t0, t_end, &x0, &st.mode)?;
+        if let Err(e) = initial_mode(w, &mut st, t0, &mut x_start, opts, &mut start_events) {
             sol.stats.rhs_evals = w.model_evals();
-            return Err(Box::new(Incomplete { error: e, solution: sol }));
+            return Err(SolveError::Run(Box::new(Incomplete { error: e, solution: sol })));
         }
         let init_evals = w.model_evals();
         let integ = match Integrator::<_, S>::new(w, st.mode.clone(), t0, x_start.clone(), opts) {
             Ok(i) => i,
-            Err(e) => return Err(Box::new(Incomplete { error: e, solution: sol })),
+            Err(e) => return Err(start_failure(e, sol)),
         };
         let zero = State::<M::N>::zeros_generic(w.dim(), U1);
         let mut engine = Engine {
@@ -352,9 +360,9 @@ where
             xbuf: zero,
         };
         engine.sol.events.extend(start_events);
-        let fail_here = |mut engine: Self, e: Error| {
+        let fail_here = |mut engine: Self, e: RunError| {
             engine.finish();
-            Err(Box::new(Incomplete { error: e, solution: engine.sol }))
+            Err(SolveError::Run(Box::new(Incomplete { error: e, solution: engine.sol })))
         };
         if let Err(e) = engine.check_misuse(t0) {
             return fail_here(engine, e);
@@ -384,14 +392,14 @@ where
     }
 
     /// A mode index the model does not have ends the run.
-    fn check_misuse(&self, t: f64) -> Result<(), Error> {
+    fn check_misuse(&self, t: f64) -> Result<(), RunError> {
         match self.w.take_misuse() {
-            Some(index) => Err(Error::GuardIndexOutOfRange { t, index, guards: self.st.guards.len() }),
+            Some(index) => Err(RunError::GuardIndexOutOfRange { t, index, guards: self.st.guards.len() }),
             None => Ok(()),
         }
     }
 
-    fn run_to_end(&mut self) -> Result<(), Error> {
+    fn run_to_end(&mut self) -> Result<(), RunError> {
         while self.integ.t() < self.t_end {
             self.integ.step(self.t_end)?;
             let (ta, tb) = (self.integ.t_prev(), self.integ.t());
@@ -450,7 +458,7 @@ where
 
     /// The step's guard values and rates at its end, then the zero of each
     /// non-sliding watched guard on `[th0, 1]` (all of them for `th0 = 0`).
-    fn detect(&mut self, th0: f64) -> Result<Vec<Found>, Error> {
+    fn detect(&mut self, th0: f64) -> Result<Vec<Found>, RunError> {
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         {
             // the step end's values and rates (disjoint borrows: no copy of
@@ -461,7 +469,7 @@ where
                 let hb = w.guard(i, tb, x_end, &st.mode);
                 self.guard_evals += 1;
                 if !hb.is_finite() {
-                    return Err(Error::NonFiniteGuard { t: tb, guard: i, name: st.guards[i].name.clone() });
+                    return Err(RunError::NonFiniteGuard { t: tb, guard: i, name: st.guards[i].name.clone() });
                 }
                 st.h_end[i] = hb;
                 if st.guards[i].gradient.is_none() && !st.mode.is_sliding(i) {
@@ -540,12 +548,12 @@ where
         self.st.quartic[i] = if old.is_finite() { q.max(0.5 * old) } else { q };
     }
 
-    fn non_finite_guard(&self, i: usize, t: f64) -> Error {
-        Error::NonFiniteGuard { t, guard: i, name: self.st.guards[i].name.clone() }
+    fn non_finite_guard(&self, i: usize, t: f64) -> RunError {
+        RunError::NonFiniteGuard { t, guard: i, name: self.st.guards[i].name.clone() }
     }
 
     /// The first zero of guard `i` on `[th0, 1]` of the current step.
-    fn zero_of(&mut self, i: usize, th0: f64, ta: f64, tb: f64) -> Result<Option<Found>, Error> {
+    fn zero_of(&mut self, i: usize, th0: f64, ta: f64, tb: f64) -> Result<Option<Found>, RunError> {
         let side = self.st.mode.raw_side(i);
         let hstep = tb - ta;
         let (off, origin) = self.st.offset[i];
@@ -629,7 +637,7 @@ where
     /// attractivities sampled on the interpolant and refined where they
     /// move (a sliding state can be trivial, a stuck block does not move,
     /// while its multiplier follows a time-dependent load).
-    fn exits(&mut self, found: &mut Vec<Found>) -> Result<(), Error> {
+    fn exits(&mut self, found: &mut Vec<Found>) -> Result<(), RunError> {
         let sliding = self.st.sliding();
         if sliding.is_empty() {
             return Ok(());
@@ -705,7 +713,7 @@ where
 
     /// A step without events (other than record-only ones): output and the
     /// next step's start values.
-    fn step_without_events(&mut self, tb: f64) -> Result<(), Error> {
+    fn step_without_events(&mut self, tb: f64) -> Result<(), RunError> {
         record_step(&mut self.sol, &mut self.integ, self.opts.grid.as_deref(), &mut self.next, tb);
         for &i in &self.st.watched {
             self.st.h_start[i] = self.st.h_end[i];
@@ -719,7 +727,7 @@ where
     /// ignore): logged at their zero, the side flipped, and the guard
     /// searched again from there. The integrator is not touched, so they
     /// cannot change the trajectory.
-    fn record_only_group(&mut self, group: &[Found], found: &mut Vec<Found>) -> Result<(), Error> {
+    fn record_only_group(&mut self, group: &[Found], found: &mut Vec<Found>) -> Result<(), RunError> {
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         self.integ.ensure_dense();
         let th = group[0].theta();
@@ -813,7 +821,7 @@ where
 
     /// Classify and restart at the earliest group of zeros. Returns true if
     /// the run ended (terminal event).
-    fn event(&mut self, group: &[Found]) -> Result<bool, Error> {
+    fn event(&mut self, group: &[Found]) -> Result<bool, RunError> {
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         self.integ.ensure_dense();
         let guards = self.st.guards;
@@ -876,7 +884,7 @@ where
             self.st.repeats[i] = if repeated { self.st.repeats[i].saturating_add(1) } else { 0 };
             self.st.last_event[i] = te;
             if self.st.repeats[i] >= 3 {
-                return Err(Error::Chattering { t: te, events: usize::from(self.st.repeats[i]), span: 0.0 });
+                return Err(RunError::Chattering { t: te, events: usize::from(self.st.repeats[i]), span: 0.0 });
             }
             match (gk.kind, f.reason) {
                 (_, Reason::Exit) => {
@@ -895,7 +903,7 @@ where
                     let attract = sample[k + a] / a_ref.abs().max(f64::MIN_POSITIVE);
                     let repelling = attract.is_nan() || attract < 1.0 - lam.abs() || eval == SlideEval::Singular;
                     if repelling && self.opts.repelling == Repelling::Error {
-                        return Err(Error::RepellingSurface { t: te, guard: i, name: gk.name.clone() });
+                        return Err(RunError::RepellingSurface { t: te, guard: i, name: gk.name.clone() });
                     }
                     self.st.mode.set_sliding(i, false);
                     self.st.mode.set_sgn(i, sign(if lam.is_finite() { lam } else { 1.0 }));
@@ -927,7 +935,7 @@ where
                         Outcome::Graze => logged.push((i, EventKind::Graze)),
                         Outcome::Repel => match self.opts.repelling {
                             Repelling::Error => {
-                                return Err(Error::RepellingSurface { t: te, guard: i, name: gk.name.clone() });
+                                return Err(RunError::RepellingSurface { t: te, guard: i, name: gk.name.clone() });
                             }
                             Repelling::StayOnSide => logged.push((i, EventKind::Graze)),
                         },
@@ -1042,7 +1050,7 @@ where
     /// The first time an `independent()` surface slides, its declaration is
     /// checked in the state where it matters (at t0 a coupling can be
     /// invisible: the component that carries it may be zero there).
-    fn check_new_independent(&mut self, new_slides: &[usize], t: f64) -> Result<(), Error> {
+    fn check_new_independent(&mut self, new_slides: &[usize], t: f64) -> Result<(), RunError> {
         for &i in new_slides {
             if self.st.guards[i].independent && self.st.mode.is_sliding(i) && !self.independence_checked[i] {
                 self.independence_checked[i] = true;
@@ -1054,9 +1062,9 @@ where
     }
 
     /// One event record, with the budget and chattering checks.
-    fn log_event(&mut self, t: f64, guard: usize, kind: EventKind, before: &Mode) -> Result<(), Error> {
+    fn log_event(&mut self, t: f64, guard: usize, kind: EventKind, before: &Mode) -> Result<(), RunError> {
         if self.sol.events.len() >= self.opts.max_events {
-            return Err(Error::TooManyEvents { t, max_events: self.opts.max_events });
+            return Err(RunError::TooManyEvents { t, max_events: self.opts.max_events });
         }
         self.sol.log_event(t, guard, kind, (before, &self.st.mode), self.x_event.as_slice(), self.opts);
         self.st.chatter.note(guard, t)
@@ -1065,7 +1073,7 @@ where
     /// Guard values and rates at a new step start (every watched guard,
     /// sliding ones included, so that a later exit knows where the surface
     /// is); the guards in `on_surface` start exactly on it.
-    fn refresh_start(&mut self, t: f64, x: &State<M::N>, f: &State<M::N>, on_surface: &[usize]) -> Result<(), Error> {
+    fn refresh_start(&mut self, t: f64, x: &State<M::N>, f: &State<M::N>, on_surface: &[usize]) -> Result<(), RunError> {
         for wi in 0..self.st.watched.len() {
             let i = self.st.watched[wi];
             self.st.offset[i] = (0.0, 0.0);
@@ -1100,10 +1108,10 @@ where
     let grid = opts.grid.as_deref();
     let mut integ = match Integrator::<M, S>::new(model, Mode::smooth(), t0, x0, opts) {
         Ok(i) => i,
-        Err(error) => return fail(error, sol),
+        Err(error) => return Err(start_failure(error, sol)),
     };
     let misuse = |integ: &Integrator<M, S>, t: f64| {
-        integ.mode().take_misuse().map(|index| Error::GuardIndexOutOfRange { t, index, guards: 0 })
+        integ.mode().take_misuse().map(|index| RunError::GuardIndexOutOfRange { t, index, guards: 0 })
     };
     let mut next = record_start(&mut sol, grid, t0, integ.x());
     if let Some(e) = misuse(&integ, t0) {
@@ -1135,7 +1143,7 @@ fn initial_mode<M: Model>(
     x: &mut State<M::N>,
     opts: &Options,
     events: &mut Vec<Event>,
-) -> Result<(), Error>
+) -> Result<(), RunError>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -1144,7 +1152,7 @@ where
     for i in 0..m {
         let h = w.guard(i, t0, x, &st.mode);
         if !h.is_finite() {
-            return Err(Error::NonFiniteGuard { t: t0, guard: i, name: st.guards[i].name.clone() });
+            return Err(RunError::NonFiniteGuard { t: t0, guard: i, name: st.guards[i].name.clone() });
         }
         if h == 0.0 {
             zero.push(i);
@@ -1158,7 +1166,7 @@ where
     let mut logged = Vec::new();
     for i in zero {
         let g = &st.guards[i];
-        if g.kind == GuardKind::Switching && opts.switching == Switching::Exact {
+        if g.kind == GuardKind::Switching && opts.semantics == Semantics::Exact {
             let ((q_minus, q_plus), _) = two_sided(w, i, t0, x, &st.mode, &mut tmp)?;
             let regular = regular_outcome(q_minus, q_plus, None);
             match regular {
@@ -1175,7 +1183,7 @@ where
                 Outcome::Cross(s) => st.mode.set_sgn(i, s),
                 Outcome::Graze => st.mode.set_sgn(i, 1.0),
                 Outcome::Repel => match opts.repelling {
-                    Repelling::Error => return Err(Error::RepellingSurface { t: t0, guard: i, name: g.name.clone() }),
+                    Repelling::Error => return Err(RunError::RepellingSurface { t: t0, guard: i, name: g.name.clone() }),
                     Repelling::StayOnSide => st.mode.set_sgn(i, 1.0),
                 },
             }
@@ -1184,11 +1192,11 @@ where
             let mut f = tmp.clone();
             w.rhs(t0, x, &st.mode, &mut f);
             if let Some(component) = f.iter().position(|v| !v.is_finite()) {
-                return Err(Error::NonFiniteDerivative { t: t0, component });
+                return Err(RunError::NonFiniteDerivative { t: t0, component });
             }
             let r = w.rate(i, t0, x, &f, &st.mode, &mut tmp);
             if !r.is_finite() {
-                return Err(Error::NonFiniteGuard { t: t0, guard: i, name: g.name.clone() });
+                return Err(RunError::NonFiniteGuard { t: t0, guard: i, name: g.name.clone() });
             }
             st.mode.set_sgn(i, sign(r));
         }

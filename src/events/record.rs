@@ -6,7 +6,7 @@ use std::collections::VecDeque;
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use crate::error::Error;
+use crate::error::RunError;
 use crate::integration::dense::DenseStep;
 use crate::integration::integrator::Integrator;
 use crate::integration::method::Scheme;
@@ -98,14 +98,14 @@ impl ChatterMonitor {
     }
 
     /// Note an event of `guard` at `t`.
-    pub(crate) fn note(&mut self, guard: usize, t: f64) -> Result<(), Error> {
+    pub(crate) fn note(&mut self, guard: usize, t: f64) -> Result<(), RunError> {
         let q = &mut self.recent[guard];
         q.push_back(t);
         if q.len() > CHATTER_WINDOW {
             q.pop_front();
             let span = t - q[0];
             if span <= self.span.max(64.0 * f64::EPSILON * t.abs()) {
-                return Err(Error::Chattering { t, events: CHATTER_WINDOW, span });
+                return Err(RunError::Chattering { t, events: CHATTER_WINDOW, span });
             }
         }
         Ok(())
@@ -127,6 +127,6 @@ mod tests {
         for k in 0..=CHATTER_WINDOW {
             res = res.and(m.note(0, 1.0 + 1e-12 * k as f64));
         }
-        assert!(matches!(res, Err(Error::Chattering { .. })));
+        assert!(matches!(res, Err(RunError::Chattering { .. })));
     }
 }

@@ -24,7 +24,7 @@ use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
 use crate::model::{Guard, GuardKind};
 use crate::model::{Mode, Model, State};
-use crate::options::Switching;
+use crate::options::Semantics;
 
 /// Scratch space of the wrapper (allocated once per run).
 struct Scratch<N: Dim>
@@ -69,7 +69,7 @@ where
 {
     model: &'a M,
     guards: &'a [Guard],
-    semantics: Switching,
+    semantics: Semantics,
     evals: Cell<usize>,
     scratch: RefCell<Scratch<M::N>>,
     /// Gradient buffer for models that give guard gradients.
@@ -89,7 +89,7 @@ impl<'a, M: Model> Switched<'a, M>
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    pub(crate) fn new(model: &'a M, guards: &'a [Guard], semantics: Switching) -> Self {
+    pub(crate) fn new(model: &'a M, guards: &'a [Guard], semantics: Semantics) -> Self {
         let dim = model.dim();
         let z = || State::<M::N>::zeros_generic(dim, U1);
         let m = guards.len();
@@ -409,16 +409,16 @@ where
     #[inline(never)]
     fn rhs_switched(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         match self.semantics {
-            Switching::Exact => {
+            Semantics::Exact => {
                 let _ = self.sliding_field(t, x, mode, dx);
             }
-            Switching::Naive | Switching::Tanh(_) => {
+            Semantics::Naive | Semantics::Tanh(_) => {
                 let mut s = self.scratch.borrow_mut();
                 s.mode.copy_from(mode);
                 for (i, g) in self.guards.iter().enumerate() {
                     let h = || self.model.guard(i, t, x, mode);
                     let v = match (g.kind, self.semantics) {
-                        (GuardKind::Switching, Switching::Tanh(eps)) => (h() / eps).tanh(),
+                        (GuardKind::Switching, Semantics::Tanh(eps)) => (h() / eps).tanh(),
                         (GuardKind::Switching, _) => {
                             let h = h();
                             if h > 0.0 {
@@ -499,13 +499,13 @@ where
     {
         // the model's Jacobian is that of its frozen-mode field: valid for an
         // exact run off the sliding surfaces; elsewhere finite differences
-        self.semantics == Switching::Exact && !mode.any_sliding() && self.model.jacobian(t, x, mode, jac)
+        self.semantics == Semantics::Exact && !mode.any_sliding() && self.model.jacobian(t, x, mode, jac)
     }
 
     #[inline]
     fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         // the hot path (exact, nothing sliding) stays small enough to inline
-        if self.semantics == Switching::Exact && !mode.any_sliding() {
+        if self.semantics == Semantics::Exact && !mode.any_sliding() {
             self.eval_model(t, x, mode, dx);
         } else {
             self.rhs_switched(t, x, mode, dx);

@@ -20,7 +20,7 @@ pub(crate) const MAX_COEFFS: usize = 8;
 
 /// The interpolant of one accepted step `[t0, t0 + h]`.
 #[derive(Debug, Clone)]
-pub struct DenseStep<N: Dim>
+pub(crate) struct DenseStep<N: Dim>
 where
     DefaultAllocator: Allocator<N>,
 {
@@ -39,39 +39,34 @@ where
     }
 
     /// Start of the step.
-    pub fn t_start(&self) -> f64 {
+    pub(crate) fn t_start(&self) -> f64 {
         self.t0
     }
 
     /// End of the step.
-    pub fn t_end(&self) -> f64 {
+    pub(crate) fn t_end(&self) -> f64 {
         self.t0 + self.h
     }
 
     /// Number of nested coefficients (polynomial degree + 1).
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.len
     }
 
-    /// True before any step has been built.
-    pub fn is_empty(&self) -> bool {
-        self.len == 0
-    }
-
     /// The nested coefficients `r0, r1, ...` (see the module docs).
-    pub fn coefficients(&self) -> &[State<N>] {
+    pub(crate) fn coefficients(&self) -> &[State<N>] {
         &self.r[..self.len]
     }
 
     /// Step fraction of `t`.
     #[inline]
-    pub fn theta(&self, t: f64) -> f64 {
+    pub(crate) fn theta(&self, t: f64) -> f64 {
         (t - self.t0) / self.h
     }
 
     /// Evaluate the interpolant at `t` (meant for `t` inside the step;
     /// outside it extrapolates).
-    pub fn eval_into(&self, t: f64, out: &mut State<N>) {
+    pub(crate) fn eval_into(&self, t: f64, out: &mut State<N>) {
         let th = self.theta(t);
         let r = &self.r[..self.len];
         for (i, o) in out.as_mut_slice().iter_mut().enumerate() {
@@ -89,16 +84,10 @@ where
     }
 
     /// Evaluate the interpolant at `t`.
-    pub fn eval(&self, t: f64) -> State<N> {
+    pub(crate) fn eval(&self, t: f64) -> State<N> {
         let mut out = self.r[0].clone();
         self.eval_into(t, &mut out);
         out
-    }
-
-    /// Evaluate one component at `t` (cheaper than a full state when a guard
-    /// depends on one component).
-    pub fn eval_component(&self, t: f64, i: usize) -> f64 {
-        nested_eval(self.theta(t), self.r[..self.len].iter().map(|c| c[i]))
     }
 
     /// Copy of the coefficients as one flat row-major block

@@ -9,7 +9,7 @@
 
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
-use crate::error::Error;
+use crate::error::{Error, RunError, SetupError};
 use crate::integration::Stats;
 use crate::integration::controller::Controller;
 use crate::integration::dense::DenseStep;
@@ -40,7 +40,7 @@ fn robust_norm(v: impl Iterator<Item = f64> + Clone) -> f64 {
 }
 
 /// An explicit Runge–Kutta integrator for one model and one method.
-pub struct Integrator<M, S>
+pub(crate) struct Integrator<M, S>
 where
     M: Model,
     S: Scheme<M::N>,
@@ -76,15 +76,15 @@ where
 }
 
 /// A restart point must be finite (the caller's state, or the engine's).
-fn check_restart_point<N: Dim>(t: f64, x: &State<N>) -> Result<(), Error>
+fn check_restart_point<N: Dim>(t_now: f64, t: f64, x: &State<N>) -> Result<(), RunError>
 where
     DefaultAllocator: Allocator<N>,
 {
     if !t.is_finite() {
-        return Err(Error::NonFiniteTime { what: "restart time", value: t });
+        return Err(RunError::Internal { t: t_now, what: "restart at a non-finite time" });
     }
     match x.iter().position(|v| !v.is_finite()) {
-        Some(component) => Err(Error::NonFiniteState { t, component, value: x[component] }),
+        Some(component) => Err(RunError::NonFiniteState { t, component, value: x[component] }),
         None => Ok(()),
     }
 }
@@ -97,51 +97,51 @@ where
 {
     /// Set up at `(t0, x0)` with the given mode: checks the options against
     /// the model, evaluates `f(t0, x0)` and picks the first step.
-    pub fn new(model: M, mode: Mode, t0: f64, x0: State<M::N>, opts: &Options) -> Result<Self, Error> {
+    pub(crate) fn new(model: M, mode: Mode, t0: f64, x0: State<M::N>, opts: &Options) -> Result<Self, Error> {
         let dim = model.dim();
         let n = dim.value();
         if !t0.is_finite() {
-            return Err(Error::NonFiniteTime { what: "t0", value: t0 });
+            return Err(Error::Setup(SetupError::NonFiniteTime { what: "t0", value: t0 }));
         }
         if x0.len() != n {
-            return Err(Error::DimensionMismatch { what: "initial state", expected: n, got: x0.len() });
+            return Err(Error::Setup(SetupError::DimensionMismatch { what: "initial state", expected: n, got: x0.len() }));
         }
         if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(Error::NonFiniteInitialState { component, value });
+            return Err(Error::Setup(SetupError::NonFiniteInitialState { component, value }));
         }
         if n == 0 {
-            return Err(Error::DimensionMismatch {
+            return Err(Error::Setup(SetupError::DimensionMismatch {
                 what: "state (a model needs at least one component)",
                 expected: 1,
                 got: 0,
-            });
+            }));
         }
         opts.check_steps()?;
         let rtol = opts.rtol.expand(n, "rtol", true)?;
         let atol = opts.atol.expand(n, "atol", true)?;
         if let Some(component) = (0..n).find(|&i| rtol[i] == 0.0 && atol[i] == 0.0) {
-            return Err(Error::InvalidTolerance { what: "rtol and atol (both zero)", component, value: 0.0 });
+            return Err(Error::Setup(SetupError::InvalidTolerance { what: "rtol and atol (both zero)", component, value: 0.0 }));
         }
         // Hairer's codes refuse rtol below ~10 ulp: the error estimate is
         // then rounding noise and no step is ever accepted
         if let Some(component) = (0..n).find(|&i| rtol[i] > 0.0 && rtol[i] < MIN_RTOL) {
-            return Err(Error::InvalidTolerance {
+            return Err(Error::Setup(SetupError::InvalidTolerance {
                 what: "rtol (below 10 machine epsilons, 2.2e-15: unattainable)",
                 component,
                 value: rtol[component],
-            });
+            }));
         }
         // pure relative control has no scale at all when the whole state
         // is exactly zero (the starting step would be 0/0)
         if (0..n).all(|i| atol[i] == 0.0 && x0[i] == 0.0) {
-            return Err(Error::InvalidTolerance {
+            return Err(Error::Setup(SetupError::InvalidTolerance {
                 what: "atol (zero while the whole initial state is zero: relative control has no scale)",
                 component: 0,
                 value: 0.0,
-            });
+            }));
         }
         if S::METHOD == Method::Rk4 && opts.fixed_step.is_none() {
-            return Err(Error::InvalidStep { what: "fixed_step (RK4 needs one)", value: f64::NAN });
+            return Err(Error::Setup(SetupError::InvalidStep { what: "fixed_step (RK4 needs one)", value: f64::NAN }));
         }
         let (fac_min, fac_max, beta) = S::CONTROLLER;
         let zero = || State::<M::N>::zeros_generic(dim, U1);
@@ -179,17 +179,17 @@ where
         if this.h_next.is_nan() || this.h_next <= 0.0 {
             // the starting-step norms overflowed: the field is too large
             // for any representable step at this tolerance
-            return Err(Error::StepSizeUnderflow { t: t0, h: this.h_next, h_min: f64::MIN_POSITIVE });
+            return Err(Error::Run(RunError::StepSizeUnderflow { t: t0, h: this.h_next, h_min: f64::MIN_POSITIVE }));
         }
         Ok(this)
     }
 
     /// `f(t, x)` at the current point into `self.f`, which must be finite.
-    fn eval_derivative_at_current(&mut self) -> Result<(), Error> {
+    fn eval_derivative_at_current(&mut self) -> Result<(), RunError> {
         let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
         field.eval(self.t, &self.x, &mut self.f);
         match self.f.iter().position(|v| !v.is_finite()) {
-            Some(component) => Err(Error::NonFiniteDerivative { t: self.t, component }),
+            Some(component) => Err(RunError::NonFiniteDerivative { t: self.t, component }),
             None => Ok(()),
         }
     }
@@ -248,9 +248,9 @@ where
 
     /// Take one accepted step, never past `t_stop` (the step is shortened to
     /// end exactly on it when it would come within 1 % of it).
-    pub fn step(&mut self, t_stop: f64) -> Result<(), Error> {
+    pub(crate) fn step(&mut self, t_stop: f64) -> Result<(), RunError> {
         if t_stop <= self.t || t_stop.is_nan() {
-            return Err(Error::EmptyOrReversedSpan { t0: self.t, t_end: t_stop });
+            return Err(RunError::Internal { t: self.t, what: "step towards an end at or before the current time" });
         }
         // Consecutive trial steps with non-finite stages, and the component
         // that went bad last: if the step shrinks to nothing while the model
@@ -260,7 +260,7 @@ where
         let mut rejected_here = false;
         loop {
             if self.attempts >= self.max_steps {
-                return Err(Error::TooManySteps { t: self.t, max_steps: self.max_steps });
+                return Err(RunError::TooManySteps { t: self.t, max_steps: self.max_steps });
             }
             let remaining = t_stop - self.t;
             let h_min = self.step_floor(t_stop);
@@ -278,9 +278,9 @@ where
             };
             if h_wanted < h_min && remaining > h_wanted {
                 if non_finite > 0 {
-                    return Err(Error::NonFiniteDerivative { t: self.t, component: bad_component });
+                    return Err(RunError::NonFiniteDerivative { t: self.t, component: bad_component });
                 }
-                return Err(Error::StepSizeUnderflow { t: self.t, h: h_wanted, h_min });
+                return Err(RunError::StepSizeUnderflow { t: self.t, h: h_wanted, h_min });
             }
             let slack = if self.fixed_step.is_some() { 1.0 + 1e-9 } else { 1.01 };
             let clamped = self.t + slack * h_wanted >= t_stop;
@@ -303,7 +303,7 @@ where
                 non_finite += 1;
                 bad_component = self.x_trial.iter().position(|v| !v.is_finite()).unwrap_or(0);
                 if non_finite > MAX_NON_FINITE_RETRIES || self.fixed_step.is_some() {
-                    return Err(Error::NonFiniteDerivative { t: self.t, component: bad_component });
+                    return Err(RunError::NonFiniteDerivative { t: self.t, component: bad_component });
                 }
                 self.h_next = self.controller.reject_non_finite(h);
                 continue;
@@ -319,7 +319,7 @@ where
 
             self.scheme.finish(&mut field, t_new, &self.x_trial, &mut self.f_trial);
             if let Some(component) = self.f_trial.iter().position(|v| !v.is_finite()) {
-                return Err(Error::NonFiniteDerivative { t: t_new, component });
+                return Err(RunError::NonFiniteDerivative { t: t_new, component });
             }
             if self.fixed_step.is_none() {
                 let proposal = self.controller.accept(h, err);
@@ -344,7 +344,7 @@ where
     /// DOP853 spends 3 RHS evaluations on it, the others none).
     ///
     /// Before the first step it is an empty interpolant.
-    pub fn dense(&mut self) -> &DenseStep<M::N> {
+    pub(crate) fn dense(&mut self) -> &DenseStep<M::N> {
         if !self.dense_ready && self.stats.steps > 0 {
             let before = self.stats.rhs_evals;
             let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
@@ -366,37 +366,37 @@ where
 
     /// Build the dense output of the last accepted step if not yet built
     /// (then read it with [`Integrator::dense_ref`]).
-    pub fn ensure_dense(&mut self) {
+    pub(crate) fn ensure_dense(&mut self) {
         let _ = self.dense();
     }
 
     /// The dense output of the last accepted step, as built by
     /// [`Integrator::ensure_dense`] or [`Integrator::dense`] (empty or stale
     /// otherwise).
-    pub fn dense_ref(&self) -> &DenseStep<M::N> {
+    pub(crate) fn dense_ref(&self) -> &DenseStep<M::N> {
         &self.dense
     }
 
     /// Derivative at the start of the last accepted step.
-    pub fn derivative_prev(&self) -> &State<M::N> {
+    pub(crate) fn derivative_prev(&self) -> &State<M::N> {
         &self.f_prev
     }
 
     /// Restart from a new point and mode with the derivative already known
     /// (the event engine computed it while classifying): no RHS evaluation.
-    pub fn restart_with_derivative(
+    pub(crate) fn restart_with_derivative(
         &mut self,
         t: f64,
         x: &State<M::N>,
         mode: Mode,
         f: &State<M::N>,
-    ) -> Result<(), Error> {
+    ) -> Result<(), RunError> {
         if x.len() != self.x.len() || f.len() != self.x.len() {
-            return Err(Error::DimensionMismatch { what: "restart state", expected: self.x.len(), got: x.len() });
+            return Err(RunError::Internal { t: self.t, what: "restart state of the wrong dimension" });
         }
-        check_restart_point(t, x)?;
+        check_restart_point(self.t, t, x)?;
         if let Some(component) = f.iter().position(|v| !v.is_finite()) {
-            return Err(Error::NonFiniteDerivative { t, component });
+            return Err(RunError::NonFiniteDerivative { t, component });
         }
         self.t = t;
         self.x.copy_from(x);
@@ -410,11 +410,11 @@ where
     /// new derivative and keeps the current step-size proposal, so that the
     /// step does not collapse after an event. The last step's dense output
     /// must be read before: it is invalid afterwards.
-    pub fn restart(&mut self, t: f64, x: &State<M::N>, mode: Mode) -> Result<(), Error> {
+    pub(crate) fn restart(&mut self, t: f64, x: &State<M::N>, mode: Mode) -> Result<(), RunError> {
         if x.len() != self.x.len() {
-            return Err(Error::DimensionMismatch { what: "restart state", expected: self.x.len(), got: x.len() });
+            return Err(RunError::Internal { t: self.t, what: "restart state of the wrong dimension" });
         }
-        check_restart_point(t, x)?;
+        check_restart_point(self.t, t, x)?;
         self.t = t;
         self.x.copy_from(x);
         self.mode = mode;
@@ -424,7 +424,7 @@ where
 
     /// Replace the proposal for the next step (the event engine does this
     /// after a change of mode, see `engine`).
-    pub fn set_proposed_step(&mut self, h: f64) {
+    pub(crate) fn set_proposed_step(&mut self, h: f64) {
         if h > 0.0 && h.is_finite() {
             self.h_next = h.min(self.max_step);
         }
@@ -432,45 +432,37 @@ where
 
     /// Hairer's starting-step estimate at the current point (one RHS
     /// evaluation), for a restart into a field not seen before.
-    pub fn estimate_initial_step(&mut self) -> f64 {
+    pub(crate) fn estimate_initial_step(&mut self) -> f64 {
         self.initial_step()
     }
 
     /// Current time (end of the last accepted step).
-    pub fn t(&self) -> f64 {
+    pub(crate) fn t(&self) -> f64 {
         self.t
     }
     /// Current state.
-    pub fn x(&self) -> &State<M::N> {
+    pub(crate) fn x(&self) -> &State<M::N> {
         &self.x
     }
     /// Derivative at the current state.
-    pub fn derivative(&self) -> &State<M::N> {
+    pub(crate) fn derivative(&self) -> &State<M::N> {
         &self.f
     }
     /// Start of the last accepted step.
-    pub fn t_prev(&self) -> f64 {
+    pub(crate) fn t_prev(&self) -> f64 {
         self.t_prev
     }
-    /// State at the start of the last accepted step.
-    pub fn x_prev(&self) -> &State<M::N> {
-        &self.x_prev
-    }
     /// The step size the controller proposes next.
-    pub fn proposed_step(&self) -> f64 {
+    pub(crate) fn proposed_step(&self) -> f64 {
         self.h_next
     }
     /// Counters so far.
-    pub fn stats(&self) -> Stats {
+    pub(crate) fn stats(&self) -> Stats {
         let (jacobians, factorizations) = self.scheme.linear_algebra();
         Stats { jacobians, factorizations, ..self.stats }
     }
-    /// The model.
-    pub fn model(&self) -> &M {
-        &self.model
-    }
     /// The current mode.
-    pub fn mode(&self) -> &Mode {
+    pub(crate) fn mode(&self) -> &Mode {
         &self.mode
     }
 }

@@ -9,7 +9,7 @@ use std::path::Path;
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 use serde::Serialize;
 
-use crate::error::Error;
+use crate::error::{OutputError, RunError, SolveError};
 pub use crate::integration::Stats;
 use crate::integration::dense::{DenseStep, nested_eval_strided};
 use crate::integration::method::Method;
@@ -19,9 +19,10 @@ use log::{Event, write_events_csv};
 /// Largest number of `f64` values a run stores (2^28, 2 GiB): output points
 /// (`1 + n` per point), dense history (`n` per coefficient, 4 to 8
 /// coefficients per step, plus 4 per step) and event states (`n` per event).
-/// A grid whose states would not fit is [`Error::InvalidGrid`] before the
+/// A grid whose states would not fit is
+/// [`SetupError::InvalidGrid`](crate::SetupError::InvalidGrid) before the
 /// first step; otherwise, once the budget is spent, nothing more is stored
-/// and the run ends with [`Error::OutputTooLarge`] (the solution holds what
+/// and the run ends with [`RunError::OutputTooLarge`] (the solution holds what
 /// fit). A run without a grid stores one state per accepted step: give
 /// large models a grid.
 #[cfg(not(test))]
@@ -30,8 +31,9 @@ pub const MAX_STORED_VALUES: usize = 1 << 28;
 #[cfg(test)]
 pub const MAX_STORED_VALUES: usize = 10_000;
 
-/// Result of a run: the solution, or the error with the partial solution.
-pub type SolveResult<N> = Result<Solution<N>, Box<Incomplete<N>>>;
+/// Result of a run: the solution, or why there is none (a setup error, or a
+/// run error with the partial solution).
+pub type SolveResult<N> = Result<Solution<N>, SolveError<N>>;
 
 /// The dense output of every accepted step, stored flat (no allocation per
 /// step beyond amortised growth).
@@ -135,8 +137,8 @@ fn write_trace<'a, W: Write>(
 pub fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
-) -> Result<(), Error> {
-    let fail = |e| Error::output(path, e);
+) -> Result<(), OutputError> {
+    let fail = |e| OutputError::new(path, e);
     let name = path.file_name().ok_or_else(|| {
         fail(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name (ends in '..' or '/')"))
     })?;
@@ -242,8 +244,8 @@ where
     }
 
     /// The storage overflow as an error, if one happened.
-    pub(crate) fn overflow_error(&self) -> Option<Error> {
-        self.overflow.map(|(t, what)| Error::OutputTooLarge {
+    pub(crate) fn overflow_error(&self) -> Option<RunError> {
+        self.overflow.map(|(t, what)| RunError::OutputTooLarge {
             t,
             what,
             limit: MAX_STORED_VALUES,
@@ -324,14 +326,14 @@ where
 
     /// Write the event log as CSV to a file, all or nothing (see
     /// [`write_atomic`]).
-    pub fn write_events_csv(&self, path: impl AsRef<Path>) -> Result<(), Error> {
+    pub fn write_events_csv(&self, path: impl AsRef<Path>) -> Result<(), OutputError> {
         write_atomic(path.as_ref(), |w| self.write_events_csv_to(w))
     }
 
     /// Write the trajectory as CSV (`t,<names>`) to a file (the lesson's
     /// trace format `t,x,xdot` for a model with states `x`, `xdot`), all or
     /// nothing (see [`write_atomic`]).
-    pub fn write_csv(&self, path: impl AsRef<Path>) -> Result<(), Error> {
+    pub fn write_csv(&self, path: impl AsRef<Path>) -> Result<(), OutputError> {
         write_atomic(path.as_ref(), |w| self.write_csv_to(w))
     }
 }
@@ -342,8 +344,8 @@ pub struct Incomplete<N: Dim>
 where
     DefaultAllocator: Allocator<N>,
 {
-    /// Why it stopped.
-    pub error: Error,
+    /// Why it stopped, and when ([`RunError::t`]).
+    pub error: RunError,
     /// The trajectory up to the failure (output points, dense history, counters).
     pub solution: Solution<N>,
 }
@@ -392,7 +394,7 @@ mod tests {
             dx[1] = -self.omega * self.omega * x[0];
         }
     }
-    use crate::{Error, Method, Options, solve};
+    use crate::{Method, Options, RunError, SolveError, solve};
     use nalgebra::SVector;
 
     #[test]
@@ -401,9 +403,11 @@ mod tests {
         let x0 = SVector::from([1.0, 0.0]);
         // every accepted step: 3 values each, 10,000 steps
         let opts = Options::default().max_step(1e-3);
-        let inc = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), x0, &opts).unwrap_err();
+        let Err(SolveError::Run(inc)) = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), x0, &opts) else {
+            panic!("expected a run error")
+        };
         assert!(
-            matches!(inc.error, Error::OutputTooLarge { what: "trajectory", limit: 10_000, .. }),
+            matches!(inc.error, RunError::OutputTooLarge { what: "trajectory", limit: 10_000, .. }),
             "{:?}",
             inc.error
         );
@@ -411,8 +415,10 @@ mod tests {
         assert!(inc.solution.t.last().unwrap() < &10.0);
         // the dense history (DP5: 5 coefficients × 2 + 4 per step)
         let opts = Options::default().max_step(1e-2).dense_output(true).grid(vec![0.0, 10.0]);
-        let inc = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), x0, &opts).unwrap_err();
-        let Error::OutputTooLarge { t, what, .. } = inc.error else { panic!("{:?}", inc.error) };
+        let Err(SolveError::Run(inc)) = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), x0, &opts) else {
+            panic!("expected a run error")
+        };
+        let RunError::OutputTooLarge { t, what, .. } = inc.error else { panic!("{:?}", inc.error) };
         assert_eq!(what, "dense history");
         assert!(t > 0.0 && t < 10.0);
         assert!(inc.solution.eval(0.5 * t).is_some() && inc.solution.eval(t + 0.1).is_none());

@@ -233,7 +233,7 @@ const D: [[(usize, f64); 12]; 4] = [
 ];
 
 /// DOP853 work space: 16 stage vectors and one stage point.
-pub struct Dop853<N: Dim>
+pub(crate) struct Dop853<N: Dim>
 where
     DefaultAllocator: Allocator<N>,
 {

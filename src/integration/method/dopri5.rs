@@ -55,7 +55,7 @@ const D6: f64 = -1453857185.0 / 822651844.0;
 const D7: f64 = 69997945.0 / 29380423.0;
 
 /// Dormand–Prince 5(4) work space: stages k2..k7 and one stage point.
-pub struct Dopri5<N: Dim>
+pub(crate) struct Dopri5<N: Dim>
 where
     DefaultAllocator: Allocator<N>,
 {

@@ -6,23 +6,24 @@
 //! finish an accepted step (the derivative at the new point, free for FSAL
 //! pairs), and build the dense output of the accepted step on demand.
 
-pub mod dop853;
-pub mod dopri5;
-pub mod rk4;
-pub mod ros4;
+pub(crate) mod dop853;
+pub(crate) mod dopri5;
+pub(crate) mod rk4;
+pub(crate) mod ros4;
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
 use crate::integration::dense::DenseStep;
 use crate::model::{Mode, Model, State};
 
-pub use dop853::Dop853;
-pub use dopri5::Dopri5;
-pub use rk4::Rk4;
-pub use ros4::Ros4;
+pub(crate) use dop853::Dop853;
+pub(crate) use dopri5::Dopri5;
+pub(crate) use rk4::Rk4;
+pub(crate) use ros4::Ros4;
 
 /// The integration method of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[non_exhaustive]
 pub enum Method {
     /// Classical fixed-step RK4 (needs `Options::fixed_step`), cubic Hermite dense output.
     Rk4,
@@ -32,11 +33,13 @@ pub enum Method {
     Dop853,
     /// L-stable 4-stage Rosenbrock method of order 4(3) for stiff problems
     /// (finite-difference Jacobian, LU per step, cubic Hermite dense output).
+    /// Implicit: run it with [`solve_stiff`](crate::solve_stiff) (it needs
+    /// `N × N` matrices, which [`solve`](crate::solve) does not require).
     Ros4,
 }
 
 impl Method {
-    /// Short lower-case name (`rk4`, `dp5`, `dop853`).
+    /// Short lower-case name (`rk4`, `dp5`, `dop853`, `ros4`).
     pub fn name(self) -> &'static str {
         match self {
             Method::Rk4 => "rk4",
@@ -62,7 +65,7 @@ impl std::str::FromStr for Method {
 
 /// A model evaluation that counts itself: every RHS call of the solver goes
 /// through here, so the statistics cannot drift from the truth.
-pub struct Field<'a, M: Model>
+pub(crate) struct Field<'a, M: Model>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -94,7 +97,7 @@ where
 
 /// Error scale per component (opaque: built by the integrator from the options): `atol_i + rtol_i·max(|x_i|, |x_new_i|)` as in
 /// Hairer's codes.
-pub struct Tolerances {
+pub(crate) struct Tolerances {
     pub(crate) rtol: Vec<f64>,
     pub(crate) atol: Vec<f64>,
 }
@@ -109,8 +112,8 @@ impl Tolerances {
     }
 }
 
-/// One Runge–Kutta method. Implemented by [`Rk4`], [`Dopri5`], [`Dop853`].
-pub trait Scheme<N: Dim>: Sized
+/// One Runge–Kutta method. Implemented by [`Rk4`], [`Dopri5`], [`Dop853`], [`Ros4`].
+pub(crate) trait Scheme<N: Dim>: Sized
 where
     DefaultAllocator: Allocator<N>,
 {

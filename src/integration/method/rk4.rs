@@ -10,7 +10,7 @@ use crate::integration::dense::DenseStep;
 use crate::model::{Model, State};
 
 /// Classical RK4 work space.
-pub struct Rk4<N: Dim>
+pub(crate) struct Rk4<N: Dim>
 where
     DefaultAllocator: Allocator<N>,
 {

@@ -103,7 +103,7 @@ where
 }
 
 /// Rosenbrock work space: the Jacobian, the iteration matrix, stages.
-pub struct Ros4<N: Dim>
+pub(crate) struct Ros4<N: Dim>
 where
     DefaultAllocator: Allocator<N> + Allocator<N, N>,
 {

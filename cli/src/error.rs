@@ -1,0 +1,56 @@
+//! The command line's errors: the library's, and a model the catalogue
+//! does not have.
+
+use filippov::{OutputError, RunError, SetupError};
+
+/// Why a catalogue run or a comparison failed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CliError {
+    /// An error of the library (setup, run or output).
+    Filippov(filippov::Error),
+    /// A catalogue run was asked for a model the catalogue does not have.
+    UnknownModel { name: String },
+}
+
+impl std::fmt::Display for CliError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CliError::Filippov(e) => e.fmt(f),
+            CliError::UnknownModel { name } => write!(f, "unknown model '{name}'"),
+        }
+    }
+}
+
+impl std::error::Error for CliError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            // transparent: the library error's own source
+            CliError::Filippov(e) => e.source(),
+            CliError::UnknownModel { .. } => None,
+        }
+    }
+}
+
+impl From<filippov::Error> for CliError {
+    fn from(e: filippov::Error) -> Self {
+        CliError::Filippov(e)
+    }
+}
+
+impl From<SetupError> for CliError {
+    fn from(e: SetupError) -> Self {
+        CliError::Filippov(e.into())
+    }
+}
+
+impl From<RunError> for CliError {
+    fn from(e: RunError) -> Self {
+        CliError::Filippov(e.into())
+    }
+}
+
+impl From<OutputError> for CliError {
+    fn from(e: OutputError) -> Self {
+        CliError::Filippov(e.into())
+    }
+}
