@@ -6,10 +6,13 @@
 //!
 //! - `coulomb/events`: the free Coulomb oscillator over 100 half-cycles,
 //!   event-driven (guard `x' = 0`, located, classified, restarted).
-//! - `coulomb/oracle`: the same trajectory without the surface: the
-//!   integrator is stopped at the exactly known switching times and
-//!   restarted with the other sign, so no detection, location or
-//!   classification happens. The difference per event is the event cost.
+//! - `coulomb/oracle`: the same trajectory without the surface: one smooth
+//!   run (no guards: `solve`'s plain step loop) per half-cycle between the
+//!   exactly known switching times, with the friction's sign baked into the
+//!   field, so no detection, location or classification happens. The
+//!   difference per event is the event cost (each oracle segment starts
+//!   with Hairer's starting-step estimate, 2 RHS evaluations, where the
+//!   event engine keeps a per-mode step memory).
 //! - `belt/100_cycles`: stick–slip on a belt, 100 cycles (200 events).
 //!
 //! Before timing, the counts (events, RHS evaluations, steps) are printed.
@@ -18,9 +21,9 @@ use std::f64::consts::PI;
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use filippov::{Dop853, Integrator, Method, Mode, Options, Stats, solve};
+use filippov::{Method, Mode, Model, Options, Stats, solve};
 use filippov_problems::CoulombOscillator;
-use nalgebra::SVector;
+use nalgebra::{Const, SVector};
 
 const HALF_CYCLES: usize = 100;
 
@@ -43,28 +46,57 @@ fn with_events() -> (SVector<f64, 2>, Stats, usize) {
     (*x, sol.stats, sol.events.len())
 }
 
-/// The same trajectory, switched by an oracle at t = jπ (ω = 1).
-fn oracle() -> (SVector<f64, 2>, Stats) {
-    let model = free();
+/// One half-cycle of the free Coulomb oscillator with the friction's sign
+/// baked in: a smooth field (no guards).
+struct HalfCycle {
+    osc: CoulombOscillator,
+    sign: f64,
+}
+
+impl Model for HalfCycle {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        let o = &self.osc;
+        dx[0] = x[1];
+        dx[1] = (-o.k * x[0] - o.c * x[1] - o.fc * self.sign) / o.m;
+    }
+}
+
+/// Counters of the oracle (summed over its segments).
+#[derive(Debug, Clone, Copy, Default)]
+#[allow(dead_code)] // read through Debug
+struct OracleStats {
+    rhs_evals: usize,
+    steps: usize,
+    rejected: usize,
+}
+
+/// The same trajectory, switched by an oracle at t = jπ (ω = 1): one smooth
+/// run per half-cycle through the public `solve`.
+fn oracle() -> (SVector<f64, 2>, OracleStats) {
     let o = opts();
     // x0 > 0 at rest: the first half-cycle moves down (sgn = −1)
     let mut sign = -1.0;
-    let mut integ =
-        Integrator::<_, Dop853<_>>::new(model, Mode::from_signs(vec![sign]), 0.0, SVector::from([1.0, 0.0]), &o)
-            .unwrap();
+    let mut x = SVector::from([1.0, 0.0]);
+    let mut t0 = 0.0;
+    let mut stats = OracleStats::default();
     for j in 1..=HALF_CYCLES + 1 {
         let t_switch = (j as f64 * PI).min(t_end());
-        while integ.t() < t_switch {
-            integ.step(t_switch).unwrap();
-        }
+        let sol = solve(HalfCycle { osc: free(), sign }, Method::Dop853, (t0, t_switch), x, &o).unwrap();
+        stats.rhs_evals += sol.stats.rhs_evals;
+        stats.steps += sol.stats.steps;
+        stats.rejected += sol.stats.rejected;
+        x = *sol.last().unwrap().1;
         if j <= HALF_CYCLES {
             sign = -sign;
-            let mut x = *integ.x();
             x[1] = 0.0; // the oracle knows the turning point exactly
-            integ.restart(t_switch, &x, Mode::from_signs(vec![sign])).unwrap();
         }
+        t0 = t_switch;
     }
-    (*integ.x(), integ.stats())
+    (x, stats)
 }
 
 fn belt() -> CoulombOscillator {

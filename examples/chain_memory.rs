@@ -14,7 +14,7 @@
 use std::process::ExitCode;
 use std::time::Instant;
 
-use filippov::{EventStates, Method, Options, solve};
+use filippov::{EventStates, Method, Options, SolveError, solve};
 use filippov_problems::FrictionChain;
 use nalgebra::DVector;
 
@@ -48,7 +48,8 @@ fn main() -> ExitCode {
     let start = Instant::now();
     let sol = match solve(model, Method::Dopri5, (0.0, t_end), x0, &opts) {
         Ok(s) => s,
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             eprintln!("error: {inc}");
             return ExitCode::FAILURE;
         }

@@ -9,7 +9,7 @@
 //!    scipy's settings (DP5, rtol 1e-7, atol 1e-9, max_step 0.01), nonlinear
 //!    and "linear-ish" (k3 = 0, Fc = 0, no saturation), written as the
 //!    lesson's two CSV traces `t,x,xdot`. Here the tanh model *is* the ideal
-//!    model run with `Switching::Tanh(vs)`.
+//!    model run with `Semantics::Tanh(vs)`.
 //! 2. The same model with ideal friction, event-driven.
 //! 3. A variant where the saturation is active (a1 = 2: max |u| ≈ 1.87 >
 //!    umax = 1.5), showing the kink events at u = ±umax.
@@ -17,7 +17,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use filippov::{EventKind, Method, Options, Solution, Switching, solve};
+use filippov::{EventKind, Method, Options, Semantics, Solution, solve};
 use filippov_problems::LessonModel;
 use nalgebra::{Const, SVector};
 
@@ -52,7 +52,7 @@ fn main() -> ExitCode {
 
     // 1. the lesson's script
     for (name, m) in [("nonlinear", nonlinear), ("linear", linear)] {
-        let r = run(m, &scipy.clone().switching(Switching::Tanh(0.02)));
+        let r = run(m, &scipy.clone().semantics(Semantics::Tanh(0.02)));
         report(&format!("lesson tanh, {name}"), &r);
         if let Ok(sol) = &r {
             let path = out.join(format!("lesson_trace_{name}.csv"));

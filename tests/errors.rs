@@ -1,9 +1,9 @@
 //! Bad input and failures mid-run come back as typed errors, never as a
 //! panic, and a mid-run failure keeps the trajectory computed so far.
 
-use filippov::{Error, Method, Mode, Model, Options, solve};
+use filippov::{Incomplete, Method, Mode, Model, Options, RunError, SetupError, SolveError, SolveResult, solve};
 use filippov_problems::{Exponential, Oscillator, OscillatorBank};
-use nalgebra::{Const, DVector, SVector};
+use nalgebra::{Const, DVector, DefaultAllocator, Dim, SVector, allocator::Allocator};
 
 fn osc() -> Oscillator {
     Oscillator { omega: 1.0 }
@@ -13,25 +13,58 @@ fn x0() -> SVector<f64, 2> {
     SVector::from([1.0, 0.0])
 }
 
-fn err_of(r: filippov::SolveResult<Const<2>>) -> Error {
-    r.expect_err("expected an error").error
+/// A setup error: it comes back before any step, with no trajectory.
+fn setup_err<N: Dim>(r: SolveResult<N>) -> SetupError
+where
+    DefaultAllocator: Allocator<N>,
+{
+    match r {
+        Err(SolveError::Setup(e)) => e,
+        Err(SolveError::Run(inc)) => panic!("expected a setup error, got the run error {}", inc.error),
+        Ok(_) => panic!("expected a setup error"),
+    }
+}
+
+/// A run error: the run started, and stopped at a finite time with the
+/// trajectory up to there.
+fn run_err<N: Dim>(r: SolveResult<N>) -> Box<Incomplete<N>>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    match r {
+        Err(SolveError::Run(inc)) => {
+            assert!(inc.error.t().is_finite(), "{:?}", inc.error);
+            inc
+        }
+        Err(SolveError::Setup(e)) => panic!("expected a run error, got the setup error {e}"),
+        Ok(_) => panic!("expected a run error"),
+    }
+}
+
+/// The `filippov::Error` of a failed run, through `?`.
+fn via_question_mark<N: Dim>(r: SolveResult<N>) -> Result<(), filippov::Error>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    r?;
+    Ok(())
 }
 
 #[test]
 fn bad_time_spans() {
     let o = Options::default();
     for method in [Method::Dopri5, Method::Dop853] {
-        assert!(matches!(err_of(solve(osc(), method, (1.0, 1.0), x0(), &o)), Error::EmptyOrReversedSpan { .. }));
+        assert!(matches!(setup_err(solve(osc(), method, (1.0, 1.0), x0(), &o)), SetupError::EmptyOrReversedSpan { .. }));
         assert!(
-            matches!(err_of(solve(osc(), method, (1.0, 0.0), x0(), &o)), Error::EmptyOrReversedSpan { t0, t_end } if t0 == 1.0 && t_end == 0.0)
+            matches!(setup_err(solve(osc(), method, (1.0, 0.0), x0(), &o)), SetupError::EmptyOrReversedSpan { t0, t_end } if t0 == 1.0 && t_end == 0.0)
         );
         assert!(matches!(
-            err_of(solve(osc(), method, (f64::NAN, 1.0), x0(), &o)),
-            Error::NonFiniteTime { what: "t0", .. }
+            setup_err(solve(osc(), method, (f64::NAN, 1.0), x0(), &o)),
+            SetupError::NonFiniteTime { what: "t0", .. }
         ));
         assert!(matches!(
-            err_of(solve(osc(), method, (0.0, f64::INFINITY), x0(), &o)),
-            Error::NonFiniteTime { what: "t_end", .. }
+            setup_err(solve(osc(), method, (0.0, f64::INFINITY), x0(), &o)),
+            SetupError::NonFiniteTime { what: "t_end", .. }
         ));
     }
 }
@@ -46,11 +79,11 @@ fn bad_tolerances() {
         Options::default().atol(vec![1e-9, -1.0]),
     ];
     for o in &cases {
-        let e = err_of(solve(osc(), Method::Dopri5, (0.0, 1.0), x0(), o));
-        assert!(matches!(e, Error::InvalidTolerance { .. }), "{o:?}: {e:?}");
+        let e = setup_err(solve(osc(), Method::Dopri5, (0.0, 1.0), x0(), o));
+        assert!(matches!(e, SetupError::InvalidTolerance { .. }), "{o:?}: {e:?}");
     }
-    let e = err_of(solve(osc(), Method::Dopri5, (0.0, 1.0), x0(), &Options::default().atol(vec![1e-9; 3])));
-    assert_eq!(e, Error::DimensionMismatch { what: "atol", expected: 2, got: 3 });
+    let e = setup_err(solve(osc(), Method::Dopri5, (0.0, 1.0), x0(), &Options::default().atol(vec![1e-9; 3])));
+    assert_eq!(e, SetupError::DimensionMismatch { what: "atol", expected: 2, got: 3 });
     // zero atol with positive rtol is legal (pure relative control)
     assert!(solve(osc(), Method::Dopri5, (0.0, 1.0), x0(), &Options::default().atol(0.0)).is_ok());
 }
@@ -66,12 +99,12 @@ fn bad_step_options() {
         Options::default().fixed_step(f64::INFINITY),
     ];
     for o in &cases {
-        let e = err_of(solve(osc(), Method::Dop853, (0.0, 1.0), x0(), o));
-        assert!(matches!(e, Error::InvalidStep { .. }), "{o:?}: {e:?}");
+        let e = setup_err(solve(osc(), Method::Dop853, (0.0, 1.0), x0(), o));
+        assert!(matches!(e, SetupError::InvalidStep { .. }), "{o:?}: {e:?}");
     }
     // RK4 needs a step size
-    let e = err_of(solve(osc(), Method::Rk4, (0.0, 1.0), x0(), &Options::default()));
-    assert!(matches!(e, Error::InvalidStep { .. }));
+    let e = setup_err(solve(osc(), Method::Rk4, (0.0, 1.0), x0(), &Options::default()));
+    assert!(matches!(e, SetupError::InvalidStep { .. }));
 }
 
 #[test]
@@ -83,19 +116,19 @@ fn bad_grids() {
         (vec![f64::NAN], "not finite"),
     ];
     for (g, why) in cases {
-        let e = err_of(solve(osc(), Method::Dopri5, (0.0, 1.0), x0(), &Options::default().grid(g)));
-        assert!(matches!(e, Error::InvalidGrid { reason, .. } if reason == why), "{e:?}");
+        let e = setup_err(solve(osc(), Method::Dopri5, (0.0, 1.0), x0(), &Options::default().grid(g)));
+        assert!(matches!(e, SetupError::InvalidGrid { reason, .. } if reason == why), "{e:?}");
     }
 }
 
 #[test]
 fn bad_initial_states() {
-    let e = err_of(solve(osc(), Method::Dopri5, (0.0, 1.0), SVector::from([f64::NAN, 0.0]), &Options::default()));
-    assert!(matches!(e, Error::NonFiniteInitialState { component: 0, .. }));
+    let e = setup_err(solve(osc(), Method::Dopri5, (0.0, 1.0), SVector::from([f64::NAN, 0.0]), &Options::default()));
+    assert!(matches!(e, SetupError::NonFiniteInitialState { component: 0, .. }));
     // a run-time-sized model handed a state of the wrong length
     let bank = OscillatorBank { n: 3 };
     let r = solve(bank, Method::Dopri5, (0.0, 1.0), DVector::zeros(5), &Options::default());
-    assert_eq!(r.unwrap_err().error, Error::DimensionMismatch { what: "initial state", expected: 6, got: 5 });
+    assert_eq!(setup_err(r), SetupError::DimensionMismatch { what: "initial state", expected: 6, got: 5 });
 }
 
 /// y' = −y, but the model returns NaN from t = 1 on (say, a table lookup
@@ -116,9 +149,9 @@ impl Model for BreaksAtOne {
 fn nan_from_model_mid_run_keeps_trajectory() {
     for method in [Method::Dopri5, Method::Dop853] {
         let r = solve(BreaksAtOne, method, (0.0, 3.0), SVector::from([1.0]), &Options::default());
-        let inc = r.unwrap_err();
+        let inc = run_err(r);
         match inc.error {
-            Error::NonFiniteDerivative { t, component: 0 } => assert!(t <= 1.0 && t > 0.99, "{method:?}: t = {t}"),
+            RunError::NonFiniteDerivative { t, component: 0 } => assert!(t <= 1.0 && t > 0.99, "{method:?}: t = {t}"),
             ref e => panic!("{method:?}: unexpected {e:?}"),
         }
         let (t_last, x_last) = inc.solution.last().unwrap();
@@ -128,7 +161,7 @@ fn nan_from_model_mid_run_keeps_trajectory() {
     }
     // Fixed-step RK4 cannot shrink the step: it reports at once.
     let r = solve(BreaksAtOne, Method::Rk4, (0.0, 3.0), SVector::from([1.0]), &Options::default().fixed_step(0.1));
-    assert!(matches!(r.unwrap_err().error, Error::NonFiniteDerivative { t, .. } if t < 1.0 && t > 0.85));
+    assert!(matches!(run_err(r).error, RunError::NonFiniteDerivative { t, .. } if t < 1.0 && t > 0.85));
 }
 
 /// y' = y², y(0) = 1: blows up at t = 1.
@@ -147,9 +180,9 @@ impl Model for BlowUp {
 #[test]
 fn step_size_underflow_near_blow_up() {
     let r = solve(BlowUp, Method::Dopri5, (0.0, 2.0), SVector::from([1.0]), &Options::default().min_step(1e-6));
-    let inc = r.unwrap_err();
+    let inc = run_err(r);
     match inc.error {
-        Error::StepSizeUnderflow { t, h, h_min } => {
+        RunError::StepSizeUnderflow { t, h, h_min } => {
             assert!(t < 1.0 && t > 0.99, "t = {t}");
             assert!(h < h_min && h_min == 1e-6);
         }
@@ -167,8 +200,8 @@ fn too_many_steps_keeps_what_was_done() {
         SVector::from([1.0]),
         &Options::default().max_steps(10).max_step(0.1),
     );
-    let inc = r.unwrap_err();
-    assert!(matches!(inc.error, Error::TooManySteps { max_steps: 10, .. }));
+    let inc = run_err(r);
+    assert!(matches!(inc.error, RunError::TooManySteps { max_steps: 10, .. }));
     assert_eq!(inc.solution.len(), 11); // t0 plus 10 accepted steps
     assert_eq!(inc.solution.stats.steps, 10);
 }
@@ -188,14 +221,13 @@ fn state_names_must_match_dimension() {
             dx.copy_from(x);
         }
     }
-    let e = err_of(solve(Misnamed, Method::Dopri5, (0.0, 1.0), x0(), &Options::default()));
-    assert!(matches!(e, Error::DimensionMismatch { what: "state names", .. }));
+    let e = setup_err(solve(Misnamed, Method::Dopri5, (0.0, 1.0), x0(), &Options::default()));
+    assert!(matches!(e, SetupError::DimensionMismatch { what: "state names", .. }));
 }
 
 /// Issue 9: each error names the real cause.
 mod causes {
     use super::*;
-    use filippov::{Dopri5, Integrator};
     use filippov_problems::CoulombOscillator;
 
     fn belt(fc: f64, fs: f64) -> CoulombOscillator {
@@ -207,8 +239,8 @@ mod causes {
         // at rest on the surface at t0: the two side fields are NaN (was
         // RepellingSurface at t0)
         for x0 in [SVector::from([0.5, 0.0]), SVector::from([0.5, 0.3])] {
-            let e = err_of(solve(belt(f64::NAN, f64::NAN), Method::Dopri5, (0.0, 5.0), x0, &Options::default()));
-            assert!(matches!(e, Error::NonFiniteDerivative { .. }), "{x0:?}: {e:?}");
+            let e = run_err(solve(belt(f64::NAN, f64::NAN), Method::Dopri5, (0.0, 5.0), x0, &Options::default())).error;
+            assert!(matches!(e, RunError::NonFiniteDerivative { .. }), "{x0:?}: {e:?}");
         }
     }
 
@@ -216,27 +248,28 @@ mod causes {
     fn nan_static_friction_is_a_non_finite_derivative() {
         // stuck at t0 (|k x| < Fs would hold it): the sticking law's bound is
         // NaN, so the sliding field is (was SingularSliding)
-        let e = err_of(solve(
+        let e = run_err(solve(
             belt(0.4, f64::NAN),
             Method::Dopri5,
             (0.0, 5.0),
             SVector::from([0.1, 0.0]),
             &Options::default(),
-        ));
-        assert!(matches!(e, Error::NonFiniteDerivative { t, .. } if t == 0.0), "{e:?}");
+        ))
+        .error;
+        assert!(matches!(e, RunError::NonFiniteDerivative { t, .. } if t == 0.0), "{e:?}");
     }
 
     #[test]
     fn zero_atol_with_a_zero_state_is_an_invalid_tolerance() {
         let e =
-            err_of(solve(osc(), Method::Dopri5, (0.0, 1.0), SVector::from([0.0, 0.0]), &Options::default().atol(0.0)));
-        assert!(matches!(e, Error::InvalidTolerance { what, .. } if what.starts_with("atol")), "{e:?}");
+            setup_err(solve(osc(), Method::Dopri5, (0.0, 1.0), SVector::from([0.0, 0.0]), &Options::default().atol(0.0)));
+        assert!(matches!(e, SetupError::InvalidTolerance { what, .. } if what.starts_with("atol")), "{e:?}");
     }
 
     #[test]
     fn unattainable_rtol_is_an_invalid_tolerance() {
-        let e = err_of(solve(osc(), Method::Dop853, (0.0, 1.0), x0(), &Options::default().rtol(1e-300).atol(1e-300)));
-        assert!(matches!(e, Error::InvalidTolerance { what, .. } if what.starts_with("rtol")), "{e:?}");
+        let e = setup_err(solve(osc(), Method::Dop853, (0.0, 1.0), x0(), &Options::default().rtol(1e-300).atol(1e-300)));
+        assert!(matches!(e, SetupError::InvalidTolerance { what, .. } if what.starts_with("rtol")), "{e:?}");
     }
 
     /// A model without state components.
@@ -253,18 +286,123 @@ mod causes {
     #[test]
     fn zero_dimensional_model_is_a_dimension_error() {
         let r = solve(Empty, Method::Dopri5, (0.0, 1.0), SVector::<f64, 0>::zeros(), &Options::default());
-        let e = r.expect_err("no state").error;
-        assert!(matches!(e, Error::DimensionMismatch { expected: 1, got: 0, .. }), "{e:?}");
+        let e = setup_err(r);
+        assert!(matches!(e, SetupError::DimensionMismatch { expected: 1, got: 0, .. }), "{e:?}");
+    }
+}
+
+/// The error kinds: when they happen, what they carry, how they chain.
+mod kinds {
+    use super::*;
+    use std::cell::Cell;
+    use std::error::Error as _;
+
+    /// x' = −x, counting its evaluations.
+    struct Counting<'a>(&'a Cell<usize>);
+
+    impl Model for Counting<'_> {
+        type N = Const<1>;
+        fn dim(&self) -> Const<1> {
+            Const
+        }
+        fn rhs(&self, _t: f64, x: &SVector<f64, 1>, _m: &Mode, dx: &mut SVector<f64, 1>) {
+            self.0.set(self.0.get() + 1);
+            dx[0] = -x[0];
+        }
     }
 
     #[test]
-    fn restart_with_a_non_finite_state_is_refused() {
-        let mut integ = Integrator::<_, Dopri5<_>>::new(osc(), Mode::smooth(), 0.0, x0(), &Options::default()).unwrap();
-        integ.step(1.0).unwrap();
-        let bad = SVector::from([f64::NAN, 0.0]);
-        let e = integ.restart(0.5, &bad, Mode::smooth()).unwrap_err();
-        assert!(matches!(e, Error::NonFiniteState { component: 0, .. }), "{e:?}");
-        let e = integ.restart(f64::INFINITY, &x0(), Mode::smooth()).unwrap_err();
-        assert!(matches!(e, Error::NonFiniteTime { .. }), "{e:?}");
+    fn setup_errors_come_back_before_any_step() {
+        let calls = Cell::new(0);
+        let x = SVector::from([1.0]);
+        let bad = [
+            Options::default().rtol(-1.0),
+            Options::default().max_step(0.0),
+            Options::default().grid(vec![2.0]),
+            Options::default().uniform_grid(0.0, 1.0, -1.0),
+        ];
+        for o in &bad {
+            for method in [Method::Rk4, Method::Dopri5, Method::Dop853, Method::Ros4] {
+                let _ = setup_err(solve(Counting(&calls), method, (0.0, 1.0), x, o));
+                let _ = setup_err(filippov::solve_stiff(Counting(&calls), method, (0.0, 1.0), x, o));
+            }
+        }
+        let _ = setup_err(solve(Counting(&calls), Method::Dopri5, (1.0, 0.0), x, &Options::default()));
+        assert_eq!(calls.get(), 0, "a setup error evaluates nothing");
+    }
+
+    #[test]
+    fn the_implicit_method_needs_solve_stiff() {
+        let e = setup_err(solve(Exponential { lambda: -1.0 }, Method::Ros4, (0.0, 1.0), SVector::from([1.0]), &Options::default()));
+        assert_eq!(e, SetupError::NeedsSolveStiff { method: Method::Ros4 });
+        assert!(e.to_string().contains("solve_stiff"), "{e}");
+        let sol = filippov::solve_stiff(
+            Exponential { lambda: -1.0 },
+            Method::Ros4,
+            (0.0, 1.0),
+            SVector::from([1.0]),
+            &Options::default(),
+        )
+        .unwrap();
+        assert!((sol.last().unwrap().1[0] - (-1.0f64).exp()).abs() < 1e-4);
+    }
+
+    #[test]
+    fn every_run_error_has_a_finite_time() {
+        let mut errors: Vec<RunError> = Vec::new();
+        for method in [Method::Dopri5, Method::Dop853] {
+            errors.push(run_err(solve(BreaksAtOne, method, (0.0, 3.0), SVector::from([1.0]), &Options::default())).error);
+            let o = Options::default().min_step(1e-6);
+            errors.push(run_err(solve(BlowUp, method, (0.0, 2.0), SVector::from([1.0]), &o)).error);
+            let o = Options::default().max_steps(3);
+            errors.push(run_err(solve(osc(), method, (0.0, 10.0), x0(), &o)).error);
+        }
+        let belt = filippov_problems::CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc: f64::NAN, fs: f64::NAN, vb: 0.0 };
+        errors.push(run_err(solve(belt, Method::Dopri5, (0.0, 5.0), SVector::from([0.5, 0.0]), &Options::default())).error);
+        for e in &errors {
+            assert!(e.t().is_finite(), "{e:?}");
+            let top: filippov::Error = e.clone().into();
+            assert_eq!(top.t(), Some(e.t()));
+            assert_eq!(top.to_string(), e.to_string());
+        }
+    }
+
+    #[test]
+    fn question_mark_works_into_the_library_error_and_box_dyn_error() {
+        let r = solve(BreaksAtOne, Method::Dopri5, (0.0, 3.0), SVector::from([1.0]), &Options::default());
+        let e = via_question_mark(r).unwrap_err();
+        assert!(matches!(e, filippov::Error::Run(RunError::NonFiniteDerivative { .. })), "{e:?}");
+        let r = solve(BreaksAtOne, Method::Dopri5, (1.0, 0.0), SVector::from([1.0]), &Options::default());
+        let e = via_question_mark(r).unwrap_err();
+        assert!(matches!(e, filippov::Error::Setup(SetupError::EmptyOrReversedSpan { .. })), "{e:?}");
+
+        fn boxed() -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+            solve(BreaksAtOne, Method::Dopri5, (0.0, 3.0), SVector::from([1.0]), &Options::default())?;
+            Ok(())
+        }
+        let e = boxed().unwrap_err();
+        assert!(e.to_string().contains("non-finite derivative") && e.to_string().contains("trajectory kept"), "{e}");
+        // the run error is the source, and the partial trajectory is there
+        let run = e.source().and_then(|s| s.downcast_ref::<RunError>()).expect("a RunError source");
+        assert!(run.t() > 0.99);
+        let inc = e.downcast_ref::<SolveError<Const<1>>>().and_then(|s| s.solution()).expect("the trajectory");
+        assert!(!inc.is_empty());
+    }
+
+    #[test]
+    fn the_source_of_an_output_error_is_the_io_error() {
+        let sol = solve(osc(), Method::Dopri5, (0.0, 1.0), x0(), &Options::default()).unwrap();
+        let e = sol.write_csv("/nonexistent-dir/x.csv").unwrap_err();
+        assert_eq!(e.path(), std::path::Path::new("/nonexistent-dir/x.csv"));
+        assert!(e.to_string().starts_with("cannot write /nonexistent-dir/x.csv"), "{e}");
+        let io = e.source().and_then(|s| s.downcast_ref::<std::io::Error>()).expect("an io::Error source");
+        assert_eq!(io.kind(), std::io::ErrorKind::NotFound);
+        assert_eq!(e.io_error().kind(), std::io::ErrorKind::NotFound);
+        // through the library error the chain is the same (transparent)
+        let top: filippov::Error = e.clone().into();
+        assert_eq!(top.to_string(), e.to_string());
+        let io = top.source().and_then(|s| s.downcast_ref::<std::io::Error>()).expect("an io::Error source");
+        assert_eq!(io.kind(), std::io::ErrorKind::NotFound);
+        assert_eq!(top, filippov::Error::Output(e));
     }
 }

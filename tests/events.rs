@@ -1,7 +1,7 @@
 //! Event engine: sliding modes, double crossings, codimension-2 sticking,
 //! terminal events, and the safeguards (repelling, chattering, NaN guards).
 
-use filippov::{Error, EventKind, Guard, Method, Mode, Model, Options, Repelling, Side, Switching, solve};
+use filippov::{EventKind, Guard, Method, Mode, Model, Options, Repelling, RunError, Semantics, Side, solve};
 use filippov_problems::{FrictionChain, Oscillator, SlidingModeController};
 use nalgebra::{Const, DVector, SVector};
 
@@ -179,7 +179,7 @@ fn two_blocks_held_by_static_friction_do_not_creep() {
     assert_eq!(*x, x0, "no creep");
     // The regularized model cannot hold it: the blocks creep.
     let reg =
-        solve(chain, Method::Dop853, (0.0, 100.0), x0.clone(), &Options::default().switching(Switching::Tanh(1e-3)))
+        solve(chain, Method::Dop853, (0.0, 100.0), x0.clone(), &Options::default().semantics(Semantics::Tanh(1e-3)))
             .unwrap();
     let (_, xr) = reg.last().unwrap();
     println!("tanh(1e-3) after 100 s: {xr:?}");
@@ -208,7 +208,7 @@ impl Model for Repeller {
 #[test]
 fn repelling_surface_is_an_error_by_default() {
     let r = solve(Repeller, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default());
-    assert!(matches!(r.unwrap_err().error, Error::RepellingSurface { t, guard: 0, .. } if t == 0.0));
+    assert!(matches!(r.unwrap_err().into_incomplete().expect("a run error").error, RunError::RepellingSurface { t, guard: 0, .. } if t == 0.0));
     let sol = solve(
         Repeller,
         Method::Dopri5,
@@ -284,9 +284,9 @@ fn zeno_accumulation_stops_with_a_typed_error() {
         SVector::from([1.0, 0.0]),
         &Options::default().rtol(1e-12).atol(1e-14),
     );
-    let inc = r.unwrap_err();
+    let inc = r.unwrap_err().into_incomplete().expect("a run error");
     match inc.error {
-        Error::Chattering { t, events, span } => {
+        RunError::Chattering { t, events, span } => {
             println!("chattering at t = {t}: {events} events within {span:e}");
             // either the window (50 switchings of one guard within 1e-9·t) or
             // the progress rule (a guard's third event at one instant)
@@ -324,8 +324,8 @@ impl Model for BadGuard {
 #[test]
 fn nan_guard_is_a_typed_error_with_the_trajectory_kept() {
     let r = solve(BadGuard, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default().max_step(0.1));
-    let inc = r.unwrap_err();
-    assert!(matches!(inc.error, Error::NonFiniteGuard { guard: 0, t, .. } if (0.5..=0.6).contains(&t)));
+    let inc = r.unwrap_err().into_incomplete().expect("a run error");
+    assert!(matches!(inc.error, RunError::NonFiniteGuard { guard: 0, t, .. } if (0.5..=0.6).contains(&t)));
     assert!(inc.solution.len() >= 5);
 }
 

@@ -5,7 +5,9 @@
 
 use std::f64::consts::PI;
 
-use filippov::{EventKind, Method, Options, solve};
+// every method, the implicit Ros4 included
+use filippov::solve_stiff as solve;
+use filippov::{EventKind, Method, Options};
 use filippov_problems::CoulombOscillator;
 use nalgebra::SVector;
 

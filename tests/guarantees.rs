@@ -13,7 +13,9 @@ use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
 use common::{Closure, ulps};
-use filippov::{Direction, Error, EventKind, Guard, Method, Mode, Model, Options, Repelling, solve};
+// every method, the implicit Ros4 included
+use filippov::solve_stiff as solve;
+use filippov::{Direction, EventKind, Guard, Method, Mode, Model, Options, Repelling, RunError, SetupError, SolveError};
 use filippov_problems::{Exponential, FrictionChain, Oscillator};
 use nalgebra::{DVector, SVector};
 
@@ -77,7 +79,7 @@ fn sin50_case(method: Method, opts: &Options, what: &str) {
         let r = solve(&model, method, (0.0, 10.0), v1(0.0), opts);
         let sol = match r {
             Ok(s) => s,
-            Err(e) => panic!("{what} {method:?}: {}", e.error),
+            Err(e) => panic!("{what} {method:?}: {}", e),
         };
         let (_, x) = sol.last().unwrap();
         println!("{what} {method:?}: {} events, x(10) = {} (exact {exact_end})", sol.events.len(), x[0]);
@@ -194,7 +196,7 @@ fn curved_sliding_is_independent_of_absolute_time(method: Method) {
             let r = solve(&model, method, (t0, t0 + 10.0), SVector::from([1.0, 0.0]), &issue_opts());
             let sol = match r {
                 Ok(s) => s,
-                Err(e) => panic!("{method:?} t0 = {t0}: {} with events {:?}", e.error, evs(&e.solution.events)),
+                Err(e) => panic!("{method:?} t0 = {t0}: {} with events {:?}", e, e.solution().map(|s| evs(&s.events))),
             };
             let (t_end, x) = sol.last().unwrap();
             println!(
@@ -237,10 +239,11 @@ fn nan_side_field_is_a_typed_error_not_a_graze(method: Method) {
         let r = solve(&model, method, (0.0, 2.0), v1(1.0), &issue_opts());
         match r {
             Ok(sol) => panic!("{method:?}: Ok with events {:?}, x(2) = {:?}", evs(&sol.events), sol.last().unwrap().1),
-            Err(inc) => {
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => {
                 println!("{method:?}: {}", inc.error);
                 assert!(
-                    matches!(inc.error, Error::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
+                    matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
                     "{method:?}: {:?}",
                     inc.error
                 );
@@ -255,10 +258,10 @@ fn nan_plus_side_field_is_a_typed_error(method: Method) {
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let r = solve(&model, method, (0.0, 2.0), v1(-1.0), &issue_opts());
-        let inc = r.err().unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN side field"));
+        let inc = r.err().unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN side field")).into_incomplete().expect("a run error");
         println!("{method:?}: {}", inc.error);
         assert!(
-            matches!(inc.error, Error::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
+            matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
             "{method:?}: {:?}",
             inc.error
         );
@@ -273,10 +276,10 @@ fn nan_sliding_field_is_a_typed_error(method: Method) {
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let r = solve(&model, method, (0.0, 2.0), v1(1.0), &issue_opts());
-        let inc = r.err().unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN sliding field"));
+        let inc = r.err().unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN sliding field")).into_incomplete().expect("a run error");
         println!("{method:?}: {}", inc.error);
         assert!(
-            matches!(inc.error, Error::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
+            matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
             "{method:?}: {:?}",
             inc.error
         );
@@ -290,10 +293,10 @@ fn nan_switching_guard_is_a_typed_error(method: Method) {
         .with_guards(vec![Guard::switching("g")], |_, t, x, _| if t < 1.5 { x[0] + 10.0 } else { f64::NAN });
     {
         let r = solve(&model, method, (0.0, 3.0), v1(0.0), &issue_opts().max_step(0.1));
-        let inc = r.err().unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN guard"));
+        let inc = r.err().unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN guard")).into_incomplete().expect("a run error");
         println!("{method:?}: {}", inc.error);
         assert!(
-            matches!(inc.error, Error::NonFiniteGuard { t, guard: 0, .. } if (1.5..=1.6).contains(&t)),
+            matches!(inc.error, RunError::NonFiniteGuard { t, guard: 0, .. } if (1.5..=1.6).contains(&t)),
             "{method:?}: {:?}",
             inc.error
         );
@@ -311,11 +314,12 @@ fn sliding_surface_turning_repelling_is_detected_at_pi_over_2(method: Method) {
         let r = solve(&model, method, (0.0, 3.0), v1(0.5), &issue_opts());
         let inc = match r {
             Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
-            Err(inc) => inc,
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => inc,
         };
         println!("{method:?}: {} after events {:?}", inc.error, evs(&inc.solution.events));
         assert!(
-            matches!(inc.error, Error::RepellingSurface { t, guard: 0, .. } if (t - PI / 2.0).abs() < 1e-9),
+            matches!(inc.error, RunError::RepellingSurface { t, guard: 0, .. } if (t - PI / 2.0).abs() < 1e-9),
             "{method:?}: {:?}",
             inc.error
         );
@@ -364,7 +368,8 @@ fn graze_loop_on_a_fast_guard_at_large_t_is_impossible(method: Method) {
         let r = solve(&model, method, (1000.0, 1000.1), v1(0.0), &issue_opts().max_step(1e-4));
         let sol = match r {
             Ok(s) => s,
-            Err(inc) => {
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => {
                 let dup = inc.solution.t.windows(2).filter(|w| w[1] <= w[0]).count();
                 panic!("{method:?}: {} ({dup} repeated output times, {} events)", inc.error, inc.solution.events.len())
             }
@@ -394,11 +399,12 @@ fn misdeclared_affine_gradient_is_an_invalid_guard_at_start(method: Method) {
         let r = solve(&model, method, (0.0, 10.0), SVector::from([0.0, 1.0]), &issue_opts());
         match r {
             Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
-            Err(inc) => {
-                println!("{method:?}: {}", inc.error);
-                assert!(matches!(inc.error, Error::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
-                assert_eq!(inc.solution.stats.steps, 0, "{method:?}: the declaration is checked at t0");
+            // the declaration is checked at t0: a setup error, no step taken
+            Err(SolveError::Setup(e)) => {
+                println!("{method:?}: {e}");
+                assert!(matches!(e, SetupError::InvalidGuard { guard: 0, .. }), "{method:?}: {e:?}");
             }
+            Err(SolveError::Run(inc)) => panic!("{method:?}: the declaration is checked at t0, got {}", inc.error),
         }
     }
 }
@@ -412,10 +418,11 @@ fn time_dependent_guard_declared_affine_is_invalid(method: Method) {
         let r = solve(&model, method, (0.0, 2.0), v1(1.0), &issue_opts());
         match r {
             Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
-            Err(inc) => {
-                println!("{method:?}: {}", inc.error);
-                assert!(matches!(inc.error, Error::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            Err(SolveError::Setup(e)) => {
+                println!("{method:?}: {e}");
+                assert!(matches!(e, SetupError::InvalidGuard { guard: 0, .. }), "{method:?}: {e:?}");
             }
+            Err(SolveError::Run(inc)) => panic!("{method:?}: the declaration is checked at t0, got {}", inc.error),
         }
     }
 }
@@ -432,9 +439,10 @@ fn nonlinear_guard_declared_affine_is_caught(method: Method) {
     let r = solve(&model, method, (0.0, 3.0), v1(0.0), &issue_opts());
     match r {
         Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             println!("{method:?}: {}", inc.error);
-            assert!(matches!(inc.error, Error::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
         }
     }
 }
@@ -460,10 +468,12 @@ fn false_independent_declaration_is_invalid(method: Method) {
                     sol.last().unwrap().1.as_slice()
                 )
             }
-            Err(inc) => {
-                println!("{method:?}: {}", inc.error);
-                assert!(matches!(inc.error, Error::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            // visible at t0 (sgn enters x1' there): a setup error
+            Err(SolveError::Setup(e)) => {
+                println!("{method:?}: {e}");
+                assert!(matches!(e, SetupError::InvalidGuard { guard: 0, .. }), "{method:?}: {e:?}");
             }
+            Err(SolveError::Run(inc)) => panic!("{method:?}: the declaration is checked at t0, got {}", inc.error),
         }
     }
 }
@@ -481,7 +491,8 @@ fn out_of_range_mode_index_is_a_typed_error_not_a_panic(method: Method) {
         let r = r.unwrap_or_else(|_| panic!("{method:?}: the run panicked"));
         match r {
             Ok((ev, x)) => panic!("{method:?}: Ok with events {ev:?}, x(2) = {x}"),
-            Err(inc) => println!("{method:?}: {}", inc.error),
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => println!("{method:?}: {}", inc.error),
         }
     }
 }
@@ -533,7 +544,8 @@ fn bang_bang_drift(method: Method, a: f64, t0: f64, t_end: f64) {
         let r = solve(&model, method, (t0, t_end), SVector::from([a, 0.0]), &opts);
         let sol = match r {
             Ok(s) => s,
-            Err(inc) => panic!("{method:?}: {} after {} events", inc.error, inc.solution.events.len()),
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => panic!("{method:?}: {} after {} events", inc.error, inc.solution.events.len()),
         };
         let energy = |x: &[f64]| 0.5 * x[1] * x[1] + x[0].abs();
         let e_ev: Vec<f64> = sol.events.iter().map(|e| energy(&e.x)).collect();
@@ -638,7 +650,8 @@ fn restart_with_the_state_at_zero_does_not_underflow(method: Method) {
             let r = solve(&model, method, (0.0, 2.0), v1(-0.5), &opts);
             let sol = match r {
                 Ok(s) => s,
-                Err(inc) => panic!("{method:?} rtol {:?}: {}", opts.rtol, inc.error),
+                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+                Err(SolveError::Run(inc)) => panic!("{method:?} rtol {:?}: {}", opts.rtol, inc.error),
             };
             let (t, x) = sol.last().unwrap();
             assert_eq!(t, 2.0);
@@ -664,7 +677,8 @@ fn observer_with_the_state_at_zero_does_not_underflow(method: Method) {
         let r = solve(&model, method, (0.0, 2.0), v1(-100.0), &Options::default());
         let sol = match r {
             Ok(s) => s,
-            Err(inc) => panic!("{method:?}: {}", inc.error),
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => panic!("{method:?}: {}", inc.error),
         };
         let (t, y) = sol.last().unwrap();
         assert_eq!(t, 2.0);
@@ -693,7 +707,8 @@ fn extreme_scales_do_not_take_zero_length_steps(method: Method) {
             let dt = start.elapsed();
             let (t, steps, outcome) = match &r {
                 Ok(s) => (s.t.clone(), s.stats.steps, "Ok".to_string()),
-                Err(inc) => (inc.solution.t.clone(), inc.solution.stats.steps, format!("{}", inc.error)),
+                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+                Err(SolveError::Run(inc)) => (inc.solution.t.clone(), inc.solution.stats.steps, format!("{}", inc.error)),
             };
             let repeated = t.windows(2).filter(|w| w[1] <= w[0]).count();
             println!("{what} {method:?}: {outcome} in {dt:.2?}, {steps} steps, {repeated} repeated times");
@@ -720,7 +735,8 @@ fn sixty_contacts_sticking_at_nearly_one_instant_are_not_chattering(method: Meth
         let r = solve(chain, method, (0.0, 3.0), x0.clone(), &issue_opts());
         let sol = match r {
             Ok(s) => s,
-            Err(inc) => panic!("{method:?}: {} after {} events", inc.error, inc.solution.events.len()),
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => panic!("{method:?}: {} after {} events", inc.error, inc.solution.events.len()),
         };
         assert_eq!(sol.events.len(), 60, "{method:?}");
         let mut seen = [false; 60];

@@ -11,7 +11,9 @@ use std::f64::consts::PI;
 use std::time::{Duration, Instant};
 
 use common::{Closure, ulps};
-use filippov::{Direction, Error, EventKind, Guard, Method, Options, Repelling, solve};
+// every method, the implicit Ros4 included
+use filippov::solve_stiff as solve;
+use filippov::{Direction, EventKind, Guard, Method, Options, Repelling, RunError, SolveError};
 use filippov_problems::CoulombOscillator;
 use nalgebra::SVector;
 
@@ -39,7 +41,8 @@ macro_rules! ok {
     ($r:expr, $what:expr) => {
         match $r {
             Ok(s) => s,
-            Err(inc) => panic!("{:?}: {:?} after events {:?}", $what, inc.error, evs(&inc.solution.events)),
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => panic!("{:?}: {:?} after events {:?}", $what, inc.error, evs(&inc.solution.events)),
         }
     };
 }
@@ -213,8 +216,8 @@ fn huge_derivative_starting_step(method: Method) {
     let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1e308);
     if method != Method::Dopri5 {
         let r = solve(&model, method, (0.0, 1.0), v1(0.0), &opts());
-        if let Err(inc) = r {
-            assert!(matches!(inc.error, Error::NonFiniteDerivative { t, .. } if t == 0.0), "{method:?}: {}", inc.error);
+        if let Err(SolveError::Run(inc)) = r {
+            assert!(matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if t == 0.0), "{method:?}: {}", inc.error);
             return;
         }
     }
@@ -473,10 +476,11 @@ fn nan_guard_inside_a_step_with_resolution(method: Method) {
     let r = solve(&model, method, (0.0, 1.0), v1(0.0), &opts().guard_resolution(1e-5));
     match r {
         Ok(sol) => panic!("{method:?}: Ok, events {:?}", evs(&sol.events)),
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
             assert!(
-                matches!(inc.error, Error::NonFiniteGuard { guard: 0, t, .. } if t > 0.3 - 1e-5 && t < 0.3001 + 1e-5),
+                matches!(inc.error, RunError::NonFiniteGuard { guard: 0, t, .. } if t > 0.3 - 1e-5 && t < 0.3001 + 1e-5),
                 "{method:?}: {:?}",
                 inc.error
             );
@@ -492,9 +496,10 @@ fn infinite_guard_is_a_typed_error(method: Method) {
     let r = solve(&model, method, (0.0, 1.0), v1(0.0), &opts());
     match r {
         Ok(sol) => panic!("{method:?}: Ok, events {:?}", evs(&sol.events)),
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, Error::NonFiniteGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::NonFiniteGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
         }
     }
 }
@@ -526,9 +531,10 @@ fn misdeclared_gradient_aligned_with_the_check_direction(method: Method) {
                 1.0 / a
             );
         }
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, Error::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
         }
     }
 }
@@ -559,9 +565,10 @@ fn time_dependent_affine_guard_invisible_to_the_t0_check(method: Method) {
             println!("{method:?}: Ok {ev:?}, true zero {root}");
             assert!(ev.len() == 1 && (ev[0].0 - root).abs() < 1e-9, "{method:?}: events {ev:?} vs true zero {root}");
         }
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, Error::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
         }
     }
 }
@@ -589,9 +596,10 @@ fn time_dependent_affine_switching_guard(method: Method) {
             println!("{method:?}: Ok {ev:?}, true first zero {root}");
             assert!(!ev.is_empty() && (ev[0].0 - root).abs() < 1e-9, "{method:?}: events {ev:?} vs true zero {root}");
         }
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, Error::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
         }
     }
 }
@@ -616,9 +624,10 @@ fn false_independent_invisible_at_t0(method: Method) {
             println!("{method:?}: Ok {:?} x(4) = {:?}", evs(&sol.events), x.as_slice());
             assert!((x[1] - 5.0).abs() < 1e-8, "{method:?}: x1(4) = {} vs 5 (false independence accepted)", x[1]);
         }
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, Error::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
         }
     }
 }
@@ -641,10 +650,11 @@ fn mode_dependent_guard_zeno_at_one_instant_is_chattering(method: Method) {
     assert!(dt < Duration::from_secs(10), "{method:?}: {dt:?}");
     match r {
         Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?} events {:?}", inc.error, evs(&inc.solution.events));
             assert!(
-                matches!(inc.error, Error::Chattering { t, .. } | Error::SingularSliding { t, .. } if (t - 1.0).abs() < 1e-9),
+                matches!(inc.error, RunError::Chattering { t, .. } | RunError::SingularSliding { t, .. } if (t - 1.0).abs() < 1e-9),
                 "{method:?}: {:?}",
                 inc.error
             );
@@ -661,11 +671,12 @@ fn max_events_is_enforced(method: Method) {
     let r = solve(&model, method, (0.0, 10.0), v1(0.0), &opts().max_events(10));
     match r {
         Ok(sol) => panic!("{method:?}: Ok with {} events", sol.events.len()),
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             let n = inc.solution.events.len();
             println!("{method:?}: {:?}, {n} events", inc.error);
             assert!(
-                matches!(inc.error, Error::TooManyEvents { max_events: 10, t } if t > 0.6 && t < 0.7),
+                matches!(inc.error, RunError::TooManyEvents { max_events: 10, t } if t > 0.6 && t < 0.7),
                 "{method:?}: {:?}",
                 inc.error
             );
@@ -758,10 +769,11 @@ fn repelling_at_t0(method: Method) {
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     match solve(&model, method, (0.0, 1.0), v1(0.0), &opts()) {
         Ok(sol) => panic!("{method:?}: Ok {:?} x = {}", evs(&sol.events), sol.last().unwrap().1[0]),
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
             assert!(
-                matches!(inc.error, Error::RepellingSurface { t, guard: 0, .. } if t == 0.0),
+                matches!(inc.error, RunError::RepellingSurface { t, guard: 0, .. } if t == 0.0),
                 "{method:?}: {:?}",
                 inc.error
             );
@@ -881,10 +893,11 @@ fn kink_zeno_at_one_instant_is_chattering(method: Method) {
     assert!(start.elapsed() < Duration::from_secs(10), "{method:?}: {:?}", start.elapsed());
     match r {
         Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?} events {:?}", inc.error, evs(&inc.solution.events));
             assert!(
-                matches!(inc.error, Error::Chattering { t, .. } if (t - 1.0).abs() < 1e-9),
+                matches!(inc.error, RunError::Chattering { t, .. } if (t - 1.0).abs() < 1e-9),
                 "{method:?}: {:?}",
                 inc.error
             );

@@ -31,7 +31,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::{Closure, ulps};
-use filippov::{EventKind, Guard, Method, Options, solve};
+// every method, the implicit Ros4 included
+use filippov::solve_stiff as solve;
+use filippov::{EventKind, Guard, Method, Options, SolveError};
 use nalgebra::SVector;
 
 fn opts() -> Options {
@@ -58,7 +60,8 @@ macro_rules! ok {
     ($r:expr, $what:expr) => {
         match $r {
             Ok(s) => s,
-            Err(inc) => panic!("{:?}: {:?} after events {:?}", $what, inc.error, evs(&inc.solution.events)),
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => panic!("{:?}: {:?} after events {:?}", $what, inc.error, evs(&inc.solution.events)),
         }
     };
 }

@@ -22,7 +22,9 @@
 mod common;
 
 use common::{Closure, METHODS};
-use filippov::{Event, EventKind, Guard, Method, Options, solve};
+// every method, the implicit Ros4 included
+use filippov::solve_stiff as solve;
+use filippov::{Event, EventKind, Guard, Method, Options, SolveError};
 use filippov_problems::{CoulombOscillator, FrictionChain};
 use nalgebra::{DVector, SVector};
 use proptest::prelude::*;
@@ -229,7 +231,8 @@ proptest! {
             let r = solve(&model, method, (0.0, case.t_end), SVector::from(case.x0), &tight());
             let sol = match r {
                 Ok(s) => s,
-                Err(inc) => {
+                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+                Err(SolveError::Run(inc)) => {
                     return Err(TestCaseError::fail(format!(
                         "{method:?}: {} after {:?}; exact {events:?}", inc.error, evs(&inc.solution.events))))
                 }
@@ -406,7 +409,8 @@ proptest! {
             let r = solve(&model, method, (0.0, case.t_end), SVector::from(case.x0), &tight());
             let sol = match r {
                 Ok(s) => s,
-                Err(inc) => {
+                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+                Err(SolveError::Run(inc)) => {
                     return Err(TestCaseError::fail(format!(
                         "{method:?}: {} after {:?}; exact {events:?}", inc.error, evs(&inc.solution.events))))
                 }
@@ -497,7 +501,8 @@ proptest! {
             let r = solve(&model, method, (0.0, 1.0), SVector::from([a[0], 0.0, 1.0]), &tight());
             let sol = match r {
                 Ok(s) => s,
-                Err(inc) => return Err(TestCaseError::fail(format!("{method:?}: {}", inc.error))),
+                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+                Err(SolveError::Run(inc)) => return Err(TestCaseError::fail(format!("{method:?}: {}", inc.error))),
             };
             let got = evs(&sol.events);
             prop_assert_eq!(got.len(), 3, "{:?}: roots {:?}, got {:?}", method, sorted, got);
@@ -551,7 +556,8 @@ proptest! {
             let r = solve(&model, method, (0.0, 1.0), SVector::from([c[0]]), &opts);
             let sol = match r {
                 Ok(s) => s,
-                Err(inc) => return Err(TestCaseError::fail(format!("{method:?}: {}", inc.error))),
+                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+                Err(SolveError::Run(inc)) => return Err(TestCaseError::fail(format!("{method:?}: {}", inc.error))),
             };
             let got = evs(&sol.events);
             prop_assert_eq!(got.len(), 3, "{:?} rtol {:e}: roots {:?}, got {:?} ({} steps)", method, rtol, sorted, got, sol.stats.steps);
@@ -593,7 +599,8 @@ proptest! {
             let r = solve(&model, method, (0.0, 1.0), SVector::from([0.0, 1.0]), &tight());
             let sol = match r {
                 Ok(s) => s,
-                Err(inc) => return Err(TestCaseError::fail(format!("{method:?}: {}", inc.error))),
+                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+                Err(SolveError::Run(inc)) => return Err(TestCaseError::fail(format!("{method:?}: {}", inc.error))),
             };
             let got = evs(&sol.events);
             prop_assert_eq!(got.len(), roots.len(), "{:?}: roots {:?}, got {:?}", method, roots, got);
@@ -634,14 +641,16 @@ fn compare_shift<M: filippov::Model<N = nalgebra::Const<2>>>(
     let run = |a: f64, b: f64| solve(model, method, (a, b), SVector::from(x0), opts);
     let reference = match run(0.0, span) {
         Ok(s) => s,
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             // a reference that fails is not what this property is about
             return Err(TestCaseError::reject(format!("reference failed: {}", inc.error)));
         }
     };
     let shifted = match run(t0, t_end) {
         Ok(s) => s,
-        Err(inc) => {
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
             return Err(TestCaseError::fail(format!(
                 "{method:?} t0 = {t0:e}: {} (reference ran: {:?})",
                 inc.error,
@@ -813,7 +822,8 @@ proptest! {
             let r = solve(&model, method, (0.0, t_end), SVector::from([0.0]), &tight());
             let sol = match r {
                 Ok(s) => s,
-                Err(inc) => return Err(TestCaseError::fail(format!(
+                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+                Err(SolveError::Run(inc)) => return Err(TestCaseError::fail(format!(
                     "{method:?}: {} after {} of {k} events", inc.error, inc.solution.events.len()))),
             };
             prop_assert_eq!(sol.events.len(), k, "{:?}", method);
@@ -876,7 +886,8 @@ proptest! {
             let r = solve(chain, method, (0.0, t_end), x0.clone(), &opts);
             let sol = match r {
                 Ok(s) => s,
-                Err(inc) => return Err(TestCaseError::fail(format!(
+                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+                Err(SolveError::Run(inc)) => return Err(TestCaseError::fail(format!(
                     "{method:?}: {} after {} of {n} events", inc.error, inc.solution.events.len()))),
             };
             prop_assert_eq!(sol.events.len(), n, "{:?}: {:?}", method, evs(&sol.events));

@@ -1,6 +1,6 @@
 //! Solution output: grids, CSV trace format, run-time-sized states.
 
-use filippov::{Error, EventKind, EventStates, Guard, Method, Mode, Model, Options, Side, solve};
+use filippov::{EventKind, EventStates, Guard, Method, Mode, Model, Options, SetupError, Side, SolveError, solve};
 use filippov_problems::{FrictionChain, Oscillator, OscillatorBank, SlidingModeController};
 use nalgebra::{Const, DVector, SVector};
 
@@ -30,7 +30,7 @@ fn csv_file_write_reports_bad_path() {
     let model = Oscillator { omega: 1.0 };
     let sol = solve(model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
     let e = sol.write_csv("/nonexistent-dir/x.csv").unwrap_err();
-    assert!(matches!(e, filippov::Error::Output { .. }));
+    assert!(matches!(filippov::Error::from(e), filippov::Error::Output(_)));
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("trace.csv");
     sol.write_csv(&path).unwrap();
@@ -58,9 +58,8 @@ fn output_errors_name_the_path_and_keep_the_io_error_as_source() {
         sol.write_csv("/nonexistent-dir/x.csv").unwrap_err(),
         sol.write_events_csv("/nonexistent-dir/x.csv").unwrap_err(),
     ] {
-        let Error::Output { path, source } = &e else { panic!("{e:?}") };
-        assert_eq!(path, std::path::Path::new("/nonexistent-dir/x.csv"));
-        assert_eq!(source.kind(), std::io::ErrorKind::NotFound);
+        assert_eq!(e.path(), std::path::Path::new("/nonexistent-dir/x.csv"));
+        assert_eq!(e.io_error().kind(), std::io::ErrorKind::NotFound);
         assert!(e.to_string().contains("/nonexistent-dir/x.csv"), "{e}");
         let io = io_source(&e).expect("an io::Error in the source chain");
         assert_eq!(io.kind(), std::io::ErrorKind::NotFound);
@@ -108,7 +107,11 @@ fn uniform_grid_is_t0_plus_multiples_of_dt_and_always_t_end() {
 #[test]
 fn unreasonable_uniform_grids_are_invalid_grid_errors_with_their_size() {
     let run = |opts: &Options| {
-        solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), opts).unwrap_err()
+        match solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), opts) {
+            // a setup error: no trajectory at all
+            Err(SolveError::Setup(e)) => e,
+            other => panic!("expected a setup error: {other:?}"),
+        }
     };
     for (t0, t1, dt, points) in [
         (0.0, 1.0, 1e-300, Some(1e300)),
@@ -124,8 +127,8 @@ fn unreasonable_uniform_grids_are_invalid_grid_errors_with_their_size() {
     ] {
         let opts = Options::default().uniform_grid(t0, t1, dt);
         assert!(opts.grid.is_none(), "{dt}: nothing allocated");
-        let inc = run(&opts);
-        let Error::InvalidGrid { points: p, .. } = &inc.error else { panic!("{dt}: {:?}", inc.error) };
+        let e = run(&opts);
+        let SetupError::InvalidGrid { points: p, .. } = &e else { panic!("{dt}: {e:?}") };
         match (points, p) {
             (Some(want), Some(got)) => {
                 assert!(got / want > 0.999 && got / want < 1.001 || (want.is_infinite() && got.is_infinite()))
@@ -133,15 +136,14 @@ fn unreasonable_uniform_grids_are_invalid_grid_errors_with_their_size() {
             (None, None) => {}
             _ => panic!("{t0} {t1} {dt}: points {p:?}"),
         }
-        assert!(inc.solution.is_empty());
         assert!(Options::default().try_uniform_grid(t0, t1, dt).is_err());
         // one line, and compact numbers
-        let msg = inc.error.to_string();
+        let msg = e.to_string();
         assert!(!msg.contains('\n') && msg.len() < 200, "{msg}");
     }
     // a later valid grid replaces the kept error
     let opts = Options::default().uniform_grid(0.0, 1.0, 0.0).uniform_grid(0.0, 1.0, 0.5);
-    assert!(opts.grid_error.is_none());
+    assert!(opts.grid_error().is_none());
 }
 
 #[test]
@@ -150,9 +152,10 @@ fn a_grid_whose_states_would_not_fit_is_refused_before_the_run() {
     let bank = OscillatorBank { n: 1 << 18 };
     let opts = Options::default().uniform_grid(0.0, 1.0, 1.0 / 599.0);
     assert_eq!(opts.grid.as_ref().unwrap().len(), 600);
-    let inc = solve(bank, Method::Dopri5, (0.0, 1.0), DVector::zeros(1 << 19), &opts).unwrap_err();
-    assert!(matches!(inc.error, Error::InvalidGrid { points: Some(p), .. } if p == 600.0), "{:?}", inc.error);
-    assert_eq!(inc.solution.stats.steps, 0);
+    let r = solve(bank, Method::Dopri5, (0.0, 1.0), DVector::zeros(1 << 19), &opts);
+    // a setup error: before the run, no trajectory
+    let Err(SolveError::Setup(e)) = r else { panic!("expected a setup error") };
+    assert!(matches!(e, SetupError::InvalidGrid { points: Some(p), .. } if p == 600.0), "{e:?}");
 }
 
 /// x' = 1 from 0 with a terminal guard at x = 0.5.

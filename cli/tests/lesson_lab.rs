@@ -1,7 +1,7 @@
 //! The lesson reproduced: one model in three semantics, the superposition
 //! test, the saturation-active variant.
 
-use filippov::{EventKind, Method, Options, Switching, solve};
+use filippov::{EventKind, Method, Options, Semantics, solve};
 use filippov_cli::catalogue::LessonModel;
 use filippov_cli::lab::superposition_statistic;
 use filippov_problems::LessonTanh;
@@ -9,12 +9,12 @@ use nalgebra::SVector;
 
 #[test]
 fn the_lessons_tanh_model_is_the_ideal_model_regularized() {
-    // Switching::Tanh(vs) on the ideal model is the lesson's tanh model: the
+    // Semantics::Tanh(vs) on the ideal model is the lesson's tanh model: the
     // same field, so the same steps and the same numbers.
     let opts = Options::default().rtol(1e-7).atol(1e-9).max_step(0.01);
     let x0 = SVector::from([0.4, 0.0]);
     let a =
-        solve(LessonModel::lesson(), Method::Dopri5, (0.0, 20.0), x0, &opts.clone().switching(Switching::Tanh(0.02)))
+        solve(LessonModel::lesson(), Method::Dopri5, (0.0, 20.0), x0, &opts.clone().semantics(Semantics::Tanh(0.02)))
             .unwrap();
     let b = solve(LessonTanh::default(), Method::Dopri5, (0.0, 20.0), x0, &opts).unwrap();
     assert_eq!(a.t.len(), b.t.len());

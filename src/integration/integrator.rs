@@ -164,7 +164,7 @@ where
             f_trial: zero(),
             dense: DenseStep::new(dim),
             dense_ready: false,
-            stats: Stats::default(),
+            stats: Stats::ZERO,
             attempts: 0,
             x: x0,
             model,
@@ -464,5 +464,126 @@ where
     /// The current mode.
     pub(crate) fn mode(&self) -> &Mode {
         &self.mode
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The integrator alone (crate-private): the local order of each
+    //! scheme's dense output, and restarts from bad points.
+    //!
+    //! One step of size h from the exact solution; the interpolant at an
+    //! interior point differs from the exact solution by O(h^(q+1)), q the
+    //! order of the continuous extension: q = 3 for RK4's cubic Hermite, 4
+    //! for DP5's quartic, 7 for DOP853.
+
+    use super::*;
+    use crate::integration::method::{Dop853, Dopri5, Rk4};
+    use nalgebra::{Const, SVector};
+
+    /// x'' + ω0² x = F cos(Ω t) (as in `filippov-problems`, which unit
+    /// tests cannot use: it links its own copy of this crate).
+    #[derive(Clone, Copy)]
+    struct ForcedOscillator {
+        omega0: f64,
+        force: f64,
+        omega: f64,
+    }
+
+    impl ForcedOscillator {
+        /// Exact solution from `x(0) = x0`, `x'(0) = 0`.
+        fn exact(&self, t: f64, x0: f64) -> [f64; 2] {
+            let a = self.force / (self.omega0.powi(2) - self.omega.powi(2));
+            let c = x0 - a;
+            [
+                c * (self.omega0 * t).cos() + a * (self.omega * t).cos(),
+                -c * self.omega0 * (self.omega0 * t).sin() - a * self.omega * (self.omega * t).sin(),
+            ]
+        }
+    }
+
+    impl Model for ForcedOscillator {
+        type N = Const<2>;
+        fn dim(&self) -> Const<2> {
+            Const
+        }
+        fn rhs(&self, t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+            dx[0] = x[1];
+            dx[1] = self.force * (self.omega * t).cos() - self.omega0 * self.omega0 * x[0];
+        }
+    }
+
+    const MODEL: ForcedOscillator = ForcedOscillator { omega0: 2.0, force: 1.0, omega: 0.7 };
+
+    fn observed_orders(h: &[f64], err: &[f64]) -> Vec<f64> {
+        h.windows(2).zip(err.windows(2)).map(|(h, e)| (e[0] / e[1]).ln() / (h[0] / h[1]).ln()).collect()
+    }
+
+    /// Max over interior fractions of |interpolant − exact| after one step of size h.
+    fn local_dense_error<S: Scheme<Const<2>>>(h: f64) -> f64 {
+        let opts = Options::default().fixed_step(h);
+        let mut integ = Integrator::<_, S>::new(MODEL, Mode::smooth(), 0.0, SVector::from([0.5, 0.0]), &opts).unwrap();
+        integ.step(h).unwrap();
+        let dense = integ.dense();
+        [0.1, 0.3, 0.5, 0.7, 0.9]
+            .iter()
+            .map(|&th| {
+                let t = th * h;
+                let exact = MODEL.exact(t, 0.5);
+                let x = dense.eval(t);
+                (x[0] - exact[0]).abs().max((x[1] - exact[1]).abs())
+            })
+            .fold(0.0, f64::max)
+    }
+
+    fn check<S: Scheme<Const<2>>>(name: &str, q: f64, h: &[f64]) {
+        let err: Vec<f64> = h.iter().map(|&h| local_dense_error::<S>(h)).collect();
+        let orders = observed_orders(h, &err);
+        println!("{name}: h = {h:?}, err = {err:?}, local orders = {orders:.3?} (expected {})", q + 1.0);
+        for o in orders {
+            assert!((o - (q + 1.0)).abs() < 0.35, "{name}: local dense order {o:.3}, expected {}", q + 1.0);
+        }
+    }
+
+    #[test]
+    fn rk4_dense_is_third_order() {
+        check::<Rk4<Const<2>>>("rk4", 3.0, &[0.025, 0.0125, 0.00625, 0.003125]);
+    }
+
+    #[test]
+    fn dopri5_dense_is_fourth_order() {
+        check::<Dopri5<Const<2>>>("dp5", 4.0, &[0.2, 0.1, 0.05, 0.025]);
+    }
+
+    #[test]
+    fn dop853_dense_is_seventh_order() {
+        check::<Dop853<Const<2>>>("dop853", 7.0, &[0.4, 0.2, 0.1, 0.05]);
+    }
+
+    /// x'' = −x.
+    struct Oscillator;
+
+    impl Model for Oscillator {
+        type N = Const<2>;
+        fn dim(&self) -> Const<2> {
+            Const
+        }
+        fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+            dx[0] = x[1];
+            dx[1] = -x[0];
+        }
+    }
+
+    #[test]
+    fn restart_with_a_non_finite_state_is_refused() {
+        let x0 = SVector::from([1.0, 0.0]);
+        let mut integ = Integrator::<_, Dopri5<_>>::new(Oscillator, Mode::smooth(), 0.0, x0, &Options::default()).unwrap();
+        integ.step(1.0).unwrap();
+        let bad = SVector::from([f64::NAN, 0.0]);
+        let e = integ.restart(0.5, &bad, Mode::smooth()).unwrap_err();
+        assert!(matches!(e, RunError::NonFiniteState { component: 0, .. }), "{e:?}");
+        // a non-finite restart time is refused too, at the current (finite) time
+        let e = integ.restart(f64::INFINITY, &x0, Mode::smooth()).unwrap_err();
+        assert!(matches!(e, RunError::Internal { .. }) && e.t().is_finite(), "{e:?}");
     }
 }

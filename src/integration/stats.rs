@@ -2,8 +2,10 @@
 
 use serde::Serialize;
 
-/// Work counters of a run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+/// Work counters of a run (read them from [`Solution::stats`](crate::Solution::stats);
+/// only the solver makes them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[non_exhaustive]
 pub struct Stats {
     /// Right-hand-side evaluations, all included (stages, starting step,
     /// dense output).
@@ -27,4 +29,19 @@ pub struct Stats {
     pub jacobians: usize,
     /// LU factorizations (implicit methods).
     pub factorizations: usize,
+}
+
+impl Stats {
+    /// All counters zero.
+    pub(crate) const ZERO: Stats = Stats {
+        rhs_evals: 0,
+        steps: 0,
+        rejected: 0,
+        dense_evals: 0,
+        events: 0,
+        event_evals: 0,
+        guard_evals: 0,
+        jacobians: 0,
+        factorizations: 0,
+    };
 }

@@ -180,7 +180,7 @@ where
             t: Vec::new(),
             x: Vec::new(),
             names,
-            stats: Stats::default(),
+            stats: Stats::ZERO,
             method,
             events: Vec::new(),
             guard_names: Vec::new(),
