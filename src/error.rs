@@ -190,12 +190,24 @@ fn grid_message(index: usize, t: f64, reason: &str, points: Option<f64>) -> Stri
 ///
 /// `Clone` (the I/O error is shared); two output errors are equal when
 /// their paths, I/O error kinds and messages are.
-#[derive(Debug, Clone, Error)]
-#[error("cannot write {}: {source}", .path.display())]
+#[derive(Debug, Clone)]
 pub struct OutputError {
     path: PathBuf,
-    #[source]
     source: Arc<std::io::Error>,
+}
+
+impl std::fmt::Display for OutputError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "cannot write {}: {}", self.path.display(), self.source)
+    }
+}
+
+impl std::error::Error for OutputError {
+    /// The [`std::io::Error`] itself (not the `Arc` that shares it), so that
+    /// `downcast_ref::<std::io::Error>()` finds it.
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&*self.source)
+    }
 }
 
 impl OutputError {
