@@ -14,7 +14,9 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use filippov::{Method, Model, Options, Semantics, solve_stiff};
+// every method, the implicit Ros4 included
+use filippov::solve_stiff as solve;
+use filippov::{Method, Model, Options, Semantics};
 use filippov_problems::CoulombOscillator;
 use filippov_problems::LessonModel;
 use nalgebra::{Const, DefaultAllocator, SVector, allocator::Allocator};
@@ -29,7 +31,7 @@ fn run<M: Model<N = Const<2>> + Copy>(m: M, method: Method, s: Semantics, t_end:
 where
     DefaultAllocator: Allocator<Const<2>>,
 {
-    let sol = solve_stiff(m, method, (0.0, t_end), SVector::from(x0), &opts(s, t_end)).unwrap();
+    let sol = solve(m, method, (0.0, t_end), SVector::from(x0), &opts(s, t_end)).unwrap();
     (sol.component(0), sol.stats.rhs_evals)
 }
 

@@ -283,7 +283,7 @@ impl Options {
         self
     }
     /// Does an event record of a model with `n` components keep the state?
-    pub fn keeps_event_states(&self, n: usize) -> bool {
+    pub(crate) fn keeps_event_states(&self, n: usize) -> bool {
         match self.event_states {
             EventStates::Auto => n <= AUTO_EVENT_STATE_MAX,
             EventStates::Always => true,

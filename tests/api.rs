@@ -49,7 +49,13 @@ fn results_options_errors_and_models_are_send_and_sync() {
 #[test]
 fn solve_errors_go_into_box_dyn_error() {
     fn run() -> Result<Solution<Const<2>>, Box<dyn std::error::Error + Send + Sync>> {
-        Ok(solve(Oscillator { omega: 1.0 }, Method::Dopri5, (1.0, 0.0), SVector::from([1.0, 0.0]), &Options::default())?)
+        Ok(solve(
+            Oscillator { omega: 1.0 },
+            Method::Dopri5,
+            (1.0, 0.0),
+            SVector::from([1.0, 0.0]),
+            &Options::default(),
+        )?)
     }
     let e = run().unwrap_err();
     assert!(e.to_string().contains("empty or reversed"), "{e}");
@@ -96,8 +102,7 @@ fn solve_runs_on_many_threads_with_shared_options_and_model() {
     let model = CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc: 0.1, fs: 0.15, vb: 0.0 };
     let lesson = LessonTanh::default();
     let reference = solve(&model, Method::Dop853, (0.0, 20.0), SVector::from([1.0, 0.0]), &opts).unwrap();
-    let lesson_reference =
-        solve(&lesson, Method::Dopri5, (0.0, 20.0), SVector::from(LessonTanh::X0), &opts).unwrap();
+    let lesson_reference = solve(&lesson, Method::Dopri5, (0.0, 20.0), SVector::from(LessonTanh::X0), &opts).unwrap();
     let (opts, model, lesson) = (&opts, &model, &lesson);
     let results: Vec<(Solution<Const<2>>, Solution<Const<2>>)> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..4)

@@ -54,7 +54,10 @@ where
 fn bad_time_spans() {
     let o = Options::default();
     for method in [Method::Dopri5, Method::Dop853] {
-        assert!(matches!(setup_err(solve(osc(), method, (1.0, 1.0), x0(), &o)), SetupError::EmptyOrReversedSpan { .. }));
+        assert!(matches!(
+            setup_err(solve(osc(), method, (1.0, 1.0), x0(), &o)),
+            SetupError::EmptyOrReversedSpan { .. }
+        ));
         assert!(
             matches!(setup_err(solve(osc(), method, (1.0, 0.0), x0(), &o)), SetupError::EmptyOrReversedSpan { t0, t_end } if t0 == 1.0 && t_end == 0.0)
         );
@@ -261,14 +264,20 @@ mod causes {
 
     #[test]
     fn zero_atol_with_a_zero_state_is_an_invalid_tolerance() {
-        let e =
-            setup_err(solve(osc(), Method::Dopri5, (0.0, 1.0), SVector::from([0.0, 0.0]), &Options::default().atol(0.0)));
+        let e = setup_err(solve(
+            osc(),
+            Method::Dopri5,
+            (0.0, 1.0),
+            SVector::from([0.0, 0.0]),
+            &Options::default().atol(0.0),
+        ));
         assert!(matches!(e, SetupError::InvalidTolerance { what, .. } if what.starts_with("atol")), "{e:?}");
     }
 
     #[test]
     fn unattainable_rtol_is_an_invalid_tolerance() {
-        let e = setup_err(solve(osc(), Method::Dop853, (0.0, 1.0), x0(), &Options::default().rtol(1e-300).atol(1e-300)));
+        let e =
+            setup_err(solve(osc(), Method::Dop853, (0.0, 1.0), x0(), &Options::default().rtol(1e-300).atol(1e-300)));
         assert!(matches!(e, SetupError::InvalidTolerance { what, .. } if what.starts_with("rtol")), "{e:?}");
     }
 
@@ -333,7 +342,13 @@ mod kinds {
 
     #[test]
     fn the_implicit_method_needs_solve_stiff() {
-        let e = setup_err(solve(Exponential { lambda: -1.0 }, Method::Ros4, (0.0, 1.0), SVector::from([1.0]), &Options::default()));
+        let e = setup_err(solve(
+            Exponential { lambda: -1.0 },
+            Method::Ros4,
+            (0.0, 1.0),
+            SVector::from([1.0]),
+            &Options::default(),
+        ));
         assert_eq!(e, SetupError::NeedsSolveStiff { method: Method::Ros4 });
         assert!(e.to_string().contains("solve_stiff"), "{e}");
         let sol = filippov::solve_stiff(
@@ -351,14 +366,17 @@ mod kinds {
     fn every_run_error_has_a_finite_time() {
         let mut errors: Vec<RunError> = Vec::new();
         for method in [Method::Dopri5, Method::Dop853] {
-            errors.push(run_err(solve(BreaksAtOne, method, (0.0, 3.0), SVector::from([1.0]), &Options::default())).error);
+            errors
+                .push(run_err(solve(BreaksAtOne, method, (0.0, 3.0), SVector::from([1.0]), &Options::default())).error);
             let o = Options::default().min_step(1e-6);
             errors.push(run_err(solve(BlowUp, method, (0.0, 2.0), SVector::from([1.0]), &o)).error);
             let o = Options::default().max_steps(3);
             errors.push(run_err(solve(osc(), method, (0.0, 10.0), x0(), &o)).error);
         }
         let belt = filippov_problems::CoulombOscillator { m: 1.0, k: 1.0, c: 0.0, fc: f64::NAN, fs: f64::NAN, vb: 0.0 };
-        errors.push(run_err(solve(belt, Method::Dopri5, (0.0, 5.0), SVector::from([0.5, 0.0]), &Options::default())).error);
+        errors.push(
+            run_err(solve(belt, Method::Dopri5, (0.0, 5.0), SVector::from([0.5, 0.0]), &Options::default())).error,
+        );
         for e in &errors {
             assert!(e.t().is_finite(), "{e:?}");
             let top: filippov::Error = e.clone().into();

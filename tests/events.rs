@@ -208,7 +208,9 @@ impl Model for Repeller {
 #[test]
 fn repelling_surface_is_an_error_by_default() {
     let r = solve(Repeller, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default());
-    assert!(matches!(r.unwrap_err().into_incomplete().expect("a run error").error, RunError::RepellingSurface { t, guard: 0, .. } if t == 0.0));
+    assert!(
+        matches!(r.unwrap_err().into_incomplete().expect("a run error").error, RunError::RepellingSurface { t, guard: 0, .. } if t == 0.0)
+    );
     let sol = solve(
         Repeller,
         Method::Dopri5,

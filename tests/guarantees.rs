@@ -15,7 +15,9 @@ use std::time::{Duration, Instant};
 use common::{Closure, ulps};
 // every method, the implicit Ros4 included
 use filippov::solve_stiff as solve;
-use filippov::{Direction, EventKind, Guard, Method, Mode, Model, Options, Repelling, RunError, SetupError, SolveError};
+use filippov::{
+    Direction, EventKind, Guard, Method, Mode, Model, Options, Repelling, RunError, SetupError, SolveError,
+};
 use filippov_problems::{Exponential, FrictionChain, Oscillator};
 use nalgebra::{DVector, SVector};
 
@@ -258,7 +260,11 @@ fn nan_plus_side_field_is_a_typed_error(method: Method) {
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let r = solve(&model, method, (0.0, 2.0), v1(-1.0), &issue_opts());
-        let inc = r.err().unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN side field")).into_incomplete().expect("a run error");
+        let inc = r
+            .err()
+            .unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN side field"))
+            .into_incomplete()
+            .expect("a run error");
         println!("{method:?}: {}", inc.error);
         assert!(
             matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
@@ -276,7 +282,11 @@ fn nan_sliding_field_is_a_typed_error(method: Method) {
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let r = solve(&model, method, (0.0, 2.0), v1(1.0), &issue_opts());
-        let inc = r.err().unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN sliding field")).into_incomplete().expect("a run error");
+        let inc = r
+            .err()
+            .unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN sliding field"))
+            .into_incomplete()
+            .expect("a run error");
         println!("{method:?}: {}", inc.error);
         assert!(
             matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
@@ -293,7 +303,11 @@ fn nan_switching_guard_is_a_typed_error(method: Method) {
         .with_guards(vec![Guard::switching("g")], |_, t, x, _| if t < 1.5 { x[0] + 10.0 } else { f64::NAN });
     {
         let r = solve(&model, method, (0.0, 3.0), v1(0.0), &issue_opts().max_step(0.1));
-        let inc = r.err().unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN guard")).into_incomplete().expect("a run error");
+        let inc = r
+            .err()
+            .unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN guard"))
+            .into_incomplete()
+            .expect("a run error");
         println!("{method:?}: {}", inc.error);
         assert!(
             matches!(inc.error, RunError::NonFiniteGuard { t, guard: 0, .. } if (1.5..=1.6).contains(&t)),
@@ -708,7 +722,9 @@ fn extreme_scales_do_not_take_zero_length_steps(method: Method) {
             let (t, steps, outcome) = match &r {
                 Ok(s) => (s.t.clone(), s.stats.steps, "Ok".to_string()),
                 Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-                Err(SolveError::Run(inc)) => (inc.solution.t.clone(), inc.solution.stats.steps, format!("{}", inc.error)),
+                Err(SolveError::Run(inc)) => {
+                    (inc.solution.t.clone(), inc.solution.stats.steps, format!("{}", inc.error))
+                }
             };
             let repeated = t.windows(2).filter(|w| w[1] <= w[0]).count();
             println!("{what} {method:?}: {outcome} in {dt:.2?}, {steps} steps, {repeated} repeated times");

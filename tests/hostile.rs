@@ -42,7 +42,9 @@ macro_rules! ok {
         match $r {
             Ok(s) => s,
             Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-            Err(SolveError::Run(inc)) => panic!("{:?}: {:?} after events {:?}", $what, inc.error, evs(&inc.solution.events)),
+            Err(SolveError::Run(inc)) => {
+                panic!("{:?}: {:?} after events {:?}", $what, inc.error, evs(&inc.solution.events))
+            }
         }
     };
 }
@@ -217,7 +219,11 @@ fn huge_derivative_starting_step(method: Method) {
     if method != Method::Dopri5 {
         let r = solve(&model, method, (0.0, 1.0), v1(0.0), &opts());
         if let Err(SolveError::Run(inc)) = r {
-            assert!(matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if t == 0.0), "{method:?}: {}", inc.error);
+            assert!(
+                matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if t == 0.0),
+                "{method:?}: {}",
+                inc.error
+            );
             return;
         }
     }

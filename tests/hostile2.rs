@@ -61,7 +61,9 @@ macro_rules! ok {
         match $r {
             Ok(s) => s,
             Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-            Err(SolveError::Run(inc)) => panic!("{:?}: {:?} after events {:?}", $what, inc.error, evs(&inc.solution.events)),
+            Err(SolveError::Run(inc)) => {
+                panic!("{:?}: {:?} after events {:?}", $what, inc.error, evs(&inc.solution.events))
+            }
         }
     };
 }

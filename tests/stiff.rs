@@ -4,7 +4,9 @@
 mod common;
 
 use common::observed_orders;
-use filippov::{Method, Options, Semantics, solve_stiff};
+// every method, the implicit Ros4 included
+use filippov::solve_stiff as solve;
+use filippov::{Method, Options, Semantics};
 use filippov_problems::LessonModel;
 use filippov_problems::{ForcedOscillator, Robertson, RobertsonFd};
 use nalgebra::SVector;
@@ -18,7 +20,7 @@ fn ros4_is_fourth_order() {
         .iter()
         .map(|&h| {
             let sol =
-                solve_stiff(model, Method::Ros4, (0.0, 10.0), SVector::from([0.5, 0.0]), &Options::default().fixed_step(h))
+                solve(model, Method::Ros4, (0.0, 10.0), SVector::from([0.5, 0.0]), &Options::default().fixed_step(h))
                     .unwrap();
             let (_, x) = sol.last().unwrap();
             (x[0] - exact[0]).abs().max((x[1] - exact[1]).abs())
@@ -37,9 +39,9 @@ fn robertson_against_an_explicit_reference() {
     let t_end = 40.0;
     let y0 = SVector::from([1.0, 0.0, 0.0]);
     let reference =
-        solve_stiff(Robertson, Method::Dop853, (0.0, t_end), y0, &Options::default().rtol(1e-11).atol(1e-14)).unwrap();
+        solve(Robertson, Method::Dop853, (0.0, t_end), y0, &Options::default().rtol(1e-11).atol(1e-14)).unwrap();
     let (_, r) = reference.last().unwrap();
-    let sol = solve_stiff(Robertson, Method::Ros4, (0.0, t_end), y0, &Options::default().rtol(1e-7).atol(1e-12)).unwrap();
+    let sol = solve(Robertson, Method::Ros4, (0.0, t_end), y0, &Options::default().rtol(1e-7).atol(1e-12)).unwrap();
     let (_, y) = sol.last().unwrap();
     println!("reference {r:?} ({} steps), ros4 {y:?}, {:?}", reference.stats.steps, sol.stats);
     for i in 0..3 {
@@ -62,8 +64,8 @@ fn robertson_against_an_explicit_reference() {
 fn a_model_jacobian_replaces_finite_differences() {
     let y0 = SVector::from([1.0, 0.0, 0.0]);
     let opts = Options::default().rtol(1e-7).atol(1e-12);
-    let exact_j = solve_stiff(Robertson, Method::Ros4, (0.0, 40.0), y0, &opts).unwrap();
-    let fd_j = solve_stiff(RobertsonFd, Method::Ros4, (0.0, 40.0), y0, &opts).unwrap();
+    let exact_j = solve(Robertson, Method::Ros4, (0.0, 40.0), y0, &opts).unwrap();
+    let fd_j = solve(RobertsonFd, Method::Ros4, (0.0, 40.0), y0, &opts).unwrap();
     let (_, a) = exact_j.last().unwrap();
     let (_, b) = fd_j.last().unwrap();
     println!("analytic {:?}\nfd {:?}", exact_j.stats, fd_j.stats);
@@ -81,8 +83,8 @@ fn regularized_friction_is_cheap_with_the_stiff_method() {
     let model = LessonModel::lesson();
     let opts = Options::default().rtol(1e-6).atol(1e-8).semantics(Semantics::Tanh(1e-5));
     let x0 = SVector::from([0.4, 0.0]);
-    let explicit = solve_stiff(model, Method::Dopri5, (0.0, 20.0), x0, &opts).unwrap();
-    let stiff = solve_stiff(model, Method::Ros4, (0.0, 20.0), x0, &opts).unwrap();
+    let explicit = solve(model, Method::Dopri5, (0.0, 20.0), x0, &opts).unwrap();
+    let stiff = solve(model, Method::Ros4, (0.0, 20.0), x0, &opts).unwrap();
     println!("dp5 {:?}\nros4 {:?}", explicit.stats, stiff.stats);
     let (_, a) = explicit.last().unwrap();
     let (_, b) = stiff.last().unwrap();

@@ -9,10 +9,10 @@ use std::time::Instant;
 use nalgebra::Dim;
 
 use crate::CliError;
-use filippov::{RunError, SetupError, SolveError};
 use filippov::Method;
 use filippov::options::Options;
 use filippov::{Model, State};
+use filippov::{RunError, SetupError, SolveError};
 // re-exported: the catalogue's models, where the CLI's users look for them
 use filippov::Solution;
 use filippov::solve_stiff;

@@ -6,11 +6,11 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
+use crate::CliError;
 use crate::catalogue::{self, Entry, Run};
 use crate::plot::{Series, line_plot};
-use crate::CliError;
-use filippov::OutputError;
 use filippov::Method;
+use filippov::OutputError;
 use filippov::options::{Options, Semantics};
 
 /// What to compare.

@@ -1073,7 +1073,13 @@ where
     /// Guard values and rates at a new step start (every watched guard,
     /// sliding ones included, so that a later exit knows where the surface
     /// is); the guards in `on_surface` start exactly on it.
-    fn refresh_start(&mut self, t: f64, x: &State<M::N>, f: &State<M::N>, on_surface: &[usize]) -> Result<(), RunError> {
+    fn refresh_start(
+        &mut self,
+        t: f64,
+        x: &State<M::N>,
+        f: &State<M::N>,
+        on_surface: &[usize],
+    ) -> Result<(), RunError> {
         for wi in 0..self.st.watched.len() {
             let i = self.st.watched[wi];
             self.st.offset[i] = (0.0, 0.0);
@@ -1183,7 +1189,9 @@ where
                 Outcome::Cross(s) => st.mode.set_sgn(i, s),
                 Outcome::Graze => st.mode.set_sgn(i, 1.0),
                 Outcome::Repel => match opts.repelling {
-                    Repelling::Error => return Err(RunError::RepellingSurface { t: t0, guard: i, name: g.name.clone() }),
+                    Repelling::Error => {
+                        return Err(RunError::RepellingSurface { t: t0, guard: i, name: g.name.clone() });
+                    }
                     Repelling::StayOnSide => st.mode.set_sgn(i, 1.0),
                 },
             }

@@ -104,7 +104,11 @@ where
             return Err(Error::Setup(SetupError::NonFiniteTime { what: "t0", value: t0 }));
         }
         if x0.len() != n {
-            return Err(Error::Setup(SetupError::DimensionMismatch { what: "initial state", expected: n, got: x0.len() }));
+            return Err(Error::Setup(SetupError::DimensionMismatch {
+                what: "initial state",
+                expected: n,
+                got: x0.len(),
+            }));
         }
         if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(Error::Setup(SetupError::NonFiniteInitialState { component, value }));
@@ -120,7 +124,11 @@ where
         let rtol = opts.rtol.expand(n, "rtol", true)?;
         let atol = opts.atol.expand(n, "atol", true)?;
         if let Some(component) = (0..n).find(|&i| rtol[i] == 0.0 && atol[i] == 0.0) {
-            return Err(Error::Setup(SetupError::InvalidTolerance { what: "rtol and atol (both zero)", component, value: 0.0 }));
+            return Err(Error::Setup(SetupError::InvalidTolerance {
+                what: "rtol and atol (both zero)",
+                component,
+                value: 0.0,
+            }));
         }
         // Hairer's codes refuse rtol below ~10 ulp: the error estimate is
         // then rounding noise and no step is ever accepted
@@ -577,7 +585,8 @@ mod tests {
     #[test]
     fn restart_with_a_non_finite_state_is_refused() {
         let x0 = SVector::from([1.0, 0.0]);
-        let mut integ = Integrator::<_, Dopri5<_>>::new(Oscillator, Mode::smooth(), 0.0, x0, &Options::default()).unwrap();
+        let mut integ =
+            Integrator::<_, Dopri5<_>>::new(Oscillator, Mode::smooth(), 0.0, x0, &Options::default()).unwrap();
         integ.step(1.0).unwrap();
         let bad = SVector::from([f64::NAN, 0.0]);
         let e = integ.restart(0.5, &bad, Mode::smooth()).unwrap_err();

@@ -92,38 +92,45 @@ impl Guard {
     }
 
     /// A switching surface (discontinuous field).
+    #[must_use]
     pub fn switching(name: impl Into<String>) -> Self {
         Guard::new(name, GuardKind::Switching)
     }
 
     /// A kink (continuous, non-smooth field).
+    #[must_use]
     pub fn kink(name: impl Into<String>) -> Self {
         Guard::new(name, GuardKind::Kink)
     }
 
     /// A terminal event.
+    #[must_use]
     pub fn terminal(name: impl Into<String>) -> Self {
         Guard::new(name, GuardKind::Terminal)
     }
 
     /// An observer event.
+    #[must_use]
     pub fn observer(name: impl Into<String>) -> Self {
         Guard::new(name, GuardKind::Observer)
     }
 
     /// Declare the guard affine in the state with this sparse gradient.
+    #[must_use = "the guard is returned, not changed in place"]
     pub fn affine(mut self, gradient: Vec<(usize, f64)>) -> Self {
         self.gradient = Some(gradient);
         self
     }
 
     /// Count only the given direction of sign change.
+    #[must_use = "the guard is returned, not changed in place"]
     pub fn direction(mut self, d: Direction) -> Self {
         self.direction = d;
         self
     }
 
     /// Mark the surface as carrying a set-valued (sticking) law.
+    #[must_use = "the guard is returned, not changed in place"]
     pub fn set_valued(mut self) -> Self {
         self.set_valued = true;
         self
@@ -131,6 +138,7 @@ impl Guard {
 
     /// Declare that the surface's multiplier only enters the state
     /// components of its affine gradient (see [`Guard::independent`]).
+    #[must_use = "the guard is returned, not changed in place"]
     pub fn independent(mut self) -> Self {
         self.independent = true;
         self

@@ -7,6 +7,7 @@ use serde::Serialize;
 /// What happened at an event.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
+#[non_exhaustive]
 pub enum EventKind {
     /// Transversal crossing of a switching surface: the mode flipped.
     Cross,
@@ -89,6 +90,7 @@ impl std::fmt::Display for Side {
 /// [`AUTO_EVENT_STATE_MAX`](crate::options::AUTO_EVENT_STATE_MAX)
 /// components).
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct Event {
     /// Event time.
     pub t: f64,
