@@ -6,10 +6,10 @@
 //!   initial state, guard declarations). Nothing was integrated.
 //! - [`RunError`]: the run started and stopped at a time `t`
 //!   ([`RunError::t`]); [`solve`](crate::solve) returns it inside
-//!   [`Incomplete`](crate::Incomplete) with the trajectory up to `t`.
+//!   [`Incomplete`] with the trajectory up to `t`.
 //! - [`OutputError`]: writing a file failed.
 //!
-//! [`Error`] is any of the three, for callers that collect them with `?`.
+//! [`Error`](enum@Error) is any of the three, for callers that collect them with `?`.
 //! [`SolveError`] is what [`solve`](crate::solve) returns: a setup error
 //! (no trajectory) or a run error with its partial trajectory.
 
