@@ -6,7 +6,8 @@ mod common;
 
 use common::Closure;
 use filippov::elements::{DeadZone, Saturation};
-use filippov::{Error, EventKind, Guard, GuardId, Guards, Method, Mode, Model, Options, State, solve};
+use filippov::solve_stiff as solve;
+use filippov::{EventKind, Guard, GuardId, Guards, Method, Mode, Model, Options, RunError, State};
 use filippov_problems::{CoulombOscillator, LessonModel};
 use nalgebra::{Const, SVector};
 
@@ -131,8 +132,11 @@ fn a_foreign_handle_is_a_typed_error_at_the_first_rhs_call() {
     assert_eq!(own.index(), foreign.index(), "same index: only the declaration differs");
     let model = Foreign { guards, own, foreign };
     for method in common::METHODS {
-        let inc = solve(&model, method, (0.0, 2.0), SVector::from([0.0]), &Options::default()).unwrap_err();
-        assert!(matches!(inc.error, Error::ForeignGuardHandle { t, index: 0 } if t == 0.0), "{:?}", inc.error);
+        let inc = solve(&model, method, (0.0, 2.0), SVector::from([0.0]), &Options::default())
+            .unwrap_err()
+            .into_incomplete()
+            .expect("a run error");
+        assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, index: 0 } if t == 0.0), "{:?}", inc.error);
         let msg = inc.error.to_string();
         assert!(msg.contains("another Guards declaration") && msg.contains("t = 0"), "{msg}");
     }
@@ -162,9 +166,12 @@ fn an_unhandled_guard_is_reported_at_t0_by_name() {
         }
     }
     let model = WithGuards(model, guards, handled);
-    let inc = solve(&model, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &Options::default()).unwrap_err();
+    let inc = solve(&model, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &Options::default())
+        .unwrap_err()
+        .into_incomplete()
+        .expect("a run error");
     match &inc.error {
-        Error::NonFiniteGuard { t, guard, name } => {
+        RunError::NonFiniteGuard { t, guard, name } => {
             assert_eq!((*t, *guard, name.as_str()), (0.0, 1, "forgotten"));
         }
         other => panic!("{other:?}"),
@@ -286,9 +293,12 @@ fn a_block_built_against_another_declaration_is_caught() {
     right.sat = stray.sat;
     // guard(): the stray block does not answer for the run's handles, so the
     // run's `sat_hi` is not handled: caught at t0, by name
-    let inc = solve(&right, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight()).unwrap_err();
+    let inc = solve(&right, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight())
+        .unwrap_err()
+        .into_incomplete()
+        .expect("a run error");
     assert!(
-        matches!(&inc.error, Error::NonFiniteGuard { t, guard: 0, name } if *t == 0.0 && name == "sat_hi"),
+        matches!(&inc.error, RunError::NonFiniteGuard { t, guard: 0, name } if *t == 0.0 && name == "sat_hi"),
         "{:?}",
         inc.error
     );
@@ -313,8 +323,11 @@ fn a_block_built_against_another_declaration_is_caught() {
         }
     }
     let model = StrayRhs(BlockModel::new(limit, d, c), stray.sat);
-    let inc = solve(&model, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight()).unwrap_err();
-    assert!(matches!(inc.error, Error::ForeignGuardHandle { t, index: 0 } if t == 0.0), "{:?}", inc.error);
+    let inc = solve(&model, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight())
+        .unwrap_err()
+        .into_incomplete()
+        .expect("a run error");
+    assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, index: 0 } if t == 0.0), "{:?}", inc.error);
 }
 
 #[test]
@@ -323,8 +336,15 @@ fn a_handle_in_a_model_that_declares_no_guards_is_out_of_range() {
     let s = guards.add(Guard::switching("s"));
     // the model forgot to return its guards: a smooth run, the read caught
     let model = Closure::<1>::new(move |_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(s));
-    let inc = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default()).unwrap_err();
-    assert!(matches!(inc.error, Error::GuardIndexOutOfRange { t, index: 0, guards: 0 } if t == 0.0), "{:?}", inc.error);
+    let inc = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default())
+        .unwrap_err()
+        .into_incomplete()
+        .expect("a run error");
+    assert!(
+        matches!(inc.error, RunError::GuardIndexOutOfRange { t, index: 0, guards: 0 } if t == 0.0),
+        "{:?}",
+        inc.error
+    );
 }
 
 #[test]

@@ -4,7 +4,9 @@
 mod common;
 
 use common::observed_orders;
-use filippov::{Method, Options, Switching, solve};
+// every method, the implicit Ros4 included
+use filippov::solve_stiff as solve;
+use filippov::{Method, Options, Semantics};
 use filippov_problems::LessonModel;
 use filippov_problems::{ForcedOscillator, Robertson, RobertsonFd};
 use nalgebra::SVector;
@@ -79,7 +81,7 @@ fn a_model_jacobian_replaces_finite_differences() {
 fn regularized_friction_is_cheap_with_the_stiff_method() {
     // tanh(v/ε) with ε = 1e-5: explicit methods need steps ~ε·m/Fc
     let model = LessonModel::lesson();
-    let opts = Options::default().rtol(1e-6).atol(1e-8).switching(Switching::Tanh(1e-5));
+    let opts = Options::default().rtol(1e-6).atol(1e-8).semantics(Semantics::Tanh(1e-5));
     let x0 = SVector::from([0.4, 0.0]);
     let explicit = solve(&model, Method::Dopri5, (0.0, 20.0), x0, &opts).unwrap();
     let stiff = solve(&model, Method::Ros4, (0.0, 20.0), x0, &opts).unwrap();

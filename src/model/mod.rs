@@ -52,8 +52,8 @@ pub(crate) enum Misuse {
 /// A mode belongs to the run's [`Guards`] declaration: a handle of another
 /// declaration, or an index beyond the model's guards, reads as `0.0` /
 /// `false` and ends the run with an error at that time
-/// ([`Error::ForeignGuardHandle`](crate::Error::ForeignGuardHandle),
-/// [`Error::GuardIndexOutOfRange`](crate::Error::GuardIndexOutOfRange)).
+/// ([`RunError::ForeignGuardHandle`](crate::RunError::ForeignGuardHandle),
+/// [`RunError::GuardIndexOutOfRange`](crate::RunError::GuardIndexOutOfRange)).
 ///
 /// ```
 /// use filippov::{Guard, Guards, Mode};
@@ -169,7 +169,7 @@ impl Mode {
     /// Low-level: [`Mode::sgn`] of the guard at index `i` (for generated
     /// models and tests that number their guards). An index the model does
     /// not have reads `0.0` and ends the run with
-    /// [`Error::GuardIndexOutOfRange`](crate::Error::GuardIndexOutOfRange).
+    /// [`RunError::GuardIndexOutOfRange`](crate::RunError::GuardIndexOutOfRange).
     #[inline]
     pub fn sgn_at(&self, i: usize) -> f64 {
         match self.sgn.get(i) {
@@ -355,7 +355,7 @@ where
     ///
     /// The default, `NaN`, stands for "not handled": a declared guard that
     /// this function does not handle ends the run at `t0` with
-    /// [`Error::NonFiniteGuard`](crate::Error::NonFiniteGuard) naming it.
+    /// [`RunError::NonFiniteGuard`](crate::RunError::NonFiniteGuard) naming it.
     fn guard(&self, id: GuardId, t: f64, x: &State<Self::N>, mode: &Mode) -> f64 {
         let _ = (id, t, x, mode);
         f64::NAN
