@@ -16,6 +16,7 @@
 ///     assert_eq!(num(v).parse::<f64>().unwrap(), v);
 /// }
 /// ```
+#[must_use]
 pub fn num(v: f64) -> String {
     let a = v.abs();
     if v == 0.0 || !v.is_finite() || (1e-4..1e15).contains(&a) { format!("{v}") } else { format!("{v:e}") }

@@ -29,16 +29,19 @@ use crate::model::{Guard, GuardId, Guards};
 // ---- plain functions (memoryless) ----
 
 /// Symmetric saturation `sat(u; U)`.
+#[must_use]
 pub fn sat(u: f64, limit: f64) -> f64 {
     u.clamp(-limit, limit)
 }
 
 /// Symmetric dead-zone: 0 inside `|x| < d`, `x − d·sgn(x)` outside.
+#[must_use]
 pub fn deadzone(x: f64, d: f64) -> f64 {
     if x.abs() < d { 0.0 } else { x - d * x.signum() }
 }
 
 /// Ideal relay `M·sgn(u)` (0 at u = 0).
+#[must_use]
 pub fn relay(u: f64, m: f64) -> f64 {
     if u > 0.0 {
         m
@@ -50,31 +53,37 @@ pub fn relay(u: f64, m: f64) -> f64 {
 }
 
 /// Uniform quantizer `Δ·round(u/Δ)`.
+#[must_use]
 pub fn quantize(u: f64, delta: f64) -> f64 {
     delta * (u / delta).round()
 }
 
 /// Coulomb + viscous friction `c v + Fc sgn(v)`.
+#[must_use]
 pub fn coulomb_viscous(v: f64, c: f64, fc: f64) -> f64 {
     c * v + relay(v, fc)
 }
 
 /// The lesson's regularized friction `c v + Fc tanh(v/vs)`.
+#[must_use]
 pub fn coulomb_tanh(v: f64, c: f64, fc: f64, vs: f64) -> f64 {
     c * v + fc * (v / vs).tanh()
 }
 
 /// Stribeck friction `(Fc + (Fs − Fc) exp(−(v/vs)²)) sgn(v)`.
+#[must_use]
 pub fn stribeck(v: f64, fc: f64, fs: f64, vs: f64) -> f64 {
     (fc + (fs - fc) * (-(v / vs).powi(2)).exp()) * relay(v, 1.0)
 }
 
 /// Cubic (hardening / softening) spring force `k x + k3 x³`.
+#[must_use]
 pub fn cubic_spring(x: f64, k: f64, k3: f64) -> f64 {
     k * x + k3 * x * x * x
 }
 
 /// Pendulum restoring term `(g/l) sin θ`.
+#[must_use]
 pub fn pendulum(theta: f64, g: f64, l: f64) -> f64 {
     g / l * theta.sin()
 }
@@ -85,8 +94,11 @@ pub fn pendulum(theta: f64, g: f64, l: f64) -> f64 {
 /// `−M` once it falls below `off` (`off < on`), unchanged in between.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HysteresisRelay {
+    /// Switch-on threshold.
     pub on: f64,
+    /// Switch-off threshold (`off < on`).
     pub off: f64,
+    /// Output magnitude.
     pub m: f64,
     /// Current output sign (±1).
     pub state: f64,
@@ -109,6 +121,7 @@ impl HysteresisRelay {
 /// the input moves inside the gap.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Backlash {
+    /// Total play (gap width).
     pub width: f64,
     /// Current output.
     pub output: f64,
@@ -150,19 +163,23 @@ impl Saturation {
         Saturation { limit, hi, lo }
     }
     /// The upper limit's guard `u − U`.
+    #[must_use]
     pub fn hi(&self) -> GuardId {
         self.hi
     }
     /// The lower limit's guard `u + U`.
+    #[must_use]
     pub fn lo(&self) -> GuardId {
         self.lo
     }
     /// Values of the two guards (upper, lower) for input `u`.
+    #[must_use]
     pub fn guard_values(&self, u: f64) -> [f64; 2] {
         [u - self.limit, u + self.limit]
     }
     /// The value of guard `id` for input `u` if `id` is one of this block's
     /// guards, `None` otherwise (so that a model's `guard()` can dispatch).
+    #[must_use]
     pub fn guard_value(&self, id: GuardId, u: f64) -> Option<f64> {
         if id == self.hi {
             Some(u - self.limit)
@@ -203,18 +220,22 @@ impl DeadZone {
         DeadZone { d, hi, lo }
     }
     /// The upper edge's guard `x − d`.
+    #[must_use]
     pub fn hi(&self) -> GuardId {
         self.hi
     }
     /// The lower edge's guard `x + d`.
+    #[must_use]
     pub fn lo(&self) -> GuardId {
         self.lo
     }
     /// Values of the two guards (upper, lower) for input `x`.
+    #[must_use]
     pub fn guard_values(&self, x: f64) -> [f64; 2] {
         [x - self.d, x + self.d]
     }
     /// The value of guard `id` for input `x` if it is one of this block's.
+    #[must_use]
     pub fn guard_value(&self, id: GuardId, x: f64) -> Option<f64> {
         if id == self.hi {
             Some(x - self.d)
@@ -253,10 +274,12 @@ impl Relay {
         Relay { m, id }
     }
     /// The relay's switching surface.
+    #[must_use]
     pub fn id(&self) -> GuardId {
         self.id
     }
     /// The guard's value (the input `u`) if `id` is the relay's guard.
+    #[must_use]
     pub fn guard_value(&self, id: GuardId, u: f64) -> Option<f64> {
         (id == self.id).then_some(u)
     }
@@ -291,6 +314,7 @@ impl HysteresisRelayBlock {
         HysteresisRelayBlock { on, off, m, id }
     }
     /// The relay's guard.
+    #[must_use]
     pub fn id(&self) -> GuardId {
         self.id
     }
@@ -330,10 +354,12 @@ impl Friction {
         f
     }
     /// The friction's switching surface.
+    #[must_use]
     pub fn id(&self) -> GuardId {
         self.id
     }
     /// The state component of the velocity.
+    #[must_use]
     pub fn velocity_index(&self) -> usize {
         self.velocity_index
     }
@@ -349,6 +375,7 @@ impl Friction {
     }
     /// The guard's value, the relative velocity `v − v_ref`, if `id` is the
     /// friction's guard.
+    #[must_use]
     pub fn guard_value(&self, id: GuardId, relative_velocity: f64) -> Option<f64> {
         (id == self.id).then_some(relative_velocity)
     }
@@ -384,10 +411,12 @@ impl Quantizer {
         Quantizer { delta, levels, first }
     }
     /// Levels either side of zero.
+    #[must_use]
     pub fn levels(&self) -> usize {
         self.levels
     }
     /// Number of guards (`2·levels`).
+    #[must_use]
     pub fn n_guards(&self) -> usize {
         2 * self.levels
     }
@@ -396,20 +425,24 @@ impl Quantizer {
     /// # Panics
     ///
     /// If `e` is out of range.
+    #[must_use]
     pub fn edge(&self, e: usize) -> GuardId {
         assert!(e < self.n_guards(), "Quantizer::edge: edge {e} of {}", self.n_guards());
         GuardId::new(self.first.index() + e, self.first.set())
     }
     /// The edge number of `id` if it is one of this block's guards.
+    #[must_use]
     pub fn edge_of(&self, id: GuardId) -> Option<usize> {
         let e = id.index().wrapping_sub(self.first.index());
         (id.set() == self.first.set() && e < self.n_guards()).then_some(e)
     }
     /// Value of edge `e` for input `u`.
+    #[must_use]
     pub fn edge_value(&self, e: usize, u: f64) -> f64 {
         u - (e as f64 - self.levels as f64 + 0.5) * self.delta
     }
     /// The value of guard `id` for input `u` if it is one of this block's.
+    #[must_use]
     pub fn guard_value(&self, id: GuardId, u: f64) -> Option<f64> {
         self.edge_of(id).map(|e| self.edge_value(e, u))
     }
@@ -461,12 +494,12 @@ mod tests {
     #[test]
     fn quantizer_block_counts_edges() {
         let mut guards = Guards::new();
-        let _other = guards.add(Guard::kink("before"));
+        let other = guards.add(Guard::kink("before"));
         let q = Quantizer::new(0.1, 3, &mut guards, "q");
         assert_eq!(guards.len(), 7);
         assert_eq!(guards.name(q.edge(5)), Some("q_edge5"));
         assert_eq!(q.edge_of(q.edge(2)), Some(2));
-        assert_eq!(q.edge_of(_other), None);
+        assert_eq!(q.edge_of(other), None);
         for &u in &[-0.27, -0.04, 0.0, 0.06, 0.16, 0.24] {
             let signs: Vec<f64> = guards
                 .ids()

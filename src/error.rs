@@ -30,21 +30,43 @@ use crate::solution::{Incomplete, Solution};
 pub enum SetupError {
     /// The time span is empty (`t_end == t0`) or reversed (`t_end < t0`).
     #[error("time span [{t0}, {t_end}] is empty or reversed: filippov integrates forward in time")]
-    EmptyOrReversedSpan { t0: f64, t_end: f64 },
+    EmptyOrReversedSpan {
+        /// Start of the span.
+        t0: f64,
+        /// End of the span.
+        t_end: f64,
+    },
 
     /// A time in the span is NaN or infinite.
     #[error("time value {value} for {what} is not finite")]
-    NonFiniteTime { what: &'static str, value: f64 },
+    NonFiniteTime {
+        /// Which option, vector or stored quantity is at fault.
+        what: &'static str,
+        /// The offending value.
+        value: f64,
+    },
 
     /// A tolerance is not finite or not positive (`atol` may be zero if `rtol` is positive).
     #[error("invalid tolerance {what} = {value} (component {component}): must be finite and positive")]
-    InvalidTolerance { what: &'static str, component: usize, value: f64 },
+    InvalidTolerance {
+        /// Which option, vector or stored quantity is at fault.
+        what: &'static str,
+        /// Index of the offending component.
+        component: usize,
+        /// The offending value.
+        value: f64,
+    },
 
     /// A step-size option (`h`, `max_step`, `min_step`, `first_step`, the
     /// tanh width, `chatter_span`, `guard_resolution`) is not finite and
     /// positive, or `min_step > max_step`.
     #[error("invalid step option {what} = {value}")]
-    InvalidStep { what: &'static str, value: f64 },
+    InvalidStep {
+        /// Which option, vector or stored quantity is at fault.
+        what: &'static str,
+        /// The offending value.
+        value: f64,
+    },
 
     /// The output grid is invalid: a point is not finite, not sorted or
     /// outside the time span (`index`, `t`); a uniform grid's spacing is not
@@ -53,21 +75,49 @@ pub enum SetupError {
     /// may exceed `usize`; see [`MAX_GRID_POINTS`](crate::options::MAX_GRID_POINTS)
     /// and [`MAX_STORED_VALUES`](crate::solution::MAX_STORED_VALUES)).
     #[error("{}", grid_message(*.index, *.t, .reason, *.points))]
-    InvalidGrid { index: usize, t: f64, reason: &'static str, points: Option<f64> },
+    InvalidGrid {
+        /// Index of the offending grid point.
+        index: usize,
+        /// The offending grid point (the spacing, for a uniform grid).
+        t: f64,
+        /// What is wrong.
+        reason: &'static str,
+        /// How many points the grid would have had (`f64`: it may exceed `usize`).
+        points: Option<f64>,
+    },
 
     /// A vector handed in does not have the model's dimension.
     #[error("dimension mismatch for {what}: model has {expected} components, got {got}")]
-    DimensionMismatch { what: &'static str, expected: usize, got: usize },
+    DimensionMismatch {
+        /// Which option, vector or stored quantity is at fault.
+        what: &'static str,
+        /// The model's dimension.
+        expected: usize,
+        /// The dimension handed in.
+        got: usize,
+    },
 
     /// The initial state holds NaN or infinity.
     #[error("initial state component {component} is not finite ({value})")]
-    NonFiniteInitialState { component: usize, value: f64 },
+    NonFiniteInitialState {
+        /// Index of the offending component.
+        component: usize,
+        /// The offending value.
+        value: f64,
+    },
 
     /// A guard declaration is inconsistent with the model (gradient index
     /// out of range, non-finite coefficient, an affine declaration that the
     /// guard function does not follow at t0).
     #[error("guard {guard} ({name}) is invalid: {reason}")]
-    InvalidGuard { guard: usize, name: String, reason: &'static str },
+    InvalidGuard {
+        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
+        guard: usize,
+        /// Name of the guard.
+        name: String,
+        /// What is wrong.
+        reason: &'static str,
+    },
 
     /// An implicit method handed to [`solve`](crate::solve), which takes the
     /// explicit methods only: use [`solve_stiff`](crate::solve_stiff).
@@ -75,7 +125,10 @@ pub enum SetupError {
         "method {} is implicit and needs an N×N Jacobian: call solve_stiff (solve takes rk4, dp5 and dop853)",
         .method.name()
     )]
-    NeedsSolveStiff { method: Method },
+    NeedsSolveStiff {
+        /// The method asked for.
+        method: Method,
+    },
 }
 
 /// Why a run stopped before `t_end`: every variant carries the time `t`
@@ -86,65 +139,152 @@ pub enum RunError {
     /// A state reached mid-run (a restart after an event) holds NaN or
     /// infinity.
     #[error("state component {component} is not finite ({value}) at t = {t}")]
-    NonFiniteState { t: f64, component: usize, value: f64 },
+    NonFiniteState {
+        /// Time the run stopped at.
+        t: f64,
+        /// Index of the offending component.
+        component: usize,
+        /// The offending value.
+        value: f64,
+    },
 
     /// The model returned a NaN or infinite derivative at an accepted state
     /// (or at every trial state while the step was cut down repeatedly).
     #[error("model returned a non-finite derivative at t = {t} (component {component})")]
-    NonFiniteDerivative { t: f64, component: usize },
+    NonFiniteDerivative {
+        /// Time the run stopped at.
+        t: f64,
+        /// Index of the offending component.
+        component: usize,
+    },
 
     /// The step size fell below the smallest admissible step.
     #[error("step size underflow at t = {t}: h = {h:e} < h_min = {h_min:e}")]
-    StepSizeUnderflow { t: f64, h: f64, h_min: f64 },
+    StepSizeUnderflow {
+        /// Time the run stopped at.
+        t: f64,
+        /// The step size the controller proposed.
+        h: f64,
+        /// The smallest admissible step.
+        h_min: f64,
+    },
 
     /// The step budget ran out before `t_end`.
     #[error("too many steps: {max_steps} steps used up at t = {t}")]
-    TooManySteps { t: f64, max_steps: usize },
+    TooManySteps {
+        /// Time the run stopped at.
+        t: f64,
+        /// The step budget ([`Options::max_steps`](crate::Options::max_steps)).
+        max_steps: usize,
+    },
 
     /// A guard declaration contradicted by the model mid-run (an affine
     /// guard not zero where its declared gradient places the crossing; an
     /// independent surface whose side changes other components).
     #[error("guard {guard} ({name}) is invalid at t = {t}: {reason}")]
-    InvalidGuard { t: f64, guard: usize, name: String, reason: &'static str },
+    InvalidGuard {
+        /// Time the run stopped at.
+        t: f64,
+        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
+        guard: usize,
+        /// Name of the guard.
+        name: String,
+        /// What is wrong.
+        reason: &'static str,
+    },
 
     /// The model read `mode.sgn(i)` or `mode.is_sliding(i)` for a guard it
     /// does not declare.
     #[error("the model read the mode of guard {index} at t = {t}, but declares {guards} guards")]
-    GuardIndexOutOfRange { t: f64, index: usize, guards: usize },
+    GuardIndexOutOfRange {
+        /// Time the run stopped at.
+        t: f64,
+        /// Index of the guard the model read.
+        index: usize,
+        /// How many guards the model declares.
+        guards: usize,
+    },
 
     /// A guard returned NaN or infinity.
     #[error("guard {guard} ({name}) is not finite at t = {t}")]
-    NonFiniteGuard { t: f64, guard: usize, name: String },
+    NonFiniteGuard {
+        /// Time the run stopped at.
+        t: f64,
+        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
+        guard: usize,
+        /// Name of the guard.
+        name: String,
+    },
 
     /// Both side fields point away from a switching surface: the forward
     /// solution is not unique (see [`Repelling`](crate::Repelling)).
     #[error("repelling switching surface {guard} ({name}) at t = {t}: forward solution not unique")]
-    RepellingSurface { t: f64, guard: usize, name: String },
+    RepellingSurface {
+        /// Time the run stopped at.
+        t: f64,
+        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
+        guard: usize,
+        /// Name of the guard.
+        name: String,
+    },
 
     /// Many events at nearly the same instant (chattering or a Zeno
     /// accumulation).
     #[error("chattering at t = {t}: {events} events within {span:e} time units")]
-    Chattering { t: f64, events: usize, span: f64 },
+    Chattering {
+        /// Time the run stopped at.
+        t: f64,
+        /// Events of one guard within the window.
+        events: usize,
+        /// Length of the window.
+        span: f64,
+    },
 
     /// The event budget ran out.
     #[error("too many events: {max_events} events used up at t = {t}")]
-    TooManyEvents { t: f64, max_events: usize },
+    TooManyEvents {
+        /// Time the run stopped at.
+        t: f64,
+        /// The event budget ([`Options::max_events`](crate::Options::max_events)).
+        max_events: usize,
+    },
 
     /// A sign change was seen but its root could not be bracketed.
     #[error("event of guard {guard} ({name}) near t = {t} could not be located")]
-    UnlocatedEvent { t: f64, guard: usize, name: String },
+    UnlocatedEvent {
+        /// Time the run stopped at.
+        t: f64,
+        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
+        guard: usize,
+        /// Name of the guard.
+        name: String,
+    },
 
     /// The sliding motion on a set of surfaces has no well-defined
     /// multiplier (the surfaces are tangent to each other there).
     #[error("sliding on {surfaces} surfaces at t = {t} is singular (no unique multiplier)")]
-    SingularSliding { t: f64, surfaces: usize },
+    SingularSliding {
+        /// Time the run stopped at.
+        t: f64,
+        /// Number of sliding surfaces.
+        surfaces: usize,
+    },
 
     /// The run would store more numbers than
     /// [`MAX_STORED_VALUES`](crate::solution::MAX_STORED_VALUES) (trajectory,
     /// dense history or event states): storing stopped at `t`, the solution
     /// holds what fit.
     #[error("output too large at t = {}: the {what} would exceed {limit} stored numbers ({hint})", crate::display::num(*.t))]
-    OutputTooLarge { t: f64, what: &'static str, limit: usize, hint: &'static str },
+    OutputTooLarge {
+        /// Time storing stopped at.
+        t: f64,
+        /// What overflowed: the trajectory, the dense history or the event states.
+        what: &'static str,
+        /// The storage budget in stored numbers.
+        limit: usize,
+        /// What to change.
+        hint: &'static str,
+    },
 
     /// The model read the mode (`mode.sgn(id)`, `is_sliding`, `side`) with
     /// a [`GuardId`](crate::GuardId) of another [`Guards`](crate::Guards)
@@ -155,17 +295,28 @@ pub enum RunError {
         "the model read the mode of a guard handle from another Guards declaration (index {index}) at t = {t}; \
          build every handle from the Guards that Model::guards returns"
     )]
-    ForeignGuardHandle { t: f64, index: usize },
+    ForeignGuardHandle {
+        /// Time the run stopped at.
+        t: f64,
+        /// Index of the foreign handle the model read.
+        index: usize,
+    },
 
     /// An internal consistency check of the solver failed at `t` (a bug:
     /// please report it with the model).
     #[error("internal error at t = {t}: {what}")]
-    Internal { t: f64, what: &'static str },
+    Internal {
+        /// Time the run stopped at.
+        t: f64,
+        /// Which check failed.
+        what: &'static str,
+    },
 }
 
 impl RunError {
     /// The time the run stopped at (finite: the last time the run reached,
     /// or the located time of the event that failed).
+    #[must_use]
     pub fn t(&self) -> f64 {
         match *self {
             RunError::NonFiniteState { t, .. }
@@ -229,11 +380,13 @@ impl OutputError {
     }
 
     /// The file asked for.
+    #[must_use]
     pub fn path(&self) -> &Path {
         &self.path
     }
 
     /// The underlying I/O error.
+    #[must_use]
     pub fn io_error(&self) -> &std::io::Error {
         &self.source
     }
@@ -266,6 +419,7 @@ pub enum Error {
 
 impl Error {
     /// The time of a run error.
+    #[must_use]
     pub fn t(&self) -> Option<f64> {
         match self {
             Error::Run(e) => Some(e.t()),
@@ -308,6 +462,7 @@ where
     DefaultAllocator: Allocator<N>,
 {
     /// The setup error, if the run could not start.
+    #[must_use]
     pub fn setup_error(&self) -> Option<&SetupError> {
         match self {
             SolveError::Setup(e) => Some(e),
@@ -316,6 +471,7 @@ where
     }
 
     /// The run error, if the run started and stopped early.
+    #[must_use]
     pub fn run_error(&self) -> Option<&RunError> {
         match self {
             SolveError::Setup(_) => None,
@@ -324,6 +480,7 @@ where
     }
 
     /// The partial trajectory of a run that stopped early.
+    #[must_use]
     pub fn solution(&self) -> Option<&Solution<N>> {
         match self {
             SolveError::Setup(_) => None,
@@ -332,6 +489,7 @@ where
     }
 
     /// The stopped run (error and partial trajectory), if the run started.
+    #[must_use]
     pub fn into_incomplete(self) -> Option<Box<Incomplete<N>>> {
         match self {
             SolveError::Setup(_) => None,
@@ -340,6 +498,7 @@ where
     }
 
     /// The error without the trajectory.
+    #[must_use]
     pub fn error(&self) -> Error {
         match self {
             SolveError::Setup(e) => Error::Setup(e.clone()),

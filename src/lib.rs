@@ -20,6 +20,24 @@
 //! assert!(csv.starts_with(b"t,x,xdot\n"));
 //! ```
 
+#![warn(missing_docs)]
+// clippy::pedantic is on for the library, with these exceptions:
+#![warn(clippy::pedantic)]
+#![allow(
+    // tableau coefficients are written digit for digit as in Hairer's codes,
+    // so that they can be checked against the source
+    clippy::unreadable_literal,
+    // numerical notation: t, x, h, f, k, θ as in the formulas they implement
+    clippy::many_single_char_names,
+    // exact comparisons are intended: sides ±1, exact zeros, representable times
+    clippy::float_cmp,
+    // counts (steps, events, points: far below 2^52) used in formulas
+    clippy::cast_precision_loss,
+    // the stage-combination kernels of the step loop; inlining them across
+    // the generic dimension keeps the loop free of calls
+    clippy::inline_always
+)]
+
 pub mod display;
 pub mod elements;
 pub mod error;

@@ -5,7 +5,9 @@ use crate::error::SetupError;
 /// A tolerance: one value for all components, or one per component.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Tolerance {
+    /// The same tolerance for every component.
     Scalar(f64),
+    /// One tolerance per state component.
     PerComponent(Vec<f64>),
 }
 
@@ -199,36 +201,43 @@ impl Default for Options {
 }
 
 impl Options {
+    /// Relative tolerance (scalar or per component; at least 10 ε).
     #[must_use = "the options are returned, not changed in place"]
     pub fn rtol(mut self, rtol: impl Into<Tolerance>) -> Self {
         self.rtol = rtol.into();
         self
     }
+    /// Absolute tolerance (scalar or per component; may be 0 where `rtol > 0` and the state is not all zero).
     #[must_use = "the options are returned, not changed in place"]
     pub fn atol(mut self, atol: impl Into<Tolerance>) -> Self {
         self.atol = atol.into();
         self
     }
+    /// Largest step the controller may take.
     #[must_use = "the options are returned, not changed in place"]
     pub fn max_step(mut self, h: f64) -> Self {
         self.max_step = h;
         self
     }
+    /// Smallest step: below it the run ends with [`RunError::StepSizeUnderflow`](crate::RunError::StepSizeUnderflow).
     #[must_use = "the options are returned, not changed in place"]
     pub fn min_step(mut self, h: f64) -> Self {
         self.min_step = h;
         self
     }
+    /// The first step (default: Hairer's starting-step estimate).
     #[must_use = "the options are returned, not changed in place"]
     pub fn first_step(mut self, h: f64) -> Self {
         self.first_step = Some(h);
         self
     }
+    /// Fixed steps of size `h`, no error control (required by [`Method::Rk4`](crate::Method::Rk4)).
     #[must_use = "the options are returned, not changed in place"]
     pub fn fixed_step(mut self, h: f64) -> Self {
         self.fixed_step = Some(h);
         self
     }
+    /// Step budget: beyond it the run ends with [`RunError::TooManySteps`](crate::RunError::TooManySteps).
     #[must_use = "the options are returned, not changed in place"]
     pub fn max_steps(mut self, n: usize) -> Self {
         self.max_steps = n;
@@ -267,12 +276,19 @@ impl Options {
     }
     /// [`Options::uniform_grid`] that returns the invalid request as an
     /// error at once.
+    ///
+    /// # Errors
+    ///
+    /// [`SetupError::InvalidGrid`] for a spacing that is not finite and
+    /// positive, a reversed or non-finite span, or more than
+    /// [`MAX_GRID_POINTS`] points.
     #[must_use = "the options are returned, not changed in place"]
     pub fn try_uniform_grid(self, t0: f64, t_end: f64, dt: f64) -> Result<Self, SetupError> {
         uniform(t0, t_end, dt).map(|grid| self.grid(grid))
     }
     /// The invalid [`Options::uniform_grid`] request kept for the run, if
     /// any (cleared by a later [`Options::grid`]).
+    #[must_use]
     pub fn grid_error(&self) -> Option<&SetupError> {
         self.grid_error.as_ref()
     }
@@ -290,6 +306,7 @@ impl Options {
             EventStates::Never => false,
         }
     }
+    /// Keep the dense output of every step, for [`Solution::eval`](crate::Solution::eval) between output points.
     #[must_use = "the options are returned, not changed in place"]
     pub fn dense_output(mut self, on: bool) -> Self {
         self.dense_output = on;
@@ -301,16 +318,19 @@ impl Options {
         self.semantics = s;
         self
     }
+    /// What to do where both side fields point away from a switching surface (see [`Repelling`]).
     #[must_use = "the options are returned, not changed in place"]
     pub fn repelling(mut self, r: Repelling) -> Self {
         self.repelling = r;
         self
     }
+    /// Event budget: beyond it the run ends with [`RunError::TooManyEvents`](crate::RunError::TooManyEvents).
     #[must_use = "the options are returned, not changed in place"]
     pub fn max_events(mut self, n: usize) -> Self {
         self.max_events = n;
         self
     }
+    /// Chattering window, as a fraction of the span: the same guard switching [`CHATTER_WINDOW`] times within it ends the run with [`RunError::Chattering`](crate::RunError::Chattering).
     #[must_use = "the options are returned, not changed in place"]
     pub fn chatter_span(mut self, span: f64) -> Self {
         self.chatter_span = span;
@@ -394,6 +414,8 @@ fn uniform(t0: f64, t_end: f64, dt: f64) -> Result<Vec<f64>, SetupError> {
     }
     // intervals below t_end (up to rounding), then t_end itself
     let intervals = (ratio * (1.0 - 1e-12)).ceil();
+    // finite, nonnegative and at most MAX_GRID_POINTS (checked above)
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let k = intervals.max(0.0) as usize;
     let mut grid: Vec<f64> = (0..k).map(|i| (t0 + i as f64 * dt).min(t_end)).collect();
     grid.push(t_end);

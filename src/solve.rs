@@ -35,6 +35,13 @@ use crate::solution::{Incomplete, MAX_STORED_VALUES, SolveResult};
 /// assert_eq!(sol.t, vec![0.0, 0.25, 0.5, 0.75, 1.0]);
 /// assert!((sol.x[4][0] - 2.0f64.cos()).abs() < 1e-9);
 /// ```
+///
+/// # Errors
+///
+/// [`SolveError::Setup`] for invalid options, span, grid, initial state or
+/// guard declarations, and for [`Method::Ros4`] (use [`solve_stiff`]);
+/// [`SolveError::Run`] when the run stops early (the [`RunError`](crate::RunError)
+/// names the time and cause; the trajectory so far is kept).
 #[must_use = "the solution (or why there is none) is returned"]
 pub fn solve<M: Model>(
     model: M,
@@ -67,6 +74,10 @@ where
 /// let sol = solve_stiff(Exponential { lambda: -1e4 }, Method::Ros4, (0.0, 1.0), SVector::from([1.0]), &opts).unwrap();
 /// assert!(sol.last().unwrap().1[0].abs() < 1e-6);
 /// ```
+///
+/// # Errors
+///
+/// As [`solve`], without the refusal of [`Method::Ros4`].
 #[must_use = "the solution (or why there is none) is returned"]
 pub fn solve_stiff<M: Model>(
     model: M,

@@ -334,10 +334,8 @@ pub(crate) fn exit_along_step(
 ) -> ExitScan {
     const BEND: f64 = 0.02;
     const MAX_DEPTH: usize = 6;
-    let start = if start.len() == 2 * k { start.to_vec() } else { end.to_vec() };
-    let mut pts: Vec<(f64, Vec<f64>)> = vec![(0.0, start)];
     // Pushes the samples strictly inside (lo, hi), depth-first and left to
-    // right, so `pts` stays in order.
+    // right, so the samples stay in order.
     fn refine(
         k: usize,
         lo: &(f64, Vec<f64>),
@@ -359,6 +357,8 @@ pub(crate) fn exit_along_step(
             pts.push(mid);
         }
     }
+    let start = if start.len() == 2 * k { start.to_vec() } else { end.to_vec() };
+    let mut pts: Vec<(f64, Vec<f64>)> = vec![(0.0, start)];
     let hi = (1.0, end.to_vec());
     let lo = pts[0].clone();
     refine(k, &lo, &hi, 0, &mut pts, at);

@@ -214,7 +214,7 @@ where
         return Err(SetupError::DimensionMismatch { what: "state names", expected: n, got }.into());
     }
     let grid = opts.grid.as_deref();
-    check_span(t_span, grid).and_then(|_| opts.check_steps())?;
+    check_span(t_span, grid).and_then(|()| opts.check_steps())?;
     if x0.len() != n {
         return Err(SetupError::DimensionMismatch { what: "initial state", expected: n, got: x0.len() }.into());
     }
@@ -327,9 +327,9 @@ where
             repeats: vec![0; m],
             chatter: ChatterMonitor::new(m, opts.chatter_span, t_end - t0),
         };
-        let mut x_start = x0.clone();
-        let mut start_events = Vec::new();
         checks::check_declarations(w, guards, t0, t_end, &x0, &st.mode)?;
+        let mut x_start = x0;
+        let mut start_events = Vec::new();
         if let Err(e) = initial_mode(w, &mut st, t0, &mut x_start, opts, &mut start_events) {
             sol.stats.rhs_evals = w.model_evals();
             return Err(SolveError::Run(Box::new(Incomplete { error: e, solution: sol })));
@@ -422,7 +422,7 @@ where
             // search goes on in the same step; anything else ends the step
             loop {
                 if found.is_empty() {
-                    self.step_without_events(tb)?;
+                    self.step_without_events(tb);
                     break;
                 }
                 found.sort_by(|a, b| a.br.after.total_cmp(&b.br.after));
@@ -617,8 +617,8 @@ where
     /// Does guard `i` (side `side`), exactly zero at the step's end, move to
     /// the other side there along the current field? For an affine guard its
     /// rate along the step's own field (the trace's slope at θ = 1). Another
-    /// guard is left to the next step's trace, except at t_end, where its
-    /// value a small step ahead decides (a central difference across t_b
+    /// guard is left to the next step's trace, except at `t_end`, where its
+    /// value a small step ahead decides (a central difference across `t_b`
     /// would read a corner or a touch as leaving).
     fn leaves_at_step_end(&mut self, i: usize, side: f64) -> bool {
         let (tb, x, f) = (self.integ.t(), self.integ.x(), self.integ.derivative());
@@ -715,14 +715,13 @@ where
 
     /// A step without events (other than record-only ones): output and the
     /// next step's start values.
-    fn step_without_events(&mut self, tb: f64) -> Result<(), RunError> {
+    fn step_without_events(&mut self, tb: f64) {
         record_step(&mut self.sol, &mut self.integ, self.opts.grid.as_deref(), &mut self.next, tb);
         for &i in &self.st.watched {
             self.st.h_start[i] = self.st.h_end[i];
             self.st.d_start[i] = self.st.d_end[i];
             self.st.offset[i] = (0.0, 0.0);
         }
-        Ok(())
     }
 
     /// Observer events (and terminal guards crossing in the direction they
@@ -823,6 +822,10 @@ where
 
     /// Classify and restart at the earliest group of zeros. Returns true if
     /// the run ended (terminal event).
+    // One event's classify → restart → record sequence, read top to bottom:
+    // split up, its invariants (mode before/after, the group's surfaces)
+    // would have to be threaded through several functions.
+    #[allow(clippy::too_many_lines)]
     fn event(&mut self, group: &[Found]) -> Result<bool, RunError> {
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         self.integ.ensure_dense();
@@ -947,7 +950,7 @@ where
                     self.st.mode.set_sgn(i, -self.st.mode.raw_side(i));
                     logged.push((i, EventKind::Kink));
                 }
-                (GuardKind::Observer, _) | (GuardKind::Terminal, _) => {
+                (GuardKind::Observer | GuardKind::Terminal, _) => {
                     let from = self.st.mode.raw_side(i);
                     self.st.mode.set_sgn(i, -from);
                     if gk.direction.admits(from, -from) {
@@ -1003,15 +1006,14 @@ where
         self.check_misuse(te)?;
         let key = mode_key(&self.st.mode);
         if self.st.mode != mode_before {
-            let h = match self.step_memory.get(&key) {
-                Some(&h) => h,
-                // Hairer's starting step scales with ‖x‖, which says nothing
-                // for a state at ~0 (a crossing at the origin): not below
-                // 1e-3 of the kept proposal (the controller shrinks from there)
-                None => {
-                    let kept = self.integ.proposed_step();
-                    kept.min(self.integ.estimate_initial_step()).max(1e-3 * kept)
-                }
+            // Hairer's starting step scales with ‖x‖, which says nothing for
+            // a state at ~0 (a crossing at the origin): not below 1e-3 of the
+            // kept proposal (the controller shrinks from there)
+            let h = if let Some(&h) = self.step_memory.get(&key) {
+                h
+            } else {
+                let kept = self.integ.proposed_step();
+                kept.min(self.integ.estimate_initial_step()).max(1e-3 * kept)
             };
             self.integ.set_proposed_step(h);
             self.pending_memory = Some(key);

@@ -101,7 +101,7 @@ where
 
 /// Evaluate the nested form at θ from the coefficients of one component
 /// (given in order r0, r1, ...). Horner from the inside out: the bracket of
-/// r_j is multiplied by θ for odd j and by 1 − θ for even j.
+/// `r_j` is multiplied by θ for odd j and by 1 − θ for even j.
 #[inline]
 pub(crate) fn nested_eval(theta: f64, coeffs: impl DoubleEndedIterator<Item = f64> + ExactSizeIterator) -> f64 {
     let th1 = 1.0 - theta;

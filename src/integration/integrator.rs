@@ -233,15 +233,15 @@ where
         field.eval(self.t + h0, &self.x_trial, &mut self.f_trial);
         let (x, f, f1) = (&self.x, &self.f, &self.f_trial);
         let der2 = robust_norm((0..n).map(|i| (f1[i] - f[i]) / sc(i, x[i])));
-        let der12 = (der2 / h0).max(dnf);
-        let h1 = if !der12.is_finite() {
+        let der_max = (der2 / h0).max(dnf);
+        let h1 = if !der_max.is_finite() {
             // The Euler probe left the model's domain: start tiny, the step
             // loop shrinks further if it must.
             h0 * 1e-3
-        } else if der12 <= 1e-15 {
+        } else if der_max <= 1e-15 {
             (h0 * 1e-3).max(1e-6)
         } else {
-            (0.01 / der12).powf(1.0 / S::CONTROL_ORDER)
+            (0.01 / der_max).powf(1.0 / S::CONTROL_ORDER)
         };
         (100.0 * h0).min(h1).min(self.max_step)
     }

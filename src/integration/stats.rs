@@ -1,10 +1,9 @@
 //! Work counters of a run, kept by the integrator and the event engine.
 
-use serde::Serialize;
-
 /// Work counters of a run (read them from [`Solution::stats`](crate::Solution::stats);
 /// only the solver makes them).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "csv", derive(serde::Serialize))]
 #[non_exhaustive]
 pub struct Stats {
     /// Right-hand-side evaluations, all included (stages, starting step,

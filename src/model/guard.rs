@@ -21,7 +21,8 @@
 //! root inside a step, so that no crossing is missed.
 
 /// What a zero of a guard means.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "csv", derive(serde::Serialize))]
 pub enum GuardKind {
     /// A switching surface of a discontinuous field: crossing, sliding, sticking.
     Switching,
@@ -35,7 +36,8 @@ pub enum GuardKind {
 
 /// Which sign changes count (for terminal and observer guards; switching
 /// surfaces and kinks react to both directions).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "csv", derive(serde::Serialize))]
 pub enum Direction {
     /// Both directions.
     Any,
@@ -200,6 +202,7 @@ impl GuardId {
     /// The dense index of the guard in its declaration (the order of
     /// [`Guards::add`] calls; the `guard` column of the events CSV).
     #[inline]
+    #[must_use]
     pub fn index(self) -> usize {
         self.index as usize
     }
@@ -281,6 +284,7 @@ pub struct Guards {
 
 impl Guards {
     /// An empty declaration with a fresh id.
+    #[must_use]
     pub fn new() -> Self {
         Guards { guards: Vec::new(), set: fresh_set() }
     }
@@ -288,6 +292,7 @@ impl Guards {
     /// The empty declaration of a smooth model (the default of
     /// [`Model::guards`](crate::Model::guards)). Allocates nothing; the first
     /// [`add`](Guards::add) gives it a fresh id.
+    #[must_use]
     pub const fn none() -> Self {
         Guards { guards: Vec::new(), set: 0 }
     }
@@ -303,22 +308,26 @@ impl Guards {
     }
 
     /// Number of guards.
+    #[must_use]
     pub fn len(&self) -> usize {
         self.guards.len()
     }
 
     /// True when there are no guards (a smooth model).
+    #[must_use]
     pub fn is_empty(&self) -> bool {
         self.guards.is_empty()
     }
 
     /// Is `id` a handle of this declaration?
+    #[must_use]
     pub fn contains(&self, id: GuardId) -> bool {
         id.set == self.set && id.index() < self.guards.len()
     }
 
     /// The declaration of guard `id`; `None` for a handle of another
     /// declaration.
+    #[must_use]
     pub fn get(&self, id: GuardId) -> Option<&Guard> {
         if id.set == self.set { self.guards.get(id.index()) } else { None }
     }
@@ -331,29 +340,34 @@ impl Guards {
     }
 
     /// The name of guard `id`; `None` for a handle of another declaration.
+    #[must_use]
     pub fn name(&self, id: GuardId) -> Option<&str> {
         self.get(id).map(|g| g.name.as_str())
     }
 
     /// The handle of the guard at index `i` (low-level: for generated models
     /// and tests that count guards), `None` out of range.
+    #[must_use]
     pub fn id_at(&self, i: usize) -> Option<GuardId> {
         (i < self.guards.len()).then(|| GuardId::new(i, self.set))
     }
 
     /// Every handle, in index order.
+    #[must_use]
     pub fn ids(&self) -> impl ExactSizeIterator<Item = GuardId> + '_ {
         let set = self.set;
         (0..self.guards.len()).map(move |i| GuardId::new(i, set))
     }
 
     /// Every guard with its handle, in index order.
+    #[must_use]
     pub fn iter(&self) -> impl ExactSizeIterator<Item = (GuardId, &Guard)> + '_ {
         let set = self.set;
         self.guards.iter().enumerate().map(move |(i, g)| (GuardId::new(i, set), g))
     }
 
     /// The declarations in index order.
+    #[must_use]
     pub fn as_slice(&self) -> &[Guard] {
         &self.guards
     }

@@ -89,6 +89,7 @@ impl PartialEq for Mode {
 
 impl Mode {
     /// The mode of a model without guards.
+    #[must_use]
     pub fn smooth() -> Self {
         Mode::default()
     }
@@ -97,6 +98,7 @@ impl Mode {
     /// `-1.0`), none sliding, not tied to a declaration: handles of any
     /// [`Guards`] are only range-checked. For calling a model's `rhs` by
     /// hand (benchmarks); prefer [`Mode::for_guards`], which checks handles.
+    #[must_use]
     pub fn from_signs(sgn: Vec<f64>) -> Self {
         let sliding = vec![false; sgn.len()];
         Mode { sgn, sliding, n_sliding: 0, set: 0, misuse: std::cell::Cell::new(None) }
@@ -108,6 +110,7 @@ impl Mode {
     /// # Panics
     ///
     /// If `sgn` does not have one entry per guard.
+    #[must_use]
     pub fn for_guards(guards: &Guards, sgn: Vec<f64>) -> Self {
         assert_eq!(sgn.len(), guards.len(), "Mode::for_guards: one sign per guard");
         Mode { set: guards.set(), ..Mode::from_signs(sgn) }
@@ -405,7 +408,7 @@ where
         (**self).state_names()
     }
     fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
-        (**self).rhs(t, x, mode, dx)
+        (**self).rhs(t, x, mode, dx);
     }
     fn guards(&self) -> Guards {
         (**self).guards()

@@ -1,14 +1,10 @@
 //! The event log: one record per located event, exported as CSV.
 
-use std::io::Write;
-
-use serde::Serialize;
-
 use crate::model::GuardId;
 
 /// What happened at an event.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
-#[serde(rename_all = "snake_case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "csv", derive(serde::Serialize), serde(rename_all = "snake_case"))]
 #[non_exhaustive]
 pub enum EventKind {
     /// Transversal crossing of a switching surface: the mode flipped.
@@ -29,6 +25,7 @@ pub enum EventKind {
 
 impl EventKind {
     /// The name used in CSV files (`cross`, `slide_begin`, ...).
+    #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             EventKind::Cross => "cross",
@@ -44,7 +41,8 @@ impl EventKind {
 
 /// The side of one guard: `+`, `-` or sliding (`s`), as in
 /// [`Mode::label`](crate::Mode::label).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "csv", derive(serde::Serialize))]
 pub enum Side {
     /// `h > 0` (or `sgn = +1`).
     Plus,
@@ -56,6 +54,7 @@ pub enum Side {
 
 impl Side {
     /// The label character: `+`, `-` or `s`.
+    #[must_use]
     pub fn as_char(self) -> char {
         match self {
             Side::Plus => '+',
@@ -131,12 +130,16 @@ impl Event {
 
 /// Write an event log as CSV: `t,guard,kind,name,side_before,side_after`,
 /// then the state names when the events hold states.
-pub(crate) fn write_events_csv<W: Write>(
+#[cfg(feature = "csv")]
+pub(crate) fn write_events_csv<W: std::io::Write>(
     w: W,
     events: &[Event],
     guard_names: &[String],
     state_names: &[String],
 ) -> std::io::Result<()> {
+    /// One CSV record: the event's fields, then its state (if kept).
+    #[derive(serde::Serialize)]
+    struct Row<'a>(f64, usize, &'a str, &'a str, char, char, &'a [f64]);
     let mut wtr = csv::WriterBuilder::new().has_headers(false).from_writer(w);
     let with_state = events.iter().any(|e| !e.x.is_empty())
         || (events.is_empty() && state_names.len() <= crate::options::AUTO_EVENT_STATE_MAX);
@@ -145,11 +148,9 @@ pub(crate) fn write_events_csv<W: Write>(
         header.extend(state_names.iter().map(String::as_str));
     }
     wtr.write_record(&header)?;
-    #[derive(Serialize)]
-    struct Row<'a>(f64, usize, &'a str, &'a str, char, char, &'a [f64]);
     for e in events {
         let i = e.guard.index();
-        let name = guard_names.get(i).map(String::as_str).unwrap_or("");
+        let name = guard_names.get(i).map_or("", String::as_str);
         wtr.serialize(Row(e.t, i, e.kind.name(), name, e.side_before.as_char(), e.side_after.as_char(), &e.x))?;
     }
     wtr.flush()?;

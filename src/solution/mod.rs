@@ -7,14 +7,15 @@ use std::io::Write;
 use std::path::Path;
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
-use serde::Serialize;
 
 use crate::error::{OutputError, RunError, SolveError};
 pub use crate::integration::Stats;
 use crate::integration::dense::{DenseStep, nested_eval_strided};
 use crate::integration::method::Method;
 use crate::model::{GuardId, Guards, State};
-use log::{Event, write_events_csv};
+use log::Event;
+#[cfg(feature = "csv")]
+use log::write_events_csv;
 
 /// Largest number of `f64` values a run stores (2^28, 2 GiB): output points
 /// (`1 + n` per point), dense history (`n` per coefficient, 4 to 8
@@ -55,6 +56,8 @@ impl DenseHistory {
         self.start.push(d.t_start());
         self.h.push(d.t_end() - d.t_start());
         self.offset.push(self.data.len());
+        // at most MAX_COEFFS = 8 coefficients per step
+        #[allow(clippy::cast_possible_truncation)]
         self.len.push(d.len() as u8);
         d.append_to(&mut self.data);
     }
@@ -113,10 +116,12 @@ where
 }
 
 /// One CSV record: `t` then the state, serialized as a flat sequence.
-#[derive(Serialize)]
+#[cfg(feature = "csv")]
+#[derive(serde::Serialize)]
 struct Row<'a>(f64, &'a [f64]);
 
 /// A trace `t,<names>` as CSV to any writer.
+#[cfg(feature = "csv")]
 fn write_trace<'a, W: Write>(
     w: W,
     names: &[String],
@@ -137,10 +142,18 @@ fn write_trace<'a, W: Write>(
 /// is renamed onto `path` only when everything was written and flushed. On
 /// any failure the temporary file is removed and `path` is untouched; the
 /// error names `path` and keeps the I/O error as its source.
+///
+/// # Errors
+///
+/// [`OutputError`] naming `path`, with the I/O error as its source, if
+/// the temporary file cannot be created, written, flushed or renamed (or
+/// `path` has no file name). `path` is then untouched.
 pub fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), OutputError> {
+    // temporary names no other writer uses: process id and a per-process counter
+    static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let fail = |e| OutputError::new(path, e);
     let name = path.file_name().ok_or_else(|| {
         fail(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name (ends in '..' or '/')"))
@@ -149,8 +162,6 @@ pub fn write_atomic(
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    // a name no other writer uses: process id and a per-process counter
-    static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let k = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let mut tmp_name = std::ffi::OsString::from(".");
     tmp_name.push(name);
@@ -300,21 +311,25 @@ where
     }
 
     /// Number of output points.
+    #[must_use]
     pub fn len(&self) -> usize {
         self.t.len()
     }
 
     /// True when nothing was recorded.
+    #[must_use]
     pub fn is_empty(&self) -> bool {
         self.t.is_empty()
     }
 
     /// The last output point.
+    #[must_use]
     pub fn last(&self) -> Option<(f64, &State<N>)> {
         self.t.last().copied().zip(self.x.last())
     }
 
     /// Time series of component `i` (empty if `i` is out of range).
+    #[must_use]
     pub fn component(&self, i: usize) -> Vec<f64> {
         self.x.iter().filter_map(|x| x.get(i).copied()).collect()
     }
@@ -324,6 +339,7 @@ where
     /// failure time of an incomplete run). `None` if the run kept no dense
     /// output ([`Options::dense_output`](crate::Options::dense_output)) or
     /// `t` is outside. Works with any grid, an empty one included.
+    #[must_use]
     pub fn eval(&self, t: f64) -> Option<State<N>> {
         let hist = self.dense.as_ref()?;
         if let Some((t_term, _)) = self.terminated {
@@ -337,18 +353,33 @@ where
     }
 
     /// Write the trajectory as CSV (`t,<names>`) to any writer.
+    ///
+    /// # Errors
+    ///
+    /// The writer's I/O error.
+    #[cfg(feature = "csv")]
     pub fn write_csv_to<W: Write>(&self, w: W) -> std::io::Result<()> {
-        write_trace(w, &self.names, self.t.iter().copied().zip(self.x.iter().map(|x| x.as_slice())))
+        write_trace(w, &self.names, self.t.iter().copied().zip(self.x.iter().map(nalgebra::Matrix::as_slice)))
     }
 
     /// Write the event log as CSV (`t,guard,kind,name,side_before,side_after`,
     /// then the state names when the events hold states).
+    ///
+    /// # Errors
+    ///
+    /// The writer's I/O error.
+    #[cfg(feature = "csv")]
     pub fn write_events_csv_to<W: Write>(&self, w: W) -> std::io::Result<()> {
         write_events_csv(w, &self.events, &self.guard_names, &self.names)
     }
 
     /// Write the event log as CSV to a file, all or nothing (see
     /// [`write_atomic`]).
+    ///
+    /// # Errors
+    ///
+    /// [`OutputError`] naming the path (the file is then untouched).
+    #[cfg(feature = "csv")]
     pub fn write_events_csv(&self, path: impl AsRef<Path>) -> Result<(), OutputError> {
         write_atomic(path.as_ref(), |w| self.write_events_csv_to(w))
     }
@@ -356,6 +387,11 @@ where
     /// Write the trajectory as CSV (`t,<names>`) to a file (the lesson's
     /// trace format `t,x,xdot` for a model with states `x`, `xdot`), all or
     /// nothing (see [`write_atomic`]).
+    ///
+    /// # Errors
+    ///
+    /// [`OutputError`] naming the path (the file is then untouched).
+    #[cfg(feature = "csv")]
     pub fn write_csv(&self, path: impl AsRef<Path>) -> Result<(), OutputError> {
         write_atomic(path.as_ref(), |w| self.write_csv_to(w))
     }

@@ -15,7 +15,7 @@ use super::{Field, Method, Scheme, Tolerances, hermite_head};
 use crate::integration::dense::DenseStep;
 use crate::model::{Model, State};
 
-/// Nodes c_s of the 16 stages.
+/// Nodes `c_s` of the 16 stages.
 const C: [f64; 16] = [
     0.0,
     0.526001519587677318785587544488e-01,

@@ -22,7 +22,8 @@ pub(crate) use rk4::Rk4;
 pub(crate) use ros4::Ros4;
 
 /// The integration method of a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "csv", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
 pub enum Method {
     /// Classical fixed-step RK4 (needs `Options::fixed_step`), cubic Hermite dense output.
@@ -40,6 +41,7 @@ pub enum Method {
 
 impl Method {
     /// Short lower-case name (`rk4`, `dp5`, `dop853`, `ros4`).
+    #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             Method::Rk4 => "rk4",
