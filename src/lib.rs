@@ -1,24 +1,88 @@
 //! # filippov
 //!
 //! Event-driven simulation of nonsmooth dynamical systems — Coulomb friction
-//! and stick–slip, saturation, dead-zones, relays, quantizers — on top of
-//! adaptive Runge–Kutta integrators with dense output.
+//! and stick–slip, saturation, dead-zones, relays, quantizers — on adaptive
+//! Runge–Kutta integrators with dense output.
+//!
+//! A [`Model`] writes its vector field once, reading `mode.sgn(g)` where the
+//! physics has `sgn(h_g(t, x))`, and declares the guard functions `h_g` of its
+//! switching surfaces in a [`Guards`] list that hands out typed handles
+//! ([`GuardId`]). The run's [`Semantics`] says what `sgn` means:
+//!
+//! - [`Semantics::Exact`] (the default): the mode is frozen inside every step,
+//!   so each step sees a smooth field at full order; zeros of the guards are
+//!   found on the dense output, located to a few ulp and classified as
+//!   Filippov says — a transversal crossing, entry into sliding (the convex
+//!   combination of the two side fields; with static friction above kinetic,
+//!   sticking), exit from sliding. No chattering, no tiny steps, and a held
+//!   block does not creep.
+//! - [`Semantics::Tanh`]`(ε)`: `sgn(h)` read as `tanh(h/ε)`, the regularized
+//!   model, for side-by-side comparison.
+//! - [`Semantics::Naive`]: the live sign, as a plain ODE solver sees it.
+//!
+//! A block on a spring with Coulomb friction, released from rest, slides
+//! back and forth and sticks once the spring can no longer overcome static
+//! friction:
 //!
 //! ```
-//! use filippov::{solve, Method, Options};
-//! use filippov_problems::LessonTanh;
-//! use filippov::nalgebra::SVector; // the nalgebra filippov is built with
+//! use filippov::nalgebra::{Const, SVector}; // the nalgebra filippov is built with
+//! use filippov::{solve, EventKind, Guard, GuardId, Guards, Method, Mode, Model, Options};
 //!
-//! // The lesson's worked example with the lesson's scipy settings.
-//! let model = LessonTanh::default();
-//! let opts = Options::default().rtol(1e-7).atol(1e-9).max_step(0.01);
-//! let sol = solve(&model, Method::Dopri5, (0.0, 20.0), SVector::from(LessonTanh::X0), &opts).unwrap();
-//! assert_eq!(sol.names, ["x", "xdot"]);
-//! assert!(sol.stats.steps >= 2000); // max_step = 0.01 over 20 s
-//! let mut csv = Vec::new();
-//! sol.write_csv_to(&mut csv).unwrap();
-//! assert!(csv.starts_with(b"t,x,xdot\n"));
+//! /// x'' + x = −F, F = 0.1·sgn(x') while slipping, |F| ≤ 0.1 while stuck.
+//! struct Block { guards: Guards, slip: GuardId }
+//!
+//! impl Model for Block {
+//!     type N = Const<2>;
+//!     fn dim(&self) -> Const<2> { Const }
+//!     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+//!         dx[0] = x[1];
+//!         dx[1] = -x[0] - 0.1 * mode.sgn(self.slip);
+//!     }
+//!     fn guards(&self) -> Guards { self.guards.clone() }
+//!     fn guard(&self, _id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+//!         x[1] // the only guard: the velocity
+//!     }
+//! }
+//!
+//! let mut guards = Guards::new();
+//! let slip = guards.add(Guard::switching("slip").affine(vec![(1, 1.0)]));
+//! let block = Block { guards, slip };
+//!
+//! let opts = Options::default().rtol(1e-12).atol(1e-14);
+//! let sol = solve(&block, Method::Dop853, (0.0, 40.0), SVector::from([1.05, 0.0]), &opts).unwrap();
+//! // turning points every π, the amplitude losing 0.2 each; it sticks at 5π
+//! let stick = sol.events.last().unwrap();
+//! assert_eq!((stick.guard, stick.kind), (block.slip, EventKind::SlideBegin));
+//! assert!((stick.t - 5.0 * std::f64::consts::PI).abs() < 1e-9);
+//! assert!((sol.last().unwrap().1[0] + 0.05).abs() < 1e-9); // and stays put at x = −0.05
 //! ```
+//!
+//! ## Where things are
+//!
+//! - [`model`]: the [`Model`] trait, the [`Mode`] the field reads, guard
+//!   declarations ([`Guard`], [`Guards`], [`GuardId`]).
+//! - [`elements`]: saturation, dead-zone, relay, hysteresis relay, friction
+//!   and quantizer as plain functions and as blocks that declare their own
+//!   guards.
+//! - [`options`]: tolerances, step limits, output grid, [`Semantics`],
+//!   event budgets.
+//! - [`solve`] (explicit methods, any dimension) and [`solve_stiff`] (also
+//!   the Rosenbrock method [`Method::Ros4`]); the [`solution`]: output
+//!   points, dense output, the event log ([`Event`]), counters ([`Stats`]),
+//!   CSV export.
+//! - [`error`]: [`SetupError`] (the run could not start), [`RunError`] (it
+//!   stopped at a time `t`; the trajectory so far is kept), [`OutputError`].
+//!
+//! What the event engine guarantees — which zeros are never missed, to what
+//! accuracy they are located — is stated in `docs/guarantees.md` of the
+//! repository, with the tests that try to break each claim.
+//!
+//! ## Features
+//!
+//! - `csv` (default): CSV export of trajectories and event logs
+//!   ([`Solution::write_csv`], [`Solution::write_events_csv`]); pulls in
+//!   `csv` and `serde`. Without it the library depends on `nalgebra` and
+//!   `thiserror` only.
 
 #![warn(missing_docs)]
 // clippy::pedantic is on for the library, with these exceptions:

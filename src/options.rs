@@ -85,10 +85,25 @@ pub enum Repelling {
 
 /// Options of a run. Build with [`Options::default`] and the chained setters.
 ///
+/// Built from [`Options::default`] by methods that each set one field and
+/// return the options (they are `#[must_use]`: `opts.rtol(1e-9);` alone
+/// changes nothing). Invalid values are reported by the run as a
+/// [`SetupError`] before the first step.
+///
 /// ```
-/// use filippov::Options;
-/// let opts = Options::default().rtol(1e-7).atol(1e-9).max_step(0.01);
+/// use filippov::{EventStates, Options, Repelling, Semantics, Tolerance};
+/// let opts = Options::default()
+///     .rtol(1e-9)
+///     .atol(vec![1e-12, 1e-10]) // per component
+///     .max_step(0.01)
+///     .uniform_grid(0.0, 20.0, 0.005)
+///     .semantics(Semantics::Tanh(1e-3)) // the regularized model: sgn(h) as tanh(h/ε)
+///     .repelling(Repelling::StayOnSide)
+///     .max_events(10_000)
+///     .event_states(EventStates::Always);
 /// assert_eq!(opts.max_step, 0.01);
+/// assert_eq!(opts.atol, Tolerance::PerComponent(vec![1e-12, 1e-10]));
+/// assert_eq!(opts.grid.as_ref().map(Vec::len), Some(4001));
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]

@@ -56,10 +56,9 @@ enum Command {
         /// Output grid spacing (default: every accepted step and event).
         #[arg(long, allow_hyphen_values = true)]
         grid: Option<f64>,
-        /// How the run treats sgn (the semantics): exact, naive or tanh:EPS
-        /// (also --semantics).
-        #[arg(long, alias = "semantics", default_value = "exact", allow_hyphen_values = true)]
-        switching: String,
+        /// How the run treats sgn: exact, naive or tanh:EPS (also --switching)
+        #[arg(long, alias = "switching", default_value = "exact", allow_hyphen_values = true)]
+        semantics: String,
         /// Largest number of steps.
         #[arg(long, default_value_t = 1_000_000, allow_hyphen_values = true)]
         max_steps: i64,
@@ -195,7 +194,7 @@ fn parse_semantics(s: &str) -> Result<Semantics, String> {
                 let e = parse_value(eps, "tanh width")?;
                 if e > 0.0 { Ok(Semantics::Tanh(e)) } else { Err(format!("tanh width {} must be positive", num(e))) }
             }
-            None => Err(format!("unknown switching {} (exact, naive or tanh:EPS)", quote(s))),
+            None => Err(format!("unknown semantics {} (exact, naive or tanh:EPS)", quote(s))),
         },
     }
 }
@@ -227,7 +226,7 @@ fn simulate(
     atol: f64,
     h: Option<f64>,
     grid: Option<f64>,
-    switching: &str,
+    semantics: &str,
     max_steps: i64,
     out: Option<PathBuf>,
     events: Option<PathBuf>,
@@ -254,7 +253,7 @@ fn simulate(
     let mut opts = Options::default()
         .rtol(positive(rtol, "rtol")?)
         .atol(positive(atol, "atol")?)
-        .semantics(parse_semantics(switching)?)
+        .semantics(parse_semantics(semantics)?)
         .max_steps(usize::try_from(max_steps).unwrap_or(usize::MAX));
     if let Some(h) = h {
         opts = opts.fixed_step(positive(h, "h")?);
@@ -397,14 +396,14 @@ fn main() -> ExitCode {
             atol,
             h,
             grid,
-            switching,
+            semantics,
             max_steps,
             out,
             events,
             plot,
             stats,
         } => simulate(
-            &model, &set, &init, t_end, &method, rtol, atol, h, grid, &switching, max_steps, out, events, plot, stats,
+            &model, &set, &init, t_end, &method, rtol, atol, h, grid, &semantics, max_steps, out, events, plot, stats,
         ),
         Command::Compare { model, eps, set, method, rtol, atol, out_dir } => {
             compare_job(&model, &eps, &set, &method, rtol, atol, out_dir)

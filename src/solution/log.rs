@@ -1,4 +1,7 @@
-//! The event log: one record per located event, exported as CSV.
+//! The event log: one record per located event, exported as CSV. Read it
+//! from [`Solution::events`](crate::Solution) or by guard handle with
+//! [`Solution::events_of`](crate::Solution::events_of); the example on
+//! [`Solution`](crate::Solution) shows both.
 
 use crate::model::GuardId;
 

@@ -82,8 +82,40 @@ impl DenseHistory {
     }
 }
 
-/// A trajectory: the output points, the state names, the counters and,
-/// when asked for, the dense output of every step.
+/// A trajectory: the output points, the state names, the counters, the
+/// event log and, when asked for, the dense output of every step.
+///
+/// ```
+/// use filippov::nalgebra::SVector;
+/// use filippov::{solve, EventKind, Method, Options};
+/// use filippov_problems::CoulombOscillator;
+///
+/// // m = k = 1, no damping, Fc = 0.1, Fs = 0.15, fixed ground (vb = 0)
+/// let model = CoulombOscillator::new(1.0, 1.0, 0.0, 0.1, 0.15, 0.0);
+/// let opts = Options::default().rtol(1e-10).atol(1e-12).dense_output(true);
+/// let sol = solve(&model, Method::Dopri5, (0.0, 20.0), SVector::from([1.05, 0.0]), &opts).unwrap();
+///
+/// // output points: every accepted step (no grid given), then the counters
+/// assert_eq!(sol.len(), sol.t.len());
+/// assert_eq!(sol.stats.steps + 1, sol.len());
+/// let (t_end, x_end) = sol.last().unwrap();
+/// assert_eq!(t_end, 20.0);
+/// // between output points: the dense output
+/// let mid = sol.eval(1.234).unwrap();
+/// assert!((mid[0] - ((1.05 - 0.1) * 1.234f64.cos() + 0.1)).abs() < 1e-8);
+/// // the event log, by the model's guard handle
+/// let slip: Vec<_> = sol.events_of(model.slip()).collect();
+/// assert_eq!(slip.last().unwrap().kind, EventKind::SlideBegin); // it sticks
+/// assert_eq!(sol.guard_name(model.slip()), Some("slip"));
+/// assert_eq!(sol.component(0).last(), Some(&x_end[0]));
+/// // CSV: `t,x,xdot`, and the event log `t,guard,kind,name,...`
+/// let mut csv = Vec::new();
+/// sol.write_csv_to(&mut csv).unwrap();
+/// assert!(csv.starts_with(b"t,x,xdot\n"));
+/// let mut log = Vec::new();
+/// sol.write_events_csv_to(&mut log).unwrap();
+/// assert!(log.starts_with(b"t,guard,kind,name,side_before,side_after"));
+/// ```
 #[derive(Debug, Clone)]
 pub struct Solution<N: Dim>
 where

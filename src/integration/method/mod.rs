@@ -21,7 +21,8 @@ pub(crate) use dopri5::Dopri5;
 pub(crate) use rk4::Rk4;
 pub(crate) use ros4::Ros4;
 
-/// The integration method of a run.
+/// The integration method of a run (see [`solve`](crate::solve) for an
+/// example; [`Method::Ros4`] runs through [`solve_stiff`](crate::solve_stiff)).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "csv", derive(serde::Serialize, serde::Deserialize))]
 #[non_exhaustive]
