@@ -1,5 +1,6 @@
-//! The element library: the lesson's canonical nonlinearities, each as a
-//! plain function (as the lesson writes them) and, where it is nonsmooth,
+//! The element library: the canonical nonlinearities of engineering models
+//! (saturation, dead-zone, relay, quantizer, friction, hysteresis,
+//! backlash), each as a plain function and, where it is nonsmooth,
 //! as a building block that brings its own guards, so that a model composed
 //! from blocks is simulated exactly by the event engine.
 //!
@@ -64,7 +65,7 @@ pub fn coulomb_viscous(v: f64, c: f64, fc: f64) -> f64 {
     c * v + relay(v, fc)
 }
 
-/// The lesson's regularized friction `c v + Fc tanh(v/vs)`.
+/// Regularized viscous + Coulomb friction `c v + Fc tanh(v/vs)`.
 #[must_use]
 pub fn coulomb_tanh(v: f64, c: f64, fc: f64, vs: f64) -> f64 {
     c * v + fc * (v / vs).tanh()
@@ -466,7 +467,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn plain_functions_match_the_lesson() {
+    fn plain_functions_match_their_definitions() {
         assert_eq!(sat(-3.0, 1.5), -1.5);
         assert_eq!(deadzone(0.05, 0.1), 0.0);
         assert!((deadzone(-0.3, 0.1) + 0.2).abs() < 1e-15);

@@ -63,7 +63,7 @@ pub enum Semantics {
     /// located on the dense output, Filippov sliding and sticking.
     Exact,
     /// Regularized: every `sgn`-type switching surface becomes `tanh(h/ε)`
-    /// (the lesson's `Fc·tanh(v/vs)` with `ε = vs`). Kinks are evaluated
+    /// (regularized Coulomb friction `Fc·tanh(v/vs)` is `ε = vs`). Kinks are evaluated
     /// live; terminal and observer events are still located.
     Tanh(f64),
     /// Naive: `sgn(h)` evaluated live inside the RHS, no events for

@@ -416,8 +416,8 @@ where
         write_atomic(path.as_ref(), |w| self.write_events_csv_to(w))
     }
 
-    /// Write the trajectory as CSV (`t,<names>`) to a file (the lesson's
-    /// trace format `t,x,xdot` for a model with states `x`, `xdot`), all or
+    /// Write the trajectory as CSV (`t,<names>`) to a file (the trace
+    /// format `t,x,xdot` for a model with states `x`, `xdot`), all or
     /// nothing (see [`write_atomic`]).
     ///
     /// # Errors

@@ -1,5 +1,5 @@
-//! Classical fourth-order Runge–Kutta, fixed step (the lesson's C++/Java
-//! baseline). Dense output: cubic Hermite from the end-point derivatives,
+//! Classical fourth-order Runge–Kutta, fixed step (the classic
+//! textbook baseline). Dense output: cubic Hermite from the end-point derivatives,
 //! third order between steps, free because `f(t + h, x_new)` is the next
 //! step's first stage anyway.
 
