@@ -18,7 +18,7 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use filippov::solve_stiff as solve;
 use filippov::{Method, Model, Options, Semantics};
 use filippov_problems::CoulombOscillator;
-use filippov_problems::LessonModel;
+use filippov_problems::WorkedModel;
 use nalgebra::{Const, DefaultAllocator, SVector, allocator::Allocator};
 
 const RTOL: f64 = 1e-6;
@@ -59,7 +59,7 @@ where
 
 fn ideal_vs_regularized(c: &mut Criterion) {
     let eps = [1e-2, 1e-3, 1e-4, 1e-5, 1e-6];
-    group(c, "lesson", &LessonModel::lesson(), 20.0, [0.4, 0.0], &eps);
+    group(c, "lesson", &WorkedModel::default(), 20.0, [0.4, 0.0], &eps);
     let belt = CoulombOscillator::new(1.0, 1.0, 0.0, 0.5, 0.5, 0.2);
     group(c, "belt", &belt, 20.0, [0.0, 0.2], &eps);
 }

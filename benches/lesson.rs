@@ -12,12 +12,12 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use filippov::{Method, Mode, Model, Options, solve};
-use filippov_problems::LessonTanh;
+use filippov_problems::WorkedModelTanh;
 use nalgebra::SVector;
 
 fn lesson(c: &mut Criterion) {
-    let model = LessonTanh::default();
-    let x0 = SVector::from(LessonTanh::X0);
+    let model = WorkedModelTanh::default();
+    let x0 = SVector::from(WorkedModelTanh::X0);
     let scipy_settings = Options::default().rtol(1e-7).atol(1e-9).max_step(0.01);
     let tight = Options::default().rtol(1e-10).atol(1e-12);
 
@@ -36,7 +36,7 @@ fn lesson(c: &mut Criterion) {
     }
     // The ideal model, event-driven (what benches/scipy/lesson.py's
     // `ideal_events` does by hand with solve_ivp).
-    let ideal = filippov_problems::LessonModel::lesson();
+    let ideal = filippov_problems::WorkedModel::default();
     let ideal_opts = Options::default().rtol(1e-8).atol(1e-10);
     let sol = solve(&ideal, Method::Dopri5, (0.0, 20.0), x0, &ideal_opts).expect("ideal lesson model solves");
     counts.push(("ideal_exact_dp5_rtol1e-8", sol.stats));

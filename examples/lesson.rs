@@ -18,7 +18,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use filippov::{EventKind, Method, Options, Semantics, Solution, solve};
-use filippov_problems::LessonModel;
+use filippov_problems::WorkedModel;
 use nalgebra::{Const, SVector};
 
 fn report(name: &str, r: &Result<Solution<Const<2>>, String>) {
@@ -44,12 +44,12 @@ fn main() -> ExitCode {
         eprintln!("error: cannot create {}: {e}", out.display());
         return ExitCode::FAILURE;
     }
-    let nonlinear = LessonModel::lesson();
+    let nonlinear = WorkedModel::default();
     let mut linear = nonlinear.clone();
     (linear.k3, linear.fc, linear.fs, linear.umax) = (0.0, 0.0, 0.0, 1e9);
     let x0 = SVector::from([0.4, 0.0]);
     let scipy = Options::default().rtol(1e-7).atol(1e-9).max_step(0.01);
-    let run = |m: &LessonModel, o: &Options| solve(m, Method::Dopri5, (0.0, 20.0), x0, o).map_err(|e| e.to_string());
+    let run = |m: &WorkedModel, o: &Options| solve(m, Method::Dopri5, (0.0, 20.0), x0, o).map_err(|e| e.to_string());
 
     // 1. the lesson's script
     for (name, m) in [("nonlinear", &nonlinear), ("linear", &linear)] {

@@ -7,8 +7,8 @@ use filippov::{
     Solution, SolveError, State, Stats, solve,
 };
 use filippov_problems::{
-    CoulombOscillator, FrictionChain, LessonModel, LessonTanh, Oscillator, OscillatorBank, Pendulum, RelayFeedback,
-    SlidingModeController, StribeckBelt,
+    CoulombOscillator, FrictionChain, Oscillator, OscillatorBank, Pendulum, RelayFeedback, SlidingModeController,
+    StribeckBelt, WorkedModel, WorkedModelTanh,
 };
 
 fn assert_send_sync<T: Send + Sync>() {}
@@ -32,8 +32,8 @@ fn results_options_errors_and_models_are_send_and_sync() {
     assert_send_sync::<SolveError<Const<2>>>();
     assert_send_sync::<SolveError<Dyn>>();
     // the built-in models
-    assert_send_sync::<LessonTanh>();
-    assert_send_sync::<LessonModel>();
+    assert_send_sync::<WorkedModelTanh>();
+    assert_send_sync::<WorkedModel>();
     assert_send_sync::<CoulombOscillator>();
     assert_send_sync::<StribeckBelt>();
     assert_send_sync::<RelayFeedback>();
@@ -100,16 +100,18 @@ fn a_generic_caller_needs_only_vector_storage() {
 fn solve_runs_on_many_threads_with_shared_options_and_model() {
     let opts = Options::default().rtol(1e-8).atol(1e-10).uniform_grid(0.0, 20.0, 0.5);
     let model = CoulombOscillator::new(1.0, 1.0, 0.0, 0.1, 0.15, 0.0);
-    let lesson = LessonTanh::default();
+    let lesson = WorkedModelTanh::default();
     let reference = solve(&model, Method::Dop853, (0.0, 20.0), SVector::from([1.0, 0.0]), &opts).unwrap();
-    let lesson_reference = solve(&lesson, Method::Dopri5, (0.0, 20.0), SVector::from(LessonTanh::X0), &opts).unwrap();
+    let lesson_reference =
+        solve(&lesson, Method::Dopri5, (0.0, 20.0), SVector::from(WorkedModelTanh::X0), &opts).unwrap();
     let (opts, model, lesson) = (&opts, &model, &lesson);
     let results: Vec<(Solution<Const<2>>, Solution<Const<2>>)> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..4)
             .map(|_| {
                 s.spawn(move || {
                     let a = solve(model, Method::Dop853, (0.0, 20.0), SVector::from([1.0, 0.0]), opts).unwrap();
-                    let b = solve(lesson, Method::Dopri5, (0.0, 20.0), SVector::from(LessonTanh::X0), opts).unwrap();
+                    let b =
+                        solve(lesson, Method::Dopri5, (0.0, 20.0), SVector::from(WorkedModelTanh::X0), opts).unwrap();
                     (a, b)
                 })
             })

@@ -8,7 +8,7 @@ use common::Closure;
 use filippov::elements::{DeadZone, Saturation};
 use filippov::solve_stiff as solve;
 use filippov::{EventKind, Guard, GuardId, Guards, Method, Mode, Model, Options, RunError, State};
-use filippov_problems::{CoulombOscillator, LessonModel};
+use filippov_problems::{CoulombOscillator, WorkedModel};
 use nalgebra::{Const, SVector};
 
 const fn assert_send_sync<T: Send + Sync>() {}
@@ -71,7 +71,7 @@ fn events_carry_the_models_handles() {
 
 #[test]
 fn saturation_kinks_are_named_by_their_handles() {
-    let mut m = LessonModel::lesson();
+    let mut m = WorkedModel::default();
     m.a1 = 2.0; // parameters changed after construction are read at call time
     let sol = solve(&m, Method::Dop853, (0.0, 20.0), SVector::from([0.4, 0.0]), &tight()).unwrap();
     let kinks: Vec<_> = sol.events.iter().filter(|e| e.kind == EventKind::Kink).collect();

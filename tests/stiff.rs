@@ -7,7 +7,7 @@ use common::observed_orders;
 // every method, the implicit Ros4 included
 use filippov::solve_stiff as solve;
 use filippov::{Method, Options, Semantics};
-use filippov_problems::LessonModel;
+use filippov_problems::WorkedModel;
 use filippov_problems::{ForcedOscillator, Robertson, RobertsonFd};
 use nalgebra::SVector;
 
@@ -80,7 +80,7 @@ fn a_model_jacobian_replaces_finite_differences() {
 #[test]
 fn regularized_friction_is_cheap_with_the_stiff_method() {
     // tanh(v/ε) with ε = 1e-5: explicit methods need steps ~ε·m/Fc
-    let model = LessonModel::lesson();
+    let model = WorkedModel::default();
     let opts = Options::default().rtol(1e-6).atol(1e-8).semantics(Semantics::Tanh(1e-5));
     let x0 = SVector::from([0.4, 0.0]);
     let explicit = solve(&model, Method::Dopri5, (0.0, 20.0), x0, &opts).unwrap();

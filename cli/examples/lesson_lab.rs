@@ -8,7 +8,7 @@
 
 use filippov::elements::{cubic_spring, sat};
 use filippov::{Method, Options, solve};
-use filippov_cli::catalogue::{LessonModel, Pendulum};
+use filippov_cli::catalogue::{Pendulum, WorkedModel};
 use filippov_cli::lab::{Normal, cubic_equilibria, linearity_errors, superposition_statistic};
 use nalgebra::SVector;
 
@@ -36,9 +36,9 @@ fn main() {
     println!("superposition statistic eps = |y12 - (y1 + y2)| / (|y12| + |y1 + y2|), x0 = 0:");
     let opts = Options::default().rtol(1e-10).atol(1e-12).uniform_grid(0.0, 20.0, 0.01);
     for (name, base) in [
-        ("nonlinear (ideal friction)", LessonModel::lesson()),
+        ("nonlinear (ideal friction)", WorkedModel::default()),
         ("linear-ish", {
-            let mut m = LessonModel::lesson();
+            let mut m = WorkedModel::default();
             (m.k3, m.fc, m.fs, m.umax) = (0.0, 0.0, 0.0, 1e9);
             m
         }),

@@ -17,7 +17,7 @@ use filippov::{RunError, SetupError, SolveError};
 use filippov::Solution;
 use filippov::solve_stiff;
 use filippov_problems::{CoulombOscillator, SlidingModeController};
-pub use filippov_problems::{LessonModel, Pendulum, RelayFeedback, StribeckBelt};
+pub use filippov_problems::{Pendulum, RelayFeedback, StribeckBelt, WorkedModel};
 
 /// The valid values of a catalogue parameter (always finite).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -284,7 +284,7 @@ pub fn run(
     let g = |name: &str| params.get(name).copied().unwrap_or(f64::NAN);
     match entry.name {
         "lesson" => {
-            let mut m = LessonModel::lesson();
+            let mut m = WorkedModel::default();
             (m.m, m.c, m.k, m.k3) = (g("m"), g("c"), g("k"), g("k3"));
             (m.fc, m.fs, m.b, m.umax) = (g("Fc"), g("Fs"), g("b"), g("umax"));
             (m.a1, m.a3) = (g("a1"), g("a3"));

@@ -2,9 +2,9 @@
 //! test, the saturation-active variant.
 
 use filippov::{EventKind, Method, Options, Semantics, solve};
-use filippov_cli::catalogue::LessonModel;
+use filippov_cli::catalogue::WorkedModel;
 use filippov_cli::lab::superposition_statistic;
-use filippov_problems::LessonTanh;
+use filippov_problems::WorkedModelTanh;
 use nalgebra::SVector;
 
 #[test]
@@ -14,9 +14,9 @@ fn the_lessons_tanh_model_is_the_ideal_model_regularized() {
     let opts = Options::default().rtol(1e-7).atol(1e-9).max_step(0.01);
     let x0 = SVector::from([0.4, 0.0]);
     let a =
-        solve(LessonModel::lesson(), Method::Dopri5, (0.0, 20.0), x0, &opts.clone().semantics(Semantics::Tanh(0.02)))
+        solve(WorkedModel::default(), Method::Dopri5, (0.0, 20.0), x0, &opts.clone().semantics(Semantics::Tanh(0.02)))
             .unwrap();
-    let b = solve(LessonTanh::default(), Method::Dopri5, (0.0, 20.0), x0, &opts).unwrap();
+    let b = solve(WorkedModelTanh::default(), Method::Dopri5, (0.0, 20.0), x0, &opts).unwrap();
     assert_eq!(a.t.len(), b.t.len());
     let diff = a.x.iter().zip(&b.x).map(|(p, q)| (p - q).amax()).fold(0.0, f64::max);
     assert!(diff < 1e-13, "{diff:e}");
@@ -26,7 +26,7 @@ fn the_lessons_tanh_model_is_the_ideal_model_regularized() {
 #[test]
 fn superposition_holds_only_for_the_linear_model() {
     let opts = Options::default().rtol(1e-10).atol(1e-12).uniform_grid(0.0, 20.0, 0.01);
-    let stat = |base: LessonModel| {
+    let stat = |base: WorkedModel| {
         let y = |a1: f64, a3: f64| {
             let mut m = base.clone();
             (m.a1, m.a3) = (a1, a3);
@@ -34,10 +34,10 @@ fn superposition_holds_only_for_the_linear_model() {
         };
         superposition_statistic(&y(1.2, 0.0), &y(0.0, 0.3), &y(1.2, 0.3))
     };
-    let mut linear = LessonModel::lesson();
+    let mut linear = WorkedModel::default();
     (linear.k3, linear.fc, linear.fs, linear.umax) = (0.0, 0.0, 0.0, 1e9);
     let linear = stat(linear);
-    let nonlinear = stat(LessonModel::lesson());
+    let nonlinear = stat(WorkedModel::default());
     println!("linear {linear:e}, nonlinear {nonlinear:e}");
     // linear: only the integration errors (rtol 1e-10) break it
     assert!(linear < 1e-8, "{linear:e}");
@@ -46,7 +46,7 @@ fn superposition_holds_only_for_the_linear_model() {
 
 #[test]
 fn active_saturation_produces_kink_events_at_the_limits() {
-    let mut m = LessonModel::lesson();
+    let mut m = WorkedModel::default();
     m.a1 = 2.0;
     let sol =
         solve(&m, Method::Dop853, (0.0, 20.0), SVector::from([0.4, 0.0]), &Options::default().rtol(1e-10).atol(1e-12))

@@ -23,13 +23,13 @@ use std::hint::black_box;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use differential_equations::prelude::{ExplicitRungeKutta, IVP, ODE};
 use filippov::{Method, Mode, Model, Options, solve};
-use filippov_problems::{ForcedOscillator, LessonTanh};
+use filippov_problems::{ForcedOscillator, WorkedModelTanh};
 use nalgebra::SVector;
 
 /// One problem in the three solvers' vocabularies.
 #[derive(Clone, Copy)]
 enum Problem {
-    Lesson(LessonTanh),
+    Lesson(WorkedModelTanh),
     Forced(ForcedOscillator),
 }
 
@@ -42,7 +42,7 @@ impl Problem {
     }
     fn x0(&self) -> [f64; 2] {
         match self {
-            Problem::Lesson(_) => LessonTanh::X0,
+            Problem::Lesson(_) => WorkedModelTanh::X0,
             Problem::Forced(_) => [0.5, 0.0],
         }
     }
@@ -195,7 +195,7 @@ fn run(solver: Solver, p: Problem, method: Method, rtol: f64) -> Result<Outcome,
 
 fn peers(c: &mut Criterion) {
     let problems = [
-        Problem::Lesson(LessonTanh::default()),
+        Problem::Lesson(WorkedModelTanh::default()),
         Problem::Forced(ForcedOscillator { omega0: 2.0, force: 1.0, omega: 0.7 }),
     ];
     let solvers = [Solver::Filippov, Solver::OdeSolvers, Solver::DiffEq];

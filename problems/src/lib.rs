@@ -1,6 +1,8 @@
 //! Test problems with known solutions, shared by tests, benches and
 //! examples (one place, so a bench measures exactly what a test checks).
 
+#![warn(missing_docs)]
+
 use nalgebra::{Const, DVector, Dyn, SVector};
 
 use filippov::elements::coulomb_force;
@@ -9,6 +11,7 @@ use filippov::{Guard, GuardId, Guards, Mode, Model};
 /// Undamped oscillator `x'' = −ω² x`; states `x`, `xdot`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Oscillator {
+    /// Angular frequency.
     pub omega: f64,
 }
 
@@ -38,6 +41,7 @@ impl Model for Oscillator {
 /// Dahlquist's test equation `y' = λ y`; state `y`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Exponential {
+    /// Rate `λ`.
     pub lambda: f64,
 }
 
@@ -59,8 +63,11 @@ impl Model for Exponential {
 /// states `x`, `xdot`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForcedOscillator {
+    /// Natural angular frequency.
     pub omega0: f64,
+    /// Forcing amplitude `F`.
     pub force: f64,
+    /// Angular frequency.
     pub omega: f64,
 }
 
@@ -96,10 +103,12 @@ impl Model for ForcedOscillator {
 /// `DVector` path gives the same answers as the `SVector` one.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OscillatorBank {
+    /// Number of oscillators.
     pub n: usize,
 }
 
 impl OscillatorBank {
+    /// Angular frequency `ω_i = 1 + i/n` of oscillator `i`.
     pub fn omega(&self, i: usize) -> f64 {
         1.0 + i as f64 / self.n as f64
     }
@@ -122,33 +131,43 @@ impl Model for OscillatorBank {
     }
 }
 
-/// The lesson's worked example with regularized friction:
+/// The worked model with regularized friction:
 /// `m x'' + c x' + k x + k3 x³ + Fc·tanh(x'/vs) = b·sat(u(t); umax)`,
 /// `u(t) = a1 sin t + a3 sin 3t`; states `x`, `xdot`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LessonTanh {
+pub struct WorkedModelTanh {
+    /// Mass.
     pub m: f64,
+    /// Viscous damping coefficient.
     pub c: f64,
+    /// Linear stiffness.
     pub k: f64,
+    /// Cubic stiffness.
     pub k3: f64,
+    /// Kinetic Coulomb friction force.
     pub fc: f64,
+    /// Regularization velocity of `tanh(v/vs)`.
     pub vs: f64,
+    /// Input gain.
     pub b: f64,
+    /// Saturation limit of the input.
     pub umax: f64,
+    /// Amplitude of the input's `sin t` term.
     pub a1: f64,
+    /// Amplitude of the input's `sin 3t` term.
     pub a3: f64,
 }
 
-impl Default for LessonTanh {
-    /// The lesson's parameters: m=1, c=0.4, k=4, k3=8, Fc=0.8, vs=0.02, b=1,
+impl Default for WorkedModelTanh {
+    /// The worked model's parameters: m=1, c=0.4, k=4, k3=8, Fc=0.8, vs=0.02, b=1,
     /// umax=1.5, u = 1.2 sin t + 0.3 sin 3t.
     fn default() -> Self {
-        LessonTanh { m: 1.0, c: 0.4, k: 4.0, k3: 8.0, fc: 0.8, vs: 0.02, b: 1.0, umax: 1.5, a1: 1.2, a3: 0.3 }
+        WorkedModelTanh { m: 1.0, c: 0.4, k: 4.0, k3: 8.0, fc: 0.8, vs: 0.02, b: 1.0, umax: 1.5, a1: 1.2, a3: 0.3 }
     }
 }
 
-impl LessonTanh {
-    /// The lesson's initial state `x(0) = 0.4, x'(0) = 0`.
+impl WorkedModelTanh {
+    /// The worked model's initial state `x(0) = 0.4, x'(0) = 0`.
     pub const X0: [f64; 2] = [0.4, 0.0];
 
     /// The input signal.
@@ -158,7 +177,7 @@ impl LessonTanh {
     }
 }
 
-impl Model for LessonTanh {
+impl Model for WorkedModelTanh {
     type N = Const<2>;
     fn dim(&self) -> Const<2> {
         Const
@@ -171,16 +190,16 @@ impl Model for LessonTanh {
         let u = self.input(t).clamp(-self.umax, self.umax);
         let coulomb = self.fc * (x[1] / self.vs).tanh();
         dx[0] = x[1];
-        dx[1] = lesson_acceleration(self.m, self.c, self.k, self.k3, self.b * u, x[0], x[1], coulomb);
+        dx[1] = worked_model_acceleration(self.m, self.c, self.k, self.k3, self.b * u, x[0], x[1], coulomb);
     }
 }
 
-/// The lesson's `x''`: `(b u − (k x + k3 x³) − (c v + coulomb)) / m`, one
+/// The worked model's `x''`: `(b u − (k x + k3 x³) − (c v + coulomb)) / m`, one
 /// expression shared by the tanh model and the ideal model so that the
-/// ideal model run with `tanh(v/vs)` is the lesson's model to the last bit.
+/// ideal model run with `tanh(v/vs)` is the regularized model to the last bit.
 #[allow(clippy::too_many_arguments)]
 #[inline]
-pub fn lesson_acceleration(m: f64, c: f64, k: f64, k3: f64, force: f64, x: f64, v: f64, coulomb: f64) -> f64 {
+pub fn worked_model_acceleration(m: f64, c: f64, k: f64, k3: f64, force: f64, x: f64, v: f64, coulomb: f64) -> f64 {
     let spring = k * x + k3 * x * x * x;
     let friction = c * v + coulomb;
     (force - spring - friction) / m
@@ -196,11 +215,17 @@ pub fn lesson_acceleration(m: f64, c: f64, k: f64, k3: f64, force: f64, x: f64, 
 /// construction changes the model (the guard's `set_valued` included).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CoulombOscillator {
+    /// Mass.
     pub m: f64,
+    /// Linear stiffness.
     pub k: f64,
+    /// Viscous damping coefficient.
     pub c: f64,
+    /// Kinetic Coulomb friction force.
     pub fc: f64,
+    /// Static (breakaway) friction force, `Fs ≥ Fc`.
     pub fs: f64,
+    /// Belt (ground) velocity.
     pub vb: f64,
     guards: Guards,
     slip: GuardId,
@@ -252,7 +277,9 @@ impl Model for CoulombOscillator {
 /// with `x1' = −c x1`. States `x1`, `x2`; one switching guard `s`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SlidingModeController {
+    /// Switching gain of the control `u = −k·sgn(σ)`.
     pub k: f64,
+    /// Slope of the sliding surface `σ = c x + x'`.
     pub c: f64,
     guards: Guards,
     s: GuardId,
@@ -311,11 +338,17 @@ impl Model for SlidingModeController {
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrictionChain {
     n: usize,
+    /// Mass.
     pub m: f64,
+    /// Linear stiffness.
     pub k: f64,
+    /// Coupling stiffness between neighbouring blocks.
     pub kc: f64,
+    /// Kinetic Coulomb friction force.
     pub fc: f64,
+    /// Static (breakaway) friction force, `Fs ≥ Fc`.
     pub fs: f64,
+    /// Belt (ground) velocity.
     pub vb: f64,
     guards: Guards,
     slips: Vec<GuardId>,
@@ -440,24 +473,34 @@ impl Model for RobertsonFd {
     }
 }
 
-/// The lesson's worked example with ideal (set-valued) Coulomb friction and
+/// The worked model with ideal (set-valued) Coulomb friction and
 /// event-driven saturation: guard `slip = x'` (switching), guards `sat_hi`,
 /// `sat_lo` the saturation limits `u(t) = ±umax` (kinks). Run with
-/// `Switching::Tanh(vs)` it is exactly the lesson's tanh model.
+/// `Semantics::Tanh(vs)` it is exactly [`WorkedModelTanh`].
 ///
-/// Built by [`LessonModel::lesson`]; the parameters are read at every call,
+/// Built by [`WorkedModel::default`]; the parameters are read at every call,
 /// so a study changes them on the model (`m.a1 = 2.0`).
 #[derive(Debug, Clone, PartialEq)]
-pub struct LessonModel {
+pub struct WorkedModel {
+    /// Mass.
     pub m: f64,
+    /// Viscous damping coefficient.
     pub c: f64,
+    /// Linear stiffness.
     pub k: f64,
+    /// Cubic stiffness.
     pub k3: f64,
+    /// Kinetic Coulomb friction force.
     pub fc: f64,
+    /// Static (breakaway) friction force, `Fs ≥ Fc`.
     pub fs: f64,
+    /// Input gain.
     pub b: f64,
+    /// Saturation limit of the input.
     pub umax: f64,
+    /// Amplitude of the input's `sin t` term.
     pub a1: f64,
+    /// Amplitude of the input's `sin 3t` term.
     pub a3: f64,
     guards: Guards,
     slip: GuardId,
@@ -465,14 +508,15 @@ pub struct LessonModel {
     sat_lo: GuardId,
 }
 
-impl LessonModel {
-    /// The lesson's parameters (`Fs = Fc`).
-    pub fn lesson() -> Self {
+impl Default for WorkedModel {
+    /// The worked model's parameters: m=1, c=0.4, k=4, k3=8, Fc=Fs=0.8, b=1,
+    /// umax=1.5, u = 1.2 sin t + 0.3 sin 3t.
+    fn default() -> Self {
         let mut guards = Guards::new();
         let slip = guards.add(Guard::switching("slip").affine(vec![(1, 1.0)]));
         let sat_hi = guards.add(Guard::kink("sat_hi"));
         let sat_lo = guards.add(Guard::kink("sat_lo"));
-        LessonModel {
+        WorkedModel {
             m: 1.0,
             c: 0.4,
             k: 4.0,
@@ -489,7 +533,9 @@ impl LessonModel {
             sat_lo,
         }
     }
+}
 
+impl WorkedModel {
     /// The friction's switching surface `slip = x'`.
     pub fn slip(&self) -> GuardId {
         self.slip
@@ -505,13 +551,14 @@ impl LessonModel {
         self.sat_lo
     }
 
+    /// The input signal `u(t) = a1 sin t + a3 sin 3t` (before saturation).
     #[inline]
     pub fn input(&self, t: f64) -> f64 {
         self.a1 * t.sin() + self.a3 * (3.0 * t).sin()
     }
 }
 
-impl Model for LessonModel {
+impl Model for WorkedModel {
     type N = Const<2>;
     fn dim(&self) -> Const<2> {
         Const
@@ -531,7 +578,7 @@ impl Model for LessonModel {
         };
         let coulomb = coulomb_force(mode, self.slip, self.fc, self.fs);
         dx[0] = x[1];
-        dx[1] = lesson_acceleration(self.m, self.c, self.k, self.k3, self.b * u, x[0], x[1], coulomb);
+        dx[1] = worked_model_acceleration(self.m, self.c, self.k, self.k3, self.b * u, x[0], x[1], coulomb);
     }
     fn guards(&self) -> Guards {
         let mut g = self.guards.clone();
@@ -555,10 +602,15 @@ impl Model for LessonModel {
 /// Block on a belt with Stribeck friction `Fs/(1 + δ|γ|)`, `γ = x' − vb`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StribeckBelt {
+    /// Mass.
     pub m: f64,
+    /// Linear stiffness.
     pub k: f64,
+    /// Belt (ground) velocity.
     pub vb: f64,
+    /// Static (breakaway) friction force, `Fs ≥ Fc`.
     pub fs: f64,
+    /// Stribeck decay rate (`Fs/(1 + δ|g|)`), `δ ≥ 0`.
     pub delta: f64,
     guards: Guards,
     slip: GuardId,
@@ -611,8 +663,11 @@ impl Model for StribeckBelt {
 /// The relay feedback system of Johansson, Rantzer & Åström.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RelayFeedback {
+    /// Damping ratio of the plant.
     pub xi: f64,
+    /// Natural angular frequency of the plant.
     pub omega: f64,
+    /// Relay amplitude.
     pub sigma: f64,
     guards: Guards,
     relay: GuardId,
@@ -660,8 +715,11 @@ impl Model for RelayFeedback {
 /// Damped pendulum.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pendulum {
+    /// Gravitational acceleration.
     pub g: f64,
+    /// Pendulum length.
     pub l: f64,
+    /// Viscous damping.
     pub d: f64,
 }
 
