@@ -42,7 +42,7 @@ use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 use crate::error::{Error, RunError, SetupError, SolveError};
 use crate::events::switched::{SlideEval, Switched};
 use crate::integration::dense::DenseStep;
-use crate::integration::integrator::Integrator;
+use crate::integration::integrator::{Integrator, check_tolerances};
 use crate::integration::method::{Method, Scheme};
 use crate::model::{Guard, GuardKind};
 use crate::model::{Misuse, Mode, Model, State};
@@ -218,6 +218,8 @@ where
     if x0.len() != n {
         return Err(SetupError::DimensionMismatch { what: "initial state", expected: n, got: x0.len() }.into());
     }
+    // every option is checked before the model is evaluated (the guard checks at t0)
+    check_tolerances(S::METHOD, opts, x0.as_slice())?;
     let declared = model.guards();
     sol.set_guards(&declared);
     let guards = declared.as_slice();

@@ -24,6 +24,43 @@ const MAX_NON_FINITE_RETRIES: usize = 30;
 /// Smallest relative tolerance accepted (10 machine epsilons).
 const MIN_RTOL: f64 = 10.0 * f64::EPSILON;
 
+/// The tolerance checks (and RK4's fixed step) of [`Integrator::new`], also
+/// run by the engine before it evaluates anything of the model.
+pub(crate) fn check_tolerances(method: Method, opts: &Options, x0: &[f64]) -> Result<(Vec<f64>, Vec<f64>), SetupError> {
+    let n = x0.len();
+    let rtol = opts.rtol.expand(n, "rtol", true)?;
+    let atol = opts.atol.expand(n, "atol", true)?;
+    if let Some(component) = (0..n).find(|&i| rtol[i] == 0.0 && atol[i] == 0.0) {
+        return Err(SetupError::InvalidTolerance {
+            what: "rtol and atol (both zero)",
+            component,
+            value: 0.0,
+        });
+    }
+    // Hairer's codes refuse rtol below ~10 ulp: the error estimate is
+    // then rounding noise and no step is ever accepted
+    if let Some(component) = (0..n).find(|&i| rtol[i] > 0.0 && rtol[i] < MIN_RTOL) {
+        return Err(SetupError::InvalidTolerance {
+            what: "rtol (below 10 machine epsilons, 2.2e-15: unattainable)",
+            component,
+            value: rtol[component],
+        });
+    }
+    // pure relative control has no scale at all when the whole state
+    // is exactly zero (the starting step would be 0/0)
+    if (0..n).all(|i| atol[i] == 0.0 && x0[i] == 0.0) {
+        return Err(SetupError::InvalidTolerance {
+            what: "atol (zero while the whole initial state is zero: relative control has no scale)",
+            component: 0,
+            value: 0.0,
+        });
+    }
+    if method == Method::Rk4 && opts.fixed_step.is_none() {
+        return Err(SetupError::InvalidStep { what: "fixed_step (RK4 needs one)", value: f64::NAN });
+    }
+    Ok((rtol, atol))
+}
+
 /// The smallest step relative to the run's span: a positive floor even at
 /// t = 0, so that no step has length zero (a run needing steps this small
 /// would need ~10^20 of them).
@@ -121,36 +158,7 @@ where
             }));
         }
         opts.check_steps()?;
-        let rtol = opts.rtol.expand(n, "rtol", true)?;
-        let atol = opts.atol.expand(n, "atol", true)?;
-        if let Some(component) = (0..n).find(|&i| rtol[i] == 0.0 && atol[i] == 0.0) {
-            return Err(Error::Setup(SetupError::InvalidTolerance {
-                what: "rtol and atol (both zero)",
-                component,
-                value: 0.0,
-            }));
-        }
-        // Hairer's codes refuse rtol below ~10 ulp: the error estimate is
-        // then rounding noise and no step is ever accepted
-        if let Some(component) = (0..n).find(|&i| rtol[i] > 0.0 && rtol[i] < MIN_RTOL) {
-            return Err(Error::Setup(SetupError::InvalidTolerance {
-                what: "rtol (below 10 machine epsilons, 2.2e-15: unattainable)",
-                component,
-                value: rtol[component],
-            }));
-        }
-        // pure relative control has no scale at all when the whole state
-        // is exactly zero (the starting step would be 0/0)
-        if (0..n).all(|i| atol[i] == 0.0 && x0[i] == 0.0) {
-            return Err(Error::Setup(SetupError::InvalidTolerance {
-                what: "atol (zero while the whole initial state is zero: relative control has no scale)",
-                component: 0,
-                value: 0.0,
-            }));
-        }
-        if S::METHOD == Method::Rk4 && opts.fixed_step.is_none() {
-            return Err(Error::Setup(SetupError::InvalidStep { what: "fixed_step (RK4 needs one)", value: f64::NAN }));
-        }
+        let (rtol, atol) = check_tolerances(S::METHOD, opts, x0.as_slice())?;
         let (fac_min, fac_max, beta) = S::CONTROLLER;
         let zero = || State::<M::N>::zeros_generic(dim, U1);
         let mut this = Integrator {
