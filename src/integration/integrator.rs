@@ -48,7 +48,7 @@ pub(crate) fn check_tolerances(method: Method, opts: &Options, x0: &[f64]) -> Re
     }
     // pure relative control has no scale at all when the whole state
     // is exactly zero (the starting step would be 0/0)
-    if (0..n).all(|i| atol[i] == 0.0 && x0[i] == 0.0) {
+    if n > 0 && (0..n).all(|i| atol[i] == 0.0 && x0[i] == 0.0) {
         return Err(SetupError::InvalidTolerance {
             what: "atol (zero while the whole initial state is zero: relative control has no scale)",
             component: 0,
