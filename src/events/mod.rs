@@ -227,12 +227,24 @@ where
     if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(SetupError::NonFiniteInitialState { component, value }.into());
     }
+    // a run that stops at t0 keeps its initial point, like any other partial run
+    let x_first = x0.clone();
+    let keep_t0 = |r: SolveResult<M::N>| match r {
+        Err(SolveError::Run(mut inc)) if inc.solution.is_empty() => {
+            record_start(&mut inc.solution, grid, t_span.0, &x_first);
+            Err(SolveError::Run(inc))
+        }
+        r => r,
+    };
     if guards.is_empty() {
-        return run_smooth::<M, S>(model, t_span, x0, opts, sol);
+        return keep_t0(run_smooth::<M, S>(model, t_span, x0, opts, sol));
     }
     let wrapper = Switched::new(&model, &declared, opts.semantics);
     wrapper.set_time_scale(1e-3 * (t_span.1 - t_span.0));
-    let mut engine = Engine::<M, S>::start(&wrapper, guards, t_span, x0, opts, sol)?;
+    let mut engine = match Engine::<M, S>::start(&wrapper, guards, t_span, x0, opts, sol) {
+        Ok(engine) => engine,
+        Err(e) => return keep_t0(Err(e)),
+    };
     match engine.run_to_end() {
         Ok(()) => {
             engine.finish();
