@@ -296,9 +296,12 @@ fn a_foreign_read_only_while_sliding_is_caught_when_it_happens() {
     );
     let inc = run_err(solve(&model, Method::Dopri5, (0.0, 10.0), SVector::from([1.0, 1.0]), &opts()));
     match inc.error {
+        // s = 2 − t − t² reaches 0 at t = 1, where the slide begins: the
+        // foreign read of the sliding field is caught there (before the
+        // slide is logged)
         RunError::ForeignGuardHandle { t, index: 0 } => {
-            let slide = inc.solution.events.iter().find(|e| e.kind == EventKind::SlideBegin).unwrap_or_else(|| panic!("no slide before {t}: {:?}", inc.solution.events));
-            assert!(t.is_finite() && (t - slide.t).abs() < 1e-6, "caught at {t}, slide began at {}", slide.t);
+            assert!((t - 1.0).abs() < 1e-9, "caught at {t}, the slide begins at 1");
+            assert!(inc.solution.last().unwrap().0 <= t);
         }
         e => panic!("{e:?}"),
     }
@@ -384,11 +387,7 @@ fn every_element_block_against_another_declaration_is_caught() {
             },
         );
         let inc = run_err(solve(&model, Method::Dopri5, (0.0, 3.0), x0(), &opts()));
-        assert!(
-            matches!(inc.error, RunError::ForeignGuardHandle { t, .. } if t == 0.0),
-            "{name}: {:?}",
-            inc.error
-        );
+        assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, .. } if t == 0.0), "{name}: {:?}", inc.error);
     }
 }
 
@@ -619,7 +618,11 @@ fn options_fields_set_directly_are_checked_too() {
     let mut o = opts();
     o.max_events = 0;
     let inc = run_err(solve(&model, Method::Dopri5, (0.0, 10.0), x0(), &o));
-    assert!(matches!(inc.error, RunError::TooManyEvents { t, max_events: 0 } if t.is_finite() && t > 0.0), "{:?}", inc.error);
+    assert!(
+        matches!(inc.error, RunError::TooManyEvents { t, max_events: 0 } if t.is_finite() && t > 0.0),
+        "{:?}",
+        inc.error
+    );
     assert!(!inc.solution.is_empty());
     let mut o = opts();
     o.max_steps = 0;
@@ -697,7 +700,13 @@ fn run_errors_have_finite_times_partial_solutions_and_timed_messages() {
     let o = other.add(Guard::switching("o"));
     let mut mine = Guards::new();
     let ms = mine.add(Guard::switching("s").affine(vec![(0, 1.0)]));
-    failures.push(run_err(solve(relay_model(move || mine.clone(), ms, o), Method::Rk4, (0.0, 1.0), x0(), &opts().fixed_step(0.01))));
+    failures.push(run_err(solve(
+        relay_model(move || mine.clone(), ms, o),
+        Method::Rk4,
+        (0.0, 1.0),
+        x0(),
+        &opts().fixed_step(0.01),
+    )));
     for inc in failures {
         let t = inc.error.t();
         assert!(t.is_finite(), "{:?}", inc.error);
@@ -911,4 +920,46 @@ fn generic_callers_over_dyn_and_const() {
     // wrong Dyn length: a typed setup error
     let e = setup_err(solve(&m, Method::Dopri5, (0.0, 1.0), DVector::from_vec(vec![1.0]), &opts()));
     assert!(matches!(e, SetupError::DimensionMismatch { expected: 2, got: 1, .. }), "{e:?}");
+}
+
+/// `Guard`'s public fields set by hand to something invalid: a typed setup
+/// error naming the guard, before any model evaluation.
+#[test]
+fn guard_fields_set_by_hand_are_checked_before_the_run() {
+    let cases: Vec<(&str, Guard)> = vec![
+        ("gradient index beyond the state", Guard::switching("g").affine(vec![(5, 1.0)])),
+        ("nan coefficient", Guard::switching("g").affine(vec![(0, f64::NAN)])),
+        ("infinite coefficient", Guard::kink("g").affine(vec![(1, f64::INFINITY)])),
+        ("independent without gradient", Guard::switching("g").independent()),
+        ("empty gradient", Guard::switching("g").affine(vec![])),
+    ];
+    for (what, guard) in cases {
+        let mut g = Guards::new();
+        let id = g.add(guard);
+        let model = M2::new(
+            move || g.clone(),
+            move |_t, x, m, dx| {
+                dx[0] = x[1];
+                dx[1] = -m.sgn(id);
+            },
+            move |h, _t, x, _m| if h == id { x[0] } else { f64::NAN },
+        );
+        match solve(&model, Method::Dopri5, (0.0, 1.0), x0(), &opts()) {
+            Err(SolveError::Setup(SetupError::InvalidGuard { guard: 0, name, .. })) => {
+                assert_eq!(name, "g", "{what}");
+                assert_eq!(model.evals(), 0, "{what}: evaluated before the setup error");
+            }
+            Err(SolveError::Setup(e)) => panic!("{what}: {e:?}"),
+            Err(SolveError::Run(inc)) => {
+                // contradicted at t0 (e.g. an empty gradient: h = const): a
+                // typed error naming the guard
+                assert!(
+                    matches!(&inc.error, RunError::InvalidGuard { guard: 0, t, .. } if *t == 0.0),
+                    "{what}: {:?}",
+                    inc.error
+                )
+            }
+            Ok(_) => panic!("{what}: accepted"),
+        }
+    }
 }

@@ -31,11 +31,7 @@ pub(crate) fn check_tolerances(method: Method, opts: &Options, x0: &[f64]) -> Re
     let rtol = opts.rtol.expand(n, "rtol", true)?;
     let atol = opts.atol.expand(n, "atol", true)?;
     if let Some(component) = (0..n).find(|&i| rtol[i] == 0.0 && atol[i] == 0.0) {
-        return Err(SetupError::InvalidTolerance {
-            what: "rtol and atol (both zero)",
-            component,
-            value: 0.0,
-        });
+        return Err(SetupError::InvalidTolerance { what: "rtol and atol (both zero)", component, value: 0.0 });
     }
     // Hairer's codes refuse rtol below ~10 ulp: the error estimate is
     // then rounding noise and no step is ever accepted
