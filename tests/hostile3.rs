@@ -538,7 +538,8 @@ fn counting_smooth() -> M2 {
 fn every_setup_error_comes_back_before_any_model_evaluation() {
     use filippov::Options;
     let nan = f64::NAN;
-    let cases: Vec<(&str, (f64, f64), SVector<f64, 2>, Options)> = vec![
+    type Case = (&'static str, (f64, f64), SVector<f64, 2>, Options);
+    let cases: Vec<Case> = vec![
         ("empty span", (1.0, 1.0), x0(), opts()),
         ("reversed span", (1.0, 0.0), x0(), opts()),
         ("nan t0", (nan, 1.0), x0(), opts()),
