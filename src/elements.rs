@@ -391,25 +391,20 @@ impl Friction {
 /// as a block: one switching guard per level edge `u − (j + ½)Δ`,
 /// `j = −levels … levels − 1`, named `{name}_edge{e}`. (Edges beyond the
 /// range are not watched: the output saturates at `±levels·Δ`.)
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Quantizer {
     /// The quantum `Δ`.
     pub delta: f64,
     levels: usize,
-    first: GuardId,
+    /// The edges' handles, consecutive in the declaration.
+    edges: Vec<GuardId>,
 }
 
 impl Quantizer {
     /// A quantizer whose `2·levels` edge guards are declared in `guards`.
     pub fn new(delta: f64, levels: usize, guards: &mut Guards, name: &str) -> Self {
-        let mut first = None;
-        for e in 0..2 * levels {
-            let id = guards.add(Guard::switching(format!("{name}_edge{e}")));
-            first.get_or_insert(id);
-        }
-        // an empty quantizer: a handle no mode has (never read)
-        let first = first.unwrap_or_else(|| GuardId::new(guards.len(), guards.set()));
-        Quantizer { delta, levels, first }
+        let edges = (0..2 * levels).map(|e| guards.add(Guard::switching(format!("{name}_edge{e}")))).collect();
+        Quantizer { delta, levels, edges }
     }
     /// Levels either side of zero.
     #[must_use]
@@ -429,13 +424,14 @@ impl Quantizer {
     #[must_use]
     pub fn edge(&self, e: usize) -> GuardId {
         assert!(e < self.n_guards(), "Quantizer::edge: edge {e} of {}", self.n_guards());
-        GuardId::new(self.first.index() + e, self.first.set())
+        self.edges[e]
     }
     /// The edge number of `id` if it is one of this block's guards.
     #[must_use]
     pub fn edge_of(&self, id: GuardId) -> Option<usize> {
-        let e = id.index().wrapping_sub(self.first.index());
-        (id.set() == self.first.set() && e < self.n_guards()).then_some(e)
+        let first = self.edges.first()?;
+        let e = id.index().wrapping_sub(first.index());
+        (self.edges.get(e) == Some(&id)).then_some(e)
     }
     /// Value of edge `e` for input `u`.
     #[must_use]

@@ -121,7 +121,7 @@ pub use integration::Method;
 pub use integration::Stats;
 pub use model::{Direction, Guard, GuardId, GuardKind, Guards, Mode, Model, State};
 pub use options::{EventStates, Options, Repelling, Semantics, Tolerance};
-pub use solution::log::{Event, EventKind, Side};
+pub use solution::{Event, EventKind, Side};
 pub use solution::{Incomplete, Solution, SolveResult};
 pub use solve::{solve, solve_stiff};
 

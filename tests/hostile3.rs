@@ -118,7 +118,6 @@ fn relay_model(decl: impl Fn() -> Guards + Send + Sync + 'static, s: GuardId, re
 /// same declaration id, so a handle of one model passes for a guard of the
 /// other, and the other model silently reads the wrong surface.
 #[test]
-#[ignore = "defect: clones of a Guards that diverge by add() hand out equal handles for different guards (silent wrong read)"]
 fn diverging_clones_of_one_declaration_do_not_alias_handles() {
     let mut base = Guards::new();
     let s = base.add(Guard::switching("s").affine(vec![(0, 1.0)]));
@@ -469,7 +468,6 @@ fn solution_lookups_with_foreign_handles_find_nothing() {
 /// with `EventStates::Never` a run with events has no state columns, and
 /// a run without events should not either.
 #[test]
-#[ignore = "defect (low): events CSV header has state columns when there are no events even with EventStates::Never"]
 fn events_csv_header_does_not_depend_on_whether_events_happened() {
     let model = CoulombOscillator::new(1.0, 1.0, 0.0, 0.3, 0.3, 0.0);
     let o = opts().event_states(EventStates::Never);

@@ -222,6 +222,7 @@ where
     check_tolerances(S::METHOD, opts, x0.as_slice())?;
     let declared = model.guards();
     sol.set_guards(&declared);
+    sol.set_event_states(opts.keeps_event_states(n));
     let guards = declared.as_slice();
     checks::validate_guards(guards, n)?;
     if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
@@ -329,7 +330,7 @@ where
         let mut st = EngineState {
             guards,
             watched,
-            mode: Mode::of_set(w.set(), m),
+            mode: Mode::of_sets(w.sets()),
             h_start: vec![0.0; m],
             h_end: vec![0.0; m],
             d_start: vec![0.0; m],

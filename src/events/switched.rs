@@ -69,8 +69,8 @@ where
 {
     model: &'a M,
     guards: &'a [Guard],
-    /// The id of the run's declaration (the handles passed to the model).
-    set: u32,
+    /// The declaration id of each guard (the handles passed to the model).
+    sets: std::sync::Arc<[u32]>,
     semantics: Semantics,
     evals: Cell<usize>,
     scratch: RefCell<Scratch<M::N>>,
@@ -98,11 +98,11 @@ where
         Switched {
             model,
             guards: declared.as_slice(),
-            set: declared.set(),
+            sets: declared.sets(),
             semantics,
             evals: Cell::new(0),
             scratch: RefCell::new(Scratch {
-                mode: Mode::of_set(declared.set(), m),
+                mode: Mode::of_sets(declared.sets()),
                 base: z(),
                 sides: Vec::new(),
                 tmp: z(),
@@ -133,15 +133,15 @@ where
         self.misuse.take()
     }
 
-    /// The id of the run's guard declaration.
-    pub(crate) fn set(&self) -> u32 {
-        self.set
+    /// The declaration id of each of the run's guards.
+    pub(crate) fn sets(&self) -> std::sync::Arc<[u32]> {
+        self.sets.clone()
     }
 
     /// The handle of guard `i` (what the model's `guard()` receives).
     #[inline]
     fn id(&self, i: usize) -> GuardId {
-        GuardId::new(i, self.set)
+        GuardId::new(i, self.sets[i])
     }
 
     /// Model evaluations so far.

@@ -23,6 +23,7 @@
 /// What a zero of a guard means.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "csv", derive(serde::Serialize))]
+#[non_exhaustive]
 pub enum GuardKind {
     /// A switching surface of a discontinuous field: crossing, sliding, sticking.
     Switching,
@@ -74,6 +75,7 @@ impl Direction {
 /// assert_eq!(guards.name(floor), Some("floor"));
 /// ```
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct Guard {
     /// Name for the event log (e.g. `stick`, `sat_hi`).
     pub name: String,
@@ -278,65 +280,75 @@ impl std::fmt::Display for GuardId {
 /// ```
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Guards {
-    guards: Vec<Guard>,
+    list: Vec<Guard>,
+    /// The declaration id each guard was added under (its handle's `set`).
+    sets: Vec<u32>,
+    /// The id the next [`Guards::add`] hands out.
     set: u32,
+    /// Shared by the clones of one declaration: an `add` to a clone that is
+    /// shared takes a fresh id, so that two clones that diverge never hand
+    /// out equal handles for different guards (the handles from before the
+    /// split stay valid in both).
+    lineage: std::sync::Arc<()>,
 }
 
 impl Guards {
     /// An empty declaration with a fresh id.
     #[must_use]
     pub fn new() -> Self {
-        Guards { guards: Vec::new(), set: fresh_set() }
+        Guards { list: Vec::new(), sets: Vec::new(), set: fresh_set(), lineage: std::sync::Arc::new(()) }
     }
 
     /// The empty declaration of a smooth model (the default of
-    /// [`Model::guards`](crate::Model::guards)). Allocates nothing; the first
+    /// [`Model::guards`](crate::Model::guards)). The first
     /// [`add`](Guards::add) gives it a fresh id.
     #[must_use]
-    pub const fn none() -> Self {
-        Guards { guards: Vec::new(), set: 0 }
+    pub fn none() -> Self {
+        Guards::default()
     }
 
     /// Declare a guard; returns its handle.
     pub fn add(&mut self, guard: Guard) -> GuardId {
-        if self.set == 0 {
+        if self.set == 0 || std::sync::Arc::strong_count(&self.lineage) > 1 {
             self.set = fresh_set();
+            self.lineage = std::sync::Arc::new(());
         }
-        let id = GuardId::new(self.guards.len(), self.set);
-        self.guards.push(guard);
+        let id = GuardId::new(self.list.len(), self.set);
+        self.list.push(guard);
+        self.sets.push(self.set);
         id
     }
 
     /// Number of guards.
     #[must_use]
     pub fn len(&self) -> usize {
-        self.guards.len()
+        self.list.len()
     }
 
     /// True when there are no guards (a smooth model).
     #[must_use]
     pub fn is_empty(&self) -> bool {
-        self.guards.is_empty()
+        self.list.is_empty()
     }
 
     /// Is `id` a handle of this declaration?
     #[must_use]
     pub fn contains(&self, id: GuardId) -> bool {
-        id.set == self.set && id.index() < self.guards.len()
+        self.sets.get(id.index()) == Some(&id.set)
     }
 
     /// The declaration of guard `id`; `None` for a handle of another
     /// declaration.
     #[must_use]
     pub fn get(&self, id: GuardId) -> Option<&Guard> {
-        if id.set == self.set { self.guards.get(id.index()) } else { None }
+        if self.contains(id) { self.list.get(id.index()) } else { None }
     }
 
     /// The declaration of guard `id`, to change it (for a declaration that
     /// depends on parameters set after construction, e.g. `set_valued` when
     /// `Fs > Fc`); `None` for a handle of another declaration.
     pub fn get_mut(&mut self, id: GuardId) -> Option<&mut Guard> {
-        if id.set == self.set { self.guards.get_mut(id.index()) } else { None }
+        if self.contains(id) { self.list.get_mut(id.index()) } else { None }
     }
 
     /// The name of guard `id`; `None` for a handle of another declaration.
@@ -349,32 +361,30 @@ impl Guards {
     /// and tests that count guards), `None` out of range.
     #[must_use]
     pub fn id_at(&self, i: usize) -> Option<GuardId> {
-        (i < self.guards.len()).then(|| GuardId::new(i, self.set))
+        self.sets.get(i).map(|&set| GuardId::new(i, set))
     }
 
     /// Every handle, in index order.
     #[must_use]
     pub fn ids(&self) -> impl ExactSizeIterator<Item = GuardId> + '_ {
-        let set = self.set;
-        (0..self.guards.len()).map(move |i| GuardId::new(i, set))
+        self.sets.iter().enumerate().map(|(i, &set)| GuardId::new(i, set))
     }
 
     /// Every guard with its handle, in index order.
     #[must_use]
     pub fn iter(&self) -> impl ExactSizeIterator<Item = (GuardId, &Guard)> + '_ {
-        let set = self.set;
-        self.guards.iter().enumerate().map(move |(i, g)| (GuardId::new(i, set), g))
+        self.list.iter().zip(&self.sets).enumerate().map(|(i, (g, &set))| (GuardId::new(i, set), g))
     }
 
     /// The declarations in index order.
     #[must_use]
     pub fn as_slice(&self) -> &[Guard] {
-        &self.guards
+        &self.list
     }
 
-    /// The id of this declaration (0 for an empty `none()`).
-    pub(crate) fn set(&self) -> u32 {
-        self.set
+    /// The declaration id of each guard (what its handle carries).
+    pub(crate) fn sets(&self) -> std::sync::Arc<[u32]> {
+        self.sets.as_slice().into()
     }
 }
 
@@ -415,6 +425,10 @@ impl std::ops::IndexMut<GuardId> for Guards {
 /// ```
 impl FromIterator<Guard> for Guards {
     fn from_iter<I: IntoIterator<Item = Guard>>(iter: I) -> Self {
-        Guards { guards: iter.into_iter().collect(), set: fresh_set() }
+        let mut guards = Guards::new();
+        for g in iter {
+            guards.add(g);
+        }
+        guards
     }
 }

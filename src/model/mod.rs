@@ -15,7 +15,7 @@
 
 use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, allocator::Allocator};
 
-pub mod guard;
+mod guard;
 
 pub use guard::{Direction, Guard, GuardId, GuardKind, Guards};
 
@@ -73,9 +73,10 @@ pub struct Mode {
     sliding: Vec<bool>,
     /// How many entries of `sliding` are set (the RHS hot path asks).
     n_sliding: usize,
-    /// The id of the run's declaration ([`Guards`]); 0: a mode not tied to
-    /// one ([`Mode::from_signs`]), which range-checks handles only.
-    set: u32,
+    /// The declaration id of each guard of the run's [`Guards`] (what a
+    /// native handle carries); `None`: a mode not tied to a declaration
+    /// ([`Mode::from_signs`]), which range-checks handles only.
+    sets: Option<std::sync::Arc<[u32]>>,
     /// The first misuse since the last check: the engine turns it into an
     /// error instead of letting a silent 0 surface later as a wrong answer.
     misuse: std::cell::Cell<Option<Misuse>>,
@@ -101,7 +102,7 @@ impl Mode {
     #[must_use]
     pub fn from_signs(sgn: Vec<f64>) -> Self {
         let sliding = vec![false; sgn.len()];
-        Mode { sgn, sliding, n_sliding: 0, set: 0, misuse: std::cell::Cell::new(None) }
+        Mode { sgn, sliding, n_sliding: 0, sets: None, misuse: std::cell::Cell::new(None) }
     }
 
     /// A mode of the declaration `guards` with the given value of `sgn` for
@@ -113,12 +114,14 @@ impl Mode {
     #[must_use]
     pub fn for_guards(guards: &Guards, sgn: Vec<f64>) -> Self {
         assert_eq!(sgn.len(), guards.len(), "Mode::for_guards: one sign per guard");
-        Mode { set: guards.set(), ..Mode::from_signs(sgn) }
+        Mode { sets: Some(guards.sets()), ..Mode::from_signs(sgn) }
     }
 
-    /// The engine's mode of a run: `m` guards of declaration `set`, all `+`.
-    pub(crate) fn of_set(set: u32, m: usize) -> Self {
-        Mode { set, ..Mode::from_signs(vec![1.0; m]) }
+    /// The engine's mode of a run: the guards of a declaration (their ids
+    /// `sets`), all `+`.
+    pub(crate) fn of_sets(sets: std::sync::Arc<[u32]>) -> Self {
+        let m = sets.len();
+        Mode { sets: Some(sets), ..Mode::from_signs(vec![1.0; m]) }
     }
 
     /// Number of guards.
@@ -132,10 +135,17 @@ impl Mode {
     }
 
     /// The dense index of a handle, if it belongs to this mode's declaration
-    /// (two integer compares; the range check follows at the read).
+    /// (one load and compare; an index out of range is reported at the read).
     #[inline]
     fn slot(&self, id: GuardId) -> Result<usize, Misuse> {
-        if id.set() == self.set || self.set == 0 { Ok(id.index()) } else { Err(Misuse::Foreign(id.index())) }
+        let i = id.index();
+        match &self.sets {
+            Some(sets) => match sets.get(i) {
+                Some(&set) if set != id.set() => Err(Misuse::Foreign(i)),
+                _ => Ok(i),
+            },
+            None => Ok(i),
+        }
     }
 
     /// The value that stands for `sgn(h)` of guard `id` in the field (see
@@ -233,7 +243,7 @@ impl Mode {
 
     /// The handle of the guard at index `i` of this mode's declaration.
     pub(crate) fn id(&self, i: usize) -> GuardId {
-        GuardId::new(i, self.set)
+        GuardId::new(i, self.sets.as_ref().map_or(0, |s| s[i]))
     }
 
     pub(crate) fn set_sgn(&mut self, i: usize, v: f64) {
@@ -256,7 +266,7 @@ impl Mode {
         self.sgn.clone_from(&other.sgn);
         self.sliding.clone_from(&other.sliding);
         self.n_sliding = other.n_sliding;
-        self.set = other.set;
+        self.sets.clone_from(&other.sets);
     }
 
     /// Side of guard `i` without the misuse check (engine bookkeeping).

@@ -139,13 +139,12 @@ pub(crate) fn write_events_csv<W: std::io::Write>(
     events: &[Event],
     guard_names: &[String],
     state_names: &[String],
+    with_state: bool,
 ) -> std::io::Result<()> {
     /// One CSV record: the event's fields, then its state (if kept).
     #[derive(serde::Serialize)]
     struct Row<'a>(f64, usize, &'a str, &'a str, char, char, &'a [f64]);
     let mut wtr = csv::WriterBuilder::new().has_headers(false).from_writer(w);
-    let with_state = events.iter().any(|e| !e.x.is_empty())
-        || (events.is_empty() && state_names.len() <= crate::options::AUTO_EVENT_STATE_MAX);
     let mut header = vec!["t", "guard", "kind", "name", "side_before", "side_after"];
     if with_state {
         header.extend(state_names.iter().map(String::as_str));

@@ -1,7 +1,7 @@
 //! The result of a run: output points, dense history, counters, the event
 //! log, CSV export.
 
-pub mod log;
+pub(crate) mod log;
 
 use std::io::Write;
 use std::path::Path;
@@ -9,13 +9,13 @@ use std::path::Path;
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
 use crate::error::{OutputError, RunError, SolveError};
-pub use crate::integration::Stats;
+use crate::integration::Stats;
 use crate::integration::dense::{DenseStep, nested_eval_strided};
 use crate::integration::method::Method;
 use crate::model::{GuardId, Guards, State};
-use log::Event;
 #[cfg(feature = "csv")]
 use log::write_events_csv;
+pub use log::{Event, EventKind, Side};
 
 /// Largest number of `f64` values a run stores (2^28, 2 GiB): output points
 /// (`1 + n` per point), dense history (`n` per coefficient, 4 to 8
@@ -139,7 +139,9 @@ where
     /// The terminal event that stopped the run, if one did: `(t, guard)`.
     pub terminated: Option<(f64, GuardId)>,
     /// The id of the run's guard declaration (for [`Solution::guard_name`]).
-    guard_set: u32,
+    guard_sets: std::sync::Arc<[u32]>,
+    /// Whether the run keeps the state at events (the event CSV's columns).
+    event_states: bool,
     dense: Option<DenseHistory>,
     /// Values stored so far (against [`MAX_STORED_VALUES`]).
     stored: usize,
@@ -231,7 +233,8 @@ where
             events: Vec::new(),
             guard_names: Vec::new(),
             terminated: None,
-            guard_set: 0,
+            guard_sets: std::sync::Arc::from([]),
+            event_states: n <= crate::options::AUTO_EVENT_STATE_MAX,
             dense: dense.then(|| DenseHistory { n, ..Default::default() }),
             stored: 0,
             overflow: None,
@@ -317,7 +320,8 @@ where
             events: self.events,
             guard_names: self.guard_names,
             terminated: self.terminated,
-            guard_set: self.guard_set,
+            guard_sets: self.guard_sets,
+            event_states: self.event_states,
             dense: self.dense,
             stored: self.stored,
             overflow: self.overflow,
@@ -325,16 +329,25 @@ where
     }
 
     /// The run's guard declaration: names and the handles' declaration id.
+    /// Whether the run keeps the state at events (from its options).
+    pub(crate) fn set_event_states(&mut self, kept: bool) {
+        self.event_states = kept;
+    }
+
     pub(crate) fn set_guards(&mut self, guards: &Guards) {
         self.guard_names = guards.as_slice().iter().map(|g| g.name.clone()).collect();
-        self.guard_set = guards.set();
+        self.guard_sets = guards.sets();
     }
 
     /// The declared name of guard `id` (an event's [`Event::guard`], or a
     /// handle the model holds); `None` for a handle of another declaration
     /// than the run's.
     pub fn guard_name(&self, id: GuardId) -> Option<&str> {
-        if id.set() == self.guard_set { self.guard_names.get(id.index()).map(String::as_str) } else { None }
+        if self.guard_sets.get(id.index()) == Some(&id.set()) {
+            self.guard_names.get(id.index()).map(String::as_str)
+        } else {
+            None
+        }
     }
 
     /// The events of guard `id`, in time order.
@@ -402,7 +415,7 @@ where
     /// The writer's I/O error.
     #[cfg(feature = "csv")]
     pub fn write_events_csv_to<W: Write>(&self, w: W) -> std::io::Result<()> {
-        write_events_csv(w, &self.events, &self.guard_names, &self.names)
+        write_events_csv(w, &self.events, &self.guard_names, &self.names, self.event_states)
     }
 
     /// Write the event log as CSV to a file, all or nothing (see
