@@ -75,17 +75,30 @@ struct OracleStats {
 }
 
 /// The same trajectory, switched by an oracle at t = jπ (ω = 1): one smooth
-/// run per half-cycle through the public `solve`.
+/// run per half-cycle through the public `solve`. Each segment after the
+/// first starts with the step size the previous one had reached (its last
+/// unclamped step), as the engine's restart does: no starting-step
+/// estimate, no ramp-up, so the difference to the event-driven run is the
+/// cost of the events.
 fn oracle() -> (SVector<f64, 2>, OracleStats) {
     let o = opts();
     // x0 > 0 at rest: the first half-cycle moves down (sgn = −1)
     let mut sign = -1.0;
     let mut x = SVector::from([1.0, 0.0]);
     let mut t0 = 0.0;
+    let mut h_reached: Option<f64> = None;
     let mut stats = OracleStats::default();
     for j in 1..=HALF_CYCLES + 1 {
         let t_switch = (j as f64 * PI).min(t_end());
-        let sol = solve(HalfCycle { osc: free(), sign }, Method::Dop853, (t0, t_switch), x, &o).unwrap();
+        let seg = match h_reached {
+            Some(h) => o.clone().first_step(h.min(t_switch - t0)),
+            None => o.clone(),
+        };
+        let sol = solve(HalfCycle { osc: free(), sign }, Method::Dop853, (t0, t_switch), x, &seg).unwrap();
+        // the last step is clamped to t_switch: the one before it is the
+        // step size the controller had reached
+        let n = sol.t.len();
+        h_reached = Some(if n >= 3 { sol.t[n - 2] - sol.t[n - 3] } else { sol.t[n - 1] - sol.t[0] });
         stats.rhs_evals += sol.stats.rhs_evals;
         stats.steps += sol.stats.steps;
         stats.rejected += sol.stats.rejected;
