@@ -12,6 +12,30 @@
 //! [`Error`](enum@Error) is any of the three, for callers that collect them with `?`.
 //! [`SolveError`] is what [`solve`](crate::solve) returns: a setup error
 //! (no trajectory) or a run error with its partial trajectory.
+//!
+//! ```
+//! use filippov::nalgebra::SVector;
+//! use filippov::{solve, Error, Method, Options, RunError, SetupError, SolveError};
+//! use filippov_problems::Exponential;
+//!
+//! let model = Exponential { lambda: -1.0 };
+//! let x0 = SVector::from([1.0]);
+//! // found before the first step: nothing was integrated
+//! let e = solve(&model, Method::Dopri5, (0.0, 1.0), x0, &Options::default().rtol(-1.0)).unwrap_err();
+//! assert!(matches!(e, SolveError::Setup(SetupError::InvalidTolerance { what: "rtol", .. })));
+//! // at a time t: the trajectory up to t is kept
+//! let e = solve(&model, Method::Dopri5, (0.0, 10.0), x0, &Options::default().max_steps(5)).unwrap_err();
+//! let SolveError::Run(inc) = e else { panic!() };
+//! assert!(matches!(inc.error, RunError::TooManySteps { max_steps: 5, .. }));
+//! assert_eq!(inc.solution.t.last(), Some(&inc.error.t()));
+//! // any of them with `?`, as the crate's `Error` (or a `Box<dyn Error>`)
+//! fn run() -> Result<(), Error> {
+//!     let opts = Options::default().max_step(0.0);
+//!     solve(Exponential { lambda: -1.0 }, Method::Dop853, (0.0, 1.0), SVector::from([1.0]), &opts)?;
+//!     Ok(())
+//! }
+//! assert!(matches!(run(), Err(Error::Setup(SetupError::InvalidStep { .. }))));
+//! ```
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
