@@ -217,7 +217,8 @@ pub enum RunError {
         reason: &'static str,
     },
 
-    /// The model read `mode.sgn(i)` or `mode.is_sliding(i)` for a guard it
+    /// The model read the mode (`sgn_at(i)`, `is_sliding_at(i)`, `side_at(i)`, or a
+    /// handle whose index is past the declaration) for a guard it
     /// does not declare.
     #[error("the model read the mode of guard {index} at t = {t}, but declares {guards} guards")]
     GuardIndexOutOfRange {

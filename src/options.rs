@@ -361,7 +361,8 @@ impl Options {
     /// Check the step options (tolerances are checked against the dimension
     /// by the integrator) and a kept invalid grid request.
     pub(crate) fn check_steps(&self) -> Result<(), SetupError> {
-        if let Some(e) = &self.grid_error {
+        // (a grid set afterwards through the `grid` field replaces the request)
+        if let (Some(e), None) = (&self.grid_error, &self.grid) {
             return Err(e.clone());
         }
         let positive = |what, v: f64| {

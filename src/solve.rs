@@ -125,9 +125,7 @@ where
 /// Before anything runs: a kept invalid grid request, and a grid whose
 /// states would not fit in [`MAX_STORED_VALUES`].
 fn check_storage(n: usize, opts: &Options) -> Result<(), SetupError> {
-    if let Some(e) = opts.grid_error() {
-        return Err(e.clone());
-    }
+    opts.check_steps()?;
     if let Some(g) = &opts.grid {
         let values = g.len() as f64 * (n as f64 + 1.0);
         if values > MAX_STORED_VALUES as f64 {

@@ -360,3 +360,86 @@ fn a_mode_for_a_declaration_checks_handles_by_hand_too() {
     let loose = Mode::from_signs(vec![-1.0]);
     assert_eq!((loose.sgn(a), loose.sgn(b)), (-1.0, -1.0));
 }
+
+/// x' = 1 with a kink guard `x − 10` (never reached on [0, 2]) whose
+/// `guard()` reads the mode with a handle of another declaration, but only
+/// after `t = 0.5`, and in no event: the misuse is still reported, at a
+/// time after 0.5 (review finding: reads inside `guard()` were not
+/// collected, so a run without a later event came back `Ok`).
+struct LateForeignReadInGuard {
+    guards: Guards,
+    foreign: GuardId,
+}
+
+impl Model for LateForeignReadInGuard {
+    type N = Const<1>;
+    fn dim(&self) -> Const<1> {
+        Const
+    }
+    fn rhs(&self, _t: f64, _x: &SVector<f64, 1>, _mode: &Mode, dx: &mut SVector<f64, 1>) {
+        dx[0] = 1.0;
+    }
+    fn guards(&self) -> Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, _id: GuardId, t: f64, x: &SVector<f64, 1>, mode: &Mode) -> f64 {
+        if t > 0.5 {
+            let _ = mode.sgn(self.foreign);
+        }
+        x[0] - 10.0
+    }
+}
+
+#[test]
+fn a_foreign_read_inside_guard_after_t0_is_reported_even_without_an_event() {
+    let mut guards = Guards::new();
+    guards.add(Guard::kink("far"));
+    let mut other = Guards::new();
+    let foreign = other.add(Guard::switching("elsewhere"));
+    let model = LateForeignReadInGuard { guards, foreign };
+    for method in common::METHODS {
+        let opts = Options::default().max_step(0.1);
+        let inc = solve(&model, method, (0.0, 2.0), SVector::from([0.0]), &opts)
+            .expect_err("the misuse must not pass silently")
+            .into_incomplete()
+            .expect("a run error");
+        assert!(
+            matches!(inc.error, RunError::ForeignGuardHandle { t, index: 0 } if t > 0.5 && t <= 0.5 + 0.1 + 1e-12),
+            "{method:?}: {:?}",
+            inc.error
+        );
+        assert!(!inc.solution.is_empty(), "the trajectory up to the misuse is kept");
+    }
+}
+
+#[test]
+fn a_foreign_handle_past_the_declarations_length_is_foreign_not_out_of_range() {
+    let mut mine = Guards::new();
+    let _a = mine.add(Guard::switching("a"));
+    let mut other = Guards::new();
+    other.add(Guard::kink("b0"));
+    other.add(Guard::kink("b1"));
+    let far = other.add(Guard::kink("b2")); // index 2: past `mine`'s length
+    let mode = Mode::for_guards(&mine, vec![1.0]);
+    assert_eq!(mode.sgn(far), 0.0);
+    let model = Closure::<1>::new(move |_t, _x, mode, dx| {
+        let _ = mode.sgn(far);
+        dx[0] = 1.0;
+    })
+    .with_guards(vec![Guard::kink("unused")], |_i, _t, x, _mode| x[0] - 10.0);
+    let inc = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default())
+        .unwrap_err()
+        .into_incomplete()
+        .expect("a run error");
+    assert!(matches!(inc.error, RunError::ForeignGuardHandle { index: 2, .. }), "{:?}", inc.error);
+}
+
+#[test]
+fn a_grid_set_after_an_invalid_uniform_grid_request_replaces_it() {
+    let mut opts = Options::default().uniform_grid(0.0, 1.0, -1.0);
+    assert!(opts.grid_error().is_some());
+    opts.grid = Some(vec![0.0, 0.5, 1.0]);
+    let model = CoulombOscillator::new(1.0, 1.0, 0.0, 0.1, 0.1, 0.0);
+    let sol = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &opts).unwrap();
+    assert_eq!(sol.t, vec![0.0, 0.5, 1.0]);
+}

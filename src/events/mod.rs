@@ -253,6 +253,12 @@ where
         }
         Err(e) => {
             engine.finish();
+            // a misuse of the mode comes first: the error it led to (a
+            // repelling surface, a singular sliding, ...) is its consequence
+            let e = match engine.w.take_misuse() {
+                Some(m) => misuse_error(m, e.t(), engine.st.guards.len()),
+                None => e,
+            };
             fail(e, engine.sol)
         }
     }
@@ -347,6 +353,10 @@ where
         let mut start_events = Vec::new();
         if let Err(e) = initial_mode(w, &mut st, t0, &mut x_start, opts, &mut start_events) {
             sol.stats.rhs_evals = w.model_evals();
+            let e = match w.take_misuse() {
+                Some(m) => misuse_error(m, t0, guards.len()),
+                None => e,
+            };
             return Err(SolveError::Run(Box::new(Incomplete { error: e, solution: sol })));
         }
         let init_evals = w.model_evals();
@@ -433,6 +443,8 @@ where
             }
             let mut found = self.detect(0.0)?;
             self.exits(&mut found)?;
+            // (reads of the mode inside guard() during detection)
+            self.check_misuse(tb)?;
             // groups of record-only events (observers) are logged and the
             // search goes on in the same step; anything else ends the step
             loop {

@@ -154,11 +154,27 @@ where
     pub(crate) fn eval_model(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         self.evals.set(self.evals.get() + 1);
         self.model.rhs(t, x, mode, dx);
+        self.collect_misuse(mode);
+    }
+
+    /// Move a misuse the model made while reading `mode` (in `rhs`, `guard`
+    /// or `guard_gradient`) into the run's record, so that it is reported
+    /// at the time it happened.
+    #[inline]
+    fn collect_misuse(&self, mode: &Mode) {
         if let Some(m) = mode.take_misuse() {
             if self.misuse.get().is_none() {
                 self.misuse.set(Some(m));
             }
         }
+    }
+
+    /// The model's guard `i`, with its misuse of the mode collected.
+    #[inline]
+    fn call_guard(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
+        let v = self.model.guard(self.id(i), t, x, mode);
+        self.collect_misuse(mode);
+        v
     }
 
     /// The declared name of guard `i`.
@@ -169,7 +185,7 @@ where
     /// Guard `i` at `(t, x)`.
     #[inline]
     pub(crate) fn guard(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
-        self.model.guard(self.id(i), t, x, mode)
+        self.call_guard(i, t, x, mode)
     }
 
     /// Rate of change of guard `i` along the field `f` at `(t, x)`:
@@ -192,7 +208,9 @@ where
             return g.iter().map(|&(j, c)| c * f[j]).sum();
         }
         if let Ok(mut grad) = self.grad.try_borrow_mut() {
-            if let Some(dt) = self.model.guard_gradient(self.id(i), t, x, mode, &mut grad) {
+            let rate = self.model.guard_gradient(self.id(i), t, x, mode, &mut grad);
+            self.collect_misuse(mode);
+            if let Some(dt) = rate {
                 return dt + grad.dot(f);
             }
         }
@@ -209,10 +227,10 @@ where
         let (dp, dm) = (tp - t, t - tm);
         tmp.copy_from(x);
         tmp.axpy(dp, f, 1.0);
-        let hp = self.model.guard(self.id(i), tp, tmp, mode);
+        let hp = self.call_guard(i, tp, tmp, mode);
         tmp.copy_from(x);
         tmp.axpy(-dm, f, 1.0);
-        let hm = self.model.guard(self.id(i), tm, tmp, mode);
+        let hm = self.call_guard(i, tm, tmp, mode);
         (hp - hm) / (dp + dm)
     }
 
@@ -236,7 +254,7 @@ where
         let tp = t + delta;
         tmp.copy_from(x);
         tmp.axpy(tp - t, f, 1.0);
-        self.model.guard(self.id(i), tp, tmp, mode)
+        self.call_guard(i, tp, tmp, mode)
     }
 
     /// The sliding field at `(t, x)` for the surfaces marked sliding in
@@ -430,7 +448,7 @@ where
                 let mut s = self.scratch.borrow_mut();
                 s.mode.copy_from(mode);
                 for (i, g) in self.guards.iter().enumerate() {
-                    let h = || self.model.guard(self.id(i), t, x, mode);
+                    let h = || self.call_guard(i, t, x, mode);
                     let v = match (g.kind, self.semantics) {
                         (GuardKind::Switching, Semantics::Tanh(eps)) => (h() / eps).tanh(),
                         (GuardKind::Switching, _) => {

@@ -142,7 +142,10 @@ impl Mode {
         match &self.sets {
             Some(sets) => match sets.get(i) {
                 Some(&set) if set != id.set() => Err(Misuse::Foreign(i)),
-                _ => Ok(i),
+                Some(_) => Ok(i),
+                // beyond this declaration: foreign if it is not one of its ids
+                None if !sets.contains(&id.set()) && !sets.is_empty() => Err(Misuse::Foreign(i)),
+                None => Ok(i),
             },
             None => Ok(i),
         }
