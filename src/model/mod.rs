@@ -140,13 +140,14 @@ impl Mode {
     fn slot(&self, id: GuardId) -> Result<usize, Misuse> {
         let i = id.index();
         match &self.sets {
-            Some(sets) => match sets.get(i) {
-                Some(&set) if set != id.set() => Err(Misuse::Foreign(i)),
-                Some(_) => Ok(i),
-                // beyond this declaration: foreign if it is not one of its ids
-                None if !sets.contains(&id.set()) && !sets.is_empty() => Err(Misuse::Foreign(i)),
-                None => Ok(i),
-            },
+            Some(sets) => {
+                let foreign = match sets.get(i) {
+                    Some(&set) => set != id.set(),
+                    // beyond this declaration: foreign if none of its ids
+                    None => !sets.is_empty() && !sets.contains(&id.set()),
+                };
+                if foreign { Err(Misuse::Foreign(i)) } else { Ok(i) }
+            }
             None => Ok(i),
         }
     }
