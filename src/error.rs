@@ -255,10 +255,14 @@ pub enum RunError {
 
     /// Many events at nearly the same instant (chattering or a Zeno
     /// accumulation).
-    #[error("chattering at t = {t}: {events} events within {span:e} time units")]
+    #[error("chattering of guard {guard} ({name}) at t = {t}: {events} events within {span:e} time units")]
     Chattering {
         /// Time the run stopped at.
         t: f64,
+        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
+        guard: usize,
+        /// Name of the guard.
+        name: String,
         /// Events of one guard within the window.
         events: usize,
         /// Length of the window.

@@ -295,7 +295,7 @@ fn zeno_accumulation_stops_with_a_typed_error() {
     );
     let inc = r.unwrap_err().into_incomplete().expect("a run error");
     match inc.error {
-        RunError::Chattering { t, events, span } => {
+        RunError::Chattering { t, events, span, .. } => {
             println!("chattering at t = {t}: {events} events within {span:e}");
             // either the window (50 switchings of one guard within 1e-9·t) or
             // the progress rule (a guard's third event at one instant)

@@ -916,7 +916,13 @@ where
             self.st.repeats[i] = if repeated { self.st.repeats[i].saturating_add(1) } else { 0 };
             self.st.last_event[i] = te;
             if self.st.repeats[i] >= 3 {
-                return Err(RunError::Chattering { t: te, events: usize::from(self.st.repeats[i]), span: 0.0 });
+                return Err(RunError::Chattering {
+                    t: te,
+                    guard: i,
+                    name: gk.name.clone(),
+                    events: usize::from(self.st.repeats[i]),
+                    span: 0.0,
+                });
             }
             match (gk.kind, f.reason) {
                 (_, Reason::Exit) => {
@@ -1098,7 +1104,7 @@ where
             return Err(RunError::TooManyEvents { t, max_events: self.opts.max_events });
         }
         self.sol.log_event(t, guard, kind, (before, &self.st.mode), self.x_event.as_slice(), self.opts);
-        self.st.chatter.note(guard, t)
+        self.st.chatter.note(guard, self.w.guard_name(guard), t)
     }
 
     /// Guard values and rates at a new step start (every watched guard,

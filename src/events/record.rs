@@ -97,15 +97,15 @@ impl ChatterMonitor {
         }
     }
 
-    /// Note an event of `guard` at `t`.
-    pub(crate) fn note(&mut self, guard: usize, t: f64) -> Result<(), RunError> {
+    /// Note an event of `guard` (named `name`) at `t`.
+    pub(crate) fn note(&mut self, guard: usize, name: &str, t: f64) -> Result<(), RunError> {
         let q = &mut self.recent[guard];
         q.push_back(t);
         if q.len() > CHATTER_WINDOW {
             q.pop_front();
             let span = t - q[0];
             if span <= self.span.max(64.0 * f64::EPSILON * t.abs()) {
-                return Err(RunError::Chattering { t, events: CHATTER_WINDOW, span });
+                return Err(RunError::Chattering { t, guard, name: name.to_string(), events: CHATTER_WINDOW, span });
             }
         }
         Ok(())
@@ -120,13 +120,13 @@ mod tests {
     fn distinct_guards_at_one_instant_are_not_chattering() {
         let mut m = ChatterMonitor::new(200, 1e-9, 1.0);
         for g in 0..200 {
-            m.note(g, 1.0 + 1e-13 * g as f64).unwrap();
+            m.note(g, "g", 1.0 + 1e-13 * g as f64).unwrap();
         }
         let mut m = ChatterMonitor::new(2, 1e-9, 1.0);
         let mut res = Ok(());
         for k in 0..=CHATTER_WINDOW {
-            res = res.and(m.note(0, 1.0 + 1e-12 * k as f64));
+            res = res.and(m.note(0, "g", 1.0 + 1e-12 * k as f64));
         }
-        assert!(matches!(res, Err(RunError::Chattering { .. })));
+        assert!(matches!(&res, Err(RunError::Chattering { guard: 0, name, .. }) if name == "g"), "{res:?}");
     }
 }
