@@ -443,3 +443,40 @@ fn a_grid_set_after_an_invalid_uniform_grid_request_replaces_it() {
     let sol = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &opts).unwrap();
     assert_eq!(sol.t, vec![0.0, 0.5, 1.0]);
 }
+
+/// A zero-dimensional model with guards: the dimension error comes back
+/// before the model or its guards are evaluated (review finding: the check
+/// lived only in the integrator, after the guard checks at t0).
+#[test]
+fn a_zero_dimensional_model_with_guards_is_refused_before_any_evaluation() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    struct Empty {
+        guards: Guards,
+        calls: AtomicUsize,
+    }
+    impl Model for Empty {
+        type N = nalgebra::Dyn;
+        fn dim(&self) -> nalgebra::Dyn {
+            nalgebra::Dyn(0)
+        }
+        fn rhs(&self, _t: f64, _x: &nalgebra::DVector<f64>, _mode: &Mode, _dx: &mut nalgebra::DVector<f64>) {
+            self.calls.fetch_add(1, Ordering::Relaxed);
+        }
+        fn guards(&self) -> Guards {
+            self.guards.clone()
+        }
+        fn guard(&self, _id: GuardId, t: f64, _x: &nalgebra::DVector<f64>, _mode: &Mode) -> f64 {
+            self.calls.fetch_add(1, Ordering::Relaxed);
+            t - 0.5
+        }
+    }
+    let mut guards = Guards::new();
+    guards.add(Guard::observer("half"));
+    let model = Empty { guards, calls: AtomicUsize::new(0) };
+    let e = solve(&model, Method::Dopri5, (0.0, 1.0), nalgebra::DVector::zeros(0), &Options::default()).unwrap_err();
+    assert!(
+        matches!(e.setup_error(), Some(filippov::SetupError::DimensionMismatch { expected: 1, got: 0, .. })),
+        "{e:?}"
+    );
+    assert_eq!(model.calls.load(Ordering::Relaxed), 0);
+}

@@ -39,10 +39,10 @@ use std::collections::HashMap;
 
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
-use crate::error::{Error, RunError, SetupError, SolveError};
+use crate::error::{RunError, SetupError, SolveError};
 use crate::events::switched::{SlideEval, Switched};
 use crate::integration::dense::DenseStep;
-use crate::integration::integrator::{Integrator, check_tolerances};
+use crate::integration::integrator::{Integrator, StartError, check_tolerances};
 use crate::integration::method::{Method, Scheme};
 use crate::model::{Guard, GuardKind};
 use crate::model::{Misuse, Mode, Model, State};
@@ -186,14 +186,13 @@ where
 
 /// A failure of the integrator's construction: a setup error (nothing
 /// ran), or a run error at t0 (the model's field there).
-fn start_failure<N: Dim>(error: Error, solution: Solution<N>) -> SolveError<N>
+fn start_failure<N: Dim>(error: StartError, solution: Solution<N>) -> SolveError<N>
 where
     DefaultAllocator: Allocator<N>,
 {
     match error {
-        Error::Setup(e) => SolveError::Setup(e),
-        Error::Run(error) => SolveError::Run(Box::new(Incomplete { error, solution })),
-        Error::Output(_) => unreachable!("the integrator writes no files"),
+        StartError::Setup(e) => SolveError::Setup(e),
+        StartError::Run(error) => SolveError::Run(Box::new(Incomplete { error, solution })),
     }
 }
 
@@ -212,6 +211,10 @@ where
     if sol.names.len() != n {
         let got = sol.names.len();
         return Err(SetupError::DimensionMismatch { what: "state names", expected: n, got }.into());
+    }
+    if n == 0 {
+        let what = "state (a model needs at least one component)";
+        return Err(SetupError::DimensionMismatch { what, expected: 1, got: 0 }.into());
     }
     let grid = opts.grid.as_deref();
     check_span(t_span, grid).and_then(|()| opts.check_steps())?;

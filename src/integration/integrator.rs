@@ -9,7 +9,7 @@
 
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
-use crate::error::{Error, RunError, SetupError};
+use crate::error::{RunError, SetupError};
 use crate::integration::Stats;
 use crate::integration::controller::Controller;
 use crate::integration::dense::DenseStep;
@@ -23,6 +23,14 @@ const MAX_NON_FINITE_RETRIES: usize = 30;
 
 /// Smallest relative tolerance accepted (10 machine epsilons).
 const MIN_RTOL: f64 = 10.0 * f64::EPSILON;
+
+/// Why the integrator could not start: its options (nothing was evaluated)
+/// or the model's field at `t0`.
+#[derive(Debug)]
+pub(crate) enum StartError {
+    Setup(SetupError),
+    Run(RunError),
+}
 
 /// The tolerance checks (and RK4's fixed step) of [`Integrator::new`], also
 /// run by the engine before it evaluates anything of the model.
@@ -128,33 +136,14 @@ where
     S: Scheme<M::N>,
     DefaultAllocator: Allocator<M::N>,
 {
-    /// Set up at `(t0, x0)` with the given mode: checks the options against
-    /// the model, evaluates `f(t0, x0)` and picks the first step.
-    pub(crate) fn new(model: M, mode: Mode, t0: f64, x0: State<M::N>, opts: &Options) -> Result<Self, Error> {
+    /// Set up at `(t0, x0)` with the given mode: evaluates `f(t0, x0)` and
+    /// picks the first step. The span, the initial state and the step
+    /// options are checked by the caller (`events::run`, the one place for
+    /// setup checks); the tolerances are expanded here (and fail as a
+    /// [`StartError::Setup`] if the caller did not check them).
+    pub(crate) fn new(model: M, mode: Mode, t0: f64, x0: State<M::N>, opts: &Options) -> Result<Self, StartError> {
         let dim = model.dim();
-        let n = dim.value();
-        if !t0.is_finite() {
-            return Err(Error::Setup(SetupError::NonFiniteTime { what: "t0", value: t0 }));
-        }
-        if x0.len() != n {
-            return Err(Error::Setup(SetupError::DimensionMismatch {
-                what: "initial state",
-                expected: n,
-                got: x0.len(),
-            }));
-        }
-        if let Some((component, &value)) = x0.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(Error::Setup(SetupError::NonFiniteInitialState { component, value }));
-        }
-        if n == 0 {
-            return Err(Error::Setup(SetupError::DimensionMismatch {
-                what: "state (a model needs at least one component)",
-                expected: 1,
-                got: 0,
-            }));
-        }
-        opts.check_steps()?;
-        let (rtol, atol) = check_tolerances(S::METHOD, opts, x0.as_slice())?;
+        let (rtol, atol) = check_tolerances(S::METHOD, opts, x0.as_slice()).map_err(StartError::Setup)?;
         let (fac_min, fac_max, beta) = S::CONTROLLER;
         let zero = || State::<M::N>::zeros_generic(dim, U1);
         let mut this = Integrator {
@@ -182,7 +171,7 @@ where
             model,
             mode,
         };
-        this.eval_derivative_at_current()?;
+        this.eval_derivative_at_current().map_err(StartError::Run)?;
         this.h_next = match (opts.fixed_step, opts.first_step) {
             (Some(h), _) => h,
             (None, Some(h)) => h.min(this.max_step),
@@ -191,7 +180,11 @@ where
         if this.h_next.is_nan() || this.h_next <= 0.0 {
             // the starting-step norms overflowed: the field is too large
             // for any representable step at this tolerance
-            return Err(Error::Run(RunError::StepSizeUnderflow { t: t0, h: this.h_next, h_min: f64::MIN_POSITIVE }));
+            return Err(StartError::Run(RunError::StepSizeUnderflow {
+                t: t0,
+                h: this.h_next,
+                h_min: f64::MIN_POSITIVE,
+            }));
         }
         Ok(this)
     }
