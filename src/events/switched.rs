@@ -95,14 +95,15 @@ where
         let dim = model.dim();
         let z = || State::<M::N>::zeros_generic(dim, U1);
         let m = declared.len();
+        let sets = declared.sets();
         Switched {
             model,
             guards: declared.as_slice(),
-            sets: declared.sets(),
+            sets: sets.clone(),
             semantics,
             evals: Cell::new(0),
             scratch: RefCell::new(Scratch {
-                mode: Mode::of_sets(declared.sets()),
+                mode: Mode::of_sets(sets),
                 base: z(),
                 sides: Vec::new(),
                 tmp: z(),

@@ -231,6 +231,11 @@ impl std::fmt::Display for GuardId {
 /// (which guard is asked for), and in the event log. No index has to line
 /// up by hand.
 ///
+/// A clone is the same declaration: the handles of the original are valid
+/// in it. A guard added to a clone that is still shared gets a handle of
+/// its own, which the other copies do not accept, so two copies that
+/// diverge never give one handle two meanings.
+///
 /// Each `Guards::new()` is a declaration of its own (a fresh id from a
 /// process-wide counter): a handle from one declaration is not valid in a
 /// run of another. A clone is the *same* declaration (its handles are valid
