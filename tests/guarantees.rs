@@ -260,11 +260,7 @@ fn nan_plus_side_field_is_a_typed_error(method: Method) {
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let r = solve(&model, method, (0.0, 2.0), v1(-1.0), &issue_opts());
-        let inc = r
-            .err()
-            .unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN side field"))
-            .into_incomplete()
-            .expect("a run error");
+        let inc = common::run_error(r);
         println!("{method:?}: {}", inc.error);
         assert!(
             matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
@@ -282,11 +278,7 @@ fn nan_sliding_field_is_a_typed_error(method: Method) {
         .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
     {
         let r = solve(&model, method, (0.0, 2.0), v1(1.0), &issue_opts());
-        let inc = r
-            .err()
-            .unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN sliding field"))
-            .into_incomplete()
-            .expect("a run error");
+        let inc = common::run_error(r);
         println!("{method:?}: {}", inc.error);
         assert!(
             matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
@@ -303,11 +295,7 @@ fn nan_switching_guard_is_a_typed_error(method: Method) {
         .with_guards(vec![Guard::switching("g")], |_, t, x, _| if t < 1.5 { x[0] + 10.0 } else { f64::NAN });
     {
         let r = solve(&model, method, (0.0, 3.0), v1(0.0), &issue_opts().max_step(0.1));
-        let inc = r
-            .err()
-            .unwrap_or_else(|| panic!("{method:?}: Ok despite a NaN guard"))
-            .into_incomplete()
-            .expect("a run error");
+        let inc = common::run_error(r);
         println!("{method:?}: {}", inc.error);
         assert!(
             matches!(inc.error, RunError::NonFiniteGuard { t, guard: 0, .. } if (1.5..=1.6).contains(&t)),

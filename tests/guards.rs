@@ -132,10 +132,7 @@ fn a_foreign_handle_is_a_typed_error_at_the_first_rhs_call() {
     assert_eq!(own.index(), foreign.index(), "same index: only the declaration differs");
     let model = Foreign { guards, own, foreign };
     for method in common::METHODS {
-        let inc = solve(&model, method, (0.0, 2.0), SVector::from([0.0]), &Options::default())
-            .unwrap_err()
-            .into_incomplete()
-            .expect("a run error");
+        let inc = common::run_error(solve(&model, method, (0.0, 2.0), SVector::from([0.0]), &Options::default()));
         assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, index: 0 } if t == 0.0), "{:?}", inc.error);
         let msg = inc.error.to_string();
         assert!(msg.contains("another Guards declaration") && msg.contains("t = 0"), "{msg}");
@@ -166,10 +163,7 @@ fn an_unhandled_guard_is_reported_at_t0_by_name() {
         }
     }
     let model = WithGuards(model, guards, handled);
-    let inc = solve(&model, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &Options::default())
-        .unwrap_err()
-        .into_incomplete()
-        .expect("a run error");
+    let inc = common::run_error(solve(&model, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &Options::default()));
     match &inc.error {
         RunError::NonFiniteGuard { t, guard, name } => {
             assert_eq!((*t, *guard, name.as_str()), (0.0, 1, "forgotten"));
@@ -293,10 +287,7 @@ fn a_block_built_against_another_declaration_is_caught() {
     right.sat = stray.sat;
     // guard(): the stray block does not answer for the run's handles, so the
     // run's `sat_hi` is not handled: caught at t0, by name
-    let inc = solve(&right, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight())
-        .unwrap_err()
-        .into_incomplete()
-        .expect("a run error");
+    let inc = common::run_error(solve(&right, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight()));
     assert!(
         matches!(&inc.error, RunError::NonFiniteGuard { t, guard: 0, name } if *t == 0.0 && name == "sat_hi"),
         "{:?}",
@@ -323,10 +314,7 @@ fn a_block_built_against_another_declaration_is_caught() {
         }
     }
     let model = StrayRhs(BlockModel::new(limit, d, c), stray.sat);
-    let inc = solve(&model, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight())
-        .unwrap_err()
-        .into_incomplete()
-        .expect("a run error");
+    let inc = common::run_error(solve(&model, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight()));
     assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, index: 0 } if t == 0.0), "{:?}", inc.error);
 }
 
@@ -336,10 +324,7 @@ fn a_handle_in_a_model_that_declares_no_guards_is_out_of_range() {
     let s = guards.add(Guard::switching("s"));
     // the model forgot to return its guards: a smooth run, the read caught
     let model = Closure::<1>::new(move |_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn(s));
-    let inc = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default())
-        .unwrap_err()
-        .into_incomplete()
-        .expect("a run error");
+    let inc = common::run_error(solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default()));
     assert!(
         matches!(inc.error, RunError::GuardIndexOutOfRange { t, index: 0, guards: 0 } if t == 0.0),
         "{:?}",
@@ -399,10 +384,7 @@ fn a_foreign_read_inside_guard_after_t0_is_reported_even_without_an_event() {
     let model = LateForeignReadInGuard { guards, foreign };
     for method in common::METHODS {
         let opts = Options::default().max_step(0.1);
-        let inc = solve(&model, method, (0.0, 2.0), SVector::from([0.0]), &opts)
-            .expect_err("the misuse must not pass silently")
-            .into_incomplete()
-            .expect("a run error");
+        let inc = common::run_error(solve(&model, method, (0.0, 2.0), SVector::from([0.0]), &opts));
         assert!(
             matches!(inc.error, RunError::ForeignGuardHandle { t, index: 0 } if t > 0.5 && t <= 0.5 + 0.1 + 1e-12),
             "{method:?}: {:?}",
@@ -427,10 +409,7 @@ fn a_foreign_handle_past_the_declarations_length_is_foreign_not_out_of_range() {
         dx[0] = 1.0;
     })
     .with_guards(vec![Guard::kink("unused")], |_i, _t, x, _mode| x[0] - 10.0);
-    let inc = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default())
-        .unwrap_err()
-        .into_incomplete()
-        .expect("a run error");
+    let inc = common::run_error(solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default()));
     assert!(matches!(inc.error, RunError::ForeignGuardHandle { index: 2, .. }), "{:?}", inc.error);
 }
 

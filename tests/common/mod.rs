@@ -18,7 +18,7 @@ pub fn log_log_slope(x: &[f64], y: &[f64]) -> f64 {
     sxy / sxx
 }
 
-use filippov::{Guard, GuardId, Guards, Mode, Model};
+use filippov::{Guard, GuardId, Guards, Incomplete, Mode, Model, SolveError, SolveResult};
 use nalgebra::{Const, SVector};
 
 /// Right-hand side of a closure model.
@@ -94,4 +94,17 @@ macro_rules! per_method {
             }
         )*
     };
+}
+
+/// The run error of a run that must stop mid-run (a setup error or a
+/// finished run fails the test, naming what came back instead).
+pub fn run_error<N: nalgebra::Dim>(r: SolveResult<N>) -> Box<Incomplete<N>>
+where
+    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<N>,
+{
+    match r {
+        Err(SolveError::Run(inc)) => inc,
+        Err(SolveError::Setup(e)) => panic!("a run error expected, got the setup error {e}"),
+        Ok(sol) => panic!("a run error expected, the run finished ({} points)", sol.len()),
+    }
 }
