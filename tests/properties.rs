@@ -67,6 +67,46 @@ fn evs(events: &[Event]) -> Vec<Ev> {
 
 /// With `FILIPPOV_TRACE_CASES` set, print each case before it runs (a case
 /// that hangs the engine cannot be reported by proptest itself).
+/// Every method against the exact events (guard, kind, and time within
+/// 1e-10) and end state (1e-10 relative) of a piecewise-constant case.
+fn matches_exact(
+    model: &Closure<2>,
+    t_end: f64,
+    x0: [f64; 2],
+    events: &[Ev],
+    x_end: [f64; 2],
+) -> Result<(), TestCaseError> {
+    for method in METHODS {
+        let sol = match solve(model, method, (0.0, t_end), SVector::from(x0), &tight()) {
+            Ok(s) => s,
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => {
+                return Err(TestCaseError::fail(format!(
+                    "{method:?}: {} after {:?}; exact {events:?}",
+                    inc.error,
+                    evs(&inc.solution.events)
+                )));
+            }
+        };
+        let got = evs(&sol.events);
+        prop_assert_eq!(got.len(), events.len(), "{:?}: got {:?}, exact {:?}", method, got, events);
+        for (g, e) in got.iter().zip(events) {
+            prop_assert_eq!((g.1, g.2), (e.1, e.2), "{:?}: got {:?}, exact {:?}", method, got, events);
+            prop_assert!((g.0 - e.0).abs() <= 1e-10, "{:?}: event at {} vs {}", method, g.0, e.0);
+        }
+        let (_, x) = sol.last().unwrap();
+        let scale = 1.0 + x_end[0].abs().max(x_end[1].abs());
+        prop_assert!(
+            (x[0] - x_end[0]).abs() <= 1e-10 * scale && (x[1] - x_end[1]).abs() <= 1e-10 * scale,
+            "{:?}: end state {:?} vs {:?}",
+            method,
+            x.as_slice(),
+            x_end
+        );
+    }
+    Ok(())
+}
+
 fn trace(case: &dyn std::fmt::Debug) {
     if std::env::var_os("FILIPPOV_TRACE_CASES").is_some() {
         eprintln!("case: {case:?}");
@@ -227,27 +267,7 @@ proptest! {
         let (events, x_end) = case.exact();
         prop_assume!(events.iter().all(|e| (case.t_end - e.0).abs() > 1e-6));
         let model = case.model();
-        for method in METHODS {
-            let r = solve(&model, method, (0.0, case.t_end), SVector::from(case.x0), &tight());
-            let sol = match r {
-                Ok(s) => s,
-                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-                Err(SolveError::Run(inc)) => {
-                    return Err(TestCaseError::fail(format!(
-                        "{method:?}: {} after {:?}; exact {events:?}", inc.error, evs(&inc.solution.events))))
-                }
-            };
-            let got = evs(&sol.events);
-            prop_assert_eq!(got.len(), events.len(), "{:?}: got {:?}, exact {:?}", method, got, events);
-            for (g, e) in got.iter().zip(&events) {
-                prop_assert_eq!((g.1, g.2), (e.1, e.2), "{:?}: got {:?}, exact {:?}", method, got, events);
-                prop_assert!((g.0 - e.0).abs() <= 1e-10, "{:?}: event at {} vs {}", method, g.0, e.0);
-            }
-            let (_, x) = sol.last().unwrap();
-            let scale = 1.0 + x_end[0].abs().max(x_end[1].abs());
-            prop_assert!((x[0] - x_end[0]).abs() <= 1e-10 * scale && (x[1] - x_end[1]).abs() <= 1e-10 * scale,
-                "{:?}: end state {:?} vs {:?}", method, x.as_slice(), x_end);
-        }
+        matches_exact(&model, case.t_end, case.x0, &events, x_end)?;
     }
 }
 
@@ -405,27 +425,7 @@ proptest! {
         prop_assume!(exact.is_some());
         let (events, x_end) = exact.unwrap();
         let model = case.model();
-        for method in METHODS {
-            let r = solve(&model, method, (0.0, case.t_end), SVector::from(case.x0), &tight());
-            let sol = match r {
-                Ok(s) => s,
-                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-                Err(SolveError::Run(inc)) => {
-                    return Err(TestCaseError::fail(format!(
-                        "{method:?}: {} after {:?}; exact {events:?}", inc.error, evs(&inc.solution.events))))
-                }
-            };
-            let got = evs(&sol.events);
-            prop_assert_eq!(got.len(), events.len(), "{:?}: got {:?}, exact {:?}", method, got, events);
-            for (g, e) in got.iter().zip(&events) {
-                prop_assert_eq!((g.1, g.2), (e.1, e.2), "{:?}: got {:?}, exact {:?}", method, got, events);
-                prop_assert!((g.0 - e.0).abs() <= 1e-10, "{:?}: event at {} vs {}", method, g.0, e.0);
-            }
-            let (_, x) = sol.last().unwrap();
-            let scale = 1.0 + x_end[0].abs().max(x_end[1].abs());
-            prop_assert!((x[0] - x_end[0]).abs() <= 1e-10 * scale && (x[1] - x_end[1]).abs() <= 1e-10 * scale,
-                "{:?}: end state {:?} vs {:?}", method, x.as_slice(), x_end);
-        }
+        matches_exact(&model, case.t_end, case.x0, &events, x_end)?;
     }
 }
 
