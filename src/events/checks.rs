@@ -86,10 +86,16 @@ where
         |i: usize, reason: &'static str| SetupError::InvalidGuard { guard: i, name: guards[i].name.clone(), reason };
     for (i, g) in guards.iter().enumerate() {
         let Some(grad) = &g.gradient else { continue };
-        let h0 = w.guard(i, t0, x0, mode);
+        // the probes (a state and a time the run has not reached) first: a
+        // misuse of the mode there is the run's to report when it happens,
+        // and their values then say nothing about the declaration
+        let kept = w.take_misuse();
         let h1 = w.guard(i, t0, &x1, mode);
         let ht = w.guard(i, t1, x0, mode);
-        if !(h0.is_finite() && h1.is_finite()) {
+        let probe_misused = w.take_misuse().is_some();
+        w.keep_misuse(kept);
+        let h0 = w.guard(i, t0, x0, mode);
+        if probe_misused || !(h0.is_finite() && h1.is_finite()) {
             continue; // the initial check reports a non-finite guard with its time
         }
         let expected: f64 = grad.iter().map(|&(j, c)| c * delta * dir(j)).sum();

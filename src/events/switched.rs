@@ -134,6 +134,16 @@ where
         self.misuse.take()
     }
 
+    /// Put back a misuse taken with [`Switched::take_misuse`] (unless a
+    /// newer one is recorded).
+    pub(crate) fn keep_misuse(&self, m: Option<Misuse>) {
+        if let Some(m) = m {
+            if self.misuse.get().is_none() {
+                self.misuse.set(Some(m));
+            }
+        }
+    }
+
     /// The declaration id of each of the run's guards.
     pub(crate) fn sets(&self) -> std::sync::Arc<[u32]> {
         self.sets.clone()
