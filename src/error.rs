@@ -70,8 +70,12 @@ pub enum SetupError {
         value: f64,
     },
 
-    /// A tolerance is not finite or not positive (`atol` may be zero if `rtol` is positive).
-    #[error("invalid tolerance {what} = {value} (component {component}): must be finite and positive")]
+    /// A tolerance is not finite or negative, `rtol` and `atol` are both zero
+    /// for a component, `rtol` is below 10 ε (but not 0), or `atol` is 0 while
+    /// the whole initial state is 0.
+    #[error(
+        "invalid tolerance {what} = {value} (component {component}): must be finite and nonnegative, not both zero, rtol 0 or at least 10 ε"
+    )]
     InvalidTolerance {
         /// Which option, vector or stored quantity is at fault.
         what: &'static str,

@@ -216,7 +216,8 @@ impl Default for Options {
 }
 
 impl Options {
-    /// Relative tolerance (scalar or per component; at least 10 ε).
+    /// Relative tolerance (scalar or per component): 0 (pure absolute
+    /// control, where `atol > 0`) or at least 10 ε.
     #[must_use = "the options are returned, not changed in place"]
     pub fn rtol(mut self, rtol: impl Into<Tolerance>) -> Self {
         self.rtol = rtol.into();

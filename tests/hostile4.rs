@@ -420,12 +420,15 @@ fn rk4() -> Options {
     Options::default().fixed_step(0.01)
 }
 
+/// One invalid setup: what, method, span, x0, options.
+type BadCase = (&'static str, Method, (f64, f64), [f64; 2], Options);
+
 /// Every (span, opts) here is invalid for a 2-state model.
-fn bad_cases() -> Vec<(&'static str, Method, (f64, f64), [f64; 2], Options)> {
+fn bad_cases() -> Vec<BadCase> {
     let nan = f64::NAN;
     let inf = f64::INFINITY;
     let d = Options::default;
-    let mut v: Vec<(&'static str, Method, (f64, f64), [f64; 2], Options)> = Vec::new();
+    let mut v: Vec<BadCase> = Vec::new();
     for m in [Method::Rk4, Method::Dopri5, Method::Dop853, Method::Ros4] {
         let o = if m == Method::Rk4 { rk4() } else { d() };
         v.push(("nan t0", m, (nan, 1.0), [0.0, 0.0], o.clone()));

@@ -173,11 +173,7 @@ where
     /// at the time it happened.
     #[inline]
     fn collect_misuse(&self, mode: &Mode) {
-        if let Some(m) = mode.take_misuse() {
-            if self.misuse.get().is_none() {
-                self.misuse.set(Some(m));
-            }
-        }
+        self.keep_misuse(mode.take_misuse());
     }
 
     /// The model's guard `i`, with its misuse of the mode collected.
