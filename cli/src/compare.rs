@@ -8,7 +8,9 @@ use std::path::Path;
 
 use crate::CliError;
 use crate::catalogue::{self, Entry, Run};
-use crate::plot::{Series, line_plot};
+use crate::plot::{
+    Figure, IDEAL, Marker, Panel, REFERENCE, Series, line_plot, palette, sliding_intervals, write_figure,
+};
 use filippov::Method;
 use filippov::OutputError;
 use filippov::options::{Options, Semantics};
@@ -320,50 +322,108 @@ impl Comparison {
         let path = put("compare.csv".into());
         filippov::solution::write_atomic(&path, |file| self.write_table_csv(file))?;
 
+        self.write_plots(&mut put)?;
+        Ok(files)
+    }
+
+    /// The plots: `traces.svg` (the first state and, below it, the second
+    /// against time, the ideal run's stick phases shaded), `phase.svg`,
+    /// `error.svg` (one series per method). Colours: ideal black (dashed,
+    /// on top), the k-th ε the k-th [`palette`] colour.
+    fn write_plots(&self, put: &mut impl FnMut(String) -> std::path::PathBuf) -> Result<(), OutputError> {
         let names: Vec<String> = self.regularized.iter().map(|(e, _)| format!("tanh, eps = {e:.0e}")).collect();
         let trace = |r: &Run, j: usize| r.t.iter().zip(&r.x).map(|(t, x)| (*t, x[j])).collect::<Vec<_>>();
         let phase = |r: &Run| r.x.iter().map(|x| (x[0], x[1])).collect::<Vec<_>>();
-        let state0 = &self.ideal.names[0];
-        let mut traces = Vec::new();
-        let mut phases = Vec::new();
-        for ((_, r), name) in self.regularized.iter().zip(&names) {
-            traces.push(Series { name, points: trace(r, 0), markers: false });
-            phases.push(Series { name, points: phase(r), markers: false });
+        let ideal_name = "ideal (exact)";
+        // every series of one state: the regularized runs, then the ideal
+        // run last, dashed, drawn on top
+        let state_series = |j: usize| {
+            let mut v: Vec<Series> = self
+                .regularized
+                .iter()
+                .zip(&names)
+                .enumerate()
+                .map(|(k, ((_, r), name))| Series::line(name, trace(r, j), palette(k)))
+                .collect();
+            v.push(Series::line(ideal_name, trace(&self.ideal, j), IDEAL).dashed());
+            v
+        };
+        let states = &self.ideal.names;
+        let mut panels = vec![Panel { y_label: &states[0], series: state_series(0) }];
+        if states.len() >= 2 {
+            panels.push(Panel { y_label: &states[1], series: state_series(1) });
         }
-        // the ideal run last, drawn on top
-        traces.push(Series { name: "ideal (exact)", points: trace(&self.ideal, 0), markers: false });
-        phases.push(Series { name: "ideal (exact)", points: phase(&self.ideal), markers: false });
+        let t_end = self.ideal.t.last().copied().unwrap_or(self.config.t_end);
         let title = format!("{}: ideal vs regularized friction", self.config.entry.name);
-        line_plot(&put("traces.svg".into()), &title, "t", state0, &traces, false)?;
-        if self.ideal.names.len() >= 2 {
+        write_figure(
+            &put("traces.svg".into()),
+            &Figure {
+                title: &title,
+                x_label: "t",
+                panels,
+                log_log: false,
+                shade: sliding_intervals(&self.ideal.events, t_end),
+                shade_label: "ideal run stuck",
+            },
+        )?;
+        if states.len() >= 2 {
+            let mut phases: Vec<Series> = self
+                .regularized
+                .iter()
+                .zip(&names)
+                .enumerate()
+                .map(|(k, ((_, r), name))| Series::line(name, phase(r), palette(k)))
+                .collect();
+            phases.push(Series::line(ideal_name, phase(&self.ideal), IDEAL).dashed());
             line_plot(
                 &put("phase.svg".into()),
                 &format!("{title}: phase portrait"),
-                state0,
-                &self.ideal.names[1],
-                &phases,
+                &states[0],
+                &states[1],
+                phases,
                 false,
             )?;
         }
-        let errs: Vec<(f64, f64)> =
-            self.rows.iter().filter(|r| r.failed.is_none()).filter_map(|r| r.eps.map(|e| (e, r.max_err))).collect();
-        if errs.len() >= 2 {
-            // a reference line of slope 1 through the smallest ε
+        // one series per method, in the order of the table
+        let mut methods: Vec<Method> = Vec::new();
+        for r in self.rows.iter().filter(|r| r.eps.is_some()) {
+            if !methods.contains(&r.method) {
+                methods.push(r.method);
+            }
+        }
+        let errs = |m: Method| -> Vec<(f64, f64)> {
+            self.rows
+                .iter()
+                .filter(|r| r.method == m && r.failed.is_none())
+                .filter_map(|r| r.eps.map(|e| (e, r.max_err)))
+                .collect()
+        };
+        let mut series: Vec<Series> = methods
+            .iter()
+            .enumerate()
+            .map(|(k, &m)| {
+                let s = Series::line(m.name(), errs(m), palette(k));
+                if k == 0 { s.marker(Marker::Circle) } else { s.dashed().marker(Marker::Triangle) }
+            })
+            .filter(|s| !s.points.is_empty())
+            .collect();
+        if series.iter().map(|s| s.points.len()).sum::<usize>() >= 2 {
+            // a reference line of slope 1 through the smallest ε of the first method
             let (e_min, err_min) =
-                errs.iter().copied().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
-            let reference: Vec<(f64, f64)> = errs.iter().map(|&(e, _)| (e, err_min * e / e_min)).collect();
+                series[0].points.iter().copied().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
+            let all_eps = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
+            let (lo, hi) = all_eps.fold((f64::INFINITY, 0.0_f64), |(lo, hi), e| (lo.min(e), hi.max(e)));
+            let reference = vec![(lo, err_min * lo / e_min), (hi, err_min * hi / e_min)];
+            series.push(Series::line("slope 1", reference, REFERENCE).dashed());
             line_plot(
                 &put("error.svg".into()),
-                &format!("{}: max |x_tanh - x_ideal| against eps", self.config.entry.name),
+                &format!("{}: max |x_tanh - x_ideal| on the grid against eps", self.config.entry.name),
                 "eps",
                 "max |dx|",
-                &[
-                    Series { name: "max |dx| on the grid", points: errs, markers: true },
-                    Series { name: "slope 1", points: reference, markers: false },
-                ],
+                series,
                 true,
             )?;
         }
-        Ok(files)
+        Ok(())
     }
 }

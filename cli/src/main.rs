@@ -11,7 +11,7 @@ use filippov::display::num;
 use filippov::{Method, Options, Semantics};
 use filippov_cli::catalogue::{self, CATALOGUE, Entry};
 use filippov_cli::compare::{Config, compare};
-use filippov_cli::plot::{Series, line_plot};
+use filippov_cli::plot::{Figure, Panel, Series, palette, sliding_intervals, write_figure};
 
 #[derive(Parser)]
 #[command(
@@ -215,6 +215,31 @@ fn models() {
     }
 }
 
+/// `simulate --plot`: the states against time, one panel each (all in one
+/// panel beyond four states), the k-th state in the k-th palette colour;
+/// the intervals where the event log has a guard sliding (a friction guard:
+/// the block sticks) shaded.
+fn plot_run(path: &std::path::Path, title: &str, run: &catalogue::Run) -> Result<(), filippov::OutputError> {
+    let trace = |j: usize| run.t.iter().zip(&run.x).map(|(t, x)| (*t, x[j])).collect::<Vec<_>>();
+    let series: Vec<Series> =
+        run.names.iter().enumerate().map(|(j, name)| Series::line(name, trace(j), palette(j))).collect();
+    let panels: Vec<Panel> = if series.len() <= 4 {
+        series.into_iter().map(|s| Panel { y_label: s.name, series: vec![s] }).collect()
+    } else {
+        vec![Panel { y_label: "state", series }]
+    };
+    let t_end = run.t.last().copied().unwrap_or(0.0);
+    let fig = Figure {
+        title,
+        x_label: "t",
+        panels,
+        log_log: false,
+        shade: sliding_intervals(&run.events, t_end),
+        shade_label: "sliding / stuck",
+    };
+    write_figure(path, &fig)
+}
+
 #[allow(clippy::too_many_arguments)]
 fn simulate(
     model: &str,
@@ -280,17 +305,7 @@ fn simulate(
         }
     }
     if let Some(path) = &plot {
-        let series: Vec<Series> = run
-            .names
-            .iter()
-            .enumerate()
-            .map(|(j, name)| Series {
-                name,
-                points: run.t.iter().zip(&run.x).map(|(t, x)| (*t, x[j])).collect(),
-                markers: false,
-            })
-            .collect();
-        if let Err(e) = line_plot(path, &format!("{model} ({})", method.name()), "t", "state", &series, false) {
+        if let Err(e) = plot_run(path, &format!("{model} ({})", method.name()), &run) {
             problems.push(e.to_string());
         }
     }
