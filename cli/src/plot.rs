@@ -149,7 +149,15 @@ fn axis_range(values: impl Iterator<Item = f64>, log: bool, margin: f64) -> Opti
         if log {
             (lo / (1.0 + 10.0 * margin), hi * (1.0 + 10.0 * margin))
         } else {
-            let d = (hi - lo).max(1e-12 * lo.abs().max(hi.abs())).max(1e-12) * margin;
+            let scale = lo.abs().max(hi.abs());
+            let d = if hi - lo > 1e-9 * scale {
+                (hi - lo) * margin
+            } else if scale > 0.0 {
+                // a constant series: ±5 % of its value
+                0.05 * scale
+            } else {
+                1.0
+            };
             (lo - d, hi + d)
         }
     })
@@ -354,6 +362,9 @@ mod tests {
         assert_eq!(lin_tick(0.25, 0.5), "0.25");
         assert_eq!(lin_tick(-0.3, 1.0), "-0.3");
         assert_eq!(lin_tick(15.0, 20.0), "15");
+        assert_eq!(axis_range([0.0, 0.0].into_iter(), false, 0.05), Some((-1.0, 1.0)));
+        let (lo, hi) = axis_range([0.2].into_iter(), false, 0.05).unwrap();
+        assert!((lo - 0.19).abs() < 1e-15 && (hi - 0.21).abs() < 1e-15, "{lo} {hi}");
         for (v, s) in [(1e-5, "1e-5"), (1e-3, "1e-3"), (0.001, "1e-3"), (2e-2, "2e-2"), (1.0, "1e0")] {
             assert_eq!(log_tick(v), s);
         }
