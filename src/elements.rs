@@ -143,6 +143,52 @@ impl Backlash {
 
 // ---- building blocks with guards ----
 
+/// The two kinks shared by [`Saturation`] and [`DeadZone`]: `{name}_hi =
+/// u − w` and `{name}_lo = u + w` for a half-width `w` the block keeps
+/// (read at every call), and the region the frozen sides select.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct TwoKink {
+    hi: GuardId,
+    lo: GuardId,
+}
+
+/// Where the input is relative to the two kinks, from the frozen sides.
+enum Region {
+    Above,
+    Below,
+    Between,
+}
+
+impl TwoKink {
+    fn new(guards: &mut Guards, name: &str) -> Self {
+        let hi = guards.add(Guard::kink(format!("{name}_hi")));
+        let lo = guards.add(Guard::kink(format!("{name}_lo")));
+        TwoKink { hi, lo }
+    }
+    fn guard_values(self, u: f64, w: f64) -> [f64; 2] {
+        [u - w, u + w]
+    }
+    fn guard_value(self, id: GuardId, u: f64, w: f64) -> Option<f64> {
+        if id == self.hi {
+            Some(u - w)
+        } else if id == self.lo {
+            Some(u + w)
+        } else {
+            None
+        }
+    }
+    #[inline]
+    fn region(self, mode: &Mode) -> Region {
+        if mode.side(self.hi) > 0.0 {
+            Region::Above
+        } else if mode.side(self.lo) < 0.0 {
+            Region::Below
+        } else {
+            Region::Between
+        }
+    }
+}
+
 /// Saturation as a block: two kinks, `{name}_hi = u − U` and
 /// `{name}_lo = u + U`.
 ///
@@ -152,53 +198,42 @@ impl Backlash {
 pub struct Saturation {
     /// The limit `U`.
     pub limit: f64,
-    hi: GuardId,
-    lo: GuardId,
+    kinks: TwoKink,
 }
 
 impl Saturation {
     /// A saturation at `±limit` whose two guards are declared in `guards`.
     pub fn new(limit: f64, guards: &mut Guards, name: &str) -> Self {
-        let hi = guards.add(Guard::kink(format!("{name}_hi")));
-        let lo = guards.add(Guard::kink(format!("{name}_lo")));
-        Saturation { limit, hi, lo }
+        Saturation { limit, kinks: TwoKink::new(guards, name) }
     }
     /// The upper limit's guard `u − U`.
     #[must_use]
     pub fn hi(&self) -> GuardId {
-        self.hi
+        self.kinks.hi
     }
     /// The lower limit's guard `u + U`.
     #[must_use]
     pub fn lo(&self) -> GuardId {
-        self.lo
+        self.kinks.lo
     }
     /// Values of the two guards (upper, lower) for input `u`.
     #[must_use]
     pub fn guard_values(&self, u: f64) -> [f64; 2] {
-        [u - self.limit, u + self.limit]
+        self.kinks.guard_values(u, self.limit)
     }
     /// The value of guard `id` for input `u` if `id` is one of this block's
     /// guards, `None` otherwise (so that a model's `guard()` can dispatch).
     #[must_use]
     pub fn guard_value(&self, id: GuardId, u: f64) -> Option<f64> {
-        if id == self.hi {
-            Some(u - self.limit)
-        } else if id == self.lo {
-            Some(u + self.limit)
-        } else {
-            None
-        }
+        self.kinks.guard_value(id, u, self.limit)
     }
     /// Output from the frozen sides of the block's guards.
     #[inline]
     pub fn eval(&self, u: f64, mode: &Mode) -> f64 {
-        if mode.side(self.hi) > 0.0 {
-            self.limit
-        } else if mode.side(self.lo) < 0.0 {
-            -self.limit
-        } else {
-            u
+        match self.kinks.region(mode) {
+            Region::Above => self.limit,
+            Region::Below => -self.limit,
+            Region::Between => u,
         }
     }
 }
@@ -209,52 +244,41 @@ impl Saturation {
 pub struct DeadZone {
     /// The half-width `d`.
     pub d: f64,
-    hi: GuardId,
-    lo: GuardId,
+    kinks: TwoKink,
 }
 
 impl DeadZone {
     /// A dead-zone of half-width `d` whose two guards are declared in `guards`.
     pub fn new(d: f64, guards: &mut Guards, name: &str) -> Self {
-        let hi = guards.add(Guard::kink(format!("{name}_hi")));
-        let lo = guards.add(Guard::kink(format!("{name}_lo")));
-        DeadZone { d, hi, lo }
+        DeadZone { d, kinks: TwoKink::new(guards, name) }
     }
     /// The upper edge's guard `x − d`.
     #[must_use]
     pub fn hi(&self) -> GuardId {
-        self.hi
+        self.kinks.hi
     }
     /// The lower edge's guard `x + d`.
     #[must_use]
     pub fn lo(&self) -> GuardId {
-        self.lo
+        self.kinks.lo
     }
     /// Values of the two guards (upper, lower) for input `x`.
     #[must_use]
     pub fn guard_values(&self, x: f64) -> [f64; 2] {
-        [x - self.d, x + self.d]
+        self.kinks.guard_values(x, self.d)
     }
     /// The value of guard `id` for input `x` if it is one of this block's.
     #[must_use]
     pub fn guard_value(&self, id: GuardId, x: f64) -> Option<f64> {
-        if id == self.hi {
-            Some(x - self.d)
-        } else if id == self.lo {
-            Some(x + self.d)
-        } else {
-            None
-        }
+        self.kinks.guard_value(id, x, self.d)
     }
     /// Output from the frozen sides of the block's guards.
     #[inline]
     pub fn eval(&self, x: f64, mode: &Mode) -> f64 {
-        if mode.side(self.hi) > 0.0 {
-            x - self.d
-        } else if mode.side(self.lo) < 0.0 {
-            x + self.d
-        } else {
-            0.0
+        match self.kinks.region(mode) {
+            Region::Above => x - self.d,
+            Region::Below => x + self.d,
+            Region::Between => 0.0,
         }
     }
 }
