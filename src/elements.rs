@@ -165,14 +165,16 @@ impl TwoKink {
         let lo = guards.add(Guard::kink(format!("{name}_lo")));
         TwoKink { hi, lo }
     }
-    fn guard_values(self, u: f64, w: f64) -> [f64; 2] {
+    /// The two guards' values (upper, lower) at input `u`.
+    fn values(u: f64, w: f64) -> [f64; 2] {
         [u - w, u + w]
     }
     fn guard_value(self, id: GuardId, u: f64, w: f64) -> Option<f64> {
+        let [hi, lo] = TwoKink::values(u, w);
         if id == self.hi {
-            Some(u - w)
+            Some(hi)
         } else if id == self.lo {
-            Some(u + w)
+            Some(lo)
         } else {
             None
         }
@@ -219,7 +221,7 @@ impl Saturation {
     /// Values of the two guards (upper, lower) for input `u`.
     #[must_use]
     pub fn guard_values(&self, u: f64) -> [f64; 2] {
-        self.kinks.guard_values(u, self.limit)
+        TwoKink::values(u, self.limit)
     }
     /// The value of guard `id` for input `u` if `id` is one of this block's
     /// guards, `None` otherwise (so that a model's `guard()` can dispatch).
@@ -265,7 +267,7 @@ impl DeadZone {
     /// Values of the two guards (upper, lower) for input `x`.
     #[must_use]
     pub fn guard_values(&self, x: f64) -> [f64; 2] {
-        self.kinks.guard_values(x, self.d)
+        TwoKink::values(x, self.d)
     }
     /// The value of guard `id` for input `x` if it is one of this block's.
     #[must_use]

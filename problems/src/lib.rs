@@ -8,6 +8,54 @@ use nalgebra::{Const, DVector, Dyn, SVector};
 use filippov::elements::coulomb_force;
 use filippov::{Guard, GuardId, Guards, Mode, Model};
 
+/// The state of a model of fixed size `K`: `type N = Const<K>`, `dim` and
+/// the `K` state names (their number is checked at compile time).
+macro_rules! fixed_state {
+    ($k:literal: $($name:literal),+) => {
+        type N = Const<$k>;
+        fn dim(&self) -> Const<$k> {
+            Const
+        }
+        fn state_names(&self) -> Vec<String> {
+            let names: [&str; $k] = [$($name),+];
+            names.map(String::from).to_vec()
+        }
+    };
+}
+
+/// The state `[x_0, v_0, x_1, v_1, ...]` (`Dyn`) of a model of `self.$n`
+/// bodies: `type N`, `dim` and the names `x{i}`, `v{i}`.
+macro_rules! position_velocity_pairs {
+    ($n:ident) => {
+        type N = Dyn;
+        fn dim(&self) -> Dyn {
+            Dyn(2 * self.$n)
+        }
+        fn state_names(&self) -> Vec<String> {
+            (0..self.$n).flat_map(|i| [format!("x{i}"), format!("v{i}")]).collect()
+        }
+    };
+}
+
+/// A model's guard `id` answered: `value` if `id` is `mine`, else NaN
+/// ("not handled", see [`Model::guard`]).
+#[inline]
+fn the_guard(id: GuardId, mine: GuardId, value: f64) -> f64 {
+    if id == mine { value } else { f64::NAN }
+}
+
+/// A friction model's declaration as the run sees it: `guards` with the
+/// friction surfaces `slips` set-valued exactly when `Fs > Fc` (the
+/// parameters are read at every call: the sticking law differs from the
+/// Filippov hull only then).
+fn with_sticking(guards: &Guards, slips: &[GuardId], fs: f64, fc: f64) -> Guards {
+    let mut g = guards.clone();
+    for &id in slips {
+        g[id].set_valued = fs > fc;
+    }
+    g
+}
+
 /// Undamped oscillator `x'' = −ω² x`; states `x`, `xdot`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Oscillator {
@@ -24,13 +72,7 @@ impl Oscillator {
 }
 
 impl Model for Oscillator {
-    type N = Const<2>;
-    fn dim(&self) -> Const<2> {
-        Const
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["x".into(), "xdot".into()]
-    }
+    fixed_state!(2: "x", "xdot");
     #[inline]
     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
         dx[0] = x[1];
@@ -46,13 +88,7 @@ pub struct Exponential {
 }
 
 impl Model for Exponential {
-    type N = Const<1>;
-    fn dim(&self) -> Const<1> {
-        Const
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["y".into()]
-    }
+    fixed_state!(1: "y");
     #[inline]
     fn rhs(&self, _t: f64, x: &SVector<f64, 1>, _mode: &Mode, dx: &mut SVector<f64, 1>) {
         dx[0] = self.lambda * x[0];
@@ -84,13 +120,7 @@ impl ForcedOscillator {
 }
 
 impl Model for ForcedOscillator {
-    type N = Const<2>;
-    fn dim(&self) -> Const<2> {
-        Const
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["x".into(), "xdot".into()]
-    }
+    fixed_state!(2: "x", "xdot");
     #[inline]
     fn rhs(&self, t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
         dx[0] = x[1];
@@ -115,13 +145,7 @@ impl OscillatorBank {
 }
 
 impl Model for OscillatorBank {
-    type N = Dyn;
-    fn dim(&self) -> Dyn {
-        Dyn(2 * self.n)
-    }
-    fn state_names(&self) -> Vec<String> {
-        (0..self.n).flat_map(|i| [format!("x{i}"), format!("v{i}")]).collect()
-    }
+    position_velocity_pairs!(n);
     fn rhs(&self, _t: f64, x: &DVector<f64>, _mode: &Mode, dx: &mut DVector<f64>) {
         for i in 0..self.n {
             let w = self.omega(i);
@@ -178,13 +202,7 @@ impl WorkedModelTanh {
 }
 
 impl Model for WorkedModelTanh {
-    type N = Const<2>;
-    fn dim(&self) -> Const<2> {
-        Const
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["x".into(), "xdot".into()]
-    }
+    fixed_state!(2: "x", "xdot");
     #[inline]
     fn rhs(&self, t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
         let u = self.input(t).clamp(-self.umax, self.umax);
@@ -247,13 +265,7 @@ impl CoulombOscillator {
 }
 
 impl Model for CoulombOscillator {
-    type N = Const<2>;
-    fn dim(&self) -> Const<2> {
-        Const
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["x".into(), "xdot".into()]
-    }
+    fixed_state!(2: "x", "xdot");
     #[inline]
     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
         let friction = coulomb_force(mode, self.slip, self.fc, self.fs);
@@ -261,14 +273,11 @@ impl Model for CoulombOscillator {
         dx[1] = (-self.k * x[0] - self.c * x[1] - friction) / self.m;
     }
     fn guards(&self) -> Guards {
-        let mut g = self.guards.clone();
-        // the sticking law differs from the Filippov hull only if Fs > Fc
-        g[self.slip].set_valued = self.fs > self.fc;
-        g
+        with_sticking(&self.guards, &[self.slip], self.fs, self.fc)
     }
     #[inline]
     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
-        if id == self.slip { x[1] - self.vb } else { f64::NAN }
+        the_guard(id, self.slip, x[1] - self.vb)
     }
 }
 
@@ -307,13 +316,7 @@ impl SlidingModeController {
 }
 
 impl Model for SlidingModeController {
-    type N = Const<2>;
-    fn dim(&self) -> Const<2> {
-        Const
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["x1".into(), "x2".into()]
-    }
+    fixed_state!(2: "x1", "x2");
     #[inline]
     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
         dx[0] = x[1];
@@ -326,7 +329,7 @@ impl Model for SlidingModeController {
     }
     #[inline]
     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
-        if id == self.s { x[1] + self.c * x[0] } else { f64::NAN }
+        the_guard(id, self.s, x[1] + self.c * x[0])
     }
 }
 
@@ -384,13 +387,7 @@ impl FrictionChain {
 }
 
 impl Model for FrictionChain {
-    type N = Dyn;
-    fn dim(&self) -> Dyn {
-        Dyn(2 * self.n)
-    }
-    fn state_names(&self) -> Vec<String> {
-        (0..self.n).flat_map(|i| [format!("x{i}"), format!("v{i}")]).collect()
-    }
+    position_velocity_pairs!(n);
     fn rhs(&self, _t: f64, x: &DVector<f64>, mode: &Mode, dx: &mut DVector<f64>) {
         let n = self.n;
         for i in 0..n {
@@ -408,11 +405,7 @@ impl Model for FrictionChain {
         }
     }
     fn guards(&self) -> Guards {
-        let mut g = self.guards.clone();
-        for &id in &self.slips {
-            g[id].set_valued = self.fs > self.fc;
-        }
-        g
+        with_sticking(&self.guards, &self.slips, self.fs, self.fc)
     }
     fn guard(&self, id: GuardId, _t: f64, x: &DVector<f64>, _mode: &Mode) -> f64 {
         // block i's guard is the i-th declared
@@ -427,13 +420,7 @@ impl Model for FrictionChain {
 pub struct Robertson;
 
 impl Model for Robertson {
-    type N = Const<3>;
-    fn dim(&self) -> Const<3> {
-        Const
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["y1".into(), "y2".into(), "y3".into()]
-    }
+    fixed_state!(3: "y1", "y2", "y3");
     #[inline]
     fn rhs(&self, _t: f64, y: &SVector<f64, 3>, _mode: &Mode, dy: &mut SVector<f64, 3>) {
         let r1 = 0.04 * y[0];
@@ -464,12 +451,9 @@ impl Model for Robertson {
 pub struct RobertsonFd;
 
 impl Model for RobertsonFd {
-    type N = Const<3>;
-    fn dim(&self) -> Const<3> {
-        Const
-    }
+    fixed_state!(3: "y1", "y2", "y3");
     fn rhs(&self, t: f64, y: &SVector<f64, 3>, mode: &Mode, dy: &mut SVector<f64, 3>) {
-        Robertson.rhs(t, y, mode, dy)
+        Robertson.rhs(t, y, mode, dy);
     }
 }
 
@@ -559,13 +543,7 @@ impl WorkedModel {
 }
 
 impl Model for WorkedModel {
-    type N = Const<2>;
-    fn dim(&self) -> Const<2> {
-        Const
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["x".into(), "xdot".into()]
-    }
+    fixed_state!(2: "x", "xdot");
     #[inline]
     fn rhs(&self, t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
         // the saturation branch comes from the kink guards' sides
@@ -581,9 +559,7 @@ impl Model for WorkedModel {
         dx[1] = worked_model_acceleration(self.m, self.c, self.k, self.k3, self.b * u, x[0], x[1], coulomb);
     }
     fn guards(&self) -> Guards {
-        let mut g = self.guards.clone();
-        g[self.slip].set_valued = self.fs > self.fc;
-        g
+        with_sticking(&self.guards, &[self.slip], self.fs, self.fc)
     }
     #[inline]
     fn guard(&self, id: GuardId, t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
@@ -632,13 +608,7 @@ impl StribeckBelt {
 }
 
 impl Model for StribeckBelt {
-    type N = Const<2>;
-    fn dim(&self) -> Const<2> {
-        Const
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["x".into(), "xdot".into()]
-    }
+    fixed_state!(2: "x", "xdot");
     #[inline]
     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
         let gamma = x[1] - self.vb;
@@ -656,7 +626,7 @@ impl Model for StribeckBelt {
     }
     #[inline]
     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
-        if id == self.slip { x[1] - self.vb } else { f64::NAN }
+        the_guard(id, self.slip, x[1] - self.vb)
     }
 }
 
@@ -688,13 +658,7 @@ impl RelayFeedback {
 }
 
 impl Model for RelayFeedback {
-    type N = Const<3>;
-    fn dim(&self) -> Const<3> {
-        Const
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["x1".into(), "x2".into(), "x3".into()]
-    }
+    fixed_state!(3: "x1", "x2", "x3");
     #[inline]
     fn rhs(&self, _t: f64, x: &SVector<f64, 3>, mode: &Mode, dx: &mut SVector<f64, 3>) {
         let (z, w) = (self.xi, self.omega);
@@ -708,7 +672,7 @@ impl Model for RelayFeedback {
     }
     #[inline]
     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 3>, _mode: &Mode) -> f64 {
-        if id == self.relay { x[0] } else { f64::NAN }
+        the_guard(id, self.relay, x[0])
     }
 }
 
@@ -724,13 +688,7 @@ pub struct Pendulum {
 }
 
 impl Model for Pendulum {
-    type N = Const<2>;
-    fn dim(&self) -> Const<2> {
-        Const
-    }
-    fn state_names(&self) -> Vec<String> {
-        vec!["theta".into(), "omega".into()]
-    }
+    fixed_state!(2: "theta", "omega");
     #[inline]
     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
         dx[0] = x[1];
