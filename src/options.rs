@@ -83,12 +83,15 @@ pub enum Repelling {
     StayOnSide,
 }
 
-/// Options of a run. Build with [`Options::default`] and the chained setters.
+/// Options of a run: built, then read, never written field by field.
 ///
-/// Built from [`Options::default`] by methods that each set one field and
+/// Built from [`Options::default`] by methods that each set one option and
 /// return the options (they are `#[must_use]`: `opts.rtol(1e-9);` alone
 /// changes nothing). Invalid values are reported by the run as a
-/// [`SetupError`] before the first step.
+/// [`SetupError`] before the first step. Each option is read back with its
+/// getter, `get_` and the builder's name (as `std::process::Command` does):
+/// the fields are private, so every value goes through the builder and the
+/// run's checks.
 ///
 /// ```
 /// use filippov::{EventStates, Options, Repelling, Semantics, Tolerance};
@@ -101,46 +104,46 @@ pub enum Repelling {
 ///     .repelling(Repelling::StayOnSide)
 ///     .max_events(10_000)
 ///     .event_states(EventStates::Always);
-/// assert_eq!(opts.max_step, 0.01);
-/// assert_eq!(opts.atol, Tolerance::PerComponent(vec![1e-12, 1e-10]));
-/// assert_eq!(opts.grid.as_ref().map(Vec::len), Some(4001));
+/// assert_eq!(opts.get_max_step(), 0.01);
+/// assert_eq!(opts.get_atol(), &Tolerance::PerComponent(vec![1e-12, 1e-10]));
+/// assert_eq!(opts.get_grid().map(<[f64]>::len), Some(4001));
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub struct Options {
     /// Relative tolerance (default 1e-6).
-    pub rtol: Tolerance,
+    pub(crate) rtol: Tolerance,
     /// Absolute tolerance (default 1e-9); zero is allowed where `rtol > 0`.
-    pub atol: Tolerance,
+    pub(crate) atol: Tolerance,
     /// Largest step (default: unbounded).
-    pub max_step: f64,
+    pub(crate) max_step: f64,
     /// Smallest step before [`RunError::StepSizeUnderflow`](crate::RunError::StepSizeUnderflow); the solver never
     /// goes below 10 ulp of `t` whatever this says (default 0).
-    pub min_step: f64,
+    pub(crate) min_step: f64,
     /// First step; `None` uses Hairer's starting-step heuristic.
-    pub first_step: Option<f64>,
+    pub(crate) first_step: Option<f64>,
     /// Fixed step size: required by RK4; for the embedded pairs it switches
     /// error control off (used for convergence studies).
-    pub fixed_step: Option<f64>,
+    pub(crate) fixed_step: Option<f64>,
     /// Maximum number of attempted steps (default 1,000,000).
-    pub max_steps: usize,
+    pub(crate) max_steps: usize,
     /// Output grid (like `solve_ivp`'s `t_eval`): sorted, inside the span.
     /// Without it the solution records every accepted step.
-    pub grid: Option<Vec<f64>>,
+    pub(crate) grid: Option<Vec<f64>>,
     /// Keep the dense output of every accepted step, so that
     /// [`Solution::eval`](crate::Solution::eval) works anywhere in the span.
-    pub dense_output: bool,
+    pub(crate) dense_output: bool,
     /// How the run treats the switching surfaces' `sgn` (default
     /// [`Semantics::Exact`]).
-    pub semantics: Semantics,
+    pub(crate) semantics: Semantics,
     /// Policy at repelling surfaces (default [`Repelling::Error`]).
-    pub repelling: Repelling,
+    pub(crate) repelling: Repelling,
     /// Largest number of events in a run (default 1,000,000).
-    pub max_events: usize,
+    pub(crate) max_events: usize,
     /// Whether each event record keeps the full state (default
     /// [`EventStates::Auto`]: only for models with at most
     /// [`AUTO_EVENT_STATE_MAX`] components).
-    pub event_states: EventStates,
+    pub(crate) event_states: EventStates,
     /// An invalid [`Options::uniform_grid`] request (spacing not finite and
     /// positive, reversed span, more than [`MAX_GRID_POINTS`] points): the
     /// builder cannot fail, so the error is kept here and the run returns it
@@ -152,13 +155,13 @@ pub struct Options {
     /// `chatter_span·max(1, t_end − t0)` (default 1e-9), or within 64 ulp of
     /// `t`: the same for any time origin. Many different guards switching
     /// at nearly one instant is not chattering.
-    pub chatter_span: f64,
+    pub(crate) chatter_span: f64,
     /// Hard detection guarantee for guards that are not affine: every
     /// excursion of such a guard to the other side of its surface that
     /// lasts longer than this is found, whatever the guard's smoothness
     /// (the engine samples it at least this densely). Default `None`: the
     /// adaptive Hermite enclosure alone (see `docs/guarantees.md`).
-    pub guard_resolution: Option<f64>,
+    pub(crate) guard_resolution: Option<f64>,
 }
 
 /// Whether event records keep the state at the event ([`Event::x`](crate::Event::x)).
@@ -259,7 +262,9 @@ impl Options {
         self.max_steps = n;
         self
     }
-    /// Output on this grid through dense output.
+    /// Output on this grid (like `solve_ivp`'s `t_eval`: sorted, inside
+    /// the span) through dense output. Without a grid the solution records
+    /// every accepted step.
     #[must_use = "the options are returned, not changed in place"]
     pub fn grid(mut self, grid: Vec<f64>) -> Self {
         self.grid = Some(grid);
@@ -279,9 +284,9 @@ impl Options {
     /// ```
     /// use filippov::Options;
     /// let opts = Options::default().uniform_grid(0.0, 20.0, 7.0);
-    /// assert_eq!(opts.grid, Some(vec![0.0, 7.0, 14.0, 20.0]));
+    /// assert_eq!(opts.get_grid(), Some(&[0.0, 7.0, 14.0, 20.0][..]));
     /// let bad = Options::default().uniform_grid(0.0, 1.0, 1e-300);
-    /// assert!(bad.grid.is_none() && bad.grid_error().is_some());
+    /// assert!(bad.get_grid().is_none() && bad.grid_error().is_some());
     /// ```
     #[must_use = "the options are returned, not changed in place"]
     pub fn uniform_grid(self, t0: f64, t_end: f64, dt: f64) -> Self {
@@ -346,23 +351,109 @@ impl Options {
         self.max_events = n;
         self
     }
-    /// Chattering window, as a fraction of the span: the same guard switching [`CHATTER_WINDOW`] times within it ends the run with [`RunError::Chattering`](crate::RunError::Chattering).
+    /// Chattering / Zeno guard: the run stops with
+    /// [`RunError::Chattering`](crate::RunError::Chattering) when the same
+    /// guard switches [`CHATTER_WINDOW`] times within a time span shorter
+    /// than `span·max(1, t_end − t0)` (default 1e-9), or within 64 ulp of
+    /// `t`: the same for any time origin. Many different guards switching
+    /// at nearly one instant is not chattering.
     #[must_use = "the options are returned, not changed in place"]
     pub fn chatter_span(mut self, span: f64) -> Self {
         self.chatter_span = span;
         self
     }
-    /// See [`Options::guard_resolution`].
+    /// Hard detection guarantee for guards that are not affine: every
+    /// excursion of such a guard to the other side of its surface that
+    /// lasts longer than `dt` is found, whatever the guard's smoothness (the
+    /// engine samples it at least this densely). Default: none, the
+    /// adaptive Hermite enclosure alone (see `docs/guarantees.md`).
     #[must_use = "the options are returned, not changed in place"]
     pub fn guard_resolution(mut self, dt: f64) -> Self {
         self.guard_resolution = Some(dt);
         self
     }
 
+    /// The relative tolerance (see [`Options::rtol`]).
+    #[must_use]
+    pub fn get_rtol(&self) -> &Tolerance {
+        &self.rtol
+    }
+    /// The absolute tolerance (see [`Options::atol`]).
+    #[must_use]
+    pub fn get_atol(&self) -> &Tolerance {
+        &self.atol
+    }
+    /// The largest step (default: unbounded, `f64::INFINITY`).
+    #[must_use]
+    pub fn get_max_step(&self) -> f64 {
+        self.max_step
+    }
+    /// The smallest step (default 0; the solver never goes below 10 ulp of `t`).
+    #[must_use]
+    pub fn get_min_step(&self) -> f64 {
+        self.min_step
+    }
+    /// The first step, if given (`None`: Hairer's starting-step estimate).
+    #[must_use]
+    pub fn get_first_step(&self) -> Option<f64> {
+        self.first_step
+    }
+    /// The fixed step size, if error control is off.
+    #[must_use]
+    pub fn get_fixed_step(&self) -> Option<f64> {
+        self.fixed_step
+    }
+    /// The step budget (default 1,000,000 attempted steps).
+    #[must_use]
+    pub fn get_max_steps(&self) -> usize {
+        self.max_steps
+    }
+    /// The output grid (like `solve_ivp`'s `t_eval`), if given; without it
+    /// the solution records every accepted step.
+    #[must_use]
+    pub fn get_grid(&self) -> Option<&[f64]> {
+        self.grid.as_deref()
+    }
+    /// Whether the dense output of every step is kept (default false).
+    #[must_use]
+    pub fn get_dense_output(&self) -> bool {
+        self.dense_output
+    }
+    /// How the run treats the switching surfaces (default [`Semantics::Exact`]).
+    #[must_use]
+    pub fn get_semantics(&self) -> Semantics {
+        self.semantics
+    }
+    /// The policy at repelling surfaces (default [`Repelling::Error`]).
+    #[must_use]
+    pub fn get_repelling(&self) -> Repelling {
+        self.repelling
+    }
+    /// The event budget (default 1,000,000).
+    #[must_use]
+    pub fn get_max_events(&self) -> usize {
+        self.max_events
+    }
+    /// Whether event records keep the state (default [`EventStates::Auto`]).
+    #[must_use]
+    pub fn get_event_states(&self) -> EventStates {
+        self.event_states
+    }
+    /// The chattering window as a fraction of the span (default 1e-9).
+    #[must_use]
+    pub fn get_chatter_span(&self) -> f64 {
+        self.chatter_span
+    }
+    /// The detection guarantee for guards that are not affine, if given.
+    #[must_use]
+    pub fn get_guard_resolution(&self) -> Option<f64> {
+        self.guard_resolution
+    }
+
     /// Check the step options (tolerances are checked against the dimension
     /// by the integrator) and a kept invalid grid request.
     pub(crate) fn check_steps(&self) -> Result<(), SetupError> {
-        // (a grid set afterwards through the `grid` field replaces the request)
+        // (a grid set afterwards by `grid` clears the request)
         if let (Some(e), None) = (&self.grid_error, &self.grid) {
             return Err(e.clone());
         }
