@@ -397,7 +397,7 @@ impl Friction {
     /// that is not the block's.
     pub fn refresh(&self, guards: &mut Guards) {
         if let Some(g) = guards.get_mut(self.id) {
-            g.set_valued = self.fs > self.fc;
+            *g = g.clone().set_valued_if(self.fs > self.fc);
         }
     }
     /// The guard's value, the relative velocity `v − v_ref`, if `id` is the

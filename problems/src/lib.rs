@@ -51,7 +51,7 @@ fn the_guard(id: GuardId, mine: GuardId, value: f64) -> f64 {
 fn with_sticking(guards: &Guards, slips: &[GuardId], fs: f64, fc: f64) -> Guards {
     let mut g = guards.clone();
     for &id in slips {
-        g[id].set_valued = fs > fc;
+        g[id] = g[id].clone().set_valued_if(fs > fc);
     }
     g
 }
@@ -324,7 +324,7 @@ impl Model for SlidingModeController {
     }
     fn guards(&self) -> Guards {
         let mut g = self.guards.clone();
-        g[self.s].gradient = Some(vec![(0, self.c), (1, 1.0)]);
+        g[self.s] = g[self.s].clone().affine(vec![(0, self.c), (1, 1.0)]);
         g
     }
     #[inline]

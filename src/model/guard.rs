@@ -62,6 +62,16 @@ impl Direction {
 /// The declaration of one guard (added to a model's [`Guards`], which
 /// returns its handle).
 ///
+/// Built, then read: a constructor for the kind ([`Guard::switching`],
+/// [`kink`](Guard::kink), [`terminal`](Guard::terminal),
+/// [`observer`](Guard::observer)), then builder methods that each set one
+/// property and return the guard; each property is read back with its
+/// getter ([`name`](Guard::name), [`kind`](Guard::kind),
+/// [`gradient`](Guard::gradient), [`get_direction`](Guard::get_direction),
+/// [`is_set_valued`](Guard::is_set_valued),
+/// [`is_independent`](Guard::is_independent)). The fields are private, so
+/// that the run's setup checks see every declaration as it was built.
+///
 /// ```
 /// use filippov::{Direction, Guard, GuardKind, Guards};
 /// let mut guards = Guards::new();
@@ -69,34 +79,39 @@ impl Direction {
 /// let slip = guards.add(Guard::switching("slip").affine(vec![(1, 1.0)]).set_valued());
 /// // stop when x[0] falls through 0
 /// let floor = guards.add(Guard::terminal("floor").affine(vec![(0, 1.0)]).direction(Direction::Falling));
-/// assert_eq!(guards[slip].kind, GuardKind::Switching);
-/// assert!(guards[slip].set_valued);
-/// assert_eq!(guards[floor].direction, Direction::Falling);
+/// assert_eq!(guards[slip].kind(), GuardKind::Switching);
+/// assert!(guards[slip].is_set_valued());
+/// assert_eq!(guards[slip].gradient(), Some(&[(1, 1.0)][..]));
+/// assert_eq!(guards[floor].get_direction(), Direction::Falling);
 /// assert_eq!(guards.name(floor), Some("floor"));
+/// // a declaration that depends on a parameter, changed on the model's copy
+/// let (fs, fc) = (0.5, 0.8);
+/// guards[slip] = guards[slip].clone().set_valued_if(fs > fc);
+/// assert!(!guards[slip].is_set_valued());
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub struct Guard {
     /// Name for the event log (e.g. `stick`, `sat_hi`).
-    pub name: String,
+    pub(crate) name: String,
     /// What a zero means.
-    pub kind: GuardKind,
+    pub(crate) kind: GuardKind,
     /// Which sign changes count (terminal / observer guards).
-    pub direction: Direction,
+    pub(crate) direction: Direction,
     /// For guards affine in the state, `h = Σ c_j x_j + d`: the sparse
     /// gradient `(j, c_j)`. `d` may depend on the mode but not on time.
-    pub gradient: Option<Vec<(usize, f64)>>,
+    pub(crate) gradient: Option<Vec<(usize, f64)>>,
     /// A switching surface whose field on the surface is set-valued beyond
     /// the Filippov hull of the two sides (static friction `Fs > Fc`): the
     /// model reads [`Mode::is_sliding`](crate::Mode::is_sliding) and uses
     /// the sticking law while sliding.
-    pub set_valued: bool,
+    pub(crate) set_valued: bool,
     /// The surface's multiplier enters only the state components of its
     /// (affine) gradient: friction on its own block's velocity, say. When
     /// every sliding surface is independent, the sliding field costs 2 model
     /// evaluations however many surfaces slide (instead of k + 1 and a k×k
     /// solve): what makes long chains of contacts linear in their length.
-    pub independent: bool,
+    pub(crate) independent: bool,
 }
 
 impl Guard {
@@ -135,7 +150,9 @@ impl Guard {
         Guard::new(name, GuardKind::Observer)
     }
 
-    /// Declare the guard affine in the state with this sparse gradient.
+    /// Declare the guard affine in the state, `h = Σ c_j x_j + d`, with
+    /// this sparse gradient `(j, c_j)` (`d` may depend on the mode but not
+    /// on time).
     #[must_use = "the guard is returned, not changed in place"]
     pub fn affine(mut self, gradient: Vec<(usize, f64)>) -> Self {
         self.gradient = Some(gradient);
@@ -149,19 +166,78 @@ impl Guard {
         self
     }
 
-    /// Mark the surface as carrying a set-valued (sticking) law.
+    /// Mark the surface as carrying a set-valued (sticking) law: its field
+    /// on the surface is set-valued beyond the Filippov hull of the two
+    /// sides (static friction `Fs > Fc`), so the model reads
+    /// [`Mode::is_sliding`](crate::Mode::is_sliding) and uses the sticking
+    /// law while sliding.
     #[must_use = "the guard is returned, not changed in place"]
-    pub fn set_valued(mut self) -> Self {
-        self.set_valued = true;
+    pub fn set_valued(self) -> Self {
+        self.set_valued_if(true)
+    }
+
+    /// [`Guard::set_valued`] when `on`, not set-valued otherwise (for a
+    /// declaration that depends on parameters: `set_valued_if(fs > fc)`).
+    #[must_use = "the guard is returned, not changed in place"]
+    pub fn set_valued_if(mut self, on: bool) -> Self {
+        self.set_valued = on;
         self
     }
 
     /// Declare that the surface's multiplier only enters the state
-    /// components of its affine gradient (see [`Guard::independent`]).
+    /// components of its affine gradient: friction on its own block's
+    /// velocity, say. When every sliding surface is independent, the
+    /// sliding field costs 2 model evaluations however many surfaces slide
+    /// (instead of k + 1 and a k×k solve): what makes long chains of
+    /// contacts linear in their length.
     #[must_use = "the guard is returned, not changed in place"]
-    pub fn independent(mut self) -> Self {
-        self.independent = true;
+    pub fn independent(self) -> Self {
+        self.independent_if(true)
+    }
+
+    /// [`Guard::independent`] when `on`, not independent otherwise.
+    #[must_use = "the guard is returned, not changed in place"]
+    pub fn independent_if(mut self, on: bool) -> Self {
+        self.independent = on;
         self
+    }
+
+    /// The name for the event log.
+    #[must_use]
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// What a zero means.
+    #[must_use]
+    pub fn kind(&self) -> GuardKind {
+        self.kind
+    }
+
+    /// The sparse gradient `(j, c_j)` of a guard declared affine
+    /// ([`Guard::affine`]), `None` for any other.
+    #[must_use]
+    pub fn gradient(&self) -> Option<&[(usize, f64)]> {
+        self.gradient.as_deref()
+    }
+
+    /// Which sign changes count (set by [`Guard::direction`]; default
+    /// [`Direction::Any`]).
+    #[must_use]
+    pub fn get_direction(&self) -> Direction {
+        self.direction
+    }
+
+    /// Does the surface carry a set-valued law ([`Guard::set_valued`])?
+    #[must_use]
+    pub fn is_set_valued(&self) -> bool {
+        self.set_valued
+    }
+
+    /// Is the surface's multiplier independent ([`Guard::independent`])?
+    #[must_use]
+    pub fn is_independent(&self) -> bool {
+        self.independent
     }
 }
 
@@ -349,9 +425,10 @@ impl Guards {
         if self.contains(id) { self.list.get(id.index()) } else { None }
     }
 
-    /// The declaration of guard `id`, to change it (for a declaration that
-    /// depends on parameters set after construction, e.g. `set_valued` when
-    /// `Fs > Fc`); `None` for a handle of another declaration.
+    /// The declaration of guard `id`, to replace it (for a declaration that
+    /// depends on parameters set after construction, e.g.
+    /// `*g = g.clone().set_valued_if(fs > fc)`); `None` for a handle of
+    /// another declaration.
     pub fn get_mut(&mut self, id: GuardId) -> Option<&mut Guard> {
         if self.contains(id) { self.list.get_mut(id.index()) } else { None }
     }
@@ -405,7 +482,8 @@ impl std::ops::Index<GuardId> for Guards {
     }
 }
 
-/// `guards[id] = ...`, `guards[id].set_valued = ...`.
+/// `guards[id] = guards[id].clone().set_valued_if(on)`: a declaration
+/// replaced, keeping its handle.
 ///
 /// # Panics
 ///
