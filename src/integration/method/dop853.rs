@@ -9,9 +9,9 @@
 
 #![allow(clippy::excessive_precision)] // the published digits are kept as published
 
-use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
+use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use super::{Field, Method, Scheme, Tolerances, hermite_head};
+use super::{Field, Method, Scheme, Tolerances, combine, hermite_dense, work};
 use crate::integration::dense::DenseStep;
 use crate::model::{Model, State};
 
@@ -248,14 +248,7 @@ where
     /// `y = x + h·Σ_j a_sj k_j` for a sparse row.
     #[inline(always)]
     fn stage_point(y: &mut State<N>, k: &[State<N>; 16], x: &State<N>, h: f64, row: &[(usize, f64)]) {
-        let ys = y.as_mut_slice();
-        ys.copy_from_slice(x.as_slice());
-        for &(j, a) in row {
-            let c = h * a;
-            for (yi, kj) in ys.iter_mut().zip(k[j].as_slice()) {
-                *yi += c * kj;
-            }
-        }
+        combine(y, x, h, row.iter().map(|&(j, a)| (a, &k[j])));
     }
 
     #[inline(always)]
@@ -275,7 +268,8 @@ where
     const CONTROLLER: (f64, f64, f64) = (0.333, 6.0, 0.0);
 
     fn new(n: N) -> Self {
-        Dop853 { k: std::array::from_fn(|_| State::<N>::zeros_generic(n, U1)), y: State::<N>::zeros_generic(n, U1) }
+        let [y] = work(n);
+        Dop853 { k: work(n), y }
     }
 
     fn attempt<M: Model<N = N>>(
@@ -332,12 +326,8 @@ where
             Self::stage_point(&mut self.y, &self.k, x, h, A[s]);
             f.eval(t + C[s] * h, &self.y, &mut self.k[s]);
         }
-        out.t0 = t;
-        out.h = h;
-        out.len = 8;
-        hermite_head(out, x, x_new, f0, h);
+        hermite_dense(out, 8, (t, h), x, x_new, f0, f_new);
         for i in 0..x.len() {
-            out.r[3][i] = out.r[1][i] - h * f_new[i] - out.r[2][i];
             for (row, d) in D.iter().enumerate() {
                 out.r[4 + row][i] = h * Self::dot(&self.k, i, d);
             }

@@ -5,9 +5,9 @@
 //! §II.6 (the `d` coefficients of Hairer's `dopri5.f`). Error scale and
 //! norm as in `dopri5.f`: RMS of `err_i / (atol_i + rtol_i·max|x|)`.
 
-use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
+use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use super::{Field, Method, Scheme, Tolerances, combine, hermite_head, weighted_sum};
+use super::{Field, Method, Scheme, Tolerances, combine, hermite_dense, rms_error, weighted_sum, work};
 use crate::integration::dense::DenseStep;
 use crate::model::{Model, State};
 
@@ -79,8 +79,8 @@ where
     const CONTROLLER: (f64, f64, f64) = (0.2, 10.0, 0.04);
 
     fn new(n: N) -> Self {
-        let z = || State::<N>::zeros_generic(n, U1);
-        Dopri5 { k2: z(), k3: z(), k4: z(), k5: z(), k6: z(), k7: z(), y: z() }
+        let [k2, k3, k4, k5, k6, k7, y] = work(n);
+        Dopri5 { k2, k3, k4, k5, k6, k7, y }
     }
 
     fn attempt<M: Model<N = N>>(
@@ -93,35 +93,22 @@ where
         tol: &Tolerances,
         x_new: &mut State<N>,
     ) -> f64 {
-        combine(&mut self.y, x, h, &[(A21, k1)]);
+        combine(&mut self.y, x, h, [(A21, k1)]);
         f.eval(t + C2 * h, &self.y, &mut self.k2);
-        combine(&mut self.y, x, h, &[(A31, k1), (A32, &self.k2)]);
+        combine(&mut self.y, x, h, [(A31, k1), (A32, &self.k2)]);
         f.eval(t + C3 * h, &self.y, &mut self.k3);
-        combine(&mut self.y, x, h, &[(A41, k1), (A42, &self.k2), (A43, &self.k3)]);
+        combine(&mut self.y, x, h, [(A41, k1), (A42, &self.k2), (A43, &self.k3)]);
         f.eval(t + C4 * h, &self.y, &mut self.k4);
-        combine(&mut self.y, x, h, &[(A51, k1), (A52, &self.k2), (A53, &self.k3), (A54, &self.k4)]);
+        combine(&mut self.y, x, h, [(A51, k1), (A52, &self.k2), (A53, &self.k3), (A54, &self.k4)]);
         f.eval(t + C5 * h, &self.y, &mut self.k5);
-        combine(&mut self.y, x, h, &[(A61, k1), (A62, &self.k2), (A63, &self.k3), (A64, &self.k4), (A65, &self.k5)]);
+        combine(&mut self.y, x, h, [(A61, k1), (A62, &self.k2), (A63, &self.k3), (A64, &self.k4), (A65, &self.k5)]);
         f.eval(t + h, &self.y, &mut self.k6);
-        combine(x_new, x, h, &[(A71, k1), (A73, &self.k3), (A74, &self.k4), (A75, &self.k5), (A76, &self.k6)]);
+        combine(x_new, x, h, [(A71, k1), (A73, &self.k3), (A74, &self.k4), (A75, &self.k5), (A76, &self.k6)]);
         f.eval(t + h, x_new, &mut self.k7);
 
-        // err_i = h Σ e_j k_j; RMS of err_i / scale_i. A NaN anywhere in
-        // the stages propagates into the sum and rejects the step.
-        let n = x.len();
-        let mut sum = 0.0;
-        for i in 0..n {
-            let e = h
-                * (E1 * k1[i]
-                    + E3 * self.k3[i]
-                    + E4 * self.k4[i]
-                    + E5 * self.k5[i]
-                    + E6 * self.k6[i]
-                    + E7 * self.k7[i]);
-            let sc = tol.scale(i, x[i], x_new[i]);
-            sum += (e / sc) * (e / sc);
-        }
-        (sum / n as f64).sqrt()
+        // err_i = h Σ e_j k_j
+        let (k3, k4, k5, k6, k7) = (&self.k3, &self.k4, &self.k5, &self.k6, &self.k7);
+        rms_error(tol, x, x_new, |i| h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]))
     }
 
     fn finish<M: Model<N = N>>(&mut self, _f: &mut Field<'_, M>, _t_new: f64, _x_new: &State<N>, f_new: &mut State<N>) {
@@ -140,17 +127,11 @@ where
         f_new: &State<N>,
         out: &mut DenseStep<N>,
     ) {
-        out.t0 = t;
-        out.h = h;
-        out.len = 5;
-        hermite_head(out, x, x_new, f0, h);
-        for i in 0..x.len() {
-            out.r[3][i] = out.r[1][i] - h * f_new[i] - out.r[2][i];
-        }
+        hermite_dense(out, 5, (t, h), x, x_new, f0, f_new);
         weighted_sum(
             &mut out.r[4],
             h,
-            &[(D1, f0), (D3, &self.k3), (D4, &self.k4), (D5, &self.k5), (D6, &self.k6), (D7, f_new)],
+            [(D1, f0), (D3, &self.k3), (D4, &self.k4), (D5, &self.k5), (D6, &self.k6), (D7, f_new)],
         );
     }
 }

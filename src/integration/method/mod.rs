@@ -11,7 +11,7 @@ pub(crate) mod dopri5;
 pub(crate) mod rk4;
 pub(crate) mod ros4;
 
-use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
+use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
 use crate::integration::dense::DenseStep;
 use crate::model::{Mode, Model, State};
@@ -149,8 +149,11 @@ where
         x_new: &mut State<N>,
     ) -> f64;
 
-    /// After acceptance: the derivative at the new point into `f_new`.
-    fn finish<M: Model<N = N>>(&mut self, f: &mut Field<'_, M>, t_new: f64, x_new: &State<N>, f_new: &mut State<N>);
+    /// After acceptance: the derivative at the new point into `f_new`
+    /// (default: one evaluation; free for FSAL pairs).
+    fn finish<M: Model<N = N>>(&mut self, f: &mut Field<'_, M>, t_new: f64, x_new: &State<N>, f_new: &mut State<N>) {
+        f.eval(t_new, x_new, f_new);
+    }
 
     /// Jacobian evaluations and LU factorizations so far (implicit methods).
     fn linear_algebra(&self) -> (usize, usize) {
@@ -158,11 +161,12 @@ where
     }
 
     /// Build the dense output of the accepted step `[t, t + h]` (may cost
-    /// RHS evaluations: DOP853 needs 3).
+    /// RHS evaluations: DOP853 needs 3). Default: the cubic Hermite
+    /// interpolant from the end values and derivatives (third order), free.
     #[allow(clippy::too_many_arguments)]
     fn dense<M: Model<N = N>>(
         &mut self,
-        f: &mut Field<'_, M>,
+        _f: &mut Field<'_, M>,
         t: f64,
         h: f64,
         x: &State<N>,
@@ -170,36 +174,58 @@ where
         f0: &State<N>,
         f_new: &State<N>,
         out: &mut DenseStep<N>,
-    );
+    ) {
+        hermite_dense(out, 4, (t, h), x, x_new, f0, f_new);
+    }
+}
+
+/// `K` zero work vectors of dimension `n` (a method's stages, allocated
+/// once per run in [`Scheme::new`]).
+pub(crate) fn work<N: Dim, const K: usize>(n: N) -> [State<N>; K]
+where
+    DefaultAllocator: Allocator<N>,
+{
+    std::array::from_fn(|_| State::<N>::zeros_generic(n, U1))
 }
 
 /// `y = x + h·Σ a_j k_j` over the given terms, on contiguous slices (no
 /// temporaries, same code for `SVector` and `DVector`).
 #[inline(always)]
-pub(crate) fn combine<N: Dim>(y: &mut State<N>, x: &State<N>, h: f64, terms: &[(f64, &State<N>)])
-where
+pub(crate) fn combine<'k, N: Dim + 'k>(
+    y: &mut State<N>,
+    x: &State<N>,
+    h: f64,
+    terms: impl IntoIterator<Item = (f64, &'k State<N>)>,
+) where
     DefaultAllocator: Allocator<N>,
 {
     let ys = y.as_mut_slice();
     ys.copy_from_slice(x.as_slice());
-    for &(a, k) in terms {
-        let c = h * a;
-        for (yi, ki) in ys.iter_mut().zip(k.as_slice()) {
-            *yi += c * ki;
-        }
-    }
+    accumulate(ys, h, terms);
 }
 
 /// `y = h·Σ a_j k_j` (no base point), used for error estimates and dense
 /// coefficients.
 #[inline(always)]
-pub(crate) fn weighted_sum<N: Dim>(y: &mut State<N>, h: f64, terms: &[(f64, &State<N>)])
-where
+pub(crate) fn weighted_sum<'k, N: Dim + 'k>(
+    y: &mut State<N>,
+    h: f64,
+    terms: impl IntoIterator<Item = (f64, &'k State<N>)>,
+) where
     DefaultAllocator: Allocator<N>,
 {
     let ys = y.as_mut_slice();
     ys.fill(0.0);
-    for &(a, k) in terms {
+    accumulate(ys, h, terms);
+}
+
+/// `ys += h·Σ a_j k_j`, term by term.
+#[inline(always)]
+fn accumulate<'k, N: Dim + 'k>(ys: &mut [f64], h: f64, terms: impl IntoIterator<Item = (f64, &'k State<N>)>)
+where
+    DefaultAllocator: Allocator<N>,
+{
+    for (a, k) in terms {
         let c = h * a;
         for (yi, ki) in ys.iter_mut().zip(k.as_slice()) {
             *yi += c * ki;
@@ -207,13 +233,38 @@ where
     }
 }
 
-/// The cubic Hermite interpolant of a step from its end values and
-/// derivatives (third order): the dense output of RK4 and Ros4.
-#[allow(clippy::too_many_arguments)]
+/// The scaled error norm of Hairer's codes: the RMS over the components of
+/// `err(i) / (atol_i + rtol_i·max(|x_i|, |x_new_i|))`. A NaN anywhere in
+/// the stages propagates into the sum and rejects the step.
+#[inline(always)]
+pub(crate) fn rms_error<N: Dim>(
+    tol: &Tolerances,
+    x: &State<N>,
+    x_new: &State<N>,
+    mut err: impl FnMut(usize) -> f64,
+) -> f64
+where
+    DefaultAllocator: Allocator<N>,
+{
+    let n = x.len();
+    let mut sum = 0.0;
+    for i in 0..n {
+        let e = err(i);
+        let sc = tol.scale(i, x[i], x_new[i]);
+        sum += (e / sc) * (e / sc);
+    }
+    (sum / n as f64).sqrt()
+}
+
+/// The head every dense output shares: the step `(t, h)`, `len`
+/// coefficients, and the cubic Hermite ones from the end values and
+/// derivatives, `r0 = x`, `r1 = Δ`, `r2 = h·f0 − Δ`, `r3 = Δ − h·f_new −
+/// r2` (Hairer's `bspl`). With `len = 4` it is the whole interpolant (RK4,
+/// Ros4); a higher-order method writes `r4..` after it.
 pub(crate) fn hermite_dense<N: Dim>(
     out: &mut DenseStep<N>,
-    t: f64,
-    h: f64,
+    len: usize,
+    (t, h): (f64, f64),
     x: &State<N>,
     x_new: &State<N>,
     f0: &State<N>,
@@ -223,24 +274,12 @@ pub(crate) fn hermite_dense<N: Dim>(
 {
     out.t0 = t;
     out.h = h;
-    out.len = 4;
-    hermite_head(out, x, x_new, f0, h);
+    out.len = len;
     for i in 0..x.len() {
-        out.r[3][i] = out.r[1][i] - h * f_new[i] - out.r[2][i];
-    }
-}
-
-/// Hermite-type leading coefficients shared by all methods:
-/// `r0 = x`, `r1 = Δ`, `r2 = h·f0 − Δ` (Hairer's `bspl`).
-pub(crate) fn hermite_head<N: Dim>(out: &mut DenseStep<N>, x: &State<N>, x_new: &State<N>, f0: &State<N>, h: f64)
-where
-    DefaultAllocator: Allocator<N>,
-{
-    let n = x.len();
-    for i in 0..n {
         let d = x_new[i] - x[i];
         out.r[0][i] = x[i];
         out.r[1][i] = d;
         out.r[2][i] = h * f0[i] - d;
+        out.r[3][i] = out.r[1][i] - h * f_new[i] - out.r[2][i];
     }
 }

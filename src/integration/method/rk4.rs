@@ -3,10 +3,9 @@
 //! third order between steps, free because `f(t + h, x_new)` is the next
 //! step's first stage anyway.
 
-use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
+use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use super::{Field, Method, Scheme, Tolerances, combine, hermite_dense};
-use crate::integration::dense::DenseStep;
+use super::{Field, Method, Scheme, Tolerances, combine, work};
 use crate::model::{Model, State};
 
 /// Classical RK4 work space.
@@ -30,8 +29,8 @@ where
     const CONTROLLER: (f64, f64, f64) = (0.2, 10.0, 0.0);
 
     fn new(n: N) -> Self {
-        let z = || State::<N>::zeros_generic(n, U1);
-        Rk4 { k2: z(), k3: z(), k4: z(), y: z() }
+        let [k2, k3, k4, y] = work(n);
+        Rk4 { k2, k3, k4, y }
     }
 
     fn attempt<M: Model<N = N>>(
@@ -44,31 +43,13 @@ where
         _tol: &Tolerances,
         x_new: &mut State<N>,
     ) -> f64 {
-        combine(&mut self.y, x, 0.5 * h, &[(1.0, f0)]);
+        combine(&mut self.y, x, 0.5 * h, [(1.0, f0)]);
         f.eval(t + 0.5 * h, &self.y, &mut self.k2);
-        combine(&mut self.y, x, 0.5 * h, &[(1.0, &self.k2)]);
+        combine(&mut self.y, x, 0.5 * h, [(1.0, &self.k2)]);
         f.eval(t + 0.5 * h, &self.y, &mut self.k3);
-        combine(&mut self.y, x, h, &[(1.0, &self.k3)]);
+        combine(&mut self.y, x, h, [(1.0, &self.k3)]);
         f.eval(t + h, &self.y, &mut self.k4);
-        combine(x_new, x, h / 6.0, &[(1.0, f0), (2.0, &self.k2), (2.0, &self.k3), (1.0, &self.k4)]);
+        combine(x_new, x, h / 6.0, [(1.0, f0), (2.0, &self.k2), (2.0, &self.k3), (1.0, &self.k4)]);
         if x_new.iter().all(|v| v.is_finite()) { 0.0 } else { f64::NAN }
-    }
-
-    fn finish<M: Model<N = N>>(&mut self, f: &mut Field<'_, M>, t_new: f64, x_new: &State<N>, f_new: &mut State<N>) {
-        f.eval(t_new, x_new, f_new);
-    }
-
-    fn dense<M: Model<N = N>>(
-        &mut self,
-        _f: &mut Field<'_, M>,
-        t: f64,
-        h: f64,
-        x: &State<N>,
-        x_new: &State<N>,
-        f0: &State<N>,
-        f_new: &State<N>,
-        out: &mut DenseStep<N>,
-    ) {
-        hermite_dense(out, t, h, x, x_new, f0, f_new);
     }
 }

@@ -14,10 +14,9 @@
 //! Stage i: `G K_i = f(t + α_i h, x + Σ a_ij K_j) + Σ c_ij K_j / h + h γ_i ∂f/∂t`;
 //! `x_new = x + Σ m_i K_i`, error `Σ e_i K_i`.
 
-use nalgebra::{DefaultAllocator, Dim, OMatrix, U1, allocator::Allocator};
+use nalgebra::{DefaultAllocator, Dim, OMatrix, allocator::Allocator};
 
-use super::{Field, Method, Scheme, Tolerances, hermite_dense};
-use crate::integration::dense::DenseStep;
+use super::{Field, Method, Scheme, Tolerances, rms_error, work};
 use crate::model::{Model, State};
 
 const GAMMA: f64 = 0.572_82;
@@ -165,17 +164,17 @@ where
     const CONTROLLER: (f64, f64, f64) = (0.2, 6.0, 0.0);
 
     fn new(n: N) -> Self {
-        let z = || State::<N>::zeros_generic(n, U1);
+        let [dfdt, y, fy, rhs] = work(n);
         Ros4 {
             jac: OMatrix::<f64, N, N>::zeros_generic(n, n),
             lu: OMatrix::<f64, N, N>::zeros_generic(n, n),
             piv: vec![0; n.value()],
-            dfdt: z(),
+            dfdt,
             jac_at: None,
-            k: std::array::from_fn(|_| z()),
-            y: z(),
-            fy: z(),
-            rhs: z(),
+            k: work(n),
+            y,
+            fy,
+            rhs,
             jacobians: 0,
             factorizations: 0,
         }
@@ -251,33 +250,11 @@ where
         }
         self.k[3].copy_from(&self.rhs);
 
-        let mut sum = 0.0;
+        let k = &self.k;
         for i in 0..n {
-            let k = [self.k[0][i], self.k[1][i], self.k[2][i], self.k[3][i]];
-            x_new[i] = x[i] + M1 * k[0] + M2 * k[1] + M3 * k[2] + M4 * k[3];
-            let e = E1 * k[0] + E2 * k[1] + E3 * k[2] + E4 * k[3];
-            let sc = tol.scale(i, x[i], x_new[i]);
-            sum += (e / sc) * (e / sc);
+            x_new[i] = x[i] + M1 * k[0][i] + M2 * k[1][i] + M3 * k[2][i] + M4 * k[3][i];
         }
-        (sum / n as f64).sqrt()
-    }
-
-    fn finish<M: Model<N = N>>(&mut self, f: &mut Field<'_, M>, t_new: f64, x_new: &State<N>, f_new: &mut State<N>) {
-        f.eval(t_new, x_new, f_new);
-    }
-
-    fn dense<M: Model<N = N>>(
-        &mut self,
-        _f: &mut Field<'_, M>,
-        t: f64,
-        h: f64,
-        x: &State<N>,
-        x_new: &State<N>,
-        f0: &State<N>,
-        f_new: &State<N>,
-        out: &mut DenseStep<N>,
-    ) {
-        hermite_dense(out, t, h, x, x_new, f0, f_new);
+        rms_error(tol, x, x_new, |i| E1 * k[0][i] + E2 * k[1][i] + E3 * k[2][i] + E4 * k[3][i])
     }
 
     fn linear_algebra(&self) -> (usize, usize) {
