@@ -324,7 +324,7 @@ impl std::fmt::Display for GuardId {
 ///
 /// ```
 /// use filippov::{solve, EventKind, Guard, GuardId, Guards, Method, Mode, Model, Options};
-/// use nalgebra::{Const, SVector};
+/// use filippov::nalgebra::{Const, SVector};
 ///
 /// /// x'' = −sgn(x): a relay oscillator with one switching surface.
 /// struct RelayOsc { guards: Guards, s: GuardId }

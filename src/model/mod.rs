@@ -287,7 +287,7 @@ impl Mode {
 ///
 /// ```
 /// use filippov::{Model, Mode, State};
-/// use nalgebra::{Const, SVector};
+/// use filippov::nalgebra::{Const, SVector};
 ///
 /// /// Undamped oscillator x'' = -w^2 x.
 /// struct Oscillator { w: f64 }
@@ -309,7 +309,7 @@ impl Mode {
 ///
 /// ```
 /// use filippov::{solve, Direction, Guard, GuardId, Guards, Method, Mode, Model, Options};
-/// use nalgebra::{Const, SVector};
+/// use filippov::nalgebra::{Const, SVector};
 ///
 /// struct Drop { guards: Guards, floor: GuardId }
 ///

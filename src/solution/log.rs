@@ -86,6 +86,9 @@ impl std::fmt::Display for Side {
 
 /// One located event: what changed, and the state only when asked for.
 ///
+/// A record: read its public fields (only the run builds one, so a new
+/// field is not a breaking change).
+///
 /// A record is a few dozen bytes whatever the model's size: the guards
 /// involved at one instant each get a record (same `t`) with their own side
 /// before and after. The state at the event costs `8·n` bytes and is kept

@@ -85,13 +85,36 @@ impl DenseHistory {
 /// A trajectory: the output points, the state names, the counters, the
 /// event log and, when asked for, the dense output of every step.
 ///
-/// ```
-/// use filippov::nalgebra::SVector;
-/// use filippov::{solve, EventKind, Method, Options};
-/// use filippov_problems::CoulombOscillator;
+/// Plain data: read it from its public fields (`t`, `x`, `events`, ...);
+/// its methods are queries derived from them (interpolation, lookup by
+/// guard handle, CSV), never a second way to read a field. Only the run
+/// builds one.
 ///
-/// // m = k = 1, no damping, Fc = 0.1, Fs = 0.15, fixed ground (vb = 0)
-/// let model = CoulombOscillator::new(1.0, 1.0, 0.0, 0.1, 0.15, 0.0);
+/// ```
+/// use filippov::elements::Friction;
+/// use filippov::nalgebra::{Const, SVector};
+/// use filippov::{solve, EventKind, GuardId, Guards, Method, Mode, Model, Options};
+///
+/// /// x'' = −x − F(x'): a mass on a spring, Coulomb friction Fc = 0.1, Fs = 0.15.
+/// struct Block { guards: Guards, friction: Friction }
+///
+/// impl Model for Block {
+///     type N = Const<2>;
+///     fn dim(&self) -> Const<2> { Const }
+///     fn state_names(&self) -> Vec<String> { vec!["x".into(), "xdot".into()] }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+///         dx[0] = x[1];
+///         dx[1] = -x[0] - self.friction.eval(mode);
+///     }
+///     fn guards(&self) -> Guards { self.guards.clone() }
+///     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+///         self.friction.guard_value(id, x[1]).unwrap_or(f64::NAN)
+///     }
+/// }
+///
+/// let mut guards = Guards::new();
+/// let friction = Friction::new(0.1, 0.15, &mut guards, "slip", 1); // on the velocity x[1]
+/// let model = Block { guards, friction };
 /// let opts = Options::default().rtol(1e-10).atol(1e-12).dense_output(true);
 /// let sol = solve(&model, Method::Dopri5, (0.0, 20.0), SVector::from([1.05, 0.0]), &opts).unwrap();
 ///
@@ -104,9 +127,9 @@ impl DenseHistory {
 /// let mid = sol.eval(1.234).unwrap();
 /// assert!((mid[0] - ((1.05 - 0.1) * 1.234f64.cos() + 0.1)).abs() < 1e-8);
 /// // the event log, by the model's guard handle
-/// let slip: Vec<_> = sol.events_of(model.slip()).collect();
+/// let slip: Vec<_> = sol.events_of(model.friction.id()).collect();
 /// assert_eq!(slip.last().unwrap().kind, EventKind::SlideBegin); // it sticks
-/// assert_eq!(sol.guard_name(model.slip()), Some("slip"));
+/// assert_eq!(sol.guard_name(model.friction.id()), Some("slip"));
 /// assert_eq!(sol.component(0).last(), Some(&x_end[0]));
 /// // CSV: `t,x,xdot`, and the event log `t,guard,kind,name,...`
 /// let mut csv = Vec::new();
@@ -328,12 +351,14 @@ where
         }
     }
 
-    /// The run's guard declaration: names and the handles' declaration id.
-    /// Whether the run keeps the state at events (from its options).
+    /// Record whether the run keeps the state at events (from its options):
+    /// what the event CSV's columns are.
     pub(crate) fn set_event_states(&mut self, kept: bool) {
         self.event_states = kept;
     }
 
+    /// Record the run's guard declaration: the guards' names and the
+    /// handles' declaration id (for [`Solution::guard_name`]).
     pub(crate) fn set_guards(&mut self, guards: &Guards) {
         self.guard_names = guards.as_slice().iter().map(|g| g.name.clone()).collect();
         self.guard_sets = guards.sets();
