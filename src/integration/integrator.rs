@@ -13,7 +13,7 @@ use crate::error::{RunError, SetupError};
 use crate::integration::Stats;
 use crate::integration::controller::Controller;
 use crate::integration::dense::DenseStep;
-use crate::integration::method::{Field, Method, Scheme, Tolerances};
+use crate::integration::method::{Field, Method, Scheme, Step, Tolerances};
 use crate::model::{Mode, Model, State};
 use crate::options::Options;
 
@@ -299,7 +299,8 @@ where
 
             self.attempts += 1;
             let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
-            let err = self.scheme.attempt(&mut field, self.t, &self.x, &self.f, h, &self.tol, &mut self.x_trial);
+            let from = Step { t: self.t, h, x: &self.x, f0: &self.f };
+            let err = self.scheme.attempt(&mut field, from, &self.tol, &mut self.x_trial);
             // an infinite error with finite stages is just a very bad step
             // (the scaled error overflowed): shrink, not the model's fault
             let finite = !err.is_nan() && self.x_trial.iter().all(|v| v.is_finite());
@@ -353,16 +354,8 @@ where
         if !self.dense_ready && self.stats.steps > 0 {
             let before = self.stats.rhs_evals;
             let mut field = Field { model: &self.model, mode: &self.mode, evals: &mut self.stats.rhs_evals };
-            self.scheme.dense(
-                &mut field,
-                self.t_prev,
-                self.t - self.t_prev,
-                &self.x_prev,
-                &self.x,
-                &self.f_prev,
-                &self.f,
-                &mut self.dense,
-            );
+            let from = Step { t: self.t_prev, h: self.t - self.t_prev, x: &self.x_prev, f0: &self.f_prev };
+            self.scheme.dense(&mut field, from, (&self.x, &self.f), &mut self.dense);
             self.stats.dense_evals += self.stats.rhs_evals - before;
             self.dense_ready = true;
         }

@@ -11,7 +11,7 @@
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use super::{Field, Method, Scheme, Tolerances, combine, hermite_dense, work};
+use super::{Field, Method, Scheme, Step, Tolerances, combine, hermite_dense, work};
 use crate::integration::dense::DenseStep;
 use crate::model::{Model, State};
 
@@ -275,13 +275,11 @@ where
     fn attempt<M: Model<N = N>>(
         &mut self,
         f: &mut Field<'_, M>,
-        t: f64,
-        x: &State<N>,
-        f0: &State<N>,
-        h: f64,
+        from: Step<'_, N>,
         tol: &Tolerances,
         x_new: &mut State<N>,
     ) -> f64 {
+        let Step { t, h, x, f0 } = from;
         self.k[0].copy_from(f0);
         for s in 1..12 {
             Self::stage_point(&mut self.y, &self.k, x, h, A[s]);
@@ -314,19 +312,16 @@ where
     fn dense<M: Model<N = N>>(
         &mut self,
         f: &mut Field<'_, M>,
-        t: f64,
-        h: f64,
-        x: &State<N>,
-        x_new: &State<N>,
-        f0: &State<N>,
-        f_new: &State<N>,
+        from: Step<'_, N>,
+        (x_new, f_new): (&State<N>, &State<N>),
         out: &mut DenseStep<N>,
     ) {
+        let Step { t, h, x, .. } = from;
         for s in 13..16 {
             Self::stage_point(&mut self.y, &self.k, x, h, A[s]);
             f.eval(t + C[s] * h, &self.y, &mut self.k[s]);
         }
-        hermite_dense(out, 8, (t, h), x, x_new, f0, f_new);
+        hermite_dense(out, 8, from, x_new, f_new);
         for i in 0..x.len() {
             for (row, d) in D.iter().enumerate() {
                 out.r[4 + row][i] = h * Self::dot(&self.k, i, d);

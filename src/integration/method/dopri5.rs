@@ -7,7 +7,7 @@
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use super::{Field, Method, Scheme, Tolerances, combine, hermite_dense, rms_error, weighted_sum, work};
+use super::{Field, Method, Scheme, Step, Tolerances, combine, hermite_dense, rms_error, weighted_sum, work};
 use crate::integration::dense::DenseStep;
 use crate::model::{Model, State};
 
@@ -86,13 +86,11 @@ where
     fn attempt<M: Model<N = N>>(
         &mut self,
         f: &mut Field<'_, M>,
-        t: f64,
-        x: &State<N>,
-        k1: &State<N>,
-        h: f64,
+        from: Step<'_, N>,
         tol: &Tolerances,
         x_new: &mut State<N>,
     ) -> f64 {
+        let Step { t, h, x, f0: k1 } = from;
         combine(&mut self.y, x, h, [(A21, k1)]);
         f.eval(t + C2 * h, &self.y, &mut self.k2);
         combine(&mut self.y, x, h, [(A31, k1), (A32, &self.k2)]);
@@ -119,15 +117,12 @@ where
     fn dense<M: Model<N = N>>(
         &mut self,
         _f: &mut Field<'_, M>,
-        t: f64,
-        h: f64,
-        x: &State<N>,
-        x_new: &State<N>,
-        f0: &State<N>,
-        f_new: &State<N>,
+        from: Step<'_, N>,
+        (x_new, f_new): (&State<N>, &State<N>),
         out: &mut DenseStep<N>,
     ) {
-        hermite_dense(out, 5, (t, h), x, x_new, f0, f_new);
+        let Step { h, f0, .. } = from;
+        hermite_dense(out, 5, from, x_new, f_new);
         weighted_sum(
             &mut out.r[4],
             h,

@@ -115,6 +115,18 @@ impl Tolerances {
     }
 }
 
+/// Where a step starts: `(t, x)` with `f0 = f(t, x)`, and its size `h`.
+#[derive(Clone, Copy)]
+pub(crate) struct Step<'a, N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    pub(crate) t: f64,
+    pub(crate) h: f64,
+    pub(crate) x: &'a State<N>,
+    pub(crate) f0: &'a State<N>,
+}
+
 /// One Runge–Kutta method. Implemented by [`Rk4`], [`Dopri5`], [`Dop853`], [`Ros4`].
 pub(crate) trait Scheme<N: Dim>: Sized
 where
@@ -133,18 +145,13 @@ where
     /// Allocate the work vectors (once per run).
     fn new(n: N) -> Self;
 
-    /// Attempt a step of size `h` from `(t, x)` with `f0 = f(t, x)`: write
-    /// the new state to `x_new` and return the scaled error norm (0 for
-    /// methods without an estimate). A non-finite return means a stage was
-    /// not finite.
-    #[allow(clippy::too_many_arguments)]
+    /// Attempt the step `from`: write the new state to `x_new` and return
+    /// the scaled error norm (0 for methods without an estimate). A
+    /// non-finite return means a stage was not finite.
     fn attempt<M: Model<N = N>>(
         &mut self,
         f: &mut Field<'_, M>,
-        t: f64,
-        x: &State<N>,
-        f0: &State<N>,
-        h: f64,
+        from: Step<'_, N>,
         tol: &Tolerances,
         x_new: &mut State<N>,
     ) -> f64;
@@ -160,22 +167,18 @@ where
         (0, 0)
     }
 
-    /// Build the dense output of the accepted step `[t, t + h]` (may cost
-    /// RHS evaluations: DOP853 needs 3). Default: the cubic Hermite
-    /// interpolant from the end values and derivatives (third order), free.
-    #[allow(clippy::too_many_arguments)]
+    /// Build the dense output of the accepted step `from`, which ended at
+    /// `x_new` with `f_new = f(t + h, x_new)` (may cost RHS evaluations:
+    /// DOP853 needs 3). Default: the cubic Hermite interpolant from the end
+    /// values and derivatives (third order), free.
     fn dense<M: Model<N = N>>(
         &mut self,
         _f: &mut Field<'_, M>,
-        t: f64,
-        h: f64,
-        x: &State<N>,
-        x_new: &State<N>,
-        f0: &State<N>,
-        f_new: &State<N>,
+        from: Step<'_, N>,
+        (x_new, f_new): (&State<N>, &State<N>),
         out: &mut DenseStep<N>,
     ) {
-        hermite_dense(out, 4, (t, h), x, x_new, f0, f_new);
+        hermite_dense(out, 4, from, x_new, f_new);
     }
 }
 
@@ -256,7 +259,7 @@ where
     (sum / n as f64).sqrt()
 }
 
-/// The head every dense output shares: the step `(t, h)`, `len`
+/// The head every dense output shares: the step `from`, `len`
 /// coefficients, and the cubic Hermite ones from the end values and
 /// derivatives, `r0 = x`, `r1 = Δ`, `r2 = h·f0 − Δ`, `r3 = Δ − h·f_new −
 /// r2` (Hairer's `bspl`). With `len = 4` it is the whole interpolant (RK4,
@@ -264,14 +267,13 @@ where
 pub(crate) fn hermite_dense<N: Dim>(
     out: &mut DenseStep<N>,
     len: usize,
-    (t, h): (f64, f64),
-    x: &State<N>,
+    from: Step<'_, N>,
     x_new: &State<N>,
-    f0: &State<N>,
     f_new: &State<N>,
 ) where
     DefaultAllocator: Allocator<N>,
 {
+    let Step { t, h, x, f0 } = from;
     out.t0 = t;
     out.h = h;
     out.len = len;

@@ -5,7 +5,7 @@
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use super::{Field, Method, Scheme, Tolerances, combine, work};
+use super::{Field, Method, Scheme, Step, Tolerances, combine, work};
 use crate::model::{Model, State};
 
 /// Classical RK4 work space.
@@ -36,13 +36,11 @@ where
     fn attempt<M: Model<N = N>>(
         &mut self,
         f: &mut Field<'_, M>,
-        t: f64,
-        x: &State<N>,
-        f0: &State<N>,
-        h: f64,
+        from: Step<'_, N>,
         _tol: &Tolerances,
         x_new: &mut State<N>,
     ) -> f64 {
+        let Step { t, h, x, f0 } = from;
         combine(&mut self.y, x, 0.5 * h, [(1.0, f0)]);
         f.eval(t + 0.5 * h, &self.y, &mut self.k2);
         combine(&mut self.y, x, 0.5 * h, [(1.0, &self.k2)]);

@@ -16,7 +16,7 @@
 
 use nalgebra::{DefaultAllocator, Dim, OMatrix, allocator::Allocator};
 
-use super::{Field, Method, Scheme, Tolerances, rms_error, work};
+use super::{Field, Method, Scheme, Step, Tolerances, rms_error, work};
 use crate::model::{Model, State};
 
 const GAMMA: f64 = 0.572_82;
@@ -183,13 +183,11 @@ where
     fn attempt<M: Model<N = N>>(
         &mut self,
         f: &mut Field<'_, M>,
-        t: f64,
-        x: &State<N>,
-        f0: &State<N>,
-        h: f64,
+        from: Step<'_, N>,
         tol: &Tolerances,
         x_new: &mut State<N>,
     ) -> f64 {
+        let Step { t, h, x, f0 } = from;
         self.jacobian(f, t, x, f0);
         let n = x.len();
         self.lu.copy_from(&self.jac);
