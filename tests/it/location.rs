@@ -1,75 +1,205 @@
-//! Hostile tests, round 2: plateau bracketing, the affine quick exclusion,
-//! and events exactly at a step's end. Each test derives its exact answer
-//! in closed form (comment). A failing test is a finding: kept failing.
-//!
-//! Build only this target: `cargo test --release --test hostile2`.
-//!
-//! Findings (failing tests, all methods unless named):
-//! - F1 `leaves_at_step_end` decides on a non-affine guard's *finite
-//!   difference* rate at the step end, which straddles the point: a touch
-//!   (h = (t−1)²(1.5−t), exact rate 0, FD rate −δ²) or a plateau's start
-//!   (h = max(0,1−t) − max(0,t−c), FD rate −½) reads as "leaving" ⇒ an
-//!   observer event where the guard has not changed sign
-//!   (`plateau_from_a_step_start_fixed_step`, `plateau_to_the_last_point`,
-//!   `plateau_then_positive_then_negative`: 3 events for 1 sign change).
-//! - F2 after F1 the next step starts on the surface at θ = 0 and the
-//!   guard "crosses back" at θ = 0: a second event at the same time and a
-//!   repeated output time (`touch_then_crossing`: [(1,Obs),(1,Obs),(1.5,Obs)]).
-//! - F3 RK4, h = 0.5, x' = 1, observer x − 0.5: x(0.5) = 0.49999999999999994,
-//!   the zero lies 1e-16 into the next step, its time rounds to t_a = 0.5
-//!   and is pushed as an output point: t = [0, 0.5, 0.5, 1, ...]
-//!   (`rk4::affine_step_end`).
-//! - F4 Dop853 fixed steps: zero exactly at a step end located 3–6e-16
-//!   early (x − 0.5 at 0.4999999999999997; Cross at 0.9999999999999994).
-//! - F5 Dop853, fixed step 0.5: a switching surface touched at a step end
-//!   (x'(1) = 0, field turns back) is reported as two Cross events at
-//!   1 ∓ 2.6e-8 (rounding lifts the touch by an ulp).
+//! Location: where and how often an event is reported — zeros exactly at
+//! t_end, at a representable time, at a step's end (fixed and adaptive
+//! steps, RK4 included), one ulp from it, plateaus where a guard is
+//! identically zero, touches; terminal guards stop the run at their zero.
 
-mod common;
-
+use std::f64::consts::PI;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use common::{Closure, ulps};
-// every method, the implicit Ros4 included
-use filippov::solve_stiff as solve;
-use filippov::{EventKind, Guard, Method, Options, SolveError};
-use nalgebra::SVector;
+use filippov::{Direction, EventKind, Guard, Method, Mode, Model, Options, solve, solve_stiff};
+use nalgebra::{Const, SVector};
 
-fn opts() -> Options {
-    Options::default().rtol(1e-10).atol(1e-12)
+use crate::common::*;
+
+/// Issue 8 §1: `h = t − 7` is exactly zero at the representable time 7: the
+/// event must be logged at 7.0 exactly (today 7 + 7 ulp). Checked for an
+/// observer and for a kink guard (x' = |t − 7|-like field not needed: the
+/// kink only restarts).
+fn zero_at_a_representable_time_is_reported_exactly(method: Method) {
+    for guard in [Guard::observer("t7"), Guard::kink("t7"), Guard::terminal("t7")] {
+        let model =
+            Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0).with_guards(vec![guard.clone()], |_, t, _, _| t - 7.0);
+        {
+            let sol = solve_stiff(&model, method, (0.0, 10.0), v1(0.0), &opts()).unwrap();
+            let ev = evs(&sol.events);
+            println!("{:?} {method:?}: {ev:?}", guard.kind);
+            assert_eq!(ev.len(), 1, "{:?} {method:?}: {ev:?}", guard.kind);
+            assert_eq!(sol.events[0].t, 7.0, "{:?} {method:?}: {} ulp late", guard.kind, ulps(sol.events[0].t, 7.0));
+        }
+    }
 }
 
-fn v1(x: f64) -> SVector<f64, 1> {
-    SVector::from([x])
-}
-
-fn v2(a: f64, b: f64) -> SVector<f64, 2> {
-    SVector::from([a, b])
-}
-
-fn evs(events: &[filippov::Event]) -> Vec<(f64, usize, EventKind)> {
-    events.iter().map(|e| (e.t, e.guard.index(), e.kind)).collect()
-}
-
-fn next_up(x: f64) -> f64 {
-    f64::from_bits(x.to_bits() + 1)
-}
-
-macro_rules! ok {
-    ($r:expr, $what:expr) => {
-        match $r {
-            Ok(s) => s,
-            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-            Err(SolveError::Run(inc)) => {
-                panic!("{:?}: {:?} after events {:?}", $what, inc.error, evs(&inc.solution.events))
-            }
+/// Issue 8 §3: a guard identically zero on [1, 2], positive before,
+/// negative after (h = 1 − t, 0, 2 − t): it leaves zero at 2.0; locate that
+/// to the same 4 ulp as any event (today DOP853: 2.0000557). One event.
+fn guard_identically_zero_on_an_interval_is_located_where_it_leaves_zero(method: Method) {
+    let h = |t: f64| {
+        if t < 1.0 {
+            1.0 - t
+        } else if t <= 2.0 {
+            0.0
+        } else {
+            2.0 - t
         }
     };
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
+        .with_guards(vec![Guard::observer("flat").direction(Direction::Any)], move |_, t, _, _| h(t));
+    {
+        let sol = solve_stiff(&model, method, (0.0, 3.0), v1(0.0), &opts()).unwrap();
+        let ev = evs(&sol.events);
+        println!("{method:?}: {ev:?}");
+        assert_eq!(ev.len(), 1, "{method:?}: {ev:?}");
+        assert!(ulps(ev[0].0, 2.0) <= 4, "{method:?}: located at {} ({} ulp)", ev[0].0, ulps(ev[0].0, 2.0));
+    }
 }
 
-fn strictly_increasing(t: &[f64]) -> bool {
-    t.windows(2).all(|w| w[0] < w[1])
+/// x' = 1, x(0) = 0 on [0, 1]; observer and terminal guards `x − 1` (affine):
+/// the zero is exactly at t_end = 1. The field is constant, so every method's
+/// dense output is exact to rounding: the zero is in the closed step and
+/// must be reported once, at 1 to 4 ulp (terminal: run marked terminated).
+fn zero_exactly_at_t_end_is_reported(method: Method) {
+    for g in [Guard::observer("end"), Guard::terminal("end")] {
+        let kind = g.kind;
+        let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
+            .with_guards(vec![g.affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 1.0);
+        let sol = ok!(solve_stiff(&model, method, (0.0, 1.0), v1(0.0), &opts()), format!("{kind:?} {method:?}"));
+        let ev = evs(&sol.events);
+        println!("{kind:?} {method:?}: {ev:?} terminated {:?}", sol.terminated);
+        assert_eq!(ev.len(), 1, "{kind:?} {method:?}: zero at t_end: {ev:?}");
+        assert!(ulps(ev[0].0, 1.0) <= 4, "{kind:?} {method:?}: at {}", ev[0].0);
+    }
+}
+
+/// Span of two ulp at t = 1e9 with an observer `t − (1e9 + ulp)`: exactly
+/// zero at a representable time inside: reported at that time.
+fn two_ulp_span_with_event(method: Method) {
+    let t0 = 1e9;
+    let tm = next_up(t0);
+    let te = next_up(tm);
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
+        .with_guards(vec![Guard::observer("t")], move |_, t, _, _| t - tm);
+    let sol = ok!(solve_stiff(&model, method, (t0, te), v1(0.0), &opts()), method);
+    let ev = evs(&sol.events);
+    println!("{method:?}: {ev:?} t = {:?}", sol.t);
+    assert_eq!(ev.len(), 1, "{method:?}: {ev:?}");
+    assert_eq!(ev[0].0, tm, "{method:?}");
+    assert!(sol.t.windows(2).all(|w| w[1] > w[0]), "{method:?}: zero-length steps {:?}", sol.t);
+}
+
+/// Fixed step 0.25: the zero of `x − 1` of x' = 1 + 0.5 sgn(x − 1) (x = 0.5t)
+/// is at t = 2 = 8 steps exactly, i.e. exactly at a step end. One crossing,
+/// at 2 (to 4 ulp), x(4) = 4 (piecewise constant field: exact for every
+/// method, including RK4) to 1e-12; no repeated output times.
+fn zero_exactly_at_a_fixed_step_end(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
+        .with_guards(vec![Guard::switching("s").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 1.0);
+    let sol = ok!(solve_stiff(&model, method, (0.0, 4.0), v1(0.0), &opts().fixed_step(0.25)), method);
+    let (t, x) = sol.last().unwrap();
+    let ev = evs(&sol.events);
+    println!("{method:?}: {ev:?} x({t}) = {}", x[0]);
+    assert_eq!(ev.len(), 1, "{method:?}: {ev:?}");
+    assert!(ulps(ev[0].0, 2.0) <= 4, "{method:?}: {ev:?}");
+    assert_eq!(t, 4.0);
+    assert!((x[0] - 4.0).abs() < 1e-12, "{method:?}: x(4) = {}", x[0]);
+    assert!(sol.t.windows(2).all(|w| w[1] > w[0]), "{method:?}: repeated output times");
+}
+
+/// Fixed step 0.3 (the zero at t = 2 is inside a step): same answers.
+fn zero_inside_a_fixed_step(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
+        .with_guards(vec![Guard::switching("s").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 1.0);
+    let sol = ok!(solve_stiff(&model, method, (0.0, 4.0), v1(0.0), &opts().fixed_step(0.3)), method);
+    let (t, x) = sol.last().unwrap();
+    let ev = evs(&sol.events);
+    println!("{method:?}: {ev:?} x({t}) = {}", x[0]);
+    assert_eq!(ev.len(), 1, "{method:?}: {ev:?}");
+    assert!((ev[0].0 - 2.0).abs() < 1e-13, "{method:?}: {ev:?}");
+    assert_eq!(t, 4.0);
+    assert!((x[0] - 4.0).abs() < 1e-12, "{method:?}: x(4) = {}", x[0]);
+}
+
+/// Every guard kind with its zero exactly at a fixed step's end: x' = 0.5,
+/// x(0) = 0, guard `x − 1` (affine), fixed_step 0.25: the zero is at t = 2,
+/// the end of the 8th step (x = 8·0.125 = 1 exactly). One event (not two:
+/// the next step starts on the surface), at 2 to 4 ulp; output times
+/// strictly increasing; terminal: stops at 2.
+fn every_kind_with_zero_at_a_fixed_step_end(method: Method) {
+    for g in [
+        Guard::observer("o"),
+        Guard::kink("k"),
+        Guard::terminal("t"),
+        Guard::observer("f").direction(Direction::Rising),
+    ] {
+        let kind = g.kind;
+        let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 0.5)
+            .with_guards(vec![g.affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 1.0);
+        let what = format!("{kind:?} {method:?}");
+        let sol = ok!(solve_stiff(&model, method, (0.0, 4.0), v1(0.0), &opts().fixed_step(0.25)), what);
+        let ev = evs(&sol.events);
+        println!("{what}: {ev:?} t = {:?}", &sol.t[6..sol.t.len().min(12)]);
+        assert_eq!(ev.len(), 1, "{what}: {ev:?}");
+        assert!(ulps(ev[0].0, 2.0) <= 4, "{what}: {ev:?}");
+        assert!(sol.t.windows(2).all(|w| w[1] > w[0]), "{what}: repeated output times");
+    }
+}
+
+#[test]
+fn rk4_zero_exactly_at_a_fixed_step_end() {
+    zero_exactly_at_a_fixed_step_end(Method::Rk4);
+}
+
+#[test]
+fn rk4_every_kind_with_zero_at_a_fixed_step_end() {
+    every_kind_with_zero_at_a_fixed_step_end(Method::Rk4);
+}
+
+#[test]
+fn rk4_zero_inside_a_fixed_step() {
+    zero_inside_a_fixed_step(Method::Rk4);
+}
+
+/// x = cos t (x' = v, v' = −x, x(0) = 1, v(0) = 0); terminal guard `x − 0.5`
+/// with Direction::Rising: the falling zero π/3 is ignored, the run stops at
+/// 5π/3 (x = 0.5, v = sin(5π/3)... = +√3/2 on the rising branch: v = −sin t
+/// = √3/2). Also with max_step 10 (one step may hold both zeros). Time to
+/// 1e-8 (rtol 1e-10 on an O(1) oscillator).
+fn rising_terminal_ignores_first_falling_zero(method: Method) {
+    for affine in [true, false] {
+        for ms in [f64::INFINITY, 10.0] {
+            let g = Guard::terminal("half").direction(Direction::Rising);
+            let g = if affine { g.affine(vec![(0, 1.0)]) } else { g };
+            let model = Closure::<2>::new(|_t, x, _m, dx| {
+                dx[0] = x[1];
+                dx[1] = -x[0];
+            })
+            .with_guards(vec![g], |_, _, x, _| x[0] - 0.5);
+            let what = format!("affine {affine} max_step {ms} {method:?}");
+            let sol = ok!(solve_stiff(&model, method, (0.0, 10.0), v2(1.0, 0.0), &opts().max_step(ms)), what);
+            let (t, x) = sol.last().unwrap();
+            println!("{what}: {:?} terminated {:?} end {t}", evs(&sol.events), sol.terminated);
+            let term = sol.terminated.expect("terminated");
+            assert!((term.0 - 5.0 * PI / 3.0).abs() < 1e-8, "{what}: stopped at {} vs {}", term.0, 5.0 * PI / 3.0);
+            assert!((t - 5.0 * PI / 3.0).abs() < 1e-8, "{what}: end {t}");
+            assert!((x[0] - 0.5).abs() < 1e-8 && (x[1] - 0.75f64.sqrt()).abs() < 1e-8, "{what}: {:?}", x.as_slice());
+        }
+    }
+}
+
+/// Terminal at the same instant as a switching crossing: same model,
+/// terminal guard `x − 1`: stop at t = 2 with x = 1.
+fn terminal_at_the_same_instant_as_a_crossing(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0)).with_guards(
+        vec![Guard::switching("s").affine(vec![(0, 1.0)]), Guard::terminal("stop").affine(vec![(0, 1.0)])],
+        |_, _, x, _| x[0] - 1.0,
+    );
+    let sol = ok!(solve_stiff(&model, method, (0.0, 4.0), v1(0.0), &opts()), method);
+    let (t, x) = sol.last().unwrap();
+    println!("{method:?}: {:?} terminated {:?} end ({t}, {})", evs(&sol.events), sol.terminated, x[0]);
+    let term = sol.terminated.expect("terminated");
+    assert_eq!(term.1.index(), 1, "{method:?}");
+    assert!((term.0 - 2.0).abs() < 1e-14 && (t - 2.0).abs() < 1e-14, "{method:?}: {term:?} {t}");
+    assert!((x[0] - 1.0).abs() < 1e-14, "{method:?}: x = {}", x[0]);
 }
 
 /// Runs x' = 1 on `span` with one non-affine observer guard `h(t)` (t only,
@@ -87,11 +217,9 @@ fn observer_run(
             c2.fetch_add(1, Ordering::Relaxed);
             h(t)
         });
-    let sol = ok!(solve(&model, method, span, v1(0.0), o), method);
+    let sol = ok!(solve_stiff(&model, method, span, v1(0.0), o), method);
     (evs(&sol.events), sol.t.clone(), calls.load(Ordering::Relaxed))
 }
-
-// ─────────────────────────── 1. plateaus ───────────────────────────
 
 /// h(t) = max(0, 1 − t) − max(0, t − c), c = 1 + L: positive before 1,
 /// exactly 0 on [1, c], negative after c. One sign change: one observer
@@ -224,133 +352,6 @@ fn plateau_then_positive_then_negative(method: Method) {
     }
 }
 
-// ─────────────────────────── 2. affine quick exclusion ───────────────────────────
-
-/// x'' = −ω² x, x(0) = 1, x'(0) = 0 ⇒ x = cos ωt. Affine observer guards
-/// x − c for a ladder of c (close to the turning points ±1 too). Zeros of
-/// cos ωt = c: t = (±acos c + 2πk)/ω. At rtol 1e-3 the amplitude error is
-/// ≲ 1e-3 per few periods, so with a margin 1 − |c| ≥ 0.02 every zero must
-/// be found: exact count, times to 0.05/ω (phase drift at rtol 1e-3).
-/// Span: 5.3 periods (no zero near the end for the chosen c).
-fn oscillator_ladder(method: Method, omega: f64, rtol: f64) {
-    let cs = [-0.98, -0.9, -0.5, -0.1, 0.0, 0.1, 0.5, 0.9, 0.95, 0.98];
-    let guards: Vec<Guard> = cs.iter().map(|_| Guard::observer("c").affine(vec![(0, 1.0)])).collect();
-    let model = Closure::<2>::new(move |_t, x, _m, dx| {
-        dx[0] = x[1];
-        dx[1] = -omega * omega * x[0];
-    })
-    .with_guards(guards, move |i, _, x, _| x[0] - cs[i]);
-    let periods = 5.3;
-    let t_end = periods * 2.0 * std::f64::consts::PI / omega;
-    let o = Options::default().rtol(rtol).atol(rtol * 1e-3);
-    let sol = ok!(solve(&model, method, (0.0, t_end), v2(1.0, 0.0), &o), (method, omega));
-    println!("{method:?} ω = {omega} rtol {rtol}: {} events, {} steps", sol.events.len(), sol.stats.steps);
-    assert!(strictly_increasing(&sol.t), "{method:?}: output times");
-    for (i, &c) in cs.iter().enumerate() {
-        let a = c.acos();
-        let mut exact = Vec::new();
-        for k in 0..=6 {
-            for t in [
-                (2.0 * std::f64::consts::PI * k as f64 - a) / omega,
-                (2.0 * std::f64::consts::PI * k as f64 + a) / omega,
-            ] {
-                if t > 0.0 && t < t_end {
-                    exact.push(t);
-                }
-            }
-        }
-        exact.sort_by(f64::total_cmp);
-        let got: Vec<f64> = sol.events.iter().filter(|e| e.guard.index() == i).map(|e| e.t).collect();
-        assert_eq!(got.len(), exact.len(), "{method:?} ω = {omega} rtol {rtol} c = {c}: {got:?} vs {exact:?}");
-        for (g, e) in got.iter().zip(&exact) {
-            assert!((g - e).abs() < 0.05 / omega, "{method:?} ω = {omega} c = {c}: {g} vs {e}");
-        }
-    }
-}
-
-fn oscillator_ladder_loose(method: Method) {
-    for omega in [1.0, 50.0, 1e4] {
-        oscillator_ladder(method, omega, 1e-3);
-    }
-}
-
-fn oscillator_ladder_tight(method: Method) {
-    for omega in [1.0, 300.0] {
-        oscillator_ladder(method, omega, 1e-9);
-    }
-}
-
-/// Double crossings inside one step: x = cos t, guard x − c with c very
-/// close to 1 (dip of width 2·acos c), a max_step forcing steps much
-/// longer than the dip (loose rtol 1e-3 steps are ~0.3–1 long). Compared
-/// with the same run's own trajectory is not possible through the API, so
-/// use a margin 1 − c = 1e-4 ≫ the amplitude error at the turning points
-/// with tight tolerance (1e-12): both zeros of every dip found, at
-/// ±acos(c) + 2πk to 1e-6.
-fn double_crossing_within_one_step(method: Method) {
-    for c in [1.0 - 1e-4, 1.0 - 1e-6, -1.0 + 1e-4] {
-        let model = Closure::<2>::new(|_t, x, _m, dx| {
-            dx[0] = x[1];
-            dx[1] = -x[0];
-        })
-        .with_guards(vec![Guard::observer("c").affine(vec![(0, 1.0)])], move |_, _, x, _| x[0] - c);
-        let t_end = 3.0 * 2.0 * std::f64::consts::PI + 1.0;
-        let o = Options::default().rtol(1e-12).atol(1e-14);
-        let sol = ok!(solve(&model, method, (0.0, t_end), v2(1.0, 0.0), &o), method);
-        let a = c.acos();
-        let mut exact = Vec::new();
-        for k in 0..=4 {
-            for t in [(2.0 * std::f64::consts::PI * k as f64 - a), (2.0 * std::f64::consts::PI * k as f64 + a)] {
-                if t > 0.0 && t < t_end {
-                    exact.push(t);
-                }
-            }
-        }
-        exact.sort_by(f64::total_cmp);
-        let got: Vec<f64> = sol.events.iter().map(|e| e.t).collect();
-        println!("{method:?} c = {c}: {got:?} vs {exact:?}");
-        assert_eq!(got.len(), exact.len(), "{method:?} c = {c}: {got:?} vs {exact:?}");
-        for (g, e) in got.iter().zip(&exact) {
-            // error in t near a turning point: δx / |x'| = 1e-12 / sin(a)
-            assert!((g - e).abs() < 1e-9 / a.sin().abs().min(1.0) + 1e-9, "{method:?} c = {c}: {g} vs {e}");
-        }
-    }
-}
-
-/// Loose tolerance, large steps: rtol 1e-3 with the dip margin 1 − c =
-/// 0.03 (≫ the loose run's amplitude error over 3 periods, checked at the
-/// end: |x|,|x'| within 0.003 of the unit circle). Both zeros of each of
-/// the dips before t_end (5 events).
-fn double_crossing_loose(method: Method) {
-    let c = 0.97;
-    let model = Closure::<2>::new(|_t, x, _m, dx| {
-        dx[0] = x[1];
-        dx[1] = -x[0];
-    })
-    .with_guards(vec![Guard::observer("c").affine(vec![(0, 1.0)])], move |_, _, x, _| x[0] - c);
-    let t_end = 3.0 * 2.0 * std::f64::consts::PI - 1.0;
-    let o = Options::default().rtol(1e-3).atol(1e-6);
-    let sol = ok!(solve(&model, method, (0.0, t_end), v2(1.0, 0.0), &o), method);
-    let (_, x) = sol.last().unwrap();
-    let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
-    let got: Vec<f64> = sol.events.iter().map(|e| e.t).collect();
-    println!("{method:?}: r(end) = {r}, {} steps, events {got:?}", sol.stats.steps);
-    assert!((r - 1.0).abs() < 0.003, "{method:?}: amplitude {r}");
-    // zeros near 2πk ± 0.2456: k = 1, 2 both; k = 0: only +a; k = 3: −a only if < t_end
-    let a = c.acos();
-    let exact: Vec<f64> = [
-        a,
-        2.0 * std::f64::consts::PI - a,
-        2.0 * std::f64::consts::PI + a,
-        4.0 * std::f64::consts::PI - a,
-        4.0 * std::f64::consts::PI + a,
-    ]
-    .to_vec();
-    assert_eq!(got.len(), exact.len(), "{method:?}: {got:?} vs {exact:?}");
-}
-
-// ─────────────────────────── 3. events at a step's end ───────────────────────────
-
 /// Non-affine observer h = 1 − t exactly zero at t_end = 1 (span (0, 1)):
 /// one event at 1, the output ends at 1 once.
 fn nonaffine_zero_at_t_end(method: Method) {
@@ -371,7 +372,7 @@ fn affine_zero_at_fixed_step_end(method: Method) {
     for h in [0.25, 0.125, 0.5] {
         let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
             .with_guards(vec![Guard::observer("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 0.5);
-        let sol = ok!(solve(&model, method, (0.0, 2.0), v1(0.0), &opts().fixed_step(h)), method);
+        let sol = ok!(solve_stiff(&model, method, (0.0, 2.0), v1(0.0), &opts().fixed_step(h)), method);
         let ev = evs(&sol.events);
         println!("{method:?} h = {h}: {ev:?} t = {:?}", sol.t);
         assert!(strictly_increasing(&sol.t), "{method:?} h = {h}: {:?}", sol.t);
@@ -392,7 +393,7 @@ fn switching_cross_at_fixed_step_end(method: Method) {
     for h in [0.25, 0.5, 0.125] {
         let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
             .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 0.5);
-        let sol = ok!(solve(&model, method, (0.0, 2.0), v1(0.0), &opts().fixed_step(h)), method);
+        let sol = ok!(solve_stiff(&model, method, (0.0, 2.0), v1(0.0), &opts().fixed_step(h)), method);
         let ev = evs(&sol.events);
         let (_, x) = sol.last().unwrap();
         println!("{method:?} h = {h}: {ev:?} x(2) = {} t = {:?}", x[0], sol.t);
@@ -415,7 +416,7 @@ fn switching_touch_at_step_end(method: Method) {
     for o in [opts().fixed_step(0.25), opts().fixed_step(0.5), opts()] {
         let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = (1.0 - t) * (1.0 + 0.5 * m.sgn_at(0)))
             .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 0.5);
-        let sol = ok!(solve(&model, method, (0.0, 2.0), v1(0.25), &o), method);
+        let sol = ok!(solve_stiff(&model, method, (0.0, 2.0), v1(0.25), &o), method);
         let ev = evs(&sol.events);
         let (_, x) = sol.last().unwrap();
         println!("{method:?} fixed {:?}: {ev:?} x(2) = {}", o.fixed_step, x[0]);
@@ -445,7 +446,7 @@ fn observer_touch_at_step_end(method: Method) {
         assert!(ev.is_empty(), "{method:?} fixed {:?} non-affine touch: {ev:?}", o.fixed_step);
         let model = Closure::<1>::new(|t, _x, _m, dx| dx[0] = 1.0 - t)
             .with_guards(vec![Guard::observer("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 0.5);
-        let sol = ok!(solve(&model, method, (0.0, 2.0), v1(0.0), &o), method);
+        let sol = ok!(solve_stiff(&model, method, (0.0, 2.0), v1(0.0), &o), method);
         let ev = evs(&sol.events);
         let x1 = sol.eval(1.0).map(|x| x[0]);
         println!("{method:?} fixed {:?} affine: {ev:?} x(1) = {x1:?}", o.fixed_step);
@@ -463,7 +464,7 @@ fn zero_one_ulp_from_step_end(method: Method) {
     for c in [1.0 - f64::EPSILON / 2.0, next_up(1.0), 1.0 - f64::EPSILON] {
         let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
             .with_guards(vec![Guard::observer("x").affine(vec![(0, 1.0)])], move |_, _, x, _| x[0] - c);
-        let sol = ok!(solve(&model, method, (0.0, 2.0), v1(0.0), &opts().fixed_step(0.25)), method);
+        let sol = ok!(solve_stiff(&model, method, (0.0, 2.0), v1(0.0), &opts().fixed_step(0.25)), method);
         let ev = evs(&sol.events);
         println!("{method:?} c = {c:e}: {ev:?}");
         assert!(strictly_increasing(&sol.t), "{method:?}: {:?}", sol.t);
@@ -477,7 +478,7 @@ fn zero_one_ulp_from_step_end(method: Method) {
 fn terminal_at_fixed_step_end(method: Method) {
     let model =
         Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0).with_guards(vec![Guard::terminal("t")], |_, t, _, _| 1.0 - t);
-    let sol = ok!(solve(&model, method, (0.0, 2.0), v1(0.0), &opts().fixed_step(0.25)), method);
+    let sol = ok!(solve_stiff(&model, method, (0.0, 2.0), v1(0.0), &opts().fixed_step(0.25)), method);
     let ev = evs(&sol.events);
     println!("{method:?}: {ev:?} terminated {:?} t = {:?}", sol.terminated, sol.t);
     assert!(strictly_increasing(&sol.t), "{method:?}: {:?}", sol.t);
@@ -485,26 +486,6 @@ fn terminal_at_fixed_step_end(method: Method) {
     assert!(ulps(ev[0].0, 1.0) <= 4);
     assert!(sol.terminated.is_some());
     assert!(ulps(*sol.t.last().unwrap(), 1.0) <= 4, "{:?}", sol.t);
-}
-
-per_method! {
-    plateau_lengths_observer,
-    plateau_from_a_step_start_fixed_step,
-    plateau_to_the_last_point,
-    isolated_exact_zero,
-    touch_then_crossing,
-    plateau_then_positive_then_negative,
-    oscillator_ladder_loose,
-    oscillator_ladder_tight,
-    double_crossing_within_one_step,
-    double_crossing_loose,
-    nonaffine_zero_at_t_end,
-    affine_zero_at_fixed_step_end,
-    switching_cross_at_fixed_step_end,
-    switching_touch_at_step_end,
-    observer_touch_at_step_end,
-    zero_one_ulp_from_step_end,
-    terminal_at_fixed_step_end,
 }
 
 /// RK4 (fixed step only) on the step-end cases.
@@ -539,7 +520,7 @@ mod rk4 {
         for h in [0.25, 0.5] {
             let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = (1.0 - t) * (1.0 + 0.5 * m.sgn_at(0)))
                 .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 0.5);
-            let sol = ok!(solve(&model, Method::Rk4, (0.0, 2.0), v1(0.25), &opts().fixed_step(h)), h);
+            let sol = ok!(solve_stiff(&model, Method::Rk4, (0.0, 2.0), v1(0.25), &opts().fixed_step(h)), h);
             let ev = evs(&sol.events);
             let (_, x) = sol.last().unwrap();
             println!("rk4 h = {h}: {ev:?} x(2) = {}", x[0]);
@@ -558,7 +539,7 @@ mod rk4 {
         })
         .with_guards(guards, move |i, _, x, _| x[0] - cs[i]);
         let t_end = 5.3 * 2.0 * std::f64::consts::PI;
-        let sol = ok!(solve(&model, Method::Rk4, (0.0, t_end), v2(1.0, 0.0), &opts().fixed_step(0.5)), "rk4");
+        let sol = ok!(solve_stiff(&model, Method::Rk4, (0.0, t_end), v2(1.0, 0.0), &opts().fixed_step(0.5)), "rk4");
         for (i, &c) in cs.iter().enumerate() {
             let n = sol.events.iter().filter(|e| e.guard.index() == i).count();
             // 5 full periods ⇒ 10 zeros, plus in the last 0.3 period: +a at 2π·5 + a if a < 0.3·2π
@@ -567,4 +548,67 @@ mod rk4 {
             assert_eq!(n, 10 + extra, "c = {c}: {n}");
         }
     }
+}
+
+/// Falling ball with a terminal guard at the floor.
+struct Drop;
+
+impl Model for Drop {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _m: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -9.81;
+    }
+    fn guards(&self) -> filippov::Guards {
+        vec![Guard::terminal("floor").affine(vec![(0, 1.0)]).direction(filippov::Direction::Falling)]
+            .into_iter()
+            .collect()
+    }
+    fn guard(&self, _i: filippov::GuardId, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
+        x[0]
+    }
+}
+
+#[test]
+fn terminal_event_stops_the_run_exactly() {
+    let sol = solve(Drop, Method::Dopri5, (0.0, 10.0), SVector::from([2.0, 0.0]), &Options::default()).unwrap();
+    let t_hit = (2.0f64 * 2.0 / 9.81).sqrt();
+    let (t, x) = sol.last().unwrap();
+    assert_eq!(sol.terminated.map(|(_, g)| g.index()), Some(0));
+    assert!((t - t_hit).abs() < 1e-14, "{t} vs {t_hit}");
+    assert!(x[0] <= 0.0 && x[0] > -1e-13);
+    assert_eq!(sol.events.len(), 1);
+    assert_eq!(sol.events[0].kind, EventKind::Terminal);
+    // starting exactly on the floor moving up does not stop at t0
+    let sol = solve(Drop, Method::Dopri5, (0.0, 10.0), SVector::from([0.0, 5.0]), &Options::default()).unwrap();
+    let (t, _) = sol.last().unwrap();
+    assert!((t - 10.0 / 9.81).abs() < 1e-12, "lands at 2 v0 / g, got {t}");
+}
+
+per_method! {
+    zero_at_a_representable_time_is_reported_exactly,
+    guard_identically_zero_on_an_interval_is_located_where_it_leaves_zero,
+    zero_exactly_at_t_end_is_reported,
+    two_ulp_span_with_event,
+    zero_exactly_at_a_fixed_step_end,
+    zero_inside_a_fixed_step,
+    every_kind_with_zero_at_a_fixed_step_end,
+    rising_terminal_ignores_first_falling_zero,
+    terminal_at_the_same_instant_as_a_crossing,
+    plateau_lengths_observer,
+    plateau_from_a_step_start_fixed_step,
+    plateau_to_the_last_point,
+    isolated_exact_zero,
+    touch_then_crossing,
+    plateau_then_positive_then_negative,
+    nonaffine_zero_at_t_end,
+    affine_zero_at_fixed_step_end,
+    switching_cross_at_fixed_step_end,
+    switching_touch_at_step_end,
+    observer_touch_at_step_end,
+    zero_one_ulp_from_step_end,
+    terminal_at_fixed_step_end,
 }

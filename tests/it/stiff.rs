@@ -1,15 +1,12 @@
 //! The Rosenbrock method: its order, a stiff reference problem, and the
 //! regularized friction model it exists for.
 
-mod common;
-
-use common::observed_orders;
-// every method, the implicit Ros4 included
 use filippov::solve_stiff as solve;
 use filippov::{Method, Options, Semantics};
-use filippov_problems::WorkedModel;
-use filippov_problems::{ForcedOscillator, Robertson, RobertsonFd};
+use filippov_problems::{ForcedOscillator, Robertson, RobertsonFd, WorkedModel};
 use nalgebra::SVector;
+
+use crate::common::*;
 
 #[test]
 fn ros4_is_fourth_order() {

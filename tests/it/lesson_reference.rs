@@ -6,7 +6,7 @@ use filippov::{Method, Options, solve};
 use filippov_problems::WorkedModelTanh;
 use nalgebra::SVector;
 
-const REFERENCE: &str = include_str!("data/lesson_tanh_scipy_dop853.csv");
+const REFERENCE: &str = include_str!("../data/lesson_tanh_scipy_dop853.csv");
 
 fn reference() -> Vec<[f64; 3]> {
     let mut rdr = csv::Reader::from_reader(REFERENCE.as_bytes());

@@ -2,13 +2,13 @@
 //! run with every adaptive method (Dopri5, Dop853, Ros4), searching for
 //! counterexamples to the event engine's guarantees.
 //!
-//! The default case counts keep this file (with `tests/guarantees.rs`) well
-//! under a minute in release on 2 cores. The runs are reproducible: a fixed
-//! RNG seed and no failure-persistence files. For a deep search:
+//! The default case counts keep this module well under a minute in release
+//! on 2 cores. The runs are reproducible: a fixed RNG seed and no
+//! failure-persistence files. For a deep search:
 //!
 //! ```text
-//! PROPTEST_CASES=100000 cargo test --release --test properties
-//! PROPTEST_CASES=100000 PROPTEST_RNG_SEED=12345 cargo test --release --test properties   # another stream
+//! PROPTEST_CASES=100000 cargo test --release --test it properties::
+//! PROPTEST_CASES=100000 PROPTEST_RNG_SEED=12345 cargo test --release --test it properties::   # another stream
 //! ```
 //!
 //! (`PROPTEST_CASES` overrides every per-property default below;
@@ -17,18 +17,16 @@
 //! each case before it runs, to find one that hangs.) The cost per case
 //! differs: the 64-block friction chain costs ~0.1 s per case with Ros4, so
 //! for a deep search of it alone use fewer cases, e.g.
-//! `PROPTEST_CASES=2000 cargo test --release --test properties friction_chain`.
+//! `PROPTEST_CASES=2000 cargo test --release --test it properties::friction_chain`.
 
-mod common;
-
-use common::{Closure, METHODS};
-// every method, the implicit Ros4 included
 use filippov::solve_stiff as solve;
-use filippov::{Event, EventKind, Guard, Method, Options, SolveError};
+use filippov::{EventKind, Guard, Method, Options, SolveError};
 use filippov_problems::{CoulombOscillator, FrictionChain};
 use nalgebra::{DVector, SVector};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
+
+use crate::common::*;
 
 /// The run configuration: `cases` unless `PROPTEST_CASES` is set, a fixed
 /// seed unless `PROPTEST_RNG_SEED` is set, no persistence files.
@@ -49,24 +47,9 @@ fn config(cases: u32) -> ProptestConfig {
     c
 }
 
-fn tight() -> Options {
-    Options::default().rtol(1e-12).atol(1e-14)
-}
-
-fn ulp(t: f64) -> f64 {
-    let t = t.abs();
-    f64::from_bits(t.to_bits() + 1) - t
-}
-
 /// An event as `(t, guard, kind)`.
 type Ev = (f64, usize, EventKind);
 
-fn evs(events: &[Event]) -> Vec<Ev> {
-    events.iter().map(|e| (e.t, e.guard.index(), e.kind)).collect()
-}
-
-/// With `FILIPPOV_TRACE_CASES` set, print each case before it runs (a case
-/// that hangs the engine cannot be reported by proptest itself).
 /// Every method against the exact events (guard, kind, and time within
 /// 1e-10) and end state (1e-10 relative) of a piecewise-constant case.
 fn matches_exact(
@@ -107,13 +90,13 @@ fn matches_exact(
     Ok(())
 }
 
+/// With `FILIPPOV_TRACE_CASES` set, print each case before it runs (a case
+/// that hangs the engine cannot be reported by proptest itself).
 fn trace(case: &dyn std::fmt::Debug) {
     if std::env::var_os("FILIPPOV_TRACE_CASES").is_some() {
         eprintln!("case: {case:?}");
     }
 }
-
-// ─────────────── 1. Piecewise-constant fields, parallel affine surfaces ───────────────
 
 /// A plane cut by K parallel lines `c·x = s_k` (c a unit normal,
 /// s_1 < ... < s_K) into K + 1 strips; the field is constant in each strip,
@@ -247,28 +230,6 @@ fn strips() -> impl Strategy<Value = Strips> {
                 t_end,
             }
         })
-}
-
-proptest! {
-    #![proptest_config(config(256))]
-
-    /// Property 1: 0 missed, 0 duplicated events, times within 1e-10, end
-    /// state within 1e-10·(1 + |x|).
-    ///
-    /// Tolerance: every field is constant, so every method integrates it
-    /// exactly and the declared-affine guards are exact; the only errors are
-    /// rounding: |x| ≲ 20, ≲ 1e3 steps ⇒ state rounding ≲ 1e3·eps·20 ≈ 4e-12,
-    /// over a normal speed |g| ≥ 0.2 ⇒ ≲ 2e-11 in time, plus the locator's
-    /// 4 ulp of t ≤ 10 (7e-15). 1e-10 leaves a factor 5. Cases with an
-    /// event within 1e-6 of t_end (ambiguous at the end) are skipped.
-    #[test]
-    fn piecewise_constant_fields_events_are_exact(case in strips()) {
-        trace(&(&case,));
-        let (events, x_end) = case.exact();
-        prop_assume!(events.iter().all(|e| (case.t_end - e.0).abs() > 1e-6));
-        let model = case.model();
-        matches_exact(&model, case.t_end, case.x0, &events, x_end)?;
-    }
 }
 
 /// K ∈ [1, 3] lines `c_k·x = d_k` in random directions (not parallel: they
@@ -410,6 +371,151 @@ fn cells() -> impl Strategy<Value = Cells> {
         })
 }
 
+/// p(t) = (t − r1)(t − r2)(t − r3) with coefficients in monomial form
+/// (what the state equation y' = p'(t) integrates).
+fn cubic(r: [f64; 3]) -> [f64; 4] {
+    let s1 = r[0] + r[1] + r[2];
+    let s2 = r[0] * r[1] + r[0] * r[2] + r[1] * r[2];
+    let s3 = r[0] * r[1] * r[2];
+    [-s3, s2, -s1, 1.0]
+}
+
+/// Run `model` over [0, T'] and over [t0, t0 + T] with T' = (t0 + T) − t0
+/// (the span the shifted run really has) and compare: same count, guards and
+/// kinds of events; times equal after the shift within
+/// tol_t = 100·rtol + 16·ulp(t0 + T). The ulp term: the float resolution of
+/// t near 1e7 is 1.9e-9, a located time is 4 ulp of the shifted time from
+/// its zero, and each restart at a rounded time carries its phase error
+/// forward. The rtol term: the two runs round differently, so their step
+/// sequences may differ (a step accepted in one, rejected in the other),
+/// and two runs with different steps agree to their global errors,
+/// ≲ 10·rtol·|x| in the state, ≲ 100·rtol in time for |ḣ| ≳ 0.1·|x|.
+/// End states within 100·rtol + v_max·tol_t (a phase error tol_t moves the
+/// state by its speed, |x'| ≤ v_max). The defect of the issue (a
+/// difference step that grows with |t|) costs 5e-6 at t0 = 1e3 and 5e-2 at
+/// t0 = 1e5: far outside.
+fn compare_shift<M: filippov::Model<N = nalgebra::Const<2>>>(
+    model: &M,
+    method: Method,
+    t0: f64,
+    t: f64,
+    x0: [f64; 2],
+    opts: &Options,
+    v_max: f64,
+) -> Result<(), TestCaseError> {
+    let t_end = t0 + t;
+    let span = t_end - t0;
+    let run = |a: f64, b: f64| solve(&model, method, (a, b), SVector::from(x0), opts);
+    let reference = match run(0.0, span) {
+        Ok(s) => s,
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
+            // a reference that fails is not what this property is about
+            return Err(TestCaseError::reject(format!("reference failed: {}", inc.error)));
+        }
+    };
+    let shifted = match run(t0, t_end) {
+        Ok(s) => s,
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
+            return Err(TestCaseError::fail(format!(
+                "{method:?} t0 = {t0:e}: {} (reference ran: {:?})",
+                inc.error,
+                evs(&reference.events)
+            )));
+        }
+    };
+    let rtol = match opts.rtol {
+        filippov::Tolerance::Scalar(r) => r,
+        filippov::Tolerance::PerComponent(ref v) => v.iter().copied().fold(0.0, f64::max),
+    };
+    let tol_t = 100.0 * rtol + 16.0 * ulp(t_end);
+    let (a, b) = (evs(&reference.events), evs(&shifted.events));
+    prop_assert_eq!(a.len(), b.len(), "{:?} t0 = {:e}: reference {:?}, shifted {:?}", method, t0, a, b);
+    for (ea, eb) in a.iter().zip(&b) {
+        prop_assert_eq!((ea.1, ea.2), (eb.1, eb.2), "{:?} t0 = {:e}: reference {:?}, shifted {:?}", method, t0, a, b);
+        prop_assert!(
+            ((eb.0 - t0) - ea.0).abs() <= tol_t,
+            "{:?} t0 = {:e}: event {:?} at {} after the shift vs {} (tol {:e})",
+            method,
+            t0,
+            ea.2,
+            eb.0 - t0,
+            ea.0,
+            tol_t
+        );
+    }
+    let (_, xa) = reference.last().unwrap();
+    let (_, xb) = shifted.last().unwrap();
+    let tol_x = 100.0 * rtol + v_max * tol_t;
+    prop_assert!(
+        (xa[0] - xb[0]).abs() <= tol_x && (xa[1] - xb[1]).abs() <= tol_x,
+        "{:?} t0 = {:e}: end state {:?} vs reference {:?}",
+        method,
+        t0,
+        xb.as_slice(),
+        xa.as_slice()
+    );
+    Ok(())
+}
+
+/// K ∈ [51, 150] affine guards `x − p_i`, p_i = L + o_i, each either an
+/// observer or a switching surface of the field x' = 2 + 0.001·(Σ σ_i)/K
+/// (always > 0: every switching surface is crossed transversally). The
+/// offsets o_i are increasing with gaps ≥ 64 ulp(2L) and all K events fall
+/// within chatter_span·max(1, t) = 1e-9·max(1, t): many different surfaces
+/// at nearly one instant, which is not chattering.
+/// Exact times: with n surfaces crossed, x' = v_n = 2 + 0.001·(2n' − K)/K
+/// (n' the switching ones among them), t_{i+1} = t_i + (p_{i+1} − p_i)/v.
+#[derive(Debug, Clone)]
+struct Burst {
+    level: f64,
+    offsets: Vec<f64>,
+    switching: Vec<bool>,
+}
+
+fn burst() -> impl Strategy<Value = Burst> {
+    (51usize..=150, 0.5f64..50.0)
+        .prop_flat_map(|(k, level)| {
+            let lo = 64.0 * ulp(2.0 * level);
+            let hi = 1e-9 * level.max(1.0) / k as f64; // K gaps within 2·1e-9·max(1, L/2) in x
+            (Just(level), prop::collection::vec(lo..hi, k), prop::collection::vec(any::<bool>(), k))
+        })
+        .prop_map(|(level, gaps, switching)| {
+            let mut o = 0.0;
+            let offsets = gaps
+                .iter()
+                .map(|g| {
+                    o += g;
+                    o
+                })
+                .collect();
+            Burst { level, offsets, switching }
+        })
+}
+
+proptest! {
+    #![proptest_config(config(256))]
+
+    /// Property 1: 0 missed, 0 duplicated events, times within 1e-10, end
+    /// state within 1e-10·(1 + |x|).
+    ///
+    /// Tolerance: every field is constant, so every method integrates it
+    /// exactly and the declared-affine guards are exact; the only errors are
+    /// rounding: |x| ≲ 20, ≲ 1e3 steps ⇒ state rounding ≲ 1e3·eps·20 ≈ 4e-12,
+    /// over a normal speed |g| ≥ 0.2 ⇒ ≲ 2e-11 in time, plus the locator's
+    /// 4 ulp of t ≤ 10 (7e-15). 1e-10 leaves a factor 5. Cases with an
+    /// event within 1e-6 of t_end (ambiguous at the end) are skipped.
+    #[test]
+    fn piecewise_constant_fields_events_are_exact(case in strips()) {
+        trace(&(&case,));
+        let (events, x_end) = case.exact();
+        prop_assume!(events.iter().all(|e| (case.t_end - e.0).abs() > 1e-6));
+        let model = case.model();
+        matches_exact(&model, case.t_end, case.x0, &events, x_end)?;
+    }
+}
+
 proptest! {
     #![proptest_config(config(256))]
 
@@ -427,17 +533,6 @@ proptest! {
         let model = case.model();
         matches_exact(&model, case.t_end, case.x0, &events, x_end)?;
     }
-}
-
-// ─────────────── 2. Polynomial guards with known roots ───────────────
-
-/// p(t) = (t − r1)(t − r2)(t − r3) with coefficients in monomial form
-/// (what the state equation y' = p'(t) integrates).
-fn cubic(r: [f64; 3]) -> [f64; 4] {
-    let s1 = r[0] + r[1] + r[2];
-    let s2 = r[0] * r[1] + r[0] * r[2] + r[1] * r[2];
-    let s3 = r[0] * r[1] * r[2];
-    [-s3, s2, -s1, 1.0]
 }
 
 proptest! {
@@ -611,87 +706,6 @@ proptest! {
     }
 }
 
-// ─────────────── 3. Time shifts of autonomous problems ───────────────
-
-/// Run `model` over [0, T'] and over [t0, t0 + T] with T' = (t0 + T) − t0
-/// (the span the shifted run really has) and compare: same count, guards and
-/// kinds of events; times equal after the shift within
-/// tol_t = 100·rtol + 16·ulp(t0 + T). The ulp term: the float resolution of
-/// t near 1e7 is 1.9e-9, a located time is 4 ulp of the shifted time from
-/// its zero, and each restart at a rounded time carries its phase error
-/// forward. The rtol term: the two runs round differently, so their step
-/// sequences may differ (a step accepted in one, rejected in the other),
-/// and two runs with different steps agree to their global errors,
-/// ≲ 10·rtol·|x| in the state, ≲ 100·rtol in time for |ḣ| ≳ 0.1·|x|.
-/// End states within 100·rtol + v_max·tol_t (a phase error tol_t moves the
-/// state by its speed, |x'| ≤ v_max). The defect of the issue (a
-/// difference step that grows with |t|) costs 5e-6 at t0 = 1e3 and 5e-2 at
-/// t0 = 1e5: far outside.
-fn compare_shift<M: filippov::Model<N = nalgebra::Const<2>>>(
-    model: &M,
-    method: Method,
-    t0: f64,
-    t: f64,
-    x0: [f64; 2],
-    opts: &Options,
-    v_max: f64,
-) -> Result<(), TestCaseError> {
-    let t_end = t0 + t;
-    let span = t_end - t0;
-    let run = |a: f64, b: f64| solve(&model, method, (a, b), SVector::from(x0), opts);
-    let reference = match run(0.0, span) {
-        Ok(s) => s,
-        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-        Err(SolveError::Run(inc)) => {
-            // a reference that fails is not what this property is about
-            return Err(TestCaseError::reject(format!("reference failed: {}", inc.error)));
-        }
-    };
-    let shifted = match run(t0, t_end) {
-        Ok(s) => s,
-        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-        Err(SolveError::Run(inc)) => {
-            return Err(TestCaseError::fail(format!(
-                "{method:?} t0 = {t0:e}: {} (reference ran: {:?})",
-                inc.error,
-                evs(&reference.events)
-            )));
-        }
-    };
-    let rtol = match opts.rtol {
-        filippov::Tolerance::Scalar(r) => r,
-        filippov::Tolerance::PerComponent(ref v) => v.iter().copied().fold(0.0, f64::max),
-    };
-    let tol_t = 100.0 * rtol + 16.0 * ulp(t_end);
-    let (a, b) = (evs(&reference.events), evs(&shifted.events));
-    prop_assert_eq!(a.len(), b.len(), "{:?} t0 = {:e}: reference {:?}, shifted {:?}", method, t0, a, b);
-    for (ea, eb) in a.iter().zip(&b) {
-        prop_assert_eq!((ea.1, ea.2), (eb.1, eb.2), "{:?} t0 = {:e}: reference {:?}, shifted {:?}", method, t0, a, b);
-        prop_assert!(
-            ((eb.0 - t0) - ea.0).abs() <= tol_t,
-            "{:?} t0 = {:e}: event {:?} at {} after the shift vs {} (tol {:e})",
-            method,
-            t0,
-            ea.2,
-            eb.0 - t0,
-            ea.0,
-            tol_t
-        );
-    }
-    let (_, xa) = reference.last().unwrap();
-    let (_, xb) = shifted.last().unwrap();
-    let tol_x = 100.0 * rtol + v_max * tol_t;
-    prop_assert!(
-        (xa[0] - xb[0]).abs() <= tol_x && (xa[1] - xb[1]).abs() <= tol_x,
-        "{:?} t0 = {:e}: end state {:?} vs reference {:?}",
-        method,
-        t0,
-        xb.as_slice(),
-        xa.as_slice()
-    );
-    Ok(())
-}
-
 proptest! {
     #![proptest_config(config(48))]
 
@@ -739,43 +753,6 @@ proptest! {
             compare_shift(&model, method, t0, 10.0, [x0, v0], &opts, 5.0)?;
         }
     }
-}
-
-// ─────────────── 4. Near-simultaneous events on different guards ───────────────
-
-/// K ∈ [51, 150] affine guards `x − p_i`, p_i = L + o_i, each either an
-/// observer or a switching surface of the field x' = 2 + 0.001·(Σ σ_i)/K
-/// (always > 0: every switching surface is crossed transversally). The
-/// offsets o_i are increasing with gaps ≥ 64 ulp(2L) and all K events fall
-/// within chatter_span·max(1, t) = 1e-9·max(1, t): many different surfaces
-/// at nearly one instant, which is not chattering.
-/// Exact times: with n surfaces crossed, x' = v_n = 2 + 0.001·(2n' − K)/K
-/// (n' the switching ones among them), t_{i+1} = t_i + (p_{i+1} − p_i)/v.
-#[derive(Debug, Clone)]
-struct Burst {
-    level: f64,
-    offsets: Vec<f64>,
-    switching: Vec<bool>,
-}
-
-fn burst() -> impl Strategy<Value = Burst> {
-    (51usize..=150, 0.5f64..50.0)
-        .prop_flat_map(|(k, level)| {
-            let lo = 64.0 * ulp(2.0 * level);
-            let hi = 1e-9 * level.max(1.0) / k as f64; // K gaps within 2·1e-9·max(1, L/2) in x
-            (Just(level), prop::collection::vec(lo..hi, k), prop::collection::vec(any::<bool>(), k))
-        })
-        .prop_map(|(level, gaps, switching)| {
-            let mut o = 0.0;
-            let offsets = gaps
-                .iter()
-                .map(|g| {
-                    o += g;
-                    o
-                })
-                .collect();
-            Burst { level, offsets, switching }
-        })
 }
 
 proptest! {

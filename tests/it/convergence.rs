@@ -6,12 +6,12 @@
 //! method, above round-off (errors between ~1e-4 and ~1e-12), where the
 //! observed order is within a few tenths of p.
 
-mod common;
-
-use common::{log_log_slope, observed_orders};
 use filippov::{Method, Model, Options, State, solve};
 use filippov_problems::{Exponential, ForcedOscillator, Oscillator};
-use nalgebra::{DefaultAllocator, SVector, allocator::Allocator};
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, SVector};
+
+use crate::common::*;
 
 /// Max-norm global error at t_end of a fixed-step run.
 fn fixed_step_error<M: Model>(model: &M, method: Method, h: f64, t_end: f64, x0: State<M::N>, exact: &[f64]) -> f64

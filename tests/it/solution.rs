@@ -1,93 +1,9 @@
-//! Solution output: grids, CSV trace format, run-time-sized states.
+//! The solution: output grids, evaluation, event records, run-time-sized
+//! states, evaluation counts.
 
 use filippov::{EventKind, EventStates, Guard, Method, Mode, Model, Options, SetupError, Side, SolveError, solve};
 use filippov_problems::{FrictionChain, Oscillator, OscillatorBank, SlidingModeController};
 use nalgebra::{Const, DVector, SVector};
-
-#[test]
-fn csv_trace_has_lesson_header_and_round_trips() {
-    let model = Oscillator { omega: 1.0 };
-    let opts = Options::default().rtol(1e-9).uniform_grid(0.0, 2.0, 0.5);
-    let sol = solve(&model, Method::Dopri5, (0.0, 2.0), SVector::from([1.0, 0.0]), &opts).unwrap();
-    let mut buf = Vec::new();
-    sol.write_csv_to(&mut buf).unwrap();
-    let text = String::from_utf8(buf).unwrap();
-    let mut lines = text.lines();
-    assert_eq!(lines.next(), Some("t,x,xdot"));
-    let mut rdr = csv::Reader::from_reader(text.as_bytes());
-    let rows: Vec<[f64; 3]> = rdr.deserialize().map(|r| r.unwrap()).collect();
-    assert_eq!(rows.len(), 5);
-    for (row, (t, x)) in rows.iter().zip(sol.t.iter().zip(&sol.x)) {
-        // shortest round-trip float formatting: bit-exact
-        assert_eq!(row[0], *t);
-        assert_eq!(row[1], x[0]);
-        assert_eq!(row[2], x[1]);
-    }
-}
-
-#[test]
-fn csv_file_write_reports_bad_path() {
-    let model = Oscillator { omega: 1.0 };
-    let sol = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
-    let e = sol.write_csv("/nonexistent-dir/x.csv").unwrap_err();
-    assert!(matches!(filippov::Error::from(e), filippov::Error::Output(_)));
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("trace.csv");
-    sol.write_csv(&path).unwrap();
-    let text = std::fs::read_to_string(&path).unwrap();
-    assert_eq!(text.lines().count(), sol.len() + 1);
-}
-
-/// The io::Error somewhere in an error's source chain.
-fn io_source<'a>(e: &'a (dyn std::error::Error + 'static)) -> Option<&'a std::io::Error> {
-    let mut cur = e.source();
-    while let Some(s) = cur {
-        if let Some(io) = s.downcast_ref::<std::io::Error>() {
-            return Some(io);
-        }
-        cur = s.source();
-    }
-    None
-}
-
-#[test]
-fn output_errors_name_the_path_and_keep_the_io_error_as_source() {
-    let model = Oscillator { omega: 1.0 };
-    let sol = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
-    for e in [
-        sol.write_csv("/nonexistent-dir/x.csv").unwrap_err(),
-        sol.write_events_csv("/nonexistent-dir/x.csv").unwrap_err(),
-    ] {
-        assert_eq!(e.path(), std::path::Path::new("/nonexistent-dir/x.csv"));
-        assert_eq!(e.io_error().kind(), std::io::ErrorKind::NotFound);
-        assert!(e.to_string().contains("/nonexistent-dir/x.csv"), "{e}");
-        let io = io_source(&e).expect("an io::Error in the source chain");
-        assert_eq!(io.kind(), std::io::ErrorKind::NotFound);
-    }
-}
-
-#[test]
-fn a_failed_write_leaves_the_target_untouched_and_no_temporary_file() {
-    // The rename onto an existing directory fails after all the data was
-    // written: the directory stays as it was and the temporary file is gone.
-    let model = Oscillator { omega: 1.0 };
-    let sol = solve(&model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &Options::default()).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let target = dir.path().join("taken");
-    std::fs::create_dir(&target).unwrap();
-    std::fs::write(target.join("keep"), "old").unwrap();
-    let e = sol.write_csv(&target).unwrap_err();
-    assert!(e.to_string().contains("taken"), "{e}");
-    assert!(io_source(&e).is_some());
-    assert_eq!(std::fs::read_to_string(target.join("keep")).unwrap(), "old");
-    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
-    assert_eq!(names, ["taken"], "no temporary file left");
-    // an existing file is replaced only by a complete one
-    let file = dir.path().join("trace.csv");
-    std::fs::write(&file, "old").unwrap();
-    sol.write_csv(&file).unwrap();
-    assert_eq!(std::fs::read_to_string(&file).unwrap().lines().count(), sol.len() + 1);
-}
 
 #[test]
 fn uniform_grid_is_t0_plus_multiples_of_dt_and_always_t_end() {
@@ -248,19 +164,6 @@ fn event_records_hold_the_guard_sides_and_the_state_only_when_kept() {
     all.write_events_csv_to(&mut csv).unwrap();
     let text = String::from_utf8(csv).unwrap();
     assert!(text.lines().next().unwrap().ends_with(",x39,v39"));
-}
-
-#[test]
-fn docs_examples_write_only_into_temporary_directories() {
-    // `cargo test` runs the README's and the guide's examples: none may
-    // write into the working directory (a literal relative path).
-    let root = env!("CARGO_MANIFEST_DIR");
-    for doc in ["README.md", "docs/guide.md"] {
-        let text = std::fs::read_to_string(format!("{root}/{doc}")).unwrap();
-        for call in ["write_csv(\"", "write_events_csv(\"", "File::create(\"", "line_plot(\""] {
-            assert!(!text.contains(call), "{doc} writes into the working directory: {call}");
-        }
-    }
 }
 
 #[test]

@@ -1,0 +1,28 @@
+//! The library's integration tests, in one test binary (one link of the
+//! generic engine), one module per subject. Run a subject alone with e.g.
+//! `cargo test --release --test it detection::`.
+
+#[macro_use]
+mod common;
+
+mod api;
+mod classification;
+mod convergence;
+mod declarations;
+mod dense_output;
+mod detection;
+mod elements;
+mod friction;
+mod guards;
+mod invariance;
+mod lesson_reference;
+mod location;
+mod misuse;
+mod outputs;
+mod progress;
+mod properties;
+mod run_errors;
+mod setup_errors;
+mod sliding;
+mod solution;
+mod stiff;

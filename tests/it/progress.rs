@@ -1,0 +1,337 @@
+//! Progress: a run always ends — Zeno loops at one instant and
+//! accumulations are typed errors (`Chattering`, `SingularSliding`),
+//! legitimate fast switching is not chattering, `max_events` is enforced,
+//! and the starting step and the step floor never stall the run (no
+//! zero-length steps, no underflow).
+
+use std::f64::consts::PI;
+
+use filippov::{EventKind, Guard, Method, Mode, Model, Options, RunError, SolveError, solve, solve_stiff};
+use filippov_problems::{Exponential, Oscillator};
+use nalgebra::{Const, SVector};
+
+use crate::common::*;
+
+/// Many observer guards whose zeros are 1e-12 apart around t = 1: events
+/// at nearly the same instant, what the chattering guard exists for.
+struct Burst;
+
+impl Model for Burst {
+    type N = Const<1>;
+    fn dim(&self) -> Const<1> {
+        Const
+    }
+    fn rhs(&self, _t: f64, _x: &SVector<f64, 1>, _m: &Mode, dx: &mut SVector<f64, 1>) {
+        dx[0] = 1.0;
+    }
+    fn guards(&self) -> filippov::Guards {
+        (0..80).map(|i| Guard::observer(format!("g{i}")).affine(vec![(0, 1.0)])).collect()
+    }
+    fn guard(&self, i: filippov::GuardId, _t: f64, x: &SVector<f64, 1>, _m: &Mode) -> f64 {
+        x[0] - 1.0 - i.index() as f64 * 1e-12
+    }
+}
+
+#[test]
+fn distinct_guards_at_nearly_one_instant_are_not_chattering() {
+    // 80 different surfaces 1e-12 apart: the normal life of a long chain,
+    // not a guard switching back and forth
+    let sol = solve(Burst, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &Options::default()).unwrap();
+    assert_eq!(sol.events.len(), 80);
+    assert!(
+        sol.events.windows(2).all(|w| w[1].t > w[0].t && w[1].guard.index() == w[0].guard.index() + 1),
+        "one guard at a time, in order"
+    );
+}
+
+/// The twisting controller `x'' = −2 sgn(x) − sgn(x')`: every crossing of
+/// x = 0 and of x' = 0 is transversal, and the half-turns shrink
+/// geometrically, so the switchings accumulate at a finite time (Zeno).
+struct Twisting;
+
+impl Model for Twisting {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, m: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -2.0 * m.sgn_at(0) - m.sgn_at(1);
+    }
+    fn guards(&self) -> filippov::Guards {
+        vec![Guard::switching("x").affine(vec![(0, 1.0)]), Guard::switching("v").affine(vec![(1, 1.0)])]
+            .into_iter()
+            .collect()
+    }
+    fn guard(&self, i: filippov::GuardId, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
+        x[i.index()]
+    }
+}
+
+#[test]
+fn zeno_accumulation_stops_with_a_typed_error() {
+    let r = solve(
+        Twisting,
+        Method::Dopri5,
+        (0.0, 20.0),
+        SVector::from([1.0, 0.0]),
+        &Options::default().rtol(1e-12).atol(1e-14),
+    );
+    let inc = r.unwrap_err().into_incomplete().expect("a run error");
+    match inc.error {
+        RunError::Chattering { t, events, span, .. } => {
+            println!("chattering at t = {t}: {events} events within {span:e}");
+            // either the window (50 switchings of one guard within 1e-9·t) or
+            // the progress rule (a guard's third event at one instant)
+            assert!(events >= 3 && span <= 1e-9 * t.max(1.0));
+            // the accumulation time: each half-turn of x takes a fixed
+            // fraction of the one before, the sum is finite and below 20
+            assert!(t > 1.0 && t < 20.0);
+        }
+        ref e => panic!("unexpected {e:?}"),
+    }
+    // what happened before is kept: the events and the trajectory up to them
+    assert!(inc.solution.events.len() > filippov::options::CHATTER_WINDOW);
+    assert!(inc.solution.events.windows(2).all(|w| w[1].t >= w[0].t), "in order");
+}
+
+/// Fast legitimate switching, shifted in time: x' = sgn(cos(500 (t − t0)))
+/// on [t0, t0 + 1]: zeros τ_k = (k + ½)π/500, k = 0..158 (159 crossings,
+/// 6.3e-3 apart) whatever t0. At t0 = 0 they are fine; at t0 = 1e9 the
+/// chattering window 1e-9·|t| = 1 s holds 159 of them: the same physics
+/// must not become `Chattering` by a shift of the time origin.
+/// x(end) = τ_0 + (158 alternating half periods: 0) − (1 − τ_158)
+/// = π/1000 − (1 − 158.5π/500) = −9.73e-4 (checked against a midpoint sum);
+/// to 1e-4 at 1e9 (159 · 2 · 4 ulp(1e9) = 1.5e-4 worst case… use 2e-4).
+fn fast_switching_shifted_to_1e9_is_not_chattering(method: Method) {
+    let exact = PI / 1000.0 - (1.0 - 158.5 * PI / 500.0);
+    for t0 in [0.0, 1e9] {
+        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn_at(0))
+            .with_guards(vec![Guard::switching("c")], move |_, t, _, _| (500.0 * (t - t0)).cos());
+        let sol = ok!(solve_stiff(&model, method, (t0, t0 + 1.0), v1(0.0), &opts()), format!("t0 = {t0} {method:?}"));
+        let (_, x) = sol.last().unwrap();
+        let n = sol.events.len();
+        println!("t0 = {t0} {method:?}: {n} events x = {} vs {exact}", x[0]);
+        assert_eq!(n, 159, "t0 = {t0} {method:?}");
+        assert!((x[0] - exact).abs() < 2e-4, "t0 = {t0} {method:?}: x = {}", x[0]);
+    }
+}
+
+/// A mode-dependent guard that flips back at the same instant forever:
+/// on `−` h = x − 1, on `+` h = 1 − x; x' = 1. At x = 1 the guard crosses to
+/// `+`, where h = 1 − x is zero and decreasing: it crosses back, and so on.
+/// Must end promptly with a typed error at t = 1: Chattering (third event
+/// of the guard at one instant) or, if the engine reads the two opposite
+/// rates as an attracting surface on which the field (independent of λ)
+/// has no multiplier, SingularSliding. Never hang, never panic.
+fn mode_dependent_guard_zeno_at_one_instant_is_chattering(method: Method) {
+    let model =
+        Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0).with_guards(vec![Guard::switching("flip")], |_, _, x, m| {
+            if m.sgn_at(0) > 0.0 { 1.0 - x[0] } else { x[0] - 1.0 }
+        });
+    let r = solve_stiff(&model, method, (0.0, 2.0), v1(0.0), &opts());
+    match r {
+        Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
+            println!(
+                "{method:?}: {:?} events {:?} stats {:?}",
+                inc.error,
+                evs(&inc.solution.events),
+                inc.solution.stats
+            );
+            assert!(
+                matches!(inc.error, RunError::Chattering { t, .. } | RunError::SingularSliding { t, .. } if (t - 1.0).abs() < 1e-9),
+                "{method:?}: {:?}",
+                inc.error
+            );
+        }
+    }
+}
+
+/// The same Zeno loop on a kink (no sliding possible): on `−` h = x − 1, on
+/// `+` h = 1 − x, x' = 1. Each kink event at x = 1 flips the side and the
+/// new side's guard is zero and leaving again: the third event of the guard
+/// at one instant ⇒ Chattering at t = 1, promptly.
+fn kink_zeno_at_one_instant_is_chattering(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
+        .with_guards(vec![Guard::kink("flip")], |_, _, x, m| if m.sgn_at(0) > 0.0 { 1.0 - x[0] } else { x[0] - 1.0 });
+    let r = solve_stiff(&model, method, (0.0, 2.0), v1(0.0), &opts());
+    match r {
+        Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
+            println!(
+                "{method:?}: {:?} events {:?} stats {:?}",
+                inc.error,
+                evs(&inc.solution.events),
+                inc.solution.stats
+            );
+            assert!(
+                matches!(inc.error, RunError::Chattering { t, .. } if (t - 1.0).abs() < 1e-9),
+                "{method:?}: {:?}",
+                inc.error
+            );
+        }
+    }
+}
+
+/// max_events: x' = sgn(sin 50t) has 159 crossings on [0, 10]; with
+/// max_events(10) the run stops with TooManyEvents after at most 10 events,
+/// near the 10th/11th crossing (10π/50 = 0.628, 11π/50 = 0.691).
+fn max_events_is_enforced(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = m.sgn_at(0))
+        .with_guards(vec![Guard::switching("s")], |_, t, _, _| (50.0 * t).sin());
+    let r = solve_stiff(&model, method, (0.0, 10.0), v1(0.0), &opts().max_events(10));
+    match r {
+        Ok(sol) => panic!("{method:?}: Ok with {} events", sol.events.len()),
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
+            let n = inc.solution.events.len();
+            println!("{method:?}: {:?}, {n} events", inc.error);
+            assert!(
+                matches!(inc.error, RunError::TooManyEvents { max_events: 10, t } if t > 0.6 && t < 0.7),
+                "{method:?}: {:?}",
+                inc.error
+            );
+            assert!(n <= 10, "{method:?}: {n} events recorded");
+        }
+    }
+}
+
+/// A constant derivative of 1e308: x' = 1e308, x(0) = 0 on [0, 1]: x(1) =
+/// 1e308 (finite). The starting-step heuristic must not overflow: no error,
+/// x(1) to rtol.
+///
+/// Known limitation (docs/guarantees.md): DOP853's and Ros4's stage
+/// combinations overflow near f64::MAX (coefficients above 1 times 1e308);
+/// they must then fail with a typed error at t0, not panic or loop.
+fn huge_derivative_starting_step(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1e308);
+    if method != Method::Dopri5 {
+        let r = solve_stiff(&model, method, (0.0, 1.0), v1(0.0), &opts());
+        if let Err(SolveError::Run(inc)) = r {
+            assert!(
+                matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if t == 0.0),
+                "{method:?}: {}",
+                inc.error
+            );
+            return;
+        }
+    }
+    let sol = ok!(solve_stiff(&model, method, (0.0, 1.0), v1(0.0), &opts()), method);
+    let (t, x) = sol.last().unwrap();
+    println!("{method:?}: steps {} x({t}) = {}", sol.stats.steps, x[0]);
+    assert_eq!(t, 1.0);
+    assert!((x[0] / 1e308 - 1.0).abs() < 1e-9, "{method:?}: x(1) = {}", x[0]);
+}
+
+/// Minimal reproduction (no guards) of the underflow behind
+/// `nonaffine_time_guard_zero_at_t0`: x' = 1, x(1) = 4.4e-16 (a state left
+/// at rounding level, as after the crossing at 2π), rtol 1e-10, atol 1e-12,
+/// on [1, 2]. Hairer's start: d0 = |x0|/sc = 4.4e-4 > 1e-5 ⇒ h0 = 0.01·d0/d1
+/// = 4.4e-18, h = min(100 h0, h1) = 4.4e-16, below the step floor 10 ulp(1).
+/// The floor must clamp the starting step, not end the run:
+/// x(2) = 1 + 4.4e-16 to 1e-14.
+fn starting_step_below_the_floor_is_clamped(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0);
+    let sol = ok!(solve_stiff(&model, method, (1.0, 2.0), v1(4.4e-16), &opts()), method);
+    let (t, x) = sol.last().unwrap();
+    assert_eq!(t, 2.0);
+    assert!((x[0] - 1.0).abs() < 1e-14, "{method:?}: x(2) = {}", x[0]);
+}
+
+/// Issue 8 §3 (step size after an event). `x' = 1 + 0.5·sgn(x)`, x0 = −0.5:
+/// x = −0.5 + 0.5t crosses at t = 1 with x ≈ 0, then x = 1.5(t − 1):
+/// x(2) = 1.5 (constant fields: exact up to rounding, 1e-12). One Cross
+/// at 1: exact up to the rounding of the state itself, which each step's
+/// update `x + h·Σ b_i k_i` rounds by up to ulp(|x| ≤ 0.5), a time error of
+/// ulp(0.5)/|x'| = 2 ulp(1) per step before the crossing; with the 4 ulp of
+/// the location: (4 + 2·steps) ulp. Default options and the issue's
+/// tolerances.
+fn restart_with_the_state_at_zero_does_not_underflow(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
+        .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    for opts in [Options::default(), opts()] {
+        {
+            let r = solve_stiff(&model, method, (0.0, 2.0), v1(-0.5), &opts);
+            let sol = match r {
+                Ok(s) => s,
+                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+                Err(SolveError::Run(inc)) => panic!("{method:?} rtol {:?}: {}", opts.rtol, inc.error),
+            };
+            let (t, x) = sol.last().unwrap();
+            assert_eq!(t, 2.0);
+            assert_eq!(sol.events.len(), 1, "{method:?}: {:?}", evs(&sol.events));
+            assert_eq!(sol.events[0].kind, EventKind::Cross);
+            let before = sol.t.iter().filter(|&&t| t < 1.0).count() as u64;
+            assert!(ulps(sol.events[0].t, 1.0) <= 4 + 2 * before, "{method:?}: crossing at {}", sol.events[0].t);
+            assert!((x[0] - 1.5).abs() < 1e-12, "{method:?}: x(2) = {}", x[0]);
+        }
+    }
+}
+
+/// `y' = 100`, y(0) = −100, observer guard y on [0, 2], default options:
+/// y = 100(t − 1): one observer event at t = 1, y(2) = 100 (1e-10). The
+/// event time is that of the computed solution: each step's update rounds
+/// y (|y| ≤ 100) by up to ulp(100) = 1.4e-14, a time error of
+/// ulp(100)/100 ≈ 1.3 ulp(1) per step before the zero, plus 4 ulp of
+/// location: (4 + 2·steps) ulp.
+fn observer_with_the_state_at_zero_does_not_underflow(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 100.0)
+        .with_guards(vec![Guard::observer("y").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    {
+        let r = solve_stiff(&model, method, (0.0, 2.0), v1(-100.0), &Options::default());
+        let sol = match r {
+            Ok(s) => s,
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => panic!("{method:?}: {}", inc.error),
+        };
+        let (t, y) = sol.last().unwrap();
+        assert_eq!(t, 2.0);
+        assert_eq!(sol.events.len(), 1, "{method:?}: {:?}", evs(&sol.events));
+        assert_eq!(sol.events[0].kind, EventKind::Observer);
+        let before = sol.t.iter().filter(|&&t| t < 1.0).count() as u64;
+        assert!(ulps(sol.events[0].t, 1.0) <= 4 + 2 * before, "{method:?}: observer at {}", sol.events[0].t);
+        assert!((y[0] - 100.0).abs() < 1e-10, "{method:?}: y(2) = {}", y[0]);
+    }
+}
+
+/// Zero-length steps: `Oscillator { omega: 1e100 }` and
+/// `Exponential { lambda: −1e200 }` must return quickly (wall time < 2 s)
+/// with Ok or a typed error, never with repeated identical times (today:
+/// 10⁶ steps of length 0 at t = 0).
+fn extreme_scales_do_not_take_zero_length_steps(method: Method) {
+    fn check<M: Model<N = nalgebra::Const<D>>, const D: usize>(
+        method: Method,
+        what: &str,
+        model: M,
+        x0: SVector<f64, D>,
+    ) {
+        {
+            let r = solve_stiff(&model, method, (0.0, 1.0), x0, &Options::default());
+            let (t, stats, outcome) = match &r {
+                Ok(s) => (s.t.clone(), s.stats, "Ok".to_string()),
+                Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+                Err(SolveError::Run(inc)) => (inc.solution.t.clone(), inc.solution.stats, format!("{}", inc.error)),
+            };
+            let repeated = t.windows(2).filter(|w| w[1] <= w[0]).count();
+            println!("{what} {method:?}: {outcome}, {stats:?}, {repeated} repeated times");
+            assert_eq!(repeated, 0, "{what} {method:?}: {repeated} repeated output times ({outcome})");
+        }
+    }
+    check(method, "oscillator 1e100", Oscillator { omega: 1e100 }, SVector::from([1.0, 0.0]));
+    check(method, "exponential -1e200", Exponential { lambda: -1e200 }, SVector::from([1.0]));
+}
+
+per_method! {
+    fast_switching_shifted_to_1e9_is_not_chattering,
+    mode_dependent_guard_zeno_at_one_instant_is_chattering,
+    kink_zeno_at_one_instant_is_chattering,
+    max_events_is_enforced,
+    huge_derivative_starting_step,
+    starting_step_below_the_floor_is_clamped,
+    restart_with_the_state_at_zero_does_not_underflow,
+    observer_with_the_state_at_zero_does_not_underflow,
+    extreme_scales_do_not_take_zero_length_steps,
+}

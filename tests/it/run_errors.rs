@@ -1,0 +1,336 @@
+//! Failures mid-run are typed run errors at a finite time, with the
+//! trajectory computed so far: non-finite derivatives and guards (NaN side
+//! fields, NaN/infinite guards found under `guard_resolution`), step-size
+//! underflow, step limits.
+
+use std::error::Error as StdError;
+
+use filippov::{
+    Error, Guard, Guards, Incomplete, Method, Mode, Model, Options, RunError, SolveError, solve, solve_stiff,
+};
+use filippov_problems::{CoulombOscillator, Exponential};
+use nalgebra::{Const, SVector};
+
+use crate::common::*;
+
+#[test]
+fn nan_from_model_mid_run_keeps_trajectory() {
+    for method in [Method::Dopri5, Method::Dop853] {
+        let r = solve(BreaksAtOne, method, (0.0, 3.0), SVector::from([1.0]), &Options::default());
+        let inc = run_error(r);
+        match inc.error {
+            RunError::NonFiniteDerivative { t, component: 0 } => assert!(t <= 1.0 && t > 0.99, "{method:?}: t = {t}"),
+            ref e => panic!("{method:?}: unexpected {e:?}"),
+        }
+        let (t_last, x_last) = inc.solution.last().unwrap();
+        assert!(t_last > 0.99 && t_last < 1.0);
+        assert!((x_last[0] - (-t_last).exp()).abs() < 1e-5);
+        assert!(inc.to_string().contains("trajectory kept up to"));
+    }
+    // Fixed-step RK4 cannot shrink the step: it reports at once.
+    let r = solve(BreaksAtOne, Method::Rk4, (0.0, 3.0), SVector::from([1.0]), &Options::default().fixed_step(0.1));
+    assert!(matches!(run_error(r).error, RunError::NonFiniteDerivative { t, .. } if t < 1.0 && t > 0.85));
+}
+
+/// y' = y², y(0) = 1: blows up at t = 1.
+struct BlowUp;
+
+impl Model for BlowUp {
+    type N = Const<1>;
+    fn dim(&self) -> Const<1> {
+        Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 1>, _m: &Mode, dx: &mut SVector<f64, 1>) {
+        dx[0] = x[0] * x[0];
+    }
+}
+
+#[test]
+fn step_size_underflow_near_blow_up() {
+    let r = solve(BlowUp, Method::Dopri5, (0.0, 2.0), SVector::from([1.0]), &Options::default().min_step(1e-6));
+    let inc = run_error(r);
+    match inc.error {
+        RunError::StepSizeUnderflow { t, h, h_min } => {
+            assert!(t < 1.0 && t > 0.99, "t = {t}");
+            assert!(h < h_min && h_min == 1e-6);
+        }
+        e => panic!("unexpected {e:?}"),
+    }
+    assert!(inc.solution.len() > 10);
+}
+
+#[test]
+fn too_many_steps_keeps_what_was_done() {
+    let r = solve(
+        Exponential { lambda: -1.0 },
+        Method::Dopri5,
+        (0.0, 100.0),
+        SVector::from([1.0]),
+        &Options::default().max_steps(10).max_step(0.1),
+    );
+    let inc = run_error(r);
+    assert!(matches!(inc.error, RunError::TooManySteps { max_steps: 10, .. }));
+    assert_eq!(inc.solution.len(), 11); // t0 plus 10 accepted steps
+    assert_eq!(inc.solution.stats.steps, 10);
+}
+
+fn belt(fc: f64, fs: f64) -> CoulombOscillator {
+    CoulombOscillator::new(1.0, 1.0, 0.0, fc, fs, 0.0)
+}
+
+#[test]
+fn nan_parameter_in_a_model_with_guards_is_a_non_finite_derivative() {
+    // at rest on the surface at t0: the two side fields are NaN (was
+    // RepellingSurface at t0)
+    for x0 in [SVector::from([0.5, 0.0]), SVector::from([0.5, 0.3])] {
+        let e = run_error(solve(belt(f64::NAN, f64::NAN), Method::Dopri5, (0.0, 5.0), x0, &Options::default())).error;
+        assert!(matches!(e, RunError::NonFiniteDerivative { .. }), "{x0:?}: {e:?}");
+    }
+}
+
+#[test]
+fn nan_static_friction_is_a_non_finite_derivative() {
+    // stuck at t0 (|k x| < Fs would hold it): the sticking law's bound is
+    // NaN, so the sliding field is (was SingularSliding)
+    let e = run_error(solve(
+        belt(0.4, f64::NAN),
+        Method::Dopri5,
+        (0.0, 5.0),
+        SVector::from([0.1, 0.0]),
+        &Options::default(),
+    ))
+    .error;
+    assert!(matches!(e, RunError::NonFiniteDerivative { t, .. } if t == 0.0), "{e:?}");
+}
+
+#[test]
+fn every_run_error_has_a_finite_time() {
+    let mut errors: Vec<RunError> = Vec::new();
+    for method in [Method::Dopri5, Method::Dop853] {
+        errors.push(run_error(solve(BreaksAtOne, method, (0.0, 3.0), SVector::from([1.0]), &Options::default())).error);
+        let o = Options::default().min_step(1e-6);
+        errors.push(run_error(solve(BlowUp, method, (0.0, 2.0), SVector::from([1.0]), &o)).error);
+        let o = Options::default().max_steps(3);
+        errors.push(run_error(solve(osc(), method, (0.0, 10.0), x0(), &o)).error);
+    }
+    let belt = filippov_problems::CoulombOscillator::new(1.0, 1.0, 0.0, f64::NAN, f64::NAN, 0.0);
+    errors
+        .push(run_error(solve(belt, Method::Dopri5, (0.0, 5.0), SVector::from([0.5, 0.0]), &Options::default())).error);
+    for e in &errors {
+        assert!(e.t().is_finite(), "{e:?}");
+        let top: filippov::Error = e.clone().into();
+        assert_eq!(top.t(), Some(e.t()));
+        assert_eq!(top.to_string(), e.to_string());
+    }
+}
+
+/// Issue 8 §2 (NaN): `x' = −1` for sgn > 0 and NaN for sgn < 0, from x0 = 1.
+/// x = 1 − t reaches the surface at t = 1 exactly (constant field), where the
+/// classification needs the − side field: NaN ⇒ NonFiniteDerivative at t ≈ 1
+/// (today: Ok with two grazes, x(2) = −1).
+fn nan_side_field_is_a_typed_error_not_a_graze(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = if m.sgn_at(0) > 0.0 { -1.0 } else { f64::NAN })
+        .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    {
+        let r = solve_stiff(&model, method, (0.0, 2.0), v1(1.0), &opts());
+        match r {
+            Ok(sol) => panic!("{method:?}: Ok with events {:?}, x(2) = {:?}", evs(&sol.events), sol.last().unwrap().1),
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => {
+                println!("{method:?}: {}", inc.error);
+                assert!(
+                    matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
+                    "{method:?}: {:?}",
+                    inc.error
+                );
+            }
+        }
+    }
+}
+
+/// Same on the other side: NaN for sgn > 0, `x' = +1` below, from x0 = −1.
+fn nan_plus_side_field_is_a_typed_error(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = if m.sgn_at(0) < 0.0 { 1.0 } else { f64::NAN })
+        .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    {
+        let r = solve_stiff(&model, method, (0.0, 2.0), v1(-1.0), &opts());
+        let inc = crate::common::run_error(r);
+        println!("{method:?}: {}", inc.error);
+        assert!(
+            matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
+            "{method:?}: {:?}",
+            inc.error
+        );
+    }
+}
+
+/// NaN only in the sliding field (the model returns NaN while the surface is
+/// sliding): `x' = −sgn(x)` from 1 reaches x = 0 at t = 1 and slides.
+/// The sliding field is NaN ⇒ NonFiniteDerivative at t ≈ 1.
+fn nan_sliding_field_is_a_typed_error(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = if m.is_sliding_at(0) { f64::NAN } else { -m.sgn_at(0) })
+        .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    {
+        let r = solve_stiff(&model, method, (0.0, 2.0), v1(1.0), &opts());
+        let inc = crate::common::run_error(r);
+        println!("{method:?}: {}", inc.error);
+        assert!(
+            matches!(inc.error, RunError::NonFiniteDerivative { t, .. } if (t - 1.0).abs() < 1e-9),
+            "{method:?}: {:?}",
+            inc.error
+        );
+    }
+}
+
+/// A switching guard that turns NaN at t = 1.5 (non-affine) while the field
+/// is smooth: NonFiniteGuard with t in [1.5, 1.5 + max_step].
+fn nan_switching_guard_is_a_typed_error(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
+        .with_guards(vec![Guard::switching("g")], |_, t, x, _| if t < 1.5 { x[0] + 10.0 } else { f64::NAN });
+    {
+        let r = solve_stiff(&model, method, (0.0, 3.0), v1(0.0), &opts().max_step(0.1));
+        let inc = crate::common::run_error(r);
+        println!("{method:?}: {}", inc.error);
+        assert!(
+            matches!(inc.error, RunError::NonFiniteGuard { t, guard: 0, .. } if (1.5..=1.6).contains(&t)),
+            "{method:?}: {:?}",
+            inc.error
+        );
+    }
+}
+
+/// A guard that returns NaN after t = 0.5.
+struct BadGuard;
+
+impl Model for BadGuard {
+    type N = Const<1>;
+    fn dim(&self) -> Const<1> {
+        Const
+    }
+    fn rhs(&self, _t: f64, _x: &SVector<f64, 1>, _m: &Mode, dx: &mut SVector<f64, 1>) {
+        dx[0] = 1.0;
+    }
+    fn guards(&self) -> filippov::Guards {
+        vec![Guard::observer("bad")].into_iter().collect()
+    }
+    fn guard(&self, _i: filippov::GuardId, t: f64, _x: &SVector<f64, 1>, _m: &Mode) -> f64 {
+        if t < 0.5 { 1.0 } else { f64::NAN }
+    }
+}
+
+#[test]
+fn nan_guard_is_a_typed_error_with_the_trajectory_kept() {
+    let r = solve(BadGuard, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default().max_step(0.1));
+    let inc = r.unwrap_err().into_incomplete().expect("a run error");
+    assert!(matches!(inc.error, RunError::NonFiniteGuard { guard: 0, t, .. } if (0.5..=0.6).contains(&t)));
+    assert!(inc.solution.len() >= 5);
+}
+
+/// A guard that is NaN only on t ∈ (0.3, 0.3001) and 1 elsewhere, on a
+/// smooth model with one long step. With guard_resolution(1e-5) the engine
+/// samples the guard at least every 1e-5, so it must evaluate it inside the
+/// NaN window: NonFiniteGuard (not Ok, not a graze).
+fn nan_guard_inside_a_step_with_resolution(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 0.0)
+        .with_guards(vec![Guard::observer("nan")], |_, t, _, _| if t > 0.3 && t < 0.3001 { f64::NAN } else { 1.0 });
+    let r = solve_stiff(&model, method, (0.0, 1.0), v1(0.0), &opts().guard_resolution(1e-5));
+    match r {
+        Ok(sol) => panic!("{method:?}: Ok, events {:?}", evs(&sol.events)),
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
+            println!("{method:?}: {:?}", inc.error);
+            assert!(
+                matches!(inc.error, RunError::NonFiniteGuard { guard: 0, t, .. } if t > 0.3 - 1e-5 && t < 0.3001 + 1e-5),
+                "{method:?}: {:?}",
+                inc.error
+            );
+        }
+    }
+}
+
+/// An infinite (not NaN) guard value: h = +∞ for t > 0.5 (observer):
+/// NonFiniteGuard, not a crossing and not Ok.
+fn infinite_guard_is_a_typed_error(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
+        .with_guards(vec![Guard::switching("inf")], |_, t, _, _| if t > 0.5 { f64::INFINITY } else { -1.0 });
+    let r = solve_stiff(&model, method, (0.0, 1.0), v1(0.0), &opts());
+    match r {
+        Ok(sol) => panic!("{method:?}: Ok, events {:?}", evs(&sol.events)),
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
+            println!("{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::NonFiniteGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+        }
+    }
+}
+
+/// Every run error observed keeps a finite `t`, the partial solution ends
+/// at or before it, and its message names the time.
+#[test]
+fn run_errors_have_finite_times_partial_solutions_and_timed_messages() {
+    let mut failures: Vec<Box<Incomplete<Const<2>>>> = Vec::new();
+    // NaN derivative after t = 0.5
+    let nanny = M2::new(
+        Guards::none,
+        |t, x, _m, dx| {
+            dx[0] = x[1];
+            dx[1] = if t > 0.5 { f64::NAN } else { -x[0] };
+        },
+        |_id, _t, _x, _m| f64::NAN,
+    );
+    failures.push(run_error(solve(&nanny, Method::Dopri5, (0.0, 1.0), x0(), &opts())));
+    // too many steps
+    failures.push(run_error(solve(&nanny, Method::Dopri5, (0.0, 1.0), x0(), &opts().max_steps(3))));
+    // a guard turning NaN mid-run
+    let mut g = Guards::new();
+    let s = g.add(Guard::observer("s"));
+    let nan_guard = M2::new(
+        move || g.clone(),
+        |_t, x, _m, dx| {
+            dx[0] = x[1];
+            dx[1] = -x[0];
+        },
+        move |id, t, x, _m| if id == s && t < 0.3 { x[0] + 2.0 } else { f64::NAN },
+    );
+    failures.push(run_error(solve(&nan_guard, Method::Dop853, (0.0, 1.0), x0(), &opts())));
+    // foreign handle
+    let mut other = Guards::new();
+    let o = other.add(Guard::switching("o"));
+    let mut mine = Guards::new();
+    let ms = mine.add(Guard::switching("s").affine(vec![(0, 1.0)]));
+    failures.push(run_error(solve(
+        relay_model(move || mine.clone(), ms, o),
+        Method::Rk4,
+        (0.0, 1.0),
+        x0(),
+        &opts().fixed_step(0.01),
+    )));
+    for inc in failures {
+        let t = inc.error.t();
+        assert!(t.is_finite(), "{:?}", inc.error);
+        assert!(!inc.solution.is_empty(), "{:?}: the partial solution is empty", inc.error);
+        let (t_last, x_last) = inc.solution.last().unwrap();
+        assert!(t_last <= t, "{:?}: solution runs past the error ({t_last} > {t})", inc.error);
+        assert!(x_last.iter().all(|v| v.is_finite()));
+        let msg = inc.error.to_string();
+        assert!(msg.contains("t = "), "message does not name the time: {msg}");
+        // SolveError's Display and source
+        let se: SolveError<Const<2>> = SolveError::Run(inc.clone());
+        assert!(se.to_string().contains(&msg) || se.to_string().contains("t = "), "{se}");
+        let src = se.source().expect("a run error has a source");
+        assert_eq!(src.to_string(), msg);
+        assert!(src.downcast_ref::<RunError>().is_some());
+        assert_eq!(se.error().t(), Some(t));
+        let top: Error = se.into();
+        assert_eq!(top.t(), Some(t));
+    }
+}
+
+per_method! {
+    nan_side_field_is_a_typed_error_not_a_graze,
+    nan_plus_side_field_is_a_typed_error,
+    nan_sliding_field_is_a_typed_error,
+    nan_switching_guard_is_a_typed_error,
+    nan_guard_inside_a_step_with_resolution,
+    infinite_guard_is_a_typed_error,
+}

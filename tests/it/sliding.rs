@@ -1,0 +1,344 @@
+//! Filippov sliding: entering and leaving a surface (codimension 1 and 2),
+//! moving and curved surfaces at any time origin, huge guard scales, a
+//! surface turning repelling while sliding.
+
+use std::f64::consts::PI;
+
+use filippov::{EventKind, Guard, Method, Mode, Model, Repelling, RunError, Side, SolveError, solve, solve_stiff};
+use filippov_problems::{FrictionChain, SlidingModeController};
+use nalgebra::{DVector, SVector};
+
+use crate::common::*;
+
+#[test]
+fn sliding_mode_controller_reaches_then_decays_exponentially() {
+    let model = SlidingModeController::new(1.0, 1.0);
+    let x10 = 1.0;
+    let t_r = model.reaching_time(x10);
+    for method in [Method::Dop853, Method::Dopri5] {
+        let opts = tight().dense_output(true);
+        let sol = solve(&model, method, (0.0, 8.0), SVector::from([x10, 0.0]), &opts).unwrap();
+        println!(
+            "{method:?}: events {:?}, stats {:?}",
+            sol.events.iter().map(|e| (e.t, e.kind)).collect::<Vec<_>>(),
+            sol.stats
+        );
+        assert_eq!(sol.events.len(), 1, "one event: the surface is reached once");
+        let e = &sol.events[0];
+        assert_eq!(e.kind, EventKind::SlideBegin);
+        assert!((e.t - t_r).abs() < 1e-10, "reaching time {} vs {t_r}", e.t);
+        // on the surface: x1 = x1(t_r)·exp(−c (t − t_r)), x2 = −c x1
+        let x1r = x10 - 0.5 * model.k * t_r * t_r;
+        let mut worst: f64 = 0.0;
+        for i in 0..=100 {
+            let t = t_r + (8.0 - t_r) * i as f64 / 100.0;
+            let x = sol.eval(t).unwrap();
+            let exact = x1r * (-model.c * (t - t_r)).exp();
+            worst = worst.max((x[0] - exact).abs());
+            assert!((x[1] + model.c * x[0]).abs() < 1e-13, "drift off the surface at t = {t}");
+        }
+        println!("  max error on the surface: {worst:.3e}");
+        assert!(worst < 1e-10);
+        // before reaching: the parabola
+        let x = sol.eval(0.5 * t_r).unwrap();
+        assert!((x[0] - (x10 - 0.5 * (0.5 * t_r).powi(2))).abs() < 1e-12);
+    }
+}
+
+/// The chain with the general (dense) multiplier solve: same model, guards
+/// not declared independent.
+struct Dense(FrictionChain);
+
+impl Model for Dense {
+    type N = nalgebra::Dyn;
+    fn dim(&self) -> nalgebra::Dyn {
+        self.0.dim()
+    }
+    fn rhs(&self, t: f64, x: &DVector<f64>, m: &Mode, dx: &mut DVector<f64>) {
+        self.0.rhs(t, x, m, dx)
+    }
+    fn guards(&self) -> filippov::Guards {
+        // the same declaration (the chain's handles stay valid), edited
+        let mut g = self.0.guards();
+        for i in 0..self.0.n() {
+            g[self.0.slip(i)].independent = false;
+        }
+        g
+    }
+    fn guard(&self, i: filippov::GuardId, t: f64, x: &DVector<f64>, m: &Mode) -> f64 {
+        self.0.guard(i, t, x, m)
+    }
+}
+
+#[test]
+fn two_contacts_stick_and_slip_at_the_same_instant() {
+    // Two identical blocks, same start: the coupling spring stays unstressed
+    // and each block follows the one-block belt cycle; both surfaces stick
+    // and release together (codimension 2). Checked with the diagonal
+    // (independent) and the general k×k multiplier solve.
+    let chain = FrictionChain::new(2, 1.0, 1.0, 3.0, 0.5, 1.0, 0.2);
+    let x0 = DVector::from_vec(vec![0.0, 0.2, 0.0, 0.2]);
+    let fast = solve(&chain, Method::Dop853, (0.0, 30.0), x0.clone(), &tight()).unwrap();
+    let dense = solve(Dense(chain), Method::Dop853, (0.0, 30.0), x0, &tight()).unwrap();
+    assert!(dense.stats.rhs_evals > fast.stats.rhs_evals, "the general solve costs k + 1 evaluations");
+    for sol in [fast, dense] {
+        check_codim2_cycle(&sol);
+    }
+}
+
+fn check_codim2_cycle(sol: &filippov::Solution<nalgebra::Dyn>) {
+    let pi = std::f64::consts::PI;
+    let t_slip = 2.0 * (pi - (0.5f64 / 0.2).atan());
+    let t_stick = 2.0 * 0.5 / 0.2;
+    let period = t_slip + t_stick;
+    // events come in simultaneous pairs, one per block
+    let ev: Vec<_> = sol.events.iter().filter(|e| e.t > 0.0).collect();
+    assert!(ev.len() >= 8);
+    for pair in ev.chunks(2) {
+        assert_eq!(pair.len(), 2);
+        assert_eq!(pair[0].t, pair[1].t, "both contacts at one instant");
+        assert_ne!(pair[0].guard.index(), pair[1].guard.index());
+        assert_eq!(pair[0].kind, pair[1].kind);
+    }
+    for (j, pair) in ev.chunks(2).enumerate() {
+        let c = (j / 2) as f64;
+        let t_exact = if j % 2 == 0 { 5.0 + c * period } else { 5.0 + c * period + t_slip };
+        assert!((pair[0].t - t_exact).abs() < 1e-9, "pair {j}: {} vs {t_exact}", pair[0].t);
+        // both blocks slip (mode "--") or both stick ("ss")
+        let expected = if j % 2 == 0 { Side::Minus } else { Side::Sliding };
+        assert_eq!((pair[0].side_after, pair[1].side_after), (expected, expected));
+    }
+}
+
+/// `x'' = −sgn(s)`, `s = x + v + 0.2v³` (non-affine), from (1, 0).
+/// Reaching phase (s > 0): v = −τ, x = 1 − τ²/2 (τ = t − t0), exact for every
+/// method; s(τ) = 1 − τ − τ²/2 + 0.2τ³ = 0 gives τ_r. Sliding is attractive
+/// everywhere: ṡ± = v ∓ (1 + 0.6v²) and v − 1 − 0.6v² < 0 < v + 1 + 0.6v² for
+/// all v. On s = 0: x = −v − 0.2v³, x' = v ⇒ v' = −v / (1 + 0.6v²), i.e.
+/// ln|v| + 0.3v² = ln|v_r| + 0.3v_r² − (τ − τ_r).
+fn curved_sliding_exact(tau_end: f64) -> (f64, [f64; 2]) {
+    let s = |t: f64| 1.0 - t - 0.5 * t * t - 0.2 * t * t * t;
+    let ds = |t: f64| -1.0 - t - 0.6 * t * t;
+    let mut tr: f64 = 0.8;
+    for _ in 0..60 {
+        tr -= s(tr) / ds(tr);
+    }
+    let vr = -tr;
+    let c = vr.abs().ln() + 0.3 * vr * vr - (tau_end - tr);
+    // solve ln|v| + 0.3 v² = c for v < 0 (w = |v|)
+    let mut w = c.exp();
+    for _ in 0..100 {
+        let g = w.ln() + 0.3 * w * w - c;
+        w -= g / (1.0 / w + 0.6 * w);
+    }
+    let v = -w;
+    (tr, [-v - 0.2 * v * v * v, v])
+}
+
+fn curved_sliding_model() -> Closure<2> {
+    Closure::<2>::new(|_t, x, m, dx| {
+        dx[0] = x[1];
+        dx[1] = -m.sgn_at(0);
+    })
+    .with_guards(vec![Guard::switching("s")], |_, _, x, _| x[0] + x[1] + 0.2 * x[1] * x[1] * x[1])
+}
+
+/// Issue 8 §2 (rates): the same autonomous problem shifted to t0 = 0, 1e3,
+/// 1e5, 1e7 gives the same events (shifted) and end state to 1e-9.
+/// Event time: the reaching phase is a polynomial, integrated exactly, so
+/// the located time is exact up to the locator's 4 ulp of the *shifted*
+/// time; allow 1e-10 (rounding of the reaching phase) + 8 ulp(t0 + τ_r)
+/// (ulp(1e7) = 1.9e-9: 1e-9 absolute is not representable there).
+/// End state: |x| ≤ 1, v' bounded, global error at rtol 1e-10 ≲ 1e-9; and
+/// against the closed form (error of the sliding phase ≲ 10·rtol·|x|max): 1e-8.
+fn curved_sliding_is_independent_of_absolute_time(method: Method) {
+    let model = curved_sliding_model();
+    let (tr, exact) = curved_sliding_exact(10.0);
+    {
+        let mut reference: Option<[f64; 2]> = None;
+        for t0 in [0.0, 1e3, 1e5, 1e7] {
+            let r = solve_stiff(&model, method, (t0, t0 + 10.0), SVector::from([1.0, 0.0]), &opts());
+            let sol = match r {
+                Ok(s) => s,
+                Err(e) => panic!("{method:?} t0 = {t0}: {} with events {:?}", e, e.solution().map(|s| evs(&s.events))),
+            };
+            let (t_end, x) = sol.last().unwrap();
+            println!(
+                "{method:?} t0 = {t0:e}: events {:?}, x(t0+10) = {:?}, error vs closed form {:.3e}",
+                evs(&sol.events),
+                x.as_slice(),
+                (x[0] - exact[0]).abs().max((x[1] - exact[1]).abs())
+            );
+            assert_eq!(t_end, t0 + 10.0);
+            assert_eq!(sol.events.len(), 1, "{method:?} t0 = {t0}: {:?}", evs(&sol.events));
+            let e = &sol.events[0];
+            assert_eq!(e.kind, EventKind::SlideBegin);
+            let tol_t = 1e-10 + 8.0 * ulp(t0 + tr);
+            assert!((e.t - (t0 + tr)).abs() < tol_t, "{method:?} t0 = {t0}: reaching at τ = {} vs {tr}", e.t - t0);
+            assert!(
+                (x[0] - exact[0]).abs() < 1e-8 && (x[1] - exact[1]).abs() < 1e-8,
+                "{method:?} t0 = {t0}: {:?} vs closed form {exact:?}",
+                x.as_slice()
+            );
+            match reference {
+                None => reference = Some([x[0], x[1]]),
+                Some(r) => assert!(
+                    (x[0] - r[0]).abs() < 1e-9 && (x[1] - r[1]).abs() < 1e-9,
+                    "{method:?} t0 = {t0}: end state {:?} vs t0 = 0 {r:?}",
+                    x.as_slice()
+                ),
+            }
+        }
+    }
+}
+
+/// `x' = −cos(t)·sgn(x)`, x0 = 0.5: x = 0.5 − sin t reaches 0 at t = π/6
+/// (slope −cos(π/6) = −0.87). Side rates ẋ± = ∓cos t: attractive while
+/// cos t > 0, both repelling for t > π/2. Default Repelling::Error ⇒
+/// RepellingSurface at t = π/2 (the rates are functions of t: 1e-9).
+fn sliding_surface_turning_repelling_is_detected_at_pi_over_2(method: Method) {
+    let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = -t.cos() * m.sgn_at(0))
+        .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    {
+        let r = solve_stiff(&model, method, (0.0, 3.0), v1(0.5), &opts());
+        let inc = match r {
+            Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
+            Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(SolveError::Run(inc)) => inc,
+        };
+        println!("{method:?}: {} after events {:?}", inc.error, evs(&inc.solution.events));
+        assert!(
+            matches!(inc.error, RunError::RepellingSurface { t, guard: 0, .. } if (t - PI / 2.0).abs() < 1e-9),
+            "{method:?}: {:?}",
+            inc.error
+        );
+        let ev = &inc.solution.events;
+        assert_eq!(ev[0].kind, EventKind::SlideBegin);
+        assert!((ev[0].t - PI / 6.0).abs() < 1e-9, "{method:?}: slide begins at {} vs π/6", ev[0].t);
+    }
+}
+
+/// The same with Repelling::StayOnSide (interpretation: the motion arrived
+/// from x > 0, so it leaves on that side): SlideEnd at π/2, then
+/// x' = −cos t from x(π/2) = 0: x(3) = 1 − sin 3.
+fn sliding_surface_turning_repelling_stay_on_side_leaves_at_pi_over_2(method: Method) {
+    let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = -t.cos() * m.sgn_at(0))
+        .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    {
+        let opts = opts().repelling(Repelling::StayOnSide);
+        let sol = solve_stiff(&model, method, (0.0, 3.0), v1(0.5), &opts).unwrap();
+        let ev = evs(&sol.events);
+        let (_, x) = sol.last().unwrap();
+        println!("{method:?}: {ev:?}, x(3) = {}", x[0]);
+        assert!(ev.len() >= 2, "{method:?}: {ev:?}");
+        assert_eq!(ev[0].2, EventKind::SlideBegin);
+        assert!((ev[1].0 - PI / 2.0).abs() < 1e-9, "{method:?}: leaves at {} vs π/2", ev[1].0);
+        assert!((x[0] - (1.0 - 3f64.sin())).abs() < 1e-8, "{method:?}: x(3) = {} vs {}", x[0], 1.0 - 3f64.sin());
+    }
+}
+
+/// Starting exactly on an attracting surface: x' = −sgn(x), x(0) = 0 ⇒
+/// Filippov sliding from t0: x ≡ 0 (λ = 0), one SlideBegin at t0.
+fn start_on_attracting_surface_slides(method: Method) {
+    let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = -m.sgn_at(0))
+        .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    let sol = ok!(solve_stiff(&model, method, (0.0, 1.0), v1(0.0), &opts()), method);
+    let (_, x) = sol.last().unwrap();
+    let ev = evs(&sol.events);
+    println!("{method:?}: {ev:?} x(1) = {}", x[0]);
+    assert!(x[0].abs() < 1e-14, "{method:?}: x(1) = {}", x[0]);
+    assert_eq!(ev.len(), 1, "{method:?}: {ev:?}");
+    assert_eq!(ev[0], (0.0, 0, EventKind::SlideBegin), "{method:?}");
+}
+
+/// Switching surface with c = 1e300: x' = 1 − 2·[+ side], h = 1e300·(x − 0.5):
+/// from x = 0, x reaches 0.5 at 0.5, then rates +1 (−) and −1 (+): slides.
+/// x(1) = 0.5 to 1e-12, one SlideBegin at 0.5.
+fn affine_switching_guard_huge_coefficient_slides(method: Method) {
+    for c in [1e300, 1e-300] {
+        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = -m.sgn_at(0))
+            .with_guards(vec![Guard::switching("c").affine(vec![(0, c)])], move |_, _, x, _| c * x[0] - c * 0.5);
+        let sol = ok!(solve_stiff(&model, method, (0.0, 1.0), v1(0.0), &opts()), format!("c = {c:e} {method:?}"));
+        let (_, x) = sol.last().unwrap();
+        let ev = evs(&sol.events);
+        println!("c = {c:e} {method:?}: {ev:?} x(1) = {}", x[0]);
+        assert_eq!(ev.len(), 1, "c = {c:e} {method:?}: {ev:?}");
+        assert_eq!(ev[0].2, EventKind::SlideBegin, "c = {c:e} {method:?}");
+        assert!((ev[0].0 - 0.5).abs() < 1e-12, "c = {c:e} {method:?}: {ev:?}");
+        assert!((x[0] - 0.5).abs() < 1e-12, "c = {c:e} {method:?}: x(1) = {}", x[0]);
+    }
+}
+
+/// Codimension 2, entering and leaving: x0' = −sgn0 + (t − 2)/2, x0(0) = 0.5;
+/// x1' = −sgn1 + 0.5, x1(0) = 1.
+/// - x0 = 0.5 − 2t + t²/4 reaches 0 at t_a = 4 − √14 = 0.2583; slides with
+///   λ0 = (t − 2)/2 ∈ [−1, 1] until t = 4, then leaves to `+`:
+///   x0 = (t − 4)²/4, x0(5) = 0.25 (a late exit by δ costs δ²/4).
+/// - x1 = 1 − 0.5 t reaches 0 at t = 2 and slides (λ1 = 0.5) to the end.
+///
+/// Codim-2 sliding on [2, 4]. Checked with and without independent().
+fn codim2_enter_and_leave(method: Method) {
+    for indep in [false, true] {
+        let g = |n: &str, j| {
+            let g = Guard::switching(n).affine(vec![(j, 1.0)]);
+            if indep { g.independent() } else { g }
+        };
+        let model = Closure::<2>::new(|t, _x, m, dx| {
+            dx[0] = -m.sgn_at(0) + (t - 2.0) / 2.0;
+            dx[1] = -m.sgn_at(1) + 0.5;
+        })
+        .with_guards(vec![g("a", 0), g("b", 1)], |i, _, x, _| x[i]);
+        let what = format!("independent {indep} {method:?}");
+        let sol = ok!(solve_stiff(&model, method, (0.0, 5.0), v2(0.5, 1.0), &opts()), what);
+        let (_, x) = sol.last().unwrap();
+        let ev = evs(&sol.events);
+        println!("{what}: {ev:?} x(5) = {:?}", x.as_slice());
+        let ta = 4.0 - 14f64.sqrt();
+        let find = |g, k| ev.iter().find(|e| e.1 == g && e.2 == k).map(|e| e.0);
+        assert!(find(0, EventKind::SlideBegin).is_some_and(|t| (t - ta).abs() < 1e-9), "{what}: {ev:?} vs {ta}");
+        assert!(find(1, EventKind::SlideBegin).is_some_and(|t| (t - 2.0).abs() < 1e-9), "{what}: {ev:?}");
+        assert!(find(0, EventKind::SlideEnd).is_some_and(|t| (t - 4.0).abs() < 1e-4), "{what}: {ev:?}");
+        assert_eq!(ev.len(), 3, "{what}: {ev:?}");
+        assert!((x[0] - 0.25).abs() < 1e-8, "{what}: x0(5) = {} vs 0.25", x[0]);
+        assert!(x[1].abs() < 1e-12, "{what}: x1(5) = {}", x[1]);
+    }
+}
+
+/// Sliding on a moving (non-affine, time-dependent) surface at t0 = 0 and
+/// 1e9: h = x − sin τ, τ = t − t0, x' = −2 sgn(h) (|d sin τ/dτ| ≤ 1 < 2:
+/// attracting). From x(t0) = 0.5: x = 0.5 − 2τ until 0.5 − 2τ = sin τ
+/// (τ_r by bisection, ≈ 0.1678), then x = sin τ: x(t0 + 10) = sin 10.
+/// Time to 1e-6 (ulp(1e9) = 1.2e-7), x to 1e-6; no RepellingSurface, no
+/// SlideEnd (the multiplier λ = −cos τ/2 stays in [−½, ½]).
+fn sliding_on_a_moving_surface_at_1e9(method: Method) {
+    let f = |tau: f64| 0.5 - 2.0 * tau - tau.sin();
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..200 {
+        let m = 0.5 * (lo + hi);
+        if f(m) > 0.0 { lo = m } else { hi = m }
+    }
+    let tr = lo;
+    for t0 in [0.0, 1e9] {
+        let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = -2.0 * m.sgn_at(0))
+            .with_guards(vec![Guard::switching("moving")], move |_, t, x, _| x[0] - (t - t0).sin());
+        let what = format!("t0 = {t0} {method:?}");
+        let sol = ok!(solve_stiff(&model, method, (t0, t0 + 10.0), v1(0.5), &opts()), what);
+        let (_, x) = sol.last().unwrap();
+        let ev = evs(&sol.events);
+        println!("{what}: {ev:?} x = {} vs {}", x[0], 10f64.sin());
+        assert_eq!(ev.len(), 1, "{what}: {ev:?}");
+        assert_eq!(ev[0].2, EventKind::SlideBegin, "{what}");
+        assert!((ev[0].0 - t0 - tr).abs() < 1e-6, "{what}: {ev:?} vs {}", t0 + tr);
+        assert!((x[0] - 10f64.sin()).abs() < 1e-6, "{what}: x = {} vs {}", x[0], 10f64.sin());
+    }
+}
+
+per_method! {
+    curved_sliding_is_independent_of_absolute_time,
+    sliding_surface_turning_repelling_is_detected_at_pi_over_2,
+    sliding_surface_turning_repelling_stay_on_side_leaves_at_pi_over_2,
+    start_on_attracting_surface_slides,
+    affine_switching_guard_huge_coefficient_slides,
+    codim2_enter_and_leave,
+    sliding_on_a_moving_surface_at_1e9,
+}
