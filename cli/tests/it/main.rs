@@ -1,0 +1,6 @@
+//! The command-line program's integration tests, in one test binary, one
+//! module per subject.
+
+mod commands;
+mod fuzz;
+mod lesson_lab;
