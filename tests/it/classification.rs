@@ -73,6 +73,8 @@ fn graze_and_near_graze(method: Method) {
             let what = format!("affine {affine} eps {eps:e} {method:?}");
             let sol = ok!(solve_stiff(&model, method, (0.0, 2.0), v2(x0, 1.0), &opts()), what);
             println!("{what}: stats {:?}", sol.stats);
+            // never a loop at the tangency: at most the two zeros of an excursion
+            assert!(sol.events.len() <= 2, "{what}: {:?}", evs(&sol.events));
             let (_, x) = sol.last().unwrap();
             let ev = evs(&sol.events);
             println!("{what}: {ev:?} x(2) = {:?}", x.as_slice());

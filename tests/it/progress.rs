@@ -140,6 +140,8 @@ fn mode_dependent_guard_zeno_at_one_instant_is_chattering(method: Method) {
                 evs(&inc.solution.events),
                 inc.solution.stats
             );
+            // promptly: the loop is cut at its third event at t = 1
+            assert!(inc.solution.events.len() <= 3, "{method:?}: {:?}", evs(&inc.solution.events));
             assert!(
                 matches!(inc.error, RunError::Chattering { t, .. } | RunError::SingularSliding { t, .. } if (t - 1.0).abs() < 1e-9),
                 "{method:?}: {:?}",
@@ -167,6 +169,8 @@ fn kink_zeno_at_one_instant_is_chattering(method: Method) {
                 evs(&inc.solution.events),
                 inc.solution.stats
             );
+            // promptly: the loop is cut at its third event at t = 1
+            assert!(inc.solution.events.len() <= 3, "{method:?}: {:?}", evs(&inc.solution.events));
             assert!(
                 matches!(inc.error, RunError::Chattering { t, .. } if (t - 1.0).abs() < 1e-9),
                 "{method:?}: {:?}",
@@ -298,8 +302,8 @@ fn observer_with_the_state_at_zero_does_not_underflow(method: Method) {
 }
 
 /// Zero-length steps: `Oscillator { omega: 1e100 }` and
-/// `Exponential { lambda: −1e200 }` must return quickly (wall time < 2 s)
-/// with Ok or a typed error, never with repeated identical times (today:
+/// `Exponential { lambda: −1e200 }` must return after few steps (at most
+/// 10⁴ accepted and rejected) with Ok or a typed error, never with repeated identical times (today:
 /// 10⁶ steps of length 0 at t = 0).
 fn extreme_scales_do_not_take_zero_length_steps(method: Method) {
     fn check<M: Model<N = nalgebra::Const<D>>, const D: usize>(
@@ -317,6 +321,9 @@ fn extreme_scales_do_not_take_zero_length_steps(method: Method) {
             };
             let repeated = t.windows(2).filter(|w| w[1] <= w[0]).count();
             println!("{what} {method:?}: {outcome}, {stats:?}, {repeated} repeated times");
+            // the defect was 10⁶ steps of length 0 at t = 0: a run that ends
+            // (Ok or a typed error) does so in a bounded number of attempts
+            assert!(stats.steps + stats.rejected <= 10_000, "{what} {method:?}: {stats:?} ({outcome})");
             assert_eq!(repeated, 0, "{what} {method:?}: {repeated} repeated output times ({outcome})");
         }
     }
