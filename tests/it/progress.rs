@@ -140,8 +140,9 @@ fn mode_dependent_guard_zeno_at_one_instant_is_chattering(method: Method) {
                 evs(&inc.solution.events),
                 inc.solution.stats
             );
-            // promptly: the loop is cut at its third event at t = 1
-            assert!(inc.solution.events.len() <= 3, "{method:?}: {:?}", evs(&inc.solution.events));
+            // promptly: the loop is cut by the chattering rule (50 events of
+            // the guard within chatter_span), not run on
+            assert!(inc.solution.events.len() <= 51, "{method:?}: {} events", inc.solution.events.len());
             assert!(
                 matches!(inc.error, RunError::Chattering { t, .. } | RunError::SingularSliding { t, .. } if (t - 1.0).abs() < 1e-9),
                 "{method:?}: {:?}",
@@ -169,8 +170,9 @@ fn kink_zeno_at_one_instant_is_chattering(method: Method) {
                 evs(&inc.solution.events),
                 inc.solution.stats
             );
-            // promptly: the loop is cut at its third event at t = 1
-            assert!(inc.solution.events.len() <= 3, "{method:?}: {:?}", evs(&inc.solution.events));
+            // promptly: the loop is cut by the chattering rule (50 events of
+            // the guard within chatter_span), not run on
+            assert!(inc.solution.events.len() <= 51, "{method:?}: {} events", inc.solution.events.len());
             assert!(
                 matches!(inc.error, RunError::Chattering { t, .. } if (t - 1.0).abs() < 1e-9),
                 "{method:?}: {:?}",
