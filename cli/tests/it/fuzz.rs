@@ -2,17 +2,21 @@
 //! real flag names with junk, extreme, negative, empty and very long
 //! values, unwritable paths, repeated flags) must never panic or abort,
 //! must fail with exactly one `error: ...` line, must exit 0 only when every
-//! input was valid, and must finish within seconds (`--max-steps` is capped).
+//! input was valid, and must respect the step budget: `--max-steps` is
+//! always capped, and a finished run with `--stats` reports at most that
+//! many steps. A command line that has not ended after 120 s is killed and
+//! reported as a hang (a guard against hangs, not a speed limit).
 //!
-//! Default: 1,500 command lines (about 10 s on 2 cores in release). Deeper:
+//! Default: 1,500 command lines. Deeper:
 //!
 //! ```text
-//! FILIPPOV_FUZZ_CASES=50000 FILIPPOV_FUZZ_SEED=7 cargo test --release --test cli_fuzz -- --nocapture
+//! FILIPPOV_FUZZ_CASES=50000 FILIPPOV_FUZZ_SEED=7 cargo test --release -p filippov-cli --test it fuzz -- --nocapture
 //! ```
 
 use std::collections::BTreeMap;
 use std::ffi::OsString;
-use std::process::Command;
+use std::io::Read;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use filippov_cli::catalogue::{self, CATALOGUE, Entry};
@@ -327,13 +331,72 @@ fn case(r: &mut Rng, dir: &std::path::Path) -> Case {
     }
 }
 
+/// A command line still running after this long is killed and reported as
+/// a hang. Not a speed limit: the runs are capped by `--max-steps`.
+const HANG_GUARD: Duration = Duration::from_secs(120);
+
+struct Run {
+    /// exit code (`None`: killed by a signal)
+    code: Option<i32>,
+    stderr: Vec<u8>,
+    /// still running after `HANG_GUARD` (then killed)
+    hung: bool,
+}
+
+/// Runs the binary with `args`, draining its output, killing it after
+/// `HANG_GUARD`.
+fn run_guarded(args: &[OsString]) -> Run {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_filippov"))
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let drain = |mut pipe: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut buf = Vec::new();
+            pipe.read_to_end(&mut buf).unwrap();
+            buf
+        })
+    };
+    let out = drain(Box::new(child.stdout.take().unwrap()));
+    let err = drain(Box::new(child.stderr.take().unwrap()));
+    let start = Instant::now();
+    let (status, hung) = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break (status, false);
+        }
+        if start.elapsed() > HANG_GUARD {
+            child.kill().unwrap();
+            break (child.wait().unwrap(), true);
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let _ = out.join().unwrap();
+    Run { code: status.code(), stderr: err.join().unwrap(), hung }
+}
+
+/// The `--max-steps` value of a command line, if it is a valid count.
+fn max_steps(args: &[OsString]) -> Option<usize> {
+    let i = args.iter().position(|a| a == "--max-steps")?;
+    args.get(i + 1)?.to_str()?.parse().ok()
+}
+
+/// The `"steps"` of the `--stats` line on stderr, if there is one.
+fn reported_steps(err: &str) -> Option<usize> {
+    let line = err.lines().find(|l| l.starts_with("{\"fevals\""))?;
+    let rest = &line[line.find("\"steps\": ")? + "\"steps\": ".len()..];
+    rest[..rest.find(',')?].parse().ok()
+}
+
 #[test]
 fn generated_command_lines_never_panic_and_fail_in_one_line() {
     let cases: usize = std::env::var("FILIPPOV_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(1500);
     let seed: u64 = std::env::var("FILIPPOV_FUZZ_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(9);
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).min(4);
     let failures = std::sync::Mutex::new(Vec::<String>::new());
-    let stats = std::sync::Mutex::new((0usize, 0usize, Duration::ZERO));
+    let stats = std::sync::Mutex::new((0usize, 0usize, 0usize));
     std::thread::scope(|s| {
         for k in 0..threads {
             let (failures, stats) = (&failures, &stats);
@@ -342,11 +405,9 @@ fn generated_command_lines_never_panic_and_fail_in_one_line() {
                 for _ in (k..cases).step_by(threads) {
                     let dir = tempfile::tempdir().unwrap();
                     let c = case(&mut r, dir.path());
-                    let start = Instant::now();
-                    let out = Command::new(env!("CARGO_BIN_EXE_filippov")).args(&c.args).output().unwrap();
-                    let took = start.elapsed();
-                    let err = String::from_utf8_lossy(&out.stderr);
-                    let code = out.status.code();
+                    let run = run_guarded(&c.args);
+                    let err = String::from_utf8_lossy(&run.stderr);
+                    let code = run.code;
                     let shown: Vec<String> = c
                         .args
                         .iter()
@@ -361,7 +422,12 @@ fn generated_command_lines_never_panic_and_fail_in_one_line() {
                     let help = c.args.iter().all(|a| a == "--")
                         && code == Some(2)
                         && err.contains("Usage: filippov <COMMAND>");
+                    let budget = max_steps(&c.args);
+                    let mut checked = 0;
+                    let steps = reported_steps(&err);
                     if help {
+                    } else if run.hung {
+                        problem = Some(format!("hang: killed after {HANG_GUARD:?}"));
                     } else if code.is_none() || code == Some(101) || code == Some(134) || err.contains("panicked") {
                         problem = Some(format!("crashed ({code:?})"));
                     } else if code == Some(0) && !c.valid {
@@ -370,8 +436,11 @@ fn generated_command_lines_never_panic_and_fail_in_one_line() {
                         problem = Some("not one error line".into());
                     } else if lines.iter().any(|l| l.chars().count() > 500) {
                         problem = Some("error line too long".into());
-                    } else if took > Duration::from_secs(5) {
-                        problem = Some(format!("took {took:?}"));
+                    } else if let (Some(0), Some(steps), Some(budget)) = (code, steps, budget) {
+                        checked += 1;
+                        if steps > budget {
+                            problem = Some(format!("{steps} steps reported, --max-steps {budget}"));
+                        }
                     }
                     if let Some(p) = problem {
                         failures
@@ -382,14 +451,15 @@ fn generated_command_lines_never_panic_and_fail_in_one_line() {
                     let mut st = stats.lock().unwrap();
                     st.0 += 1;
                     st.1 += usize::from(code == Some(0));
-                    st.2 = st.2.max(took);
+                    st.2 += checked;
                 }
             });
         }
     });
-    let (n, ok, slowest) = *stats.lock().unwrap();
-    println!("{n} command lines (seed {seed}), {ok} exited 0, slowest {slowest:?}");
+    let (n, ok, checked) = *stats.lock().unwrap();
+    println!("{n} command lines (seed {seed}), {ok} exited 0, {checked} step counts checked against --max-steps");
     let failures = failures.into_inner().unwrap();
     assert!(failures.is_empty(), "{} of {n} failed:\n{}", failures.len(), failures.join("\n"));
     assert!(ok > n / 10, "the generator should produce valid runs too: {ok} of {n}");
+    assert!(checked > 0, "the generator should produce finished runs with --stats too");
 }

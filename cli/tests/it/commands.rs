@@ -319,10 +319,8 @@ fn parameters_out_of_their_range_are_refused_with_the_range() {
 #[test]
 fn compare_with_an_absurd_eps_fails_fast_and_marks_partial_errors() {
     let dir = tmpdir();
-    let start = std::time::Instant::now();
     let (code, out, err) =
         filippov(&["compare", "lesson", "--eps", "1e-300", "--out-dir", dir.path().to_str().unwrap()]);
-    assert!(start.elapsed().as_secs_f64() < 10.0, "took {:?}", start.elapsed());
     assert_eq!(code, 0, "{err}");
     let dp5 = out.lines().find(|l| l.starts_with("1e-300") && l.contains("dp5")).expect(&out);
     assert!(dp5.contains("SKIPPED, not run: would need about"), "{dp5}");
@@ -332,6 +330,17 @@ fn compare_with_an_absurd_eps_fails_fast_and_marks_partial_errors() {
     let table = std::fs::read_to_string(dir.path().join("compare.csv")).unwrap();
     assert!(table.lines().next().unwrap().ends_with(",failed,partial"), "{table}");
     assert!(table.lines().any(|l| l.contains("ros4") && l.ends_with(",true")), "{table}");
+    // failing fast is a step count: the explicit run is not attempted (0
+    // steps), the stiff run stops at its budget, 1000 times the ideal run's
+    // steps (at least 100,000)
+    let rows: Vec<Vec<&str>> = table.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    let steps = |eps: &str, method: &str| -> usize {
+        let row = rows.iter().find(|r| r[0] == eps && r[1] == method).unwrap_or_else(|| panic!("{table}"));
+        row[5].parse().unwrap()
+    };
+    let ideal = rows.iter().find(|r| r[0] == "ideal").map(|r| r[5].parse::<usize>().unwrap()).expect(&table);
+    assert_eq!(steps("1e-300", "dp5"), 0, "{table}");
+    assert!(steps("1e-300", "ros4") <= (1000 * ideal).max(100_000), "{table}");
 }
 
 #[test]
