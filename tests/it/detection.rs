@@ -357,7 +357,7 @@ fn nonaffine_close_pair_in_a_long_step(method: Method) {
 /// on [0, 100]: two events at 50 ± 1e-7 (1e-12), for each kind.
 fn nonaffine_close_pair_kink_and_switching(method: Method) {
     for g in [Guard::kink("k"), Guard::switching("s")] {
-        let kind = g.kind;
+        let kind = g.kind();
         let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 0.0)
             .with_guards(vec![g], |_, t, _, _| 1e-14 - (t - 50.0).powi(2));
         let what = format!("{kind:?} {method:?}");

@@ -27,7 +27,7 @@ fn handles_are_distinct_per_declaration_and_ordered_by_index() {
     assert_eq!(a.name(a1), Some("a1"));
     assert!(a.contains(a1) && !a.contains(b0) && !b.contains(a0));
     assert_eq!(a.ids().collect::<Vec<_>>(), vec![a0, a1]);
-    assert_eq!(a.iter().map(|(id, g)| (id, g.name.as_str())).collect::<Vec<_>>(), vec![(a0, "a0"), (a1, "a1")]);
+    assert_eq!(a.iter().map(|(id, g)| (id, g.name())).collect::<Vec<_>>(), vec![(a0, "a0"), (a1, "a1")]);
     // a clone is the same declaration
     let c = a.clone();
     assert_eq!(c.get(a1), a.get(a1));
@@ -86,9 +86,9 @@ fn saturation_kinks_are_named_by_their_handles() {
 #[test]
 fn declarations_follow_parameters_changed_after_construction() {
     let mut belt = CoulombOscillator::new(1.0, 1.0, 0.0, 0.5, 0.5, 0.2);
-    assert!(!belt.guards()[belt.slip()].set_valued);
+    assert!(!belt.guards()[belt.slip()].is_set_valued());
     belt.fs = 1.0;
-    assert!(belt.guards()[belt.slip()].set_valued);
+    assert!(belt.guards()[belt.slip()].is_set_valued());
     // and the run sees it: stuck at t0 on the belt with Fs > Fc
     let sol = solve_stiff(&belt, Method::Dop853, (0.0, 1.0), SVector::from([0.0, 0.2]), &tight()).unwrap();
     assert_eq!((sol.events[0].guard, sol.events[0].kind), (belt.slip(), EventKind::SlideBegin));

@@ -23,9 +23,9 @@ fn zero_at_a_representable_time_is_reported_exactly(method: Method) {
         {
             let sol = solve_stiff(&model, method, (0.0, 10.0), v1(0.0), &opts()).unwrap();
             let ev = evs(&sol.events);
-            println!("{:?} {method:?}: {ev:?}", guard.kind);
-            assert_eq!(ev.len(), 1, "{:?} {method:?}: {ev:?}", guard.kind);
-            assert_eq!(sol.events[0].t, 7.0, "{:?} {method:?}: {} ulp late", guard.kind, ulps(sol.events[0].t, 7.0));
+            println!("{:?} {method:?}: {ev:?}", guard.kind());
+            assert_eq!(ev.len(), 1, "{:?} {method:?}: {ev:?}", guard.kind());
+            assert_eq!(sol.events[0].t, 7.0, "{:?} {method:?}: {} ulp late", guard.kind(), ulps(sol.events[0].t, 7.0));
         }
     }
 }
@@ -60,7 +60,7 @@ fn guard_identically_zero_on_an_interval_is_located_where_it_leaves_zero(method:
 /// must be reported once, at 1 to 4 ulp (terminal: run marked terminated).
 fn zero_exactly_at_t_end_is_reported(method: Method) {
     for g in [Guard::observer("end"), Guard::terminal("end")] {
-        let kind = g.kind;
+        let kind = g.kind();
         let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
             .with_guards(vec![g.affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 1.0);
         let sol = ok!(solve_stiff(&model, method, (0.0, 1.0), v1(0.0), &opts()), format!("{kind:?} {method:?}"));
@@ -131,7 +131,7 @@ fn every_kind_with_zero_at_a_fixed_step_end(method: Method) {
         Guard::terminal("t"),
         Guard::observer("f").direction(Direction::Rising),
     ] {
-        let kind = g.kind;
+        let kind = g.kind();
         let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 0.5)
             .with_guards(vec![g.affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 1.0);
         let what = format!("{kind:?} {method:?}");
@@ -293,10 +293,10 @@ fn plateau_to_the_last_point(method: Method) {
                 -1.0
             }
         });
-        println!("{method:?} fixed {:?}: {ev:?}", o.fixed_step);
+        println!("{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
         assert!(strictly_increasing(&ts), "{method:?}: output times");
-        assert_eq!(ev.len(), 1, "{method:?} fixed {:?}: {ev:?}", o.fixed_step);
-        assert!(ulps(ev[0].0, 2.0) <= 4, "{method:?} fixed {:?}: {ev:?}", o.fixed_step);
+        assert_eq!(ev.len(), 1, "{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
+        assert!(ulps(ev[0].0, 2.0) <= 4, "{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
     }
 }
 
@@ -320,10 +320,10 @@ fn isolated_exact_zero(method: Method) {
 fn touch_then_crossing(method: Method) {
     for o in [opts(), opts().fixed_step(0.5), opts().fixed_step(0.25), opts().fixed_step(0.3)] {
         let (ev, ts, _) = observer_run(method, (0.0, 2.2), &o, |t| (t - 1.0) * (t - 1.0) * (1.5 - t));
-        println!("{method:?} fixed {:?}: {ev:?}", o.fixed_step);
+        println!("{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
         assert!(strictly_increasing(&ts), "{method:?}: output times");
-        assert_eq!(ev.len(), 1, "{method:?} fixed {:?}: {ev:?}", o.fixed_step);
-        assert!(ulps(ev[0].0, 1.5) <= 4, "{method:?} fixed {:?}: {ev:?}", o.fixed_step);
+        assert_eq!(ev.len(), 1, "{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
+        assert!(ulps(ev[0].0, 1.5) <= 4, "{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
     }
 }
 
@@ -345,10 +345,10 @@ fn plateau_then_positive_then_negative(method: Method) {
     };
     for o in [opts(), opts().fixed_step(0.5), opts().fixed_step(0.25)] {
         let (ev, ts, _) = observer_run(method, (0.0, 2.0), &o, h);
-        println!("{method:?} fixed {:?}: {ev:?}", o.fixed_step);
+        println!("{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
         assert!(strictly_increasing(&ts), "{method:?}: output times");
-        assert_eq!(ev.len(), 1, "{method:?} fixed {:?}: {ev:?}", o.fixed_step);
-        assert!((ev[0].0 - 1.6).abs() <= 1e-14, "{method:?} fixed {:?}: {ev:?}", o.fixed_step);
+        assert_eq!(ev.len(), 1, "{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
+        assert!((ev[0].0 - 1.6).abs() <= 1e-14, "{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
     }
 }
 
@@ -357,9 +357,9 @@ fn plateau_then_positive_then_negative(method: Method) {
 fn nonaffine_zero_at_t_end(method: Method) {
     for o in [opts(), opts().fixed_step(0.25), opts().fixed_step(0.3)] {
         let (ev, ts, _) = observer_run(method, (0.0, 1.0), &o, |t| 1.0 - t);
-        println!("{method:?} fixed {:?}: {ev:?} t = {:?}", o.fixed_step, &ts[ts.len().saturating_sub(3)..]);
+        println!("{method:?} fixed {:?}: {ev:?} t = {:?}", o.get_fixed_step(), &ts[ts.len().saturating_sub(3)..]);
         assert!(strictly_increasing(&ts), "{method:?}: output times {ts:?}");
-        assert_eq!(ev.len(), 1, "{method:?} fixed {:?}: {ev:?}", o.fixed_step);
+        assert_eq!(ev.len(), 1, "{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
         assert!(ulps(ev[0].0, 1.0) <= 4, "{method:?}: {ev:?}");
         assert_eq!(*ts.last().unwrap(), 1.0);
     }
@@ -419,7 +419,7 @@ fn switching_touch_at_step_end(method: Method) {
         let sol = ok!(solve_stiff(&model, method, (0.0, 2.0), v1(0.25), &o), method);
         let ev = evs(&sol.events);
         let (_, x) = sol.last().unwrap();
-        println!("{method:?} fixed {:?}: {ev:?} x(2) = {}", o.fixed_step, x[0]);
+        println!("{method:?} fixed {:?}: {ev:?} x(2) = {}", o.get_fixed_step(), x[0]);
         assert!(strictly_increasing(&sol.t), "{method:?}: {:?}", sol.t);
         // The computed solution may not touch exactly: DOP853's degree-7
         // interpolant rounds the touch by ~ε upward, which is a genuine
@@ -427,11 +427,11 @@ fn switching_touch_at_step_end(method: Method) {
         // side of t = 1 (docs/guarantees.md: zeros of the computed
         // solution). Either no crossing, grazes only, or such a pair.
         let pair = ev.len() == 2 && ev.iter().all(|e| e.2 == EventKind::Cross && (e.0 - 1.0).abs() < 1e-7);
-        assert!(pair || ev.iter().all(|e| e.2 == EventKind::Graze), "{method:?} fixed {:?}: {ev:?}", o.fixed_step);
+        assert!(pair || ev.iter().all(|e| e.2 == EventKind::Graze), "{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
         // Ros4 (approximate Jacobian / time derivative) is not exact on the
         // quadratic: 1e-8 for it
         let tol = if method == Method::Ros4 { 1e-8 } else { 1e-9 };
-        assert!((x[0] - 0.25).abs() < tol, "{method:?} fixed {:?}: x(2) = {}", o.fixed_step, x[0]);
+        assert!((x[0] - 0.25).abs() < tol, "{method:?} fixed {:?}: x(2) = {}", o.get_fixed_step(), x[0]);
     }
 }
 
@@ -441,18 +441,18 @@ fn switching_touch_at_step_end(method: Method) {
 fn observer_touch_at_step_end(method: Method) {
     for o in [opts().fixed_step(0.25), opts().fixed_step(0.5), opts()] {
         let (ev, ts, _) = observer_run(method, (0.0, 2.0), &o, |t| -(t - 1.0) * (t - 1.0));
-        println!("{method:?} fixed {:?} nonaffine: {ev:?}", o.fixed_step);
+        println!("{method:?} fixed {:?} nonaffine: {ev:?}", o.get_fixed_step());
         assert!(strictly_increasing(&ts));
-        assert!(ev.is_empty(), "{method:?} fixed {:?} non-affine touch: {ev:?}", o.fixed_step);
+        assert!(ev.is_empty(), "{method:?} fixed {:?} non-affine touch: {ev:?}", o.get_fixed_step());
         let model = Closure::<1>::new(|t, _x, _m, dx| dx[0] = 1.0 - t)
             .with_guards(vec![Guard::observer("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0] - 0.5);
         let sol = ok!(solve_stiff(&model, method, (0.0, 2.0), v1(0.0), &o), method);
         let ev = evs(&sol.events);
         let x1 = sol.eval(1.0).map(|x| x[0]);
-        println!("{method:?} fixed {:?} affine: {ev:?} x(1) = {x1:?}", o.fixed_step);
+        println!("{method:?} fixed {:?} affine: {ev:?} x(1) = {x1:?}", o.get_fixed_step());
         // a touch from below at exactly 0 (if x(1) rounds to ≤ 0.5): no event
         if x1.is_some_and(|v| v <= 0.5) {
-            assert!(ev.is_empty(), "{method:?} fixed {:?} affine touch: {ev:?}", o.fixed_step);
+            assert!(ev.is_empty(), "{method:?} fixed {:?} affine touch: {ev:?}", o.get_fixed_step());
         }
     }
 }

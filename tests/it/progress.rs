@@ -264,7 +264,7 @@ fn restart_with_the_state_at_zero_does_not_underflow(method: Method) {
             let sol = match r {
                 Ok(s) => s,
                 Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-                Err(SolveError::Run(inc)) => panic!("{method:?} rtol {:?}: {}", opts.rtol, inc.error),
+                Err(SolveError::Run(inc)) => panic!("{method:?} rtol {:?}: {}", opts.get_rtol(), inc.error),
             };
             let (t, x) = sol.last().unwrap();
             assert_eq!(t, 2.0);

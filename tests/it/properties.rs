@@ -425,9 +425,9 @@ fn compare_shift<M: filippov::Model<N = nalgebra::Const<2>>>(
             )));
         }
     };
-    let rtol = match opts.rtol {
-        filippov::Tolerance::Scalar(r) => r,
-        filippov::Tolerance::PerComponent(ref v) => v.iter().copied().fold(0.0, f64::max),
+    let rtol = match opts.get_rtol() {
+        filippov::Tolerance::Scalar(r) => *r,
+        filippov::Tolerance::PerComponent(v) => v.iter().copied().fold(0.0, f64::max),
     };
     let tol_t = 100.0 * rtol + 16.0 * ulp(t_end);
     let (a, b) = (evs(&reference.events), evs(&shifted.events));

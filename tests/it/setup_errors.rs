@@ -289,32 +289,28 @@ fn every_setup_error_comes_back_before_any_model_evaluation() {
     }
 }
 
-/// Public `Options` fields set directly (bypassing the builders).
+/// Invalid values given to the builders are checked by the run.
 #[test]
-fn options_fields_set_directly_are_checked_too() {
+fn invalid_builder_values_are_checked_at_setup() {
     let model = counting_coulomb();
-    let mut o = opts();
-    o.chatter_span = f64::NAN;
+    let o = opts().chatter_span(f64::NAN);
     assert!(matches!(
         setup_error(solve(&model, Method::Dopri5, (0.0, 1.0), x0(), &o)),
         SetupError::InvalidStep { what: "chatter_span", .. }
     ));
-    let mut o = opts();
-    o.guard_resolution = Some(-1.0);
+    let o = opts().guard_resolution(-1.0);
     assert!(matches!(
         setup_error(solve(&model, Method::Dopri5, (0.0, 1.0), x0(), &o)),
         SetupError::InvalidStep { what: "guard_resolution", .. }
     ));
-    let mut o = opts();
-    o.grid = Some(vec![0.0, f64::NAN]);
+    let o = opts().grid(vec![0.0, f64::NAN]);
     assert!(matches!(
         setup_error(solve(&model, Method::Dopri5, (0.0, 1.0), x0(), &o)),
         SetupError::InvalidGrid { index: 1, .. }
     ));
     assert_eq!(model.evals(), 0);
     // budgets of zero: typed run errors with a finite time, never a panic
-    let mut o = opts();
-    o.max_events = 0;
+    let o = opts().max_events(0);
     let inc = run_error(solve(&model, Method::Dopri5, (0.0, 10.0), x0(), &o));
     assert!(
         matches!(inc.error, RunError::TooManyEvents { t, max_events: 0 } if t.is_finite() && t > 0.0),
@@ -322,8 +318,7 @@ fn options_fields_set_directly_are_checked_too() {
         inc.error
     );
     assert!(!inc.solution.is_empty());
-    let mut o = opts();
-    o.max_steps = 0;
+    let o = opts().max_steps(0);
     let inc = run_error(solve(&model, Method::Dopri5, (0.0, 10.0), x0(), &o));
     assert!(matches!(inc.error, RunError::TooManySteps { t, .. } if t == 0.0), "{:?}", inc.error);
     assert_eq!(inc.solution.t, vec![0.0]);
@@ -694,7 +689,7 @@ fn a_zero_dimensional_model_with_guards_is_refused_before_any_evaluation() {
 fn a_grid_set_after_an_invalid_uniform_grid_request_replaces_it() {
     let mut opts = Options::default().uniform_grid(0.0, 1.0, -1.0);
     assert!(opts.grid_error().is_some());
-    opts.grid = Some(vec![0.0, 0.5, 1.0]);
+    opts = opts.grid(vec![0.0, 0.5, 1.0]);
     let model = CoulombOscillator::new(1.0, 1.0, 0.0, 0.1, 0.1, 0.0);
     let sol = solve_stiff(&model, Method::Dopri5, (0.0, 1.0), SVector::from([1.0, 0.0]), &opts).unwrap();
     assert_eq!(sol.t, vec![0.0, 0.5, 1.0]);

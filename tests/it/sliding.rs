@@ -61,7 +61,7 @@ impl Model for Dense {
         // the same declaration (the chain's handles stay valid), edited
         let mut g = self.0.guards();
         for i in 0..self.0.n() {
-            g[self.0.slip(i)].independent = false;
+            g[self.0.slip(i)] = g[self.0.slip(i)].clone().independent_if(false);
         }
         g
     }

@@ -7,7 +7,7 @@ use nalgebra::{Const, DVector, SVector};
 
 #[test]
 fn uniform_grid_is_t0_plus_multiples_of_dt_and_always_t_end() {
-    let g = |t0, t1, dt| Options::default().uniform_grid(t0, t1, dt).grid.unwrap();
+    let g = |t0, t1, dt| Options::default().uniform_grid(t0, t1, dt).get_grid().unwrap().to_vec();
     assert_eq!(g(0.0, 20.0, 7.0), [0.0, 7.0, 14.0, 20.0]);
     assert_eq!(g(0.0, 20.0, 100.0), [0.0, 20.0]);
     assert_eq!(g(0.0, 1.0, 0.25), [0.0, 0.25, 0.5, 0.75, 1.0]);
@@ -42,7 +42,7 @@ fn unreasonable_uniform_grids_are_invalid_grid_errors_with_their_size() {
         (1.0, 0.0, 0.1, None),
     ] {
         let opts = Options::default().uniform_grid(t0, t1, dt);
-        assert!(opts.grid.is_none(), "{dt}: nothing allocated");
+        assert!(opts.get_grid().is_none(), "{dt}: nothing allocated");
         let e = run(&opts);
         let SetupError::InvalidGrid { points: p, .. } = &e else { panic!("{dt}: {e:?}") };
         match (points, p) {
@@ -67,7 +67,7 @@ fn a_grid_whose_states_would_not_fit_is_refused_before_the_run() {
     // 2^19 components on 600 points: 3.1e8 numbers > MAX_STORED_VALUES
     let bank = OscillatorBank { n: 1 << 18 };
     let opts = Options::default().uniform_grid(0.0, 1.0, 1.0 / 599.0);
-    assert_eq!(opts.grid.as_ref().unwrap().len(), 600);
+    assert_eq!(opts.get_grid().unwrap().len(), 600);
     let r = solve(bank, Method::Dopri5, (0.0, 1.0), DVector::zeros(1 << 19), &opts);
     // a setup error: before the run, no trajectory
     let Err(SolveError::Setup(e)) = r else { panic!("expected a setup error") };

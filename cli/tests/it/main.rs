@@ -4,3 +4,4 @@
 mod commands;
 mod fuzz;
 mod lesson_lab;
+mod plots;
