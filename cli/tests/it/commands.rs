@@ -334,13 +334,14 @@ fn compare_with_an_absurd_eps_fails_fast_and_marks_partial_errors() {
     // steps), the stiff run stops at its budget, 1000 times the ideal run's
     // steps (at least 100,000)
     let rows: Vec<Vec<&str>> = table.lines().skip(1).map(|l| l.split(',').collect()).collect();
-    let steps = |eps: &str, method: &str| -> usize {
-        let row = rows.iter().find(|r| r[0] == eps && r[1] == method).unwrap_or_else(|| panic!("{table}"));
+    // (the table writes eps in full decimals: the one eps row per method)
+    let steps = |method: &str| -> usize {
+        let row = rows.iter().find(|r| r[0] != "ideal" && r[1] == method).unwrap_or_else(|| panic!("{table}"));
         row[5].parse().unwrap()
     };
     let ideal = rows.iter().find(|r| r[0] == "ideal").map(|r| r[5].parse::<usize>().unwrap()).expect(&table);
-    assert_eq!(steps("1e-300", "dp5"), 0, "{table}");
-    assert!(steps("1e-300", "ros4") <= (1000 * ideal).max(100_000), "{table}");
+    assert_eq!(steps("dp5"), 0, "{table}");
+    assert!(steps("ros4") <= (1000 * ideal).max(100_000), "{table}");
 }
 
 #[test]
