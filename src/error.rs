@@ -6,19 +6,27 @@
 //!   initial state, guard declarations). Nothing was integrated.
 //! - [`RunError`]: the run started and stopped at a time `t`
 //!   ([`RunError::t`]); [`solve`](crate::solve) returns it inside
-//!   [`Incomplete`] with the trajectory up to `t`.
+//!   [`Incomplete`](crate::Incomplete) with the trajectory up to `t`.
 //! - [`OutputError`]: writing a file failed.
 //!
 //! [`Error`](enum@Error) is any of the three, for callers that collect them with `?`.
-//! [`SolveError`] is what [`solve`](crate::solve) returns: a setup error
-//! (no trajectory) or a run error with its partial trajectory.
+//! [`SolveError`](crate::SolveError) is what [`solve`](crate::solve)
+//! returns: a setup error (no trajectory) or a run error with its partial
+//! trajectory.
 //!
 //! ```
-//! use filippov::nalgebra::SVector;
-//! use filippov::{solve, Error, Method, Options, RunError, SetupError, SolveError};
-//! use filippov_problems::Exponential;
+//! use filippov::nalgebra::{Const, SVector};
+//! use filippov::{solve, Error, Method, Mode, Model, Options, RunError, SetupError, SolveError};
 //!
-//! let model = Exponential { lambda: -1.0 };
+//! /// x' = −x
+//! struct Decay;
+//! impl Model for Decay {
+//!     type N = Const<1>;
+//!     fn dim(&self) -> Const<1> { Const }
+//!     fn rhs(&self, _t: f64, x: &SVector<f64, 1>, _mode: &Mode, dx: &mut SVector<f64, 1>) { dx[0] = -x[0]; }
+//! }
+//!
+//! let model = Decay;
 //! let x0 = SVector::from([1.0]);
 //! // found before the first step: nothing was integrated
 //! let e = solve(&model, Method::Dopri5, (0.0, 1.0), x0, &Options::default().rtol(-1.0)).unwrap_err();
@@ -31,7 +39,7 @@
 //! // any of them with `?`, as the crate's `Error` (or a `Box<dyn Error>`)
 //! fn run() -> Result<(), Error> {
 //!     let opts = Options::default().max_step(0.0);
-//!     solve(Exponential { lambda: -1.0 }, Method::Dop853, (0.0, 1.0), SVector::from([1.0]), &opts)?;
+//!     solve(Decay, Method::Dop853, (0.0, 1.0), SVector::from([1.0]), &opts)?;
 //!     Ok(())
 //! }
 //! assert!(matches!(run(), Err(Error::Setup(SetupError::InvalidStep { .. }))));
@@ -40,12 +48,11 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 use thiserror::Error;
 
-use crate::integration::Method;
-use crate::model::State;
-use crate::solution::{Incomplete, Solution};
+use crate::display::num;
+use crate::method::Method;
+use crate::model::GuardId;
 
 /// Why a run could not start: found before the first step, nothing was
 /// integrated.
@@ -139,8 +146,9 @@ pub enum SetupError {
     /// guard function does not follow at t0).
     #[error("guard {guard} ({name}) is invalid: {reason}")]
     InvalidGuard {
-        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
-        guard: usize,
+        /// The guard, as this run's declaration hands it out (its index:
+        /// [`GuardId::index`]).
+        guard: GuardId,
         /// Name of the guard.
         name: String,
         /// What is wrong.
@@ -213,8 +221,9 @@ pub enum RunError {
     InvalidGuard {
         /// Time the run stopped at.
         t: f64,
-        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
-        guard: usize,
+        /// The guard, as this run's declaration hands it out (its index:
+        /// [`GuardId::index`]).
+        guard: GuardId,
         /// Name of the guard.
         name: String,
         /// What is wrong.
@@ -239,8 +248,9 @@ pub enum RunError {
     NonFiniteGuard {
         /// Time the run stopped at.
         t: f64,
-        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
-        guard: usize,
+        /// The guard, as this run's declaration hands it out (its index:
+        /// [`GuardId::index`]).
+        guard: GuardId,
         /// Name of the guard.
         name: String,
     },
@@ -251,8 +261,9 @@ pub enum RunError {
     RepellingSurface {
         /// Time the run stopped at.
         t: f64,
-        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
-        guard: usize,
+        /// The guard, as this run's declaration hands it out (its index:
+        /// [`GuardId::index`]).
+        guard: GuardId,
         /// Name of the guard.
         name: String,
     },
@@ -263,8 +274,9 @@ pub enum RunError {
     Chattering {
         /// Time the run stopped at.
         t: f64,
-        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
-        guard: usize,
+        /// The guard, as this run's declaration hands it out (its index:
+        /// [`GuardId::index`]).
+        guard: GuardId,
         /// Name of the guard.
         name: String,
         /// Events of one guard within the window.
@@ -287,8 +299,9 @@ pub enum RunError {
     UnlocatedEvent {
         /// Time the run stopped at.
         t: f64,
-        /// Index of the guard ([`GuardId::index`](crate::GuardId::index)).
-        guard: usize,
+        /// The guard, as this run's declaration hands it out (its index:
+        /// [`GuardId::index`]).
+        guard: GuardId,
         /// Name of the guard.
         name: String,
     },
@@ -307,7 +320,7 @@ pub enum RunError {
     /// [`MAX_STORED_VALUES`](crate::solution::MAX_STORED_VALUES) (trajectory,
     /// dense history or event states): storing stopped at `t`, the solution
     /// holds what fit.
-    #[error("output too large at t = {}: the {what} would exceed {limit} stored numbers ({hint})", crate::display::num(*.t))]
+    #[error("output too large at t = {}: the {what} would exceed {limit} stored numbers ({hint})", num(*.t))]
     OutputTooLarge {
         /// Time storing stopped at.
         t: f64,
@@ -325,14 +338,15 @@ pub enum RunError {
     /// returned (an element block built against another `Guards`, a handle
     /// kept from another model).
     #[error(
-        "the model read the mode of a guard handle from another Guards declaration (index {index}) at t = {t}; \
+        "the model read the mode of a guard handle from another Guards declaration (index {guard} there) at t = {t}; \
          build every handle from the Guards that Model::guards returns"
     )]
     ForeignGuardHandle {
         /// Time the run stopped at.
         t: f64,
-        /// Index of the foreign handle the model read.
-        index: usize,
+        /// The foreign handle the model read (it names a guard of the
+        /// other declaration, none of this run's).
+        guard: GuardId,
     },
 
     /// An internal consistency check of the solver failed at `t` (a bug:
@@ -372,7 +386,6 @@ impl RunError {
 }
 
 fn grid_message(index: usize, t: f64, reason: &str, points: Option<f64>) -> String {
-    use crate::display::num;
     match points {
         Some(p) => format!("output grid invalid: it would have {} points, {reason}", num(p)),
         None => format!("output grid invalid at index {index} (t = {}): {reason}", num(t)),
@@ -435,7 +448,7 @@ impl PartialEq for OutputError {
 
 /// Any error of the library: a run that could not start, a run that
 /// stopped, a file that could not be written. Every kind converts into it
-/// with `?` (a [`SolveError`] drops its partial trajectory on the way).
+/// with `?` (a [`SolveError`](crate::SolveError) drops its partial trajectory on the way).
 #[derive(Debug, Clone, PartialEq, Error)]
 #[non_exhaustive]
 pub enum Error {
@@ -457,143 +470,6 @@ impl Error {
         match self {
             Error::Run(e) => Some(e.t()),
             _ => None,
-        }
-    }
-}
-
-/// What [`solve`](crate::solve) returns on failure: the run could not start
-/// (no trajectory), or it stopped at a time `t` with everything computed up
-/// to there.
-///
-/// ```
-/// use filippov::{solve, Method, Options, SetupError, SolveError};
-/// use filippov_problems::Oscillator;
-/// use filippov::nalgebra::SVector;
-///
-/// let reversed = (1.0, 0.0);
-/// let r = solve(Oscillator { omega: 1.0 }, Method::Dopri5, reversed, SVector::from([1.0, 0.0]), &Options::default());
-/// match r {
-///     Err(SolveError::Setup(SetupError::EmptyOrReversedSpan { .. })) => {}
-///     Err(SolveError::Run(inc)) => panic!("stopped at {}: {}", inc.error.t(), inc.solution.len()),
-///     other => panic!("{other:?}"),
-/// }
-/// ```
-#[derive(Debug, Clone)]
-pub enum SolveError<N: Dim>
-where
-    DefaultAllocator: Allocator<N>,
-{
-    /// Found before the first step: nothing was integrated.
-    Setup(SetupError),
-    /// The run stopped at [`RunError::t`]; the trajectory up to there is
-    /// kept.
-    Run(Box<Incomplete<N>>),
-}
-
-impl<N: Dim> SolveError<N>
-where
-    DefaultAllocator: Allocator<N>,
-{
-    /// The setup error, if the run could not start.
-    #[must_use]
-    pub fn setup_error(&self) -> Option<&SetupError> {
-        match self {
-            SolveError::Setup(e) => Some(e),
-            SolveError::Run(_) => None,
-        }
-    }
-
-    /// The run error, if the run started and stopped early.
-    #[must_use]
-    pub fn run_error(&self) -> Option<&RunError> {
-        match self {
-            SolveError::Setup(_) => None,
-            SolveError::Run(inc) => Some(&inc.error),
-        }
-    }
-
-    /// The partial trajectory of a run that stopped early.
-    #[must_use]
-    pub fn solution(&self) -> Option<&Solution<N>> {
-        match self {
-            SolveError::Setup(_) => None,
-            SolveError::Run(inc) => Some(&inc.solution),
-        }
-    }
-
-    /// The stopped run (error and partial trajectory), if the run started.
-    #[must_use]
-    pub fn into_incomplete(self) -> Option<Box<Incomplete<N>>> {
-        match self {
-            SolveError::Setup(_) => None,
-            SolveError::Run(inc) => Some(inc),
-        }
-    }
-
-    /// The error without the trajectory.
-    #[must_use]
-    pub fn error(&self) -> Error {
-        match self {
-            SolveError::Setup(e) => Error::Setup(e.clone()),
-            SolveError::Run(inc) => Error::Run(inc.error.clone()),
-        }
-    }
-}
-
-impl<N: Dim> From<SetupError> for SolveError<N>
-where
-    DefaultAllocator: Allocator<N>,
-{
-    fn from(e: SetupError) -> Self {
-        SolveError::Setup(e)
-    }
-}
-
-impl<N: Dim> From<Box<Incomplete<N>>> for SolveError<N>
-where
-    DefaultAllocator: Allocator<N>,
-{
-    fn from(inc: Box<Incomplete<N>>) -> Self {
-        SolveError::Run(inc)
-    }
-}
-
-impl<N: Dim> From<SolveError<N>> for Error
-where
-    DefaultAllocator: Allocator<N>,
-{
-    fn from(e: SolveError<N>) -> Self {
-        match e {
-            SolveError::Setup(e) => Error::Setup(e),
-            SolveError::Run(inc) => Error::Run(inc.error),
-        }
-    }
-}
-
-impl<N: Dim> std::fmt::Display for SolveError<N>
-where
-    DefaultAllocator: Allocator<N>,
-{
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SolveError::Setup(e) => e.fmt(f),
-            SolveError::Run(inc) => inc.fmt(f),
-        }
-    }
-}
-
-impl<N: Dim> std::error::Error for SolveError<N>
-where
-    DefaultAllocator: Allocator<N>,
-    State<N>: std::fmt::Debug,
-{
-    /// A setup error has no source (its message is the whole story); a run
-    /// error's source is the [`RunError`] (the message adds where the
-    /// trajectory ends).
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            SolveError::Setup(e) => e.source(),
-            SolveError::Run(inc) => Some(&inc.error),
         }
     }
 }

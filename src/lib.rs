@@ -59,19 +59,26 @@
 //!
 //! ## Where things are
 //!
-//! - [`model`]: the [`Model`] trait, the [`Mode`] the field reads, guard
-//!   declarations ([`Guard`], [`Guards`], [`GuardId`]).
+//! Every type is at the crate root (`filippov::Solution`, `filippov::RunError`,
+//! ...); the only public module is [`elements`], a namespace of building
+//! blocks. By topic:
+//!
+//! - the model: the [`Model`] trait, the [`Mode`] the field reads, guard
+//!   declarations ([`Guard`], [`Guards`], [`GuardId`], [`GuardKind`],
+//!   [`Direction`]).
 //! - [`elements`]: saturation, dead-zone, relay, hysteresis relay, friction
 //!   and quantizer as plain functions and as blocks that declare their own
 //!   guards.
-//! - [`options`]: tolerances, step limits, output grid, [`Semantics`],
-//!   event budgets.
-//! - [`solve`] (explicit methods, any dimension) and [`solve_stiff`] (also
-//!   the Rosenbrock method [`Method::Ros4`]); the [`solution`]: output
-//!   points, dense output, the event log ([`Event`]), counters ([`Stats`]),
-//!   CSV export.
-//! - [`error`]: [`SetupError`] (the run could not start), [`RunError`] (it
-//!   stopped at a time `t`; the trajectory so far is kept), [`OutputError`].
+//! - the run: [`Options`] (tolerances, step limits, output grid,
+//!   [`Semantics`], event budgets), [`Method`], [`solve`] (explicit methods,
+//!   any dimension) and [`solve_stiff`] (also the Rosenbrock method
+//!   [`Method::Ros4`]).
+//! - the result: [`Solution`] (output points, dense output, the event log
+//!   of [`Event`]s, counters in [`Stats`], CSV export).
+//! - errors: [`SetupError`] (the run could not start), [`RunError`] (it
+//!   stopped at a time `t`; the trajectory so far is kept in
+//!   [`Incomplete`]), [`OutputError`]; [`SolveError`] is what `solve`
+//!   returns, [`Error`](enum@Error) any of them.
 //!
 //! What the event engine guarantees — which zeros are never missed, to what
 //! accuracy they are located — is stated in `docs/guarantees.md` of the
@@ -102,27 +109,36 @@
     clippy::inline_always
 )]
 
-pub mod display;
+// The rule for paths: every public type, function and constant is at the
+// crate root and nowhere else; a module is public only when it is a
+// namespace of its own (`elements`). The modules below are the crate's
+// layers (docs/architecture.md, "Dependency rule"; checked by
+// `tests::layering` below).
+mod display;
 pub mod elements;
-pub mod error;
+mod error;
 mod events;
 mod integration;
-pub mod model;
-pub mod options;
-pub mod solution;
+mod method;
+mod model;
+mod options;
+mod outcome;
+mod solution;
 mod solve;
 
 /// The `nalgebra` this crate is built with (states are its vectors): use it
 /// as `filippov::nalgebra` so that the versions always match.
 pub use nalgebra;
 
-pub use error::{Error, OutputError, RunError, SetupError, SolveError};
-pub use integration::Method;
+pub use error::{Error, OutputError, RunError, SetupError};
 pub use integration::Stats;
+pub use method::{Method, UnknownMethod};
 pub use model::{Direction, Guard, GuardId, GuardKind, Guards, Mode, Model, State};
+pub use options::{AUTO_EVENT_STATE_MAX, CHATTER_WINDOW, MAX_GRID_POINTS};
 pub use options::{EventStates, Options, Repelling, Semantics, Tolerance};
+pub use outcome::{SolveError, SolveResult};
 pub use solution::{Event, EventKind, Side};
-pub use solution::{Incomplete, Solution, SolveResult};
+pub use solution::{Incomplete, MAX_STORED_VALUES, Solution};
 pub use solve::{solve, solve_stiff};
 
 // The README's and the guide's examples are compiled and run as doctests.

@@ -249,7 +249,7 @@ fn simulate(
     if max_steps < 1 {
         return Err(format!("max-steps = {max_steps} must be a positive integer"));
     }
-    let method: Method = method.parse()?;
+    let method: Method = method.parse().map_err(|e: filippov::UnknownMethod| e.to_string())?;
     let mut opts = Options::default()
         .rtol(positive(rtol, "rtol")?)
         .atol(positive(atol, "atol")?)

@@ -8,7 +8,7 @@ use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
 use crate::error::{RunError, SetupError};
 use crate::events::switched::Switched;
-use crate::model::Guard;
+use crate::model::{Guard, GuardId, Guards};
 use crate::model::{Mode, Model, State};
 
 /// Most independent-surface declarations checked at t0 (spread over the
@@ -20,8 +20,8 @@ const MAX_INDEPENDENCE_CHECKS: usize = 64;
 const AFFINE_RTOL: f64 = 1e-9;
 
 /// Check the guard declarations against the model's dimension.
-pub(crate) fn validate_guards(guards: &[Guard], n: usize) -> Result<(), SetupError> {
-    for (i, g) in guards.iter().enumerate() {
+pub(crate) fn validate_guards(guards: &Guards, n: usize) -> Result<(), SetupError> {
+    for (i, g) in guards.iter() {
         if let Some(grad) = &g.gradient {
             if grad.iter().any(|&(j, _)| j >= n) {
                 return Err(SetupError::InvalidGuard {
@@ -83,7 +83,7 @@ where
     }
     let t1 = t0 + 0.37 * (t_end - t0);
     let invalid =
-        |i: usize, reason: &'static str| SetupError::InvalidGuard { guard: i, name: guards[i].name.clone(), reason };
+        |i: usize, reason: &'static str| SetupError::InvalidGuard { guard: w.id(i), name: guards[i].name.clone(), reason };
     for (i, g) in guards.iter().enumerate() {
         let Some(grad) = &g.gradient else { continue };
         // the probes (a state and a time the run has not reached) first: a
@@ -128,7 +128,7 @@ where
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn check_located_zero<N: Dim>(
     g: &Guard,
-    i: usize,
+    id: GuardId,
     t: f64,
     h: f64,
     ends: (f64, f64),
@@ -139,14 +139,14 @@ where
     DefaultAllocator: Allocator<N>,
 {
     if !h.is_finite() {
-        return Err(RunError::NonFiniteGuard { t, guard: i, name: g.name.clone() });
+        return Err(RunError::NonFiniteGuard { t, guard: id, name: g.name.clone() });
     }
     // the guard's scale over the step: its end values and its terms here
     let tol = 1e-6 * (ends.0.abs() + ends.1.abs() + affine_scale(grad, x)) + f64::MIN_POSITIVE;
     if h.abs() > tol {
         return Err(RunError::InvalidGuard {
             t,
-            guard: i,
+            guard: id,
             name: g.name.clone(),
             reason: "guard() is not zero where its declared affine gradient places the crossing",
         });
@@ -179,7 +179,7 @@ where
     if outside {
         return Err(RunError::InvalidGuard {
             t,
-            guard: i,
+            guard: w.id(i),
             name: guards[i].name.clone(),
             reason: "declared independent, but its side changes state components outside its gradient",
         });

@@ -105,7 +105,7 @@ where
     m.set_sgn(i, 1.0);
     let q_plus = w.rate(i, t, x, &f_plus, &m, tmp);
     if !q_minus.is_finite() || !q_plus.is_finite() {
-        return Err(RunError::NonFiniteGuard { t, guard: i, name: w.guard_name(i).to_string() });
+        return Err(RunError::NonFiniteGuard { t, guard: w.id(i), name: w.guard_name(i).to_string() });
     }
     Ok(((q_minus, q_plus), [f_minus, f_plus]))
 }
@@ -173,7 +173,7 @@ where
         }
         w.cached_lambda(t, x, &mut lam);
         if let Some(a) = lam.iter().position(|v| !v.is_finite()) {
-            return Err(RunError::NonFiniteGuard { t, guard: sliding[a], name: guards[sliding[a]].name.clone() });
+            return Err(RunError::NonFiniteGuard { t, guard: w.id(sliding[a]), name: guards[sliding[a]].name.clone() });
         }
         let worst = (0..sliding.len())
             .max_by(|&a, &b| lam[a].abs().total_cmp(&lam[b].abs()))

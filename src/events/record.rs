@@ -10,7 +10,7 @@ use crate::error::RunError;
 use crate::integration::dense::DenseStep;
 use crate::integration::integrator::Integrator;
 use crate::integration::method::Scheme;
-use crate::model::{Model, State};
+use crate::model::{GuardId, Model, State};
 use crate::options::CHATTER_WINDOW;
 use crate::solution::Solution;
 
@@ -97,15 +97,15 @@ impl ChatterMonitor {
         }
     }
 
-    /// Note an event of `guard` (named `name`) at `t`.
-    pub(crate) fn note(&mut self, guard: usize, name: &str, t: f64) -> Result<(), RunError> {
+    /// Note an event of `guard` (handle `id`, named `name`) at `t`.
+    pub(crate) fn note(&mut self, guard: usize, id: GuardId, name: &str, t: f64) -> Result<(), RunError> {
         let q = &mut self.recent[guard];
         q.push_back(t);
         if q.len() > CHATTER_WINDOW {
             q.pop_front();
             let span = t - q[0];
             if span <= self.span.max(64.0 * f64::EPSILON * t.abs()) {
-                return Err(RunError::Chattering { t, guard, name: name.to_string(), events: CHATTER_WINDOW, span });
+                return Err(RunError::Chattering { t, guard: id, name: name.to_string(), events: CHATTER_WINDOW, span });
             }
         }
         Ok(())
@@ -120,13 +120,13 @@ mod tests {
     fn distinct_guards_at_one_instant_are_not_chattering() {
         let mut m = ChatterMonitor::new(200, 1e-9, 1.0);
         for g in 0..200 {
-            m.note(g, "g", 1.0 + 1e-13 * g as f64).unwrap();
+            m.note(g, GuardId::new(g, 0), "g", 1.0 + 1e-13 * g as f64).unwrap();
         }
         let mut m = ChatterMonitor::new(2, 1e-9, 1.0);
         let mut res = Ok(());
         for k in 0..=CHATTER_WINDOW {
-            res = res.and(m.note(0, "g", 1.0 + 1e-12 * k as f64));
+            res = res.and(m.note(0, GuardId::new(0, 0), "g", 1.0 + 1e-12 * k as f64));
         }
-        assert!(matches!(&res, Err(RunError::Chattering { guard: 0, name, .. }) if name == "g"), "{res:?}");
+        assert!(matches!(&res, Err(RunError::Chattering { guard, name, .. }) if guard.index() == 0 && name == "g"), "{res:?}");
     }
 }

@@ -151,7 +151,8 @@ where
 
     /// The handle of guard `i` (what the model's `guard()` receives).
     #[inline]
-    fn id(&self, i: usize) -> GuardId {
+    /// The handle of guard `i` of this run's declaration.
+    pub(crate) fn id(&self, i: usize) -> GuardId {
         GuardId::new(i, self.sets[i])
     }
 

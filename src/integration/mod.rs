@@ -9,5 +9,4 @@ pub(crate) mod integrator;
 pub(crate) mod method;
 mod stats;
 
-pub use method::Method;
 pub use stats::Stats;

@@ -31,7 +31,7 @@ pub(crate) enum Misuse {
     /// An index (or a handle's index) beyond the model's guards.
     OutOfRange(usize),
     /// A handle of another [`Guards`] declaration than the run's.
-    Foreign(usize),
+    Foreign(GuardId),
 }
 
 /// The switching state that a model's right-hand side sees.
@@ -146,7 +146,7 @@ impl Mode {
                     // beyond this declaration: foreign if none of its ids
                     None => !sets.is_empty() && !sets.contains(&id.set()),
                 };
-                if foreign { Err(Misuse::Foreign(i)) } else { Ok(i) }
+                if foreign { Err(Misuse::Foreign(id)) } else { Ok(i) }
             }
             None => Ok(i),
         }

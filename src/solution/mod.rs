@@ -8,10 +8,10 @@ use std::path::Path;
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use crate::error::{OutputError, RunError, SolveError};
+use crate::error::{OutputError, RunError};
 use crate::integration::Stats;
 use crate::integration::dense::{DenseStep, nested_eval_strided};
-use crate::integration::method::Method;
+use crate::method::Method;
 use crate::model::{GuardId, Guards, State};
 #[cfg(feature = "csv")]
 use log::write_events_csv;
@@ -31,10 +31,6 @@ pub const MAX_STORED_VALUES: usize = 1 << 28;
 /// Largest number of `f64` values a run stores (small in unit tests).
 #[cfg(test)]
 pub const MAX_STORED_VALUES: usize = 10_000;
-
-/// Result of a run: the solution, or why there is none (a setup error, or a
-/// run error with the partial solution).
-pub type SolveResult<N> = Result<Solution<N>, SolveError<N>>;
 
 /// The dense output of every accepted step, stored flat (no allocation per
 /// step beyond amortised growth).

@@ -21,50 +21,7 @@ pub(crate) use dopri5::Dopri5;
 pub(crate) use rk4::Rk4;
 pub(crate) use ros4::Ros4;
 
-/// The integration method of a run (see [`solve`](crate::solve) for an
-/// example; [`Method::Ros4`] runs through [`solve_stiff`](crate::solve_stiff)).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[cfg_attr(feature = "csv", derive(serde::Serialize, serde::Deserialize))]
-#[non_exhaustive]
-pub enum Method {
-    /// Classical fixed-step RK4 (needs `Options::fixed_step`), cubic Hermite dense output.
-    Rk4,
-    /// Dormand–Prince 5(4), FSAL, 4th-order continuous extension (ode45, RK45).
-    Dopri5,
-    /// Hairer's DOP853: 8th order, 5th and 3rd order error estimators, 7th-order dense output.
-    Dop853,
-    /// L-stable 4-stage Rosenbrock method of order 4(3) for stiff problems
-    /// (finite-difference Jacobian, LU per step, cubic Hermite dense output).
-    /// Implicit: run it with [`solve_stiff`](crate::solve_stiff) (it needs
-    /// `N × N` matrices, which [`solve`](crate::solve) does not require).
-    Ros4,
-}
-
-impl Method {
-    /// Short lower-case name (`rk4`, `dp5`, `dop853`, `ros4`).
-    #[must_use]
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::Rk4 => "rk4",
-            Method::Dopri5 => "dp5",
-            Method::Dop853 => "dop853",
-            Method::Ros4 => "ros4",
-        }
-    }
-}
-
-impl std::str::FromStr for Method {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s.to_ascii_lowercase().as_str() {
-            "rk4" => Ok(Method::Rk4),
-            "dp5" | "dopri5" | "rk45" => Ok(Method::Dopri5),
-            "dop853" => Ok(Method::Dop853),
-            "ros4" | "rosenbrock" => Ok(Method::Ros4),
-            other => Err(format!("unknown method '{other}' (expected rk4, dp5, dop853 or ros4)")),
-        }
-    }
-}
+pub(crate) use crate::method::Method;
 
 /// A model evaluation that counts itself: every RHS call of the solver goes
 /// through here, so the statistics cannot drift from the truth.
