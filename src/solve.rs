@@ -3,12 +3,14 @@
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use crate::error::{SetupError, SolveError};
-use crate::events::run;
-use crate::integration::method::{Dop853, Dopri5, Method, Rk4, Ros4, Scheme};
+use crate::error::SetupError;
+use crate::events::{Problem, run};
+use crate::integration::method::{Dop853, Dopri5, Rk4, Ros4, Scheme};
+use crate::method::Method;
 use crate::model::{Model, State};
 use crate::options::Options;
-use crate::solution::{Incomplete, MAX_STORED_VALUES, SolveResult};
+use crate::outcome::{SolveError, SolveResult};
+use crate::solution::{Incomplete, MAX_STORED_VALUES};
 
 /// Integrate `model` over `t_span = (t0, t_end)` from `x0` with an explicit
 /// method ([`Method::Rk4`], [`Method::Dopri5`], [`Method::Dop853`]).
@@ -25,9 +27,18 @@ use crate::solution::{Incomplete, MAX_STORED_VALUES, SolveResult};
 /// there is kept in [`Incomplete`]).
 ///
 /// ```
-/// use filippov::{solve, Method, Options};
-/// use filippov_problems::Oscillator;
-/// use filippov::nalgebra::SVector;
+/// use filippov::nalgebra::{Const, SVector};
+/// use filippov::{solve, Method, Mode, Model, Options};
+///
+/// /// x'' = −ω²x
+/// struct Oscillator { omega: f64 }
+/// impl Model for Oscillator {
+///     type N = Const<2>;
+///     fn dim(&self) -> Const<2> { Const }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+///         (dx[0], dx[1]) = (x[1], -self.omega * self.omega * x[0]);
+///     }
+/// }
 ///
 /// let model = Oscillator { omega: 2.0 };
 /// let opts = Options::default().rtol(1e-10).atol(1e-12).uniform_grid(0.0, 1.0, 0.25);
@@ -53,12 +64,7 @@ pub fn solve<M: Model>(
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    match method {
-        Method::Rk4 => solve_with::<M, Rk4<M::N>>(model, t_span, x0, opts),
-        Method::Dopri5 => solve_with::<M, Dopri5<M::N>>(model, t_span, x0, opts),
-        Method::Dop853 => solve_with::<M, Dop853<M::N>>(model, t_span, x0, opts),
-        Method::Ros4 => Err(SetupError::NeedsSolveStiff { method }.into()),
-    }
+    solve_explicit(Problem { model, t_span, x0, opts }, method)
 }
 
 /// [`solve`] with every method, the implicit [`Method::Ros4`] (stiff
@@ -66,12 +72,21 @@ where
 /// for the Jacobian: every concrete dimension (`Const<K>`, `Dyn`) has it.
 ///
 /// ```
-/// use filippov::{solve_stiff, Method, Options};
-/// use filippov_problems::Exponential;
-/// use filippov::nalgebra::SVector;
+/// use filippov::nalgebra::{Const, SVector};
+/// use filippov::{solve_stiff, Method, Mode, Model, Options};
+///
+/// /// x' = λx, stiff for λ = −10⁴
+/// struct Decay { lambda: f64 }
+/// impl Model for Decay {
+///     type N = Const<1>;
+///     fn dim(&self) -> Const<1> { Const }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 1>, _mode: &Mode, dx: &mut SVector<f64, 1>) {
+///         dx[0] = self.lambda * x[0];
+///     }
+/// }
 ///
 /// let opts = Options::default().rtol(1e-8).atol(1e-10);
-/// let sol = solve_stiff(Exponential { lambda: -1e4 }, Method::Ros4, (0.0, 1.0), SVector::from([1.0]), &opts).unwrap();
+/// let sol = solve_stiff(Decay { lambda: -1e4 }, Method::Ros4, (0.0, 1.0), SVector::from([1.0]), &opts).unwrap();
 /// assert!(sol.last().unwrap().1[0].abs() < 1e-6);
 /// ```
 ///
@@ -89,25 +104,35 @@ pub fn solve_stiff<M: Model>(
 where
     DefaultAllocator: Allocator<M::N> + Allocator<M::N, M::N>,
 {
+    let problem = Problem { model, t_span, x0, opts };
     match method {
-        Method::Ros4 => solve_with::<M, Ros4<M::N>>(model, t_span, x0, opts),
-        explicit => solve(model, explicit, t_span, x0, opts),
+        Method::Ros4 => solve_with::<M, Ros4<M::N>>(problem),
+        explicit => solve_explicit(problem, explicit),
+    }
+}
+
+/// The method dispatch of the explicit methods (one monomorphised engine
+/// per method); an implicit method is refused.
+fn solve_explicit<M: Model>(problem: Problem<'_, M>, method: Method) -> SolveResult<M::N>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    match method {
+        Method::Rk4 => solve_with::<M, Rk4<M::N>>(problem),
+        Method::Dopri5 => solve_with::<M, Dopri5<M::N>>(problem),
+        Method::Dop853 => solve_with::<M, Dop853<M::N>>(problem),
+        Method::Ros4 => Err(SetupError::NeedsSolveStiff { method }.into()),
     }
 }
 
 /// The run with one scheme: storage checks, the engine, then a storage
 /// overflow (the first cause when it cut the output short).
-fn solve_with<M: Model, S: Scheme<M::N>>(
-    model: M,
-    t_span: (f64, f64),
-    x0: State<M::N>,
-    opts: &Options,
-) -> SolveResult<M::N>
+fn solve_with<M: Model, S: Scheme<M::N>>(problem: Problem<'_, M>) -> SolveResult<M::N>
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    check_storage(model.dim().value(), opts)?;
-    match run::<M, S>(model, t_span, x0, opts) {
+    check_storage(problem.model.dim().value(), problem.opts)?;
+    match run::<M, S>(problem) {
         Ok(solution) => match solution.overflow_error() {
             Some(error) => Err(SolveError::Run(Box::new(Incomplete { error, solution }))),
             None => Ok(solution),

@@ -10,7 +10,10 @@ use crate::error::RunError;
 use crate::integration::dense::DenseStep;
 use crate::integration::integrator::Integrator;
 use crate::integration::method::Scheme;
-use crate::model::{GuardId, Model, State};
+use crate::events::Engine;
+use crate::events::transition::Transition;
+use crate::model::{GuardId, Mode, Model, State};
+use crate::solution::log::EventKind;
 use crate::options::CHATTER_WINDOW;
 use crate::solution::Solution;
 
@@ -109,6 +112,68 @@ impl ChatterMonitor {
             }
         }
         Ok(())
+    }
+}
+
+/// The progress rule: each guard's last event time and how many events it
+/// had in a row at that very instant, and the chattering monitor.
+pub(super) struct Progress {
+    last_event: Vec<f64>,
+    repeats: Vec<u8>,
+    pub(super) chatter: ChatterMonitor,
+}
+
+impl Progress {
+    pub(super) fn new(guards: usize, chatter: ChatterMonitor) -> Self {
+        Progress { last_event: vec![f64::NAN; guards], repeats: vec![0; guards], chatter }
+    }
+
+    /// The shortest time since one of `guards` last had an event (∞ for
+    /// none), before `t`.
+    pub(super) fn spacing(&self, guards: impl Iterator<Item = usize>, t: f64) -> f64 {
+        guards.map(|i| t - self.last_event[i]).filter(|d| *d > 0.0).fold(f64::INFINITY, f64::min)
+    }
+
+    /// Note an event of `guard` at `t`: whether it repeats an event of this
+    /// guard at the same instant; a third repeat is chattering (`Err` with
+    /// the count).
+    pub(super) fn note(&mut self, guard: usize, t: f64) -> Result<bool, usize> {
+        let repeated = self.last_event[guard] == t;
+        self.repeats[guard] = if repeated { self.repeats[guard].saturating_add(1) } else { 0 };
+        self.last_event[guard] = t;
+        if self.repeats[guard] >= 3 {
+            return Err(usize::from(self.repeats[guard]));
+        }
+        Ok(repeated)
+    }
+}
+
+impl<M: Model, S: Scheme<M::N>> Engine<'_, M, S>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    /// An event (restarted or terminal) written: its output point (an event
+    /// at the very start of a step is at the last output point already),
+    /// then its log records.
+    pub(super) fn record_event(&mut self, tr: &Transition<M::N>) -> Result<(), RunError> {
+        let te = tr.t;
+        if self.opts.grid.is_none() && self.sol.last().is_none_or(|(t, _)| t < te) {
+            self.sol.push(te, tr.x.clone());
+        }
+        for &(guard, kind) in &tr.logged {
+            self.log_event(te, guard, kind, &tr.before)?;
+        }
+        Ok(())
+    }
+
+    /// One event record (the mode after it is the engine's, the state
+    /// `buf.x_event`), with the budget and chattering checks.
+    pub(super) fn log_event(&mut self, t: f64, guard: usize, kind: EventKind, before: &Mode) -> Result<(), RunError> {
+        if self.sol.events.len() >= self.opts.max_events {
+            return Err(RunError::TooManyEvents { t, max_events: self.opts.max_events });
+        }
+        self.sol.log_event(t, guard, kind, (before, &self.mode), self.buf.x_event.as_slice(), self.opts);
+        self.progress.chatter.note(guard, self.w.id(guard), self.w.guard_name(guard), t)
     }
 }
 

@@ -1,0 +1,416 @@
+//! Stages 1 and 2 on the engine's current step: the guard values and
+//! rates at the step's end, the zero of each watched guard (`detect` and
+//! `locate` do the mathematics; here is what the step supplies to them),
+//! exits from sliding, and the record-only groups (observers) after which
+//! the search resumes inside the step.
+
+use nalgebra::{DefaultAllocator, allocator::Allocator};
+
+use crate::error::RunError;
+use crate::events::detect::{self, affine_zero, exit_along_step, sliding_margin, theta_tolerance, traced_zero};
+use crate::events::locate::{Bracket, bracket};
+use crate::events::record::record_step;
+use crate::events::switched::SlideEval;
+use crate::events::{Engine, Found, Reason, StepView, checks, non_finite_guard, sliding_set};
+use crate::events::classify::sliding_error;
+use crate::integration::dense;
+use crate::integration::method::{Method, Scheme};
+use crate::model::{GuardKind, Model, State};
+use crate::solution::log::EventKind;
+
+/// How much the interpolant's quartic part may grow from one step to the
+/// next (per h⁴) before DOP853's dense-free clearing of an affine guard
+/// could be wrong.
+const QUARTIC_SAFETY: f64 = 4.0;
+
+/// Longest stretch (θ units) over which a surface offset fades: the whole
+/// step (where the clock cannot resolve the departure, as in a step a few
+/// ulp of t long, the motion still takes that long to leave).
+const OFFSET_FADE_MAX: f64 = 1.0;
+
+/// Where a search resumes inside a step after a record-only event: the
+/// guard's value and θ-slope there.
+#[derive(Default)]
+pub(super) struct Resume {
+    value: f64,
+    slope: f64,
+}
+
+impl<M: Model, S: Scheme<M::N>> Engine<'_, M, S>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    /// An event of this guard only writes the log (observers, and terminal
+    /// guards crossing in the direction they do not watch).
+    pub(super) fn records_only(&self, f: &Found) -> bool {
+        let g = &self.guards[f.guard];
+        f.reason == Reason::Zero
+            && match g.kind {
+                GuardKind::Observer => true,
+                GuardKind::Terminal => {
+                    let from = self.mode.raw_side(f.guard);
+                    !g.direction.admits(from, -from)
+                }
+                _ => false,
+            }
+    }
+
+    /// The step's guard values and rates at its end, then the zero of each
+    /// non-sliding watched guard on `[th0, 1]` (all of them for `th0 = 0`).
+    pub(super) fn detect(&mut self, th0: f64) -> Result<Vec<Found>, RunError> {
+        let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        {
+            // the step end's values and rates (disjoint borrows: no copy of
+            // the state per step)
+            let (w, guards, mode, samples) = (self.w, self.guards, &self.mode, &mut self.samples);
+            let (integ, scratch) = (&self.integ, &mut self.buf.scratch);
+            let (x_end, f_end) = (integ.x(), integ.derivative());
+            for &i in &self.watched {
+                let hb = w.guard(i, tb, x_end, mode);
+                self.count.guard_evals += 1;
+                if !hb.is_finite() {
+                    return Err(non_finite_guard(w, i, tb));
+                }
+                samples.h_end[i] = hb;
+                if guards[i].gradient.is_none() && !mode.is_sliding_at(i) {
+                    samples.d_end[i] = w.rate(i, tb, x_end, f_end, mode, scratch);
+                    self.count.guard_evals += 2;
+                }
+            }
+        }
+        let mut found = Vec::new();
+        for wi in 0..self.watched.len() {
+            let i = self.watched[wi];
+            if self.mode.is_sliding_at(i) || self.cleared_without_dense(i) {
+                continue;
+            }
+            // built once per step, on the first guard that needs it
+            self.integ.ensure_dense();
+            if S::METHOD == Method::Dop853 {
+                self.measure_quartic(i);
+            }
+            if let Some(f) = self.zero_of(i, th0, ta, tb)? {
+                found.push(f);
+            }
+        }
+        Ok(found)
+    }
+
+    /// DOP853 only (its dense output costs 3 more evaluations; the other
+    /// methods' is free and always used): an affine guard whose cubic
+    /// Hermite trace (from the end values and rates, known without the
+    /// interpolant), widened by 4× the quartic part of the interpolant
+    /// measured on the last step that built it (scaled by h⁴), stays on
+    /// the old side is cleared without building the interpolant.
+    fn cleared_without_dense(&self, i: usize) -> bool {
+        if S::METHOD != Method::Dop853 {
+            return false;
+        }
+        let (Some(grad), q) = (&self.guards[i].gradient, self.samples.quartic[i]) else { return false };
+        if !q.is_finite() {
+            return false;
+        }
+        let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        let h = tb - ta;
+        let side = self.mode.raw_side(i);
+        let rate = |f: &State<M::N>| side * grad.iter().map(|&(j, c)| c * f[j]).sum::<f64>() * h;
+        let (ga, gb) = (side * self.samples.h_start[i], side * self.samples.h_end[i]);
+        let (s0, s1) = (rate(self.integ.derivative_prev()), rate(self.integ.derivative()));
+        let noise = 64.0 * f64::EPSILON * ga.abs().max(gb.abs());
+        let bound = 16.0 * QUARTIC_SAFETY * (q * h.powi(4) + noise);
+        detect::cleared(ga, s0, gb, s1, bound)
+    }
+
+    /// The quartic part of the interpolant along affine guard `i`: its
+    /// deviation from the cubic Hermite at mid-step, per h⁴.
+    fn measure_quartic(&mut self, i: usize) {
+        let Some(grad) = &self.guards[i].gradient else { return };
+        let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        let h = tb - ta;
+        let coeffs = self.integ.dense_ref().coefficients();
+        let mut buf = [0.0; dense::MAX_COEFFS];
+        for (rk, c) in buf.iter_mut().zip(coeffs) {
+            *rk = grad.iter().map(|&(j, cj)| cj * c[j]).sum::<f64>();
+        }
+        let r = &buf[..coeffs.len()];
+        // nested form: the first four coefficients are the cubic Hermite,
+        // the rest is θ²(1−θ)²·Q(θ): at θ = ½ the deviation is Q(½)/16
+        if r.len() <= 4 {
+            self.samples.quartic[i] = 0.0;
+            return;
+        }
+        let full = dense::nested_eval(0.5, r.iter().copied());
+        let cubic = dense::nested_eval(0.5, r[..4].iter().copied());
+        let q = (full - cubic).abs() / h.powi(4);
+        let old = self.samples.quartic[i];
+        // forget slowly: a step that happens to cross Q's zero at mid-step
+        // must not switch the margin off
+        self.samples.quartic[i] = if old.is_finite() { q.max(0.5 * old) } else { q };
+    }
+
+    /// The first zero of guard `i` on `[th0, 1]` of the current step.
+    fn zero_of(&mut self, i: usize, th0: f64, ta: f64, tb: f64) -> Result<Option<Found>, RunError> {
+        let side = self.mode.raw_side(i);
+        let hstep = tb - ta;
+        let (off, origin) = self.samples.offset[i];
+        // the start slope in θ units decides how fast the offset fades
+        let d_origin = if origin <= 0.0 { side * self.samples.d_start[i] * hstep } else { 0.0 };
+        let fade = if d_origin > 0.0 { (off / d_origin).min(OFFSET_FADE_MAX) } else { OFFSET_FADE_MAX };
+        let shift = move |th: f64| if off > 0.0 { off * (1.0 - (th - origin) / fade).max(0.0) } else { 0.0 };
+        let ga = side * self.samples.h_start[i] + shift(0.0);
+        let gb = side * self.samples.h_end[i] + shift(1.0);
+        let tol = theta_tolerance(ta, hstep);
+        let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
+        let (w, mode) = (self.w, &self.mode);
+        let xbuf = &mut self.buf.xbuf;
+        let mut evals = 0usize;
+        let mut trace = |th: f64| {
+            evals += 1;
+            view.state_into(th, xbuf);
+            side * w.guard(i, view.time(th), xbuf, mode) + shift(th)
+        };
+        let result = if let Some(grad) = &self.guards[i].gradient {
+            let coeffs = view.dense.coefficients();
+            let mut r = [0.0; dense::MAX_COEFFS];
+            for (rk, c) in r.iter_mut().zip(coeffs) {
+                *rk = side * grad.iter().map(|&(j, cj)| cj * c[j]).sum::<f64>();
+            }
+            affine_zero(&r[..coeffs.len()], ga, gb, th0, &tol)
+        } else {
+            let d1 = side * self.samples.d_end[i] * hstep;
+            let (g0, d0) = if th0 <= 0.0 {
+                (ga, side * self.samples.d_start[i] * hstep)
+            } else {
+                // resuming after a record-only event of this guard: its
+                // slope there is the one the bracket measured at the zero
+                // (a difference over any wider stretch could step over a
+                // close second zero)
+                (self.resume.value, self.resume.slope)
+            };
+            let max_width = self.opts.guard_resolution.map_or(f64::INFINITY, |r| r / hstep);
+            traced_zero(th0, g0, d0, gb, d1, max_width, &tol, &mut trace).map(|tr| tr.zero)
+        };
+        self.count.guard_evals += evals;
+        match result {
+            Ok(Some(br)) if br.zero() > th0 || th0 == 0.0 => {
+                return Ok(Some(Found { guard: i, reason: Reason::Zero, br }));
+            }
+            Ok(_) => {}
+            Err(th) => return Err(non_finite_guard(self.w, i, view.time(th))),
+        }
+        if th0 <= 0.0 && gb == 0.0 && ga > 0.0 && self.leaves_at_step_end(i, side) {
+            // exactly on the surface at the step's end and moving to the
+            // other side: the event is here (deferring it to the next step
+            // would cost a step and repeat the output point)
+            let br = Bracket { before: 1.0, after: 1.0, g_before: 0.0, g_after: 0.0, evals: 0 };
+            return Ok(Some(Found { guard: i, reason: Reason::Zero, br }));
+        }
+        Ok(None)
+    }
+
+    /// Does guard `i` (side `side`), exactly zero at the step's end, move to
+    /// the other side there along the current field? For an affine guard its
+    /// rate along the step's own field (the trace's slope at θ = 1). Another
+    /// guard is left to the next step's trace, except at `t_end`, where its
+    /// value a small step ahead decides (a central difference across `t_b`
+    /// would read a corner or a touch as leaving).
+    fn leaves_at_step_end(&mut self, i: usize, side: f64) -> bool {
+        let (tb, x, f) = (self.integ.t(), self.integ.x(), self.integ.derivative());
+        match &self.guards[i].gradient {
+            Some(grad) => side * grad.iter().map(|&(j, c)| c * f[j]).sum::<f64>() < 0.0,
+            // before t_end the next step's trace locates it (a plateau that
+            // starts here, however short, included); at t_end there is no
+            // next step
+            None if tb < self.t_end => false,
+            None => {
+                self.count.guard_evals += 1;
+                side * self.w.guard_ahead(i, tb, x, f, &self.mode, &mut self.buf.scratch) < 0.0
+            }
+        }
+    }
+
+    /// Exits from sliding along the step: the multipliers and
+    /// attractivities sampled on the interpolant and refined where they
+    /// move (a sliding state can be trivial, a stuck block does not move,
+    /// while its multiplier follows a time-dependent load).
+    pub(super) fn exits(&mut self, found: &mut Vec<Found>) -> Result<(), RunError> {
+        let sliding = sliding_set(&self.mode);
+        if sliding.is_empty() {
+            return Ok(());
+        }
+        let k = sliding.len();
+        let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        self.integ.ensure_dense();
+        let before = self.w.model_evals();
+        let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
+        let (w, mode) = (self.w, &self.mode);
+        let (xbuf, scratch) = (&mut self.buf.xbuf, &mut self.buf.scratch);
+        let mut failure: Option<(f64, SlideEval)> = None;
+        let mut at = |th: f64, out: &mut Vec<f64>| {
+            let t = view.time(th);
+            view.state_into(th, xbuf);
+            let e = w.sliding_field(t, xbuf, mode, scratch);
+            if e != SlideEval::Ok && failure.is_none() {
+                failure = Some((t, e));
+            }
+            w.last_sliding(out);
+            out.resize(2 * k, f64::NAN);
+            if out.iter().any(|v| !v.is_finite()) && failure.is_none() {
+                failure = Some((t, SlideEval::NonFinite { component: 0 }));
+            }
+        };
+        // at the step's end the last stage already evaluated the sliding
+        // field (every method's last stage is at (t_b, x_b)): reuse it
+        let mut end = Vec::new();
+        if !w.cached_sliding(tb, view.x_end, &mut end) {
+            at(1.0, &mut end);
+        }
+        let a_ref: Vec<f64> = (0..k)
+            .map(|a| if self.samples.lambda_start.len() == 2 * k { self.samples.lambda_start[k + a] } else { end[k + a] })
+            .collect();
+        let exit = exit_along_step(k, &a_ref, &self.samples.lambda_start, &end, &mut at);
+        let mut located = Vec::new();
+        if let Some((lo, hi, surfaces)) = exit.first {
+            for a in surfaces {
+                let mut lam = Vec::new();
+                let mut g = |th: f64| {
+                    at(th, &mut lam);
+                    sliding_margin(&lam, k, a, a_ref[a])
+                };
+                let (glo, ghi) = (g(lo).max(0.0), g(hi));
+                if ghi < 0.0 {
+                    // an exit leaves tangentially (the restart error is second
+                    // order in the time error): 4 ulp of t is enough, and each
+                    // evaluation here costs a sliding field
+                    let h = tb - ta;
+                    let tol =
+                        |a: f64, b: f64| 4.0 * f64::EPSILON * (ta + a * h).abs().max((ta + b * h).abs()).max(h) / h;
+                    if let Ok(br) = bracket(lo, glo, hi, ghi, tol, &mut g) {
+                        located.push(Found { guard: sliding[a], reason: Reason::Exit, br });
+                    }
+                }
+            }
+        }
+        self.count.event_evals += self.w.model_evals() - before;
+        if let Some((t, e)) = failure {
+            return Err(sliding_error(e, t, k));
+        }
+        found.extend(located);
+        // keep the multipliers resolved: at most ~0.5 of change per step
+        if exit.variation > 0.0 {
+            let h_cap = (tb - ta) * 0.5 / exit.variation;
+            if h_cap < self.integ.proposed_step() {
+                self.integ.set_proposed_step(h_cap);
+            }
+        }
+        self.samples.lambda_start = end;
+        Ok(())
+    }
+
+    /// A step without events (other than record-only ones): output and the
+    /// next step's start values.
+    pub(super) fn step_without_events(&mut self, tb: f64) {
+        record_step(&mut self.sol, &mut self.integ, self.opts.grid.as_deref(), &mut self.next_grid, tb);
+        for &i in &self.watched {
+            self.samples.h_start[i] = self.samples.h_end[i];
+            self.samples.d_start[i] = self.samples.d_end[i];
+            self.samples.offset[i] = (0.0, 0.0);
+        }
+    }
+
+    /// Observer events (and terminal guards crossing in the direction they
+    /// ignore): logged at their zero, the side flipped, and the guard
+    /// searched again from there. The integrator is not touched, so they
+    /// cannot change the trajectory.
+    pub(super) fn record_only_group(&mut self, group: &[Found], found: &mut Vec<Found>) -> Result<(), RunError> {
+        let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        self.integ.ensure_dense();
+        let th = group[0].theta();
+        let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
+        let te = view.time(th);
+        view.state_into(th, &mut self.buf.x_event);
+        let mode_before = self.mode.clone();
+        let mut logged = Vec::new();
+        for f in group {
+            let i = f.guard;
+            let g = &self.guards[i];
+            if let Some(grad) = &g.gradient {
+                let h = self.w.guard(i, te, &self.buf.x_event, &self.mode);
+                let ends = (self.samples.h_start[i], self.samples.h_end[i]);
+                checks::check_located_zero(g, self.w.id(i), te, h, ends, grad, &self.buf.x_event)?;
+            }
+            let from = self.mode.raw_side(i);
+            self.mode.set_sgn(i, -from);
+            if g.direction.admits(from, -from) {
+                logged.push((i, EventKind::Observer));
+            }
+        }
+        // (at the step's end the step's own output point follows)
+        if self.opts.grid.is_none() && !logged.is_empty() && te < tb && self.sol.last().is_none_or(|(t, _)| t < te) {
+            self.sol.push(te, self.buf.x_event.clone());
+        }
+        for (guard, kind) in logged {
+            self.log_event(te, guard, kind, &mode_before)?;
+        }
+        for f in group {
+            // searched again from the first point of the bracket on the new
+            // side, where the guard is strictly on it (rounding at the zero
+            // itself could read as an immediate return)
+            let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+            let Some(resume) = self.resume_point(f) else { continue };
+            if let Some(next) = self.zero_of(f.guard, resume, ta, tb)? {
+                found.push(next);
+            }
+        }
+        Ok(())
+    }
+
+    /// Where the search for the next zero of a guard resumes after a
+    /// record-only event inside the step: past the stretch around the zero
+    /// in which the guard's trace is rounding noise (there it can read as
+    /// crossing back at once), on the new side. `None` if the guard is not
+    /// clearly on its new side anywhere before the step's end (it touched
+    /// and turned back within the noise).
+    fn resume_point(&mut self, f: &Found) -> Option<f64> {
+        let i = f.guard;
+        let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        let br = &f.br;
+        let slope = (br.g_before - br.g_after).abs() / (br.after - br.before).max(f64::MIN_POSITIVE);
+        // the rounding level at the zero: what the final bracket's values
+        // show, and for an affine guard the rounding of its polynomial (the
+        // step's end values say nothing about it)
+        let poly_noise = match &self.guards[i].gradient {
+            Some(grad) => {
+                let terms: f64 = self
+                    .integ
+                    .dense_ref()
+                    .coefficients()
+                    .iter()
+                    .map(|c| grad.iter().map(|&(j, cj)| (cj * c[j]).abs()).sum::<f64>())
+                    .sum();
+                16.0 * f64::EPSILON * (terms + self.samples.h_start[i].abs())
+            }
+            None => 0.0,
+        };
+        let noise = (4.0 * br.g_before.abs().max(br.g_after.abs())).max(poly_noise);
+        let mut width = (8.0 * (br.after - br.before)).max(if slope > 0.0 { 4.0 * noise / slope } else { 0.0 });
+        let side = self.mode.raw_side(i); // already the new side
+        let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
+        for _ in 0..60 {
+            let th = br.after + width;
+            if th >= 1.0 {
+                return None;
+            }
+            view.state_into(th, &mut self.buf.xbuf);
+            let g = side * self.w.guard(i, view.time(th), &self.buf.xbuf, &self.mode);
+            self.count.guard_evals += 1;
+            if g > noise {
+                self.resume.value = g;
+                self.resume.slope = slope;
+                return Some(th);
+            }
+            width *= 2.0;
+        }
+        None
+    }
+}

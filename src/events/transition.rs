@@ -1,0 +1,261 @@
+//! Stage 3 on the engine: an event group classified into a [`Transition`],
+//! the plain value that says what the event changes. The restart
+//! (`restart`) applies it to the integrator and the record stage
+//! (`record`) writes it; nothing else changes the mode at an event.
+//!
+//! The mode at t0 (`initial_mode`) is the same classification for guards
+//! that start exactly on their surface.
+
+use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
+
+use crate::error::RunError;
+use crate::events::classify::{Outcome, regular_outcome, repeated_outcome, resolve_sliding, sign, sliding_error, two_sided};
+use crate::events::switched::{SlideEval, Switched};
+use crate::events::{Engine, Found, Reason, sliding_set};
+use crate::integration::method::Scheme;
+use crate::model::{Guard, GuardKind, Mode, Model, State};
+use crate::options::{Options, Repelling, Semantics};
+use crate::solution::log::{Event, EventKind};
+
+/// What one event changes, decided by the classification before anything
+/// is changed: the restart applies it, the record stage writes it.
+pub(super) struct Transition<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// When.
+    pub(super) t: f64,
+    /// The mode before the event (the log's "from").
+    pub(super) before: Mode,
+    /// The mode after it: the new sides, the sliding set entered and left.
+    pub(super) after: Mode,
+    /// The events to log, in order.
+    pub(super) logged: Vec<(usize, EventKind)>,
+    /// Surfaces that began sliding here (an independent one is checked
+    /// the first time).
+    pub(super) new_slides: Vec<usize>,
+    /// The terminal guard that ends the run here, if any.
+    pub(super) terminal: Option<usize>,
+    /// The restart state: the located zero, on the affine surfaces of the
+    /// event and of the sliding set.
+    pub(super) x: State<N>,
+    /// The field at `x` in the new mode, where the classification already
+    /// computed it (the sliding field of the joint check, or the new side's
+    /// field of a lone crossing or graze).
+    pub(super) known: Option<State<N>>,
+    /// The shortest time since a guard of the event last switched (∞ for
+    /// none): the restart's 2Δ cap.
+    pub(super) spacing: f64,
+}
+
+impl<M: Model, S: Scheme<M::N>> Engine<'_, M, S>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    /// Classify the group at its restart point (`te`, `buf.x_event`): each
+    /// guard's outcome (with the progress rule), then the joint check of
+    /// the sliding set. The engine's mode is not touched.
+    pub(super) fn classify_group(&mut self, group: &[Found], te: f64) -> Result<Transition<M::N>, RunError> {
+        let guards = self.guards;
+        let before = self.mode.clone();
+        let mut mode = before.clone();
+        let mut logged: Vec<(usize, EventKind)> = Vec::new();
+        let mut new_slides: Vec<usize> = Vec::new();
+        let mut fallback: Vec<(usize, Outcome)> = Vec::new();
+        let mut terminal = None;
+        let lone_switching =
+            group.len() == 1 && guards[group[0].guard].kind == GuardKind::Switching && group[0].reason == Reason::Zero;
+        // the two side fields of a lone switching guard, for the restart
+        let mut side_fields: Option<(usize, [State<M::N>; 2])> = None;
+        let spacing = self.progress.spacing(group.iter().map(|f| f.guard), te);
+        for f in group {
+            let i = f.guard;
+            let gk = &guards[i];
+            let repeated = self.progress.note(i, te).map_err(|events| RunError::Chattering {
+                t: te,
+                guard: self.w.id(i),
+                name: gk.name.clone(),
+                events,
+                span: 0.0,
+            })?;
+            match (gk.kind, f.reason) {
+                (_, Reason::Exit) => {
+                    let lam = self.exit_multiplier(i, te, &mode)?;
+                    mode.set_sliding(i, false);
+                    mode.set_sgn(i, sign(if lam.is_finite() { lam } else { 1.0 }));
+                    logged.push((i, EventKind::SlideEnd));
+                }
+                (GuardKind::Switching, Reason::Zero) => {
+                    let from = mode.raw_side(i);
+                    let ((q_minus, q_plus), fields) =
+                        two_sided(self.w, i, te, &self.buf.x_event, &mode, &mut self.buf.scratch)?;
+                    let regular = if repeated {
+                        repeated_outcome(q_minus, q_plus)
+                    } else {
+                        regular_outcome(q_minus, q_plus, Some(from))
+                    };
+                    if lone_switching {
+                        side_fields = Some((i, fields));
+                    }
+                    let outcome = if regular == Outcome::Slide || gk.set_valued { Outcome::Slide } else { regular };
+                    match outcome {
+                        Outcome::Slide => {
+                            mode.set_sliding(i, true);
+                            new_slides.push(i);
+                            fallback.push((i, regular));
+                        }
+                        Outcome::Cross(s) => {
+                            mode.set_sgn(i, s);
+                            logged.push((i, EventKind::Cross));
+                        }
+                        Outcome::Graze => logged.push((i, EventKind::Graze)),
+                        Outcome::Repel => match self.opts.repelling {
+                            Repelling::Error => {
+                                return Err(RunError::RepellingSurface { t: te, guard: self.w.id(i), name: gk.name.clone() });
+                            }
+                            Repelling::StayOnSide => logged.push((i, EventKind::Graze)),
+                        },
+                    }
+                }
+                (GuardKind::Kink, _) => {
+                    mode.set_sgn(i, -mode.raw_side(i));
+                    logged.push((i, EventKind::Kink));
+                }
+                (GuardKind::Observer | GuardKind::Terminal, _) => {
+                    let from = mode.raw_side(i);
+                    mode.set_sgn(i, -from);
+                    if gk.direction.admits(from, -from) {
+                        if gk.kind == GuardKind::Terminal {
+                            terminal = Some(i);
+                            logged.push((i, EventKind::Terminal));
+                        } else {
+                            logged.push((i, EventKind::Observer));
+                        }
+                    }
+                }
+            }
+        }
+        let mut known = None;
+        if terminal.is_none() {
+            // joint check of the sliding set (active set on the multiplier bounds)
+            let (w, x, scratch) = (self.w, &mut self.buf.x_event, &mut self.buf.scratch);
+            resolve_sliding(w, guards, &mut mode, te, x, &new_slides, &fallback, &mut logged, scratch)?;
+            // (the state did not move since the fields were computed)
+            known = if mode.any_sliding() {
+                Some(self.buf.scratch.clone())
+            } else {
+                side_fields.map(|(i, [f_minus, f_plus])| if mode.raw_side(i) > 0.0 { f_plus } else { f_minus })
+            };
+        }
+        let x = self.buf.x_event.clone();
+        Ok(Transition { t: te, before, after: mode, logged, new_slides, terminal, x, known, spacing })
+    }
+
+    /// The multiplier of sliding surface `i` where its exit was located
+    /// (in `mode`, the sliding set so far); an exit through a repelling
+    /// surface is an error under [`Repelling::Error`].
+    fn exit_multiplier(&mut self, i: usize, te: f64, mode: &Mode) -> Result<f64, RunError> {
+        let sl = sliding_set(mode);
+        let k = sl.len();
+        let a = sl.iter().position(|&j| j == i).unwrap_or(0);
+        let eval = self.w.sliding_field(te, &self.buf.x_event, mode, &mut self.buf.scratch);
+        if let SlideEval::NonFinite { .. } = eval {
+            return Err(sliding_error(eval, te, k));
+        }
+        let mut sample = Vec::new();
+        self.w.last_sliding(&mut sample);
+        sample.resize(2 * k, f64::NAN);
+        let lam = sample[a];
+        let a_ref = self.samples.lambda_start.get(k + a).copied().unwrap_or(1.0);
+        let attract = sample[k + a] / a_ref.abs().max(f64::MIN_POSITIVE);
+        let repelling = attract.is_nan() || attract < 1.0 - lam.abs() || eval == SlideEval::Singular;
+        if repelling && self.opts.repelling == Repelling::Error {
+            return Err(RunError::RepellingSurface { t: te, guard: self.w.id(i), name: self.guards[i].name.clone() });
+        }
+        Ok(lam)
+    }
+}
+
+/// The mode at t0: each guard's side; a switching surface exactly at zero
+/// is classified (it may start sliding, e.g. a block at rest on a belt).
+pub(super) fn initial_mode<M: Model>(
+    w: &Switched<'_, M>,
+    guards: &[Guard],
+    mode: &mut Mode,
+    t0: f64,
+    x: &mut State<M::N>,
+    opts: &Options,
+    events: &mut Vec<Event>,
+) -> Result<(), RunError>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let m = guards.len();
+    let mut zero = Vec::new();
+    for i in 0..m {
+        let h = w.guard(i, t0, x, mode);
+        if !h.is_finite() {
+            return Err(RunError::NonFiniteGuard { t: t0, guard: w.id(i), name: guards[i].name.clone() });
+        }
+        if h == 0.0 {
+            zero.push(i);
+        } else {
+            mode.set_sgn(i, sign(h));
+        }
+    }
+    let mut tmp = State::<M::N>::zeros_generic(w.dim(), U1);
+    let mut new_slides = Vec::new();
+    let mut fallback = Vec::new();
+    let mut logged = Vec::new();
+    for i in zero {
+        let g = &guards[i];
+        if g.kind == GuardKind::Switching && opts.semantics == Semantics::Exact {
+            let ((q_minus, q_plus), _) = two_sided(w, i, t0, x, mode, &mut tmp)?;
+            let regular = regular_outcome(q_minus, q_plus, None);
+            match regular {
+                Outcome::Slide => {
+                    mode.set_sliding(i, true);
+                    new_slides.push(i);
+                    fallback.push((i, regular));
+                }
+                _ if g.set_valued => {
+                    mode.set_sliding(i, true);
+                    new_slides.push(i);
+                    fallback.push((i, regular));
+                }
+                Outcome::Cross(s) => mode.set_sgn(i, s),
+                Outcome::Graze => mode.set_sgn(i, 1.0),
+                Outcome::Repel => match opts.repelling {
+                    Repelling::Error => {
+                        return Err(RunError::RepellingSurface { t: t0, guard: w.id(i), name: g.name.clone() });
+                    }
+                    Repelling::StayOnSide => mode.set_sgn(i, 1.0),
+                },
+            }
+        } else {
+            // side from the direction the guard moves in
+            let mut f = tmp.clone();
+            w.rhs(t0, x, mode, &mut f);
+            if let Some(component) = f.iter().position(|v| !v.is_finite()) {
+                return Err(RunError::NonFiniteDerivative { t: t0, component });
+            }
+            let r = w.rate(i, t0, x, &f, mode, &mut tmp);
+            if !r.is_finite() {
+                return Err(RunError::NonFiniteGuard { t: t0, guard: w.id(i), name: g.name.clone() });
+            }
+            mode.set_sgn(i, sign(r));
+        }
+    }
+    let before = mode.clone();
+    resolve_sliding(w, guards, mode, t0, x, &new_slides, &fallback, &mut logged, &mut tmp)?;
+    for (guard, kind) in logged {
+        if kind == EventKind::SlideBegin {
+            // a motion that starts on a surface comes from neither side:
+            // logged from its slipping side (+) into sliding
+            let mut from = before.clone();
+            from.set_sliding(guard, false);
+            events.push(Event::record(t0, guard, kind, (&from, mode), x.as_slice(), opts));
+        }
+    }
+    Ok(())
+}
