@@ -10,7 +10,7 @@ use nalgebra::Dim;
 
 use crate::CliError;
 use filippov::Method;
-use filippov::options::Options;
+use filippov::Options;
 use filippov::{Model, State};
 use filippov::{RunError, SetupError, SolveError};
 // re-exported: the catalogue's models, where the CLI's users look for them
@@ -47,7 +47,7 @@ impl Range {
 
 impl std::fmt::Display for Range {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        use filippov::display::num;
+        use crate::output::num;
         match self {
             Range::Any => write!(f, "finite"),
             Range::Positive => write!(f, "> 0"),
@@ -198,7 +198,7 @@ pub fn resolve(entry: &Entry, set: &BTreeMap<String, f64>) -> Result<BTreeMap<&'
             return Err(format!(
                 "parameter {} = {} out of range: must be {} ({}, model '{}')",
                 prm.name,
-                filippov::display::num(v),
+                crate::output::num(v),
                 prm.range,
                 prm.doc,
                 entry.name
@@ -213,8 +213,8 @@ pub fn resolve(entry: &Entry, set: &BTreeMap<String, f64>) -> Result<BTreeMap<&'
         } else if fs < fc {
             return Err(format!(
                 "static friction Fs = {} below kinetic Fc = {}: must be Fs >= Fc",
-                filippov::display::num(fs),
-                filippov::display::num(fc)
+                crate::output::num(fs),
+                crate::output::num(fc)
             ));
         }
     }

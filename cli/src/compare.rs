@@ -11,7 +11,7 @@ use crate::catalogue::{self, Entry, Run};
 use crate::plot::{Series, line_plot};
 use filippov::Method;
 use filippov::OutputError;
-use filippov::options::{Options, Semantics};
+use filippov::{Options, Semantics};
 
 /// What to compare.
 #[derive(Debug, Clone)]
@@ -162,8 +162,8 @@ pub fn compare(config: Config) -> Result<Comparison, CliError> {
                             wall_s: 0.0,
                             failed: Some(format!(
                                 "not run: would need about {} steps (extrapolated as 1/eps from eps = {}), budget {}",
-                                filippov::display::num(predicted.round()),
-                                filippov::display::num(e0),
+                                crate::output::num(predicted.round()),
+                                crate::output::num(e0),
                                 config.max_steps
                             )),
                         });

@@ -7,6 +7,7 @@ pub mod catalogue;
 pub mod compare;
 pub mod error;
 pub mod lab;
+pub mod output;
 pub mod plot;
 
 pub use error::CliError;

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use filippov::display::num;
+use filippov_cli::output::num;
 use filippov::{Method, Options, Semantics};
 use filippov_cli::catalogue::{self, CATALOGUE, Entry};
 use filippov_cli::compare::{Config, compare};
@@ -297,7 +297,7 @@ fn simulate(
     if stats {
         let s = run.stats;
         eprintln!(
-            "{{\"fevals\": {}, \"steps\": {}, \"rejected\": {}, \"events\": {}, \"event_evals\": {}, \"dense_evals\": {}, \"guard_evals\": {}, \"wall_s\": {}}}",
+            "{{\"rhs_evals\": {}, \"steps\": {}, \"rejected\": {}, \"events\": {}, \"event_evals\": {}, \"dense_evals\": {}, \"guard_evals\": {}, \"wall_s\": {}}}",
             s.rhs_evals,
             s.steps,
             s.rejected,

@@ -190,12 +190,11 @@ pub(super) fn initial_mode<M: Model>(
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    let m = guards.len();
     let mut zero = Vec::new();
-    for i in 0..m {
+    for (i, g) in guards.iter().enumerate() {
         let h = w.guard(i, t0, x, mode);
         if !h.is_finite() {
-            return Err(RunError::NonFiniteGuard { t: t0, guard: w.id(i), name: guards[i].name.clone() });
+            return Err(RunError::NonFiniteGuard { t: t0, guard: w.id(i), name: g.name.clone() });
         }
         if h == 0.0 {
             zero.push(i);
