@@ -318,7 +318,7 @@ impl Comparison {
         }
         // the table as CSV
         let path = put("compare.csv".into());
-        filippov::solution::write_atomic(&path, |file| self.write_table_csv(file))?;
+        crate::output::write_atomic(&path, |file| self.write_table_csv(file))?;
 
         let names: Vec<String> = self.regularized.iter().map(|(e, _)| format!("tanh, eps = {e:.0e}")).collect();
         let trace = |r: &Run, j: usize| r.t.iter().zip(&r.x).map(|(t, x)| (*t, x[j])).collect::<Vec<_>>();

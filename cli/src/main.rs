@@ -344,7 +344,7 @@ fn compare_job(
     if cfg.eps.is_empty() {
         return Err("no eps given".into());
     }
-    cfg.method = method.parse()?;
+    cfg.method = method.parse().map_err(|e: filippov::UnknownMethod| e.to_string())?;
     if cfg.method == Method::Rk4 {
         return Err("compare needs an adaptive method (dp5, dop853 or ros4)".into());
     }

@@ -52,7 +52,7 @@ fn bounds(series: &[Series<'_>], log: bool) -> Option<(f64, f64, f64, f64)> {
 }
 
 /// Write a line plot as SVG, all or nothing (rendered in memory, then
-/// written with [`write_atomic`](filippov::solution::write_atomic)). With
+/// written with [`write_atomic`](crate::output::write_atomic)). With
 /// `log_log`, both axes are logarithmic and non-positive points are left
 /// out. Without any finite point (a run that failed before its first
 /// output) the plot has empty axes on [0, 1] and says so in the title.
@@ -66,7 +66,7 @@ pub fn line_plot(
 ) -> Result<(), OutputError> {
     let mut svg = String::new();
     render(&mut svg, path, title, x_label, y_label, series, log_log)?;
-    filippov::solution::write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes()))
+    crate::output::write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes()))
 }
 
 fn render(

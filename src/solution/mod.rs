@@ -178,7 +178,8 @@ fn write_trace<'a, W: Write>(
 /// [`OutputError`] naming `path`, with the I/O error as its source, if
 /// the temporary file cannot be created, written, flushed or renamed (or
 /// `path` has no file name). `path` is then untouched.
-pub fn write_atomic(
+#[cfg_attr(not(feature = "csv"), allow(dead_code))] // (the CSV writers are its only callers)
+pub(crate) fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), OutputError> {
@@ -414,8 +415,8 @@ where
         write_events_csv(w, &self.events, &self.guard_names, &self.names, self.event_states)
     }
 
-    /// Write the event log as CSV to a file, all or nothing (see
-    /// [`write_atomic`]).
+    /// Write the event log as CSV to a file, all or nothing (a temporary
+    /// file beside it, renamed onto it when complete).
     ///
     /// # Errors
     ///
@@ -427,7 +428,7 @@ where
 
     /// Write the trajectory as CSV (`t,<names>`) to a file (the trace
     /// format `t,x,xdot` for a model with states `x`, `xdot`), all or
-    /// nothing (see [`write_atomic`]).
+    /// nothing (a temporary file beside it, renamed onto it when complete).
     ///
     /// # Errors
     ///
