@@ -107,8 +107,8 @@ pub enum SetupError {
     /// outside the time span (`index`, `t`); a uniform grid's spacing is not
     /// finite and positive (`t` holds the spacing); or the grid is too large
     /// (`points`: the number of points it would have had, as `f64` because it
-    /// may exceed `usize`; see [`MAX_GRID_POINTS`](crate::options::MAX_GRID_POINTS)
-    /// and [`MAX_STORED_VALUES`](crate::solution::MAX_STORED_VALUES)).
+    /// may exceed `usize`; see [`MAX_GRID_POINTS`](crate::MAX_GRID_POINTS)
+    /// and [`MAX_STORED_VALUES`](crate::MAX_STORED_VALUES)).
     #[error("{}", grid_message(*.index, *.t, .reason, *.points))]
     InvalidGrid {
         /// Index of the offending grid point.
@@ -317,7 +317,7 @@ pub enum RunError {
     },
 
     /// The run would store more numbers than
-    /// [`MAX_STORED_VALUES`](crate::solution::MAX_STORED_VALUES) (trajectory,
+    /// [`MAX_STORED_VALUES`](crate::MAX_STORED_VALUES) (trajectory,
     /// dense history or event states): storing stopped at `t`, the solution
     /// holds what fit.
     #[error("output too large at t = {}: the {what} would exceed {limit} stored numbers ({hint})", num(*.t))]

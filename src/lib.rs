@@ -149,3 +149,102 @@ struct ReadmeDoctests;
 #[cfg(doctest)]
 #[doc = include_str!("../docs/guide.md")]
 struct GuideDoctests;
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+    use std::path::Path;
+
+    /// The crate's layers (docs/architecture.md, "Dependency rule"): a
+    /// module may use only modules of a lower layer, so the leaves (layer
+    /// 0) use none and the module graph has no cycle.
+    const LAYERS: &[(&str, u8)] = &[
+        ("display", 0),
+        ("method", 0),
+        ("model", 0),
+        ("error", 1),
+        ("options", 2),
+        ("elements", 3),
+        ("integration", 3),
+        ("solution", 4),
+        ("outcome", 5),
+        ("events", 6),
+        ("solve", 7),
+    ];
+
+    fn rs_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                rs_files(&path, out);
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                out.push(path);
+            }
+        }
+    }
+
+    /// The crate modules a line of code names: `crate::module::…`, or a
+    /// crate-root item (`crate::Name`, `crate::{A, B}`) through the
+    /// re-exports of lib.rs (`roots`).
+    fn named_modules(line: &str, roots: &BTreeMap<String, String>) -> Vec<String> {
+        let mut found = Vec::new();
+        for (k, _) in line.match_indices("crate::") {
+            let rest = &line[k + "crate::".len()..];
+            let names: Vec<&str> = match rest.strip_prefix('{') {
+                Some(list) => list.split('}').next().unwrap_or("").split(',').collect(),
+                None => vec![rest],
+            };
+            for name in names {
+                let ident: String = name.trim().chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+                if ident.is_empty() {
+                    continue;
+                }
+                found.push(roots.get(&ident).cloned().unwrap_or(ident));
+            }
+        }
+        found
+    }
+
+    #[test]
+    fn layering() {
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+        let layer: BTreeMap<&str, u8> = LAYERS.iter().copied().collect();
+        // crate-root names → the module that defines them
+        let lib = std::fs::read_to_string(src.join("lib.rs")).unwrap();
+        let mut roots = BTreeMap::new();
+        for line in lib.lines().filter_map(|l| l.strip_prefix("pub use ")) {
+            let Some((module, items)) = line.trim_end_matches(';').split_once("::") else { continue };
+            for item in items.trim_matches(|c| c == '{' || c == '}').split(',') {
+                roots.insert(item.trim().to_string(), module.to_string());
+            }
+        }
+        let mut files = Vec::new();
+        rs_files(&src, &mut files);
+        let mut violations = Vec::new();
+        for file in files {
+            let rel = file.strip_prefix(&src).unwrap();
+            let Some(first) = rel.iter().next().and_then(|c| c.to_str()) else { continue };
+            let module = first.trim_end_matches(".rs");
+            if module == "lib" {
+                continue;
+            }
+            let Some(&own) = layer.get(module) else {
+                violations.push(format!("{}: module `{module}` has no layer in LAYERS", rel.display()));
+                continue;
+            };
+            let text = std::fs::read_to_string(&file).unwrap();
+            // unit tests (at the end of a file) may use anything
+            let code = text.split("#[cfg(test)]\nmod tests").next().unwrap_or("");
+            for line in code.lines().filter(|l| !l.trim_start().starts_with("//")) {
+                for used in named_modules(line, &roots) {
+                    match layer.get(used.as_str()) {
+                        _ if used == module => {}
+                        Some(&l) if l < own => {}
+                        _ => violations.push(format!("{}: `{module}` uses `{used}`: {}", rel.display(), line.trim())),
+                    }
+                }
+            }
+        }
+        assert!(violations.is_empty(), "layering violations:\n{}", violations.join("\n"));
+    }
+}

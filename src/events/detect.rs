@@ -165,6 +165,9 @@ pub(crate) struct Trace {
 /// at `th0`, `g1, d1` at 1; no cleared piece is wider than `max_width`
 /// (θ units: the run's guard resolution over the step length, or ∞).
 /// `Err(θ)` if `g` is NaN somewhere.
+// Over 100 lines: one loop over the enclosure's pieces (clear, split or
+// bracket), read top to bottom against the module docs; split up, the
+// piece's end values and slopes would be threaded through every helper.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn traced_zero(
     th0: f64,

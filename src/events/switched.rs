@@ -222,15 +222,7 @@ where
                 return dt + grad.dot(f);
             }
         }
-        // the state's own time scale; the step size where the state or the
-        // field is zero (never |t|, never a collapsing step: a difference
-        // step far below the state's scale is all rounding noise)
-        let (xs, fs) = (x.amax(), f.amax());
-        let h = self.time_scale.get();
-        let tau = if xs > 0.0 && fs > 0.0 { (xs / fs).max(h) } else { h };
-        let mut delta = FD_REL * tau;
-        // at least a few ulp of t, so that t ± δ moves
-        delta = delta.max(4.0 * f64::EPSILON * t.abs());
+        let delta = self.difference_step(t, x, f);
         let (tp, tm) = (t + delta, t - delta);
         let (dp, dm) = (tp - t, t - tm);
         tmp.copy_from(x);
@@ -240,6 +232,19 @@ where
         tmp.axpy(-dm, f, 1.0);
         let hm = self.call_guard(i, tm, tmp, mode);
         (hp - hm) / (dp + dm)
+    }
+
+    /// The difference step of [`Switched::rate`] and
+    /// [`Switched::guard_ahead`] at `(t, x)` along `(1, f)`.
+    fn difference_step(&self, t: f64, x: &State<M::N>, f: &State<M::N>) -> f64 {
+        // the state's own time scale; the step size where the state or the
+        // field is zero (never |t|, never a collapsing step: a difference
+        // step far below the state's scale is all rounding noise)
+        let (xs, fs) = (x.amax(), f.amax());
+        let h = self.time_scale.get();
+        let tau = if xs > 0.0 && fs > 0.0 { (xs / fs).max(h) } else { h };
+        // at least a few ulp of t, so that t ± δ moves
+        (FD_REL * tau).max(4.0 * f64::EPSILON * t.abs())
     }
 
     /// Guard `i` a small step ahead of `(t, x)` along `(1, f)` (the step of
@@ -255,11 +260,7 @@ where
         mode: &Mode,
         tmp: &mut State<M::N>,
     ) -> f64 {
-        let (xs, fs) = (x.amax(), f.amax());
-        let h = self.time_scale.get();
-        let tau = if xs > 0.0 && fs > 0.0 { (xs / fs).max(h) } else { h };
-        let delta = (FD_REL * tau).max(4.0 * f64::EPSILON * t.abs());
-        let tp = t + delta;
+        let tp = t + self.difference_step(t, x, f);
         tmp.copy_from(x);
         tmp.axpy(tp - t, f, 1.0);
         self.call_guard(i, tp, tmp, mode)
@@ -286,13 +287,9 @@ where
         s.last_t = t;
         s.last_x.copy_from(x);
 
-        let fail = |dx: &mut State<M::N>, e: SlideEval| {
-            dx.fill(f64::NAN);
-            e
-        };
         self.eval_model(t, x, &s.mode, &mut s.base);
         if let Some(component) = s.base.iter().position(|v| !v.is_finite()) {
-            return fail(dx, SlideEval::NonFinite { component });
+            return failed(dx, SlideEval::NonFinite { component });
         }
         for a in 0..k {
             s.r0[a] = self.rate(s.sliding[a], t, x, &s.base, &s.mode, &mut s.tmp);
@@ -305,40 +302,54 @@ where
             s.sides.push(s.base.clone());
         }
         if independent {
-            // all multipliers at +1 at once: each only moves its own
-            // components, so one evaluation gives every diagonal rate
-            for &j in &s.sliding {
-                s.mode.set_sgn(j, 1.0);
-            }
-            self.eval_model(t, x, &s.mode, &mut s.sides[0]);
-            if let Some(component) = s.sides[0].iter().position(|v| !v.is_finite()) {
-                return fail(dx, SlideEval::NonFinite { component });
-            }
-            dx.copy_from(&s.base);
-            let mut singular = false;
-            for a in 0..k {
-                let j = s.sliding[a];
-                let r1 = self.rate(j, t, x, &s.sides[0], &s.mode, &mut s.tmp);
-                let d = r1 - s.r0[a];
-                if !d.is_finite() || !s.r0[a].is_finite() {
-                    return fail(dx, SlideEval::NonFinite { component: 0 });
-                }
-                singular |= d == 0.0;
-                let alpha = -s.r0[a] / d;
-                if let Some(grad) = &self.guards[j].gradient {
-                    for &(c, _) in grad {
-                        dx[c] = s.base[c] + alpha * (s.sides[0][c] - s.base[c]);
-                    }
-                }
-                s.last_lambda.push(2.0 * alpha - 1.0);
-                s.last_attract.push(-d);
-            }
-            if singular {
-                return fail(dx, SlideEval::Singular);
-            }
-            self.keep_on_surfaces(&s.sliding, dx);
-            return SlideEval::Ok;
+            self.independent_sliding(s, t, x, dx)
+        } else {
+            self.coupled_sliding(s, t, x, dx)
         }
+    }
+
+    /// The sliding field of independent surfaces: all multipliers at +1 at
+    /// once (each only moves its own components, so one evaluation gives
+    /// every diagonal rate).
+    fn independent_sliding(&self, s: &mut Scratch<M::N>, t: f64, x: &State<M::N>, dx: &mut State<M::N>) -> SlideEval {
+        let k = s.sliding.len();
+        for &j in &s.sliding {
+            s.mode.set_sgn(j, 1.0);
+        }
+        self.eval_model(t, x, &s.mode, &mut s.sides[0]);
+        if let Some(component) = s.sides[0].iter().position(|v| !v.is_finite()) {
+            return failed(dx, SlideEval::NonFinite { component });
+        }
+        dx.copy_from(&s.base);
+        let mut singular = false;
+        for a in 0..k {
+            let j = s.sliding[a];
+            let r1 = self.rate(j, t, x, &s.sides[0], &s.mode, &mut s.tmp);
+            let d = r1 - s.r0[a];
+            if !d.is_finite() || !s.r0[a].is_finite() {
+                return failed(dx, SlideEval::NonFinite { component: 0 });
+            }
+            singular |= d == 0.0;
+            let alpha = -s.r0[a] / d;
+            if let Some(grad) = &self.guards[j].gradient {
+                for &(c, _) in grad {
+                    dx[c] = s.base[c] + alpha * (s.sides[0][c] - s.base[c]);
+                }
+            }
+            s.last_lambda.push(2.0 * alpha - 1.0);
+            s.last_attract.push(-d);
+        }
+        if singular {
+            return failed(dx, SlideEval::Singular);
+        }
+        self.keep_on_surfaces(&s.sliding, dx);
+        SlideEval::Ok
+    }
+
+    /// The sliding field of coupled surfaces: one side field per surface,
+    /// the k×k multiplier system.
+    fn coupled_sliding(&self, s: &mut Scratch<M::N>, t: f64, x: &State<M::N>, dx: &mut State<M::N>) -> SlideEval {
+        let k = s.sliding.len();
         s.mat.resize(k * k, 0.0);
         s.alpha.resize(k, 0.0);
         for b in 0..k {
@@ -347,7 +358,7 @@ where
             self.eval_model(t, x, &s.mode, &mut s.sides[b]);
             s.mode.set_sgn(j, -1.0);
             if let Some(component) = s.sides[b].iter().position(|v| !v.is_finite()) {
-                return fail(dx, SlideEval::NonFinite { component });
+                return failed(dx, SlideEval::NonFinite { component });
             }
             for a in 0..k {
                 let r = self.rate(s.sliding[a], t, x, &s.sides[b], &s.mode, &mut s.tmp);
@@ -356,7 +367,7 @@ where
             }
         }
         if s.mat.iter().chain(&s.r0).any(|v| !v.is_finite()) {
-            return fail(dx, SlideEval::NonFinite { component: 0 });
+            return failed(dx, SlideEval::NonFinite { component: 0 });
         }
         s.last_attract.extend((0..k).map(|a| -s.mat[a * k + a]));
         // mat·α = −r0 with α_b = μ_b/2 the convex weight of side + of surface b.
@@ -374,7 +385,7 @@ where
         }
         s.last_lambda.extend(s.alpha[..k].iter().map(|a| 2.0 * a - 1.0));
         if !ok {
-            return fail(dx, SlideEval::Singular);
+            return failed(dx, SlideEval::Singular);
         }
         self.keep_on_surfaces(&s.sliding, dx);
         SlideEval::Ok
@@ -484,6 +495,16 @@ where
             }
         }
     }
+}
+
+/// A failed sliding evaluation: `dx` holds NaN, so that a step through it
+/// is rejected.
+fn failed<N: Dim>(dx: &mut State<N>, e: SlideEval) -> SlideEval
+where
+    DefaultAllocator: Allocator<N>,
+{
+    dx.fill(f64::NAN);
+    e
 }
 
 /// Gaussian elimination with partial pivoting on a small dense system
