@@ -7,10 +7,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use filippov_cli::output::num;
 use filippov::{Method, Options, Semantics};
 use filippov_cli::catalogue::{self, CATALOGUE, Entry};
 use filippov_cli::compare::{Config, compare};
+use filippov_cli::output::num;
 use filippov_cli::plot::{Series, line_plot};
 
 #[derive(Parser)]

@@ -82,8 +82,11 @@ where
         x1[j] += delta * dir(j);
     }
     let t1 = t0 + 0.37 * (t_end - t0);
-    let invalid =
-        |i: usize, reason: &'static str| SetupError::InvalidGuard { guard: w.id(i), name: guards[i].name.clone(), reason };
+    let invalid = |i: usize, reason: &'static str| SetupError::InvalidGuard {
+        guard: w.id(i),
+        name: guards[i].name.clone(),
+        reason,
+    };
     for (i, g) in guards.iter().enumerate() {
         let Some(grad) = &g.gradient else { continue };
         // the probes (a state and a time the run has not reached) first: a

@@ -7,15 +7,15 @@ use std::collections::VecDeque;
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
 use crate::error::RunError;
+use crate::events::Engine;
+use crate::events::transition::Transition;
 use crate::integration::dense::DenseStep;
 use crate::integration::integrator::Integrator;
 use crate::integration::method::Scheme;
-use crate::events::Engine;
-use crate::events::transition::Transition;
 use crate::model::{GuardId, Mode, Model, State};
-use crate::solution::log::EventKind;
 use crate::options::CHATTER_WINDOW;
 use crate::solution::Solution;
+use crate::solution::log::EventKind;
 
 /// Output at t0: every grid point at t0, or the initial point. Returns the
 /// index of the next grid point to fill.
@@ -108,7 +108,13 @@ impl ChatterMonitor {
             q.pop_front();
             let span = t - q[0];
             if span <= self.span.max(64.0 * f64::EPSILON * t.abs()) {
-                return Err(RunError::Chattering { t, guard: id, name: name.to_string(), events: CHATTER_WINDOW, span });
+                return Err(RunError::Chattering {
+                    t,
+                    guard: id,
+                    name: name.to_string(),
+                    events: CHATTER_WINDOW,
+                    span,
+                });
             }
         }
         Ok(())
@@ -192,6 +198,9 @@ mod tests {
         for k in 0..=CHATTER_WINDOW {
             res = res.and(m.note(0, GuardId::new(0, 0), "g", 1.0 + 1e-12 * k as f64));
         }
-        assert!(matches!(&res, Err(RunError::Chattering { guard, name, .. }) if guard.index() == 0 && name == "g"), "{res:?}");
+        assert!(
+            matches!(&res, Err(RunError::Chattering { guard, name, .. }) if guard.index() == 0 && name == "g"),
+            "{res:?}"
+        );
     }
 }

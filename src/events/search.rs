@@ -7,12 +7,12 @@
 use nalgebra::{DefaultAllocator, allocator::Allocator};
 
 use crate::error::RunError;
+use crate::events::classify::sliding_error;
 use crate::events::detect::{self, affine_zero, exit_along_step, sliding_margin, theta_tolerance, traced_zero};
 use crate::events::locate::{Bracket, bracket};
 use crate::events::record::record_step;
 use crate::events::switched::SlideEval;
 use crate::events::{Engine, Found, Reason, StepView, checks, non_finite_guard, sliding_set};
-use crate::events::classify::sliding_error;
 use crate::integration::dense;
 use crate::integration::method::{Method, Scheme};
 use crate::model::{GuardKind, Model, State};
@@ -265,9 +265,12 @@ where
         if !w.cached_sliding(tb, view.x_end, &mut end) {
             at(1.0, &mut end);
         }
-        let a_ref: Vec<f64> = (0..k)
-            .map(|a| if self.samples.lambda_start.len() == 2 * k { self.samples.lambda_start[k + a] } else { end[k + a] })
-            .collect();
+        let a_ref: Vec<f64> =
+            (0..k)
+                .map(|a| {
+                    if self.samples.lambda_start.len() == 2 * k { self.samples.lambda_start[k + a] } else { end[k + a] }
+                })
+                .collect();
         let exit = exit_along_step(k, &a_ref, &self.samples.lambda_start, &end, &mut at);
         let mut located = Vec::new();
         if let Some((lo, hi, surfaces)) = exit.first {

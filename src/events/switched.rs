@@ -301,11 +301,7 @@ where
         while s.sides.len() < needed {
             s.sides.push(s.base.clone());
         }
-        if independent {
-            self.independent_sliding(s, t, x, dx)
-        } else {
-            self.coupled_sliding(s, t, x, dx)
-        }
+        if independent { self.independent_sliding(s, t, x, dx) } else { self.coupled_sliding(s, t, x, dx) }
     }
 
     /// The sliding field of independent surfaces: all multipliers at +1 at

@@ -9,7 +9,9 @@
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
 use crate::error::RunError;
-use crate::events::classify::{Outcome, regular_outcome, repeated_outcome, resolve_sliding, sign, sliding_error, two_sided};
+use crate::events::classify::{
+    Outcome, regular_outcome, repeated_outcome, resolve_sliding, sign, sliding_error, two_sided,
+};
 use crate::events::switched::{SlideEval, Switched};
 use crate::events::{Engine, Found, Reason, sliding_set};
 use crate::integration::method::Scheme;
@@ -111,7 +113,11 @@ where
                         Outcome::Graze => logged.push((i, EventKind::Graze)),
                         Outcome::Repel => match self.opts.repelling {
                             Repelling::Error => {
-                                return Err(RunError::RepellingSurface { t: te, guard: self.w.id(i), name: gk.name.clone() });
+                                return Err(RunError::RepellingSurface {
+                                    t: te,
+                                    guard: self.w.id(i),
+                                    name: gk.name.clone(),
+                                });
                             }
                             Repelling::StayOnSide => logged.push((i, EventKind::Graze)),
                         },
