@@ -17,7 +17,8 @@ use thiserror::Error;
 /// assert_eq!(Method::Dopri5.name(), "dp5");
 /// let e: UnknownMethod = "euler".parse::<Method>().unwrap_err();
 /// assert_eq!(e.name, "euler");
-/// assert!(e.to_string().contains("rk4, dp5, dop853, ros4"));
+/// assert_eq!(e.to_string(), "unknown method 'euler' (expected rk4, dp5, dop853 or ros4)");
+/// assert_eq!(UnknownMethod::accepted(), ["rk4", "dp5", "dop853", "ros4"]);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "csv", derive(serde::Serialize, serde::Deserialize))]

@@ -88,18 +88,10 @@ where
                     logged.push((i, EventKind::SlideEnd));
                 }
                 (GuardKind::Switching, Reason::Zero) => {
-                    let from = mode.raw_side(i);
-                    let ((q_minus, q_plus), fields) =
-                        two_sided(self.w, i, te, &self.buf.x_event, &mode, &mut self.buf.scratch)?;
-                    let regular = if repeated {
-                        repeated_outcome(q_minus, q_plus)
-                    } else {
-                        regular_outcome(q_minus, q_plus, Some(from))
-                    };
+                    let (regular, outcome, fields) = self.switching_outcome(i, te, &mode, repeated)?;
                     if lone_switching {
                         side_fields = Some((i, fields));
                     }
-                    let outcome = if regular == Outcome::Slide || gk.set_valued { Outcome::Slide } else { regular };
                     match outcome {
                         Outcome::Slide => {
                             mode.set_sliding(i, true);
@@ -110,17 +102,8 @@ where
                             mode.set_sgn(i, s);
                             logged.push((i, EventKind::Cross));
                         }
-                        Outcome::Graze => logged.push((i, EventKind::Graze)),
-                        Outcome::Repel => match self.opts.repelling {
-                            Repelling::Error => {
-                                return Err(RunError::RepellingSurface {
-                                    t: te,
-                                    guard: self.w.id(i),
-                                    name: gk.name.clone(),
-                                });
-                            }
-                            Repelling::StayOnSide => logged.push((i, EventKind::Graze)),
-                        },
+                        // (a repelling surface under Repelling::StayOnSide)
+                        Outcome::Graze | Outcome::Repel => logged.push((i, EventKind::Graze)),
                     }
                 }
                 (GuardKind::Kink, _) => {
@@ -155,6 +138,30 @@ where
         }
         let x = self.buf.x_event.clone();
         Ok(Transition { t: te, before, after: mode, logged, new_slides, terminal, x, known, spacing })
+    }
+
+    /// The outcome of a zero of switching surface `i` (in `mode`;
+    /// `repeated`: its second event at this instant): the regular outcome
+    /// (where the joint check sends a rejected slide), the outcome (a
+    /// set-valued surface slides), and the two side fields. A repelling
+    /// surface is an error under [`Repelling::Error`].
+    fn switching_outcome(
+        &mut self,
+        i: usize,
+        te: f64,
+        mode: &Mode,
+        repeated: bool,
+    ) -> Result<(Outcome, Outcome, [State<M::N>; 2]), RunError> {
+        let from = mode.raw_side(i);
+        let ((q_minus, q_plus), fields) = two_sided(self.w, i, te, &self.buf.x_event, mode, &mut self.buf.scratch)?;
+        let regular =
+            if repeated { repeated_outcome(q_minus, q_plus) } else { regular_outcome(q_minus, q_plus, Some(from)) };
+        let g = &self.guards[i];
+        let outcome = if regular == Outcome::Slide || g.set_valued { Outcome::Slide } else { regular };
+        if outcome == Outcome::Repel && self.opts.repelling == Repelling::Error {
+            return Err(RunError::RepellingSurface { t: te, guard: self.w.id(i), name: g.name.clone() });
+        }
+        Ok((regular, outcome, fields))
     }
 
     /// The multiplier of sliding surface `i` where its exit was located
