@@ -26,7 +26,7 @@ fn report(name: &str, r: &Result<Solution<Const<2>>, String>) {
         Ok(s) => {
             let (_, x) = s.last().expect("initial point");
             println!(
-                "{name:<28} steps {:>6}  rejected {:>4}  fevals {:>7}  events {:>3}  x(20) = {:>11.8}",
+                "{name:<28} steps {:>6}  rejected {:>4}  rhs_evals {:>7}  events {:>3}  x(20) = {:>11.8}",
                 s.stats.steps,
                 s.stats.rejected,
                 s.stats.rhs_evals,

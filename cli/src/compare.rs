@@ -13,7 +13,7 @@ use crate::plot::{
 };
 use filippov::Method;
 use filippov::OutputError;
-use filippov::options::{Options, Semantics};
+use filippov::{Options, Semantics};
 
 /// What to compare.
 #[derive(Debug, Clone)]
@@ -164,8 +164,8 @@ pub fn compare(config: Config) -> Result<Comparison, CliError> {
                             wall_s: 0.0,
                             failed: Some(format!(
                                 "not run: would need about {} steps (extrapolated as 1/eps from eps = {}), budget {}",
-                                filippov::display::num(predicted.round()),
-                                filippov::display::num(e0),
+                                crate::output::num(predicted.round()),
+                                crate::output::num(e0),
                                 config.max_steps
                             )),
                         });
@@ -320,7 +320,7 @@ impl Comparison {
         }
         // the table as CSV
         let path = put("compare.csv".into());
-        filippov::solution::write_atomic(&path, |file| self.write_table_csv(file))?;
+        crate::output::write_atomic(&path, |file| self.write_table_csv(file))?;
 
         self.write_plots(&mut put)?;
         Ok(files)

@@ -7,10 +7,10 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use filippov::display::num;
 use filippov::{Method, Options, Semantics};
 use filippov_cli::catalogue::{self, CATALOGUE, Entry};
 use filippov_cli::compare::{Config, compare};
+use filippov_cli::output::num;
 use filippov_cli::plot::{Figure, Panel, Series, palette, sliding_intervals, write_figure};
 
 #[derive(Parser)]
@@ -274,7 +274,7 @@ fn simulate(
     if max_steps < 1 {
         return Err(format!("max-steps = {max_steps} must be a positive integer"));
     }
-    let method: Method = method.parse()?;
+    let method: Method = method.parse().map_err(|e: filippov::UnknownMethod| e.to_string())?;
     let mut opts = Options::default()
         .rtol(positive(rtol, "rtol")?)
         .atol(positive(atol, "atol")?)
@@ -312,7 +312,7 @@ fn simulate(
     if stats {
         let s = run.stats;
         eprintln!(
-            "{{\"fevals\": {}, \"steps\": {}, \"rejected\": {}, \"events\": {}, \"event_evals\": {}, \"dense_evals\": {}, \"guard_evals\": {}, \"wall_s\": {}}}",
+            "{{\"rhs_evals\": {}, \"steps\": {}, \"rejected\": {}, \"events\": {}, \"event_evals\": {}, \"dense_evals\": {}, \"guard_evals\": {}, \"wall_s\": {}}}",
             s.rhs_evals,
             s.steps,
             s.rejected,
@@ -359,7 +359,7 @@ fn compare_job(
     if cfg.eps.is_empty() {
         return Err("no eps given".into());
     }
-    cfg.method = method.parse()?;
+    cfg.method = method.parse().map_err(|e: filippov::UnknownMethod| e.to_string())?;
     if cfg.method == Method::Rk4 {
         return Err("compare needs an adaptive method (dp5, dop853 or ros4)".into());
     }

@@ -18,7 +18,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use filippov::OutputError;
-use filippov::solution::{Event, Side};
+use filippov::{Event, Side};
 
 /// The colour of the ideal (exact) run: black.
 pub const IDEAL: RGBColor = RGBColor(0, 0, 0);
@@ -185,12 +185,12 @@ pub fn lin_tick(v: f64, span: f64) -> String {
 }
 
 /// Write a figure as SVG, all or nothing (rendered in memory, then written
-/// with [`write_atomic`](filippov::solution::write_atomic)). A panel
+/// with [`write_atomic`](crate::output::write_atomic)). A panel
 /// without any finite point (a run that failed before its first output)
 /// has empty axes on [0, 1] and the title says so.
 pub fn write_figure(path: &Path, fig: &Figure<'_>) -> Result<(), OutputError> {
     let svg = render(fig).map_err(|e| draw_err(path, &e))?;
-    filippov::solution::write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes()))
+    crate::output::write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes()))
 }
 
 /// A one-panel figure: [`write_figure`] of `series` against `x_label`,

@@ -8,10 +8,10 @@ use std::path::Path;
 
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
-use crate::error::{OutputError, RunError, SolveError};
+use crate::error::{OutputError, RunError};
 use crate::integration::Stats;
 use crate::integration::dense::{DenseStep, nested_eval_strided};
-use crate::integration::method::Method;
+use crate::method::Method;
 use crate::model::{GuardId, Guards, State};
 #[cfg(feature = "csv")]
 use log::write_events_csv;
@@ -31,10 +31,6 @@ pub const MAX_STORED_VALUES: usize = 1 << 28;
 /// Largest number of `f64` values a run stores (small in unit tests).
 #[cfg(test)]
 pub const MAX_STORED_VALUES: usize = 10_000;
-
-/// Result of a run: the solution, or why there is none (a setup error, or a
-/// run error with the partial solution).
-pub type SolveResult<N> = Result<Solution<N>, SolveError<N>>;
 
 /// The dense output of every accepted step, stored flat (no allocation per
 /// step beyond amortised growth).
@@ -205,7 +201,8 @@ fn write_trace<'a, W: Write>(
 /// [`OutputError`] naming `path`, with the I/O error as its source, if
 /// the temporary file cannot be created, written, flushed or renamed (or
 /// `path` has no file name). `path` is then untouched.
-pub fn write_atomic(
+#[cfg_attr(not(feature = "csv"), allow(dead_code))] // (the CSV writers are its only callers)
+pub(crate) fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), OutputError> {
@@ -443,8 +440,8 @@ where
         write_events_csv(w, &self.events, &self.guard_names, &self.names, self.event_states)
     }
 
-    /// Write the event log as CSV to a file, all or nothing (see
-    /// [`write_atomic`]).
+    /// Write the event log as CSV to a file, all or nothing (a temporary
+    /// file beside it, renamed onto it when complete).
     ///
     /// # Errors
     ///
@@ -456,7 +453,7 @@ where
 
     /// Write the trajectory as CSV (`t,<names>`) to a file (the trace
     /// format `t,x,xdot` for a model with states `x`, `xdot`), all or
-    /// nothing (see [`write_atomic`]).
+    /// nothing (a temporary file beside it, renamed onto it when complete).
     ///
     /// # Errors
     ///
