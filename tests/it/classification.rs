@@ -164,7 +164,7 @@ fn repelling_at_t0(method: Method) {
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
             assert!(
-                matches!(inc.error, RunError::RepellingSurface { t, guard: 0, .. } if t == 0.0),
+                matches!(inc.error, RunError::RepellingSurface { t, guard, .. } if guard.index() == 0 && t == 0.0),
                 "{method:?}: {:?}",
                 inc.error
             );
@@ -254,7 +254,7 @@ impl Model for Repeller {
 fn repelling_surface_is_an_error_by_default() {
     let r = solve(Repeller, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default());
     assert!(
-        matches!(r.unwrap_err().into_incomplete().expect("a run error").error, RunError::RepellingSurface { t, guard: 0, .. } if t == 0.0)
+        matches!(r.unwrap_err().into_incomplete().expect("a run error").error, RunError::RepellingSurface { t, guard, .. } if guard.index() == 0 && t == 0.0)
     );
     let sol = solve(
         Repeller,

@@ -26,7 +26,7 @@ fn misdeclared_affine_gradient_is_an_invalid_guard_at_start(method: Method) {
             // the declaration is checked at t0: a setup error, no step taken
             Err(SolveError::Setup(e)) => {
                 println!("{method:?}: {e}");
-                assert!(matches!(e, SetupError::InvalidGuard { guard: 0, .. }), "{method:?}: {e:?}");
+                assert!(matches!(e, SetupError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {e:?}");
             }
             Err(SolveError::Run(inc)) => panic!("{method:?}: the declaration is checked at t0, got {}", inc.error),
         }
@@ -44,7 +44,7 @@ fn time_dependent_guard_declared_affine_is_invalid(method: Method) {
             Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
             Err(SolveError::Setup(e)) => {
                 println!("{method:?}: {e}");
-                assert!(matches!(e, SetupError::InvalidGuard { guard: 0, .. }), "{method:?}: {e:?}");
+                assert!(matches!(e, SetupError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {e:?}");
             }
             Err(SolveError::Run(inc)) => panic!("{method:?}: the declaration is checked at t0, got {}", inc.error),
         }
@@ -66,7 +66,7 @@ fn nonlinear_guard_declared_affine_is_caught(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
         }
     }
 }
@@ -95,7 +95,7 @@ fn false_independent_declaration_is_invalid(method: Method) {
             // visible at t0 (sgn enters x1' there): a setup error
             Err(SolveError::Setup(e)) => {
                 println!("{method:?}: {e}");
-                assert!(matches!(e, SetupError::InvalidGuard { guard: 0, .. }), "{method:?}: {e:?}");
+                assert!(matches!(e, SetupError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {e:?}");
             }
             Err(SolveError::Run(inc)) => panic!("{method:?}: the declaration is checked at t0, got {}", inc.error),
         }
@@ -130,7 +130,7 @@ fn misdeclared_gradient_aligned_with_the_check_direction(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
         }
     }
 }
@@ -164,7 +164,7 @@ fn time_dependent_affine_guard_invisible_to_the_t0_check(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
         }
     }
 }
@@ -195,7 +195,7 @@ fn time_dependent_affine_switching_guard(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
         }
     }
 }
@@ -223,7 +223,7 @@ fn false_independent_invisible_at_t0(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
         }
     }
 }

@@ -53,7 +53,7 @@ fn a_foreign_handle_is_a_typed_error_at_the_first_rhs_call() {
             SVector::from([0.0]),
             &Options::default(),
         ));
-        assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, index: 0 } if t == 0.0), "{:?}", inc.error);
+        assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0), "{:?}", inc.error);
         let msg = inc.error.to_string();
         assert!(msg.contains("another Guards declaration") && msg.contains("t = 0"), "{msg}");
     }
@@ -71,7 +71,7 @@ fn a_block_built_against_another_declaration_is_caught() {
     let inc =
         crate::common::run_error(solve_stiff(&right, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight()));
     assert!(
-        matches!(&inc.error, RunError::NonFiniteGuard { t, guard: 0, name } if *t == 0.0 && name == "sat_hi"),
+        matches!(&inc.error, RunError::NonFiniteGuard { t, guard, name } if guard.index() == 0 && *t == 0.0 && name == "sat_hi"),
         "{:?}",
         inc.error
     );
@@ -98,7 +98,7 @@ fn a_block_built_against_another_declaration_is_caught() {
     let model = StrayRhs(BlockModel::new(limit, d, c), stray.sat);
     let inc =
         crate::common::run_error(solve_stiff(&model, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight()));
-    assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, index: 0 } if t == 0.0), "{:?}", inc.error);
+    assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0), "{:?}", inc.error);
 }
 
 #[test]
@@ -175,7 +175,7 @@ fn a_foreign_read_inside_guard_after_t0_is_reported_even_without_an_event() {
         let opts = Options::default().max_step(0.1);
         let inc = crate::common::run_error(solve_stiff(&model, method, (0.0, 2.0), SVector::from([0.0]), &opts));
         assert!(
-            matches!(inc.error, RunError::ForeignGuardHandle { t, index: 0 } if t > 0.5 && t <= 0.5 + 0.1 + 1e-12),
+            matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t > 0.5 && t <= 0.5 + 0.1 + 1e-12),
             "{method:?}: {:?}",
             inc.error
         );
@@ -205,7 +205,7 @@ fn a_foreign_handle_past_the_declarations_length_is_foreign_not_out_of_range() {
         SVector::from([0.0]),
         &Options::default(),
     ));
-    assert!(matches!(inc.error, RunError::ForeignGuardHandle { index: 2, .. }), "{:?}", inc.error);
+    assert!(matches!(inc.error, RunError::ForeignGuardHandle { guard, .. } if guard.index() == 2), "{:?}", inc.error);
 }
 
 /// `mode.sgn_at(1)` with one guard: today returns 0 silently (x' = 0, Ok).
@@ -248,8 +248,8 @@ fn a_declaration_rebuilt_per_call_is_caught_at_t0() {
         // guard() compares with the stale handle: the run's guard 0 is not
         // handled (NaN), named, at t0; or the rhs read is foreign
         match &inc.error {
-            RunError::NonFiniteGuard { t, guard: 0, name } => assert!(*t == 0.0 && name == "s"),
-            RunError::ForeignGuardHandle { t, index: 0 } => assert_eq!(*t, 0.0),
+            RunError::NonFiniteGuard { t, guard, name } if guard.index() == 0 => assert!(*t == 0.0 && name == "s"),
+            RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 => assert_eq!(*t, 0.0),
             e => panic!("{method:?}: {e:?}"),
         }
         assert_eq!(inc.solution.guard_name(s), None, "a stale handle has no name in the run");
@@ -278,7 +278,7 @@ fn a_valid_index_of_another_declaration_is_foreign_in_every_read() {
             move |id, _t, x, _m| if id == s { x[0] } else { f64::NAN },
         );
         let inc = run_error(solve(&model, Method::Dop853, (0.0, 3.0), x0(), &opts()));
-        assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, index: 0 } if t == 0.0), "{:?}", inc.error);
+        assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0), "{:?}", inc.error);
         assert!(!inc.solution.is_empty(), "the partial solution keeps t0");
     }
 }
@@ -306,7 +306,7 @@ fn a_foreign_read_only_while_sliding_is_caught_when_it_happens() {
         // s = 2 − t − t² reaches 0 at t = 1, where the slide begins: the
         // foreign read of the sliding field is caught there (before the
         // slide is logged)
-        RunError::ForeignGuardHandle { t, index: 0 } => {
+        RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 => {
             assert!((t - 1.0).abs() < 1e-9, "caught at {t}, the slide begins at 1");
             assert!(inc.solution.last().unwrap().0 <= t);
         }
@@ -585,7 +585,7 @@ fn expect_misuse(site: Site, read: Read, t_misuse: f64, method: Method, opts: &O
             let first = first.unwrap_or_else(|| panic!("{ctx}: error without misuse: {:?}", inc.error));
             match (read, &inc.error) {
                 (Read::SgnAt99, RunError::GuardIndexOutOfRange { index: 99, guards: 1, .. }) => {}
-                (Read::Sgn | Read::IsSliding | Read::Side, RunError::ForeignGuardHandle { index: 0, .. }) => {}
+                (Read::Sgn | Read::IsSliding | Read::Side, RunError::ForeignGuardHandle { guard, .. }) if guard.index() == 0 => {}
                 (_, e) => panic!("{ctx}: wrong error {e:?}"),
             }
             let t = inc.error.t();
@@ -792,9 +792,8 @@ fn smooth_model_reading_a_foreign_handle() {
         assert!(
             matches!(
                 e,
-                RunError::ForeignGuardHandle { index: 0, .. }
-                    | RunError::GuardIndexOutOfRange { index: 0, guards: 0, .. }
-            ),
+                RunError::ForeignGuardHandle { guard, .. } if guard.index() == 0
+            ) || matches!(e, RunError::GuardIndexOutOfRange { index: 0, guards: 0, .. }),
             "{m:?}: {e:?}"
         );
         assert!(e.t() >= 0.5 && e.t() <= 1.0, "{m:?}: at {}", e.t());
@@ -837,7 +836,7 @@ fn run_rejects_sibling_clone_handle() {
         let r = solve_stiff(&w, m, (0.0, 3.0), SVector::from([0.0, 0.0]), &Options::default());
         let e = r.expect_err("sibling clone's handle accepted");
         assert!(
-            matches!(e.run_error(), Some(RunError::ForeignGuardHandle { index: 1, .. })),
+            matches!(e.run_error(), Some(RunError::ForeignGuardHandle { guard, .. }) if guard.index() == 1),
             "{m:?}: {:?}",
             e.run_error()
         );

@@ -91,7 +91,7 @@ fn zeno_accumulation_stops_with_a_typed_error() {
         ref e => panic!("unexpected {e:?}"),
     }
     // what happened before is kept: the events and the trajectory up to them
-    assert!(inc.solution.events.len() > filippov::options::CHATTER_WINDOW);
+    assert!(inc.solution.events.len() > filippov::CHATTER_WINDOW);
     assert!(inc.solution.events.windows(2).all(|w| w[1].t >= w[0].t), "in order");
 }
 

@@ -192,7 +192,7 @@ fn nan_switching_guard_is_a_typed_error(method: Method) {
         let inc = crate::common::run_error(r);
         println!("{method:?}: {}", inc.error);
         assert!(
-            matches!(inc.error, RunError::NonFiniteGuard { t, guard: 0, .. } if (1.5..=1.6).contains(&t)),
+            matches!(inc.error, RunError::NonFiniteGuard { t, guard, .. } if guard.index() == 0 && (1.5..=1.6).contains(&t)),
             "{method:?}: {:?}",
             inc.error
         );
@@ -222,7 +222,7 @@ impl Model for BadGuard {
 fn nan_guard_is_a_typed_error_with_the_trajectory_kept() {
     let r = solve(BadGuard, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default().max_step(0.1));
     let inc = r.unwrap_err().into_incomplete().expect("a run error");
-    assert!(matches!(inc.error, RunError::NonFiniteGuard { guard: 0, t, .. } if (0.5..=0.6).contains(&t)));
+    assert!(matches!(inc.error, RunError::NonFiniteGuard { guard, t, .. } if guard.index() == 0 && (0.5..=0.6).contains(&t)));
     assert!(inc.solution.len() >= 5);
 }
 
@@ -240,7 +240,7 @@ fn nan_guard_inside_a_step_with_resolution(method: Method) {
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
             assert!(
-                matches!(inc.error, RunError::NonFiniteGuard { guard: 0, t, .. } if t > 0.3 - 1e-5 && t < 0.3001 + 1e-5),
+                matches!(inc.error, RunError::NonFiniteGuard { guard, t, .. } if guard.index() == 0 && t > 0.3 - 1e-5 && t < 0.3001 + 1e-5),
                 "{method:?}: {:?}",
                 inc.error
             );
@@ -259,7 +259,7 @@ fn infinite_guard_is_a_typed_error(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::NonFiniteGuard { guard: 0, .. }), "{method:?}: {:?}", inc.error);
+            assert!(matches!(inc.error, RunError::NonFiniteGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
         }
     }
 }

@@ -382,7 +382,7 @@ fn guard_fields_set_by_hand_are_checked_before_the_run() {
             move |h, _t, x, _m| if h == id { x[0] } else { f64::NAN },
         );
         match solve(&model, Method::Dopri5, (0.0, 1.0), x0(), &opts()) {
-            Err(SolveError::Setup(SetupError::InvalidGuard { guard: 0, name, .. })) => {
+            Err(SolveError::Setup(SetupError::InvalidGuard { guard, name, .. })) if guard.index() == 0 => {
                 assert_eq!(name, "g", "{what}");
                 assert_eq!(model.evals(), 0, "{what}: evaluated before the setup error");
             }
@@ -391,7 +391,7 @@ fn guard_fields_set_by_hand_are_checked_before_the_run() {
                 // contradicted at t0 (e.g. an empty gradient: h = const): a
                 // typed error naming the guard
                 assert!(
-                    matches!(&inc.error, RunError::InvalidGuard { guard: 0, t, .. } if *t == 0.0),
+                    matches!(&inc.error, RunError::InvalidGuard { guard, t, .. } if guard.index() == 0 && *t == 0.0),
                     "{what}: {:?}",
                     inc.error
                 )

@@ -208,7 +208,7 @@ fn sliding_surface_turning_repelling_is_detected_at_pi_over_2(method: Method) {
         };
         println!("{method:?}: {} after events {:?}", inc.error, evs(&inc.solution.events));
         assert!(
-            matches!(inc.error, RunError::RepellingSurface { t, guard: 0, .. } if (t - PI / 2.0).abs() < 1e-9),
+            matches!(inc.error, RunError::RepellingSurface { t, guard, .. } if guard.index() == 0 && (t - PI / 2.0).abs() < 1e-9),
             "{method:?}: {:?}",
             inc.error
         );

@@ -75,7 +75,7 @@ fn simulate_writes_trace_events_plot_and_stats() {
     assert!(log.contains(",slide_end,") && log.contains(",slide_begin,"));
     assert!(std::fs::read_to_string(&plot).unwrap().starts_with("<svg"));
     let json = err.lines().find(|l| l.starts_with('{')).expect("stats JSON on stderr");
-    for key in ["\"fevals\"", "\"steps\"", "\"rejected\"", "\"events\"", "\"wall_s\""] {
+    for key in ["\"rhs_evals\"", "\"steps\"", "\"rejected\"", "\"events\"", "\"wall_s\""] {
         assert!(json.contains(key), "{key} in {json}");
     }
 }

@@ -385,7 +385,7 @@ fn max_steps(args: &[OsString]) -> Option<usize> {
 
 /// The `"steps"` of the `--stats` line on stderr, if there is one.
 fn reported_steps(err: &str) -> Option<usize> {
-    let line = err.lines().find(|l| l.starts_with("{\"fevals\""))?;
+    let line = err.lines().find(|l| l.starts_with("{\"rhs_evals\""))?;
     let rest = &line[line.find("\"steps\": ")? + "\"steps\": ".len()..];
     rest[..rest.find(',')?].parse().ok()
 }
