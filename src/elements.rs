@@ -478,7 +478,9 @@ impl Quantizer {
 
 /// Coulomb friction law seen from a model: kinetic `Fc` while slipping
 /// (`mode.sgn(id) = ±1`), static `Fs·λ`, `λ ∈ [−1, 1]` while stuck. The
-/// force opposes the relative velocity.
+/// force opposes the relative velocity. Under
+/// [`Semantics::Tanh`](crate::Semantics::Tanh) the block is never stuck, so
+/// this is `Fc·tanh(v/ε)` and `Fs` is not used.
 #[inline]
 pub fn coulomb_force(mode: &Mode, id: GuardId, fc: f64, fs: f64) -> f64 {
     if mode.is_sliding(id) { fs * mode.sgn(id) } else { fc * mode.sgn(id) }

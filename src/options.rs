@@ -64,7 +64,12 @@ pub enum Semantics {
     Exact,
     /// Regularized: every `sgn`-type switching surface becomes `tanh(h/ε)`
     /// (regularized Coulomb friction `Fc·tanh(v/vs)` is `ε = vs`). Kinks are evaluated
-    /// live; terminal and observer events are still located.
+    /// live; terminal and observer events are still located. No surface is
+    /// ever sliding under this semantics, so a set-valued law that reads
+    /// `mode.is_sliding` (static friction `Fs > Fc` in
+    /// [`coulomb_force`](crate::elements::coulomb_force)) never takes its
+    /// stuck branch: the regularized run uses `Fc·tanh(h/ε)` and drops the
+    /// static bound (a load between `Fc` and `Fs` slips).
     Tanh(f64),
     /// Naive: `sgn(h)` evaluated live inside the RHS, no events for
     /// switching surfaces or kinks: what goes wrong without an event engine.
@@ -151,9 +156,11 @@ pub struct Options {
     grid_error: Option<SetupError>,
     /// Chattering / Zeno guard: the run stops with
     /// [`RunError::Chattering`](crate::RunError::Chattering) when the same guard switches
-    /// [`CHATTER_WINDOW`] times within a time span shorter than
-    /// `chatter_span·max(1, t_end − t0)` (default 1e-9), or within 64 ulp of
-    /// `t`: the same for any time origin. Many different guards switching
+    /// [`CHATTER_WINDOW`] times within a time span of at most
+    /// `max(chatter_span·max(1, t_end − t0), 64·ε·|t|)` (default
+    /// `chatter_span` 1e-9; ε = `f64::EPSILON`, so the second term is
+    /// 32–64 ulp of `t`, the clock's resolution). The window scales with the
+    /// run's length, not with where time starts. Many different guards switching
     /// at nearly one instant is not chattering.
     pub(crate) chatter_span: f64,
     /// Hard detection guarantee for guards that are not affine: every
@@ -353,9 +360,11 @@ impl Options {
     }
     /// Chattering / Zeno guard: the run stops with
     /// [`RunError::Chattering`](crate::RunError::Chattering) when the same
-    /// guard switches [`CHATTER_WINDOW`] times within a time span shorter
-    /// than `span·max(1, t_end − t0)` (default 1e-9), or within 64 ulp of
-    /// `t`: the same for any time origin. Many different guards switching
+    /// guard switches [`CHATTER_WINDOW`] times within a time span of at
+    /// most `max(span·max(1, t_end − t0), 64·ε·|t|)` (default `span` 1e-9;
+    /// ε = `f64::EPSILON`, so the second term is 32–64 ulp of `t`). The
+    /// window scales with the run's length, not with where time starts.
+    /// Many different guards switching
     /// at nearly one instant is not chattering.
     #[must_use = "the options are returned, not changed in place"]
     pub fn chatter_span(mut self, span: f64) -> Self {

@@ -82,8 +82,8 @@ pub(crate) fn grid_until<N: Dim>(
 }
 
 /// The chattering / Zeno guard: the same guard switching
-/// [`CHATTER_WINDOW`] times within a span shorter than
-/// `chatter_span·max(1, t_end − t0)`, or within 64 ulp of t (an
+/// [`CHATTER_WINDOW`] times within a span of at most
+/// `max(chatter_span·max(1, t_end − t0), 64·ε·|t|)` (the second term: an
 /// accumulation at the clock's resolution). The threshold does not depend
 /// on where time starts. Many *different* surfaces switching at nearly one
 /// instant (a long friction chain coming to rest) is not chattering.
