@@ -66,7 +66,11 @@ fn nonlinear_guard_declared_affine_is_caught(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
+            assert!(
+                matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0),
+                "{method:?}: {:?}",
+                inc.error
+            );
         }
     }
 }
@@ -130,7 +134,11 @@ fn misdeclared_gradient_aligned_with_the_check_direction(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
+            assert!(
+                matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0),
+                "{method:?}: {:?}",
+                inc.error
+            );
         }
     }
 }
@@ -164,7 +172,11 @@ fn time_dependent_affine_guard_invisible_to_the_t0_check(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
+            assert!(
+                matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0),
+                "{method:?}: {:?}",
+                inc.error
+            );
         }
     }
 }
@@ -195,7 +207,11 @@ fn time_dependent_affine_switching_guard(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
+            assert!(
+                matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0),
+                "{method:?}: {:?}",
+                inc.error
+            );
         }
     }
 }
@@ -223,7 +239,11 @@ fn false_independent_invisible_at_t0(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
+            assert!(
+                matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0),
+                "{method:?}: {:?}",
+                inc.error
+            );
         }
     }
 }

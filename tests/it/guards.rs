@@ -291,7 +291,11 @@ fn default_and_none_declarations_get_fresh_ids_on_first_add() {
     let a2 = a.clone();
     let model = relay_model(move || a2.clone(), ha, hb);
     let inc = run_error(solve(&model, Method::Dopri5, (0.0, 3.0), x0(), &opts()));
-    assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0), "{:?}", inc.error);
+    assert!(
+        matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0),
+        "{:?}",
+        inc.error
+    );
     // and the right handle works
     let model = relay_model(move || a.clone(), ha, ha);
     let sol = solve(&model, Method::Dopri5, (0.0, 3.0), x0(), &opts()).unwrap();

@@ -53,7 +53,11 @@ fn a_foreign_handle_is_a_typed_error_at_the_first_rhs_call() {
             SVector::from([0.0]),
             &Options::default(),
         ));
-        assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0), "{:?}", inc.error);
+        assert!(
+            matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0),
+            "{:?}",
+            inc.error
+        );
         let msg = inc.error.to_string();
         assert!(msg.contains("another Guards declaration") && msg.contains("t = 0"), "{msg}");
     }
@@ -98,7 +102,11 @@ fn a_block_built_against_another_declaration_is_caught() {
     let model = StrayRhs(BlockModel::new(limit, d, c), stray.sat);
     let inc =
         crate::common::run_error(solve_stiff(&model, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight()));
-    assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0), "{:?}", inc.error);
+    assert!(
+        matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0),
+        "{:?}",
+        inc.error
+    );
 }
 
 #[test]
@@ -278,7 +286,11 @@ fn a_valid_index_of_another_declaration_is_foreign_in_every_read() {
             move |id, _t, x, _m| if id == s { x[0] } else { f64::NAN },
         );
         let inc = run_error(solve(&model, Method::Dop853, (0.0, 3.0), x0(), &opts()));
-        assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0), "{:?}", inc.error);
+        assert!(
+            matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0),
+            "{:?}",
+            inc.error
+        );
         assert!(!inc.solution.is_empty(), "the partial solution keeps t0");
     }
 }
@@ -585,7 +597,8 @@ fn expect_misuse(site: Site, read: Read, t_misuse: f64, method: Method, opts: &O
             let first = first.unwrap_or_else(|| panic!("{ctx}: error without misuse: {:?}", inc.error));
             match (read, &inc.error) {
                 (Read::SgnAt99, RunError::GuardIndexOutOfRange { index: 99, guards: 1, .. }) => {}
-                (Read::Sgn | Read::IsSliding | Read::Side, RunError::ForeignGuardHandle { guard, .. }) if guard.index() == 0 => {}
+                (Read::Sgn | Read::IsSliding | Read::Side, RunError::ForeignGuardHandle { guard, .. })
+                    if guard.index() == 0 => {}
                 (_, e) => panic!("{ctx}: wrong error {e:?}"),
             }
             let t = inc.error.t();

@@ -222,7 +222,9 @@ impl Model for BadGuard {
 fn nan_guard_is_a_typed_error_with_the_trajectory_kept() {
     let r = solve(BadGuard, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default().max_step(0.1));
     let inc = r.unwrap_err().into_incomplete().expect("a run error");
-    assert!(matches!(inc.error, RunError::NonFiniteGuard { guard, t, .. } if guard.index() == 0 && (0.5..=0.6).contains(&t)));
+    assert!(
+        matches!(inc.error, RunError::NonFiniteGuard { guard, t, .. } if guard.index() == 0 && (0.5..=0.6).contains(&t))
+    );
     assert!(inc.solution.len() >= 5);
 }
 
@@ -259,7 +261,11 @@ fn infinite_guard_is_a_typed_error(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::NonFiniteGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
+            assert!(
+                matches!(inc.error, RunError::NonFiniteGuard { guard, .. } if guard.index() == 0),
+                "{method:?}: {:?}",
+                inc.error
+            );
         }
     }
 }
