@@ -138,7 +138,7 @@ pub use options::{AUTO_EVENT_STATE_MAX, CHATTER_WINDOW, MAX_GRID_POINTS};
 pub use options::{EventStates, Options, Repelling, Semantics, Tolerance};
 pub use outcome::{SolveError, SolveResult};
 pub use solution::{Event, EventKind, Side};
-pub use solution::{Incomplete, MAX_STORED_VALUES, Solution};
+pub use solution::{Incomplete, MAX_STORED_VALUES, Solution, write_atomic};
 pub use solve::{solve, solve_stiff};
 
 // The README's and the guide's examples are compiled and run as doctests.

@@ -320,7 +320,7 @@ impl Comparison {
         }
         // the table as CSV
         let path = put("compare.csv".into());
-        crate::output::write_atomic(&path, |file| self.write_table_csv(file))?;
+        filippov::write_atomic(&path, |file| self.write_table_csv(file))?;
 
         self.write_plots(&mut put)?;
         Ok(files)

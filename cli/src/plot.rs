@@ -185,12 +185,12 @@ pub fn lin_tick(v: f64, span: f64) -> String {
 }
 
 /// Write a figure as SVG, all or nothing (rendered in memory, then written
-/// with [`write_atomic`](crate::output::write_atomic)). A panel
+/// with [`write_atomic`](filippov::write_atomic)). A panel
 /// without any finite point (a run that failed before its first output)
 /// has empty axes on [0, 1] and the title says so.
 pub fn write_figure(path: &Path, fig: &Figure<'_>) -> Result<(), OutputError> {
     let svg = render(fig).map_err(|e| draw_err(path, &e))?;
-    crate::output::write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes()))
+    filippov::write_atomic(path, |w| std::io::Write::write_all(w, svg.as_bytes()))
 }
 
 /// A one-panel figure: [`write_figure`] of `series` against `x_label`,

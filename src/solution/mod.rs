@@ -190,45 +190,179 @@ fn write_trace<'a, W: Write>(
     Ok(())
 }
 
-/// Write a file all or nothing: `write` fills a temporary file beside
-/// `path` (same directory, so the rename cannot cross file systems), which
-/// is renamed onto `path` only when everything was written and flushed. On
-/// any failure the temporary file is removed and `path` is untouched; the
-/// error names `path` and keeps the I/O error as its source.
+/// Write a file all or nothing where the file system allows it: `write`
+/// fills a temporary file in the target's directory (so the rename cannot
+/// cross file systems), which is renamed onto the target only when
+/// everything was written, flushed and synced. On any failure the
+/// temporary file is removed and the target is untouched; the error names
+/// `path` and keeps the I/O error as its source.
+///
+/// What "the target" is, by what `path` is:
+///
+/// - **nothing yet**: a new regular file (permissions from the umask);
+/// - **a symbolic link** (a chain of them): the file it finally points to,
+///   replaced in *its* directory; the link stays a link;
+/// - **a regular file**: replaced atomically; the new file gets the old
+///   one's permissions (a `0600` file stays `0600`; the owner is the
+///   writer's);
+/// - **a regular file with other hard links** (unix, link count > 1):
+///   truncated and rewritten in place, so that every link sees the new
+///   content. *This is not atomic*: a failure part-way leaves a truncated
+///   file (a rename would have detached `path` from its other links);
+/// - **not a regular file** (a named pipe, a character or block device
+///   such as `/dev/null` or `/dev/stdout` on a terminal or pipe, a
+///   socket): opened and written directly, never replaced (a rename would
+///   put a regular file in place of the device). A pipe blocks until a
+///   reader opens it, as with the shell's `>`; a failure part-way leaves
+///   what was already written.
+///
+/// The temporary file is named `.fl-<process id>-<counter>.tmp` (at most
+/// 36 bytes), so any valid file name can be written, whatever its length.
+///
+/// ```
+/// use std::io::Write as _;
+///
+/// let path = std::env::temp_dir().join(format!("filippov-write-atomic-{}.csv", std::process::id()));
+/// filippov::write_atomic(&path, |w| w.write_all(b"t,x\n0,1\n"))?;
+/// assert_eq!(std::fs::read_to_string(&path)?, "t,x\n0,1\n");
+/// std::fs::remove_file(&path)?;
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 ///
 /// # Errors
 ///
-/// [`OutputError`] naming `path`, with the I/O error as its source, if
-/// the temporary file cannot be created, written, flushed or renamed (or
-/// `path` has no file name). `path` is then untouched.
-#[cfg_attr(not(feature = "csv"), allow(dead_code))] // (the CSV writers are its only callers)
-pub(crate) fn write_atomic(
+/// [`OutputError`] naming `path`, with the I/O error as its source, if the
+/// target cannot be resolved (a symbolic-link loop), or the temporary file
+/// (or, for the in-place cases above, the target) cannot be created,
+/// opened, written, flushed or renamed, or `path` has no file name. A
+/// replaced target is then untouched.
+pub fn write_atomic(
     path: &Path,
+    write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), OutputError> {
+    let fail = |e| OutputError::new(path, e);
+    match std::fs::metadata(path) {
+        // follows symbolic links (also the kernel's, `/dev/stdout` → `/proc/self/fd/1` → ...)
+        Ok(meta) if !meta.is_file() => return write_in_place(path, false, write).map_err(fail),
+        Ok(meta) if link_count(&meta) > 1 => return write_in_place(path, true, write).map_err(fail),
+        Ok(meta) => {
+            let target = final_target(path).map_err(fail)?;
+            // the resolved name must still be the same file (a link of /proc
+            // may name a deleted file): otherwise write in place
+            match std::fs::metadata(&target) {
+                Ok(m) if same_file(&m, &meta) => replace(path, &target, Some(&meta), write),
+                _ => write_in_place(path, true, write).map_err(fail),
+            }
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            // nothing there, or a dangling link: create what it points to
+            let target = final_target(path).map_err(fail)?;
+            replace(path, &target, None, write)
+        }
+        Err(e) => Err(fail(e)),
+    }
+}
+
+/// The hard-link count of a file (1 where the platform has no such count).
+fn link_count(meta: &std::fs::Metadata) -> u64 {
+    #[cfg(unix)]
+    {
+        std::os::unix::fs::MetadataExt::nlink(meta)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = meta;
+        1
+    }
+}
+
+/// Do two metadata describe the same file? (Without device and inode
+/// numbers, off unix: yes.)
+fn same_file(a: &std::fs::Metadata, b: &std::fs::Metadata) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt as _;
+        a.dev() == b.dev() && a.ino() == b.ino()
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (a, b);
+        true
+    }
+}
+
+/// `path` with its chain of symbolic links followed (relative targets read
+/// from the link's directory) up to a name that is not a link.
+fn final_target(path: &Path) -> std::io::Result<std::path::PathBuf> {
+    let mut p = path.to_path_buf();
+    // the limit of Linux's own resolution (ELOOP)
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let to = std::fs::read_link(&p)?;
+                p = match p.parent() {
+                    Some(dir) => dir.join(to),
+                    None => to,
+                };
+            }
+            Ok(_) => return Ok(p),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(p),
+            Err(e) => return Err(e),
+        }
+    }
+    Err(std::io::Error::other("too many levels of symbolic links"))
+}
+
+/// Open an existing file for writing (truncated if `truncate`) and write it
+/// there: devices, pipes, hard-linked files.
+fn write_in_place(
+    path: &Path,
+    truncate: bool,
+    write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let file = std::fs::OpenOptions::new().write(true).truncate(truncate).open(path)?;
+    let mut w = std::io::BufWriter::new(&file);
+    write(&mut w)?;
+    w.flush()?;
+    drop(w);
+    // a pipe or a device cannot be synced (EINVAL); a regular file is
+    if truncate { file.sync_data() } else { Ok(()) }
+}
+
+/// Write a temporary file in `target`'s directory and rename it onto
+/// `target`, with the permissions of the file it replaces (`old`).
+fn replace(
+    path: &Path,
+    target: &Path,
+    old: Option<&std::fs::Metadata>,
     write: impl FnOnce(&mut std::io::BufWriter<&std::fs::File>) -> std::io::Result<()>,
 ) -> Result<(), OutputError> {
     // temporary names no other writer uses: process id and a per-process counter
     static COUNTER: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let fail = |e| OutputError::new(path, e);
-    let name = path.file_name().ok_or_else(|| {
-        fail(std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name (ends in '..' or '/')"))
-    })?;
-    let dir = match path.parent() {
+    if target.file_name().is_none() {
+        return Err(fail(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a file name (ends in '..' or '/')",
+        )));
+    }
+    let dir = match target.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
     let k = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".{}.{k}.tmp", std::process::id()));
-    let tmp = dir.join(tmp_name);
+    let tmp = dir.join(format!(".fl-{}-{k}.tmp", std::process::id()));
     let file = std::fs::OpenOptions::new().write(true).create_new(true).open(&tmp).map_err(fail)?;
     let result = (|| {
+        if let Some(old) = old {
+            file.set_permissions(old.permissions())?;
+        }
         let mut w = std::io::BufWriter::new(&file);
         write(&mut w)?;
         w.flush()?;
         drop(w);
         file.sync_data()?;
-        std::fs::rename(&tmp, path)
+        std::fs::rename(&tmp, target)
     })();
     if let Err(e) = result {
         drop(file);
