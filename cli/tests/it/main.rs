@@ -4,4 +4,5 @@
 mod commands;
 mod fuzz;
 mod lesson_lab;
+mod outputs;
 mod plots;
