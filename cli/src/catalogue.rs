@@ -103,7 +103,7 @@ pub const CATALOGUE: &[Entry] = &[
             p("k3", 8.0, "N/m^3", "cubic stiffness"),
             nonneg("Fc", 0.8, "N", "kinetic (Coulomb) friction"),
             nonneg("Fs", f64::NAN, "N", "static friction (default: Fc)"),
-            pos("vs", 0.02, "m/s", "tanh smoothing velocity of the lesson (the default regularization width)"),
+            pos("vs", 0.02, "m/s", "tanh smoothing velocity: the width of --semantics tanh (without :EPS)"),
             p("b", 1.0, "N", "input gain"),
             pos("umax", 1.5, "-", "saturation limit of the input"),
             p("a1", 1.2, "-", "input amplitude at 1 rad/s"),
@@ -179,6 +179,16 @@ pub const CATALOGUE: &[Entry] = &[
 /// Look a model up by name.
 pub fn entry(name: &str) -> Option<&'static Entry> {
     CATALOGUE.iter().find(|e| e.name == name)
+}
+
+/// The name of the parameter that is a model's default regularization
+/// width: `--semantics tanh` without a width runs `tanh(h/vs)`.
+pub const TANH_WIDTH_PARAM: &str = "vs";
+
+/// The default width of `--semantics tanh` for `entry` with the resolved
+/// `params`: its parameter [`TANH_WIDTH_PARAM`] if it declares one.
+pub fn default_tanh_width(entry: &Entry, params: &BTreeMap<&'static str, f64>) -> Option<f64> {
+    if entry.params.iter().any(|p| p.name == TANH_WIDTH_PARAM) { params.get(TANH_WIDTH_PARAM).copied() } else { None }
 }
 
 /// Resolved parameter values of an entry (defaults overridden by `set`).

@@ -56,7 +56,8 @@ enum Command {
         /// Output grid spacing (default: every accepted step and event).
         #[arg(long, allow_hyphen_values = true)]
         grid: Option<f64>,
-        /// How the run treats sgn: exact, naive or tanh:EPS (also --switching)
+        /// How the run treats sgn: exact, naive, tanh:EPS, or tanh (EPS = the
+        /// model's parameter vs, for models that have one) (also --switching)
         #[arg(long, alias = "switching", default_value = "exact", allow_hyphen_values = true)]
         semantics: String,
         /// Largest number of steps.
@@ -118,32 +119,58 @@ fn quote(s: &str) -> String {
 }
 
 /// Numbers in a library message in their compact form ([`num`]): a time of
-/// 1e-300 prints as `1e-300`, not 300 digits. Only runs of number
-/// characters longer than 17 that read as an `f64` are rewritten, to the
-/// same value.
+/// 1e-300 prints as `1e-300`, not 300 digits. (The library formats most
+/// numbers of its setup and run messages with `{}`.) Only numbers the
+/// library formatted are rewritten, to the same value: runs of number
+/// characters longer than 17 that read as an `f64` and stand alone, after
+/// the start, a space, `(`, `[` or `=` and before the end, a space, `)`,
+/// `]`, `,`, `;`, `:` or a closing `.`. A number inside a word, a name or a
+/// path (`run_000000000000000001.csv`, `lesson123456789012345678`,
+/// `/x/000000000000000001`) or in quotes is user text and stays as it is;
+/// messages that carry a path (output errors) are not passed here at all.
 fn compact_numbers(s: &str) -> String {
     let is_num = |c: char| c.is_ascii_digit() || matches!(c, '.' | 'e' | 'E' | '-' | '+');
+    let opens = |c: Option<char>| c.is_none_or(|c| c == ' ' || matches!(c, '(' | '[' | '='));
+    let closes = |c: Option<char>| c.is_none_or(|c| c == ' ' || matches!(c, ')' | ']' | ',' | ';' | ':'));
+    let chars: Vec<char> = s.chars().collect();
     let mut out = String::with_capacity(s.len());
-    let mut run = String::new();
-    let flush = |run: &mut String, out: &mut String| {
-        match run.parse::<f64>() {
-            Ok(v) if run.len() > 17 && run.starts_with(|c: char| c.is_ascii_digit() || c == '-') => {
-                out.push_str(&num(v))
-            }
-            _ => out.push_str(run),
+    let mut i = 0;
+    while i < chars.len() {
+        if !is_num(chars[i]) {
+            out.push(chars[i]);
+            i += 1;
+            continue;
         }
-        run.clear();
-    };
-    for c in s.chars() {
-        if is_num(c) {
-            run.push(c);
-        } else {
-            flush(&mut run, &mut out);
-            out.push(c);
+        let start = i;
+        while i < chars.len() && is_num(chars[i]) {
+            i += 1;
+        }
+        let run: String = chars[start..i].iter().collect();
+        // a closing full stop ends the sentence, not the number
+        let (body, stop) = match run.strip_suffix('.') {
+            Some(b) if closes(chars.get(i).copied()) => (b, "."),
+            _ => (run.as_str(), ""),
+        };
+        let alone = opens(start.checked_sub(1).map(|k| chars[k])) && closes(chars.get(i).copied());
+        match body.parse::<f64>() {
+            Ok(v) if alone && body.len() > 17 && body.starts_with(|c: char| c.is_ascii_digit() || c == '-') => {
+                out.push_str(&num(v));
+                out.push_str(stop);
+            }
+            _ => out.push_str(&run),
         }
     }
-    flush(&mut run, &mut out);
     out
+}
+
+/// A library error of a catalogue run or the comparison, for a message:
+/// setup and run errors with their numbers compacted; output errors (they
+/// name a path, user text) as they are.
+fn library_message(e: &filippov_cli::CliError) -> String {
+    match e {
+        filippov_cli::CliError::Filippov(filippov::Error::Output(o)) => o.to_string(),
+        other => compact_numbers(&other.to_string()),
+    }
 }
 
 /// A message as one line of reasonable length: control characters
@@ -185,16 +212,22 @@ fn model_entry(name: &str) -> Result<&'static Entry, String> {
     })
 }
 
-fn parse_semantics(s: &str) -> Result<Semantics, String> {
+/// `--semantics`: `exact`, `naive`, `tanh:EPS`, or `tanh` alone with the
+/// model's default width `default_tanh` (its parameter `vs`, as set).
+fn parse_semantics(s: &str, default_tanh: Option<f64>) -> Result<Semantics, String> {
     match s {
         "exact" => Ok(Semantics::Exact),
         "naive" => Ok(Semantics::Naive),
+        "tanh" => match default_tanh {
+            Some(e) => Ok(Semantics::Tanh(e)),
+            None => Err("tanh needs a width: tanh:EPS (this model has no default width 'vs')".into()),
+        },
         _ => match s.strip_prefix("tanh:") {
             Some(eps) => {
                 let e = parse_value(eps, "tanh width")?;
                 if e > 0.0 { Ok(Semantics::Tanh(e)) } else { Err(format!("tanh width {} must be positive", num(e))) }
             }
-            None => Err(format!("unknown semantics {} (exact, naive or tanh:EPS)", quote(s))),
+            None => Err(format!("unknown semantics {} (exact, naive, tanh:EPS or tanh)", quote(s))),
         },
     }
 }
@@ -278,7 +311,7 @@ fn simulate(
     let mut opts = Options::default()
         .rtol(positive(rtol, "rtol")?)
         .atol(positive(atol, "atol")?)
-        .semantics(parse_semantics(semantics)?)
+        .semantics(parse_semantics(semantics, catalogue::default_tanh_width(entry, &params))?)
         .max_steps(usize::try_from(max_steps).unwrap_or(usize::MAX));
     if let Some(h) = h {
         opts = opts.fixed_step(positive(h, "h")?);
@@ -286,9 +319,9 @@ fn simulate(
         return Err("rk4 needs a step size: --h H".into());
     }
     if let Some(dt) = grid {
-        opts = opts.try_uniform_grid(0.0, t_end, positive(dt, "grid")?).map_err(|e| e.to_string())?;
+        opts = opts.try_uniform_grid(0.0, t_end, positive(dt, "grid")?).map_err(|e| compact_numbers(&e.to_string()))?;
     }
-    let run = catalogue::run(entry, &params, method, t_end, &x0, &opts).map_err(|e| e.to_string())?;
+    let run = catalogue::run(entry, &params, method, t_end, &x0, &opts).map_err(|e| library_message(&e))?;
     // Write everything that can be written; every failure is reported, the
     // solver's first.
     let mut problems: Vec<String> = Vec::new();
@@ -336,7 +369,8 @@ fn simulate(
     let solver = run
         .error
         .as_ref()
-        .map(|e| if trace_written { format!("{e} (trajectory up to the failure written)") } else { e.to_string() });
+        .map(|e| compact_numbers(&e.to_string()))
+        .map(|e| if trace_written { format!("{e} (trajectory up to the failure written)") } else { e });
     let all: Vec<String> = solver.into_iter().chain(problems).collect();
     if all.is_empty() { Ok(()) } else { Err(all.join("; also: ")) }
 }
@@ -368,7 +402,7 @@ fn compare_job(
     if cfg.eps.iter().any(|&e| e > 1e6) {
         return Err("eps above 1e6: the regularized law is no friction at all".into());
     }
-    let c = compare(cfg).map_err(|e| e.to_string())?;
+    let c = compare(cfg).map_err(|e| library_message(&e))?;
     let _ = write!(std::io::stdout(), "{}", c.table());
     let files = c.write(&out_dir).map_err(|e| e.to_string())?;
     out!("wrote {}", files.join(", "));
@@ -427,9 +461,31 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            // one line whatever the message holds
-            eprintln!("error: {}", one_line(&compact_numbers(&e)));
+            // one line whatever the message holds (numbers were compacted
+            // where the library formatted them, never in user text)
+            eprintln!("error: {}", one_line(&e));
             ExitCode::FAILURE
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::compact_numbers;
+
+    #[test]
+    fn compact_numbers_rewrites_only_numbers_that_stand_alone() {
+        assert_eq!(compact_numbers("at t = 0.00000000000000000001: h = 1"), "at t = 1e-20: h = 1");
+        assert_eq!(compact_numbers("at t = 0.00000000000000000001."), "at t = 1e-20.");
+        assert_eq!(compact_numbers("[0, 100000000000000000000]"), "[0, 1e20]");
+        for user in [
+            "cannot write /x/run_000000000000000001.csv: No such file or directory (os error 2)",
+            "unknown model 'lesson123456789012345678'",
+            "guard 0 (g123456789012345678901) is invalid",
+            "cannot write /x/000000000000000001: denied",
+            "'100000000000000000000'",
+        ] {
+            assert_eq!(compact_numbers(user), user);
         }
     }
 }

@@ -243,8 +243,8 @@ pub fn write_atomic(
     let fail = |e| OutputError::new(path, e);
     match std::fs::metadata(path) {
         // follows symbolic links (also the kernel's, `/dev/stdout` → `/proc/self/fd/1` → ...)
-        Ok(meta) if !meta.is_file() => return write_in_place(path, false, write).map_err(fail),
-        Ok(meta) if link_count(&meta) > 1 => return write_in_place(path, true, write).map_err(fail),
+        Ok(meta) if !meta.is_file() => write_in_place(path, false, write).map_err(fail),
+        Ok(meta) if link_count(&meta) > 1 => write_in_place(path, true, write).map_err(fail),
         Ok(meta) => {
             let target = final_target(path).map_err(fail)?;
             // the resolved name must still be the same file (a link of /proc

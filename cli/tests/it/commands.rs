@@ -377,3 +377,50 @@ fn a_write_that_fails_part_way_leaves_no_truncated_file() {
     let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(names, ["traj.csv"], "no temporary file left");
 }
+
+/// Issue 15 item 15: numbers inside user text (paths, names) are never
+/// rewritten; only the numbers the library formats are compacted.
+#[test]
+fn error_messages_keep_numbers_inside_paths_and_names() {
+    let e = one_line_error(&[
+        "simulate",
+        "pendulum",
+        "--t-end",
+        "1",
+        "--out",
+        "/nonexistent-filippov-dir/run_000000000000000001.csv",
+    ]);
+    assert!(e.contains("/nonexistent-filippov-dir/run_000000000000000001.csv"), "{e}");
+    let e = one_line_error(&["simulate", "lesson123456789012345678"]);
+    assert!(e.contains("'lesson123456789012345678'"), "{e}");
+    assert!(!e.contains("e17"), "{e}");
+}
+
+/// The last output line of a run: `t = ...: x = ..., xdot = ...`.
+fn final_state(args: &[&str]) -> String {
+    let (code, out, err) = filippov(args);
+    assert_eq!(code, 0, "{args:?}: {err}");
+    out.lines().last().unwrap_or_default().to_string()
+}
+
+/// Issue 15 item 16: the lesson's `vs` is the default width of
+/// `--semantics tanh`; `tanh:EPS` still sets it explicitly.
+#[test]
+fn semantics_tanh_defaults_to_the_models_vs() {
+    let run = |extra: &[&str]| {
+        let mut args = vec!["simulate", "lesson", "--t-end", "5", "--method", "ros4"];
+        args.extend_from_slice(extra);
+        final_state(&args)
+    };
+    let default = run(&["--semantics", "tanh"]);
+    assert!(default.starts_with("t = 5: x = "), "{default}");
+    assert_eq!(default, run(&["--semantics", "tanh:0.02"]));
+    let wider = run(&["--set", "vs=0.2", "--semantics", "tanh"]);
+    assert_eq!(wider, run(&["--semantics", "tanh:0.2"]));
+    assert_ne!(wider, default);
+    // an explicit width wins over vs
+    assert_eq!(run(&["--set", "vs=0.2", "--semantics", "tanh:0.02"]), default);
+    // a model without vs needs the width
+    let e = one_line_error(&["simulate", "smc", "--semantics", "tanh"]);
+    assert!(e.contains("tanh:EPS"), "{e}");
+}
