@@ -19,6 +19,9 @@ use crate::model::{Guard, GuardKind, Mode, Model, State};
 use crate::options::{Options, Repelling, Semantics};
 use crate::solution::log::{Event, EventKind};
 
+/// The fields on the two sides of a switching surface, `[f−, f+]`.
+type SideFields<N> = [State<N>; 2];
+
 /// What one event changes, decided by the classification before anything
 /// is changed: the restart applies it, the record stage writes it.
 pub(super) struct Transition<N: Dim>
@@ -151,7 +154,7 @@ where
         te: f64,
         mode: &Mode,
         repeated: bool,
-    ) -> Result<(Outcome, Outcome, [State<M::N>; 2]), RunError> {
+    ) -> Result<(Outcome, Outcome, SideFields<M::N>), RunError> {
         let from = mode.raw_side(i);
         let ((q_minus, q_plus), fields) = two_sided(self.w, i, te, &self.buf.x_event, mode, &mut self.buf.scratch)?;
         let regular =
