@@ -155,6 +155,26 @@ pub enum SetupError {
         reason: &'static str,
     },
 
+    /// The method's work space would hold more numbers than
+    /// [`MAX_STORED_VALUES`](crate::MAX_STORED_VALUES): [`Method::Ros4`]
+    /// keeps two `n × n` matrices (the Jacobian and its LU factors), `2n²`
+    /// numbers, so it takes models of up to 11,585 components. Refused
+    /// before anything is allocated.
+    #[error(
+        "{what} of a model with {n} components would hold {} numbers, more than MAX_STORED_VALUES = {limit}",
+        num(*.values)
+    )]
+    WorkspaceTooLarge {
+        /// What would be allocated.
+        what: &'static str,
+        /// The model's dimension.
+        n: usize,
+        /// How many numbers it would hold (`f64`: it may exceed `usize`).
+        values: f64,
+        /// The budget in numbers.
+        limit: usize,
+    },
+
     /// An implicit method handed to [`solve`](crate::solve), which takes the
     /// explicit methods only: use [`solve_stiff`](crate::solve_stiff).
     #[error(
@@ -192,6 +212,20 @@ pub enum RunError {
         t: f64,
         /// Index of the offending component.
         component: usize,
+    },
+
+    /// The Jacobian `∂f/∂x` of the stiff method holds NaN or infinity at
+    /// `t` (the model's [`Model::jacobian`](crate::Model::jacobian), or a
+    /// forward difference of finite fields that overflowed), while the
+    /// field itself is finite.
+    #[error("the Jacobian is not finite at t = {t} (entry ({row}, {column}))")]
+    NonFiniteJacobian {
+        /// Time the run stopped at.
+        t: f64,
+        /// Row of the first non-finite entry (the component of `f`).
+        row: usize,
+        /// Column of the first non-finite entry (the component of `x`).
+        column: usize,
     },
 
     /// The step size fell below the smallest admissible step.
@@ -368,6 +402,7 @@ impl RunError {
         match *self {
             RunError::NonFiniteState { t, .. }
             | RunError::NonFiniteDerivative { t, .. }
+            | RunError::NonFiniteJacobian { t, .. }
             | RunError::StepSizeUnderflow { t, .. }
             | RunError::TooManySteps { t, .. }
             | RunError::InvalidGuard { t, .. }

@@ -106,7 +106,10 @@ where
 {
     let problem = Problem { model, t_span, x0, opts };
     match method {
-        Method::Ros4 => solve_with::<M, Ros4<M::N>>(problem),
+        Method::Ros4 => {
+            check_matrices(problem.model.dim().value())?;
+            solve_with::<M, Ros4<M::N>>(problem)
+        }
         explicit => solve_explicit(problem, explicit),
     }
 }
@@ -145,6 +148,21 @@ where
         }
         Err(setup) => Err(setup),
     }
+}
+
+/// Before the stiff method allocates: its two `n × n` matrices (the
+/// Jacobian, the LU factors) within [`MAX_STORED_VALUES`].
+fn check_matrices(n: usize) -> Result<(), SetupError> {
+    let values = 2.0 * (n as f64) * (n as f64);
+    if values > MAX_STORED_VALUES as f64 {
+        return Err(SetupError::WorkspaceTooLarge {
+            what: "the Jacobian and its LU factors (2 n×n matrices)",
+            n,
+            values,
+            limit: MAX_STORED_VALUES,
+        });
+    }
+    Ok(())
 }
 
 /// Before anything runs: a kept invalid grid request, and a grid whose

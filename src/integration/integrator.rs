@@ -306,6 +306,11 @@ where
             let finite = !err.is_nan() && self.x_trial.iter().all(|v| v.is_finite());
             if !finite {
                 self.stats.rejected += 1;
+                if let Some((row, column)) = self.scheme.non_finite_jacobian() {
+                    // the Jacobian at this point is reused on every retry
+                    // from it: no smaller step helps
+                    return Err(RunError::NonFiniteJacobian { t: self.t, row, column });
+                }
                 non_finite += 1;
                 bad_component = self.x_trial.iter().position(|v| !v.is_finite()).unwrap_or(0);
                 if non_finite > MAX_NON_FINITE_RETRIES || self.fixed_step.is_some() {

@@ -399,7 +399,8 @@ where
 
     /// The Jacobian `∂f/∂x` at `(t, x)` in the given (frozen) mode, for the
     /// stiff method. Return `false` (the default) and the solver uses
-    /// forward differences instead.
+    /// forward differences instead. A NaN or infinite entry ends the run
+    /// with [`RunError::NonFiniteJacobian`](crate::RunError::NonFiniteJacobian).
     fn jacobian(&self, t: f64, x: &State<Self::N>, mode: &Mode, jac: &mut OMatrix<f64, Self::N, Self::N>) -> bool
     where
         DefaultAllocator: Allocator<Self::N, Self::N>,

@@ -89,3 +89,93 @@ fn regularized_friction_is_cheap_with_the_stiff_method() {
     assert!(stiff.stats.rhs_evals * 10 < explicit.stats.rhs_evals);
     assert!(stiff.stats.jacobians > 0);
 }
+
+/// x' = −x with a finite field and a Jacobian that turns NaN at `t_bad`
+/// (the model's own `jacobian`, one entry).
+struct NanJacobianFrom {
+    t_bad: f64,
+}
+
+impl filippov::Model for NanJacobianFrom {
+    type N = nalgebra::Const<1>;
+    fn dim(&self) -> nalgebra::Const<1> {
+        nalgebra::Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 1>, _m: &filippov::Mode, dx: &mut SVector<f64, 1>) {
+        dx[0] = -x[0];
+    }
+    fn jacobian(
+        &self,
+        t: f64,
+        _x: &SVector<f64, 1>,
+        _m: &filippov::Mode,
+        jac: &mut nalgebra::SMatrix<f64, 1, 1>,
+    ) -> bool {
+        jac[(0, 0)] = if t >= self.t_bad { f64::NAN } else { -1.0 };
+        true
+    }
+}
+
+/// A NaN Jacobian with a finite field is `NonFiniteJacobian` (its entry,
+/// the time of the step that formed it, the trajectory up to there), not
+/// "the model returned a non-finite derivative"; at t0 and mid-run.
+#[test]
+fn nan_jacobian_is_a_non_finite_jacobian_not_a_non_finite_derivative() {
+    for t_bad in [0.0, 0.3, 0.7] {
+        let r = solve(NanJacobianFrom { t_bad }, Method::Ros4, (0.0, 1.0), SVector::from([1.0]), &opts());
+        let inc = run_error(r);
+        println!("t_bad {t_bad}: {} ({} points)", inc.error, inc.solution.len());
+        assert!(
+            matches!(inc.error, filippov::RunError::NonFiniteJacobian { t, row: 0, column: 0 } if t >= t_bad && t < t_bad + 0.1),
+            "t_bad {t_bad}: {:?}",
+            inc.error
+        );
+        assert_eq!(inc.solution.t.last(), Some(&inc.error.t()), "t_bad {t_bad}");
+        assert!(inc.error.to_string().contains("Jacobian"), "{}", inc.error);
+    }
+}
+
+/// x' = −x on `Dyn(n)`, counting its evaluations.
+struct BigDecay {
+    n: usize,
+    evals: std::sync::atomic::AtomicUsize,
+}
+
+impl filippov::Model for BigDecay {
+    type N = nalgebra::Dyn;
+    fn dim(&self) -> nalgebra::Dyn {
+        nalgebra::Dyn(self.n)
+    }
+    fn rhs(&self, _t: f64, x: &nalgebra::DVector<f64>, _m: &filippov::Mode, dx: &mut nalgebra::DVector<f64>) {
+        self.evals.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        dx.copy_from(x);
+        dx.neg_mut();
+    }
+}
+
+/// Ros4's two n×n matrices are checked against `MAX_STORED_VALUES` before
+/// they are allocated: `Dyn(200_000)` (2·4e10 numbers; before: the process
+/// aborted allocating 320 GB) is a `WorkspaceTooLarge` setup error naming
+/// the size, with the model never evaluated; the explicit methods, which
+/// store no n×n matrix, still run it.
+#[test]
+fn ros4_on_a_huge_model_is_a_setup_error_before_allocating() {
+    for n in [11_586, 200_000, 3_000_000] {
+        let model = BigDecay { n, evals: 0.into() };
+        let x0 = nalgebra::DVector::from_element(n, 1.0);
+        let e = setup_error(solve(&model, Method::Ros4, (0.0, 1.0), x0, &Options::default()));
+        println!("n = {n}: {e}");
+        let values = 2.0 * (n as f64).powi(2);
+        assert!(
+            matches!(e, filippov::SetupError::WorkspaceTooLarge { n: got, values: v, limit, .. }
+                if got == n && v == values && limit == filippov::MAX_STORED_VALUES),
+            "n = {n}: {e:?}"
+        );
+        assert_eq!(model.evals.load(std::sync::atomic::Ordering::Relaxed), 0, "n = {n}: the model was evaluated");
+    }
+    let n = 200_000;
+    let model = BigDecay { n, evals: 0.into() };
+    let x0 = nalgebra::DVector::from_element(n, 1.0);
+    let sol = ok!(solve(&model, Method::Dopri5, (0.0, 0.01), x0, &Options::default()), "dp5");
+    assert!((sol.last().unwrap().1[0] - (-0.01f64).exp()).abs() < 1e-6);
+}

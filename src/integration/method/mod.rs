@@ -124,6 +124,12 @@ where
         (0, 0)
     }
 
+    /// The first non-finite entry `(row, column)` of the Jacobian the last
+    /// attempt used (implicit methods; `None`: finite, or none used).
+    fn non_finite_jacobian(&self) -> Option<(usize, usize)> {
+        None
+    }
+
     /// Build the dense output of the accepted step `from`, which ended at
     /// `x_new` with `f_new = f(t + h, x_new)` (may cost RHS evaluations:
     /// DOP853 needs 3). Default: the cubic Hermite interpolant from the end

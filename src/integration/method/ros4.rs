@@ -117,6 +117,9 @@ where
     y: State<N>,
     fy: State<N>,
     rhs: State<N>,
+    /// The first non-finite entry `(row, column)` of the current Jacobian
+    /// (the model's own, or a difference quotient of finite fields).
+    bad_jacobian: Option<(usize, usize)>,
     pub(crate) jacobians: usize,
     pub(crate) factorizations: usize,
 }
@@ -135,15 +138,24 @@ where
         let n = x.len();
         let analytic = f.jacobian(t, x, &mut self.jac);
         self.y.copy_from(x);
+        // a non-finite field at a perturbed state is the field's fault
+        // (a non-finite derivative); anything else non-finite in J is J's
+        let mut field_fault = false;
         for j in (0..n).filter(|_| !analytic) {
             let delta = (f64::EPSILON * x[j].abs().max(1e-5)).sqrt();
             self.y[j] = x[j] + delta;
             f.eval(t, &self.y, &mut self.fy);
+            field_fault |= self.fy.iter().any(|v| !v.is_finite());
             for i in 0..n {
                 self.jac[(i, j)] = (self.fy[i] - f0[i]) / delta;
             }
             self.y[j] = x[j];
         }
+        self.bad_jacobian = if field_fault {
+            None
+        } else {
+            (0..n).flat_map(|j| (0..n).map(move |i| (i, j))).find(|&(i, j)| !self.jac[(i, j)].is_finite())
+        };
         let dt = (f64::EPSILON * t.abs().max(1e-5)).sqrt();
         f.eval(t + dt, x, &mut self.fy);
         for i in 0..n {
@@ -171,6 +183,7 @@ where
             piv: vec![0; n.value()],
             dfdt,
             jac_at: None,
+            bad_jacobian: None,
             k: work(n),
             y,
             fy,
@@ -257,5 +270,9 @@ where
 
     fn linear_algebra(&self) -> (usize, usize) {
         (self.jacobians, self.factorizations)
+    }
+
+    fn non_finite_jacobian(&self) -> Option<(usize, usize)> {
+        self.bad_jacobian
     }
 }
