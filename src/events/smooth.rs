@@ -20,7 +20,10 @@ where
     let Problem { model, t_span, x0, opts } = p;
     let (t0, t_end) = t_span;
     let grid = opts.grid.as_deref();
-    let mut integ = match Integrator::<M, S>::new(model, Mode::smooth(), t0, x0, opts) {
+    // the mode of a declaration of no guards: any handle read is foreign
+    // (a read costs nothing unless the model makes one, a misuse anyway)
+    let mode = Mode::of_sets(std::sync::Arc::from(Vec::new()));
+    let mut integ = match Integrator::<M, S>::new(model, mode, t0, x0, opts) {
         Ok(i) => i,
         Err(error) => return Err(start_failure(error, sol)),
     };

@@ -144,7 +144,8 @@ impl Mode {
                 let foreign = match sets.get(i) {
                     Some(&set) => set != id.set(),
                     // beyond this declaration: foreign if none of its ids
-                    None => !sets.is_empty() && !sets.contains(&id.set()),
+                    // (every handle is foreign to a declaration of none)
+                    None => sets.is_empty() || !sets.contains(&id.set()),
                 };
                 if foreign { Err(Misuse::Foreign(id)) } else { Ok(i) }
             }

@@ -53,7 +53,11 @@ fn a_foreign_handle_is_a_typed_error_at_the_first_rhs_call() {
             SVector::from([0.0]),
             &Options::default(),
         ));
-        assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0), "{:?}", inc.error);
+        assert!(
+            matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0),
+            "{:?}",
+            inc.error
+        );
         let msg = inc.error.to_string();
         assert!(msg.contains("another Guards declaration") && msg.contains("t = 0"), "{msg}");
     }
@@ -98,7 +102,11 @@ fn a_block_built_against_another_declaration_is_caught() {
     let model = StrayRhs(BlockModel::new(limit, d, c), stray.sat);
     let inc =
         crate::common::run_error(solve_stiff(&model, Method::Dopri5, (0.0, 5.0), SVector::from([0.3, 0.0]), &tight()));
-    assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0), "{:?}", inc.error);
+    assert!(
+        matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0),
+        "{:?}",
+        inc.error
+    );
 }
 
 #[test]
@@ -278,7 +286,11 @@ fn a_valid_index_of_another_declaration_is_foreign_in_every_read() {
             move |id, _t, x, _m| if id == s { x[0] } else { f64::NAN },
         );
         let inc = run_error(solve(&model, Method::Dop853, (0.0, 3.0), x0(), &opts()));
-        assert!(matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0), "{:?}", inc.error);
+        assert!(
+            matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard.index() == 0 && t == 0.0),
+            "{:?}",
+            inc.error
+        );
         assert!(!inc.solution.is_empty(), "the partial solution keeps t0");
     }
 }
@@ -585,7 +597,8 @@ fn expect_misuse(site: Site, read: Read, t_misuse: f64, method: Method, opts: &O
             let first = first.unwrap_or_else(|| panic!("{ctx}: error without misuse: {:?}", inc.error));
             match (read, &inc.error) {
                 (Read::SgnAt99, RunError::GuardIndexOutOfRange { index: 99, guards: 1, .. }) => {}
-                (Read::Sgn | Read::IsSliding | Read::Side, RunError::ForeignGuardHandle { guard, .. }) if guard.index() == 0 => {}
+                (Read::Sgn | Read::IsSliding | Read::Side, RunError::ForeignGuardHandle { guard, .. })
+                    if guard.index() == 0 => {}
                 (_, e) => panic!("{ctx}: wrong error {e:?}"),
             }
             let t = inc.error.t();
@@ -760,6 +773,8 @@ fn misuse_that_makes_a_surface_repelling() {
 struct SmoothForeign {
     foreign: GuardId,
     t_misuse: f64,
+    /// Which read: 0 `sgn`, 1 `is_sliding`, 2 `side`, 3 `sgn_at(0)` (the index path).
+    read: u8,
 }
 
 impl Model for SmoothForeign {
@@ -770,7 +785,12 @@ impl Model for SmoothForeign {
     fn rhs(&self, t: f64, _x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
         dx[0] = 1.0;
         if t >= self.t_misuse {
-            dx[0] += mode.sgn(self.foreign);
+            dx[0] += match self.read {
+                0 => mode.sgn(self.foreign),
+                1 => f64::from(u8::from(mode.is_sliding(self.foreign))),
+                2 => mode.side(self.foreign),
+                _ => mode.sgn_at(0),
+            };
         }
     }
 }
@@ -779,24 +799,28 @@ impl Model for SmoothForeign {
 fn smooth_model_reading_a_foreign_handle() {
     let foreign = Guards::new().add(Guard::switching("x"));
     for m in ALL {
-        let r = solve_stiff(
-            SmoothForeign { foreign, t_misuse: 0.5 },
-            m,
-            (0.0, 1.0),
-            SVector::from([0.0]),
-            &Options::default(),
-        );
-        let e = r.expect_err("Ok although a smooth model read a foreign handle");
-        let e = e.run_error().expect("run error").clone();
-        // a foreign handle is a foreign handle, also in a model that declares none
-        assert!(
-            matches!(
-                e,
-                RunError::ForeignGuardHandle { guard, .. } if guard.index() == 0
-            ) || matches!(e, RunError::GuardIndexOutOfRange { index: 0, guards: 0, .. }),
-            "{m:?}: {e:?}"
-        );
-        assert!(e.t() >= 0.5 && e.t() <= 1.0, "{m:?}: at {}", e.t());
+        for read in 0..4 {
+            let r = solve_stiff(
+                SmoothForeign { foreign, t_misuse: 0.5, read },
+                m,
+                (0.0, 1.0),
+                SVector::from([0.0]),
+                &Options::default(),
+            );
+            let e = r.expect_err("Ok although a smooth model read a foreign handle");
+            let e = e.run_error().expect("run error").clone();
+            // a foreign handle is a foreign handle, also in a model that
+            // declares none; the index path is out of range
+            if read < 3 {
+                assert!(
+                    matches!(e, RunError::ForeignGuardHandle { guard, .. } if guard == foreign),
+                    "{m:?} read {read}: {e:?}"
+                );
+            } else {
+                assert!(matches!(e, RunError::GuardIndexOutOfRange { index: 0, guards: 0, .. }), "{m:?}: {e:?}");
+            }
+            assert!(e.t() >= 0.5 && e.t() <= 1.0, "{m:?} read {read}: at {}", e.t());
+        }
     }
 }
 
