@@ -107,8 +107,10 @@ pub struct Event {
     pub guard: GuardId,
     /// What happened.
     pub kind: EventKind,
-    /// The guard's side just before the event (for a motion that starts on
-    /// a sliding surface, logged as `slide_begin` at `t0`: `Sliding`).
+    /// The guard's side just before the event. A motion that starts on a
+    /// sliding surface comes from neither side: its `slide_begin` at `t0`
+    /// is logged from the slipping side `Plus` into `Sliding` (a
+    /// `slide_begin` never has `Sliding` before it).
     pub side_before: Side,
     /// The guard's side just after.
     pub side_after: Side,
