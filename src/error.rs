@@ -289,6 +289,20 @@ pub enum RunError {
         name: String,
     },
 
+    /// [`Model::guard_gradient`](crate::Model::guard_gradient) returned a
+    /// NaN or infinite gradient (state part or time part), reported at the
+    /// time it was computed.
+    #[error("the gradient of guard {guard} ({name}) is not finite at t = {t}")]
+    NonFiniteGuardGradient {
+        /// Time the gradient was computed at.
+        t: f64,
+        /// The guard, as this run's declaration hands it out (its index:
+        /// [`GuardId::index`]).
+        guard: GuardId,
+        /// Name of the guard.
+        name: String,
+    },
+
     /// Both side fields point away from a switching surface: the forward
     /// solution is not unique (see [`Repelling`](crate::Repelling)).
     #[error("repelling switching surface {guard} ({name}) at t = {t}: forward solution not unique")]
@@ -408,6 +422,7 @@ impl RunError {
             | RunError::InvalidGuard { t, .. }
             | RunError::GuardIndexOutOfRange { t, .. }
             | RunError::NonFiniteGuard { t, .. }
+            | RunError::NonFiniteGuardGradient { t, .. }
             | RunError::RepellingSurface { t, .. }
             | RunError::Chattering { t, .. }
             | RunError::TooManyEvents { t, .. }

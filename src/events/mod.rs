@@ -235,6 +235,23 @@ where
     }
 }
 
+/// The model's own fault behind a run error at `t`, if any: a misuse of
+/// the mode (first), or a non-finite guard gradient (at the time it was
+/// computed). Either comes ahead of the error it led to.
+fn model_fault<M: Model>(w: &Switched<'_, M>, t: f64) -> Option<RunError>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    if let Some(m) = w.take_misuse() {
+        return Some(misuse_error(m, t, w.sets().len()));
+    }
+    w.take_bad_gradient().map(|(i, t)| RunError::NonFiniteGuardGradient {
+        t,
+        guard: w.id(i),
+        name: w.guard_name(i).to_string(),
+    })
+}
+
 /// The error for a misuse of the mode at `t` by a model with `guards` guards.
 fn misuse_error(m: Misuse, t: f64, guards: usize) -> RunError {
     match m {
@@ -311,12 +328,10 @@ where
         }
         Err(e) => {
             engine.finish();
-            // a misuse of the mode comes first: the error it led to (a
-            // repelling surface, a singular sliding, ...) is its consequence
-            let e = match engine.w.take_misuse() {
-                Some(m) => misuse_error(m, e.t(), engine.guards.len()),
-                None => e,
-            };
+            // a misuse of the mode (or a non-finite gradient) comes first:
+            // the error it led to (a repelling surface, a singular sliding,
+            // a non-finite rate, ...) is its consequence
+            let e = model_fault(engine.w, e.t()).unwrap_or(e);
             fail(e, engine.sol)
         }
     }
@@ -379,11 +394,17 @@ where
         let mut start_events = Vec::new();
         if let Err(e) = transition::initial_mode(w, guards, &mut mode, t0, &mut x_start, opts, &mut start_events) {
             sol.stats.rhs_evals = w.model_evals();
-            let e = match w.take_misuse() {
-                Some(m) => misuse_error(m, t0, guards.len()),
-                None => e,
-            };
+            let e = model_fault(w, t0).unwrap_or(e);
             return Err(SolveError::Run(Box::new(Incomplete { error: e, solution: sol })));
+        }
+        if start_events.len() > opts.max_events {
+            // the budget holds at t0 too: the events that fit are kept
+            start_events.truncate(opts.max_events);
+            sol.stats.rhs_evals = w.model_evals();
+            sol.stats.events = start_events.len();
+            sol.events.extend(start_events);
+            let error = RunError::TooManyEvents { t: t0, max_events: opts.max_events };
+            return Err(SolveError::Run(Box::new(Incomplete { error, solution: sol })));
         }
         let init_evals = w.model_evals();
         let integ = match Integrator::<_, S>::new(w, mode.clone(), t0, x_start.clone(), opts) {
@@ -443,9 +464,21 @@ where
 
     /// A mode read the model should not have made (an index it does not
     /// have, a handle of another declaration) ends the run.
+    /// A non-finite guard gradient ends it too, at the time it was computed.
     fn check_misuse(&self, t: f64) -> Result<(), RunError> {
-        match self.w.take_misuse() {
-            Some(m) => Err(misuse_error(m, t, self.guards.len())),
+        match model_fault(self.w, t) {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
+
+    /// A non-finite gradient from the model's `guard_gradient` ends the run
+    /// at the time it was computed.
+    fn check_gradient(&self) -> Result<(), RunError> {
+        match self.w.take_bad_gradient() {
+            Some((i, t)) => {
+                Err(RunError::NonFiniteGuardGradient { t, guard: self.w.id(i), name: self.w.guard_name(i).to_string() })
+            }
             None => Ok(()),
         }
     }

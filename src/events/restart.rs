@@ -196,6 +196,6 @@ where
                 self.count.guard_evals += 2;
             }
         }
-        Ok(())
+        self.check_gradient()
     }
 }

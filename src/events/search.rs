@@ -10,7 +10,7 @@ use crate::error::RunError;
 use crate::events::classify::sliding_error;
 use crate::events::detect::{self, affine_zero, exit_along_step, sliding_margin, theta_tolerance, traced_zero};
 use crate::events::locate::{Bracket, bracket};
-use crate::events::record::record_step;
+use crate::events::record::{grid_until, record_step};
 use crate::events::switched::SlideEval;
 use crate::events::{Engine, Found, Reason, StepView, checks, non_finite_guard, sliding_set};
 use crate::integration::dense;
@@ -27,6 +27,10 @@ const QUARTIC_SAFETY: f64 = 4.0;
 /// step (where the clock cannot resolve the departure, as in a step a few
 /// ulp of t long, the motion still takes that long to leave).
 const OFFSET_FADE_MAX: f64 = 1.0;
+
+/// The resolution (step fraction) to which the point where a guard turns
+/// non-finite inside a step is located (or 4 ulp of t, if coarser).
+const NON_FINITE_RESOLUTION: f64 = 1e-12;
 
 /// Where a search resumes inside a step after a record-only event: the
 /// guard's value and θ-slope there.
@@ -59,6 +63,7 @@ where
     /// non-sliding watched guard on `[th0, 1]` (all of them for `th0 = 0`).
     pub(super) fn detect(&mut self, th0: f64) -> Result<Vec<Found>, RunError> {
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        let mut not_finite = None;
         {
             // the step end's values and rates (disjoint borrows: no copy of
             // the state per step)
@@ -69,7 +74,8 @@ where
                 let hb = w.guard(i, tb, x_end, mode);
                 self.count.guard_evals += 1;
                 if !hb.is_finite() {
-                    return Err(non_finite_guard(w, i, tb));
+                    not_finite = Some(i);
+                    break;
                 }
                 samples.h_end[i] = hb;
                 if guards[i].gradient.is_none() && !mode.is_sliding_at(i) {
@@ -78,6 +84,11 @@ where
                 }
             }
         }
+        if let Some(i) = not_finite {
+            // finite at the step's start: where it turned non-finite
+            return Err(self.non_finite_in_step(i, 0.0, 1.0));
+        }
+        self.check_gradient()?;
         let mut found = Vec::new();
         for wi in 0..self.watched.len() {
             let i = self.watched[wi];
@@ -196,7 +207,7 @@ where
                 return Ok(Some(Found { guard: i, reason: Reason::Zero, br }));
             }
             Ok(_) => {}
-            Err(th) => return Err(non_finite_guard(self.w, i, view.time(th))),
+            Err(th) => return Err(self.non_finite_in_step(i, th0, th)),
         }
         if th0 <= 0.0 && gb == 0.0 && ga > 0.0 && self.leaves_at_step_end(i, side) {
             // exactly on the surface at the step's end and moving to the
@@ -206,6 +217,40 @@ where
             return Ok(Some(Found { guard: i, reason: Reason::Zero, br }));
         }
         Ok(None)
+    }
+
+    /// Guard `i` is finite at step fraction `lo` and not at `hi`: the run
+    /// ends where it turned non-finite, located by bisection on the dense
+    /// output to [`NON_FINITE_RESOLUTION`] (relative to the step, never
+    /// finer than 4 ulp of t), with the trajectory kept up to there (the
+    /// output points; the step itself is not added to the dense history).
+    /// The error names the first time seen non-finite.
+    pub(super) fn non_finite_in_step(&mut self, i: usize, lo: f64, hi: f64) -> RunError {
+        let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        self.integ.ensure_dense();
+        let h = tb - ta;
+        let width = NON_FINITE_RESOLUTION.max(4.0 * f64::EPSILON * ta.abs().max(tb.abs()) / h);
+        let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
+        let (mut lo, mut hi) = (lo, hi);
+        while hi - lo > width {
+            let mid = 0.5 * (lo + hi);
+            view.state_into(mid, &mut self.buf.xbuf);
+            let v = self.w.guard(i, view.time(mid), &self.buf.xbuf, &self.mode);
+            self.count.guard_evals += 1;
+            if v.is_finite() {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let t = view.time(hi);
+        if let Some(g) = self.opts.grid.as_deref() {
+            grid_until(&mut self.sol, g, &mut self.next_grid, view.dense, (tb, view.x_end), t);
+        } else if self.sol.last().is_none_or(|(tl, _)| tl < t) {
+            view.state_into(hi, &mut self.buf.xbuf);
+            self.sol.push(t, self.buf.xbuf.clone());
+        }
+        non_finite_guard(self.w, i, t)
     }
 
     /// Does guard `i` (side `side`), exactly zero at the step's end, move to

@@ -81,6 +81,9 @@ where
     time_scale: Cell<f64>,
     /// The first misuse of the mode by the model.
     misuse: Cell<Option<Misuse>>,
+    /// The first non-finite result of [`Model::guard_gradient`] (state or
+    /// time part): the guard's index and the time it was computed at.
+    bad_gradient: Cell<Option<(usize, f64)>>,
 }
 
 /// Relative step of the central differences for guard rates (≈ ε^(1/3),
@@ -119,6 +122,7 @@ where
             grad: RefCell::new(z()),
             time_scale: Cell::new(1.0),
             misuse: Cell::new(None),
+            bad_gradient: Cell::new(None),
         }
     }
 
@@ -142,6 +146,12 @@ where
                 self.misuse.set(Some(m));
             }
         }
+    }
+
+    /// The first non-finite gradient the model returned (guard index, the
+    /// time it was computed at), if any (and reset).
+    pub(crate) fn take_bad_gradient(&self) -> Option<(usize, f64)> {
+        self.bad_gradient.take()
     }
 
     /// The declaration id of each of the run's guards.
@@ -216,9 +226,20 @@ where
             return g.iter().map(|&(j, c)| c * f[j]).sum();
         }
         if let Ok(mut grad) = self.grad.try_borrow_mut() {
+            // zeroed before every call: a model that writes only the
+            // nonzero entries must not inherit another guard's gradient
+            grad.fill(0.0);
             let rate = self.model.guard_gradient(self.id(i), t, x, mode, &mut grad);
             self.collect_misuse(mode);
             if let Some(dt) = rate {
+                if !dt.is_finite() || grad.iter().any(|v| !v.is_finite()) {
+                    // reported as the gradient's fault at the time it was
+                    // computed (never read as a guard value or a graze)
+                    if self.bad_gradient.get().is_none() {
+                        self.bad_gradient.set(Some((i, t)));
+                    }
+                    return f64::NAN;
+                }
                 return dt + grad.dot(f);
             }
         }

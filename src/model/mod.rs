@@ -386,6 +386,11 @@ where
     /// the rate comes from the declared affine gradient, or else from a
     /// central difference along the flow, scaled to the state and the step
     /// (never to `t`), accurate to about 1e-10 relative.
+    ///
+    /// `grad` is zeroed before each call: write only its nonzero entries.
+    /// A NaN or infinite gradient (either part) ends the run with
+    /// [`RunError::NonFiniteGuardGradient`](crate::RunError::NonFiniteGuardGradient)
+    /// at the time it was computed.
     fn guard_gradient(
         &self,
         id: GuardId,

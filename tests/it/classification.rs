@@ -277,3 +277,102 @@ per_method! {
     stay_on_side_does_not_alter_a_crossing,
     graze_loop_on_a_fast_guard_at_large_t_is_impossible,
 }
+
+/// Two guards with `Model::guard_gradient`; the second writes only the
+/// nonzero entry of `grad`. x0' = 1, x1' = −1 − 0.5 sgn(h_b), h_a = x1 + 10
+/// (gradient (0, 1), never zero), h_b = x0 − 0.5 (gradient written as
+/// `grad[0] = 1` only). The true rate of h_b is 1 on both sides: a
+/// transversal crossing at t = 0.5, x1(1) = −0.25 − 0.75 = −1. With the
+/// first guard's `grad[1] = 1` left in the buffer the rates read 0.5 and
+/// −0.5: a `slide_begin` instead.
+struct SparseGradients {
+    guards: filippov::Guards,
+    a: filippov::GuardId,
+    b: filippov::GuardId,
+}
+
+impl SparseGradients {
+    fn new() -> Self {
+        let mut guards = filippov::Guards::new();
+        let a = guards.add(Guard::switching("a"));
+        let b = guards.add(Guard::switching("b"));
+        SparseGradients { guards, a, b }
+    }
+}
+
+impl Model for SparseGradients {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn rhs(&self, _t: f64, _x: &SVector<f64, 2>, m: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = 1.0;
+        dx[1] = -1.0 - 0.5 * m.sgn(self.b) + 0.0 * m.sgn(self.a);
+    }
+    fn guards(&self) -> filippov::Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, id: filippov::GuardId, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
+        if id == self.a { x[1] + 10.0 } else { x[0] - 0.5 }
+    }
+    fn guard_gradient(
+        &self,
+        id: filippov::GuardId,
+        _t: f64,
+        _x: &SVector<f64, 2>,
+        _m: &Mode,
+        grad: &mut SVector<f64, 2>,
+    ) -> Option<f64> {
+        if id == self.a {
+            grad[0] = 0.0;
+            grad[1] = 1.0;
+        } else {
+            grad[0] = 1.0; // grad[1] left as the engine hands it: zero
+        }
+        Some(0.0)
+    }
+}
+
+fn sparse_guard_gradient_is_not_mixed_with_another_guards(method: Method) {
+    let model = SparseGradients::new();
+    let sol = ok!(solve_stiff(&model, method, (0.0, 1.0), SVector::from([0.0, 0.0]), &tight()), method);
+    let events = evs(&sol.events);
+    println!("{method:?}: {events:?}");
+    assert_eq!(events.len(), 1, "{method:?}: {events:?}");
+    let (t, guard, kind) = events[0];
+    assert_eq!((guard, kind), (1, EventKind::Cross), "{method:?}: {events:?}");
+    assert!((t - 0.5).abs() < 1e-12, "{method:?}: t = {t}");
+    let (_, x) = sol.last().unwrap();
+    assert!((x[0] - 1.0).abs() < 1e-12 && (x[1] + 1.0).abs() < 1e-12, "{method:?}: x(1) = {x:?} vs (1, -1)");
+}
+
+per_method! { sparse_guard_gradient_is_not_mixed_with_another_guards }
+
+/// A motion that starts on its sliding surface comes from neither side:
+/// its `slide_begin` at t0 is logged from `Plus` into `Sliding` (the rule
+/// of `Event::side_before`). x_i' = −sgn(x_i) for `k` surfaces, all at 0:
+/// k records at t0, each `+ → s`, and the state stays at 0.
+fn start_on_a_sliding_surface_is_logged_from_plus(method: Method) {
+    for k in 1..=3 {
+        let guards = (0..k).map(|i| Guard::switching(format!("s{i}")).affine(vec![(i, 1.0)])).collect();
+        let model = Closure::<3>::new(move |_t, _x, m, dx| {
+            for i in 0..3 {
+                dx[i] = if i < k { -m.sgn_at(i) } else { 0.0 };
+            }
+        })
+        .with_guards(guards, |i, _, x, _| x[i]);
+        let sol = ok!(solve_stiff(&model, method, (0.0, 1.0), SVector::from([0.0; 3]), &opts()), method);
+        assert_eq!(sol.events.len(), k, "{method:?} k {k}: {:?}", evs(&sol.events));
+        for (i, e) in sol.events.iter().enumerate() {
+            assert_eq!(
+                (e.t, e.guard.index(), e.kind, e.side_before, e.side_after),
+                (0.0, i, EventKind::SlideBegin, filippov::Side::Plus, filippov::Side::Sliding),
+                "{method:?} k {k}"
+            );
+        }
+        let (_, x) = sol.last().unwrap();
+        assert!(x.amax() < 1e-12, "{method:?} k {k}: {x:?}");
+    }
+}
+
+per_method! { start_on_a_sliding_surface_is_logged_from_plus }

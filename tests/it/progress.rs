@@ -344,3 +344,28 @@ per_method! {
     observer_with_the_state_at_zero_does_not_underflow,
     extreme_scales_do_not_take_zero_length_steps,
 }
+
+/// The budget holds for events at t0: 1000 blocks of a friction chain at
+/// rest on a still belt all start stuck (1000 `slide_begin` at t0); with
+/// `max_events(10)` the run stops at t0 with `TooManyEvents`, keeping the
+/// first 10 events and the initial point. For several budgets.
+fn max_events_holds_for_events_at_t0(method: Method) {
+    let chain = filippov_problems::FrictionChain::new(1000, 1.0, 1.0, 1.0, 0.5, 1.0, 0.0);
+    let x0 = nalgebra::DVector::zeros(2000);
+    let all = ok!(solve_stiff(&chain, method, (0.0, 0.1), x0.clone(), &opts()), method);
+    assert_eq!(all.events.len(), 1000, "{method:?}: the chain does not start stuck");
+    assert!(all.events.iter().all(|e| e.t == 0.0 && e.kind == EventKind::SlideBegin));
+    for budget in [0, 1, 10, 999] {
+        let inc = run_error(solve_stiff(&chain, method, (0.0, 0.1), x0.clone(), &opts().max_events(budget)));
+        println!("{method:?} max_events({budget}): {:?}, {} events", inc.error, inc.solution.events.len());
+        assert!(
+            matches!(inc.error, RunError::TooManyEvents { t, max_events } if t == 0.0 && max_events == budget),
+            "{method:?} max_events({budget}): {:?}",
+            inc.error
+        );
+        assert_eq!(inc.solution.events.len(), budget, "{method:?} max_events({budget})");
+        assert_eq!(inc.solution.t, vec![0.0], "{method:?} max_events({budget}): the initial point is kept");
+    }
+}
+
+per_method! { max_events_holds_for_events_at_t0 }

@@ -222,7 +222,9 @@ impl Model for BadGuard {
 fn nan_guard_is_a_typed_error_with_the_trajectory_kept() {
     let r = solve(BadGuard, Method::Dopri5, (0.0, 1.0), SVector::from([0.0]), &Options::default().max_step(0.1));
     let inc = r.unwrap_err().into_incomplete().expect("a run error");
-    assert!(matches!(inc.error, RunError::NonFiniteGuard { guard, t, .. } if guard.index() == 0 && (0.5..=0.6).contains(&t)));
+    assert!(
+        matches!(inc.error, RunError::NonFiniteGuard { guard, t, .. } if guard.index() == 0 && (0.5..=0.6).contains(&t))
+    );
     assert!(inc.solution.len() >= 5);
 }
 
@@ -259,7 +261,11 @@ fn infinite_guard_is_a_typed_error(method: Method) {
         Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
         Err(SolveError::Run(inc)) => {
             println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::NonFiniteGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
+            assert!(
+                matches!(inc.error, RunError::NonFiniteGuard { guard, .. } if guard.index() == 0),
+                "{method:?}: {:?}",
+                inc.error
+            );
         }
     }
 }
@@ -333,4 +339,93 @@ per_method! {
     nan_switching_guard_is_a_typed_error,
     nan_guard_inside_a_step_with_resolution,
     infinite_guard_is_a_typed_error,
+}
+
+/// x' = −x with a non-affine guard `1 + x` that returns NaN from `t_nan` on
+/// (a lookup table that runs out).
+fn guard_nan_from(t_nan: f64) -> Closure<1> {
+    Closure::<1>::new(|_t, x, _m, dx| dx[0] = -x[0])
+        .with_guards(vec![Guard::switching("g")], move |_, t, x, _| if t < t_nan { 1.0 + x[0] } else { f64::NAN })
+}
+
+/// A guard that turns NaN inside a long step is reported where it turned
+/// NaN (bisected on the dense output, not at the step's end), with the
+/// trajectory kept up to there; for several times, with and without a grid.
+/// (Before: t_nan 0.5 reported at the step end 1.111, the trajectory
+/// stopping at the step start 0.111.)
+fn guard_turning_nan_inside_a_step_is_located(method: Method) {
+    for t_nan in [0.5, 0.37, 2.9] {
+        let inc = run_error(solve_stiff(guard_nan_from(t_nan), method, (0.0, 5.0), v1(1.0), &opts()));
+        let RunError::NonFiniteGuard { t, .. } = inc.error else { panic!("{method:?}: {:?}", inc.error) };
+        println!("{method:?} t_nan {t_nan}: reported at {t}, trajectory to {:?}", inc.solution.t.last());
+        assert!(t >= t_nan && t - t_nan < 1e-9, "{method:?} t_nan {t_nan}: reported at {t}");
+        assert_eq!(inc.solution.t.last(), Some(&t), "{method:?} t_nan {t_nan}: trajectory kept to there");
+        let (_, x) = inc.solution.last().unwrap();
+        assert!((x[0] - (-t).exp()).abs() < 1e-7, "{method:?} t_nan {t_nan}: x = {}", x[0]);
+        let grid = opts().uniform_grid(0.0, 5.0, 0.1);
+        let inc = run_error(solve_stiff(guard_nan_from(t_nan), method, (0.0, 5.0), v1(1.0), &grid));
+        assert!((inc.error.t() - t_nan).abs() < 1e-9, "{method:?} grid t_nan {t_nan}: {:?}", inc.error);
+        let last = *inc.solution.t.last().unwrap();
+        assert!(last <= t_nan && t_nan - last < 0.1 + 1e-12, "{method:?} grid t_nan {t_nan}: grid kept to {last}");
+    }
+}
+
+/// x' = 1 (x = t), a non-affine guard `x − 2` whose `guard_gradient` turns
+/// NaN from t = 0.5 on, in its time part or its state part.
+struct NanGradientFrom {
+    guards: Guards,
+    time_part: bool,
+}
+
+impl Model for NanGradientFrom {
+    type N = Const<1>;
+    fn dim(&self) -> Const<1> {
+        Const
+    }
+    fn rhs(&self, _t: f64, _x: &SVector<f64, 1>, _m: &Mode, dx: &mut SVector<f64, 1>) {
+        dx[0] = 1.0;
+    }
+    fn guards(&self) -> Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, _id: filippov::GuardId, _t: f64, x: &SVector<f64, 1>, _m: &Mode) -> f64 {
+        x[0] - 2.0
+    }
+    fn guard_gradient(
+        &self,
+        _id: filippov::GuardId,
+        t: f64,
+        _x: &SVector<f64, 1>,
+        _m: &Mode,
+        grad: &mut SVector<f64, 1>,
+    ) -> Option<f64> {
+        let bad = t >= 0.5;
+        grad[0] = if bad && !self.time_part { f64::NAN } else { 1.0 };
+        Some(if bad && self.time_part { f64::NAN } else { 0.0 })
+    }
+}
+
+/// A NaN gradient (time or state part) is reported when it is computed (the
+/// first rate taken at t ≥ 0.5, before the crossing at t = 2), as a
+/// non-finite guard gradient. (Before: "guard is not finite" at the
+/// crossing, t = 2.)
+fn nan_guard_gradient_is_reported_when_computed(method: Method) {
+    for time_part in [true, false] {
+        let mut guards = Guards::new();
+        let g = guards.add(Guard::switching("g"));
+        let model = NanGradientFrom { guards, time_part };
+        let inc = run_error(solve_stiff(&model, method, (0.0, 5.0), v1(0.0), &opts()));
+        println!("{method:?} time part {time_part}: {}", inc.error);
+        assert!(
+            matches!(inc.error, RunError::NonFiniteGuardGradient { t, guard, .. } if guard == g && (0.5..1.9).contains(&t)),
+            "{method:?} time part {time_part}: {:?}",
+            inc.error
+        );
+        assert!(inc.error.to_string().contains("gradient"), "{}", inc.error);
+    }
+}
+
+per_method! {
+    guard_turning_nan_inside_a_step_is_located,
+    nan_guard_gradient_is_reported_when_computed,
 }
