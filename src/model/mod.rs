@@ -144,7 +144,8 @@ impl Mode {
                 let foreign = match sets.get(i) {
                     Some(&set) => set != id.set(),
                     // beyond this declaration: foreign if none of its ids
-                    None => !sets.is_empty() && !sets.contains(&id.set()),
+                    // (every handle is foreign to a declaration of none)
+                    None => sets.is_empty() || !sets.contains(&id.set()),
                 };
                 if foreign { Err(Misuse::Foreign(id)) } else { Ok(i) }
             }
@@ -385,6 +386,11 @@ where
     /// the rate comes from the declared affine gradient, or else from a
     /// central difference along the flow, scaled to the state and the step
     /// (never to `t`), accurate to about 1e-10 relative.
+    ///
+    /// `grad` is zeroed before each call: write only its nonzero entries.
+    /// A NaN or infinite gradient (either part) ends the run with
+    /// [`RunError::NonFiniteGuardGradient`](crate::RunError::NonFiniteGuardGradient)
+    /// at the time it was computed.
     fn guard_gradient(
         &self,
         id: GuardId,
@@ -399,7 +405,8 @@ where
 
     /// The Jacobian `∂f/∂x` at `(t, x)` in the given (frozen) mode, for the
     /// stiff method. Return `false` (the default) and the solver uses
-    /// forward differences instead.
+    /// forward differences instead. A NaN or infinite entry ends the run
+    /// with [`RunError::NonFiniteJacobian`](crate::RunError::NonFiniteJacobian).
     fn jacobian(&self, t: f64, x: &State<Self::N>, mode: &Mode, jac: &mut OMatrix<f64, Self::N, Self::N>) -> bool
     where
         DefaultAllocator: Allocator<Self::N, Self::N>,
