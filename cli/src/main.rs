@@ -26,6 +26,15 @@ struct Cli {
     command: Command,
 }
 
+/// The error tolerances of `simulate` and `compare`, with their defaults.
+#[derive(clap::Args)]
+struct Tol {
+    #[arg(long, default_value_t = 1e-8, allow_hyphen_values = true)]
+    rtol: f64,
+    #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
+    atol: f64,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// List the built-in models, their parameters and states.
@@ -46,10 +55,8 @@ enum Command {
         /// Method: rk4, dp5, dop853, ros4 (stiff).
         #[arg(long, default_value = "dp5")]
         method: String,
-        #[arg(long, default_value_t = 1e-8, allow_hyphen_values = true)]
-        rtol: f64,
-        #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
-        atol: f64,
+        #[command(flatten)]
+        tol: Tol,
         /// Fixed step (RK4; for dp5/dop853 switches error control off).
         #[arg(long, allow_hyphen_values = true)]
         h: Option<f64>,
@@ -90,10 +97,8 @@ enum Command {
         /// are repeated with ros4 unless it is the method).
         #[arg(long, default_value = "dp5")]
         method: String,
-        #[arg(long, default_value_t = 1e-8, allow_hyphen_values = true)]
-        rtol: f64,
-        #[arg(long, default_value_t = 1e-10, allow_hyphen_values = true)]
-        atol: f64,
+        #[command(flatten)]
+        tol: Tol,
         /// Where the CSV traces and SVG plots go.
         #[arg(long, default_value = "out/compare")]
         out_dir: PathBuf,
@@ -407,8 +412,7 @@ fn main() -> ExitCode {
             init,
             t_end,
             method,
-            rtol,
-            atol,
+            tol: Tol { rtol, atol },
             h,
             grid,
             semantics,
@@ -420,7 +424,7 @@ fn main() -> ExitCode {
         } => simulate(
             &model, &set, &init, t_end, &method, rtol, atol, h, grid, &semantics, max_steps, out, events, plot, stats,
         ),
-        Command::Compare { model, eps, set, method, rtol, atol, out_dir } => {
+        Command::Compare { model, eps, set, method, tol: Tol { rtol, atol }, out_dir } => {
             compare_job(&model, &eps, &set, &method, rtol, atol, out_dir)
         }
     };
