@@ -80,6 +80,12 @@ const fn nonneg(name: &'static str, default: f64, unit: &'static str, doc: &'sta
     Param { name, default, unit, doc, range: Range::NonNegative }
 }
 
+/// The parameters and states the mass–spring–friction entries share.
+const MASS: Param = pos("m", 1.0, "kg", "mass");
+const STIFFNESS: Param = pos("k", 1.0, "N/m", "stiffness");
+const STATIC_FRICTION: Param = nonneg("Fs", f64::NAN, "N", "static friction (default: Fc)");
+const POSITION_VELOCITY: &[&str] = &["x", "xdot"];
+
 /// A catalogue entry.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Entry {
@@ -97,19 +103,19 @@ pub const CATALOGUE: &[Entry] = &[
         name: "lesson",
         doc: "m x'' + c x' + k x + k3 x^3 + F(x') = b sat(u(t); umax), u = a1 sin t + a3 sin 3t; Coulomb friction Fc (static Fs)",
         params: &[
-            pos("m", 1.0, "kg", "mass"),
+            MASS,
             nonneg("c", 0.4, "N s/m", "viscous damping"),
             p("k", 4.0, "N/m", "linear stiffness"),
             p("k3", 8.0, "N/m^3", "cubic stiffness"),
             nonneg("Fc", 0.8, "N", "kinetic (Coulomb) friction"),
-            nonneg("Fs", f64::NAN, "N", "static friction (default: Fc)"),
+            STATIC_FRICTION,
             pos("vs", 0.02, "m/s", "tanh smoothing velocity of the lesson (the default regularization width)"),
             p("b", 1.0, "N", "input gain"),
             pos("umax", 1.5, "-", "saturation limit of the input"),
             p("a1", 1.2, "-", "input amplitude at 1 rad/s"),
             p("a3", 0.3, "-", "input amplitude at 3 rad/s"),
         ],
-        states: &["x", "xdot"],
+        states: POSITION_VELOCITY,
         init: &[0.4, 0.0],
         t_end: 20.0,
     },
@@ -117,14 +123,14 @@ pub const CATALOGUE: &[Entry] = &[
         name: "coulomb",
         doc: "m x'' + c x' + k x + F(x' - vb) = 0: Coulomb friction (kinetic Fc, static Fs) against a belt at vb",
         params: &[
-            pos("m", 1.0, "kg", "mass"),
-            pos("k", 1.0, "N/m", "stiffness"),
+            MASS,
+            STIFFNESS,
             nonneg("c", 0.0, "N s/m", "viscous damping"),
             nonneg("Fc", 0.1, "N", "kinetic friction"),
-            nonneg("Fs", f64::NAN, "N", "static friction (default: Fc)"),
+            STATIC_FRICTION,
             p("vb", 0.0, "m/s", "belt speed"),
         ],
-        states: &["x", "xdot"],
+        states: POSITION_VELOCITY,
         init: &[1.0, 0.0],
         t_end: 20.0,
     },
@@ -132,13 +138,13 @@ pub const CATALOGUE: &[Entry] = &[
         name: "stribeck-belt",
         doc: "m x'' + k x = -sgn(g) Fs/(1 + delta |g|), g = x' - vb: Stribeck friction on a belt, static bound Fs",
         params: &[
-            pos("m", 1.0, "kg", "mass"),
-            pos("k", 1.0, "N/m", "stiffness"),
+            MASS,
+            STIFFNESS,
             p("vb", 0.2, "m/s", "belt speed"),
             nonneg("Fs", 1.0, "N", "static friction (and friction at zero slip)"),
             nonneg("delta", 3.0, "s/m", "Stribeck decay (negative: Fs/(1 + delta |g|) is singular)"),
         ],
-        states: &["x", "xdot"],
+        states: POSITION_VELOCITY,
         init: &[0.0, 0.2],
         t_end: 40.0,
     },
@@ -250,26 +256,37 @@ impl Run {
     }
 }
 
-fn run_model<M: Model>(m: M, method: Method, t_end: f64, x0: &[f64], opts: &Options) -> Result<Run, CliError>
-where
-    nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<M::N> + nalgebra::allocator::Allocator<M::N, M::N>,
-{
-    let n = m.dim().value();
-    if x0.len() != n {
-        return Err(SetupError::DimensionMismatch { what: "initial state", expected: n, got: x0.len() }.into());
-    }
-    let x = State::<M::N>::from_iterator_generic(m.dim(), nalgebra::U1, x0.iter().copied());
-    let start = Instant::now();
-    let r = solve_stiff(m, method, (0.0, t_end), x, opts);
-    let wall = start.elapsed().as_secs_f64();
-    Ok(match r {
-        Ok(sol) => Run::from_solution(sol, wall, None),
-        Err(SolveError::Setup(e)) => return Err(e.into()),
-        Err(SolveError::Run(inc)) => {
-            let inc = *inc;
-            Run::from_solution(inc.solution, wall, Some(inc.error))
+/// What a catalogue run is asked for, whichever model it runs.
+struct Job<'a> {
+    method: Method,
+    t_end: f64,
+    x0: &'a [f64],
+    opts: &'a Options,
+}
+
+impl Job<'_> {
+    fn run<M: Model>(&self, m: M) -> Result<Run, CliError>
+    where
+        nalgebra::DefaultAllocator: nalgebra::allocator::Allocator<M::N> + nalgebra::allocator::Allocator<M::N, M::N>,
+    {
+        let Job { method, t_end, x0, opts } = *self;
+        let n = m.dim().value();
+        if x0.len() != n {
+            return Err(SetupError::DimensionMismatch { what: "initial state", expected: n, got: x0.len() }.into());
         }
-    })
+        let x = State::<M::N>::from_iterator_generic(m.dim(), nalgebra::U1, x0.iter().copied());
+        let start = Instant::now();
+        let r = solve_stiff(m, method, (0.0, t_end), x, opts);
+        let wall = start.elapsed().as_secs_f64();
+        Ok(match r {
+            Ok(sol) => Run::from_solution(sol, wall, None),
+            Err(SolveError::Setup(e)) => return Err(e.into()),
+            Err(SolveError::Run(inc)) => {
+                let inc = *inc;
+                Run::from_solution(inc.solution, wall, Some(inc.error))
+            }
+        })
+    }
 }
 
 /// Run a catalogue model.
@@ -282,27 +299,20 @@ pub fn run(
     opts: &Options,
 ) -> Result<Run, CliError> {
     let g = |name: &str| params.get(name).copied().unwrap_or(f64::NAN);
+    let job = Job { method, t_end, x0, opts };
     match entry.name {
         "lesson" => {
             let mut m = WorkedModel::default();
             (m.m, m.c, m.k, m.k3) = (g("m"), g("c"), g("k"), g("k3"));
             (m.fc, m.fs, m.b, m.umax) = (g("Fc"), g("Fs"), g("b"), g("umax"));
             (m.a1, m.a3) = (g("a1"), g("a3"));
-            run_model(m, method, t_end, x0, opts)
+            job.run(m)
         }
-        "coulomb" => run_model(
-            CoulombOscillator::new(g("m"), g("k"), g("c"), g("Fc"), g("Fs"), g("vb")),
-            method,
-            t_end,
-            x0,
-            opts,
-        ),
-        "stribeck-belt" => {
-            run_model(StribeckBelt::new(g("m"), g("k"), g("vb"), g("Fs"), g("delta")), method, t_end, x0, opts)
-        }
-        "relay" => run_model(RelayFeedback::new(g("xi"), g("omega"), g("sigma")), method, t_end, x0, opts),
-        "smc" => run_model(SlidingModeController::new(g("k"), g("c")), method, t_end, x0, opts),
-        "pendulum" => run_model(Pendulum { g: g("g"), l: g("l"), d: g("d") }, method, t_end, x0, opts),
+        "coulomb" => job.run(CoulombOscillator::new(g("m"), g("k"), g("c"), g("Fc"), g("Fs"), g("vb"))),
+        "stribeck-belt" => job.run(StribeckBelt::new(g("m"), g("k"), g("vb"), g("Fs"), g("delta"))),
+        "relay" => job.run(RelayFeedback::new(g("xi"), g("omega"), g("sigma"))),
+        "smc" => job.run(SlidingModeController::new(g("k"), g("c"))),
+        "pendulum" => job.run(Pendulum { g: g("g"), l: g("l"), d: g("d") }),
         other => Err(CliError::UnknownModel { name: other.to_string() }),
     }
 }
