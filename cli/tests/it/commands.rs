@@ -42,19 +42,7 @@ fn simulate_writes_trace_events_plot_and_stats() {
     let dir = tmpdir();
     let tmp = |name: &str| dir.path().join(name);
     let (traj, events, plot) = (tmp("traj.csv"), tmp("events.csv"), tmp("plot.svg"));
-    let (code, _, err) = filippov(&[
-        "simulate",
-        "coulomb",
-        "--set",
-        "vb=0.2",
-        "--set",
-        "Fc=0.5",
-        "--set",
-        "Fs=1",
-        "--init",
-        "x=0",
-        "--init",
-        "xdot=0.2",
+    let args = [
         "--t-end",
         "20",
         "--method",
@@ -66,7 +54,8 @@ fn simulate_writes_trace_events_plot_and_stats() {
         "--plot",
         plot.to_str().unwrap(),
         "--stats",
-    ]);
+    ];
+    let (code, _, err) = filippov(&[crate::plots::STICK_SLIP_BELT, &args].concat());
     assert_eq!(code, 0, "{err}");
     let trace = std::fs::read_to_string(&traj).unwrap();
     assert!(trace.starts_with("t,x,xdot\n"));

@@ -100,28 +100,18 @@ fn compare_plots_have_a_series_per_run_and_the_legend_beside_the_data() {
     }
 }
 
+/// `simulate` of the Coulomb oscillator on a belt at 0.2 with static friction
+/// above kinetic, started on the belt: stick-slip (each test adds its end
+/// time and outputs).
+pub(crate) const STICK_SLIP_BELT: &[&str] = &[
+    "simulate", "coulomb", "--set", "vb=0.2", "--set", "Fc=0.5", "--set", "Fs=1", "--init", "x=0", "--init", "xdot=0.2",
+];
+
 #[test]
 fn a_stick_slip_plot_shows_the_stick_phases() {
     let dir = tempfile::tempdir().unwrap();
     let plot = dir.path().join("belt.svg");
-    filippov(&[
-        "simulate",
-        "coulomb",
-        "--set",
-        "vb=0.2",
-        "--set",
-        "Fc=0.5",
-        "--set",
-        "Fs=1",
-        "--init",
-        "x=0",
-        "--init",
-        "xdot=0.2",
-        "--t-end",
-        "40",
-        "--plot",
-        plot.to_str().unwrap(),
-    ]);
+    filippov(&[STICK_SLIP_BELT, &["--t-end", "40", "--plot", plot.to_str().unwrap()]].concat());
     let svg = read(&plot);
     assert_eq!(legend(&svg), ["x", "xdot", "sliding / stuck"]);
     // one panel per state, the stick phases (stuck on the belt, xdot = vb)
