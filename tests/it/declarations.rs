@@ -5,10 +5,59 @@
 
 use std::f64::consts::PI;
 
-use filippov::{Guard, Guards, Method, RunError, SetupError, SolveError, solve, solve_stiff};
-use nalgebra::SVector;
+use filippov::{Guard, Guards, Method, RunError, SetupError, Solution, SolveError, SolveResult, solve, solve_stiff};
+use nalgebra::{DefaultAllocator, Dim, SVector, allocator::Allocator};
 
 use crate::common::*;
+
+/// The declaration is checked at t0: the run is refused with the setup
+/// error `InvalidGuard` naming guard 0, before any step.
+fn refused_at_start<N: Dim>(method: Method, r: SolveResult<N>)
+where
+    DefaultAllocator: Allocator<N>,
+{
+    match r {
+        Ok(sol) => {
+            let x_end = sol.last().map(|(_, x)| x.as_slice().to_vec());
+            panic!("{method:?}: Ok with events {:?}, x(end) = {x_end:?}", evs(&sol.events))
+        }
+        Err(SolveError::Setup(e)) => {
+            println!("{method:?}: {e}");
+            assert!(matches!(e, SetupError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {e:?}");
+        }
+        Err(SolveError::Run(inc)) => panic!("{method:?}: the declaration is checked at t0, got {}", inc.error),
+    }
+}
+
+/// Either the run ends in the run error `InvalidGuard` naming guard 0, or it
+/// finishes and `check` holds for its solution (the true answer): never a
+/// silently wrong one.
+fn invalid_or<N: Dim>(method: Method, r: SolveResult<N>, check: impl FnOnce(Solution<N>))
+where
+    DefaultAllocator: Allocator<N>,
+{
+    match r {
+        Ok(sol) => check(sol),
+        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
+        Err(SolveError::Run(inc)) => {
+            println!("{method:?}: {:?}", inc.error);
+            assert!(
+                matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0),
+                "{method:?}: {:?}",
+                inc.error
+            );
+        }
+    }
+}
+
+/// The zero of an increasing `f` in `[lo, hi]`, by 200 bisections (the lower end).
+fn bisect(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
+    for _ in 0..200 {
+        let m = 0.5 * (lo + hi);
+        if f(m) < 0.0 { lo = m } else { hi = m }
+    }
+    lo
+}
 
 /// Issue 8 §2 (misdeclared guards): the true guard is x − 0.5 but its
 /// gradient is declared 0.5. Checked against `guard()` at t0 ⇒ InvalidGuard
@@ -19,18 +68,7 @@ fn misdeclared_affine_gradient_is_an_invalid_guard_at_start(method: Method) {
         dx[1] = -x[0];
     })
     .with_guards(vec![Guard::observer("half").affine(vec![(0, 0.5)])], |_, _, x, _| x[0] - 0.5);
-    {
-        let r = solve_stiff(&model, method, (0.0, 10.0), SVector::from([0.0, 1.0]), &opts());
-        match r {
-            Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
-            // the declaration is checked at t0: a setup error, no step taken
-            Err(SolveError::Setup(e)) => {
-                println!("{method:?}: {e}");
-                assert!(matches!(e, SetupError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {e:?}");
-            }
-            Err(SolveError::Run(inc)) => panic!("{method:?}: the declaration is checked at t0, got {}", inc.error),
-        }
-    }
+    refused_at_start(method, solve_stiff(&model, method, (0.0, 10.0), SVector::from([0.0, 1.0]), &opts()));
 }
 
 /// A time-dependent guard declared affine (`d` may not depend on time):
@@ -38,17 +76,7 @@ fn misdeclared_affine_gradient_is_an_invalid_guard_at_start(method: Method) {
 fn time_dependent_guard_declared_affine_is_invalid(method: Method) {
     let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 0.0)
         .with_guards(vec![Guard::observer("x-t").affine(vec![(0, 1.0)])], |_, t, x, _| x[0] - t);
-    {
-        let r = solve_stiff(&model, method, (0.0, 2.0), v1(1.0), &opts());
-        match r {
-            Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
-            Err(SolveError::Setup(e)) => {
-                println!("{method:?}: {e}");
-                assert!(matches!(e, SetupError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {e:?}");
-            }
-            Err(SolveError::Run(inc)) => panic!("{method:?}: the declaration is checked at t0, got {}", inc.error),
-        }
-    }
+    refused_at_start(method, solve_stiff(&model, method, (0.0, 2.0), v1(1.0), &opts()));
 }
 
 /// A non-linear guard declared affine with the right gradient at t0:
@@ -60,15 +88,9 @@ fn time_dependent_guard_declared_affine_is_invalid(method: Method) {
 fn nonlinear_guard_declared_affine_is_caught(method: Method) {
     let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
         .with_guards(vec![Guard::observer("cubic").affine(vec![(0, 1.0)])], |_, _, x, _| x[0].powi(3) + x[0] - 2.0);
-    let r = solve_stiff(&model, method, (0.0, 3.0), v1(0.0), &opts());
-    match r {
-        Ok(sol) => panic!("{method:?}: Ok with events {:?}", evs(&sol.events)),
-        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-        Err(SolveError::Run(inc)) => {
-            println!("{method:?}: {}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
-        }
-    }
+    invalid_or(method, solve_stiff(&model, method, (0.0, 3.0), v1(0.0), &opts()), |sol| {
+        panic!("{method:?}: Ok with events {:?}", evs(&sol.events))
+    });
 }
 
 /// A false `independent()`: guard x0 declared independent (multiplier
@@ -82,24 +104,8 @@ fn false_independent_declaration_is_invalid(method: Method) {
         dx[1] = m.sgn_at(0);
     })
     .with_guards(vec![Guard::switching("x0").affine(vec![(0, 1.0)]).independent()], |_, _, x, _| x[0]);
-    {
-        let r = solve_stiff(&model, method, (0.0, 2.0), SVector::from([1.0, 0.0]), &opts());
-        match r {
-            Ok(sol) => {
-                panic!(
-                    "{method:?}: Ok with events {:?}, x(2) = {:?}",
-                    evs(&sol.events),
-                    sol.last().unwrap().1.as_slice()
-                )
-            }
-            // visible at t0 (sgn enters x1' there): a setup error
-            Err(SolveError::Setup(e)) => {
-                println!("{method:?}: {e}");
-                assert!(matches!(e, SetupError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {e:?}");
-            }
-            Err(SolveError::Run(inc)) => panic!("{method:?}: the declaration is checked at t0, got {}", inc.error),
-        }
-    }
+    // visible at t0 (sgn enters x1' there): a setup error
+    refused_at_start(method, solve_stiff(&model, method, (0.0, 2.0), SVector::from([1.0, 0.0]), &opts()));
 }
 
 /// Declared gradient (x0 + x1), true guard 2.30901699…·x0 − 1: the t0 check
@@ -116,23 +122,15 @@ fn misdeclared_gradient_aligned_with_the_check_direction(method: Method) {
         dx[1] = -1.0;
     })
     .with_guards(vec![Guard::observer("mis").affine(vec![(0, 1.0), (1, 1.0)])], move |_, _, x, _| a * x[0] - 1.0);
-    let r = solve_stiff(&model, method, (0.0, 1.0), v2(0.0, 0.0), &opts());
-    match r {
-        Ok(sol) => {
-            let ev = evs(&sol.events);
-            println!("{method:?}: Ok {ev:?}");
-            assert!(
-                ev.len() == 1 && (ev[0].0 - 1.0 / a).abs() < 1e-9,
-                "{method:?}: misdeclared gradient accepted, events {ev:?} (true zero at {})",
-                1.0 / a
-            );
-        }
-        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-        Err(SolveError::Run(inc)) => {
-            println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
-        }
-    }
+    invalid_or(method, solve_stiff(&model, method, (0.0, 1.0), v2(0.0, 0.0), &opts()), |sol| {
+        let ev = evs(&sol.events);
+        println!("{method:?}: Ok {ev:?}");
+        assert!(
+            ev.len() == 1 && (ev[0].0 - 1.0 / a).abs() < 1e-9,
+            "{method:?}: misdeclared gradient accepted, events {ev:?} (true zero at {})",
+            1.0 / a
+        );
+    });
 }
 
 /// Affine-declared observer whose offset depends on time periodically with
@@ -144,29 +142,16 @@ fn time_dependent_affine_guard_invisible_to_the_t0_check(method: Method) {
     let p = 3.7;
     let f = move |t: f64| t - 2.0 + 0.5 * (2.0 * PI * t / p).sin();
     // f is increasing (1 − 0.5·2π/3.7·|cos| ≥ 1 − 0.85 > 0): one zero in [0, 10]
-    let (mut lo, mut hi) = (0.0, 10.0);
-    for _ in 0..200 {
-        let m = 0.5 * (lo + hi);
-        if f(m) < 0.0 { lo = m } else { hi = m }
-    }
-    let root = lo;
+    let root = bisect(f, 0.0, 10.0);
     let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
         .with_guards(vec![Guard::observer("td").affine(vec![(0, 1.0)])], move |_, t, x, _| {
             x[0] - 2.0 + 0.5 * (2.0 * PI * t / p).sin()
         });
-    let r = solve_stiff(&model, method, (0.0, 10.0), v1(0.0), &opts());
-    match r {
-        Ok(sol) => {
-            let ev = evs(&sol.events);
-            println!("{method:?}: Ok {ev:?}, true zero {root}");
-            assert!(ev.len() == 1 && (ev[0].0 - root).abs() < 1e-9, "{method:?}: events {ev:?} vs true zero {root}");
-        }
-        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-        Err(SolveError::Run(inc)) => {
-            println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
-        }
-    }
+    invalid_or(method, solve_stiff(&model, method, (0.0, 10.0), v1(0.0), &opts()), |sol| {
+        let ev = evs(&sol.events);
+        println!("{method:?}: Ok {ev:?}, true zero {root}");
+        assert!(ev.len() == 1 && (ev[0].0 - root).abs() < 1e-9, "{method:?}: events {ev:?} vs true zero {root}");
+    });
 }
 
 /// Same trick for a switching surface: h = x − 2 + 0.5 sin(2πt/3.7) with
@@ -175,29 +160,16 @@ fn time_dependent_affine_guard_invisible_to_the_t0_check(method: Method) {
 fn time_dependent_affine_switching_guard(method: Method) {
     let p = 3.7;
     let f = move |t: f64| 0.5 * t - 2.0 + 0.5 * (2.0 * PI * t / p).sin();
-    let (mut lo, mut hi) = (0.0, 10.0);
-    for _ in 0..200 {
-        let m = 0.5 * (lo + hi);
-        if f(m) < 0.0 { lo = m } else { hi = m }
-    }
-    let root = lo;
+    let root = bisect(f, 0.0, 10.0);
     let model = Closure::<1>::new(|_t, _x, m, dx| dx[0] = 1.0 + 0.5 * m.sgn_at(0))
         .with_guards(vec![Guard::switching("td").affine(vec![(0, 1.0)])], move |_, t, x, _| {
             x[0] - 2.0 + 0.5 * (2.0 * PI * t / p).sin()
         });
-    let r = solve_stiff(&model, method, (0.0, 10.0), v1(0.0), &opts());
-    match r {
-        Ok(sol) => {
-            let ev = evs(&sol.events);
-            println!("{method:?}: Ok {ev:?}, true first zero {root}");
-            assert!(!ev.is_empty() && (ev[0].0 - root).abs() < 1e-9, "{method:?}: events {ev:?} vs true zero {root}");
-        }
-        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-        Err(SolveError::Run(inc)) => {
-            println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
-        }
-    }
+    invalid_or(method, solve_stiff(&model, method, (0.0, 10.0), v1(0.0), &opts()), |sol| {
+        let ev = evs(&sol.events);
+        println!("{method:?}: Ok {ev:?}, true first zero {root}");
+        assert!(!ev.is_empty() && (ev[0].0 - root).abs() < 1e-9, "{method:?}: events {ev:?} vs true zero {root}");
+    });
 }
 
 /// False `independent()` invisible at t0: x0' = −sgn0 + 0.5, x1' = x2·sgn0,
@@ -213,19 +185,11 @@ fn false_independent_invisible_at_t0(method: Method) {
         dx[2] = 1.0;
     })
     .with_guards(vec![Guard::switching("x0").affine(vec![(0, 1.0)]).independent()], |_, _, x, _| x[0]);
-    let r = solve_stiff(&model, method, (0.0, 4.0), SVector::from([1.0, 0.0, 0.0]), &opts());
-    match r {
-        Ok(sol) => {
-            let (_, x) = sol.last().unwrap();
-            println!("{method:?}: Ok {:?} x(4) = {:?}", evs(&sol.events), x.as_slice());
-            assert!((x[1] - 5.0).abs() < 1e-8, "{method:?}: x1(4) = {} vs 5 (false independence accepted)", x[1]);
-        }
-        Err(SolveError::Setup(e)) => panic!("setup error: {e}"),
-        Err(SolveError::Run(inc)) => {
-            println!("{method:?}: {:?}", inc.error);
-            assert!(matches!(inc.error, RunError::InvalidGuard { guard, .. } if guard.index() == 0), "{method:?}: {:?}", inc.error);
-        }
-    }
+    invalid_or(method, solve_stiff(&model, method, (0.0, 4.0), SVector::from([1.0, 0.0, 0.0]), &opts()), |sol| {
+        let (_, x) = sol.last().unwrap();
+        println!("{method:?}: Ok {:?} x(4) = {:?}", evs(&sol.events), x.as_slice());
+        assert!((x[1] - 5.0).abs() < 1e-8, "{method:?}: x1(4) = {} vs 5 (false independence accepted)", x[1]);
+    });
 }
 
 /// A model whose `guard()` answers for the wrong handle (two affine guards
