@@ -371,6 +371,20 @@ fn cells() -> impl Strategy<Value = Cells> {
         })
 }
 
+/// Three roots in [0.05, 0.95]: a pair `r1`, `r1 + delta` and a third on one
+/// side of it (`r3_left`), at least 0.3 from both; `a`, `b` in [0, 1] place
+/// them.
+fn pair_and_one(delta: f64, r3_left: bool, a: f64, b: f64) -> [f64; 3] {
+    let (r1, r3) = if r3_left {
+        let r3 = 0.05 + a * 0.55;
+        (r3 + 0.3 + b * (0.95 - delta - r3 - 0.3), r3)
+    } else {
+        let r3 = 0.4 + a * 0.55;
+        (0.05 + b * (r3 - 0.3 - delta - 0.05), r3)
+    };
+    [r1, r1 + delta, r3]
+}
+
 /// p(t) = (t − r1)(t − r2)(t − r3) with coefficients in monomial form
 /// (what the state equation y' = p'(t) integrates).
 fn cubic(r: [f64; 3]) -> [f64; 4] {
@@ -568,16 +582,7 @@ proptest! {
     ) {
         trace(&(&log_delta, &r3_left, &a, &b));
         let delta = 10f64.powf(log_delta);
-        // r3 on one side of the pair, ≥ 0.3 from it, all in [0.05, 0.95]
-        let (r1, r3) = if r3_left {
-            let r3 = 0.05 + a * 0.55;
-            (r3 + 0.3 + b * (0.95 - delta - r3 - 0.3), r3)
-        } else {
-            let r3 = 0.4 + a * 0.55;
-            (0.05 + b * (r3 - 0.3 - delta - 0.05), r3)
-        };
-        let r2 = r1 + delta;
-        let roots = [r1, r2, r3];
+        let roots = pair_and_one(delta, r3_left, a, b);
         let a = cubic(roots);
         let model = Closure::<3>::new(move |t, x, _m, dx| {
             dx[0] = a[1] + t * (2.0 * a[2] + t * 3.0 * a[3]);
@@ -627,14 +632,7 @@ proptest! {
     ) {
         trace(&(&log_delta, &r3_left, &a, &b, &log_rtol));
         let delta = 10f64.powf(log_delta);
-        let (r1, r3) = if r3_left {
-            let r3 = 0.05 + a * 0.55;
-            (r3 + 0.3 + b * (0.95 - delta - r3 - 0.3), r3)
-        } else {
-            let r3 = 0.4 + a * 0.55;
-            (0.05 + b * (r3 - 0.3 - delta - 0.05), r3)
-        };
-        let roots = [r1, r1 + delta, r3];
+        let roots = pair_and_one(delta, r3_left, a, b);
         let c = cubic(roots);
         let model = Closure::<1>::new(move |t, _x, _m, dx| dx[0] = c[1] + t * (2.0 * c[2] + t * 3.0 * c[3]))
             .with_guards(vec![Guard::observer("y").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
