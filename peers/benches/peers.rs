@@ -125,51 +125,36 @@ fn run(solver: Solver, p: Problem, method: Method, rtol: f64) -> Result<Outcome,
         }
         Solver::OdeSolvers => {
             let y0 = ode_solvers::Vector2::new(x0[0], x0[1]);
+            // the two codes take the same parameters: safety 0.9, the
+            // controller's (beta, fac1, fac2) as in Hairer's codes, h_max the
+            // span, no stiffness detection (filippov has none)
+            macro_rules! hairer {
+                ($code:ident, $beta:expr, $fac1:expr, $fac2:expr) => {{
+                    let mut s = ode_solvers::$code::from_param(
+                        p,
+                        t0,
+                        t1,
+                        t1 - t0,
+                        y0,
+                        rtol,
+                        atol,
+                        0.9,
+                        $beta,
+                        $fac1,
+                        $fac2,
+                        t1 - t0,
+                        0.0,
+                        1_000_000,
+                        u32::MAX,
+                        ode_solvers::OutputType::Sparse,
+                    );
+                    let st = s.integrate().map_err(|e| format!("{e:?}"))?;
+                    (st, *s.y_out().last().unwrap())
+                }};
+            }
             let (stats, y) = match method {
-                Method::Dopri5 => {
-                    let mut s = ode_solvers::Dopri5::from_param(
-                        p,
-                        t0,
-                        t1,
-                        t1 - t0,
-                        y0,
-                        rtol,
-                        atol,
-                        0.9,
-                        0.04,
-                        0.2,
-                        10.0,
-                        t1 - t0,
-                        0.0,
-                        1_000_000,
-                        u32::MAX, // no stiffness detection (filippov has none)
-                        ode_solvers::OutputType::Sparse,
-                    );
-                    let st = s.integrate().map_err(|e| format!("{e:?}"))?;
-                    (st, *s.y_out().last().unwrap())
-                }
-                _ => {
-                    let mut s = ode_solvers::Dop853::from_param(
-                        p,
-                        t0,
-                        t1,
-                        t1 - t0,
-                        y0,
-                        rtol,
-                        atol,
-                        0.9,
-                        0.0,
-                        0.333,
-                        6.0,
-                        t1 - t0,
-                        0.0,
-                        1_000_000,
-                        u32::MAX, // no stiffness detection (filippov has none)
-                        ode_solvers::OutputType::Sparse,
-                    );
-                    let st = s.integrate().map_err(|e| format!("{e:?}"))?;
-                    (st, *s.y_out().last().unwrap())
-                }
+                Method::Dopri5 => hairer!(Dopri5, 0.04, 0.2, 10.0),
+                _ => hairer!(Dop853, 0.0, 0.333, 6.0),
             };
             Ok(Outcome {
                 x: [y[0], y[1]],
