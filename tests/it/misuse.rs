@@ -785,10 +785,12 @@ impl Model for SmoothForeign {
     fn rhs(&self, t: f64, _x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
         dx[0] = 1.0;
         if t >= self.t_misuse {
+            // (a foreign read gives 0 / false / +1: weighted so that the
+            // field stays continuous and the first misuse is at t_misuse)
             dx[0] += match self.read {
                 0 => mode.sgn(self.foreign),
-                1 => f64::from(u8::from(mode.is_sliding(self.foreign))),
-                2 => mode.side(self.foreign),
+                1 => 0.0 * f64::from(u8::from(mode.is_sliding(self.foreign))),
+                2 => 0.0 * mode.side(self.foreign),
                 _ => mode.sgn_at(0),
             };
         }

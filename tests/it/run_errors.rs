@@ -364,9 +364,11 @@ fn guard_turning_nan_inside_a_step_is_located(method: Method) {
         assert!((x[0] - (-t).exp()).abs() < 1e-7, "{method:?} t_nan {t_nan}: x = {}", x[0]);
         let grid = opts().uniform_grid(0.0, 5.0, 0.1);
         let inc = run_error(solve_stiff(guard_nan_from(t_nan), method, (0.0, 5.0), v1(1.0), &grid));
-        assert!((inc.error.t() - t_nan).abs() < 1e-9, "{method:?} grid t_nan {t_nan}: {:?}", inc.error);
+        let t = inc.error.t();
+        assert!(t >= t_nan && t - t_nan < 1e-9, "{method:?} grid t_nan {t_nan}: {:?}", inc.error);
+        // every grid point up to there (the grid's 2.9 is 2.9000000000000004)
         let last = *inc.solution.t.last().unwrap();
-        assert!(last <= t_nan && t_nan - last < 0.1 + 1e-12, "{method:?} grid t_nan {t_nan}: grid kept to {last}");
+        assert!(last <= t && t - last < 0.1, "{method:?} grid t_nan {t_nan}: grid kept to {last}");
     }
 }
 
