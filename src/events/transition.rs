@@ -50,6 +50,10 @@ where
     pub(super) spacing: f64,
 }
 
+/// A switching surface's zero: the regular outcome, the outcome, and the
+/// two side fields (`−`, `+`).
+type SwitchingOutcome<N> = (Outcome, Outcome, [State<N>; 2]);
+
 impl<M: Model, S: Scheme<M::N>> Engine<'_, M, S>
 where
     DefaultAllocator: Allocator<M::N>,
@@ -151,7 +155,7 @@ where
         te: f64,
         mode: &Mode,
         repeated: bool,
-    ) -> Result<(Outcome, Outcome, [State<M::N>; 2]), RunError> {
+    ) -> Result<SwitchingOutcome<M::N>, RunError> {
         let from = mode.raw_side(i);
         let ((q_minus, q_plus), fields) = two_sided(self.w, i, te, &self.buf.x_event, mode, &mut self.buf.scratch)?;
         let regular =
