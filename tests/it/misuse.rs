@@ -110,7 +110,7 @@ fn a_block_built_against_another_declaration_is_caught() {
 }
 
 #[test]
-fn a_handle_in_a_model_that_declares_no_guards_is_out_of_range() {
+fn a_handle_in_a_model_that_declares_no_guards_is_foreign() {
     let mut guards = Guards::new();
     let s = guards.add(Guard::switching("s"));
     // the model forgot to return its guards: a smooth run, the read caught
@@ -122,8 +122,9 @@ fn a_handle_in_a_model_that_declares_no_guards_is_out_of_range() {
         SVector::from([0.0]),
         &Options::default(),
     ));
+    // (issue 15, item 19: every handle is foreign to a declaration of none)
     assert!(
-        matches!(inc.error, RunError::GuardIndexOutOfRange { t, index: 0, guards: 0 } if t == 0.0),
+        matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard == s && t == 0.0),
         "{:?}",
         inc.error
     );
