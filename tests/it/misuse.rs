@@ -110,7 +110,7 @@ fn a_block_built_against_another_declaration_is_caught() {
 }
 
 #[test]
-fn a_handle_in_a_model_that_declares_no_guards_is_out_of_range() {
+fn a_handle_in_a_model_that_declares_no_guards_is_foreign() {
     let mut guards = Guards::new();
     let s = guards.add(Guard::switching("s"));
     // the model forgot to return its guards: a smooth run, the read caught
@@ -122,8 +122,9 @@ fn a_handle_in_a_model_that_declares_no_guards_is_out_of_range() {
         SVector::from([0.0]),
         &Options::default(),
     ));
+    // (issue 15, item 19: every handle is foreign to a declaration of none)
     assert!(
-        matches!(inc.error, RunError::GuardIndexOutOfRange { t, index: 0, guards: 0 } if t == 0.0),
+        matches!(inc.error, RunError::ForeignGuardHandle { t, guard } if guard == s && t == 0.0),
         "{:?}",
         inc.error
     );
@@ -785,10 +786,12 @@ impl Model for SmoothForeign {
     fn rhs(&self, t: f64, _x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
         dx[0] = 1.0;
         if t >= self.t_misuse {
+            // (a foreign read gives 0 / false / +1: weighted so that the
+            // field stays continuous and the first misuse is at t_misuse)
             dx[0] += match self.read {
                 0 => mode.sgn(self.foreign),
-                1 => f64::from(u8::from(mode.is_sliding(self.foreign))),
-                2 => mode.side(self.foreign),
+                1 => 0.0 * f64::from(u8::from(mode.is_sliding(self.foreign))),
+                2 => 0.0 * mode.side(self.foreign),
                 _ => mode.sgn_at(0),
             };
         }
