@@ -427,7 +427,11 @@ fn switching_touch_at_step_end(method: Method) {
         // side of t = 1 (docs/guarantees.md: zeros of the computed
         // solution). Either no crossing, grazes only, or such a pair.
         let pair = ev.len() == 2 && ev.iter().all(|e| e.2 == EventKind::Cross && (e.0 - 1.0).abs() < 1e-7);
-        assert!(pair || ev.iter().all(|e| e.2 == EventKind::Graze), "{method:?} fixed {:?}: {ev:?}", o.get_fixed_step());
+        assert!(
+            pair || ev.iter().all(|e| e.2 == EventKind::Graze),
+            "{method:?} fixed {:?}: {ev:?}",
+            o.get_fixed_step()
+        );
         // Ros4 (approximate Jacobian / time derivative) is not exact on the
         // quadratic: 1e-8 for it
         let tol = if method == Method::Ros4 { 1e-8 } else { 1e-9 };
