@@ -3,7 +3,8 @@
 
 use std::process::Command;
 
-fn filippov(args: &[&str]) -> (i32, String, String) {
+/// Runs the binary: (exit code, stdout, stderr).
+pub(crate) fn filippov(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_filippov")).args(args).output().expect("binary runs");
     (
         out.status.code().unwrap_or(-1),

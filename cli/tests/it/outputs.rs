@@ -2,17 +2,8 @@
 //! is not a plain file (pipes, devices, symbolic and hard links, long
 //! names, permissions) kept what it is (`filippov::write_atomic`).
 
+use crate::commands::filippov;
 use std::path::Path;
-use std::process::Command;
-
-fn filippov(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_filippov")).args(args).output().expect("binary runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 fn tmpdir() -> tempfile::TempDir {
     tempfile::Builder::new().prefix("filippov-out-").tempdir().unwrap()
