@@ -4,7 +4,8 @@
 
 use std::f64::consts::PI;
 
-use filippov::{EventKind, Guard, Method, Mode, Model, Options, Repelling, RunError, SolveError, solve, solve_stiff};
+use crate::common::{solve, solve_stiff};
+use filippov::{EventKind, Guard, Method, Mode, Model, Options, Repelling, RunError, SolveError};
 use nalgebra::{Const, SVector};
 
 use crate::common::*;

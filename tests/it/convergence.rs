@@ -6,7 +6,8 @@
 //! method, above round-off (errors between ~1e-4 and ~1e-12), where the
 //! observed order is within a few tenths of p.
 
-use filippov::{Method, Model, Options, State, solve};
+use crate::common::solve;
+use filippov::{Method, Model, Options, State};
 use filippov_problems::{Exponential, ForcedOscillator, Oscillator};
 use nalgebra::allocator::Allocator;
 use nalgebra::{DefaultAllocator, SVector};

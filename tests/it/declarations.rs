@@ -5,7 +5,8 @@
 
 use std::f64::consts::PI;
 
-use filippov::{Guard, Guards, Method, RunError, SetupError, Solution, SolveError, SolveResult, solve, solve_stiff};
+use crate::common::{solve, solve_stiff};
+use filippov::{Guard, Guards, Method, RunError, SetupError, Solution, SolveError, SolveResult};
 use nalgebra::{DefaultAllocator, Dim, SVector, allocator::Allocator};
 
 use crate::common::*;

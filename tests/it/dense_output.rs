@@ -2,7 +2,8 @@
 //! each scheme's interpolant over one step is a unit test of the
 //! crate-private integrator: `src/integration/integrator.rs`.)
 
-use filippov::{Options, solve};
+use crate::common::solve;
+use filippov::Options;
 use filippov_problems::ForcedOscillator;
 use nalgebra::SVector;
 

@@ -7,7 +7,8 @@
 
 use std::f64::consts::PI;
 
-use filippov::{EventKind, Guard, Method, Mode, Model, Options, solve, solve_stiff};
+use crate::common::{solve, solve_stiff};
+use filippov::{EventKind, Guard, Method, Mode, Model, Options};
 use filippov_problems::Oscillator;
 use nalgebra::{Const, SVector};
 

@@ -1,7 +1,8 @@
 //! Models composed from element blocks, against closed forms.
 
+use crate::common::solve;
 use filippov::elements::{DeadZone, HysteresisRelayBlock, Quantizer, Saturation};
-use filippov::{EventKind, GuardId, Guards, Method, Mode, Model, Options, solve};
+use filippov::{EventKind, GuardId, Guards, Method, Mode, Model, Options};
 use nalgebra::{Const, SVector};
 
 /// x' = −x − M·r(x): a relay with hysteresis in feedback (r switches on

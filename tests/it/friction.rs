@@ -7,7 +7,8 @@
 
 use std::f64::consts::PI;
 
-use filippov::{EventKind, Method, Options, Semantics, SolveError, solve, solve_stiff};
+use crate::common::{solve, solve_stiff};
+use filippov::{EventKind, Method, Options, Semantics, SolveError};
 use filippov_problems::{CoulombOscillator, FrictionChain};
 use nalgebra::{DVector, SVector};
 

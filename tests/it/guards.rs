@@ -3,8 +3,9 @@
 //! diverge without aliasing handles; declarations minted concurrently never
 //! share an id; element blocks with their own guards match the index form.
 
+use crate::common::{solve, solve_stiff};
 use filippov::elements::{DeadZone, Saturation};
-use filippov::{EventKind, Guard, GuardId, Guards, Method, Mode, Model, Options, RunError, State, solve, solve_stiff};
+use filippov::{EventKind, Guard, GuardId, Guards, Method, Mode, Model, Options, RunError, State};
 use filippov_problems::{CoulombOscillator, WorkedModel};
 use nalgebra::{Const, SVector};
 

@@ -1,7 +1,7 @@
 //! No bias: observer events do not change the trajectory (bitwise), and
 //! the energy of a bang-bang oscillator does not drift over 10⁶ events.
 
-use filippov::solve_stiff as solve;
+use crate::common::solve_stiff as solve;
 use filippov::{Guard, Method, Mode, Options, SolveError};
 use nalgebra::SVector;
 

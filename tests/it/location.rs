@@ -7,7 +7,8 @@ use std::f64::consts::PI;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use filippov::{Direction, EventKind, Guard, Method, Mode, Model, Options, solve, solve_stiff};
+use crate::common::{solve, solve_stiff};
+use filippov::{Direction, EventKind, Guard, Method, Mode, Model, Options};
 use nalgebra::{Const, SVector};
 
 use crate::common::*;

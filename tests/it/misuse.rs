@@ -4,10 +4,9 @@
 //! it (rhs, guard, gradient, Jacobian, only while sliding), is a typed
 //! error naming the guard or the handle, at the time it happens.
 
+use crate::common::{solve, solve_stiff};
 use filippov::elements::{DeadZone, Friction, HysteresisRelayBlock, Quantizer, Relay, Saturation};
-use filippov::{
-    Guard, GuardId, Guards, Method, Mode, Model, Options, RunError, Semantics, SolveError, solve, solve_stiff,
-};
+use filippov::{Guard, GuardId, Guards, Method, Mode, Model, Options, RunError, Semantics, SolveError};
 use filippov_problems::CoulombOscillator;
 use nalgebra::{Const, SVector};
 

@@ -5,7 +5,8 @@
 
 use std::error::Error as StdError;
 
-use filippov::{Error, EventStates, Method, Options, OutputError, solve};
+use crate::common::solve;
+use filippov::{Error, EventStates, Method, Options, OutputError};
 use filippov_problems::{CoulombOscillator, Oscillator, SlidingModeController};
 use nalgebra::SVector;
 

@@ -6,7 +6,8 @@
 
 use std::f64::consts::PI;
 
-use filippov::{EventKind, Guard, Method, Mode, Model, Options, RunError, SolveError, solve, solve_stiff};
+use crate::common::{solve, solve_stiff};
+use filippov::{EventKind, Guard, Method, Mode, Model, Options, RunError, SolveError};
 use filippov_problems::{Exponential, Oscillator};
 use nalgebra::{Const, SVector};
 

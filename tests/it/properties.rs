@@ -19,7 +19,7 @@
 //! for a deep search of it alone use fewer cases, e.g.
 //! `PROPTEST_CASES=2000 cargo test --release --test it properties::friction_chain`.
 
-use filippov::solve_stiff as solve;
+use crate::common::solve_stiff as solve;
 use filippov::{EventKind, Guard, Method, Options, SolveError};
 use filippov_problems::{CoulombOscillator, FrictionChain};
 use nalgebra::{DVector, SVector};

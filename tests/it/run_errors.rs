@@ -5,9 +5,8 @@
 
 use std::error::Error as StdError;
 
-use filippov::{
-    Error, Guard, Guards, Incomplete, Method, Mode, Model, Options, RunError, SolveError, solve, solve_stiff,
-};
+use crate::common::{solve, solve_stiff};
+use filippov::{Error, Guard, Guards, Incomplete, Method, Mode, Model, Options, RunError, SolveError};
 use filippov_problems::{CoulombOscillator, Exponential};
 use nalgebra::{Const, SVector};
 

@@ -6,10 +6,10 @@
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use crate::common::{solve, solve_stiff};
 use filippov::nalgebra::Dyn;
 use filippov::{
     Guard, GuardId, Guards, Method, Mode, Model, Options, RunError, Semantics, SetupError, SolveError, Tolerance,
-    solve, solve_stiff,
 };
 use filippov_problems::{CoulombOscillator, Exponential, OscillatorBank};
 use nalgebra::{Const, DVector, SVector};
@@ -177,7 +177,7 @@ fn setup_errors_come_back_before_any_step() {
     for o in &bad {
         for method in [Method::Rk4, Method::Dopri5, Method::Dop853, Method::Ros4] {
             let _ = setup_error(solve(Counting(&calls), method, (0.0, 1.0), x, o));
-            let _ = setup_error(filippov::solve_stiff(Counting(&calls), method, (0.0, 1.0), x, o));
+            let _ = setup_error(crate::common::solve_stiff(Counting(&calls), method, (0.0, 1.0), x, o));
         }
     }
     let _ = setup_error(solve(Counting(&calls), Method::Dopri5, (1.0, 0.0), x, &Options::default()));
@@ -195,7 +195,7 @@ fn the_implicit_method_needs_solve_stiff() {
     ));
     assert_eq!(e, SetupError::NeedsSolveStiff { method: Method::Ros4 });
     assert!(e.to_string().contains("solve_stiff"), "{e}");
-    let sol = filippov::solve_stiff(
+    let sol = crate::common::solve_stiff(
         Exponential { lambda: -1.0 },
         Method::Ros4,
         (0.0, 1.0),
@@ -557,7 +557,7 @@ fn setup_errors_with_zero_evaluations_static() {
             // through the explicit-only entry point as well
             if m != Method::Ros4 {
                 let model = Counted::<2>::new(guarded);
-                let r = filippov::solve(&model, m, span, SVector::from(x0), &opts);
+                let r = crate::common::solve(&model, m, span, SVector::from(x0), &opts);
                 let calls = model.calls.load(Ordering::SeqCst);
                 if !(matches!(r, Err(SolveError::Setup(_))) && calls == 0) {
                     bad.push(format!("solve_stiff(): {what} {m:?} guarded={guarded}: calls={calls}"));

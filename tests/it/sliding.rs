@@ -4,7 +4,8 @@
 
 use std::f64::consts::PI;
 
-use filippov::{EventKind, Guard, Method, Mode, Model, Repelling, RunError, Side, SolveError, solve, solve_stiff};
+use crate::common::{solve, solve_stiff};
+use filippov::{EventKind, Guard, Method, Mode, Model, Repelling, RunError, Side, SolveError};
 use filippov_problems::{FrictionChain, SlidingModeController};
 use nalgebra::{DVector, SVector};
 

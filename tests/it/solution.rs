@@ -1,7 +1,8 @@
 //! The solution: output grids, evaluation, event records, run-time-sized
 //! states, evaluation counts.
 
-use filippov::{EventKind, EventStates, Guard, Method, Mode, Model, Options, SetupError, Side, SolveError, solve};
+use crate::common::solve;
+use filippov::{EventKind, EventStates, Guard, Method, Mode, Model, Options, SetupError, Side, SolveError};
 use filippov_problems::{FrictionChain, Oscillator, OscillatorBank, SlidingModeController};
 use nalgebra::{Const, DVector, SVector};
 

@@ -1,7 +1,7 @@
 //! The Rosenbrock method: its order, a stiff reference problem, and the
 //! regularized friction model it exists for.
 
-use filippov::solve_stiff as solve;
+use crate::common::solve_stiff as solve;
 use filippov::{Method, Options, Semantics};
 use filippov_problems::{ForcedOscillator, Robertson, RobertsonFd, WorkedModel};
 use nalgebra::SVector;
