@@ -133,7 +133,7 @@ pub use nalgebra;
 pub use error::{Error, OutputError, RunError, SetupError};
 pub use integration::Stats;
 pub use method::{Method, UnknownMethod};
-pub use model::{Direction, Guard, GuardId, GuardKind, Guards, Mode, Model, State};
+pub use model::{Direction, DynModel, Guard, GuardId, GuardKind, Guards, Mode, Model, State};
 pub use options::{AUTO_EVENT_STATE_MAX, CHATTER_WINDOW, MAX_GRID_POINTS};
 pub use options::{EventStates, Options, Repelling, Semantics, Tolerance};
 pub use outcome::{SolveError, SolveResult};

@@ -15,8 +15,10 @@
 
 use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, allocator::Allocator};
 
+mod dyn_model;
 mod guard;
 
+pub use dyn_model::DynModel;
 pub use guard::{Direction, Guard, GuardId, GuardKind, Guards};
 
 /// A state vector of dimension `N` (`SVector<f64, K>` for `N = Const<K>`,

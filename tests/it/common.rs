@@ -29,7 +29,7 @@ use nalgebra::allocator::Allocator;
 ///
 /// Why: the engine is generic over the model, and release-optimizing one
 /// copy of it per test model (about 55 types × 4 methods) was most of the
-/// test binary's build time. Behind `erased::Erased` every model of one state
+/// test binary's build time. Behind [`filippov::DynModel`] every model of one state
 /// dimension shares one copy. The engine's code and numbers are the same;
 /// `api.rs` keeps calling the generic entry points on concrete types.
 pub fn solve<M: Model>(
@@ -42,7 +42,7 @@ pub fn solve<M: Model>(
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    filippov::solve(erased::Erased(&model), method, t_span, x0, opts)
+    filippov::solve(filippov::DynModel::new(&model), method, t_span, x0, opts)
 }
 
 /// [`filippov::solve_stiff`] on the model behind a trait object (see [`solve`]).
@@ -56,106 +56,7 @@ pub fn solve_stiff<M: Model>(
 where
     DefaultAllocator: Allocator<M::N> + Allocator<M::N, M::N>,
 {
-    filippov::solve_stiff(erased::Erased(&model), method, t_span, x0, opts)
-}
-
-/// The type erasure behind [`solve`]: private, so that `DynModel`'s methods
-/// never shadow `Model`'s in the test modules.
-mod erased {
-    use filippov::{GuardId, Guards, Mode, Model, State};
-    use nalgebra::allocator::Allocator;
-    use nalgebra::{DefaultAllocator, Dim, OMatrix};
-
-    /// `Model` with the dimension as a parameter instead of an associated type,
-    /// so that it can be a trait object (`Model`'s allocator bound on `Self::N`
-    /// is not dyn compatible).
-    pub trait DynModel<N: Dim>
-    where
-        DefaultAllocator: Allocator<N>,
-    {
-        fn dim(&self) -> N;
-        fn state_names(&self) -> Vec<String>;
-        fn rhs(&self, t: f64, x: &State<N>, mode: &Mode, dx: &mut State<N>);
-        fn guards(&self) -> Guards;
-        fn guard(&self, id: GuardId, t: f64, x: &State<N>, mode: &Mode) -> f64;
-        fn guard_gradient(&self, id: GuardId, t: f64, x: &State<N>, mode: &Mode, grad: &mut State<N>) -> Option<f64>;
-        fn jacobian(&self, t: f64, x: &State<N>, mode: &Mode, jac: &mut OMatrix<f64, N, N>) -> bool
-        where
-            DefaultAllocator: Allocator<N, N>;
-    }
-
-    impl<M: Model> DynModel<M::N> for M
-    where
-        DefaultAllocator: Allocator<M::N>,
-    {
-        fn dim(&self) -> M::N {
-            Model::dim(self)
-        }
-        fn state_names(&self) -> Vec<String> {
-            Model::state_names(self)
-        }
-        fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
-            Model::rhs(self, t, x, mode, dx);
-        }
-        fn guards(&self) -> Guards {
-            Model::guards(self)
-        }
-        fn guard(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
-            Model::guard(self, id, t, x, mode)
-        }
-        fn guard_gradient(
-            &self,
-            id: GuardId,
-            t: f64,
-            x: &State<M::N>,
-            mode: &Mode,
-            grad: &mut State<M::N>,
-        ) -> Option<f64> {
-            Model::guard_gradient(self, id, t, x, mode, grad)
-        }
-        fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
-        where
-            DefaultAllocator: Allocator<M::N, M::N>,
-        {
-            Model::jacobian(self, t, x, mode, jac)
-        }
-    }
-
-    /// A model behind `&dyn DynModel`: one engine instance per dimension.
-    pub struct Erased<'a, N: Dim>(pub &'a dyn DynModel<N>)
-    where
-        DefaultAllocator: Allocator<N>;
-
-    impl<N: Dim> Model for Erased<'_, N>
-    where
-        DefaultAllocator: Allocator<N>,
-    {
-        type N = N;
-        fn dim(&self) -> N {
-            self.0.dim()
-        }
-        fn state_names(&self) -> Vec<String> {
-            self.0.state_names()
-        }
-        fn rhs(&self, t: f64, x: &State<N>, mode: &Mode, dx: &mut State<N>) {
-            self.0.rhs(t, x, mode, dx);
-        }
-        fn guards(&self) -> Guards {
-            self.0.guards()
-        }
-        fn guard(&self, id: GuardId, t: f64, x: &State<N>, mode: &Mode) -> f64 {
-            self.0.guard(id, t, x, mode)
-        }
-        fn guard_gradient(&self, id: GuardId, t: f64, x: &State<N>, mode: &Mode, grad: &mut State<N>) -> Option<f64> {
-            self.0.guard_gradient(id, t, x, mode, grad)
-        }
-        fn jacobian(&self, t: f64, x: &State<N>, mode: &Mode, jac: &mut OMatrix<f64, N, N>) -> bool
-        where
-            DefaultAllocator: Allocator<N, N>,
-        {
-            self.0.jacobian(t, x, mode, jac)
-        }
-    }
+    filippov::solve_stiff(filippov::DynModel::new(&model), method, t_span, x0, opts)
 }
 
 use filippov::{
