@@ -137,7 +137,7 @@ pub use model::{Direction, DynModel, Guard, GuardId, GuardKind, Guards, Mode, Mo
 pub use options::{AUTO_EVENT_STATE_MAX, CHATTER_WINDOW, MAX_GRID_POINTS};
 pub use options::{EventStates, Options, Repelling, Semantics, Tolerance};
 pub use outcome::{SolveError, SolveResult};
-pub use solution::{Event, EventKind, Side};
+pub use solution::{Crossing, Event, EventKind, Period, Side, detect_period, fraction_of};
 pub use solution::{Incomplete, MAX_STORED_VALUES, Solution, write_atomic};
 pub use solve::{solve, solve_stiff};
 

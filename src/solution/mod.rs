@@ -1,7 +1,10 @@
 //! The result of a run: output points, dense history, counters, the event
 //! log, CSV export.
 
+mod analysis;
 pub(crate) mod log;
+
+pub use analysis::{Crossing, Period, detect_period, fraction_of};
 
 use std::io::Write;
 use std::path::Path;

@@ -223,3 +223,85 @@ fn grid_point_at_t0_and_repeated_points() {
     assert_eq!(sol.x[0], SVector::from([1.0, 0.0]));
     assert_eq!(sol.x[2], sol.x[3]);
 }
+
+/// The stick–slip cycle of a block on a belt (m = k = 1, no damping,
+/// kinetic Fc, static Fs, belt speed vb), started stuck at x = 0, in closed
+/// form: it sticks until the spring force reaches Fs (x = Fs, at Fs/vb),
+/// slips for `2π − 2·atan((Fs − Fc)/vb)`, re-sticks at x = 2Fc − Fs and
+/// sticks for `2(Fs − Fc)/vb`. The analysis calls find exactly this cycle
+/// from the event log (stick intervals, stick onsets, the period) and from
+/// closures on the dense output (the same answers as a regularized run
+/// would be asked for): to the run's accuracy, here rtol 1e-10 over seven
+/// periods (the test allows 1e-7).
+#[test]
+fn stick_intervals_sections_and_period_of_a_belt_cycle_are_the_closed_form() {
+    use filippov::{Direction, detect_period, fraction_of};
+    let (fc, fs, vb) = (0.5, 1.0, 0.5);
+    let belt = filippov_problems::CoulombOscillator::new(1.0, 1.0, 0.0, fc, fs, vb);
+    let slip_time = 2.0 * std::f64::consts::PI - 2.0 * ((fs - fc) / vb).atan();
+    let stick_time = 2.0 * (fs - fc) / vb;
+    let period = slip_time + stick_time;
+    let t_end = 7.0 * period;
+    let opts = Options::default().rtol(1e-10).atol(1e-12).dense_output(true);
+    let sol = solve(&belt, Method::Dopri5, (0.0, t_end), SVector::from([0.0, vb]), &opts).unwrap();
+
+    // stick intervals: [0, Fs/vb], then [Fs/vb + slip + (k−1)·T, … + stick]
+    let sticks = sol.sliding_intervals(belt.slip());
+    let first_slip = fs / vb;
+    let mut exact = vec![(0.0, first_slip)];
+    let mut s = first_slip + slip_time;
+    while s < t_end {
+        exact.push((s, (s + stick_time).min(t_end)));
+        s += period;
+    }
+    assert_eq!(sticks.len(), exact.len(), "{sticks:?}");
+    for (got, want) in sticks.iter().zip(&exact) {
+        assert!((got.0 - want.0).abs() < 1e-7 && (got.1 - want.1).abs() < 1e-7, "{got:?} vs {want:?}");
+    }
+    // the stuck fraction over whole periods after the first stick
+    let window = (first_slip, first_slip + 6.0 * period);
+    assert!((fraction_of(&sticks, window) - stick_time / period).abs() < 1e-7);
+    // a threshold on the relative velocity gives the same intervals on the
+    // exact run (stuck: relative velocity exactly 0)
+    let below = sol.intervals_below(|_, x| x[1] - vb, 1e-9);
+    assert_eq!(below.len(), exact.len(), "{below:?}");
+    for (got, want) in below.iter().zip(&exact) {
+        assert!((got.0 - want.0).abs() < 1e-6 && (got.1 - want.1).abs() < 1e-6, "{got:?} vs {want:?}");
+    }
+    // a section on the state: x = Fc rising, one stick after its start
+    // (x climbs with the belt from 2Fc − Fs); slip crosses it falling
+    let up = sol.section(|_, x| x[0] - fc, Direction::Rising);
+    assert!((up[0].t - (fc / vb)).abs() < 1e-7, "{:?}", up[0].t);
+    for (k, c) in up.iter().enumerate().skip(1) {
+        let want = first_slip + slip_time + (k - 1) as f64 * period + (fs - fc) / vb;
+        assert!((c.t - want).abs() < 1e-7 && (c.x[0] - fc).abs() < 1e-12 && (c.x[1] - vb).abs() < 1e-9);
+    }
+    let p = detect_period(&up, 1e-7).expect("a periodic return map");
+    assert_eq!(p.crossings, 1);
+    assert!((p.period - period).abs() < 1e-7, "{} vs {period}", p.period);
+    // the same period from the exact stick onsets
+    let onsets = sol.section_at_events(belt.slip(), |e| e.kind == EventKind::SlideBegin);
+    assert_eq!(onsets.len(), exact.len());
+    let q = detect_period(&onsets[1..], 1e-7).expect("periodic onsets");
+    assert!((q.period - period).abs() < 1e-7 && q.crossings == 1);
+    // one period's events: one slip (slide_end) and one stick (slide_begin)
+    let kinds: Vec<EventKind> = sol.events.iter().filter(|e| e.t >= q.start && e.t < q.end).map(|e| e.kind).collect();
+    assert_eq!(kinds, [EventKind::SlideBegin, EventKind::SlideEnd]);
+}
+
+/// Two runs compared on a common grid: the largest difference per
+/// component, and none where a run has no value.
+#[test]
+fn max_difference_of_two_runs_on_a_common_grid() {
+    let opts = |rtol: f64| Options::default().rtol(rtol).atol(rtol * 1e-2).dense_output(true);
+    let run = |rtol| {
+        solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), SVector::from([1.0, 0.0]), &opts(rtol)).unwrap()
+    };
+    let (coarse, fine) = (run(1e-4), run(1e-12));
+    let grid: Vec<f64> = (0..=100).map(|i| i as f64 * 0.1).collect();
+    let d = coarse.max_difference(&fine, &grid).unwrap();
+    // the exact solution is (cos t, −sin t): the fine run is exact to ~1e-11
+    let worst_exact = grid.iter().map(|&t| (coarse.eval(t).unwrap()[0] - t.cos()).abs()).fold(0.0, f64::max);
+    assert!((d[0] - worst_exact).abs() < 1e-9 && d[0] > 1e-8 && d[0] < 1e-2, "{d:?} vs {worst_exact}");
+    assert!(coarse.max_difference(&fine, &[11.0]).is_none(), "beyond the run");
+}
