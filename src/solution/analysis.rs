@@ -57,7 +57,7 @@ pub struct Period {
 /// or reversed window.
 #[must_use]
 pub fn fraction_of(intervals: &[(f64, f64)], (a, b): (f64, f64)) -> f64 {
-    if !(b > a) {
+    if b.partial_cmp(&a) != Some(std::cmp::Ordering::Greater) {
         return 0.0;
     }
     let covered: f64 = intervals.iter().map(|&(s, e)| (e.min(b) - s.max(a)).max(0.0)).sum();
@@ -173,7 +173,7 @@ where
     /// states, else the dense output's, and such an event is left out when
     /// the run kept neither.
     pub fn section_at_events(&self, guard: GuardId, keep: impl Fn(&crate::Event) -> bool) -> Vec<Crossing<N>> {
-        let n = self.x.first().map_or(0, |x| x.len());
+        let n = self.x.first().map_or(0, nalgebra::Matrix::len);
         self.events_of(guard)
             .filter(|e| keep(e))
             .filter_map(|e| {
