@@ -300,13 +300,13 @@ mod tests {
         use nalgebra::{Const, SVector};
         // a period-2 return map: states alternate a, b, with a small decay
         // that the tolerance must tell from a return
-        let pts: Vec<Crossing<Const<1>>> = (0..8)
-            .map(|k| Crossing { t: k as f64 * 0.5, x: SVector::from([if k % 2 == 0 { 1.0 } else { 3.0 }]) })
+        let pts: Vec<Crossing<Const<1>>> = (0..8i32)
+            .map(|k| Crossing { t: f64::from(k) * 0.5, x: SVector::from([if k % 2 == 0 { 1.0 } else { 3.0 }]) })
             .collect();
         let p = detect_period(&pts, 1e-12).unwrap();
         assert_eq!((p.crossings, p.period, p.start, p.end), (2, 1.0, 2.5, 3.5));
         let drifting: Vec<Crossing<Const<1>>> =
-            (0..8).map(|k| Crossing { t: k as f64, x: SVector::from([1.0 + 1e-6 * k as f64]) }).collect();
+            (0..8).map(|k| Crossing { t: f64::from(k), x: SVector::from([1.0 + 1e-6 * f64::from(k)]) }).collect();
         assert!(detect_period(&drifting, 1e-9).is_none());
         assert_eq!(detect_period(&drifting, 1e-5).unwrap().crossings, 1);
     }
