@@ -163,11 +163,12 @@ pub struct Options {
     /// run's length, not with where time starts. Many different guards switching
     /// at nearly one instant is not chattering.
     pub(crate) chatter_span: f64,
-    /// Hard detection guarantee for guards that are not affine: every
-    /// excursion of such a guard to the other side of its surface that
-    /// lasts longer than this is found, whatever the guard's smoothness
-    /// (the engine samples it at least this densely). Default `None`: the
-    /// adaptive Hermite enclosure alone (see `docs/guarantees.md`).
+    /// Hard detection guarantee for guards that are not affine and for
+    /// exits from sliding: every excursion of such a guard to the other
+    /// side of its surface, and of a sliding multiplier beyond its bound,
+    /// that lasts longer than this is found, whatever its smoothness (the
+    /// engine samples it at least this densely). Default `None`: the
+    /// adaptive Hermite enclosure and exit scan alone (see `docs/guarantees.md`).
     pub(crate) guard_resolution: Option<f64>,
 }
 
@@ -371,11 +372,15 @@ impl Options {
         self.chatter_span = span;
         self
     }
-    /// Hard detection guarantee for guards that are not affine: every
-    /// excursion of such a guard to the other side of its surface that
-    /// lasts longer than `dt` is found, whatever the guard's smoothness (the
-    /// engine samples it at least this densely). Default: none, the
-    /// adaptive Hermite enclosure alone (see `docs/guarantees.md`).
+    /// Hard detection guarantee for guards that are not affine and for
+    /// exits from sliding: every excursion of such a guard to the other
+    /// side of its surface, and of a sliding multiplier beyond its bound
+    /// (a stuck block's load above its static limit), that lasts longer
+    /// than `dt` is found, whatever its smoothness (the engine samples it
+    /// at least this densely; a sample of the sliding conditions costs a
+    /// sliding field). Default: none, the adaptive Hermite enclosure and
+    /// exit scan alone, which find a sliding exit lasting longer than half
+    /// of its step (see `docs/guarantees.md`).
     #[must_use = "the options are returned, not changed in place"]
     pub fn guard_resolution(mut self, dt: f64) -> Self {
         self.guard_resolution = Some(dt);

@@ -325,14 +325,18 @@ pub(crate) fn sliding_margin(sample: &[f64], k: usize, a: usize, a_ref: f64) -> 
 /// Sample the sliding conditions along the step: the midpoint first, then,
 /// where a midpoint departs from the straight line between its neighbours
 /// by more than 0.02 (the multiplier bends), both halves again, down to
-/// 1/64 of the step. A multiplier that is linear in time (a block stuck
-/// under a steadily growing spring force) costs one sample per step.
+/// 1/64 of the step; and halving regardless until no two samples are more
+/// than `max_width` apart (θ units: the run's guard resolution over the
+/// step length, or ∞), so that an excursion longer than that holds a
+/// sample. A multiplier that is linear in time (a block stuck under a
+/// steadily growing spring force) costs one sample per step.
 /// `at(θ, out)` writes `[λ.., A..]`; `start`, `end` are the samples at θ = 0, 1.
 pub(crate) fn exit_along_step(
     k: usize,
     a_ref: &[f64],
     start: &[f64],
     end: &[f64],
+    max_width: f64,
     at: &mut impl FnMut(f64, &mut Vec<f64>),
 ) -> ExitScan {
     const BEND: f64 = 0.02;
@@ -344,6 +348,7 @@ pub(crate) fn exit_along_step(
         lo: &(f64, Vec<f64>),
         hi: &(f64, Vec<f64>),
         depth: usize,
+        max_width: f64,
         pts: &mut Vec<(f64, Vec<f64>)>,
         at: &mut impl FnMut(f64, &mut Vec<f64>),
     ) {
@@ -352,10 +357,13 @@ pub(crate) fn exit_along_step(
         at(tm, &mut lm);
         let bend = (0..k).map(|a| (lm[a] - 0.5 * (lo.1[a] + hi.1[a])).abs()).fold(0.0, f64::max);
         let mid = (tm, lm);
-        if bend > BEND && depth < MAX_DEPTH {
-            refine(k, lo, &mid, depth + 1, pts, at);
+        // (the halves are at least 2⁻⁵² wide: a resolution finer than the
+        // clock's ends with the midpoint equal to an end)
+        let too_wide = 0.5 * (hi.0 - lo.0) > max_width && tm > lo.0 && tm < hi.0;
+        if (bend > BEND && depth < MAX_DEPTH) || too_wide {
+            refine(k, lo, &mid, depth + 1, max_width, pts, at);
             pts.push(mid.clone());
-            refine(k, &mid, hi, depth + 1, pts, at);
+            refine(k, &mid, hi, depth + 1, max_width, pts, at);
         } else {
             pts.push(mid);
         }
@@ -364,7 +372,7 @@ pub(crate) fn exit_along_step(
     let mut pts: Vec<(f64, Vec<f64>)> = vec![(0.0, start)];
     let hi = (1.0, end.to_vec());
     let lo = pts[0].clone();
-    refine(k, &lo, &hi, 0, &mut pts, at);
+    refine(k, &lo, &hi, 0, max_width, &mut pts, at);
     pts.push(hi);
     let mut variation: f64 = 0.0;
     for a in 0..k {

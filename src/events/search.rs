@@ -316,7 +316,8 @@ where
                     if self.samples.lambda_start.len() == 2 * k { self.samples.lambda_start[k + a] } else { end[k + a] }
                 })
                 .collect();
-        let exit = exit_along_step(k, &a_ref, &self.samples.lambda_start, &end, &mut at);
+        let max_width = self.opts.guard_resolution.map_or(f64::INFINITY, |r| r / (tb - ta));
+        let exit = exit_along_step(k, &a_ref, &self.samples.lambda_start, &end, max_width, &mut at);
         let mut located = Vec::new();
         if let Some((lo, hi, surfaces)) = exit.first {
             for a in surfaces {

@@ -4,6 +4,11 @@
 //! sticking at once. Tolerances: at rtol 1e-12 every phase is a linear ODE
 //! integrated to ~1e-12 relative; event times, located on the dense output
 //! to 4 ulp, must be within 1e-10 of exact.
+//!
+//! One property search (proptest, the fixed seed and conventions of
+//! `properties.rs`): narrow sliding exits of a block under a Gaussian load
+//! peak, 64 cases by default; deep:
+//! `PROPTEST_CASES=20000 cargo test --release --test it friction::narrow_exit`.
 
 use std::f64::consts::PI;
 
@@ -304,4 +309,186 @@ per_method! {
     coulomb_oscillator_stops_at_5pi,
     stick_slip_on_a_belt,
     sixty_contacts_sticking_at_nearly_one_instant_are_not_chattering,
+}
+
+/// Issue 15 §4: a unit mass stuck (v = 0, static bound Fs) under the load
+/// `F(t) = base + height·exp(−((t − center)/width)²)`: its multiplier
+/// `λ = F/Fs` leaves `[−1, 1]` only while the bump lifts `F` above `Fs`,
+/// for `2·width·√L`, `L = ln(height/(Fs − base))`, and the block breaks
+/// away at the first instant `F = Fs`: `t* = center − width·√L`. The
+/// state does not move while stuck, so the steps grow to `max_step`
+/// whatever the load does.
+struct GaussianLoad {
+    base: f64,
+    height: f64,
+    center: f64,
+    width: f64,
+    fs: f64,
+    guards: filippov::Guards,
+    slip: filippov::GuardId,
+}
+
+impl GaussianLoad {
+    fn new(base: f64, height: f64, center: f64, width: f64) -> Self {
+        let mut guards = filippov::Guards::new();
+        let slip = guards.add(filippov::Guard::switching("slip").affine(vec![(1, 1.0)]).set_valued());
+        GaussianLoad { base, height, center, width, fs: 1.0, guards, slip }
+    }
+
+    fn load(&self, t: f64) -> f64 {
+        self.base + self.height * (-((t - self.center) / self.width).powi(2)).exp()
+    }
+
+    /// How long the load stays above the static bound.
+    fn excursion(&self) -> f64 {
+        2.0 * self.width * (self.height / (self.fs - self.base)).ln().sqrt()
+    }
+
+    /// The break-away instant (first `F = Fs`).
+    fn break_away(&self) -> f64 {
+        self.center - 0.5 * self.excursion()
+    }
+}
+
+impl filippov::Model for GaussianLoad {
+    type N = nalgebra::Const<2>;
+    fn dim(&self) -> nalgebra::Const<2> {
+        nalgebra::Const
+    }
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, mode: &filippov::Mode, dx: &mut SVector<f64, 2>) {
+        // kinetic friction half the static bound
+        let friction = filippov::elements::coulomb_force(mode, self.slip, 0.5 * self.fs, self.fs);
+        dx[0] = x[1];
+        dx[1] = self.load(t) - friction;
+    }
+    fn guards(&self) -> filippov::Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, id: filippov::GuardId, _t: f64, x: &SVector<f64, 2>, _m: &filippov::Mode) -> f64 {
+        if id == self.slip { x[1] } else { f64::NAN }
+    }
+}
+
+/// The first slide end of a [`GaussianLoad`] run from rest at `t0` (stuck
+/// from t0 on), if any.
+fn gaussian_break_away(m: &GaussianLoad, method: Method, t0: f64, opts: &Options) -> Option<f64> {
+    let sol = ok!(solve_stiff(m, method, (t0, m.center + 1.0), v2(0.0, 0.0), opts), method);
+    assert_eq!(sol.events.first().map(|e| (e.t, e.kind)), Some((t0, EventKind::SlideBegin)), "{method:?}");
+    sol.events.iter().find(|e| e.kind == EventKind::SlideEnd).map(|e| e.t)
+}
+
+/// Issue 15 §4: the load `0.99 + 0.05·exp(−((t − 2.3)/0.02)²)` exceeds
+/// Fs = 1 for 0.051 s, about 1/10 of a 0.5 step. With
+/// `guard_resolution(0.01)` the exit scan samples the multiplier at most
+/// 0.01 apart, so the excursion holds samples, and the break-away is at
+/// `t* = 2.3 − 0.02·√ln 5 = 2.274627…` for every method. (Before: no slide
+/// end at all with `max_step(0.5)`, whatever the resolution.) Tolerance:
+/// the state is constant while stuck, λ = F(t) exactly; the exit is
+/// bracketed to 4 ulp of t, and λ's rounding (~2ε) over its slope 1.27/s
+/// at t* adds ~2e-16: 1e-12 leaves a wide margin.
+#[test]
+fn narrow_break_away_inside_a_long_step_is_found_at_the_resolution() {
+    let m = GaussianLoad::new(0.99, 0.05, 2.3, 0.02);
+    let t_star = m.break_away();
+    assert!((t_star - 2.274_627).abs() < 1e-6 && (m.excursion() - 0.0507).abs() < 1e-3, "{t_star}");
+    for method in METHODS {
+        let o = tight().max_step(0.5).guard_resolution(0.01);
+        let t = gaussian_break_away(&m, method, 0.0, &o);
+        assert!(t.is_some_and(|t| (t - t_star).abs() < 1e-12), "{method:?}: break-away at {t:?} vs {t_star}");
+        // steps of 0.05: the excursion is longer than half a step, found
+        // without the resolution
+        let t = gaussian_break_away(&m, method, 0.0, &tight().max_step(0.05));
+        assert!(t.is_some_and(|t| (t - t_star).abs() < 1e-12), "{method:?}: break-away at {t:?} vs {t_star}");
+    }
+    let t = gaussian_break_away(&m, Method::Rk4, 0.0, &Options::default().fixed_step(0.5).guard_resolution(0.01));
+    assert!(t.is_some_and(|t| (t - t_star).abs() < 1e-12), "rk4: break-away at {t:?} vs {t_star}");
+}
+
+proptest::proptest! {
+    #![proptest_config(crate::properties::config(64))]
+
+    /// Issue 15 §4, the search: a [`GaussianLoad`] with a random base
+    /// (0.5–0.99 of Fs), height (1.5–20× the gap to Fs), excursion width
+    /// (a random fraction of the step), position and time shift (t0 up to
+    /// 1e3), for each method (RK4 at a fixed step). Every excursion longer
+    /// than the documented limit breaks away at the closed-form instant:
+    /// longer than half of `max_step` by default, longer than `Δ` with
+    /// `guard_resolution(Δ)` (then the step is 1.2–50× the excursion).
+    /// Tolerance: the state is constant while stuck and λ = F(t)/Fs exactly,
+    /// so the error is the bracket's 4 ulp of t plus λ's rounding (≲ 4ε)
+    /// over its slope at t* (≥ 0.01/s here): ≲ 4e-14 + 4 ulp(t); the
+    /// bound 1e-12 + 64ε|t| leaves a factor ≥ 10.
+    /// Default 64 cases; deep: `PROPTEST_CASES=20000 cargo test --release
+    /// --test it friction::narrow_exit`.
+    #[test]
+    fn narrow_exit_longer_than_the_limit_breaks_away_at_the_closed_form_instant(
+        method in proptest::sample::select(vec![Method::Dopri5, Method::Dop853, Method::Ros4, Method::Rk4]),
+        base in 0.5f64..0.99,
+        ratio in 1.5f64..20.0,
+        h in 0.1f64..1.0,
+        with_resolution in proptest::bool::ANY,
+        fraction in 0.0f64..1.0,
+        res_fraction in 0.3f64..0.95,
+        offset in 1.0f64..3.0,
+        t0 in proptest::prop_oneof![proptest::strategy::Just(0.0), -1e3f64..1e3],
+    ) {
+        crate::properties::trace(&(method, base, ratio, h, with_resolution, fraction, res_fraction, offset, t0));
+        // the excursion's width: 1/50 to 1/1.2 of the step with a
+        // resolution 0.3–0.95 of it, else 0.51 to 1.5 steps
+        let (w, resolution) = if with_resolution {
+            let w = h * (0.02 + fraction * (1.0 / 1.2 - 0.02));
+            (w, Some(w * res_fraction))
+        } else {
+            (h * (0.51 + fraction * 0.99), None)
+        };
+        let gap = 1.0 - base;
+        let width = w / (2.0 * ratio.ln().sqrt());
+        let m = GaussianLoad::new(base, ratio * gap, t0 + offset + w, width);
+        let t_star = m.break_away();
+        proptest::prop_assert!((m.excursion() - w).abs() < 1e-12 * (1.0 + w));
+        let mut o = if method == Method::Rk4 { Options::default().fixed_step(h) } else { tight().max_step(h) };
+        if let Some(r) = resolution {
+            o = o.guard_resolution(r);
+        }
+        let t = gaussian_break_away(&m, method, t0, &o);
+        let tol = 1e-12 + 64.0 * f64::EPSILON * t_star.abs();
+        proptest::prop_assert!(
+            t.is_some_and(|t| (t - t_star).abs() < tol),
+            "{method:?}: break-away at {t:?} vs {t_star} (excursion {w}, step {h}, resolution {resolution:?})"
+        );
+    }
+}
+
+/// Issue 15 §20: the cost per event of a mostly stuck chain (the scaling
+/// bench's chain, k = 1, kc = 0.5, Fc = 0.5, Fs = 1, belt 0.2; blocks
+/// within ±0.005 of the belt speed, so all stick at once and stay stuck
+/// until their springs break them away one by one; 5 s, DP5 at rtol 1e-8).
+/// Every model evaluation costs O(N), so the work per event is linear in N
+/// when the RHS and guard evaluations per event (per block, for the
+/// guards) do not grow with N: a stuck block that cost an evaluation per
+/// event of another block would show as growth ∝ N. Measured: 51.6 and
+/// 39.3 RHS evaluations per event at N = 50 and 200; the bound allows
+/// 1.25× growth (a ×4 in N).
+#[test]
+fn stuck_chain_evaluations_per_event_do_not_grow_with_n() {
+    let per_event = |n: usize| {
+        let model = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
+        let mut x0 = DVector::zeros(2 * n);
+        for i in 0..n {
+            x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
+            x0[2 * i + 1] = 0.2 + 0.01 * ((i as f64 * 0.414_213_562_4).fract() - 0.5);
+        }
+        let sol = ok!(solve(&model, Method::Dopri5, (0.0, 5.0), x0, &Options::default().rtol(1e-8).atol(1e-10)), n);
+        let (s, events) = (sol.stats, sol.events.len() as f64);
+        println!("N = {n}: {events} events, {:?}", s);
+        assert!(events >= 1.5 * n as f64, "N = {n}: {events} events (every block sticks, most break away)");
+        (s.rhs_evals as f64 / events, s.guard_evals as f64 / (events * n as f64))
+    };
+    let (rhs_50, guards_50) = per_event(50);
+    let (rhs_200, guards_200) = per_event(200);
+    assert!(rhs_200 <= 1.25 * rhs_50, "RHS evaluations per event: {rhs_50} at N = 50, {rhs_200} at N = 200");
+    assert!(
+        guards_200 <= 1.25 * guards_50,
+        "guard evaluations per event and block: {guards_50} at N = 50, {guards_200} at N = 200"
+    );
 }
