@@ -24,8 +24,8 @@
 //! assert_eq!(s.eval(2.0, &mode), 1.5);
 //! ```
 
-use crate::model::Mode;
 use crate::model::{Guard, GuardId, Guards};
+use crate::model::{Mode, Semantics};
 
 // ---- plain functions (memoryless) ----
 
@@ -478,12 +478,86 @@ impl Quantizer {
 
 /// Coulomb friction law seen from a model: kinetic `Fc` while slipping
 /// (`mode.sgn(id) = ±1`), static `Fs·λ`, `λ ∈ [−1, 1]` while stuck. The
-/// force opposes the relative velocity. Under
-/// [`Semantics::Tanh`](crate::Semantics::Tanh) the block is never stuck, so
-/// this is `Fc·tanh(v/ε)` and `Fs` is not used.
+/// force opposes the relative velocity.
+///
+/// What it does with the static bound under each [`Semantics`]: exact, the
+/// set-valued law above; [`Semantics::Tanh`]`(ε)` (never stuck), the smooth
+/// stiction law [`coulomb_stiction_tanh`] of `tanh(v/ε) = mode.sgn(id)`,
+/// which reaches `Fs` near `|v| ≈ 6.1 ε` and is exactly `Fc·tanh(v/ε)` when
+/// `Fs = Fc`; [`Semantics::Naive`], `Fc·sgn(v)` (the static bound is lost).
+///
+/// ```
+/// use filippov::elements::{coulomb_force, coulomb_stiction_tanh, STICTION_PEAK};
+/// use filippov::{Guard, Guards, Mode, Semantics};
+/// let mut guards = Guards::new();
+/// let slip = guards.add(Guard::switching("slip").set_valued());
+/// let eps = 1e-3;
+/// let v = STICTION_PEAK * eps; // where the regularized law peaks
+/// let mode = Mode::for_guards(&guards, vec![(v / eps).tanh()]).with_semantics(Semantics::Tanh(eps));
+/// let f = coulomb_force(&mode, slip, 0.5, 1.0);
+/// assert_eq!(f, coulomb_stiction_tanh(v, 0.5, 1.0, eps));
+/// assert!((f - 1.0).abs() < 1e-5 * 0.5); // Fs, to 1e-5·Fc
+/// ```
 #[inline]
 pub fn coulomb_force(mode: &Mode, id: GuardId, fc: f64, fs: f64) -> f64 {
-    if mode.is_sliding(id) { fs * mode.sgn(id) } else { fc * mode.sgn(id) }
+    let sgn = mode.sgn(id);
+    match mode.semantics() {
+        Semantics::Tanh(_) if fs > fc => stiction_of_tanh(sgn, fc, fs),
+        _ if mode.is_sliding(id) => fs * sgn,
+        _ => fc * sgn,
+    }
+}
+
+/// Exponent `n` of the stiction bump `c·s^n·(1 − s²)`, `s = tanh(v/ε)`
+/// (odd, so the law is odd). Its peak sits at `s*² = n/(n + 2)`, where the
+/// kinetic part `Fc·s*` falls short of `Fc` by `Fc·(1 − s*) ≈ Fc/(n + 2)`:
+/// `n = 99 999` makes that shortfall 1e-5·Fc, with the peak at `|v| ≈ 6.1 ε`.
+const STICTION_EXPONENT: i32 = 99_999;
+
+/// `c = 1/(s*^n (1 − s*²)) = ((n + 2)/n)^(n/2)·(n + 2)/2`, so that the bump
+/// peaks at exactly 1 (checked by the unit test `stiction_law_peaks_at_fs`).
+const STICTION_SCALE: f64 = 135_914.091_420_687_04;
+
+/// Where the regularized stiction law [`coulomb_stiction_tanh`] reaches its
+/// static peak, in units of ε: `|v| = STICTION_PEAK·ε`, with
+/// `STICTION_PEAK = artanh(s*) = arcosh(√((n + 2)/2)) ≈ 6.1030` for the
+/// bump's exponent `n = 99 999`. A load up to `Fs` is held with a creep
+/// `|v| ≤ STICTION_PEAK·ε`; a threshold a little above it (`2·STICTION_PEAK·ε`
+/// in the guide's comparison) tells stuck from slipping in a regularized run.
+pub const STICTION_PEAK: f64 = 6.103_036_322_752_587;
+
+/// Regularized Coulomb friction that keeps its static bound: with
+/// `u = v/ε`, `s = tanh(u)`,
+///
+/// `F(v) = Fc·s + (Fs − Fc)·ψ(s)`,  `ψ(s) = c·s^n·(1 − s²)`,  `n = 99 999`,
+///
+/// `c = ((n + 2)/n)^(n/2)·(n + 2)/2 ≈ 135 914.09`. The bump `ψ` (in `u`:
+/// `c·tanhⁿ(u)·sech²(u)`, a Brown–McPhee-like stiction term) is 0 at
+/// `v = 0`, peaks at exactly 1 at `|u| = STICTION_PEAK ≈ 6.1030`, and
+/// decays as `≈ 2(n + 2)√e·e^{−2|u|}` (below 1e-3 beyond `|u| = 10`): the
+/// law rises from 0 through `Fc·tanh(u)` (which it equals to 1e-27 for
+/// `|u| ≤ 4`) to its peak `Fs − Fc·(1 − s*) = Fs − 1.0e-5·Fc` (the maximum
+/// of `F`, reached within 1e-5 of the same `u`, is that value to 1e-10·Fc)
+/// and falls back to the kinetic `Fc·sgn(v)` (to `1e-3·(Fs − Fc)` beyond
+/// `|v| = 10 ε`). It increases on `0 ≤ u ≤ STICTION_PEAK`, so every load
+/// `|F| < Fs − 1e-5·Fc` has exactly one creep velocity on that branch,
+/// `|v| < STICTION_PEAK·ε` (for `|F| < Fc`: `v ≈ ε·artanh(F/Fc)`).
+///
+/// With `Fs = Fc` it is exactly `Fc·tanh(v/ε)`. This is the law
+/// [`coulomb_force`] (and so [`Friction`]) uses under
+/// [`Semantics::Tanh`]`(ε)`; a model's own law can call it after reading
+/// [`Mode::semantics`].
+#[must_use]
+pub fn coulomb_stiction_tanh(v: f64, fc: f64, fs: f64, eps: f64) -> f64 {
+    stiction_of_tanh((v / eps).tanh(), fc, fs)
+}
+
+/// [`coulomb_stiction_tanh`] of `s = tanh(v/ε)` (what a regularized mode's
+/// `sgn` holds): a polynomial in `s`, so no `artanh` is needed.
+#[inline]
+fn stiction_of_tanh(s: f64, fc: f64, fs: f64) -> f64 {
+    let bump = STICTION_SCALE * s.powi(STICTION_EXPONENT) * ((1.0 - s) * (1.0 + s));
+    fc * s + (fs - fc) * bump
 }
 
 #[cfg(test)]
@@ -500,6 +574,55 @@ mod tests {
         assert!((coulomb_viscous(-1.0, 0.4, 0.8) + 1.2).abs() < 1e-15);
         assert!((stribeck(1e-9, 0.5, 1.0, 0.1) - 1.0).abs() < 1e-12);
         assert_eq!(cubic_spring(2.0, 4.0, 8.0), 72.0);
+    }
+
+    /// The stated constants of the stiction law: the bump peaks at exactly
+    /// 1 at `u = STICTION_PEAK` (the peak of `c·s^n(1 − s²)` at
+    /// `s*² = n/(n + 2)`), the law there is `Fs − Fc(1 − s*)`, and it is
+    /// `Fc·tanh` bit for bit when `Fs = Fc`.
+    #[test]
+    fn stiction_law_peaks_at_fs() {
+        let n = f64::from(STICTION_EXPONENT);
+        let s_star = (n / (n + 2.0)).sqrt();
+        assert!((STICTION_PEAK - s_star.atanh()).abs() < 1e-9);
+        assert!((STICTION_PEAK - ((n + 2.0) / 2.0).sqrt().acosh()).abs() < 1e-12);
+        let c = ((n / 2.0) * (2.0 / n).ln_1p()).exp() * (n + 2.0) / 2.0;
+        assert!((STICTION_SCALE - c).abs() < 1e-9 * c);
+        let (fc, fs, eps) = (0.5, 1.0, 1e-3);
+        let bump = |u: f64| (coulomb_stiction_tanh(u * eps, fc, fs, eps) - fc * u.tanh()) / (fs - fc);
+        // ψ(s*) = 1 to the rounding of s^n (n·ulp ≈ 1e-11 relative)
+        assert!((bump(STICTION_PEAK) - 1.0).abs() < 1e-9, "{}", bump(STICTION_PEAK));
+        let peak = coulomb_stiction_tanh(STICTION_PEAK * eps, fc, fs, eps);
+        assert!((peak - (fs - fc * (1.0 - s_star))).abs() < 1e-10, "{peak}");
+        assert!((fs - peak - 1.0e-5 * fc).abs() < 1e-9 * fc);
+        // the maximum over a fine grid around the peak is the same to 1e-10 Fc
+        let max = (-2000..2000).map(|i| coulomb_stiction_tanh((STICTION_PEAK + f64::from(i) * 1e-5) * eps, fc, fs, eps));
+        assert!(max.fold(0.0, f64::max) - peak < 1e-10 * fc);
+        // increasing up to the peak, the bump negligible for |u| ≤ 4, odd,
+        // tends to the kinetic law
+        let f = |u: f64| coulomb_stiction_tanh(u * eps, fc, fs, eps);
+        assert!((0..610).all(|i| f(f64::from(i) * 1e-2) < f(f64::from(i + 1) * 1e-2)));
+        assert!(bump(4.0) < 1e-26 && bump(10.0) < 1.2e-3 && bump(20.0) < 1e-11);
+        assert_eq!(f(-STICTION_PEAK), -peak);
+        for u in [0.0, 1e-3, 0.3, 2.0, 6.1, 30.0, -5.0] {
+            assert_eq!(coulomb_stiction_tanh(u * eps, fc, fc, eps), fc * u.tanh(), "u = {u}");
+        }
+    }
+
+    /// `coulomb_force` under each semantics, from a hand-built mode.
+    #[test]
+    fn coulomb_force_follows_the_semantics() {
+        let mut guards = Guards::new();
+        let slip = guards.add(Guard::switching("slip").set_valued());
+        let s = 0.9f64;
+        let mode = |sem| Mode::for_guards(&guards, vec![s]).with_semantics(sem);
+        assert_eq!(coulomb_force(&mode(Semantics::Exact), slip, 0.5, 1.0), 0.5 * s);
+        assert_eq!(coulomb_force(&mode(Semantics::Naive), slip, 0.5, 1.0), 0.5 * s);
+        let eps = 1e-2;
+        let v = s.atanh() * eps;
+        let reg = coulomb_force(&mode(Semantics::Tanh(eps)), slip, 0.5, 1.0);
+        assert!((reg - coulomb_stiction_tanh(v, 0.5, 1.0, eps)).abs() < 1e-15);
+        assert_eq!(coulomb_force(&mode(Semantics::Tanh(eps)), slip, 0.5, 0.5), 0.5 * s);
     }
 
     #[test]

@@ -51,30 +51,9 @@ impl Tolerance {
     }
 }
 
-/// How a run treats the `sgn` of the model's switching surfaces (guards of
-/// kind [`GuardKind::Switching`](crate::GuardKind::Switching)) and its kinks:
-/// exactly and event-driven, regularized by `tanh(h/ε)`, or naively as a
-/// live sign. The semantics is a choice of the run, not of the model
-/// ([`Options::semantics`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-#[non_exhaustive]
-pub enum Semantics {
-    /// Event-driven and exact (default): modes frozen inside steps, events
-    /// located on the dense output, Filippov sliding and sticking.
-    Exact,
-    /// Regularized: every `sgn`-type switching surface becomes `tanh(h/ε)`
-    /// (regularized Coulomb friction `Fc·tanh(v/vs)` is `ε = vs`). Kinks are evaluated
-    /// live; terminal and observer events are still located. No surface is
-    /// ever sliding under this semantics, so a set-valued law that reads
-    /// `mode.is_sliding` (static friction `Fs > Fc` in
-    /// [`coulomb_force`](crate::elements::coulomb_force)) never takes its
-    /// stuck branch: the regularized run uses `Fc·tanh(h/ε)` and drops the
-    /// static bound (a load between `Fc` and `Fs` slips).
-    Tanh(f64),
-    /// Naive: `sgn(h)` evaluated live inside the RHS, no events for
-    /// switching surfaces or kinks: what goes wrong without an event engine.
-    Naive,
-}
+// `Semantics` is defined beside `Mode`, which tells the model the run's
+// semantics (`Mode::semantics`); the engine reads it from here.
+pub use crate::model::Semantics;
 
 /// What to do at a repelling switching surface (both side fields point away:
 /// the forward solution is not unique).

@@ -1,13 +1,13 @@
 //! The entry points: checks, then the event engine (which for a model
 //! without guards is a plain step loop).
 
-use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
+use nalgebra::{DefaultAllocator, Dim, OMatrix, allocator::Allocator};
 
 use crate::error::SetupError;
 use crate::events::{Problem, run};
 use crate::integration::method::{Dop853, Dopri5, Rk4, Ros4, Scheme};
 use crate::method::Method;
-use crate::model::{Model, State};
+use crate::model::{GuardId, Guards, Mode, Model, State};
 use crate::options::Options;
 use crate::outcome::{SolveError, SolveResult};
 use crate::solution::{Incomplete, MAX_STORED_VALUES};
@@ -64,7 +64,7 @@ pub fn solve<M: Model>(
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    solve_explicit(Problem { model, t_span, x0, opts }, method)
+    solve_explicit(Problem { model: UnderSemantics::new(model, opts), t_span, x0, opts }, method)
 }
 
 /// [`solve`] with every method, the implicit [`Method::Ros4`] (stiff
@@ -104,13 +104,68 @@ pub fn solve_stiff<M: Model>(
 where
     DefaultAllocator: Allocator<M::N> + Allocator<M::N, M::N>,
 {
-    let problem = Problem { model, t_span, x0, opts };
+    let problem = Problem { model: UnderSemantics::new(model, opts), t_span, x0, opts };
     match method {
         Method::Ros4 => {
             check_matrices(problem.model.dim().value())?;
-            solve_with::<M, Ros4<M::N>>(problem)
+            solve_with::<UnderSemantics<M>, Ros4<M::N>>(problem)
         }
         explicit => solve_explicit(problem, explicit),
+    }
+}
+
+/// The user's model with the run's semantics stamped on every mode it is
+/// handed, so that [`Mode::semantics`] answers inside the model (the engine
+/// builds and copies its modes without knowing the model's laws). One store
+/// per call; everything else is forwarded.
+struct UnderSemantics<M> {
+    model: M,
+    semantics: crate::options::Semantics,
+}
+
+impl<M> UnderSemantics<M> {
+    fn new(model: M, opts: &Options) -> Self {
+        UnderSemantics { model, semantics: opts.get_semantics() }
+    }
+}
+
+impl<M: Model> Model for UnderSemantics<M>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    type N = M::N;
+    #[inline]
+    fn dim(&self) -> M::N {
+        self.model.dim()
+    }
+    fn state_names(&self) -> Vec<String> {
+        self.model.state_names()
+    }
+    #[inline]
+    fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        mode.set_semantics(self.semantics);
+        self.model.rhs(t, x, mode, dx);
+    }
+    fn guards(&self) -> Guards {
+        self.model.guards()
+    }
+    #[inline]
+    fn guard(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
+        mode.set_semantics(self.semantics);
+        self.model.guard(id, t, x, mode)
+    }
+    #[inline]
+    fn guard_gradient(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode, grad: &mut State<M::N>) -> Option<f64> {
+        mode.set_semantics(self.semantics);
+        self.model.guard_gradient(id, t, x, mode, grad)
+    }
+    #[inline]
+    fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
+    where
+        DefaultAllocator: Allocator<M::N, M::N>,
+    {
+        mode.set_semantics(self.semantics);
+        self.model.jacobian(t, x, mode, jac)
     }
 }
 

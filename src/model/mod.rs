@@ -16,8 +16,10 @@
 use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, allocator::Allocator};
 
 mod guard;
+mod semantics;
 
 pub use guard::{Direction, Guard, GuardId, GuardKind, Guards};
+pub use semantics::Semantics;
 
 /// A state vector of dimension `N` (`SVector<f64, K>` for `N = Const<K>`,
 /// `DVector<f64>` for `N = Dyn`).
@@ -48,6 +50,9 @@ pub(crate) enum Misuse {
 /// - [`Mode::is_sliding`] tells a set-valued law (static friction) that the
 ///   surface is "on": a friction law then reads `Fs·sgn` instead of `Fc·sgn`.
 /// - [`Mode::side`] is the side `±1`, for selecting a branch at a kink.
+/// - [`Mode::semantics`] is the run's [`Semantics`]: under
+///   [`Semantics::Tanh`] nothing is ever sliding, so a set-valued law reads
+///   it to use its smooth regularization (static friction keeps `Fs`).
 ///
 /// A mode belongs to the run's [`Guards`] declaration: a handle of another
 /// declaration, or an index beyond the model's guards, reads as `0.0` /
@@ -80,6 +85,9 @@ pub struct Mode {
     /// The first misuse since the last check: the engine turns it into an
     /// error instead of letting a silent 0 surface later as a wrong answer.
     misuse: std::cell::Cell<Option<Misuse>>,
+    /// The run's semantics, stamped by the entry point before every model
+    /// call (a `Cell`: the engine's modes are built and copied below it).
+    semantics: std::cell::Cell<Semantics>,
 }
 
 impl PartialEq for Mode {
@@ -102,7 +110,14 @@ impl Mode {
     #[must_use]
     pub fn from_signs(sgn: Vec<f64>) -> Self {
         let sliding = vec![false; sgn.len()];
-        Mode { sgn, sliding, n_sliding: 0, sets: None, misuse: std::cell::Cell::new(None) }
+        Mode {
+            sgn,
+            sliding,
+            n_sliding: 0,
+            sets: None,
+            misuse: std::cell::Cell::new(None),
+            semantics: std::cell::Cell::new(Semantics::Exact),
+        }
     }
 
     /// A mode of the declaration `guards` with the given value of `sgn` for
@@ -122,6 +137,40 @@ impl Mode {
     pub(crate) fn of_sets(sets: std::sync::Arc<[u32]>) -> Self {
         let m = sets.len();
         Mode { sets: Some(sets), ..Mode::from_signs(vec![1.0; m]) }
+    }
+
+    /// The same mode read under the semantics `s` (for calling a model's
+    /// `rhs` by hand as a run under `s` would: a regularized law reads it
+    /// through [`Mode::semantics`]).
+    #[must_use]
+    pub fn with_semantics(self, s: Semantics) -> Self {
+        self.semantics.set(s);
+        self
+    }
+
+    /// The semantics of the run this mode belongs to ([`Semantics::Exact`]
+    /// for a mode built by hand, unless [`Mode::with_semantics`]): a law
+    /// with a set-valued part (static friction) reads it to regularize
+    /// itself under [`Semantics::Tanh`], where no surface is ever sliding.
+    ///
+    /// ```
+    /// use filippov::{Guard, Guards, Mode, Semantics};
+    /// let mut guards = Guards::new();
+    /// let _slip = guards.add(Guard::switching("slip"));
+    /// let mode = Mode::for_guards(&guards, vec![0.5]);
+    /// assert_eq!(mode.semantics(), Semantics::Exact);
+    /// let mode = mode.with_semantics(Semantics::Tanh(1e-3));
+    /// assert_eq!(mode.semantics(), Semantics::Tanh(1e-3));
+    /// ```
+    #[inline]
+    pub fn semantics(&self) -> Semantics {
+        self.semantics.get()
+    }
+
+    /// Stamp the run's semantics (the entry point, before each model call).
+    #[inline]
+    pub(crate) fn set_semantics(&self, s: Semantics) {
+        self.semantics.set(s);
     }
 
     /// Number of guards.
@@ -272,6 +321,7 @@ impl Mode {
         self.sliding.clone_from(&other.sliding);
         self.n_sliding = other.n_sliding;
         self.sets.clone_from(&other.sets);
+        self.semantics.set(other.semantics.get());
     }
 
     /// Side of guard `i` without the misuse check (engine bookkeeping).
