@@ -359,7 +359,9 @@ impl HysteresisRelayBlock {
 
 /// Coulomb friction with stiction as a block: one switching surface on the
 /// relative velocity, affine in the velocity's state component,
-/// set-valued when `Fs > Fc`; `Fc·sgn` while slipping, `Fs·λ` while stuck.
+/// set-valued when `Fs > Fc`; `Fc·sgn` while slipping, `Fs·λ` while stuck
+/// ([`coulomb_force`]: under [`Semantics::Tanh`] the smooth law
+/// [`coulomb_stiction_tanh`], which keeps `Fs`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Friction {
     /// Kinetic friction force.
@@ -596,7 +598,8 @@ mod tests {
         assert!((peak - (fs - fc * (1.0 - s_star))).abs() < 1e-10, "{peak}");
         assert!((fs - peak - 1.0e-5 * fc).abs() < 1e-9 * fc);
         // the maximum over a fine grid around the peak is the same to 1e-10 Fc
-        let max = (-2000..2000).map(|i| coulomb_stiction_tanh((STICTION_PEAK + f64::from(i) * 1e-5) * eps, fc, fs, eps));
+        let max =
+            (-2000..2000).map(|i| coulomb_stiction_tanh((STICTION_PEAK + f64::from(i) * 1e-5) * eps, fc, fs, eps));
         assert!(max.fold(0.0, f64::max) - peak < 1e-10 * fc);
         // increasing up to the peak, the bump negligible for |u| ≤ 4, odd,
         // tends to the kinetic law

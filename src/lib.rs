@@ -17,7 +17,10 @@
 //!   sticking), exit from sliding. No chattering, no tiny steps, and a held
 //!   block does not creep.
 //! - [`Semantics::Tanh`]`(ε)`: `sgn(h)` read as `tanh(h/ε)`, the regularized
-//!   model, for side-by-side comparison.
+//!   model, for side-by-side comparison; static friction keeps its bound
+//!   `Fs` through a smooth stiction law
+//!   ([`elements::coulomb_stiction_tanh`]), which a model's own law can
+//!   reach through [`Mode::semantics`].
 //! - [`Semantics::Naive`]: the live sign, as a plain ODE solver sees it.
 //!
 //! A block on a spring with Coulomb friction, released from rest, slides

@@ -261,13 +261,17 @@ fn two_blocks_held_by_static_friction_do_not_creep() {
     assert!(sol.events.iter().all(|e| e.kind == EventKind::SlideBegin && e.t == 0.0));
     let (_, x) = sol.last().unwrap();
     assert_eq!(*x, x0, "no creep");
-    // The regularized model cannot hold it: the blocks creep.
-    let reg =
-        solve(&chain, Method::Dop853, (0.0, 100.0), x0.clone(), &Options::default().semantics(Semantics::Tanh(1e-3)))
-            .unwrap();
+    // The regularized law keeps the static bound (issue 16 item 2): loads
+    // between Fc and Fs are held, up to a creep below STICTION_PEAK·ε (on
+    // main, with Fs dropped under tanh, the 0.8 load slipped at ~0.3).
+    let eps = 1e-3;
+    let o = opts().semantics(Semantics::Tanh(eps)).uniform_grid(0.0, 100.0, 0.01);
+    let reg = solve_stiff(&chain, Method::Ros4, (0.0, 100.0), x0.clone(), &o).unwrap();
+    let creep = reg.x.iter().map(|x| x[1].abs().max(x[3].abs())).fold(0.0, f64::max);
     let (_, xr) = reg.last().unwrap();
-    println!("tanh(1e-3) after 100 s: {xr:?}");
-    assert!((xr[0] - x0[0]).abs() > 1e-3, "tanh friction creeps under a static load");
+    println!("tanh(1e-3) after 100 s: {xr:?}, fastest creep {creep:e} = {} ε", creep / eps);
+    assert!(creep < filippov::elements::STICTION_PEAK * eps, "held with creep {creep}");
+    assert!((xr[0] - x0[0]).abs() > 1e-3, "a regularized law creeps under a static load");
 }
 
 /// Issue 8 §3 (false chattering). 60 identical blocks, equal positions 0,
@@ -304,4 +308,221 @@ per_method! {
     coulomb_oscillator_stops_at_5pi,
     stick_slip_on_a_belt,
     sixty_contacts_sticking_at_nearly_one_instant_are_not_chattering,
+}
+
+// ---- regularized stiction against the exact run (issue 16 item 2) ----
+
+/// The two-mass belt study: masses m1 = 1, m2 = 0.5 on a belt moving at
+/// `vb`; spring k1 = 1 from the wall to mass 1, coupling kc = 2 between
+/// them; viscous damping c = 0.1 of each mass relative to the belt; Coulomb
+/// friction Fc = 0.5 with static Fs = 1 on each (`Friction` blocks, so
+/// `coulomb_force` is what runs under every semantics). State
+/// `[x1, v1, x2, v2]`.
+struct TwoMassBelt {
+    vb: f64,
+    guards: filippov::Guards,
+    f1: filippov::elements::Friction,
+    f2: filippov::elements::Friction,
+}
+
+impl TwoMassBelt {
+    fn new(vb: f64) -> Self {
+        let mut guards = filippov::Guards::new();
+        let f1 = filippov::elements::Friction::new(0.5, 1.0, &mut guards, "slip1", 1);
+        let f2 = filippov::elements::Friction::new(0.5, 1.0, &mut guards, "slip2", 3);
+        TwoMassBelt { vb, guards, f1, f2 }
+    }
+}
+
+impl filippov::Model for TwoMassBelt {
+    type N = nalgebra::Const<4>;
+    fn dim(&self) -> nalgebra::Const<4> {
+        nalgebra::Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 4>, mode: &filippov::Mode, dx: &mut SVector<f64, 4>) {
+        let (k1, kc, c, m1, m2) = (1.0, 2.0, 0.1, 1.0, 0.5);
+        let coupling = kc * (x[2] - x[0]);
+        dx[0] = x[1];
+        dx[1] = (-k1 * x[0] + coupling - c * (x[1] - self.vb) - self.f1.eval(mode)) / m1;
+        dx[2] = x[3];
+        dx[3] = (-coupling - c * (x[3] - self.vb) - self.f2.eval(mode)) / m2;
+    }
+    fn guards(&self) -> filippov::Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, id: filippov::GuardId, _t: f64, x: &SVector<f64, 4>, _m: &filippov::Mode) -> f64 {
+        self.f1.guard_value(id, x[1] - self.vb).or_else(|| self.f2.guard_value(id, x[3] - self.vb)).unwrap_or(f64::NAN)
+    }
+}
+
+/// Stuck intervals of guard `index` from the event log (`SlideBegin` to
+/// `SlideEnd`; one still open at `t_end` closes there).
+fn stuck_from_events(events: &[filippov::Event], index: usize, t_end: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::new();
+    let mut open = None;
+    for e in events.iter().filter(|e| e.guard.index() == index) {
+        match e.kind {
+            EventKind::SlideBegin => open = Some(e.t),
+            EventKind::SlideEnd => out.extend(open.take().map(|a| (a, e.t))),
+            _ => {}
+        }
+    }
+    out.extend(open.map(|a| (a, t_end)));
+    out
+}
+
+/// Stuck intervals of a regularized run from its output grid: where
+/// `|v_rel| < threshold`, the ends found by linear interpolation between
+/// grid points (error O(Δt²) per end).
+fn stuck_from_grid(t: &[f64], v_rel: &[f64], threshold: f64) -> Vec<(f64, f64)> {
+    let below = |i: usize| v_rel[i].abs() - threshold;
+    let cross = |i: usize| {
+        let (a, b) = (below(i), below(i + 1));
+        t[i] + (t[i + 1] - t[i]) * a / (a - b)
+    };
+    let mut out = Vec::new();
+    let mut open = (below(0) < 0.0).then_some(t[0]);
+    for i in 0..t.len() - 1 {
+        match (open, below(i + 1) < 0.0) {
+            (None, true) => open = Some(cross(i)),
+            (Some(a), false) => {
+                out.push((a, cross(i)));
+                open = None;
+            }
+            _ => {}
+        }
+    }
+    out.extend(open.map(|a| (a, t[t.len() - 1])));
+    out
+}
+
+/// Period and stuck fractions over the last complete period: a period is
+/// `per_period` consecutive stick onsets of the contact `clock` (a
+/// period-2 cycle has two); each fraction is the stuck time of that contact
+/// in the window over its length.
+fn cycle_stats(clock: &[(f64, f64)], contacts: &[&[(f64, f64)]], per_period: usize) -> (f64, Vec<f64>) {
+    let onsets: Vec<f64> = clock.iter().map(|iv| iv.0).collect();
+    let (a, b) = (onsets[onsets.len() - 1 - per_period], onsets[onsets.len() - 1]);
+    let stuck = |ivs: &[(f64, f64)]| ivs.iter().map(|&(s, e)| (e.min(b) - s.max(a)).max(0.0)).sum::<f64>() / (b - a);
+    (b - a, contacts.iter().map(|ivs| stuck(ivs)).collect())
+}
+
+/// "Stuck" in a regularized run: `|v_rel| < 2·STICTION_PEAK·ε` (the law
+/// holds any load up to `Fs` with a creep below `STICTION_PEAK·ε`).
+fn stuck_threshold(eps: f64) -> f64 {
+    2.0 * filippov::elements::STICTION_PEAK * eps
+}
+
+/// The leading error of a regularized stick–slip cycle: at breakaway the
+/// load passes the law's peak `Fs` at the rate `r`, and the block leaves
+/// through a fold (`m ε u' = r t + A (u − u*)²`, `A = ½ (Fs − Fc)·|ψ''(u*)|
+/// = 2 (Fs − Fc)` for the bump's curvature 4 at its peak), which takes
+/// `d(ε) = 2.338·(m² ε² / (A r))^{1/3}` (2.338: the blow-up time of the Riccati
+/// equation `w' = τ + w²`, the first zero of Airy's Ai): errors of order 2/3.
+fn fold_delay(eps: f64, m: f64, fs_minus_fc: f64, load_rate: f64) -> f64 {
+    2.338 * (m * m * eps * eps / (2.0 * fs_minus_fc * load_rate)).cbrt()
+}
+
+/// Issue 16 item 2, one mass on a belt with `Fs > Fc` (closed form):
+/// m = k = 1, c = 0, Fc = 0.5, Fs = 1, vb = 0.2, stuck from t0. Stick lasts
+/// `2(Fs − Fc)/(k vb)` (from `kx = 2Fc − Fs` to `Fs`), slip
+/// `(π + 2·atan(vb m ω/(Fs − Fc)))/ω`: period 8.9026, stuck fraction 0.5616.
+/// The exact run matches to 1e-8 (events located to ~1e-10). The
+/// regularized run (`Semantics::Tanh(ε)`, Ros4 at rtol 1e-10, same
+/// `coulomb_force`) must converge to them: the period error within
+/// `[1, 3]·d(ε)` of the fold delay (measured 2.1–2.4·d), observed order
+/// 2/3 ± 0.15, the stuck fraction within `3·d(ε)/T` (measured 1.1–1.8). On main (`Fs`
+/// dropped under tanh) the regularized block never sticks: fraction 0.
+#[test]
+fn regularized_stiction_converges_on_a_one_mass_belt() {
+    let (m, k, fc, fs, vb) = (1.0, 1.0, 0.5, 1.0, 0.2);
+    let model = CoulombOscillator::new(m, k, 0.0, fc, fs, vb);
+    let omega = (k / m).sqrt();
+    let t_stick = 2.0 * (fs - fc) / (k * vb);
+    let period = t_stick + (PI + 2.0 * (vb * m * omega / (fs - fc)).atan()) / omega;
+    let fraction = t_stick / period;
+    let (x0, t_end) = (v2(0.0, vb), 40.0);
+    let exact = solve(&model, Method::Dop853, (0.0, t_end), x0, &tight()).unwrap();
+    let stuck = stuck_from_events(&exact.events, 0, t_end);
+    let (p, f) = cycle_stats(&stuck, &[&stuck], 1);
+    assert!((p - period).abs() < 1e-8 && (f[0] - fraction).abs() < 1e-8, "exact: {p}, {f:?} vs {period}, {fraction}");
+    let eps = [1e-4, 3e-5, 1e-5];
+    let (mut dp, mut df) = (Vec::new(), Vec::new());
+    for &e in &eps {
+        let o = opts().semantics(Semantics::Tanh(e)).uniform_grid(0.0, t_end, 1e-3);
+        let r = solve_stiff(&model, Method::Ros4, (0.0, t_end), x0, &o).unwrap();
+        let v: Vec<f64> = r.x.iter().map(|x| x[1] - vb).collect();
+        let stuck = stuck_from_grid(&r.t, &v, stuck_threshold(e));
+        let (pr, fr) = cycle_stats(&stuck, &[&stuck], 1);
+        let d = fold_delay(e, m, fs - fc, k * vb);
+        println!(
+            "ε = {e:e}: period {pr} ({:+.3e}, {:.2} d), stuck {} ({:+.3e}), {} steps",
+            pr - period,
+            (pr - period) / d,
+            fr[0],
+            fr[0] - fraction,
+            r.stats.steps
+        );
+        assert!((d..3.0 * d).contains(&(pr - period)), "ε = {e}: period {pr} vs {period}, d = {d}");
+        assert!((fr[0] - fraction).abs() < 3.0 * d / period, "ε = {e}: stuck {} vs {fraction}", fr[0]);
+        dp.push((pr - period).abs());
+        df.push((fr[0] - fraction).abs());
+    }
+    let order = log_log_slope(&eps, &dp);
+    println!(
+        "observed order: period {order:.3} {:?}, stuck fraction {:.3} {:?}",
+        observed_orders(&eps, &dp),
+        log_log_slope(&eps, &df),
+        observed_orders(&eps, &df)
+    );
+    assert!((order - 2.0 / 3.0).abs() < 0.15, "period order {order}");
+    assert!(df.windows(2).all(|w| w[1] < w[0]), "stuck fraction errors {df:?}");
+}
+
+/// Issue 16 item 2, the two-mass belt study (`TwoMassBelt`, vb = 0.2, both
+/// stuck at t0): a period-2 stick–slip cycle, period 20.859 and stuck
+/// fractions 0.4005 / 0.5872 from the exact run's event log (checked
+/// periodic: the last two periods agree to 1e-6). The regularized runs
+/// (Ros4 at rtol 1e-10, ε = 1e-4 … 3e-6) must converge to them: every error
+/// within the fold-delay bound of 4 breakaways per period, `8·d(ε)` (load
+/// rate taken as `k1·vb`) for the period and `8·d(ε)/T` for the fractions,
+/// shrinking with ε (measured order of the period error 0.3 → 0.7, still
+/// approaching 2/3). On main the regularized fractions are 0.
+#[test]
+fn regularized_stiction_converges_on_the_two_mass_belt() {
+    let vb = 0.2;
+    let model = TwoMassBelt::new(vb);
+    let (x0, t_end) = (SVector::from([0.0, vb, 0.0, vb]), 200.0);
+    let exact = solve(&model, Method::Dop853, (0.0, t_end), x0, &opts()).unwrap();
+    let s1 = stuck_from_events(&exact.events, 0, t_end);
+    let s2 = stuck_from_events(&exact.events, 1, t_end);
+    let (period, fractions) = cycle_stats(&s1, &[&s1, &s2], 2);
+    let (previous, _) = cycle_stats(&s1[..s1.len() - 2], &[], 2);
+    assert!((period - previous).abs() < 1e-6, "periodic: {period} vs {previous}");
+    assert!((period - 20.859).abs() < 1e-3 && (fractions[0] - 0.4005).abs() < 1e-4, "{period} {fractions:?}");
+    let eps = [1e-4, 1e-5, 3e-6];
+    let mut errors = Vec::new();
+    for &e in &eps {
+        let o = opts().semantics(Semantics::Tanh(e)).uniform_grid(0.0, t_end, 1e-3);
+        let r = solve_stiff(&model, Method::Ros4, (0.0, t_end), x0, &o).unwrap();
+        let rel = |c: usize| -> Vec<f64> { r.x.iter().map(|x| x[c] - vb).collect() };
+        let r1 = stuck_from_grid(&r.t, &rel(1), stuck_threshold(e));
+        let r2 = stuck_from_grid(&r.t, &rel(3), stuck_threshold(e));
+        let (p, f) = cycle_stats(&r1, &[&r1, &r2], 2);
+        let bound = 8.0 * fold_delay(e, 1.0, 0.5, vb);
+        let err = [p - period, f[0] - fractions[0], f[1] - fractions[1]];
+        println!(
+            "ε = {e:e}: period {p} ({:+.2e}), stuck {f:?} ({:+.2e}, {:+.2e}), bound {bound:.2e}, {} steps",
+            err[0], err[1], err[2], r.stats.steps
+        );
+        assert!(err[0].abs() < bound, "ε = {e}: period {p} vs {period}");
+        assert!(err[1].abs().max(err[2].abs()) < bound / period, "ε = {e}: stuck {f:?} vs {fractions:?}");
+        errors.push(err.map(f64::abs));
+    }
+    let periods: Vec<f64> = errors.iter().map(|e| e[0]).collect();
+    println!("observed orders of the period error: {:?}", observed_orders(&eps, &periods));
+    assert!(periods.windows(2).all(|w| w[1] < w[0]), "period errors {periods:?}");
+    for c in 1..3 {
+        assert!(errors[2][c] < errors[0][c], "contact {c}: stuck fraction errors {errors:?}");
+    }
 }
