@@ -587,7 +587,7 @@ mod tests {
         let n = f64::from(STICTION_EXPONENT);
         let s_star = (n / (n + 2.0)).sqrt();
         assert!((STICTION_PEAK - s_star.atanh()).abs() < 1e-9);
-        assert!((STICTION_PEAK - ((n + 2.0) / 2.0).sqrt().acosh()).abs() < 1e-12);
+        assert!((STICTION_PEAK - (0.5 * n + 1.0).sqrt().acosh()).abs() < 1e-12);
         let c = ((n / 2.0) * (2.0 / n).ln_1p()).exp() * (n + 2.0) / 2.0;
         assert!((STICTION_SCALE - c).abs() < 1e-9 * c);
         let (fc, fs, eps) = (0.5, 1.0, 1e-3);
