@@ -542,47 +542,6 @@ impl filippov::Model for TwoMassBelt {
     }
 }
 
-/// Stuck intervals of guard `index` from the event log (`SlideBegin` to
-/// `SlideEnd`; one still open at `t_end` closes there).
-fn stuck_from_events(events: &[filippov::Event], index: usize, t_end: f64) -> Vec<(f64, f64)> {
-    let mut out = Vec::new();
-    let mut open = None;
-    for e in events.iter().filter(|e| e.guard.index() == index) {
-        match e.kind {
-            EventKind::SlideBegin => open = Some(e.t),
-            EventKind::SlideEnd => out.extend(open.take().map(|a| (a, e.t))),
-            _ => {}
-        }
-    }
-    out.extend(open.map(|a| (a, t_end)));
-    out
-}
-
-/// Stuck intervals of a regularized run from its output grid: where
-/// `|v_rel| < threshold`, the ends found by linear interpolation between
-/// grid points (error O(Δt²) per end).
-fn stuck_from_grid(t: &[f64], v_rel: &[f64], threshold: f64) -> Vec<(f64, f64)> {
-    let below = |i: usize| v_rel[i].abs() - threshold;
-    let cross = |i: usize| {
-        let (a, b) = (below(i), below(i + 1));
-        t[i] + (t[i + 1] - t[i]) * a / (a - b)
-    };
-    let mut out = Vec::new();
-    let mut open = (below(0) < 0.0).then_some(t[0]);
-    for i in 0..t.len() - 1 {
-        match (open, below(i + 1) < 0.0) {
-            (None, true) => open = Some(cross(i)),
-            (Some(a), false) => {
-                out.push((a, cross(i)));
-                open = None;
-            }
-            _ => {}
-        }
-    }
-    out.extend(open.map(|a| (a, t[t.len() - 1])));
-    out
-}
-
 /// Period and stuck fractions over the last complete period: a period is
 /// `per_period` consecutive stick onsets of the contact `clock` (a
 /// period-2 cycle has two); each fraction is the stuck time of that contact
@@ -590,8 +549,7 @@ fn stuck_from_grid(t: &[f64], v_rel: &[f64], threshold: f64) -> Vec<(f64, f64)> 
 fn cycle_stats(clock: &[(f64, f64)], contacts: &[&[(f64, f64)]], per_period: usize) -> (f64, Vec<f64>) {
     let onsets: Vec<f64> = clock.iter().map(|iv| iv.0).collect();
     let (a, b) = (onsets[onsets.len() - 1 - per_period], onsets[onsets.len() - 1]);
-    let stuck = |ivs: &[(f64, f64)]| ivs.iter().map(|&(s, e)| (e.min(b) - s.max(a)).max(0.0)).sum::<f64>() / (b - a);
-    (b - a, contacts.iter().map(|ivs| stuck(ivs)).collect())
+    (b - a, contacts.iter().map(|ivs| filippov::fraction_of(ivs, (a, b))).collect())
 }
 
 /// "Stuck" in a regularized run: `|v_rel| < 2·STICTION_PEAK·ε` (the law
@@ -630,7 +588,7 @@ fn regularized_stiction_converges_on_a_one_mass_belt() {
     let fraction = t_stick / period;
     let (x0, t_end) = (v2(0.0, vb), 40.0);
     let exact = solve(&model, Method::Dop853, (0.0, t_end), x0, &tight()).unwrap();
-    let stuck = stuck_from_events(&exact.events, 0, t_end);
+    let stuck = exact.sliding_intervals(model.slip());
     let (p, f) = cycle_stats(&stuck, &[&stuck], 1);
     assert!((p - period).abs() < 1e-8 && (f[0] - fraction).abs() < 1e-8, "exact: {p}, {f:?} vs {period}, {fraction}");
     let eps = [1e-4, 3e-5, 1e-5];
@@ -638,8 +596,8 @@ fn regularized_stiction_converges_on_a_one_mass_belt() {
     for &e in &eps {
         let o = opts().semantics(Semantics::Tanh(e)).uniform_grid(0.0, t_end, 1e-3);
         let r = solve_stiff(&model, Method::Ros4, (0.0, t_end), x0, &o).unwrap();
-        let v: Vec<f64> = r.x.iter().map(|x| x[1] - vb).collect();
-        let stuck = stuck_from_grid(&r.t, &v, stuck_threshold(e));
+        // no dense output: the ends interpolated linearly between grid points
+        let stuck = r.intervals_below(|_, x| x[1] - vb, stuck_threshold(e));
         let (pr, fr) = cycle_stats(&stuck, &[&stuck], 1);
         let d = fold_delay(e, m, fs - fc, k * vb);
         println!(
@@ -681,8 +639,8 @@ fn regularized_stiction_converges_on_the_two_mass_belt() {
     let model = TwoMassBelt::new(vb);
     let (x0, t_end) = (SVector::from([0.0, vb, 0.0, vb]), 200.0);
     let exact = solve(&model, Method::Dop853, (0.0, t_end), x0, &opts()).unwrap();
-    let s1 = stuck_from_events(&exact.events, 0, t_end);
-    let s2 = stuck_from_events(&exact.events, 1, t_end);
+    let s1 = exact.sliding_intervals(model.f1.id());
+    let s2 = exact.sliding_intervals(model.f2.id());
     let (period, fractions) = cycle_stats(&s1, &[&s1, &s2], 2);
     let (previous, _) = cycle_stats(&s1[..s1.len() - 2], &[], 2);
     assert!((period - previous).abs() < 1e-6, "periodic: {period} vs {previous}");
@@ -692,9 +650,8 @@ fn regularized_stiction_converges_on_the_two_mass_belt() {
     for &e in &eps {
         let o = opts().semantics(Semantics::Tanh(e)).uniform_grid(0.0, t_end, 1e-3);
         let r = solve_stiff(&model, Method::Ros4, (0.0, t_end), x0, &o).unwrap();
-        let rel = |c: usize| -> Vec<f64> { r.x.iter().map(|x| x[c] - vb).collect() };
-        let r1 = stuck_from_grid(&r.t, &rel(1), stuck_threshold(e));
-        let r2 = stuck_from_grid(&r.t, &rel(3), stuck_threshold(e));
+        let r1 = r.intervals_below(|_, x| x[1] - vb, stuck_threshold(e));
+        let r2 = r.intervals_below(|_, x| x[3] - vb, stuck_threshold(e));
         let (p, f) = cycle_stats(&r1, &[&r1, &r2], 2);
         let bound = 8.0 * fold_delay(e, 1.0, 0.5, vb);
         let err = [p - period, f[0] - fractions[0], f[1] - fractions[1]];
