@@ -300,8 +300,36 @@ fn sixty_contacts_sticking_at_nearly_one_instant_are_not_chattering(method: Meth
     }
 }
 
+/// Issue 15 item 3: a block stuck on a belt of speed `vb = 0.1·sin t`
+/// (unit mass, Coulomb Fc = 1, no spring), the guard `v − vb` non-affine
+/// (no gradient: its rate is a difference quotient). From (P, 0) it is on
+/// the surface at t0 and stays stuck (|vb'| ≤ 0.1 < Fc; λ = −0.1·cos t):
+/// v(10) = 0.1·sin 10 exactly, whatever the position P the guard never
+/// reads. Before the fix the difference step grew with ‖x‖ (P = 1e6 gave
+/// v(10) = 0.0025, P = 1e8 −4e-6). Tolerance: the sliding field is exact
+/// up to the rate's difference error (≤ 1e-9 relative), integrated at rtol
+/// 1e-10 over 10 time units: 1e-9.
+fn stuck_on_a_sinusoidal_belt_ignores_the_unread_position(method: Method) {
+    let model = Closure::<2>::new(|_t, x, m, dx| {
+        dx[0] = x[1];
+        dx[1] = -m.sgn_at(0);
+    })
+    .with_guards(vec![filippov::Guard::switching("slip")], |_, t, x, _| x[1] - 0.1 * t.sin());
+    let exact = 0.1 * 10f64.sin();
+    for p in [0.0, 1e6, 1e8, 1e12] {
+        let what = format!("{method:?} P = {p:e}");
+        let sol = ok!(solve_stiff(&model, method, (0.0, 10.0), v2(p, 0.0), &opts()), what);
+        let (_, x) = sol.last().unwrap();
+        let ev = evs(&sol.events);
+        println!("{what}: {ev:?} v(10) = {} vs {exact}, steps {}", x[1], sol.stats.steps);
+        assert_eq!(ev, vec![(0.0, 0, EventKind::SlideBegin)], "{what}");
+        assert!((x[1] - exact).abs() < 1e-9, "{what}: v(10) = {} vs {exact}", x[1]);
+    }
+}
+
 per_method! {
     coulomb_oscillator_stops_at_5pi,
     stick_slip_on_a_belt,
     sixty_contacts_sticking_at_nearly_one_instant_are_not_chattering,
+    stuck_on_a_sinusoidal_belt_ignores_the_unread_position,
 }

@@ -334,6 +334,68 @@ fn sliding_on_a_moving_surface_at_1e9(method: Method) {
     }
 }
 
+/// Issue 15 item 3: the curved sliding problem with a third, uncoupled
+/// state `z' = 0`, z0 = Z, that the guard never reads: the same events and
+/// x(10) as without it (closed form, 1e-8 as in
+/// `curved_sliding_is_independent_of_absolute_time`), for Z up to 1e12.
+/// Before the fix the difference step grew with ‖x‖: Z = 1e6 gave
+/// x(10) = −3.13 instead of 7.27e-5.
+fn curved_sliding_ignores_an_unread_huge_component(method: Method) {
+    let model = Closure::<3>::new(|_t, x, m, dx| {
+        dx[0] = x[1];
+        dx[1] = -m.sgn_at(0);
+        dx[2] = 0.0;
+    })
+    .with_guards(vec![Guard::switching("s")], |_, _, x, _| x[0] + x[1] + 0.2 * x[1] * x[1] * x[1]);
+    let (tr, exact) = curved_sliding_exact(10.0);
+    for z in [0.0, 1e3, 1e6, 1e9, 1e12] {
+        let what = format!("{method:?} z0 = {z:e}");
+        let sol = ok!(solve_stiff(&model, method, (0.0, 10.0), SVector::from([1.0, 0.0, z]), &opts()), what);
+        let (_, x) = sol.last().unwrap();
+        let ev = evs(&sol.events);
+        println!("{what}: {ev:?} x(10) = {:?} vs {exact:?}", x.as_slice());
+        assert_eq!(ev.len(), 1, "{what}: {ev:?}");
+        assert_eq!(ev[0].2, EventKind::SlideBegin, "{what}");
+        assert!((ev[0].0 - tr).abs() < 1e-10, "{what}: reaching at {} vs {tr}", ev[0].0);
+        assert!((x[0] - exact[0]).abs() < 1e-8 && (x[1] - exact[1]).abs() < 1e-8, "{what}: {:?} vs {exact:?}", x.as_slice());
+        assert_eq!(x[2], z, "{what}: z moved");
+    }
+}
+
+/// Issue 15 item 9: `x' = −(3 − t)·sgn(x)`, x0 = 0.5. On `+`,
+/// x = 0.5 − 3t + t²/2 reaches 0 at t_r = 3 − 2√2; the side rates ∓(3 − t)
+/// attract until t = 3, where both side fields vanish exactly (the
+/// attractivity 2(3 − t) is zero at a representable instant), and repel
+/// after it. The instant is decided by the one-sided limit (repelling just
+/// after), so the `Repelling` policy applies: by default
+/// `RepellingSurface` at t = 3; with `StayOnSide` a slide end at 3, then
+/// x = (t − 3)²/2 on either side (|x(5)| = 2). Before the fix both runs
+/// failed with `SingularSliding` at t = 3. Times: the rates are exact
+/// (affine guard), the exit is located to 4 ulp: 1e-9; x(5): polynomial, 1e-9.
+fn attractivity_exactly_zero_at_a_representable_instant_is_repelling(method: Method) {
+    let model = Closure::<1>::new(|t, _x, m, dx| dx[0] = -(3.0 - t) * m.sgn_at(0))
+        .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    let tr = 3.0 - 8f64.sqrt();
+    let inc = run_error(solve_stiff(&model, method, (0.0, 5.0), v1(0.5), &opts()));
+    println!("{method:?}: {} after {:?}", inc.error, evs(&inc.solution.events));
+    assert!(
+        matches!(inc.error, RunError::RepellingSurface { t, guard, .. } if guard.index() == 0 && (t - 3.0).abs() < 1e-9),
+        "{method:?}: {:?}",
+        inc.error
+    );
+    let ev = evs(&inc.solution.events);
+    assert_eq!(ev.len(), 1, "{method:?}: {ev:?}");
+    assert!(ev[0].2 == EventKind::SlideBegin && (ev[0].0 - tr).abs() < 1e-9, "{method:?}: {ev:?} vs {tr}");
+    let stay = opts().repelling(Repelling::StayOnSide);
+    let sol = ok!(solve_stiff(&model, method, (0.0, 5.0), v1(0.5), &stay), method);
+    let (_, x) = sol.last().unwrap();
+    let ev = evs(&sol.events);
+    println!("{method:?} stay: {ev:?} x(5) = {}", x[0]);
+    assert_eq!(ev.len(), 2, "{method:?}: {ev:?}");
+    assert!(ev[1].2 == EventKind::SlideEnd && (ev[1].0 - 3.0).abs() < 1e-9, "{method:?}: {ev:?}");
+    assert!((x[0].abs() - 2.0).abs() < 1e-9, "{method:?}: x(5) = {}", x[0]);
+}
+
 per_method! {
     curved_sliding_is_independent_of_absolute_time,
     sliding_surface_turning_repelling_is_detected_at_pi_over_2,
@@ -342,4 +404,6 @@ per_method! {
     affine_switching_guard_huge_coefficient_slides,
     codim2_enter_and_leave,
     sliding_on_a_moving_surface_at_1e9,
+    curved_sliding_ignores_an_unread_huge_component,
+    attractivity_exactly_zero_at_a_representable_instant_is_repelling,
 }
