@@ -90,6 +90,14 @@ where
 /// which balances truncation O(δ²) against rounding O(ε/δ)).
 const FD_REL: f64 = 6e-6;
 
+/// Ratio of successive half-widths in [`Switched::difference_rate`]'s climb
+/// (rounding error falls by 8 per rung, truncation error grows by 64).
+const LADDER: f64 = 8.0;
+
+/// Relative agreement of two successive differences at which the climb
+/// stops early (the rounding error is then below it).
+const LADDER_AGREE: f64 = 1e-11;
+
 impl<'a, M: Model> Switched<'a, M>
 where
     DefaultAllocator: Allocator<M::N>,
@@ -208,11 +216,11 @@ where
 
     /// Rate of change of guard `i` along the field `f` at `(t, x)`:
     /// `∇h·f` exactly for affine guards, `∂h/∂t + ∇h·f` from the model's
-    /// [`Model::guard_gradient`] where it gives one, else a central
-    /// difference along `(1, f)` in `(t, x)`. The difference step is
-    /// `FD_REL` times the shorter of the state's time scale `‖x‖/‖f‖` and the
-    /// step size, and the time offsets are the representable ones actually
-    /// taken: the rate does not depend on where time starts.
+    /// [`Model::guard_gradient`] where it gives one, else central
+    /// differences along `(1, f)` in `(t, x)` whose half-width fits the
+    /// components the guard reads ([`Switched::difference_rate`]), at the
+    /// time offsets actually representable: the rate depends neither on
+    /// where time starts nor on the size of components the guard never reads.
     pub(crate) fn rate(
         &self,
         i: usize,
@@ -243,7 +251,19 @@ where
                 return dt + grad.dot(f);
             }
         }
-        let delta = self.difference_step(t, x, f);
+        self.difference_rate(i, t, x, f, mode, tmp)
+    }
+
+    /// The central difference of guard `i` along `(1, f)` with half-width
+    /// `delta`, at the time offsets that are representable.
+    fn central_difference(
+        &self,
+        i: usize,
+        (t, x, f): (f64, &State<M::N>, &State<M::N>),
+        delta: f64,
+        mode: &Mode,
+        tmp: &mut State<M::N>,
+    ) -> f64 {
         let (tp, tm) = (t + delta, t - delta);
         let (dp, dm) = (tp - t, t - tm);
         tmp.copy_from(x);
@@ -255,21 +275,89 @@ where
         (hp - hm) / (dp + dm)
     }
 
-    /// The difference step of [`Switched::rate`] and
-    /// [`Switched::guard_ahead`] at `(t, x)` along `(1, f)`.
-    fn difference_step(&self, t: f64, x: &State<M::N>, f: &State<M::N>) -> f64 {
-        // the state's own time scale; the step size where the state or the
-        // field is zero (never |t|, never a collapsing step: a difference
-        // step far below the state's scale is all rounding noise)
-        let (xs, fs) = (x.amax(), f.amax());
-        let h = self.time_scale.get();
-        let tau = if xs > 0.0 && fs > 0.0 { (xs / fs).max(h) } else { h };
-        // at least a few ulp of t, so that t ± δ moves
-        (FD_REL * tau).max(4.0 * f64::EPSILON * t.abs())
+    /// The rate of guard `i` along `(1, f)` by central differences, with a
+    /// half-width that fits the components the guard reads (which the
+    /// engine cannot see).
+    ///
+    /// Two scales bound the choice: `δ_lo` from the *shortest* component
+    /// time scale `|x_j|/|f_j|` (or the step size, if longer), which no
+    /// component the guard may read varies much on, so its truncation
+    /// error is small whatever the guard reads; and `δ_hi` from the whole
+    /// state's scale `‖x‖/‖f‖` (the step size, if longer), whose rounding
+    /// error is smallest but whose truncation error is unbounded when a
+    /// large component the guard never reads sets it (a position of 1e6
+    /// beside a velocity guard). When the two are within a factor
+    /// [`LADDER`] the difference is taken at `δ_hi`, as always. Otherwise the
+    /// half-width climbs from `δ_lo` by [`LADDER`] while successive
+    /// differences keep getting closer (rounding error, ∝ 1/δ, still
+    /// dominates) and stops where they draw apart (truncation error, ∝ δ²,
+    /// takes over: the guard varies on that scale) or agree to
+    /// [`LADDER_AGREE`]; it never climbs past `δ_hi`, nor into the
+    /// aliased range beyond the guard's own time scale (the truncation
+    /// range lies in between and stops the climb first).
+    fn difference_rate(
+        &self,
+        i: usize,
+        t: f64,
+        x: &State<M::N>,
+        f: &State<M::N>,
+        mode: &Mode,
+        tmp: &mut State<M::N>,
+    ) -> f64 {
+        let (lo, hi) = self.difference_steps(t, x, f);
+        if hi <= LADDER * lo {
+            return self.central_difference(i, (t, x, f), hi, mode, tmp);
+        }
+        let mut delta = lo;
+        let mut prev = self.central_difference(i, (t, x, f), delta, mode, tmp);
+        let first = prev;
+        let mut gap_prev = f64::INFINITY;
+        let mut level = 0;
+        loop {
+            delta = (delta * LADDER).min(hi);
+            level += 1;
+            let next = self.central_difference(i, (t, x, f), delta, mode, tmp);
+            let gap = (next - prev).abs();
+            if !gap.is_finite() {
+                // a non-finite guard value: reported by the caller
+                return next;
+            }
+            if gap > gap_prev {
+                // the truncation range: the previous difference is the best
+                // (at the second level, if the gap grew like δ² already from
+                // the first, truncation dominated from the start)
+                return if level == 2 && gap > LADDER * gap_prev { first } else { prev };
+            }
+            if gap <= LADDER_AGREE * next.abs() || delta >= hi {
+                return next;
+            }
+            gap_prev = gap;
+            prev = next;
+        }
     }
 
-    /// Guard `i` a small step ahead of `(t, x)` along `(1, f)` (the step of
-    /// [`Switched::rate`]): where the motion goes next, for a guard that is
+    /// The half-widths `(δ_lo, δ_hi)` of [`Switched::difference_rate`] at
+    /// `(t, x)` along `(1, f)`: `FD_REL` times the shortest component time
+    /// scale and times the whole state's, each at least the step size (the
+    /// time scale where the state or the field is zero: never |t|), and at
+    /// least a few ulp of t, so that t ± δ moves.
+    fn difference_steps(&self, t: f64, x: &State<M::N>, f: &State<M::N>) -> (f64, f64) {
+        let h = self.time_scale.get();
+        let (xs, fs) = (x.amax(), f.amax());
+        let whole = if xs > 0.0 && fs > 0.0 { (xs / fs).max(h) } else { h };
+        let shortest = x
+            .iter()
+            .zip(f.iter())
+            .filter(|(_, fj)| **fj != 0.0)
+            .map(|(xj, fj)| (xj / fj).abs())
+            .fold(f64::INFINITY, f64::min)
+            .clamp(h, whole);
+        let floor = 4.0 * f64::EPSILON * t.abs();
+        ((FD_REL * shortest).max(floor), (FD_REL * whole).max(floor))
+    }
+
+    /// Guard `i` a small step ahead of `(t, x)` along `(1, f)` (the short
+    /// half-width of [`Switched::difference_rate`]): where the motion goes next, for a guard that is
     /// exactly zero at `t` (a central difference would straddle `t` and
     /// read a corner or a touch as a crossing).
     pub(crate) fn guard_ahead(
@@ -281,7 +369,10 @@ where
         mode: &Mode,
         tmp: &mut State<M::N>,
     ) -> f64 {
-        let tp = t + self.difference_step(t, x, f);
+        // the short step: where the motion goes next on the scale of every
+        // component, so a large component the guard never reads cannot
+        // stretch it past the guard's own changes
+        let tp = t + self.difference_steps(t, x, f).0;
         tmp.copy_from(x);
         tmp.axpy(tp - t, f, 1.0);
         self.call_guard(i, tp, tmp, mode)
@@ -292,7 +383,29 @@ where
     /// surfaces) into `dx`; the multipliers `λ` and attractivities (in the
     /// order of the guard indices) are kept for [`Switched::cached_lambda`].
     /// On failure `dx` holds NaN, so that a step through it is rejected.
+    ///
+    /// A singular multiplier system at an isolated instant (a surface whose
+    /// attractivity is exactly zero at a representable time: both side
+    /// fields vanish there, say) is decided by the one-sided limit: the
+    /// field, multipliers and attractivities just after `t` (at the same
+    /// state, `FD_REL` of the step later), so that a surface turning
+    /// repelling there meets the [`Repelling`](crate::options::Repelling)
+    /// policy and a touch of zero keeps sliding. Singular just after too
+    /// (tangent surfaces): [`SlideEval::Singular`].
     pub(crate) fn sliding_field(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) -> SlideEval {
+        let e = self.sliding_field_at(t, x, mode, dx);
+        if e != SlideEval::Singular {
+            return e;
+        }
+        let after = t + (FD_REL * self.time_scale.get()).max(4.0 * f64::EPSILON * t.abs());
+        let e = self.sliding_field_at(after, x, mode, dx);
+        // the limit stands for the field at t (the caches say so)
+        self.scratch.borrow_mut().last_t = t;
+        e
+    }
+
+    /// The sliding field at exactly `(t, x)` (see [`Switched::sliding_field`]).
+    fn sliding_field_at(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) -> SlideEval {
         let mut s = self.scratch.borrow_mut();
         let s = &mut *s;
         s.sliding.clear();

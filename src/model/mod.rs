@@ -383,9 +383,17 @@ where
     /// `grad`, and its partial derivative in time, returned. The engine
     /// uses it for the guard's rate `ḣ = ∂h/∂t + ∇h·f` (which decides
     /// crossing, sliding and the sliding multiplier). `None` (the default):
-    /// the rate comes from the declared affine gradient, or else from a
-    /// central difference along the flow, scaled to the state and the step
-    /// (never to `t`), accurate to about 1e-10 relative.
+    /// the rate comes from the declared affine gradient, or else from
+    /// central differences along the flow (never scaled to `t`). Their
+    /// half-width climbs from the shortest time scale of any component (at
+    /// least the step size) toward the whole state's while rounding
+    /// dominates, and stops where truncation takes over, so components the
+    /// guard does not read cannot spoil it. Accuracy: truncation is that of a
+    /// half-width below the guard's own time scale; the rounding error is
+    /// at most about `4e-11·T/h` relative (`T` the time scale of what the
+    /// guard reads, `h` the step size), about 1e-10 when steps resolve
+    /// it. Give the gradient where a guard reads components of very
+    /// different sizes and its rate must be exact.
     ///
     /// `grad` is zeroed before each call: write only its nonzero entries.
     /// A NaN or infinite gradient (either part) ends the run with

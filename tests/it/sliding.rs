@@ -1,6 +1,12 @@
 //! Filippov sliding: entering and leaving a surface (codimension 1 and 2),
 //! moving and curved surfaces at any time origin, huge guard scales, a
 //! surface turning repelling while sliding.
+//!
+//! Two property searches (proptest, fixed seed, the conventions of
+//! `properties.rs`; default case counts below, deep with e.g.
+//! `PROPTEST_CASES=2000 cargo test --release --test it sliding::`):
+//! `rates_ignore_unread_huge_components` (24 cases) and
+//! `degenerate_attractivity_instants_follow_the_one_sided_limit` (32).
 
 use std::f64::consts::PI;
 
@@ -357,7 +363,11 @@ fn curved_sliding_ignores_an_unread_huge_component(method: Method) {
         assert_eq!(ev.len(), 1, "{what}: {ev:?}");
         assert_eq!(ev[0].2, EventKind::SlideBegin, "{what}");
         assert!((ev[0].0 - tr).abs() < 1e-10, "{what}: reaching at {} vs {tr}", ev[0].0);
-        assert!((x[0] - exact[0]).abs() < 1e-8 && (x[1] - exact[1]).abs() < 1e-8, "{what}: {:?} vs {exact:?}", x.as_slice());
+        assert!(
+            (x[0] - exact[0]).abs() < 1e-8 && (x[1] - exact[1]).abs() < 1e-8,
+            "{what}: {:?} vs {exact:?}",
+            x.as_slice()
+        );
         assert_eq!(x[2], z, "{what}: z moved");
     }
 }
@@ -406,4 +416,163 @@ per_method! {
     sliding_on_a_moving_surface_at_1e9,
     curved_sliding_ignores_an_unread_huge_component,
     attractivity_exactly_zero_at_a_representable_instant_is_repelling,
+}
+
+/// A case of `rates_ignore_unread_huge_components`: a guard that reads
+/// only some components beside components of random huge magnitude.
+#[derive(Debug, Clone)]
+struct UnreadCase {
+    /// true: stuck on the belt `vb = a·sin(ωt + φ)`; false: the curved surface.
+    belt: bool,
+    a: f64,
+    omega: f64,
+    phi: f64,
+    /// the unread position (belt) and the unread drifting component
+    big: f64,
+    z0: f64,
+    /// the drift rate of the unread component
+    dz: f64,
+    method: Method,
+}
+
+fn unread_cases() -> impl proptest::strategy::Strategy<Value = UnreadCase> {
+    use proptest::prelude::*;
+    let mag = || (3.0f64..12.0, any::<bool>()).prop_map(|(e, neg)| if neg { -(10f64.powf(e)) } else { 10f64.powf(e) });
+    (any::<bool>(), 0.02f64..0.3, 0.3f64..2.0, 0.0f64..std::f64::consts::TAU, mag(), mag(), -2.0f64..2.0, 0usize..3)
+        .prop_map(|(belt, a, omega, phi, big, z0, dz, m)| UnreadCase {
+            belt,
+            a,
+            omega,
+            phi,
+            big,
+            z0,
+            dz: 10f64.powf(dz),
+            method: METHODS[m],
+        })
+}
+
+/// A case of `degenerate_attractivity_instants_follow_the_one_sided_limit`:
+/// `x' = −s·g(t)·sgn(x)` with `g = c − t` (repelling after c) or
+/// `g = (c − t)²` (a touch of zero, attracting on both sides).
+#[derive(Debug, Clone)]
+struct DegenerateCase {
+    repel: bool,
+    c: f64,
+    s: f64,
+    x0: f64,
+    /// the touch case ends exactly at c (its last stage is the instant) or
+    /// one time unit later
+    end_at_c: bool,
+    method: Method,
+}
+
+fn degenerate_cases() -> impl proptest::strategy::Strategy<Value = DegenerateCase> {
+    use proptest::prelude::*;
+    (any::<bool>(), 1.0f64..4.0, 0.5f64..4.0, 0.05f64..0.15, any::<bool>(), 0usize..3)
+        .prop_map(|(repel, c, s, x0, end_at_c, m)| DegenerateCase { repel, c, s, x0, end_at_c, method: METHODS[m] })
+}
+
+proptest::proptest! {
+    #![proptest_config(crate::properties::config(24))]
+
+    /// Issue 15 item 3, the class: a guard that reads some components of a
+    /// state whose other components have random huge magnitudes (1e3…1e12,
+    /// either sign, one of them drifting): the stuck (belt) or sliding
+    /// (curved surface) motion is its closed form, independent of them.
+    /// Belt: v(5) = a·sin(5ω + φ) to 1e-8 (|vb'| ≤ 0.6 < Fc: stuck from t0,
+    /// the only event a slide_begin at t0); curved: the reaching time to
+    /// 1e-10 and x(10), v(10) to 1e-8 as in
+    /// `curved_sliding_ignores_an_unread_huge_component`.
+    #[test]
+    fn rates_ignore_unread_huge_components(case in unread_cases()) {
+        let UnreadCase { belt, a, omega, phi, big, z0, dz, method } = case.clone();
+        let model = Closure::<3>::new(move |_t, x, m, dx| {
+            dx[0] = x[1];
+            dx[1] = -m.sgn_at(0);
+            dx[2] = dz;
+        })
+        .with_guards(vec![Guard::switching("s")], move |_, t, x, _| {
+            if belt { x[1] - a * (omega * t + phi).sin() } else { x[0] + x[1] + 0.2 * x[1] * x[1] * x[1] }
+        });
+        if belt {
+            let x0 = SVector::from([big, a * phi.sin(), z0]);
+            let sol = match solve_stiff(&model, method, (0.0, 5.0), x0, &opts()) {
+                Ok(s) => s,
+                Err(e) => return Err(proptest::test_runner::TestCaseError::fail(format!("{case:?}: {e}"))),
+            };
+            let (_, x) = sol.last().unwrap();
+            let exact = a * (5.0 * omega + phi).sin();
+            proptest::prop_assert_eq!(evs(&sol.events), vec![(0.0, 0, EventKind::SlideBegin)], "{:?}", case);
+            proptest::prop_assert!((x[1] - exact).abs() < 1e-8, "{:?}: v(5) = {} vs {}", case, x[1], exact);
+        } else {
+            let (tr, exact) = curved_sliding_exact(10.0);
+            let x0 = SVector::from([1.0, 0.0, z0]);
+            let sol = match solve_stiff(&model, method, (0.0, 10.0), x0, &opts()) {
+                Ok(s) => s,
+                Err(e) => return Err(proptest::test_runner::TestCaseError::fail(format!("{case:?}: {e}"))),
+            };
+            let (_, x) = sol.last().unwrap();
+            let ev = evs(&sol.events);
+            proptest::prop_assert!(ev.len() == 1 && ev[0].2 == EventKind::SlideBegin, "{:?}: {:?}", case, ev);
+            proptest::prop_assert!((ev[0].0 - tr).abs() < 1e-10, "{:?}: reaching at {} vs {}", case, ev[0].0, tr);
+            proptest::prop_assert!(
+                (x[0] - exact[0]).abs() < 1e-8 && (x[1] - exact[1]).abs() < 1e-8,
+                "{:?}: {:?} vs {:?}", case, x.as_slice(), exact
+            );
+        }
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(crate::properties::config(32))]
+
+    /// Issue 15 item 9, the class: the attractivity of a sliding surface is
+    /// exactly zero at a random representable instant c (both side fields
+    /// vanish there). Repelling after c: `RepellingSurface` at c by
+    /// default, a slide end at c and |x(c + 1)| = s/2 with `StayOnSide`.
+    /// A touch of zero (attracting on both sides): one slide_begin, still
+    /// sliding at the end (|x| ≤ 1e-12), whether the run ends exactly at c
+    /// or past it. Times to 1e-9 (affine guard, exact rates; the exit is
+    /// located to 4 ulp), states to 1e-9 (polynomial phases).
+    #[test]
+    fn degenerate_attractivity_instants_follow_the_one_sided_limit(case in degenerate_cases()) {
+        use proptest::{prop_assert, test_runner::TestCaseError};
+        let DegenerateCase { repel, c, s, x0, end_at_c, method } = case.clone();
+        let model = Closure::<1>::new(move |t, _x, m, dx| {
+            let g = if repel { c - t } else { (c - t) * (c - t) };
+            dx[0] = -s * g * m.sgn_at(0);
+        })
+        .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+        let fail = |what: String| TestCaseError::fail(format!("{case:?}: {what}"));
+        if repel {
+            let tr = c - (c * c - 2.0 * x0 / s).sqrt();
+            match solve_stiff(&model, method, (0.0, c + 1.0), v1(x0), &opts()) {
+                Err(SolveError::Run(inc)) => {
+                    let ev = evs(&inc.solution.events);
+                    prop_assert!(
+                        matches!(inc.error, RunError::RepellingSurface { t, .. } if (t - c).abs() < 1e-9),
+                        "{:?}: {:?} after {:?}", case, inc.error, ev
+                    );
+                    prop_assert!(ev.len() == 1 && (ev[0].0 - tr).abs() < 1e-9, "{:?}: {:?} vs {}", case, ev, tr);
+                }
+                Err(e) => return Err(fail(format!("{e}"))),
+                Ok(sol) => return Err(fail(format!("finished: {:?}", evs(&sol.events)))),
+            }
+            let stay = opts().repelling(Repelling::StayOnSide);
+            let sol = solve_stiff(&model, method, (0.0, c + 1.0), v1(x0), &stay).map_err(|e| fail(format!("{e}")))?;
+            let ev = evs(&sol.events);
+            let (_, x) = sol.last().unwrap();
+            prop_assert!(ev.len() == 2 && ev[1].2 == EventKind::SlideEnd && (ev[1].0 - c).abs() < 1e-9, "{:?}: {:?}", case, ev);
+            prop_assert!((x[0].abs() - 0.5 * s).abs() < 1e-9, "{:?}: x = {} vs ±{}", case, x[0], 0.5 * s);
+        } else {
+            let tr = c - (c * c * c - 3.0 * x0 / s).cbrt();
+            let t_end = if end_at_c { c } else { c + 1.0 };
+            let sol = solve_stiff(&model, method, (0.0, t_end), v1(x0), &opts()).map_err(|e| fail(format!("{e}")))?;
+            let ev = evs(&sol.events);
+            let (te, x) = sol.last().unwrap();
+            prop_assert!(te == t_end, "{:?}: ended at {}", case, te);
+            prop_assert!(ev.len() == 1 && ev[0].2 == EventKind::SlideBegin && (ev[0].0 - tr).abs() < 1e-9, "{:?}: {:?} vs {}", case, ev, tr);
+            prop_assert!(x[0].abs() < 1e-12, "{:?}: x = {}", case, x[0]);
+        }
+    }
 }
