@@ -319,8 +319,10 @@ where
             let next = self.central_difference(i, (t, x, f), delta, mode, tmp);
             let gap = (next - prev).abs();
             if !gap.is_finite() {
-                // a non-finite guard value: reported by the caller
-                return next;
+                // a guard not finite this far out: the last finite rung (or,
+                // if the first was not finite, that value for the caller to
+                // report)
+                return prev;
             }
             if gap > gap_prev {
                 // the truncation range: the previous difference is the best
@@ -351,15 +353,16 @@ where
             .filter(|(_, fj)| **fj != 0.0)
             .map(|(xj, fj)| (xj / fj).abs())
             .fold(f64::INFINITY, f64::min)
-            .clamp(h, whole);
+            .max(h)
+            .min(whole);
         let floor = 4.0 * f64::EPSILON * t.abs();
         ((FD_REL * shortest).max(floor), (FD_REL * whole).max(floor))
     }
 
     /// Guard `i` a small step ahead of `(t, x)` along `(1, f)` (the short
-    /// half-width of [`Switched::difference_rate`]): where the motion goes next, for a guard that is
-    /// exactly zero at `t` (a central difference would straddle `t` and
-    /// read a corner or a touch as a crossing).
+    /// half-width of [`Switched::difference_rate`]): where the motion goes
+    /// next, for a guard that is exactly zero at `t` (a central difference
+    /// would straddle `t` and read a corner or a touch as a crossing).
     pub(crate) fn guard_ahead(
         &self,
         i: usize,
