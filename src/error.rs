@@ -354,6 +354,32 @@ pub enum RunError {
         name: String,
     },
 
+    /// `Options::guard_resolution(Δ)` asked for more samples of a
+    /// non-affine guard on one step than the detection budget
+    /// ([`MAX_RESOLUTION_SAMPLES`](crate::MAX_RESOLUTION_SAMPLES)) allows: the
+    /// guard is resolved to `Δ` up to `t` only. Every zero before `t` was
+    /// found; a `max_step` of at most `2¹⁶·Δ` keeps every step within the
+    /// budget.
+    #[error(
+        "guard {guard} ({name}) cannot be resolved to {} on a step of length {}: resolved up to t = {}, the sample budget is exhausted (set max_step to at most 65536 times the resolution)",
+        num(*.resolution),
+        num(*.step),
+        num(*.t)
+    )]
+    GuardResolutionExceeded {
+        /// Time up to which the guard was resolved (the run stops there).
+        t: f64,
+        /// The guard, as this run's declaration hands it out (its index:
+        /// [`GuardId::index`]).
+        guard: GuardId,
+        /// Name of the guard.
+        name: String,
+        /// The requested resolution `Δ`.
+        resolution: f64,
+        /// The length of the step.
+        step: f64,
+    },
+
     /// The sliding motion on a set of surfaces has no well-defined
     /// multiplier (the surfaces are tangent to each other there).
     #[error("sliding on {surfaces} surfaces at t = {t} is singular (no unique multiplier)")]
@@ -427,6 +453,7 @@ impl RunError {
             | RunError::Chattering { t, .. }
             | RunError::TooManyEvents { t, .. }
             | RunError::UnlocatedEvent { t, .. }
+            | RunError::GuardResolutionExceeded { t, .. }
             | RunError::SingularSliding { t, .. }
             | RunError::OutputTooLarge { t, .. }
             | RunError::ForeignGuardHandle { t, .. }

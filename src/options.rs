@@ -202,6 +202,15 @@ pub const MAX_GRID_POINTS: usize = 10_000_000;
 /// Number of consecutive events looked at by the chattering guard.
 pub const CHATTER_WINDOW: usize = 50;
 
+/// Most samples of one non-affine guard in one search of one step under
+/// [`Options::guard_resolution`] (2²⁰). Resolving a step of length `h` to
+/// `Δ` takes about `6·h/Δ` samples, so steps up to `2¹⁶·Δ` always fit; on
+/// a longer step that needs more, the run ends with
+/// [`RunError::GuardResolutionExceeded`](crate::RunError::GuardResolutionExceeded)
+/// at the time up to which the guard was resolved (every zero before it
+/// found), never with an excursion silently skipped.
+pub const MAX_RESOLUTION_SAMPLES: usize = 1 << 20;
+
 impl Default for Options {
     fn default() -> Self {
         Options {
@@ -375,7 +384,11 @@ impl Options {
     /// excursion of such a guard to the other side of its surface that
     /// lasts longer than `dt` is found, whatever the guard's smoothness (the
     /// engine samples it at least this densely). Default: none, the
-    /// adaptive Hermite enclosure alone (see `docs/guarantees.md`).
+    /// adaptive Hermite enclosure alone (see `docs/guarantees.md`). A step
+    /// that would need more than [`MAX_RESOLUTION_SAMPLES`] samples of a
+    /// guard ends the run with
+    /// [`RunError::GuardResolutionExceeded`](crate::RunError::GuardResolutionExceeded);
+    /// `max_step(65536.0 * dt)` or less keeps every step within it.
     #[must_use = "the options are returned, not changed in place"]
     pub fn guard_resolution(mut self, dt: f64) -> Self {
         self.guard_resolution = Some(dt);

@@ -20,9 +20,13 @@
 //!   piece. The piece is cleared when `H − 2·16·(e + rounding)·s²(1−s)²`
 //!   has nonnegative Bernstein coefficients: then `g ≥ 0` on it unless
 //!   `g⁗` varies by more than a factor of 2 across it. Otherwise it is
-//!   halved, left half first, down to 2⁻³⁰ of the step and at most
-//!   [`MAX_TRACE_SAMPLES`] samples per guard and step. The first sample
-//!   found on the new side ends the scan with a bracket.
+//!   halved, left half first, down to 2⁻³⁰ of the step (of the resolution,
+//!   under `guard_resolution`) and at most [`MAX_TRACE_SAMPLES`] samples per
+//!   guard and step below the resolution. Pieces longer than the resolution
+//!   are always halved, up to [`MAX_RESOLUTION_SAMPLES`] samples; past that
+//!   the scan stops with [`TraceStop::Budget`] at the point up to which it
+//!   resolved the guard. The first sample found on the new side ends the
+//!   scan with a bracket.
 //!
 //! What is not guaranteed for non-affine guards: a pair of zeros on a
 //! piece where the guard's fourth derivative along the flow changes by
@@ -31,6 +35,7 @@
 
 use super::locate::{Bracket, GuardPoly, bracket};
 use crate::integration::dense::nested_eval;
+use crate::options::MAX_RESOLUTION_SAMPLES;
 
 /// Bracket width in θ at which a zero counts as located: 4 ulp of 1, or
 /// 4 ulp of the event's time where that is finer (see [`theta_tolerance`]).
@@ -46,7 +51,8 @@ pub(crate) fn theta_tolerance(ta: f64, h: f64) -> impl Fn(f64, f64) -> f64 {
     }
 }
 
-/// Deepest halving of a step by the enclosure test.
+/// Deepest halving of a step by the enclosure test (below the requested
+/// resolution, if there is one).
 const MAX_TRACE_DEPTH: u32 = 30;
 
 /// Most samples of one guard in one step by the enclosure test.
@@ -66,14 +72,18 @@ const BAND_WINDOW: f64 = 0.125;
 
 /// First zero of an affine guard on `[th0, 1]`: `r` are the nested
 /// dense-output coefficients of `side·∇h·p`, `ga = g(0)` (exact), `gb`
-/// the model's value at θ = 1. `Err(θ)` if a value is NaN.
+/// the model's value at θ = 1. With the bracket, the end of the piece on
+/// which the Bernstein isolation proved that zero the only one: the next
+/// zero lies past it (where a search on the other side resumes: the
+/// interpolant's rounding near a zero of small slope can read as an
+/// immediate return). `Err(θ)` if a value is NaN.
 pub(crate) fn affine_zero(
     r: &[f64],
     ga: f64,
     gb: f64,
     th0: f64,
     tol: &impl Fn(f64, f64) -> f64,
-) -> Result<Option<Bracket>, f64> {
+) -> Result<Option<(Bracket, f64)>, f64> {
     // Exact quick exclusion without the expansion: in the nested form every
     // multiplier θ, 1 − θ lies in [0, 1], so |g(θ) − g(0)| ≤ Σ_{k≥1} |r_k|.
     // A guard farther from its surface than that cannot reach it (most
@@ -111,7 +121,8 @@ pub(crate) fn affine_zero(
     if !(glo >= 0.0 && ghi < 0.0) {
         return Ok(None);
     }
-    bracket(lo, glo, hi, ghi, tol, g).map(Some)
+    let br = bracket(lo, glo, hi, ghi, tol, g)?;
+    Ok(Some((br, piece.1.max(br.after))))
 }
 
 /// Widen `[lo, hi]` inside `[th0, 1]` until `g(lo) ≥ 0 > g(hi)` (the
@@ -151,6 +162,16 @@ struct Piece {
     depth: u32,
 }
 
+/// Why [`traced_zero`] stopped without an answer.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum TraceStop {
+    /// `g` is NaN at this θ.
+    NonFinite(f64),
+    /// The requested resolution needs more than [`MAX_RESOLUTION_SAMPLES`]
+    /// samples: the guard is resolved on `[th0, θ]` only.
+    Budget(f64),
+}
+
 /// The outcome of [`traced_zero`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Trace {
@@ -164,7 +185,8 @@ pub(crate) struct Trace {
 /// Hermite enclosure (see the module docs). `g0, d0` are `g` and `dg/dθ`
 /// at `th0`, `g1, d1` at 1; no cleared piece is wider than `max_width`
 /// (θ units: the run's guard resolution over the step length, or ∞).
-/// `Err(θ)` if `g` is NaN somewhere.
+/// `Err(NonFinite(θ))` if `g` is NaN somewhere, `Err(Budget(θ))` if the
+/// resolution would take more than [`MAX_RESOLUTION_SAMPLES`] samples.
 // Over 100 lines: one loop over the enclosure's pieces (clear, split or
 // bracket), read top to bottom against the module docs; split up, the
 // piece's end values and slopes would be threaded through every helper.
@@ -178,8 +200,11 @@ pub(crate) fn traced_zero(
     max_width: f64,
     tol: &impl Fn(f64, f64) -> f64,
     mut g: impl FnMut(f64) -> f64,
-) -> Result<Trace, f64> {
+) -> Result<Trace, TraceStop> {
     let mut evals = 0usize;
+    // the 2⁻³⁰ depth limit counts below the resolution: reaching the
+    // resolution itself takes log2(1/max_width) halvings of the step
+    let depth_limit = MAX_TRACE_DEPTH + if max_width < 1.0 { (-max_width.log2()).ceil() as u32 } else { 0 };
     let mut stack = vec![Piece { a: th0, ga: g0, da: d0, b: 1.0, gb: g1, db: d1, depth: 0 }];
     let mut found: Option<(f64, f64, f64, f64)> = None;
     while let Some(p) = stack.pop() {
@@ -192,10 +217,15 @@ pub(crate) fn traced_zero(
             }
             continue;
         }
+        let above_resolution = w > max_width;
+        if above_resolution && evals + 3 > MAX_RESOLUTION_SAMPLES {
+            // everything left of this piece is resolved (left first)
+            return Err(TraceStop::Budget(p.a));
+        }
         let gm = g(m);
         evals += 1;
         if gm.is_nan() {
-            return Err(m);
+            return Err(TraceStop::NonFinite(m));
         }
         // cubic Hermite on s ∈ [0, 1] with slopes scaled to the piece
         let (s0, s1) = (p.da * w, p.db * w);
@@ -209,7 +239,7 @@ pub(crate) fn traced_zero(
         // longer than the requested resolution.
         let resolved =
             s0.abs().max(s1.abs()) <= SLOPE_RESOLUTION * g_size && discrepancy <= 0.25 * g_size && w <= max_width;
-        let at_limit = p.depth >= MAX_TRACE_DEPTH || (evals + 3 > MAX_TRACE_SAMPLES && w <= max_width);
+        let at_limit = !above_resolution && (p.depth >= depth_limit || evals + 3 > MAX_TRACE_SAMPLES);
         let noise = 8.0 * f64::EPSILON * g_size;
         let bound = 16.0 * ENCLOSURE_SAFETY * (discrepancy + noise);
         if gm < 0.0 || p.gb < 0.0 {
@@ -231,7 +261,7 @@ pub(crate) fn traced_zero(
                         let (gl, gu) = (if sl > 0.0 { g(tl) } else { p.ga }, g(tu));
                         evals += 2;
                         if gl.is_nan() || gu.is_nan() {
-                            return Err(tl);
+                            return Err(TraceStop::NonFinite(tl));
                         }
                         if gl >= 0.0 && gu < 0.0 {
                             found = Some((tl, gl, tu, gu));
@@ -257,7 +287,7 @@ pub(crate) fn traced_zero(
         let (gp, gn) = (g(mp), g(mn));
         evals += 2;
         if gp.is_nan() || gn.is_nan() {
-            return Err(m);
+            return Err(TraceStop::NonFinite(m));
         }
         let dm = (gp - gn) / (mp - mn);
         // the first zero lies in the left half if the midpoint is past the
@@ -274,7 +304,8 @@ pub(crate) fn traced_zero(
     let br = bracket(lo, glo, hi, ghi, tol, |th| {
         n += 1;
         g(th)
-    })?;
+    })
+    .map_err(TraceStop::NonFinite)?;
     Ok(Trace { zero: Some(br), evals: evals + n })
 }
 

@@ -8,7 +8,9 @@ use nalgebra::{DefaultAllocator, allocator::Allocator};
 
 use crate::error::RunError;
 use crate::events::classify::sliding_error;
-use crate::events::detect::{self, affine_zero, exit_along_step, sliding_margin, theta_tolerance, traced_zero};
+use crate::events::detect::{
+    self, TraceStop, affine_zero, exit_along_step, sliding_margin, theta_tolerance, traced_zero,
+};
 use crate::events::locate::{Bracket, bracket};
 use crate::events::record::{grid_until, record_step};
 use crate::events::switched::SlideEval;
@@ -32,12 +34,21 @@ const OFFSET_FADE_MAX: f64 = 1.0;
 /// non-finite inside a step is located (or 4 ulp of t, if coarser).
 const NON_FINITE_RESOLUTION: f64 = 1e-12;
 
+/// Bracket values larger than this fraction of a guard's size on the step
+/// mark a jump (a guard discontinuous in time or state), not a smooth zero:
+/// a smooth zero's final bracket (4 ulp of θ wide) holds values that small
+/// only if the guard's slope exceeds 10⁹ times its size.
+const JUMP_SIZE: f64 = 1e-6;
+
 /// Where a search resumes inside a step after a record-only event: the
 /// guard's value and θ-slope there.
 #[derive(Default)]
 pub(super) struct Resume {
     value: f64,
     slope: f64,
+    /// Affine guards: `(guard, θ)`, where the Bernstein isolation of the
+    /// guard's last zero found on this step ends (see [`affine_zero`]).
+    isolated: Vec<(usize, f64)>,
 }
 
 impl<M: Model, S: Scheme<M::N>> Engine<'_, M, S>
@@ -186,7 +197,14 @@ where
             for (rk, c) in r.iter_mut().zip(coeffs) {
                 *rk = side * grad.iter().map(|&(j, cj)| cj * c[j]).sum::<f64>();
             }
-            affine_zero(&r[..coeffs.len()], ga, gb, th0, &tol)
+            let zero = affine_zero(&r[..coeffs.len()], ga, gb, th0, &tol).map_err(TraceStop::NonFinite);
+            if let Ok(Some((_, end))) = zero {
+                match self.resume.isolated.iter_mut().find(|(g, _)| *g == i) {
+                    Some(entry) => entry.1 = end,
+                    None => self.resume.isolated.push((i, end)),
+                }
+            }
+            zero.map(|z| z.map(|(br, _)| br))
         } else {
             let d1 = side * self.samples.d_end[i] * hstep;
             let (g0, d0) = if th0 <= 0.0 {
@@ -207,7 +225,13 @@ where
                 return Ok(Some(Found { guard: i, reason: Reason::Zero, br }));
             }
             Ok(_) => {}
-            Err(th) => return Err(self.non_finite_in_step(i, th0, th)),
+            Err(TraceStop::NonFinite(th)) => return Err(self.non_finite_in_step(i, th0, th)),
+            Err(TraceStop::Budget(th)) => {
+                let t = if th <= 0.0 { ta } else { (ta + th * hstep).min(tb) };
+                let resolution = self.opts.guard_resolution.unwrap_or(f64::INFINITY);
+                let (guard, name) = (self.w.id(i), self.w.guard_name(i).to_string());
+                return Err(RunError::GuardResolutionExceeded { t, guard, name, resolution, step: hstep });
+            }
         }
         if th0 <= 0.0 && gb == 0.0 && ga > 0.0 && self.leaves_at_step_end(i, side) {
             // exactly on the surface at the step's end and moving to the
@@ -401,11 +425,23 @@ where
             self.log_event(te, guard, kind, &mode_before)?;
         }
         for f in group {
-            // searched again from the first point of the bracket on the new
-            // side, where the guard is strictly on it (rounding at the zero
-            // itself could read as an immediate return)
+            // searched again on the new side past the stretch where the
+            // guard's trace is rounding noise around the zero (which could
+            // read as an immediate return): for an affine guard, from the
+            // end of the piece on which its polynomial's roots were
+            // isolated (that zero the only one there, so none is skipped,
+            // however close the next; the bracket's values say nothing
+            // about the interpolant's rounding), for another guard from
+            // the first point clearly on the new side.
             let (ta, tb) = (self.integ.t_prev(), self.integ.t());
-            let Some(resume) = self.resume_point(f) else { continue };
+            let resume = if self.guards[f.guard].gradient.is_some() {
+                // (a zero at the step's end has no isolation: nothing follows)
+                let isolated = self.resume.isolated.iter().find(|(g, _)| *g == f.guard).map_or(f.br.after, |e| e.1);
+                Some(isolated.max(f.br.after)).filter(|&th| th < 1.0)
+            } else {
+                self.resume_point(f)
+            };
+            let Some(resume) = resume else { continue };
             if let Some(next) = self.zero_of(f.guard, resume, ta, tb)? {
                 found.push(next);
             }
@@ -413,8 +449,8 @@ where
         Ok(())
     }
 
-    /// Where the search for the next zero of a guard resumes after a
-    /// record-only event inside the step: past the stretch around the zero
+    /// Where the search for the next zero of a non-affine guard resumes after
+    /// a record-only event inside the step: past the stretch around the zero
     /// in which the guard's trace is rounding noise (there it can read as
     /// crossing back at once), on the new side. `None` if the guard is not
     /// clearly on its new side anywhere before the step's end (it touched
@@ -425,22 +461,21 @@ where
         let br = &f.br;
         let slope = (br.g_before - br.g_after).abs() / (br.after - br.before).max(f64::MIN_POSITIVE);
         // the rounding level at the zero: what the final bracket's values
-        // show, and for an affine guard the rounding of its polynomial (the
-        // step's end values say nothing about it)
-        let poly_noise = match &self.guards[i].gradient {
-            Some(grad) => {
-                let terms: f64 = self
-                    .integ
-                    .dense_ref()
-                    .coefficients()
-                    .iter()
-                    .map(|c| grad.iter().map(|&(j, cj)| (cj * c[j]).abs()).sum::<f64>())
-                    .sum();
-                16.0 * f64::EPSILON * (terms + self.samples.h_start[i].abs())
-            }
-            None => 0.0,
+        // show. A final bracket whose values are not small beside the
+        // guard's size on the step (its end values and end rates) closes on
+        // a jump of a guard discontinuous along the step, not on a smooth
+        // zero: there is no rounding noise of that size to step past, the
+        // guard is at its new value at once (else the search would never
+        // resume, and the excursion's other end would be lost).
+        let bracket_size = br.g_before.abs().max(br.g_after.abs());
+        let samples = &self.samples;
+        let rate = samples.d_start[i].abs().max(samples.d_end[i].abs()) * (tb - ta);
+        let scale = samples.h_start[i].abs().max(samples.h_end[i].abs()).max(if rate.is_finite() { rate } else { 0.0 });
+        let noise = if bracket_size > JUMP_SIZE * scale {
+            64.0 * f64::EPSILON * bracket_size.max(scale)
+        } else {
+            4.0 * bracket_size
         };
-        let noise = (4.0 * br.g_before.abs().max(br.g_after.abs())).max(poly_noise);
         let mut width = (8.0 * (br.after - br.before)).max(if slope > 0.0 { 4.0 * noise / slope } else { 0.0 });
         let side = self.mode.raw_side(i); // already the new side
         let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };

@@ -4,6 +4,13 @@
 //! and short excursions under `guard_resolution`. Each test derives its
 //! exact answer in closed form (comment) and asserts it with a tolerance
 //! that follows from the method and the tolerances.
+//!
+//! Two property searches (issue 15), with the conventions of
+//! `properties.rs` (its `config`: fixed seed, no persistence files, small
+//! default counts; `PROPTEST_CASES` for a deep search, e.g.
+//! `PROPTEST_CASES=100000 cargo test --release --test it detection::affine_pairs`):
+//! `affine_pairs_filtered_by_direction_are_searched` (64 cases) and
+//! `guard_resolution_finds_every_excursion_of_a_long_step` (32).
 
 use std::f64::consts::PI;
 
@@ -11,6 +18,7 @@ use crate::common::{solve, solve_stiff};
 use filippov::{EventKind, Guard, Method, Mode, Model, Options};
 use filippov_problems::Oscillator;
 use nalgebra::{Const, SVector};
+use proptest::prelude::*;
 
 use crate::common::*;
 
@@ -506,4 +514,307 @@ per_method! {
     fast_switching_zero_at_t0_1e9,
     guard_resolution_finds_a_narrow_smooth_excursion,
     guard_resolution_finds_a_pulse_discontinuous_in_t,
+}
+
+/// Issue 15.1, the model: x' = 2(t − a) − gap, x(0) = off + a(a + gap), so
+/// x = off + (t − a)(t − a − gap) exactly: guard `x − off` (declared
+/// affine) falls through zero at a and rises back at b = a + gap, a dip of
+/// depth gap²/4 between.
+fn affine_pair_model(guard: Guard, off: f64, a: f64, gap: f64) -> (Closure<1>, SVector<f64, 1>) {
+    let model = Closure::<1>::new(move |t, _x, _m, dx| dx[0] = 2.0 * (t - a) - gap)
+        .with_guards(vec![guard.affine(vec![(0, 1.0)])], move |_, _, x, _| x[0] - off);
+    (model, v1(off + a * (a + gap)))
+}
+
+/// Issue 15.1: a direction filter that rejects the first zero of an affine
+/// pair must not skip the search for the second. The pairs: zeros at 0.3
+/// and 0.3 + 1e-7 on a state of size 0.09 (dip 2.5e-15), and 1e-4 apart on
+/// a state of size 1e6 (dip 2.5e-9, ~20 ulp of 1e6). Terminal `Rising`
+/// stops at b (it ran on to t = 2), observers log exactly the zeros of
+/// their direction (a `Rising` observer logged nothing, `Any` only a).
+///
+/// Tolerance: DP5 and DOP853 integrate x' = 2(t − a) − gap exactly and
+/// their interpolants reproduce the quadratic, so x is exact up to
+/// rounding, a few ulp of |x| per step (≤ dip/2 for both pairs: 90 ulp of
+/// 0.09, 10 ulp of 1e6). A perturbation δ ≤ dip/2 moves the zeros of
+/// (t − a)(t − b) + δ by at most (gap/2)(1 − √½) < 0.15·gap. Ros4 is not
+/// exact on the quadratic (its error, bounded by the tolerance, exceeds
+/// the first dip): skipped, as in `affine_observer_close_pair`.
+fn direction_filtered_affine_pair_both_zeros_searched(method: Method) {
+    use filippov::Direction::{Any, Falling, Rising};
+    if method == Method::Ros4 {
+        return;
+    }
+    for (off, a, gap) in [(0.0, 0.3, 1e-7), (1e6, 0.3, 1e-4)] {
+        let b = a + gap;
+        let tol = 0.15 * gap;
+        let cases = [
+            (Guard::terminal("x").direction(Rising), vec![b], EventKind::Terminal),
+            (Guard::terminal("x").direction(Falling), vec![a], EventKind::Terminal),
+            (Guard::observer("x").direction(Rising), vec![b], EventKind::Observer),
+            (Guard::observer("x").direction(Falling), vec![a], EventKind::Observer),
+            (Guard::observer("x").direction(Any), vec![a, b], EventKind::Observer),
+        ];
+        for (guard, zeros, kind) in cases {
+            let what = format!("{method:?} off {off} gap {gap:e} {kind:?} {:?}", guard.get_direction());
+            let (model, x0) = affine_pair_model(guard, off, a, gap);
+            let sol = ok!(solve_stiff(&model, method, (0.0, 2.0), x0, &opts()), what);
+            let ev = evs(&sol.events);
+            println!("{what}: {ev:?}");
+            assert_eq!(ev.len(), zeros.len(), "{what}: zeros {zeros:?}, got {ev:?}");
+            for (e, z) in ev.iter().zip(&zeros) {
+                assert_eq!(e.2, kind, "{what}: {ev:?}");
+                assert!((e.0 - z).abs() <= tol, "{what}: zero {z} found at {} (tol {tol:e})", e.0);
+            }
+            let t_last = sol.last().unwrap().0;
+            let t_stop = if kind == EventKind::Terminal { ev[0].0 } else { 2.0 };
+            assert_eq!(t_last, t_stop, "{what}: the run ended at {t_last}");
+        }
+    }
+}
+
+/// Issue 15.2, the model: x' = 0 (or x' = sgn for a switching guard), and
+/// a guard of t alone, −1 on the closed intervals `neg`, +1 elsewhere.
+fn negative_on(guard: Guard, neg: Vec<(f64, f64)>) -> Closure<1> {
+    let switching = guard.kind() == filippov::GuardKind::Switching;
+    Closure::<1>::new(move |_t, _x, m, dx| dx[0] = if switching { m.sgn_at(0) } else { 0.0 }).with_guards(
+        vec![guard],
+        move |_, t, _, _| if neg.iter().any(|&(l, r)| (l..=r).contains(&t)) { -1.0 } else { 1.0 },
+    )
+}
+
+/// Issue 15.2: x' = 0, first_step(1e9), guard_resolution(0.01), an observer
+/// negative on [0.10, 0.25] and [2.8, 3.6]: every excursion (all longer
+/// than 0.01) is found. On [0, 10] (one step of 10, 1e3 pieces of the
+/// resolution) all four zeros: the search lost the guard after the first
+/// (the bracket's values ±1 across the jump were read as rounding noise,
+/// so the search never resumed). On [0, 1e9] (one step of 1e9: 1e11 pieces,
+/// past `MAX_RESOLUTION_SAMPLES`) the four zeros and then
+/// `GuardResolutionExceeded` at the time up to which the guard was
+/// resolved (the depth limit 2⁻³⁰ used to clear pieces of 0.93 and miss
+/// [0.10, 0.25] silently). The bracket closes on each jump to 4 ulp of θ:
+/// 4ε·h in time, 1e-12 on [0, 10]; on the step of 1e9 to 4ε·t ≤ 8 ulp of
+/// t, plus one ulp for t = θ·h: 10 ulp.
+fn guard_resolution_is_not_cut_short_on_a_huge_step(method: Method) {
+    let zeros = [0.10, 0.25, 2.8, 3.6];
+    let neg = vec![(0.10, 0.25), (2.8, 3.6)];
+    let o = Options::default().first_step(1e9).guard_resolution(0.01);
+    let model = negative_on(Guard::observer("neg"), neg.clone());
+    let sol = ok!(solve_stiff(&model, method, (0.0, 10.0), v1(0.0), &o), method);
+    let ev = evs(&sol.events);
+    println!("{method:?} [0, 10]: {ev:?}, {} steps", sol.stats.steps);
+    assert_eq!(ev.len(), 4, "{method:?}: {ev:?}");
+    for (e, z) in ev.iter().zip(zeros) {
+        assert!((e.0 - z).abs() < 1e-12, "{method:?}: zero {z} found at {}", e.0);
+    }
+    let inc = run_error(solve_stiff(&model, method, (0.0, 1e9), v1(0.0), &o));
+    let ev = evs(&inc.solution.events);
+    println!("{method:?} [0, 1e9]: {} after {ev:?}", inc.error);
+    let filippov::RunError::GuardResolutionExceeded { t, resolution, step, .. } = inc.error else {
+        panic!("{method:?}: GuardResolutionExceeded expected, got {}", inc.error);
+    };
+    assert_eq!((resolution, step), (0.01, 1e9), "{method:?}");
+    assert!((3.6..1e9).contains(&t), "{method:?}: resolved up to {t}");
+    assert_eq!(ev.len(), 4, "{method:?}: {ev:?}");
+    for (e, z) in ev.iter().zip(zeros) {
+        assert!((e.0 - z).abs() <= 10.0 * ulp(z), "{method:?}: zero {z} found at {}", e.0);
+    }
+}
+
+per_method! {
+    direction_filtered_affine_pair_both_zeros_searched,
+    guard_resolution_is_not_cut_short_on_a_huge_step,
+}
+
+/// A searched case of [`affine_pairs_filtered_by_direction_are_searched`].
+#[derive(Debug, Clone)]
+struct PairCase {
+    method: Method,
+    terminal: bool,
+    direction: filippov::Direction,
+    /// the guard is `sign·(x − off)`: a dip (+1) or a bump (−1)
+    sign: f64,
+    off: f64,
+    t0: f64,
+    a: f64,
+    gap: f64,
+}
+
+/// The rounding of x near the pair (see the property): 16 ulp of |x| and
+/// 4 ulp of t per unit of time.
+fn pair_rounding(off: f64, t0: f64) -> f64 {
+    16.0 * f64::EPSILON * (off.abs() + 1.0) + 4.0 * 2.0 * ulp(t0 + 2.0)
+}
+
+fn pair_cases() -> impl Strategy<Value = PairCase> {
+    use filippov::Direction::{Any, Falling, Rising};
+    let offs =
+        prop_oneof![Just(0.0), (0.0f64..6.0).prop_map(|e| 10f64.powf(e)), (0.0f64..6.0).prop_map(|e| -10f64.powf(e))];
+    let t0s = prop_oneof![Just(0.0), (0.0f64..4.0).prop_map(|e| 10f64.powf(e))];
+    (
+        prop::sample::select(vec![Method::Dopri5, Method::Dop853]),
+        any::<bool>(),
+        prop::sample::select(vec![Rising, Falling, Any]),
+        prop::sample::select(vec![1.0, -1.0]),
+        offs,
+        t0s,
+        0.1f64..1.4,
+        0.0f64..1.0,
+    )
+        .prop_map(|(method, terminal, direction, sign, off, t0, a, u)| {
+            // gap log-uniform from the smallest resolvable one to 1e-2
+            let gap_min = (8.0 * pair_rounding(off, t0)).sqrt();
+            let gap = gap_min * (1e-2 / gap_min).powf(u);
+            PairCase { method, terminal, direction, sign, off, t0, a, gap }
+        })
+}
+
+proptest! {
+    #![proptest_config(crate::properties::config(64))]
+
+    /// Issue 15.1, the class: an affine guard `sign·(x − off)` with
+    /// x = off + (t − t0 − a)(t − t0 − a − gap) (x' = 2(t − t0 − a) − gap),
+    /// a pair of zeros gap apart at a random place in a step of any length
+    /// (the field is exact for DP5 and DOP853, so steps grow large and the
+    /// pair often falls inside one), a dip or a bump, a random direction,
+    /// terminal or observer, on states up to ±1e6 and time origins t0 up to
+    /// 1e4, on [t0, t0 + 1.5]. Every zero whose direction the guard watches
+    /// is reported (the first only, and the run stops there, for a terminal
+    /// guard), at its time to the tolerance below.
+    ///
+    /// Resolvable pairs only: x is exact up to rounding, E = 16 ulp of
+    /// |x| (the sum of a few steps and the interpolant), plus 4 ulp of t per
+    /// unit of time (the stage times' rounding, integrated over the span);
+    /// the gap is drawn log-uniform in [√(8E), 1e-2], so the dip gap²/4 is
+    /// at least 2E. A perturbation δ ≤ E moves the zeros of (t − a)(t − b) + δ
+    /// by at most gap/2 − √(gap²/4 − E); plus 4 ulp of t for the bracket.
+    /// Ros4 is not run: its error is bounded by the tolerance only, far
+    /// above most dips. Default 64 cases; deep: `PROPTEST_CASES`.
+    #[test]
+    fn affine_pairs_filtered_by_direction_are_searched(c in pair_cases()) {
+        crate::properties::trace(&c);
+        let (a, b) = (c.t0 + c.a, c.t0 + c.a + c.gap);
+        let guard = if c.terminal { Guard::terminal("pair") } else { Guard::observer("pair") }.direction(c.direction);
+        let (off, gap, sign, shift) = (c.off, c.gap, c.sign, c.a + c.t0);
+        let model = Closure::<1>::new(move |t, _x, _m, dx| dx[0] = 2.0 * (t - shift) - gap)
+            .with_guards(vec![guard.affine(vec![(0, sign)])], move |_, _, x, _| sign * (x[0] - off));
+        let x0 = off + (c.t0 - a) * (c.t0 - b);
+        // the dip falls at a, rises at b; a bump the other way round
+        let rising_at = |z: f64| (z == b) == (sign > 0.0);
+        let watched: Vec<f64> = [a, b]
+            .into_iter()
+            .filter(|&z| match c.direction {
+                filippov::Direction::Rising => rising_at(z),
+                filippov::Direction::Falling => !rising_at(z),
+                _ => true,
+            })
+            .take(if c.terminal { 1 } else { 2 })
+            .collect();
+        let e = pair_rounding(off, c.t0);
+        let tol = gap / 2.0 - (gap * gap / 4.0 - e).sqrt() + 4.0 * ulp(b);
+        let r = solve_stiff(&model, c.method, (c.t0, c.t0 + 1.5), v1(x0), &opts());
+        let sol = match r {
+            Ok(s) => s,
+            Err(filippov::SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(filippov::SolveError::Run(inc)) => return Err(TestCaseError::fail(format!("{}", inc.error))),
+        };
+        let got = evs(&sol.events);
+        prop_assert_eq!(got.len(), watched.len(), "zeros {:?} watched {:?}, got {:?}", (a, b), watched, got);
+        for (g, z) in got.iter().zip(&watched) {
+            prop_assert!((g.0 - z).abs() <= tol, "zero {} found at {} (tol {:e})", z, g.0, tol);
+        }
+        if c.terminal {
+            prop_assert_eq!(sol.last().unwrap().0, got[0].0);
+        }
+    }
+}
+
+/// A searched case of [`guard_resolution_finds_every_excursion_of_a_long_step`].
+#[derive(Debug, Clone)]
+struct ExcursionCase {
+    method: Method,
+    switching: bool,
+    direction: filippov::Direction,
+    t0: f64,
+    span: f64,
+    resolution: f64,
+    /// the negative intervals, relative to t0
+    neg: Vec<(f64, f64)>,
+}
+
+fn excursion_cases() -> impl Strategy<Value = ExcursionCase> {
+    use filippov::Direction::{Any, Falling, Rising};
+    (
+        prop::sample::select(METHODS.to_vec()),
+        any::<bool>(),
+        prop::sample::select(vec![Rising, Falling, Any]),
+        prop_oneof![Just(0.0), (0.0f64..6.0).prop_map(|e| 10f64.powf(e))],
+        1.0f64..10.0,
+        -3.0f64..-1.0,
+        prop::collection::vec((0.0f64..1.0, 0.0f64..1.0), 1..=4),
+    )
+        .prop_map(|(method, switching, direction, t0, span, log_res, raw)| {
+            let resolution = 10f64.powf(log_res);
+            // intervals and the gaps between them each 1.01Δ to 21Δ long,
+            // laid out from a random start, cut at the span
+            let mut neg = Vec::new();
+            let mut t = 0.05 * span;
+            for (g, w) in raw {
+                let l = t + resolution * (1.01 + 20.0 * g);
+                let r = l + resolution * (1.01 + 20.0 * w);
+                if r > 0.95 * span {
+                    break;
+                }
+                neg.push((l, r));
+                t = r;
+            }
+            ExcursionCase { method, switching, direction, t0, span, resolution, neg }
+        })
+}
+
+proptest! {
+    #![proptest_config(crate::properties::config(32))]
+
+    /// Issue 15.2, the class: `guard_resolution(Δ)` (Δ log-uniform in
+    /// [1e-3, 1e-1]) on one step as long as the span (x' = 0 or x' = sgn,
+    /// exact for every method, and `first_step(1e9)`), a guard of t alone,
+    /// −1 on 1 to 4 random intervals and +1 elsewhere, every interval and
+    /// every gap between them longer than Δ (each is an excursion to the
+    /// other side), time origins t0 up to 1e6, observer (random direction)
+    /// or switching. Every interval end is found (observers: those of their
+    /// direction), each to the bracket's 4 ulp of θ (≤ 4ε·span in time) plus
+    /// 2 ulp of t. Spans up to 10 need at most 6·10/1e-3 samples, inside
+    /// `MAX_RESOLUTION_SAMPLES`. Default 32 cases; deep: `PROPTEST_CASES`.
+    #[test]
+    fn guard_resolution_finds_every_excursion_of_a_long_step(c in excursion_cases()) {
+        crate::properties::trace(&c);
+        prop_assume!(!c.neg.is_empty());
+        let neg: Vec<(f64, f64)> = c.neg.iter().map(|&(l, r)| (c.t0 + l, c.t0 + r)).collect();
+        let guard = if c.switching { Guard::switching("neg") } else { Guard::observer("neg").direction(c.direction) };
+        let model = negative_on(guard, neg.clone());
+        let falling = c.switching || c.direction != filippov::Direction::Rising;
+        let rising = c.switching || c.direction != filippov::Direction::Falling;
+        let mut zeros = Vec::new();
+        for &(l, r) in &neg {
+            if falling {
+                zeros.push(l);
+            }
+            if rising {
+                zeros.push(r);
+            }
+        }
+        let o = Options::default().first_step(1e9).guard_resolution(c.resolution);
+        let t_end = c.t0 + c.span;
+        let sol = match solve_stiff(&model, c.method, (c.t0, t_end), v1(0.0), &o) {
+            Ok(s) => s,
+            Err(filippov::SolveError::Setup(e)) => panic!("setup error: {e}"),
+            Err(filippov::SolveError::Run(inc)) => return Err(TestCaseError::fail(format!("{}", inc.error))),
+        };
+        let got = evs(&sol.events);
+        prop_assert_eq!(got.len(), zeros.len(), "zeros {:?}, got {:?}", zeros, got);
+        let tol = 4.0 * f64::EPSILON * c.span + 2.0 * ulp(t_end);
+        for (g, z) in got.iter().zip(&zeros) {
+            prop_assert!((g.0 - z).abs() <= tol, "zero {} found at {} (tol {:e})", z, g.0, tol);
+        }
+    }
 }

@@ -30,7 +30,7 @@ use crate::common::*;
 
 /// The run configuration: `cases` unless `PROPTEST_CASES` is set, a fixed
 /// seed unless `PROPTEST_RNG_SEED` is set, no persistence files.
-fn config(cases: u32) -> ProptestConfig {
+pub(crate) fn config(cases: u32) -> ProptestConfig {
     let mut c = ProptestConfig::default(); // reads the PROPTEST_* variables
     if std::env::var_os("PROPTEST_CASES").is_none() {
         c.cases = cases;
@@ -92,7 +92,7 @@ fn matches_exact(
 
 /// With `FILIPPOV_TRACE_CASES` set, print each case before it runs (a case
 /// that hangs the engine cannot be reported by proptest itself).
-fn trace(case: &dyn std::fmt::Debug) {
+pub(crate) fn trace(case: &dyn std::fmt::Debug) {
     if std::env::var_os("FILIPPOV_TRACE_CASES").is_some() {
         eprintln!("case: {case:?}");
     }
