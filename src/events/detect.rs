@@ -204,7 +204,12 @@ pub(crate) fn traced_zero(
     let mut evals = 0usize;
     // the 2⁻³⁰ depth limit counts below the resolution: reaching the
     // resolution itself takes log2(1/max_width) halvings of the step
-    let depth_limit = MAX_TRACE_DEPTH + if max_width < 1.0 { (-max_width.log2()).ceil() as u32 } else { 0 };
+    let mut depth_limit = MAX_TRACE_DEPTH;
+    let mut w_at_depth = 1.0;
+    while w_at_depth > max_width && w_at_depth > 0.0 {
+        w_at_depth *= 0.5;
+        depth_limit += 1;
+    }
     let mut stack = vec![Piece { a: th0, ga: g0, da: d0, b: 1.0, gb: g1, db: d1, depth: 0 }];
     let mut found: Option<(f64, f64, f64, f64)> = None;
     while let Some(p) = stack.pop() {

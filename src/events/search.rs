@@ -36,8 +36,8 @@ const NON_FINITE_RESOLUTION: f64 = 1e-12;
 
 /// Bracket values larger than this fraction of a guard's size on the step
 /// mark a jump (a guard discontinuous in time or state), not a smooth zero:
-/// a smooth zero's final bracket (4 ulp of θ wide) holds values that small
-/// only if the guard's slope exceeds 10⁹ times its size.
+/// a smooth zero's final bracket (4 ulp of θ wide) holds values that large
+/// only where the guard's slope in θ exceeds ~10⁹ times its size on the step.
 const JUMP_SIZE: f64 = 1e-6;
 
 /// Where a search resumes inside a step after a record-only event: the
