@@ -182,6 +182,15 @@ pub const MAX_GRID_POINTS: usize = 10_000_000;
 /// Number of consecutive events looked at by the chattering guard.
 pub const CHATTER_WINDOW: usize = 50;
 
+/// Most samples of one non-affine guard in one search of one step under
+/// [`Options::guard_resolution`] (2²⁰). Resolving a step of length `h` to
+/// `Δ` takes about `6·h/Δ` samples, so steps up to `2¹⁶·Δ` always fit; on
+/// a longer step that needs more, the run ends with
+/// [`RunError::GuardResolutionExceeded`](crate::RunError::GuardResolutionExceeded)
+/// at the time up to which the guard was resolved (every zero before it
+/// found), never with an excursion silently skipped.
+pub const MAX_RESOLUTION_SAMPLES: usize = 1 << 20;
+
 impl Default for Options {
     fn default() -> Self {
         Options {
@@ -359,7 +368,10 @@ impl Options {
     /// at least this densely; a sample of the sliding conditions costs a
     /// sliding field). Default: none, the adaptive Hermite enclosure and
     /// exit scan alone, which find a sliding exit lasting longer than half
-    /// of its step (see `docs/guarantees.md`).
+    /// of its step (see `docs/guarantees.md`). A step that would need more
+    /// than [`MAX_RESOLUTION_SAMPLES`] samples of a guard ends the run with
+    /// [`RunError::GuardResolutionExceeded`](crate::RunError::GuardResolutionExceeded);
+    /// `max_step(65536.0 * dt)` or less keeps every step within it.
     #[must_use = "the options are returned, not changed in place"]
     pub fn guard_resolution(mut self, dt: f64) -> Self {
         self.guard_resolution = Some(dt);
