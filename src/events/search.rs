@@ -18,6 +18,7 @@ use crate::events::{Engine, Found, Reason, StepView, checks, non_finite_guard, s
 use crate::integration::dense;
 use crate::integration::method::{Method, Scheme};
 use crate::model::{GuardKind, Model, State};
+use crate::options::MAX_RESOLUTION_SAMPLES;
 use crate::solution::log::EventKind;
 
 /// How much the interpolant's quartic part may grow from one step to the
@@ -341,6 +342,15 @@ where
                 })
                 .collect();
         let max_width = self.opts.guard_resolution.map_or(f64::INFINITY, |r| r / (tb - ta));
+        // the resolution's sample budget holds for exits as for zeros: a
+        // stuck block's steps grow to `max_step`, and a step of 1e9 at Δ =
+        // 0.01 would ask for 1e11 sliding fields
+        if max_width * MAX_RESOLUTION_SAMPLES as f64 <= 1.0 {
+            let i = sliding[0];
+            let (guard, name) = (w.id(i), w.guard_name(i).to_string());
+            let resolution = self.opts.guard_resolution.unwrap_or(f64::INFINITY);
+            return Err(RunError::GuardResolutionExceeded { t: ta, guard, name, resolution, step: tb - ta });
+        }
         let exit = exit_along_step(k, &a_ref, &self.samples.lambda_start, &end, max_width, &mut at);
         let mut located = Vec::new();
         if let Some((lo, hi, surfaces)) = exit.first {

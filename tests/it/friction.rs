@@ -699,3 +699,27 @@ fn regularized_stiction_converges_on_the_two_mass_belt() {
         assert!(errors[2][c] < errors[0][c], "contact {c}: stuck fraction errors {errors:?}");
     }
 }
+
+/// The resolution's sample budget holds for sliding exits too: a block
+/// stuck at rest for 1e5 s takes steps that grow to the span, and
+/// `guard_resolution(0.01)` would ask for millions of sliding fields per
+/// step (1e11 on a span of 1e9). The run ends with the typed error at the
+/// start of that step, with everything before it kept.
+#[test]
+fn sliding_exit_resolution_past_the_sample_budget_is_a_typed_error() {
+    let block = CoulombOscillator::new(1.0, 1.0, 0.0, 0.5, 1.0, 0.0);
+    for method in [Method::Dopri5, Method::Dop853, Method::Ros4] {
+        let o = Options::default().guard_resolution(0.01).first_step(1e5);
+        let r = solve_stiff(&block, method, (0.0, 1e5), v2(0.5, 0.0), &o);
+        let inc = run_error(r);
+        let sol = &inc.solution;
+        match inc.error {
+            filippov::RunError::GuardResolutionExceeded { t, resolution, step, .. } => {
+                assert_eq!(resolution, 0.01);
+                assert!(step / resolution > filippov::MAX_RESOLUTION_SAMPLES as f64, "{method}: step {step}");
+                assert!(sol.last().is_some_and(|(tl, _)| tl <= t), "{method}: kept up to {t}");
+            }
+            other => panic!("{method}: {other:?}"),
+        }
+    }
+}
