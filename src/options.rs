@@ -157,11 +157,12 @@ pub struct Options {
     /// Chattering / Zeno guard: the run stops with
     /// [`RunError::Chattering`](crate::RunError::Chattering) when the same guard switches
     /// [`CHATTER_WINDOW`] times within a time span of at most
-    /// `max(chatter_span·max(1, t_end − t0), 64·ε·|t|)` (default
-    /// `chatter_span` 1e-9; ε = `f64::EPSILON`, so the second term is
-    /// 32–64 ulp of `t`, the clock's resolution). The window scales with the
-    /// run's length, not with where time starts. Many different guards switching
-    /// at nearly one instant is not chattering.
+    /// `max(chatter_span·max(1, S_prev), 64·ε·|t|)`, `S_prev` the span of
+    /// that guard's previous block of [`CHATTER_WINDOW`] events (0 before
+    /// its first; default `chatter_span` 1e-9; ε = `f64::EPSILON`, so the
+    /// second term is 32–64 ulp of `t`, the clock's resolution). Neither t0
+    /// nor t_end enters: a regular oscillation is never flagged. Many
+    /// different guards switching at nearly one instant is not chattering.
     pub(crate) chatter_span: f64,
     /// Hard detection guarantee for guards that are not affine: every
     /// excursion of such a guard to the other side of its surface that
@@ -361,11 +362,14 @@ impl Options {
     /// Chattering / Zeno guard: the run stops with
     /// [`RunError::Chattering`](crate::RunError::Chattering) when the same
     /// guard switches [`CHATTER_WINDOW`] times within a time span of at
-    /// most `max(span·max(1, t_end − t0), 64·ε·|t|)` (default `span` 1e-9;
-    /// ε = `f64::EPSILON`, so the second term is 32–64 ulp of `t`). The
-    /// window scales with the run's length, not with where time starts.
-    /// Many different guards switching
-    /// at nearly one instant is not chattering.
+    /// most `max(span·max(1, S_prev), 64·ε·|t|)`, where `S_prev` is the
+    /// span of that guard's previous block of [`CHATTER_WINDOW`] events (0
+    /// before its first; default `span` 1e-9; ε = `f64::EPSILON`, so the
+    /// second term is 32–64 ulp of `t`). The window follows the guard's own
+    /// time scale: a spacing that collapses (Zeno) is flagged, a regular
+    /// oscillation never, whatever t0 and t_end (only one whose 50 events
+    /// fit within `span` seconds from the start). Many different guards
+    /// switching at nearly one instant is not chattering.
     #[must_use = "the options are returned, not changed in place"]
     pub fn chatter_span(mut self, span: f64) -> Self {
         self.chatter_span = span;
@@ -448,7 +452,8 @@ impl Options {
     pub fn get_event_states(&self) -> EventStates {
         self.event_states
     }
-    /// The chattering window as a fraction of the span (default 1e-9).
+    /// The chattering window as a fraction of the guard's previous block of
+    /// events, at least of 1 s (default 1e-9).
     #[must_use]
     pub fn get_chatter_span(&self) -> f64 {
         self.chatter_span

@@ -1,6 +1,8 @@
 //! Checks of a model's guard declarations: statically when the run starts,
-//! against the model's own `guard()` at t0, and at every located zero of an
-//! affine guard. A declaration that does not match the guard function
+//! against the model's own `guard()` at t0, on every step and at every
+//! located zero of an affine guard, and where an independent surface
+//! begins to slide (its sliding field checks itself on every evaluation,
+//! in `switched`). A declaration that does not match the guard function
 //! would give wrong events silently; here it is a typed error naming the
 //! guard.
 
@@ -152,6 +154,35 @@ where
             guard: id,
             name: g.name.clone(),
             reason: "guard() is not zero where its declared affine gradient places the crossing",
+        });
+    }
+    Ok(())
+}
+
+/// On every step: an affine guard's change between the step's ends (the
+/// model's values `ends`) must be its declared gradient's, `c·(x_b − x_a)`,
+/// to the rounding of the values (the tolerance of the check at t0). A
+/// departure from the declaration that both ends miss (a bump passed within
+/// one step) is not seen here.
+pub(crate) fn check_affine_step<N: Dim>(
+    g: &Guard,
+    id: GuardId,
+    t: f64,
+    (ha, hb): (f64, f64),
+    grad: &[(usize, f64)],
+    (xa, xb): (&State<N>, &State<N>),
+) -> Result<(), RunError>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    let expected: f64 = grad.iter().map(|&(j, c)| c * (xb[j] - xa[j])).sum();
+    let tol = AFFINE_RTOL * (ha.abs() + hb.abs() + affine_scale(grad, xa) + affine_scale(grad, xb)) + f64::MIN_POSITIVE;
+    if ((hb - ha) - expected).abs() > tol {
+        return Err(RunError::InvalidGuard {
+            t,
+            guard: id,
+            name: g.name.clone(),
+            reason: "declared affine, but guard() does not change with the declared gradient along the step",
         });
     }
     Ok(())

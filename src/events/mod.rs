@@ -168,6 +168,11 @@ struct GuardSamples {
     /// DOP853: the quartic part of the interpolant along each affine guard
     /// (per h⁴), last measured (NaN: not yet).
     quartic: Vec<f64>,
+    /// An observer's side flipped inside the last step: the next step's
+    /// start values were read in the old mode (an affine guard's offset may
+    /// depend on the mode), so that step's changes say nothing about the
+    /// gradients.
+    flipped: bool,
 }
 
 impl GuardSamples {
@@ -180,6 +185,7 @@ impl GuardSamples {
             offset: vec![(0.0, 0.0); m],
             lambda_start: Vec::new(),
             quartic: vec![f64::NAN; m],
+            flipped: false,
         }
     }
 }
@@ -245,11 +251,41 @@ where
     if let Some(m) = w.take_misuse() {
         return Some(misuse_error(m, t, w.sets().len()));
     }
-    w.take_bad_gradient().map(|(i, t)| RunError::NonFiniteGuardGradient {
+    if let Some((i, t)) = w.take_bad_gradient() {
+        return Some(RunError::NonFiniteGuardGradient { t, guard: w.id(i), name: w.guard_name(i).to_string() });
+    }
+    w.take_false_independence().map(|(i, t)| RunError::InvalidGuard {
         t,
         guard: w.id(i),
         name: w.guard_name(i).to_string(),
+        reason: "declared independent, but the sliding sides change state components outside the sliding surfaces' gradients",
     })
+}
+
+/// The time of step fraction `th` of the step `[ta, tb]` whose motion is
+/// `carried` ahead of its clock: `ta + carried + th·(tb − ta)` rounded once
+/// (error-free product and sums), kept inside the step, and what the
+/// rounding left out (the next restart's `clock_residual`).
+fn event_time(ta: f64, tb: f64, th: f64, carried: f64) -> (f64, f64) {
+    let h = tb - ta;
+    let th = th.clamp(0.0, 1.0);
+    let p = th * h;
+    let p_err = th.mul_add(h, -p);
+    // two-sum of ta and p
+    let s = ta + p;
+    let back = s - ta;
+    let s_err = (ta - (s - back)) + (p - back);
+    let rest = s_err + p_err + carried;
+    let hi = s + rest;
+    let lo = rest - (hi - s);
+    // (hi − tb, hi − ta are exact: within a few ulp of each other)
+    if hi > tb {
+        (tb, lo + (hi - tb))
+    } else if hi < ta {
+        (ta, lo + (hi - ta))
+    } else {
+        (hi, lo)
+    }
 }
 
 /// The error for a misuse of the mode at `t` by a model with `guards` guards.
@@ -358,6 +394,15 @@ where
     resume: Resume,
     /// Independent surfaces whose declaration was checked while sliding.
     independence_checked: Vec<bool>,
+    /// The part of the current step start's time that the f64 clock does
+    /// not hold (the residual of the last restart time, at most ~½ ulp):
+    /// the integrator runs on `t`, the motion is at `t + clock_residual`.
+    /// Carried into the next event time, so that restart roundings do not
+    /// add up (issue 15 §7: a regular oscillation's events drifted by N
+    /// times the rounding of its period).
+    clock_residual: f64,
+    /// The residual of the event being handled (see `clock_residual`).
+    event_residual: f64,
     sol: Solution<M::N>,
     /// Next grid point to fill.
     next_grid: usize,
@@ -388,7 +433,7 @@ where
             })
             .collect();
         let mut mode = Mode::of_sets(w.sets());
-        let progress = Progress::new(m, ChatterMonitor::new(m, opts.chatter_span, t_end - t0));
+        let progress = Progress::new(m, ChatterMonitor::new(m, opts.chatter_span));
         checks::check_declarations(w, guards, t0, t_end, &x0, &mode)?;
         let mut x_start = x0;
         let mut start_events = Vec::new();
@@ -424,6 +469,8 @@ where
             count: Counters { event_evals: init_evals, guard_evals: 0 },
             resume: Resume::default(),
             independence_checked: vec![false; m],
+            clock_residual: 0.0,
+            event_residual: 0.0,
             sol,
             next_grid: 0,
             opts,
@@ -540,6 +587,7 @@ where
             return Ok(true);
         }
         self.restart(&tr, group, offsets, evals_before)?;
+        self.clock_residual = self.event_residual;
         self.record_event(&tr)?;
         self.check_new_independent(&tr.new_slides, te)?;
         Ok(false)
@@ -552,7 +600,8 @@ where
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         self.integ.ensure_dense();
         let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
-        let te = view.time(th);
+        let (te, residual) = event_time(ta, tb, th, self.clock_residual);
+        self.event_residual = residual;
         view.state_into(th, &mut self.buf.x_event);
         if let Some(g) = self.opts.grid.as_deref() {
             grid_until(&mut self.sol, g, &mut self.next_grid, view.dense, (tb, self.integ.x()), te);

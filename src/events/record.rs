@@ -83,20 +83,31 @@ pub(crate) fn grid_until<N: Dim>(
 
 /// The chattering / Zeno guard: the same guard switching
 /// [`CHATTER_WINDOW`] times within a span of at most
-/// `max(chatter_span·max(1, t_end − t0), 64·ε·|t|)` (the second term: an
-/// accumulation at the clock's resolution). The threshold does not depend
-/// on where time starts. Many *different* surfaces switching at nearly one
-/// instant (a long friction chain coming to rest) is not chattering.
+/// `max(chatter_span·max(1, S_prev), 64·ε·|t|)`, where `S_prev` is the span
+/// of that guard's previous complete block of [`CHATTER_WINDOW`] events (0
+/// before its first): a spacing that collapses (Zeno), or events of one
+/// guard `chatter_span` (in seconds) apart from the start, or an
+/// accumulation at the clock's resolution (the second term). Neither where
+/// time starts nor where the run ends enters, so a regular oscillation is
+/// never flagged however long the run (its blocks have equal spans). Many
+/// *different* surfaces switching at nearly one instant (a long friction
+/// chain coming to rest) is not chattering.
 pub(crate) struct ChatterMonitor {
     recent: Vec<VecDeque<f64>>,
-    span: f64,
+    /// Per guard: the span of its last complete block of `CHATTER_WINDOW`
+    /// events, and how many events it had.
+    previous_block: Vec<f64>,
+    counts: Vec<usize>,
+    chatter_span: f64,
 }
 
 impl ChatterMonitor {
-    pub(crate) fn new(guards: usize, chatter_span: f64, run_length: f64) -> Self {
+    pub(crate) fn new(guards: usize, chatter_span: f64) -> Self {
         ChatterMonitor {
             recent: (0..guards).map(|_| VecDeque::new()).collect(),
-            span: chatter_span * run_length.max(1.0),
+            previous_block: vec![0.0; guards],
+            counts: vec![0; guards],
+            chatter_span,
         }
     }
 
@@ -104,10 +115,12 @@ impl ChatterMonitor {
     pub(crate) fn note(&mut self, guard: usize, id: GuardId, name: &str, t: f64) -> Result<(), RunError> {
         let q = &mut self.recent[guard];
         q.push_back(t);
+        self.counts[guard] += 1;
         if q.len() > CHATTER_WINDOW {
             q.pop_front();
             let span = t - q[0];
-            if span <= self.span.max(64.0 * f64::EPSILON * t.abs()) {
+            let window = self.chatter_span * self.previous_block[guard].max(1.0);
+            if span <= window.max(64.0 * f64::EPSILON * t.abs()) {
                 return Err(RunError::Chattering {
                     t,
                     guard: id,
@@ -116,6 +129,10 @@ impl ChatterMonitor {
                     span,
                 });
             }
+        }
+        if self.counts[guard] % CHATTER_WINDOW == 0 && q.len() == CHATTER_WINDOW {
+            // the reference of the next block: this guard's own time scale
+            self.previous_block[guard] = t - q[0];
         }
         Ok(())
     }
@@ -189,11 +206,11 @@ mod tests {
 
     #[test]
     fn distinct_guards_at_one_instant_are_not_chattering() {
-        let mut m = ChatterMonitor::new(200, 1e-9, 1.0);
+        let mut m = ChatterMonitor::new(200, 1e-9);
         for g in 0..200 {
             m.note(g, GuardId::new(g, 0), "g", 1.0 + 1e-13 * g as f64).unwrap();
         }
-        let mut m = ChatterMonitor::new(2, 1e-9, 1.0);
+        let mut m = ChatterMonitor::new(2, 1e-9);
         let mut res = Ok(());
         for k in 0..=CHATTER_WINDOW {
             res = res.and(m.note(0, GuardId::new(0, 0), "g", 1.0 + 1e-12 * k as f64));

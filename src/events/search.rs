@@ -12,7 +12,7 @@ use crate::events::detect::{self, affine_zero, exit_along_step, sliding_margin, 
 use crate::events::locate::{Bracket, bracket};
 use crate::events::record::{grid_until, record_step};
 use crate::events::switched::SlideEval;
-use crate::events::{Engine, Found, Reason, StepView, checks, non_finite_guard, sliding_set};
+use crate::events::{Engine, Found, Reason, StepView, checks, event_time, non_finite_guard, sliding_set};
 use crate::integration::dense;
 use crate::integration::method::{Method, Scheme};
 use crate::model::{GuardKind, Model, State};
@@ -89,6 +89,7 @@ where
             return Err(self.non_finite_in_step(i, 0.0, 1.0));
         }
         self.check_gradient()?;
+        self.check_affine_steps(tb)?;
         let mut found = Vec::new();
         for wi in 0..self.watched.len() {
             let i = self.watched[wi];
@@ -105,6 +106,24 @@ where
             }
         }
         Ok(found)
+    }
+
+    /// Every watched affine guard changed over the step as its declared
+    /// gradient says (the model's values at both ends, no extra
+    /// evaluation): a guard curved, or time-dependent, where the run goes
+    /// is caught at the first step whose ends show it.
+    fn check_affine_steps(&mut self, tb: f64) -> Result<(), RunError> {
+        if std::mem::take(&mut self.samples.flipped) {
+            return Ok(());
+        }
+        let (xa, xb) = (self.integ.x_prev(), self.integ.x());
+        for &i in &self.watched {
+            let g = &self.guards[i];
+            let Some(grad) = &g.gradient else { continue };
+            let ends = (self.samples.h_start[i], self.samples.h_end[i]);
+            checks::check_affine_step(g, self.w.id(i), tb, ends, grad, (xa, xb))?;
+        }
+        Ok(())
     }
 
     /// DOP853 only (its dense output costs 3 more evaluations; the other
@@ -375,7 +394,8 @@ where
         self.integ.ensure_dense();
         let th = group[0].theta();
         let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
-        let te = view.time(th);
+        // (observers do not restart: the clock's residual stays)
+        let te = event_time(ta, tb, th, self.clock_residual).0;
         view.state_into(th, &mut self.buf.x_event);
         let mode_before = self.mode.clone();
         let mut logged = Vec::new();
@@ -389,6 +409,7 @@ where
             }
             let from = self.mode.raw_side(i);
             self.mode.set_sgn(i, -from);
+            self.samples.flipped = true;
             if g.direction.admits(from, -from) {
                 logged.push((i, EventKind::Observer));
             }

@@ -47,6 +47,9 @@ where
     /// `q− − q+`, the rate of the guard toward the surface from both sides
     /// (positive: attracting; through zero: the sliding turns repelling).
     last_attract: Vec<f64>,
+    /// Per state component: in the gradient of a sliding independent
+    /// surface (set and cleared by each independent sliding evaluation).
+    covered: Vec<bool>,
 }
 
 /// What an evaluation of the sliding field found.
@@ -84,6 +87,10 @@ where
     /// The first non-finite result of [`Model::guard_gradient`] (state or
     /// time part): the guard's index and the time it was computed at.
     bad_gradient: Cell<Option<(usize, f64)>>,
+    /// The first evaluation of the independent sliding field whose sides
+    /// differed outside the sliding surfaces' gradients: the first sliding
+    /// guard's index and the time.
+    false_independence: Cell<Option<(usize, f64)>>,
 }
 
 /// Relative step of the central differences for guard rates (≈ ε^(1/3),
@@ -118,11 +125,13 @@ where
                 last_x: z(),
                 last_lambda: Vec::new(),
                 last_attract: Vec::new(),
+                covered: vec![false; dim.value()],
             }),
             grad: RefCell::new(z()),
             time_scale: Cell::new(1.0),
             misuse: Cell::new(None),
             bad_gradient: Cell::new(None),
+            false_independence: Cell::new(None),
         }
     }
 
@@ -152,6 +161,12 @@ where
     /// time it was computed at), if any (and reset).
     pub(crate) fn take_bad_gradient(&self) -> Option<(usize, f64)> {
         self.bad_gradient.take()
+    }
+
+    /// The first contradiction of an `independent()` declaration seen by
+    /// the sliding field (guard index, time), if any (and reset).
+    pub(crate) fn take_false_independence(&self) -> Option<(usize, f64)> {
+        self.false_independence.take()
     }
 
     /// The declaration id of each of the run's guards.
@@ -337,6 +352,7 @@ where
         if let Some(component) = s.sides[0].iter().position(|v| !v.is_finite()) {
             return failed(dx, SlideEval::NonFinite { component });
         }
+        self.check_independence(s, t);
         dx.copy_from(&s.base);
         let mut singular = false;
         for a in 0..k {
@@ -361,6 +377,35 @@ where
         }
         self.keep_on_surfaces(&s.sliding, dx);
         SlideEval::Ok
+    }
+
+    /// The independent sliding field's own check, free with its two
+    /// evaluations (all sides `−`, all `+`): a component outside every
+    /// sliding gradient must not move with the sides. The field would take
+    /// it from the `−` side, silently wrong (issue 15 §6: a coupling that
+    /// appears only in part of the state space passes the checks at t0 and
+    /// where the sliding began). A coupling into another sliding surface's
+    /// components is left to those checks.
+    fn check_independence(&self, s: &mut Scratch<M::N>, t: f64) {
+        if self.false_independence.get().is_some() {
+            return;
+        }
+        let grads = || s.sliding.iter().filter_map(|&j| self.guards[j].gradient.as_deref());
+        for grad in grads() {
+            for &(c, _) in grad {
+                s.covered[c] = true;
+            }
+        }
+        let (minus, plus) = (&s.base, &s.sides[0]);
+        let moved = (0..minus.len()).any(|c| !s.covered[c] && minus[c] != plus[c]);
+        for grad in grads() {
+            for &(c, _) in grad {
+                s.covered[c] = false;
+            }
+        }
+        if moved {
+            self.false_independence.set(Some((s.sliding[0], t)));
+        }
     }
 
     /// The sliding field of coupled surfaces: one side field per surface,

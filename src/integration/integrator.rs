@@ -455,6 +455,10 @@ where
     pub(crate) fn t_prev(&self) -> f64 {
         self.t_prev
     }
+    /// State at the start of the last accepted step.
+    pub(crate) fn x_prev(&self) -> &State<M::N> {
+        &self.x_prev
+    }
     /// The step size the controller proposes next.
     pub(crate) fn proposed_step(&self) -> f64 {
         self.h_next

@@ -1,13 +1,17 @@
 //! Guard declarations (`affine`, `independent`) are checked: a misdeclared
 //! gradient, a time dependence or a nonlinearity declared affine, a false
 //! `independent()` either end the run with `InvalidGuard` or give the true
-//! answer — never a silently wrong one.
+//! answer — never a silently wrong one. Two property searches (fixed seed,
+//! 64 cases by default, `PROPTEST_CASES` for a deep search, as in
+//! `properties.rs`): guards declared affine but curved away from t0, and
+//! `independent()` surfaces coupled only in part of the state space.
 
 use std::f64::consts::PI;
 
 use crate::common::{solve, solve_stiff};
 use filippov::{Guard, Guards, Method, RunError, SetupError, Solution, SolveError, SolveResult};
 use nalgebra::{DefaultAllocator, Dim, SVector, allocator::Allocator};
+use proptest::prelude::*;
 
 use crate::common::*;
 
@@ -193,6 +197,58 @@ fn false_independent_invisible_at_t0(method: Method) {
     });
 }
 
+/// Issue 15 §6: an `independent()` surface whose coupling appears only in
+/// part of the state space. x0' = 0.1 (a clock), x1' = −sgn + 0.5 (slides
+/// on x1 = 0 from t = 2 with λ = 0.5), x2' = max(0, x0 − 0.3)·sgn: at the
+/// slide's start (x0 = 0.2) the side changes only x1', so the check there
+/// passes; from t = 3 (x0 > 0.3) it moves x2 too. True Filippov solution:
+/// x2' = λ·(0.1t − 0.3), x2(30) = 0.5·0.1·27²/2 = 18.225. The independent
+/// field took x2' from the `−` side (main: Ok with x2(30) = −36.45).
+/// Expected: InvalidGuard at the first sliding evaluation past t = 3 (on
+/// the step that reaches it), or the true answer.
+fn independent_coupled_only_away_from_t0(method: Method) {
+    let model = Closure::<3>::new(|_t, x, m, dx| {
+        dx[0] = 0.1;
+        dx[1] = -m.sgn_at(0) + 0.5;
+        dx[2] = (x[0] - 0.3).max(0.0) * m.sgn_at(0);
+    })
+    .with_guards(vec![Guard::switching("x1").affine(vec![(1, 1.0)]).independent()], |_, _, x, _| x[1]);
+    let r = solve_stiff(&model, method, (0.0, 30.0), SVector::from([0.0, 1.0, 0.0]), &opts());
+    if let Err(SolveError::Run(inc)) = &r {
+        let t = inc.error.t();
+        assert!((3.0..=30.0).contains(&t), "{method:?}: reported at {t}, the coupling starts at 3");
+    }
+    invalid_or(method, r, |sol| {
+        let (_, x) = sol.last().unwrap();
+        println!("{method:?}: Ok {:?} x(30) = {:?}", evs(&sol.events), x.as_slice());
+        assert!((x[2] - 18.225).abs() < 1e-8, "{method:?}: x2(30) = {} vs 18.225 (false independence accepted)", x[2]);
+    });
+}
+
+/// The issue's true guard `1 + x − 3·exp(−((x − 1)/0.01)²)`, declared
+/// `affine([(0, 1)])` (its value and gradient at t0 = 0, x0 = 0, where the
+/// bump is e^-10⁴ = 0: the t0 probes pass), terminal, x' = 1. Its zeros are
+/// x = 1 ± 0.01·√ln 1.5 (0.99363 first); the declared line 1 + x has none,
+/// so main ran to the end without the terminal event. With steps of at
+/// most 0.01 some step ends inside the bump: the per-step check of the
+/// declaration sees it (InvalidGuard), or the run must stop at the true
+/// zero.
+fn curved_guard_declared_affine_caught_away_from_t0(method: Method) {
+    let h = |x: f64| 1.0 + x - 3.0 * (-((x - 1.0) / 0.01).powi(2)).exp();
+    let root = bisect(|x| -h(x), 0.95, 1.0);
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
+        .with_guards(vec![Guard::terminal("bump").affine(vec![(0, 1.0)])], move |_, _, x, _| h(x[0]));
+    let mut o = opts().max_step(0.01);
+    if method == Method::Rk4 {
+        o = o.fixed_step(0.01);
+    }
+    invalid_or(method, solve_stiff(&model, method, (0.0, 3.0), v1(0.0), &o), |sol| {
+        println!("{method:?}: Ok, terminated {:?}", sol.terminated);
+        let t = sol.terminated.map(|(t, _)| t);
+        assert!(t.is_some_and(|t| (t - root).abs() < 1e-9), "{method:?}: terminal zero at {root} missed ({t:?})");
+    });
+}
+
 /// A model whose `guard()` answers for the wrong handle (two affine guards
 /// swapped): the affine declarations contradict it, caught before the run.
 #[test]
@@ -235,4 +291,121 @@ per_method! {
     time_dependent_affine_guard_invisible_to_the_t0_check,
     time_dependent_affine_switching_guard,
     false_independent_invisible_at_t0,
+    independent_coupled_only_away_from_t0,
+    curved_guard_declared_affine_caught_away_from_t0,
+}
+
+/// A guard `x + a + A·exp(−((x − b)/w)²)` declared `affine([(0, 1)])`:
+/// straight at t0 (the bump is at least 3w + 0.1 away from x0 = 0), curved
+/// where the run goes. `kind` 0: observer, 1: terminal, 2: switching
+/// (then x' = 1 + 0.5·sgn, else x' = 1).
+#[derive(Debug, Clone)]
+struct CurvedCase {
+    a: f64,
+    amp: f64,
+    b: f64,
+    w: f64,
+    kind: u8,
+    method: Method,
+}
+
+fn curved_case() -> impl Strategy<Value = CurvedCase> {
+    let methods = vec![Method::Rk4, Method::Dopri5, Method::Dop853, Method::Ros4];
+    (0.5f64..5.0, 1e-4f64..2.0, any::<bool>(), 0.01f64..0.3, 0.0f64..2.0, 0u8..3, prop::sample::select(methods))
+        .prop_map(|(a, amp, neg, w, gap, kind, method)| CurvedCase {
+            a,
+            amp: if neg { -amp } else { amp },
+            b: 0.1 + 3.0 * w + gap,
+            w,
+            kind,
+            method,
+        })
+}
+
+/// x0' = r, x1' = −sgn + β (slides on x1 = 0 from t_s = 1/(1 − β), λ = β),
+/// x2' = k·max(0, x0 − c)·sgn with c = r·t_s·(1 + u): declared
+/// independent, coupled only once x0 > c, after the slide began.
+#[derive(Debug, Clone)]
+struct CoupledCase {
+    r: f64,
+    beta: f64,
+    u: f64,
+    k: f64,
+    method: Method,
+}
+
+fn coupled_case() -> impl Strategy<Value = CoupledCase> {
+    let methods = vec![Method::Rk4, Method::Dopri5, Method::Dop853, Method::Ros4];
+    (0.05f64..0.2, -0.9f64..0.9, 0.1f64..1.0, 0.1f64..10.0, any::<bool>(), prop::sample::select(methods))
+        .prop_map(|(r, beta, u, k, neg, method)| CoupledCase { r, beta, u, k: if neg { -k } else { k }, method })
+}
+
+proptest! {
+    #![proptest_config(crate::properties::config(64))]
+
+    /// Issue 15 §6, searched: a guard declared affine but curved away from
+    /// t0, with steps of at most w/4 (so step ends fall inside the bump):
+    /// always `InvalidGuard` (at t0 if the probes see the bump's tail, else
+    /// on the run, before it is past the bump). Default 64 cases, deeper
+    /// with `PROPTEST_CASES` (docs/guarantees.md).
+    #[test]
+    fn curved_guard_declared_affine_is_an_invalid_guard(c in curved_case()) {
+        let CurvedCase { a, amp, b, w, kind, method } = c.clone();
+        let h = move |x: f64| x + a + amp * (-((x - b) / w).powi(2)).exp();
+        let guard = match kind {
+            0 => Guard::observer("curved"),
+            1 => Guard::terminal("curved"),
+            _ => Guard::switching("curved"),
+        }
+        .affine(vec![(0, 1.0)]);
+        let model = Closure::<1>::new(move |_t, _x, m, dx| dx[0] = if kind == 2 { 1.0 + 0.5 * m.sgn_at(0) } else { 1.0 })
+            .with_guards(vec![guard], move |_, _, x, _| h(x[0]));
+        let mut o = opts().max_step(w / 4.0);
+        if method == Method::Rk4 {
+            o = o.fixed_step(w / 4.0);
+        }
+        // past the bump at the slowest speed (0.5), and then some
+        let t_past = (b + 3.0 * w) / 0.5;
+        let r = solve_stiff(&model, method, (0.0, t_past + 1.0), v1(0.0), &o);
+        match r {
+            Err(SolveError::Setup(SetupError::InvalidGuard { .. })) => {}
+            Err(SolveError::Run(inc)) => prop_assert!(
+                matches!(inc.error, RunError::InvalidGuard { t, .. } if t <= t_past),
+                "{:?}: {:?}", c, inc.error
+            ),
+            Err(e) => prop_assert!(false, "{:?}: {}", c, e),
+            Ok(sol) => prop_assert!(false, "{:?}: Ok with events {:?}", c, evs(&sol.events)),
+        }
+    }
+
+    /// Issue 15 §6, searched: an `independent()` surface coupled only in the
+    /// part of the state space the sliding motion reaches after it began
+    /// (see `CoupledCase`): always the run error `InvalidGuard`, at or after
+    /// the coupling's onset c/r. Default 64 cases.
+    #[test]
+    fn independent_coupled_away_from_t0_is_an_invalid_guard(c in coupled_case()) {
+        let CoupledCase { r, beta, u, k, method } = c.clone();
+        let t_s = 1.0 / (1.0 - beta);
+        let onset = t_s * (1.0 + u);
+        let cx = r * onset;
+        let model = Closure::<3>::new(move |_t, x, m, dx| {
+            dx[0] = r;
+            dx[1] = -m.sgn_at(0) + beta;
+            dx[2] = k * (x[0] - cx).max(0.0) * m.sgn_at(0);
+        })
+        .with_guards(vec![Guard::switching("x1").affine(vec![(1, 1.0)]).independent()], |_, _, x, _| x[1]);
+        let mut o = opts();
+        if method == Method::Rk4 {
+            o = o.fixed_step(0.01);
+        }
+        let res = solve_stiff(&model, method, (0.0, onset + 2.0), SVector::from([0.0, 1.0, 0.0]), &o);
+        match res {
+            Err(SolveError::Run(inc)) => prop_assert!(
+                matches!(inc.error, RunError::InvalidGuard { t, .. } if t >= onset * (1.0 - 1e-9)),
+                "{:?}: {:?}", c, inc.error
+            ),
+            Err(e) => prop_assert!(false, "{:?}: {}", c, e),
+            Ok(sol) => prop_assert!(false, "{:?}: Ok, x(end) = {:?}", c, sol.last().map(|(_, x)| x.as_slice().to_vec())),
+        }
+    }
 }

@@ -1,9 +1,13 @@
 //! No bias: observer events do not change the trajectory (bitwise), and
-//! the energy of a bang-bang oscillator does not drift over 10⁶ events.
+//! the energy of a bang-bang oscillator does not drift over 10⁶ events, and
+//! its event times do not drift at large t (the property search
+//! `relay_event_times_at_large_t0_do_not_drift`: fixed seed, 24 cases by
+//! default, `PROPTEST_CASES` for a deep search, as in `properties.rs`).
 
 use crate::common::solve_stiff as solve;
 use filippov::{Guard, Method, Mode, Options, SolveError};
 use nalgebra::SVector;
+use proptest::prelude::*;
 
 use crate::common::*;
 
@@ -170,4 +174,103 @@ per_method! {
     affine_observer_events_do_not_change_the_trajectory,
     non_affine_observer_events_do_not_change_the_trajectory,
     observer_with_guard_resolution_does_not_change_the_trajectory,
+}
+
+/// The relay `x'' = −sgn(x)` from (1, 0) at `t0` over `n` zeros
+/// (`t_end = t0 + 2√2·n`: the zeros are `t0 + (2k+1)√2`, k < n, and the
+/// next one is √2 past the end), with its event states.
+fn relay_events(method: Method, t0: f64, n: usize, rk4_step: f64) -> Vec<filippov::Event> {
+    let model = Closure::<2>::new(|_t, x, m, dx| {
+        dx[0] = x[1];
+        dx[1] = -m.sgn_at(0);
+    })
+    .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    let mut o =
+        Options::default().max_steps(usize::MAX).max_events(10 * n + 10).event_states(filippov::EventStates::Always);
+    if method == Method::Rk4 {
+        o = o.fixed_step(rk4_step);
+    }
+    let t_end = t0 + 2.0 * std::f64::consts::SQRT_2 * n as f64;
+    let sol = ok!(solve(&model, method, (t0, t_end), v2(1.0, 0.0), &o), (method, t0, n));
+    sol.events
+}
+
+/// The drift of the relay's event times, relative to the computed motion's
+/// own closed form: between events k and k + 1 the arc is a parabola with
+/// |x''| = 1 leaving the surface at the logged speed |v_k| (every method
+/// integrates it exactly), back after 2|v_k|. So `t_k − t0 = √2 + S_k`,
+/// `S_k = Σ_{j<k} 2|v_j|` (a Neumaier sum). The energy's own random walk
+/// (which moves |v|) is in `S_k`; what is left is the clock.
+///
+/// Bound per event: ½ ulp for rounding `t_k` onto the clock and ½ ulp for
+/// `t_k − t0` (≤ 2 ulp(t_k) together, with room); the location to 4ε in θ
+/// on steps ≤ 2√2 long and the arcs' rounding, ~12ε per event with random
+/// signs, add like a random walk: 64ε·√(k+1) (~5σ); the sum's own rounding
+/// 4ε·S_k. A clock that rounds every restart the same way drifts by k·δ (δ
+/// the rounding of the half period on the time grid, 2.2e-11 = 0.012 ulp at
+/// 1e7: after 2·10⁴ events 240 ulp).
+///
+/// Returns the worst error over its bound and the worst error against the
+/// exact times `t0 + (2k+1)√2`, in ulp(t_k).
+fn relay_drift(events: &[filippov::Event], t0: f64) -> (f64, f64) {
+    let sqrt2 = std::f64::consts::SQRT_2;
+    let (mut sum, mut carry) = (0.0f64, 0.0f64);
+    let (mut worst, mut worst_exact) = (0.0f64, 0.0f64);
+    for (k, e) in events.iter().enumerate() {
+        let err = (e.t - t0) - (sqrt2 + (sum + carry));
+        let bound = 2.0 * ulp(e.t) + 64.0 * f64::EPSILON * ((k + 1) as f64).sqrt() + 4.0 * f64::EPSILON * sum;
+        worst = worst.max(err.abs() / bound);
+        let exact = (e.t - t0) - (2 * k + 1) as f64 * sqrt2;
+        worst_exact = worst_exact.max(exact.abs() / ulp(e.t));
+        // Neumaier: the half period just completed
+        let d = 2.0 * e.x[1].abs();
+        let s = sum + d;
+        carry += if sum.abs() >= d { (sum - s) + d } else { (d - s) + sum };
+        sum = s;
+    }
+    (worst, worst_exact)
+}
+
+/// Issue 15 §7: at t0 = 1e7 the relay's event times drifted by N times the
+/// rounding of its half period 2√2 on the time grid (2.23e-6 late after
+/// 10⁵ events, the same for RK4, DP5 and DOP853; the energy exact). With
+/// the clock's residual carried from restart to restart the error is the
+/// rounding of each time once (see `relay_drift` for the bound); 2·10⁴
+/// events here.
+#[test]
+fn relay_event_times_do_not_drift_at_t0_1e7() {
+    let (t0, n) = (1e7, 20_000);
+    for method in [Method::Rk4, Method::Dopri5, Method::Dop853] {
+        let events = relay_events(method, t0, n, 0.1);
+        assert_eq!(events.len(), n, "{method:?}");
+        let (worst, exact_ulps) = relay_drift(&events, t0);
+        let last = events.last().unwrap().t - t0 - (2 * n - 1) as f64 * std::f64::consts::SQRT_2;
+        println!(
+            "{method:?}: last event {last:.3e} off, worst {worst:.3} of the bound, {exact_ulps:.1} ulp from exact"
+        );
+        assert!(worst <= 1.0, "{method:?}: event times drift ({worst:.1}× the bound; last {last:.3e} off)");
+    }
+}
+
+proptest! {
+    #![proptest_config(crate::properties::config(24))]
+
+    /// Issue 15 §7, searched: the relay at a random t0 in [1e3, 1e9]
+    /// (log-uniform), 500–5000 zeros, RK4 (fixed step 0.05–0.5), DP5 or
+    /// DOP853: every event time within the bound of `relay_drift` (no
+    /// systematic drift). Default 24 cases; deeper with `PROPTEST_CASES`
+    /// (docs/guarantees.md, "Running the searches deeper").
+    #[test]
+    fn relay_event_times_at_large_t0_do_not_drift(
+        log_t0 in 3.0f64..9.0,
+        n in 500usize..5000,
+        method in prop::sample::select(vec![Method::Rk4, Method::Dopri5, Method::Dop853]),
+        rk4_step in 0.05f64..0.5,
+    ) {
+        let t0 = 10f64.powf(log_t0);
+        let events = relay_events(method, t0, n, rk4_step);
+        prop_assert_eq!(events.len(), n);
+        let (worst, exact_ulps) = relay_drift(&events, t0);
+        prop_assert!(worst <= 1.0, "{:?} t0 = {}: {:.2}× the bound ({:.1} ulp from exact)", method, t0, worst, exact_ulps);
+    }
 }

@@ -334,8 +334,66 @@ fn extreme_scales_do_not_take_zero_length_steps(method: Method) {
     check(method, "exponential -1e200", Exponential { lambda: -1e200 }, SVector::from([1.0]));
 }
 
+/// Issue 15 §11: the chattering window was `chatter_span·max(1, t_end − t0)`,
+/// so a regular relay oscillation became `Chattering` because the run was
+/// long. `x'' = −sgn(x)` from (1e-5, 0): zeros every 2√(2·1e-5) = 8.94e-3 s
+/// (period 0.0179 s), 50 of them in 0.44 s — within the old window 1 s of
+/// a run to t_end = 1e9 (main: Chattering at t = 0.45), far outside it to
+/// t_end = 100. Now the window follows the guard's own time scale: neither
+/// run is flagged. To 1e2 the run finishes (11,180 zeros: t = 100 is
+/// 11180.3 half periods); to 1e9 it ends with the event budget (20,000
+/// events, at t = 20000·8.94e-3 − 4.47e-3 = 178.9), not as chattering.
+fn regular_relay_oscillation_is_not_chattering_whatever_t_end(method: Method) {
+    let model = Closure::<2>::new(|_t, x, m, dx| {
+        dx[0] = x[1];
+        dx[1] = -m.sgn_at(0);
+    })
+    .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    let half = 2.0 * (2.0f64 * 1e-5).sqrt();
+    let o = opts().max_events(20_000).max_steps(usize::MAX);
+    let sol = ok!(solve_stiff(&model, method, (0.0, 100.0), v2(1e-5, 0.0), &o), (method, "t_end 1e2"));
+    assert_eq!(sol.events.len(), 11_180, "{method:?}: t_end 1e2");
+    let inc = run_error(solve_stiff(&model, method, (0.0, 1e9), v2(1e-5, 0.0), &o));
+    println!("{method:?}: t_end 1e9: {:?}", inc.error);
+    let t_last = 20_000.0 * half - half / 2.0;
+    assert!(
+        matches!(inc.error, RunError::TooManyEvents { t, max_events: 20_000 } if (t - t_last).abs() < 1e-3),
+        "{method:?}: t_end 1e9: {:?} (expected the event budget at {t_last})",
+        inc.error
+    );
+}
+
+/// The other half of §11: a true Zeno accumulation (the twisting
+/// controller) is still `Chattering`, whatever t_end, at the same
+/// accumulation time (between 1 and 20: the half-turns shrink
+/// geometrically).
+#[test]
+fn zeno_accumulation_is_chattering_whatever_t_end() {
+    let mut at = Vec::new();
+    for t_end in [20.0, 1e9] {
+        let r = solve(
+            Twisting,
+            Method::Dopri5,
+            (0.0, t_end),
+            SVector::from([1.0, 0.0]),
+            &Options::default().rtol(1e-12).atol(1e-14),
+        );
+        let inc = r.unwrap_err().into_incomplete().expect("a run error");
+        match inc.error {
+            RunError::Chattering { t, span, .. } => {
+                println!("t_end {t_end}: chattering at t = {t}, span {span:e}");
+                assert!(t > 1.0 && t < 20.0, "t_end {t_end}: at {t}");
+                at.push(t);
+            }
+            ref e => panic!("t_end {t_end}: unexpected {e:?}"),
+        }
+    }
+    assert!((at[0] - at[1]).abs() < 1e-6, "the accumulation time depends on t_end: {at:?}");
+}
+
 per_method! {
     fast_switching_shifted_to_1e9_is_not_chattering,
+    regular_relay_oscillation_is_not_chattering_whatever_t_end,
     mode_dependent_guard_zeno_at_one_instant_is_chattering,
     kink_zeno_at_one_instant_is_chattering,
     max_events_is_enforced,

@@ -30,7 +30,7 @@ use crate::common::*;
 
 /// The run configuration: `cases` unless `PROPTEST_CASES` is set, a fixed
 /// seed unless `PROPTEST_RNG_SEED` is set, no persistence files.
-fn config(cases: u32) -> ProptestConfig {
+pub(crate) fn config(cases: u32) -> ProptestConfig {
     let mut c = ProptestConfig::default(); // reads the PROPTEST_* variables
     if std::env::var_os("PROPTEST_CASES").is_none() {
         c.cases = cases;
