@@ -205,10 +205,16 @@ fn relay_events(method: Method, t0: f64, n: usize, rk4_step: f64) -> Vec<filippo
 /// Bound per event: ½ ulp for rounding `t_k` onto the clock and ½ ulp for
 /// `t_k − t0` (≤ 2 ulp(t_k) together, with room); the location to 4ε in θ
 /// on steps ≤ 2√2 long and the arcs' rounding, ~12ε per event with random
-/// signs, add like a random walk: 64ε·√(k+1) (~5σ); the sum's own rounding
-/// 4ε·S_k. A clock that rounds every restart the same way drifts by k·δ (δ
-/// the rounding of the half period on the time grid, 2.2e-11 = 0.012 ulp at
-/// 1e7: after 2·10⁴ events 240 ulp).
+/// signs, add like a random walk: 64ε·√(k+1) (~5σ); the integration's
+/// rounding along each arc does not: every arc starts from the same state
+/// with the same steps, so its rounding repeats. DOP853's stage sums (large
+/// coefficients that cancel) leave ~8ε per unit of arc time (measured: 5e-15
+/// per half period), allowed 32ε·S_k with the sum's own rounding. A clock
+/// that rounds every restart the same way drifts by k·δ instead (δ the
+/// rounding of the half period on the time grid, up to ½ ulp(t): 2.2e-11 =
+/// 0.012 ulp at 1e7, after 2·10⁴ events 240 ulp). Below t ~ 1e4 the two are
+/// of one size (ulp(1e3) = 1.1e-13 against 32ε·2√2 = 2e-14 per event): the
+/// check has its power at large t.
 ///
 /// Returns the worst error over its bound and the worst error against the
 /// exact times `t0 + (2k+1)√2`, in ulp(t_k).
@@ -218,7 +224,7 @@ fn relay_drift(events: &[filippov::Event], t0: f64) -> (f64, f64) {
     let (mut worst, mut worst_exact) = (0.0f64, 0.0f64);
     for (k, e) in events.iter().enumerate() {
         let err = (e.t - t0) - (sqrt2 + (sum + carry));
-        let bound = 2.0 * ulp(e.t) + 64.0 * f64::EPSILON * ((k + 1) as f64).sqrt() + 4.0 * f64::EPSILON * sum;
+        let bound = 2.0 * ulp(e.t) + 64.0 * f64::EPSILON * ((k + 1) as f64).sqrt() + 32.0 * f64::EPSILON * sum;
         worst = worst.max(err.abs() / bound);
         let exact = (e.t - t0) - (2 * k + 1) as f64 * sqrt2;
         worst_exact = worst_exact.max(exact.abs() / ulp(e.t));

@@ -342,7 +342,8 @@ fn extreme_scales_do_not_take_zero_length_steps(method: Method) {
 /// t_end = 100. Now the window follows the guard's own time scale: neither
 /// run is flagged. To 1e2 the run finishes (11,180 zeros: t = 100 is
 /// 11180.3 half periods); to 1e9 it ends with the event budget (20,000
-/// events, at t = 20000·8.94e-3 − 4.47e-3 = 178.9), not as chattering.
+/// events kept, the 20,001st at t = 20000.5·8.94e-3 = 178.89), not as
+/// chattering.
 fn regular_relay_oscillation_is_not_chattering_whatever_t_end(method: Method) {
     let model = Closure::<2>::new(|_t, x, m, dx| {
         dx[0] = x[1];
@@ -355,7 +356,7 @@ fn regular_relay_oscillation_is_not_chattering_whatever_t_end(method: Method) {
     assert_eq!(sol.events.len(), 11_180, "{method:?}: t_end 1e2");
     let inc = run_error(solve_stiff(&model, method, (0.0, 1e9), v2(1e-5, 0.0), &o));
     println!("{method:?}: t_end 1e9: {:?}", inc.error);
-    let t_last = 20_000.0 * half - half / 2.0;
+    let t_last = 20_000.5 * half;
     assert!(
         matches!(inc.error, RunError::TooManyEvents { t, max_events: 20_000 } if (t - t_last).abs() < 1e-3),
         "{method:?}: t_end 1e9: {:?} (expected the event budget at {t_last})",
