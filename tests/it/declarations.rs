@@ -226,26 +226,28 @@ fn independent_coupled_only_away_from_t0(method: Method) {
 }
 
 /// The true guard `1 + x − 3·exp(−((x − 1)/0.01)²)`, declared
-/// `affine([(0, 1)])` (its value and gradient at t0 = 0, x0 = 0, where the
-/// bump is e^-10⁴ = 0: the t0 probes pass), terminal, x' = 1. Its zeros are
-/// x = 1 ± 0.01·√ln 1.5 (0.99363 first); the declared line 1 + x has none,
-/// so main ran to the end without the terminal event. With steps of at
-/// most 0.01 some step ends inside the bump: the per-step check of the
-/// declaration sees it (InvalidGuard), or the run must stop at the true
-/// zero.
+/// `affine([(0, 1)])` (its value and gradient at t0 = 0, where the bump is
+/// e^-10⁴ = 0: the t0 probes pass), terminal, x' = 1 from x0 = 0.011. Its
+/// zeros are x = 1 ± 0.01·√ln 1.5 = 1 ± 0.0064; the declared line 1 + x
+/// has none. Fixed steps of 0.02 end at x = 0.011 + 0.02k: 0.991 and 1.011
+/// lie either side of the negative stretch, on the bump's flanks (h = 0.66,
+/// 1.12), so no step end changes sign and main ran to the end without the
+/// terminal event. The per-step check of the declaration sees the flanks
+/// (at x = 0.971 the bump is 6.7e-4, against a tolerance of 6e-9):
+/// InvalidGuard before t = 0.98, or the run must stop at the true zero.
 fn curved_guard_declared_affine_caught_away_from_t0(method: Method) {
     let h = |x: f64| 1.0 + x - 3.0 * (-((x - 1.0) / 0.01).powi(2)).exp();
-    let root = bisect(|x| -h(x), 0.95, 1.0);
+    let root = bisect(|x| -h(x), 0.95, 1.0) - 0.011;
     let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 1.0)
         .with_guards(vec![Guard::terminal("bump").affine(vec![(0, 1.0)])], move |_, _, x, _| h(x[0]));
-    let mut o = opts().max_step(0.01);
-    if method == Method::Rk4 {
-        o = o.fixed_step(0.01);
+    let r = solve_stiff(&model, method, (0.0, 3.0), v1(0.011), &opts().fixed_step(0.02));
+    if let Err(SolveError::Run(inc)) = &r {
+        assert!(inc.error.t() <= 0.98 + 1e-12, "{method:?}: caught late, at {}", inc.error.t());
     }
-    invalid_or(method, solve_stiff(&model, method, (0.0, 3.0), v1(0.0), &o), |sol| {
+    invalid_or(method, r, |sol| {
         println!("{method:?}: Ok, terminated {:?}", sol.terminated);
         let t = sol.terminated.map(|(t, _)| t);
-        assert!(t.is_some_and(|t| (t - root).abs() < 1e-9), "{method:?}: terminal zero at {root} missed ({t:?})");
+        assert!(t.is_some_and(|t| (t - root).abs() < 1e-9), "{method:?}: terminal zero at t = {root} missed ({t:?})");
     });
 }
 
