@@ -161,7 +161,7 @@ pub struct Options {
     /// that guard's previous block of [`CHATTER_WINDOW`] events (0 before
     /// its first; default `chatter_span` 1e-9; ε = `f64::EPSILON`, so the
     /// second term is 32–64 ulp of `t`, the clock's resolution). Neither t0
-    /// nor t_end enters: a regular oscillation is never flagged. Many
+    /// nor `t_end` enters: a regular oscillation is never flagged. Many
     /// different guards switching at nearly one instant is not chattering.
     pub(crate) chatter_span: f64,
     /// Hard detection guarantee for guards that are not affine: every
@@ -367,7 +367,7 @@ impl Options {
     /// before its first; default `span` 1e-9; ε = `f64::EPSILON`, so the
     /// second term is 32–64 ulp of `t`). The window follows the guard's own
     /// time scale: a spacing that collapses (Zeno) is flagged, a regular
-    /// oscillation never, whatever t0 and t_end (only one whose 50 events
+    /// oscillation never, whatever t0 and `t_end` (only one whose 50 events
     /// fit within `span` seconds from the start). Many different guards
     /// switching at nearly one instant is not chattering.
     #[must_use = "the options are returned, not changed in place"]

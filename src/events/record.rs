@@ -95,8 +95,9 @@ pub(crate) fn grid_until<N: Dim>(
 pub(crate) struct ChatterMonitor {
     recent: Vec<VecDeque<f64>>,
     /// Per guard: the span of its last complete block of `CHATTER_WINDOW`
-    /// events, and how many events it had.
+    /// events (0 before the first).
     previous_block: Vec<f64>,
+    /// Per guard: its events so far (the blocks are counted from its first).
     counts: Vec<usize>,
     chatter_span: f64,
 }
