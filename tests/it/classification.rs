@@ -377,3 +377,161 @@ fn start_on_a_sliding_surface_is_logged_from_plus(method: Method) {
 }
 
 per_method! { start_on_a_sliding_surface_is_logged_from_plus }
+
+/// Item 5's class (issue 15): guards whose `guard_gradient` writes only
+/// its nonzero entries, in random orders and supports. "Far" guards read
+/// the mode-driven components `x3..x5` (offset 1e3: never zero on the
+/// span); "crossing" guards read only the clock components `x0..x2`,
+/// whose field `v` is the same on both sides, so each crosses once,
+/// transversally, at `t_i = b_i / (c_i·v)` exactly. The mode-driven
+/// components move with the crossing guards' signs (weights 1–5): a
+/// gradient that kept another guard's entries there would give a crossing
+/// guard different rates on its two sides (a slide or a graze instead of
+/// a crossing, or a shifted time).
+#[derive(Debug, Clone)]
+struct SparseCase {
+    /// Per guard: (support with coefficients, offset); far guards first
+    /// in the list, the declaration order shuffled by `order`.
+    guards: Vec<(Vec<(usize, f64)>, f64)>,
+    crossing: Vec<bool>,
+    v: [f64; 3],
+    /// weights[i][j]: the drive of mode component 3 + j by guard i's sign
+    weights: Vec<[f64; 3]>,
+    times: Vec<f64>,
+}
+
+struct SparseModel {
+    case: SparseCase,
+    decl: filippov::Guards,
+    ids: Vec<filippov::GuardId>,
+}
+
+impl Model for SparseModel {
+    type N = Const<6>;
+    fn dim(&self) -> Const<6> {
+        Const
+    }
+    fn rhs(&self, _t: f64, _x: &SVector<f64, 6>, m: &Mode, dx: &mut SVector<f64, 6>) {
+        for j in 0..3 {
+            dx[j] = self.case.v[j];
+            dx[3 + j] = 0.0;
+        }
+        for (i, w) in self.case.weights.iter().enumerate() {
+            let s = m.sgn(self.ids[i]);
+            for j in 0..3 {
+                dx[3 + j] += w[j] * s;
+            }
+        }
+    }
+    fn guards(&self) -> filippov::Guards {
+        self.decl.clone()
+    }
+    fn guard(&self, id: filippov::GuardId, _t: f64, x: &SVector<f64, 6>, _m: &Mode) -> f64 {
+        let i = self.ids.iter().position(|&g| g == id).unwrap_or(usize::MAX);
+        self.case.guards.get(i).map_or(f64::NAN, |(c, b)| c.iter().map(|&(j, cj)| cj * x[j]).sum::<f64>() - b)
+    }
+    fn guard_gradient(
+        &self,
+        id: filippov::GuardId,
+        _t: f64,
+        _x: &SVector<f64, 6>,
+        _m: &Mode,
+        grad: &mut SVector<f64, 6>,
+    ) -> Option<f64> {
+        let i = self.ids.iter().position(|&g| g == id)?;
+        for &(j, cj) in &self.case.guards[i].0 {
+            grad[j] = cj; // only the nonzero entries
+        }
+        Some(0.0)
+    }
+}
+
+/// `v` reordered by `idx`.
+fn pick<T: Copy>(idx: &[usize], v: &[T]) -> Vec<T> {
+    idx.iter().map(|&i| v[i]).collect()
+}
+
+fn sparse_case() -> impl proptest::strategy::Strategy<Value = SparseCase> {
+    use proptest::prelude::*;
+    let coef = prop_oneof![-5.0..-0.5f64, 0.5..5.0f64];
+    let support = |lo: usize| proptest::sample::subsequence(vec![lo, lo + 1, lo + 2], 1..=3);
+    (
+        proptest::collection::vec((support(3), proptest::collection::vec(coef.clone(), 3)), 1..=3),
+        proptest::collection::vec((support(0), proptest::collection::vec(coef.clone(), 3), 0.1..0.9f64), 1..=3),
+        [
+            prop_oneof![-2.0..-0.5f64, 0.5..2.0f64],
+            prop_oneof![-2.0..-0.5f64, 0.5..2.0f64],
+            prop_oneof![-2.0..-0.5f64, 0.5..2.0f64],
+        ],
+        proptest::collection::vec([1.0..5.0f64, -5.0..-1.0f64, 1.0..5.0f64], 6),
+        any::<u64>(),
+    )
+        .prop_filter_map("transversal, separated crossings", |(far, cross, v, w, seed)| {
+            let mut guards = Vec::new();
+            let mut crossing = Vec::new();
+            let mut times = Vec::new();
+            for (s, c) in far {
+                guards.push((s.iter().zip(&c).map(|(&j, &cj)| (j, cj)).collect::<Vec<_>>(), -1e3));
+                crossing.push(false);
+                times.push(f64::NAN);
+            }
+            for (s, c, t) in cross {
+                let g: Vec<(usize, f64)> = s.iter().zip(&c).map(|(&j, &cj)| (j, cj)).collect();
+                let rate: f64 = g.iter().map(|&(j, cj)| cj * v[j]).sum();
+                if rate.abs() < 0.2 {
+                    return None;
+                }
+                guards.push((g, t * rate));
+                crossing.push(true);
+                times.push(t);
+            }
+            let mut ts: Vec<f64> = times.iter().copied().filter(|t| t.is_finite()).collect();
+            ts.sort_by(f64::total_cmp);
+            if ts.windows(2).any(|p| p[1] - p[0] < 0.02) {
+                return None;
+            }
+            // shuffle the declaration order (a gradient inherits from the
+            // guard evaluated before it)
+            let mut idx: Vec<usize> = (0..guards.len()).collect();
+            let mut s = seed;
+            for i in (1..idx.len()).rev() {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                idx.swap(i, (s >> 33) as usize % (i + 1));
+            }
+            let weights = idx.iter().map(|&i| w[i]).collect();
+            Some(SparseCase {
+                guards: idx.iter().map(|&i| guards[i].clone()).collect(),
+                crossing: pick(&idx, &crossing),
+                v,
+                weights,
+                times: pick(&idx, &times),
+            })
+        })
+}
+
+proptest::proptest! {
+    #![proptest_config(crate::properties::config(64))]
+
+    #[test]
+    fn sparse_guard_gradients_never_inherit_another_guards_entries(
+        case in sparse_case(),
+        method in proptest::prop_oneof![proptest::strategy::Just(Method::Dopri5), proptest::strategy::Just(Method::Dop853), proptest::strategy::Just(Method::Ros4)],
+    ) {
+        crate::properties::trace(&(&case, method));
+        let mut decl = filippov::Guards::new();
+        let ids = (0..case.guards.len()).map(|i| decl.add(Guard::switching(format!("g{i}")))).collect();
+        let model = SparseModel { case: case.clone(), decl, ids };
+        let sol = solve_stiff(&model, method, (0.0, 1.0), SVector::zeros(), &tight());
+        let sol = sol.map_err(|e| proptest::test_runner::TestCaseError::fail(format!("{e}")))?;
+        for (i, (&crosses, &t)) in case.crossing.iter().zip(&case.times).enumerate() {
+            let got: Vec<(f64, EventKind)> = sol.events.iter().filter(|e| e.guard.index() == i).map(|e| (e.t, e.kind)).collect();
+            if crosses {
+                proptest::prop_assert_eq!(got.len(), 1, "guard {}: {:?}", i, got);
+                proptest::prop_assert_eq!(got[0].1, EventKind::Cross, "guard {}: {:?}", i, got);
+                proptest::prop_assert!((got[0].0 - t).abs() < 1e-9, "guard {}: t = {} vs {}", i, got[0].0, t);
+            } else {
+                proptest::prop_assert!(got.is_empty(), "far guard {}: {:?}", i, got);
+            }
+        }
+    }
+}
