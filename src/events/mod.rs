@@ -263,9 +263,16 @@ where
 }
 
 /// The time of step fraction `th` of the step `[ta, tb]` whose motion is
-/// `carried` ahead of its clock: `ta + carried + th·(tb − ta)` rounded once
-/// (error-free product and sums), kept inside the step, and what the
-/// rounding left out (the next restart's `clock_residual`).
+/// `carried` ahead of its clock, and what is left out (the next restart's
+/// `clock_residual`). The time is the clock's own `ta + th·(tb − ta)` (the
+/// time at which the detector evaluated the guards), moved by the carried
+/// residual once that reaches half an ulp; the residual takes in what the
+/// clock's two roundings dropped (error-free product and sum), so that an
+/// autonomous motion's event times do not drift. (Rounding
+/// `ta + carried + θ·h` once instead reports a guard of `t` alone an ulp
+/// off its exact zero in 139 of 320 cases of
+/// `a_time_guard_zero_at_a_representable_time_is_reported_within_an_ulp`;
+/// this rule in 49.)
 fn event_time(ta: f64, tb: f64, th: f64, carried: f64) -> (f64, f64) {
     let h = tb - ta;
     let th = th.clamp(0.0, 1.0);
@@ -275,9 +282,8 @@ fn event_time(ta: f64, tb: f64, th: f64, carried: f64) -> (f64, f64) {
     let s = ta + p;
     let back = s - ta;
     let s_err = (ta - (s - back)) + (p - back);
-    let rest = s_err + p_err + carried;
-    let hi = s + rest;
-    let lo = rest - (hi - s);
+    let hi = s + carried;
+    let lo = (carried - (hi - s)) + (s_err + p_err);
     // (hi − tb, hi − ta are exact: within a few ulp of each other)
     if hi > tb {
         (tb, lo + (hi - tb))

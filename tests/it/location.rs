@@ -617,3 +617,43 @@ per_method! {
     zero_one_ulp_from_step_end,
     terminal_at_fixed_step_end,
 }
+
+/// A guard of `t` alone that is exactly zero at a representable time is
+/// reported within one ulp of it (the narrowed sentence of
+/// docs/guarantees.md): the event time is the secant zero of the final
+/// bracket, `ta + carried + θ·h` rounded once, and that single rounding of
+/// the motion's time can land on the neighbour of the time at which the
+/// guard's value was exactly zero. Terminal guards `te − t`, te = t0 + 3 +
+/// 0.25k, beside an exact relay `x'' = −sgn(x)` from (1e-2, 0) (restarts
+/// that carry the clock's residual) or beside a smooth field, t0 from 0 to
+/// 1e9 (a hostile test found such 1-ulp reports; never 2).
+#[test]
+fn a_time_guard_zero_at_a_representable_time_is_reported_within_an_ulp() {
+    let mut off_cases = Vec::new();
+    for method in [Method::Dopri5, Method::Dop853] {
+        for t0 in [0.0, 1e3, 1e7, 1e9] {
+            for relay in [false, true] {
+                for k in 0..20 {
+                    let te = t0 + 3.0 + 0.25 * f64::from(k);
+                    let model = Closure::<2>::new(move |_t, x, m, dx| {
+                        dx[0] = x[1];
+                        dx[1] = if relay { -m.sgn_at(0) } else { -1.0 };
+                    })
+                    .with_guards(
+                        vec![Guard::switching("x").affine(vec![(0, 1.0)]), Guard::terminal("stop")],
+                        move |i, t, x, _| if i == 0 { x[0] + if relay { 0.0 } else { 10.0 } } else { te - t },
+                    );
+                    let sol = ok!(solve(&model, method, (t0, t0 + 100.0), v2(1e-2, 0.0), &Options::default()), method);
+                    let (tl, _) = sol.last().unwrap();
+                    let off = (tl - te) / ulp(te);
+                    if off != 0.0 {
+                        println!("{method:?}, t0 = {t0}, relay {relay}: stopped at {tl}, {off} ulp");
+                        off_cases.push((relay, off));
+                    }
+                }
+            }
+        }
+    }
+    println!("{} of 320 one ulp off", off_cases.len());
+    assert!(off_cases.iter().all(|&(_, off)| off.abs() <= 1.0), "{off_cases:?}");
+}
