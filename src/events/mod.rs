@@ -502,6 +502,7 @@ where
 
     /// Counters into the solution.
     fn finish(&mut self) {
+        self.sol.set_reached(self.integ.t());
         let s = self.integ.stats();
         let stats = &mut self.sol.stats;
         stats.steps = s.steps;

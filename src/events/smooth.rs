@@ -31,20 +31,24 @@ where
     let mut next = record_start(&mut sol, grid, t0, integ.x());
     if let Some(e) = misuse(&integ, t0) {
         sol.stats = integ.stats();
+        sol.set_reached(integ.t());
         return fail(e, sol);
     }
     while integ.t() < t_end {
         if let Err(error) = integ.step(t_end) {
             sol.stats = integ.stats();
+            sol.set_reached(integ.t());
             return fail(error, sol);
         }
         let tb = integ.t();
         if let Some(e) = misuse(&integ, tb) {
             sol.stats = integ.stats();
+            sol.set_reached(integ.t());
             return fail(e, sol);
         }
         record_step(&mut sol, &mut integ, grid, &mut next, tb);
     }
     sol.stats = integ.stats();
+    sol.set_reached(integ.t());
     Ok(sol)
 }

@@ -67,9 +67,13 @@ pub fn fraction_of(intervals: &[(f64, f64)], (a, b): (f64, f64)) -> f64 {
 /// The period of a return map: the smallest `p` (crossings per period)
 /// such that each of the last `p` section states returns to within `rtol`
 /// of the state `p` crossings before it, `|x_k − x_{k−p}|_∞ ≤ rtol·(1 +
-/// |x_k|_∞)`. `None` if no `p` with `2p ≤ crossings.len()` does (a
-/// transient not yet decayed, a quasi-periodic or chaotic motion, or too
-/// short a run).
+/// |x_k|_∞)` (relative for states above 1, absolute below: scale small
+/// states), with no NaN or infinite component. `None` if no `p` with
+/// `2p ≤ crossings.len()` does, or too short a run. Only the last cycle is
+/// compared: a transient still decaying slower than `rtol` per cycle, or a
+/// quasi-periodic motion at a loose `rtol` (a near-return after many
+/// crossings), can be reported periodic; check `mismatch` and a second,
+/// tighter `rtol`.
 ///
 /// The states at the crossings of an exact run are exact to the run's
 /// tolerance, so `rtol` a few hundred times `rtol` of the run is a safe
@@ -84,9 +88,10 @@ where
         let mismatch = (k - p..k)
             .map(|j| {
                 let (x, back) = (&crossings[j].x, &crossings[j - p].x);
-                (x - back).amax() / (1.0 + x.amax())
+                let d = x.iter().zip(back.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, nan_max);
+                d / (1.0 + x.iter().map(|v| v.abs()).fold(0.0, nan_max))
             })
-            .fold(0.0, f64::max);
+            .fold(0.0, nan_max);
         (mismatch <= rtol).then(|| {
             let (start, end) = (crossings[k - 1 - p].t, crossings[k - 1].t);
             Period { period: end - start, crossings: p, start, end, mismatch }
@@ -94,21 +99,22 @@ where
     })
 }
 
+/// `max` that keeps a NaN (a non-finite state never returns).
+fn nan_max(m: f64, v: f64) -> f64 {
+    if m.is_nan() || v.is_nan() { f64::NAN } else { m.max(v) }
+}
+
 impl<N: Dim> Solution<N>
 where
     DefaultAllocator: Allocator<N>,
 {
-    /// The last time the run reached: its last output point.
-    fn end_time(&self) -> Option<f64> {
-        self.t.last().copied()
-    }
-
     /// The intervals `[begin, end]` the motion spent on the surface of
     /// `guard`: stuck, for a set-valued (friction) guard; sliding, for a
     /// switching surface. Exact, from the event log: each interval opens at
     /// the event that enters the surface and closes at the one that leaves
-    /// it; an interval still open when the run ended closes at its last
-    /// output point. A motion that starts on the surface is logged
+    /// it; an interval still open when the run ended closes at the last
+    /// time the run reached (its terminal event, or the end of its last
+    /// step, whatever the output grid). A motion that starts on the surface is logged
     /// entering it at `t0`, so it is counted from there. Empty for a
     /// handle of another declaration.
     #[must_use]
@@ -122,7 +128,7 @@ where
                 _ => {}
             }
         }
-        if let (Some(s), Some(end)) = (open, self.end_time()) {
+        if let (Some(s), Some(end)) = (open, self.reached()) {
             out.push((s, end.max(s)));
         }
         out
@@ -135,11 +141,14 @@ where
     /// interval open at either end of the run closes there.
     pub fn intervals_below(&self, g: impl Fn(f64, &State<N>) -> f64, threshold: f64) -> Vec<(f64, f64)> {
         let inside = |t: f64, x: &State<N>| threshold - g(t, x).abs();
-        let (Some(&t0), Some(end)) = (self.t.first(), self.end_time()) else {
+        let (Some(&t0), Some(end)) = (self.t.first(), self.reached()) else {
             return Vec::new();
         };
         let mut out = Vec::new();
-        let mut open = (inside(t0, &self.x[0]) > 0.0).then_some(t0);
+        // a start exactly at the threshold opens there if the function goes
+        // inside next (its first nonzero value decides)
+        let first = self.t.iter().zip(&self.x).map(|(&t, x)| inside(t, x)).find(|&v| v != 0.0);
+        let mut open = first.is_some_and(|v| v > 0.0).then_some(t0);
         for c in self.sign_changes(&inside) {
             if c.rising {
                 open = open.or(Some(c.t));
@@ -173,7 +182,7 @@ where
     /// states, else the dense output's, and such an event is left out when
     /// the run kept neither.
     pub fn section_at_events(&self, guard: GuardId, keep: impl Fn(&crate::Event) -> bool) -> Vec<Crossing<N>> {
-        let n = self.x.first().map_or(0, nalgebra::Matrix::len);
+        let n = self.names.len();
         self.events_of(guard)
             .filter(|e| keep(e))
             .filter_map(|e| {
@@ -218,8 +227,8 @@ where
 
     /// The sign changes of `f` along the trajectory, in time order: between
     /// consecutive output points, each located on the dense output (or by
-    /// linear interpolation without one). A zero at an output point counts
-    /// once, as a change into the sign that follows it.
+    /// linear interpolation without one). A zero at an output point between
+    /// two signs counts once; a start at zero is no change.
     fn sign_changes<'a>(&'a self, f: &'a impl Fn(f64, &State<N>) -> f64) -> impl Iterator<Item = Change<N>> + 'a {
         let mut prev_sign = 0.0;
         (0..self.t.len()).filter_map(move |i| {

@@ -169,6 +169,9 @@ where
     stored: usize,
     /// What overflowed the storage budget first, and when.
     overflow: Option<(f64, &'static str)>,
+    /// The last time the integration reached (a step's end), whatever the
+    /// output grid: where an analysis closes an interval still open.
+    reached: Option<f64>,
 }
 
 /// One CSV record: `t` then the state, serialized as a flat sequence.
@@ -395,6 +398,7 @@ where
             dense: dense.then(|| DenseHistory { n, ..Default::default() }),
             stored: 0,
             overflow: None,
+            reached: None,
         }
     }
 
@@ -460,6 +464,18 @@ where
         })
     }
 
+    /// Record the last time the integration reached.
+    pub(crate) fn set_reached(&mut self, t: f64) {
+        self.reached = Some(t);
+    }
+
+    /// The last time the run reached: the terminal event's time if one
+    /// stopped it, else the end of its last accepted step (whatever the
+    /// output grid), else its last output point.
+    pub(crate) fn reached(&self) -> Option<f64> {
+        self.terminated.map(|(t, _)| t).or(self.reached).or_else(|| self.t.last().copied())
+    }
+
     pub(crate) fn wants_dense(&self) -> bool {
         self.dense.is_some()
     }
@@ -482,6 +498,7 @@ where
             dense: self.dense,
             stored: self.stored,
             overflow: self.overflow,
+            reached: self.reached,
         }
     }
 

@@ -305,3 +305,36 @@ fn max_difference_of_two_runs_on_a_common_grid() {
     assert!((d[0] - worst_exact).abs() < 1e-9 && d[0] > 1e-8 && d[0] < 1e-2, "{d:?} vs {worst_exact}");
     assert!(coarse.max_difference(&fine, &[11.0]).is_none(), "beyond the run");
 }
+
+/// Edges of the analysis calls found from outside: a start exactly at the
+/// threshold, an output grid that ends before the run (or is empty), event
+/// states without output points, NaN in a section state.
+#[test]
+fn analysis_at_its_edges_grid_shorter_than_the_run_threshold_at_t0_nan() {
+    use filippov::{Crossing, EventKind, detect_period};
+    // |cos t| < 1 except at kπ: one interval over the whole run, although
+    // |g(t0)| equals the threshold
+    let o = Options::default().rtol(1e-12).atol(1e-14).dense_output(true);
+    let s = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (0.0, 10.0), SVector::from([1.0, 0.0]), &o).unwrap();
+    let iv = s.intervals_below(|_, x| x[0], 1.0);
+    assert_eq!(iv.len(), 1, "{iv:?}");
+    assert!(iv[0].0 == 0.0 && iv[0].1 == 10.0, "{iv:?}");
+    // a belt whose last stick (from 44.513) is open at t_end = 47: closed at
+    // 47 whatever the grid
+    let belt = filippov_problems::CoulombOscillator::new(1.0, 1.0, 0.0, 0.5, 1.0, 0.2);
+    let tight = Options::default().rtol(1e-12).atol(1e-14);
+    let all = solve(&belt, Method::Dopri5, (0.0, 47.0), SVector::from([0.0, 0.2]), &tight).unwrap();
+    let want = all.sliding_intervals(belt.slip());
+    assert_eq!(want.last().map(|iv| iv.1), Some(47.0), "{want:?}");
+    for grid in [(0..=20).map(f64::from).collect::<Vec<_>>(), Vec::new()] {
+        let sol =
+            solve(&belt, Method::Dopri5, (0.0, 47.0), SVector::from([0.0, 0.2]), &tight.clone().grid(grid)).unwrap();
+        assert_eq!(sol.sliding_intervals(belt.slip()), want, "grid of {} points", sol.len());
+        let onsets = sol.section_at_events(belt.slip(), |e| e.kind == EventKind::SlideBegin);
+        assert_eq!(onsets.len(), want.len(), "onsets from the events' own states");
+    }
+    // a NaN component never returns
+    let pts: Vec<Crossing<Const<2>>> =
+        (0..6).map(|k| Crossing { t: f64::from(k), x: SVector::from([f64::from(k), f64::NAN]) }).collect();
+    assert!(detect_period(&pts, 1e-3).is_none());
+}
