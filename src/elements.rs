@@ -536,16 +536,21 @@ pub const STICTION_PEAK: f64 = 6.103_036_322_752_587;
 /// `c = ((n + 2)/n)^(n/2)·(n + 2)/2 ≈ 135 914.09`. The bump `ψ` (in `u`:
 /// `c·tanhⁿ(u)·sech²(u)`, a Brown–McPhee-like stiction term) is 0 at
 /// `v = 0`, peaks at exactly 1 at `|u| = STICTION_PEAK ≈ 6.1030`, and
-/// decays as `≈ 2(n + 2)√e·e^{−2|u|}` (below 1e-3 beyond `|u| = 10`): the
-/// law rises from 0 through `Fc·tanh(u)` (which it equals to 1e-27 for
-/// `|u| ≤ 4`) to its peak `Fs − Fc·(1 − s*) = Fs − 1.0e-5·Fc` (the maximum
-/// of `F`, reached within 1e-5 of the same `u`, is that value to 1e-10·Fc)
+/// decays as `≈ 2e(n + 2)·e^{−2|u|}` (below 1e-3 beyond `|u| ≈ 10.06`): the
+/// law rises from 0 through `Fc·tanh(u)` (which it equals to 1.4e-27·(Fs − Fc) for
+/// `|u| ≤ 4`) to its peak `Fs − Fc·(1 − s*) = Fs − 1.0e-5·Fc` (for
+/// `Fs − Fc ≥ Fc/2` the maximum of `F` is that value to 1e-10·Fc, at the
+/// same `u` to 1e-5; the excess grows as ≈ 5e-11·Fc²/(Fs − Fc), so below
+/// `Fs − Fc ≈ 5e-6·Fc` the bump no longer makes a peak and the law is
+/// kinetic in effect)
 /// and falls back to the kinetic `Fc·sgn(v)` (to `1e-3·(Fs − Fc)` beyond
-/// `|v| = 10 ε`). It increases on `0 ≤ u ≤ STICTION_PEAK`, so every load
+/// `|v| ≈ 10 ε`). For `Fs ≥ Fc` it increases on `0 ≤ u ≤ STICTION_PEAK`, so every load
 /// `|F| < Fs − 1e-5·Fc` has exactly one creep velocity on that branch,
 /// `|v| < STICTION_PEAK·ε` (for `|F| < Fc`: `v ≈ ε·artanh(F/Fc)`).
 ///
-/// With `Fs = Fc` it is exactly `Fc·tanh(v/ε)`. This is the law
+/// With `Fs = Fc` it is exactly `Fc·tanh(v/ε)`. Meant for `Fs ≥ Fc`
+/// (with `Fs < Fc` it is not monotone, and [`coulomb_force`] keeps the
+/// plain `Fc·tanh` there). This is the law
 /// [`coulomb_force`] (and so [`Friction`]) uses under
 /// [`Semantics::Tanh`]`(ε)`; a model's own law can call it after reading
 /// [`Mode::semantics`].
