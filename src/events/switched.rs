@@ -478,8 +478,13 @@ where
             if !d.is_finite() || !s.r0[a].is_finite() {
                 return failed(dx, SlideEval::NonFinite { component: 0 });
             }
-            singular |= d == 0.0;
-            let alpha = -s.r0[a] / d;
+            // both sides the same on this surface's components: any
+            // multiplier gives that field (the midpoint is reported)
+            let same = d == 0.0
+                && s.r0[a] == 0.0
+                && self.guards[j].gradient.as_ref().is_some_and(|g| g.iter().all(|&(c, _)| s.sides[0][c] == s.base[c]));
+            singular |= d == 0.0 && !same;
+            let alpha = if same { 0.5 } else { -s.r0[a] / d };
             if let Some(grad) = &self.guards[j].gradient {
                 for &(c, _) in grad {
                     dx[c] = s.base[c] + alpha * (s.sides[0][c] - s.base[c]);
@@ -552,7 +557,15 @@ where
         for a in 0..k {
             s.alpha[a] = -s.r0[a];
         }
-        let ok = solve_in_place(k, &mut s.mat, &mut s.alpha);
+        let mut ok = solve_in_place(k, &mut s.mat, &mut s.alpha);
+        if !ok && s.r0[..k].iter().all(|&r| r == 0.0) && s.sides[..k].iter().all(|side| side == &s.base) {
+            // every side field the same and tangent to every surface (both
+            // vanish, say): the multipliers are undetermined but the field
+            // is not, any convex combination is that field; report the
+            // midpoint (λ = 0)
+            s.alpha[..k].fill(0.5);
+            ok = true;
+        }
         dx.copy_from(&s.base);
         for b in 0..k {
             let alpha = s.alpha[b];

@@ -576,3 +576,25 @@ proptest::proptest! {
         }
     }
 }
+
+/// Both side fields vanish on a whole interval (found from outside): `x' =
+/// −c(t)·sgn(x)`, c = 1 before t = 2, 0 on [2, 4), 1 after, from x0 = 0.5.
+/// The motion reaches the surface at 0.5 and the Filippov solution is
+/// unique, x ≡ 0 to the end: on [2, 4) every multiplier gives the same
+/// (zero) field, so the run keeps sliding (the midpoint λ = 0 is reported)
+/// instead of failing (it ended with a `NonFiniteDerivative` blamed on
+/// the model).
+fn sliding_continues_where_both_side_fields_vanish(method: Method) {
+    let c = |t: f64| if (2.0..4.0).contains(&t) { 0.0 } else { 1.0 };
+    let model = Closure::<1>::new(move |t, _x, m, dx| dx[0] = -c(t) * m.sgn_at(0))
+        .with_guards(vec![Guard::switching("x").affine(vec![(0, 1.0)])], |_, _, x, _| x[0]);
+    let sol = ok!(solve_stiff(&model, method, (0.0, 6.0), v1(0.5), &opts()), method);
+    let (t, x) = sol.last().unwrap();
+    assert_eq!(t, 6.0);
+    assert!(x[0].abs() < 1e-12, "{method:?}: x(6) = {}", x[0]);
+    let kinds: Vec<EventKind> = sol.events.iter().map(|e| e.kind).collect();
+    assert_eq!(kinds, [EventKind::SlideBegin], "{method:?}: {:?}", evs(&sol.events));
+    assert!((sol.events[0].t - 0.5).abs() < 1e-9, "{method:?}: {}", sol.events[0].t);
+}
+
+per_method! { sliding_continues_where_both_side_fields_vanish }
