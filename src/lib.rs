@@ -126,6 +126,7 @@ mod method;
 mod model;
 mod options;
 mod outcome;
+mod run;
 mod solution;
 mod solve;
 
@@ -140,8 +141,9 @@ pub use model::{Direction, DynModel, Guard, GuardId, GuardKind, Guards, Mode, Mo
 pub use options::{AUTO_EVENT_STATE_MAX, CHATTER_WINDOW, MAX_GRID_POINTS, MAX_RESOLUTION_SAMPLES};
 pub use options::{EventStates, Options, Repelling, Semantics, Tolerance};
 pub use outcome::{SolveError, SolveResult};
+pub use run::{Advance, Control, Run};
 pub use solution::{Crossing, Event, EventKind, Period, Side, detect_period, fraction_of};
-pub use solution::{Incomplete, MAX_STORED_VALUES, Solution, write_atomic};
+pub use solution::{Ending, Incomplete, MAX_STORED_VALUES, Solution, StopReason, write_atomic};
 pub use solve::{solve, solve_stiff};
 
 // The README's and the guide's examples are compiled and run as doctests.
@@ -172,7 +174,8 @@ mod tests {
         ("solution", 4),
         ("outcome", 5),
         ("events", 6),
-        ("solve", 7),
+        ("run", 7),
+        ("solve", 8),
     ];
 
     fn rs_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {

@@ -1,16 +1,13 @@
-//! The entry points: checks, then the event engine (which for a model
-//! without guards is a plain step loop).
+//! The entry points: a [`Run`] driven to its end (one code path with the
+//! stepping API).
 
-use nalgebra::{DefaultAllocator, Dim, OMatrix, allocator::Allocator};
+use nalgebra::{DefaultAllocator, allocator::Allocator};
 
-use crate::error::SetupError;
-use crate::events::{Problem, run};
-use crate::integration::method::{Dop853, Dopri5, Rk4, Ros4, Scheme};
 use crate::method::Method;
-use crate::model::{GuardId, Guards, Mode, Model, State};
+use crate::model::{Model, State};
 use crate::options::Options;
-use crate::outcome::{SolveError, SolveResult};
-use crate::solution::{Incomplete, MAX_STORED_VALUES};
+use crate::outcome::SolveResult;
+use crate::run::Run;
 
 /// Integrate `model` over `t_span = (t0, t_end)` from `x0` with an explicit
 /// method ([`Method::Rk4`], [`Method::Dopri5`], [`Method::Dop853`]).
@@ -64,7 +61,10 @@ pub fn solve<M: Model>(
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    solve_explicit(Problem { model: UnderSemantics::new(model, opts), t_span, x0, opts }, method)
+    let mut run = Run::new(model, method, t_span, x0, opts)?;
+    // (an error stays in the run, which hands it over with the trajectory)
+    let _ = run.run_to_end();
+    run.finish()
 }
 
 /// [`solve`] with every method, the implicit [`Method::Ros4`] (stiff
@@ -104,136 +104,7 @@ pub fn solve_stiff<M: Model>(
 where
     DefaultAllocator: Allocator<M::N> + Allocator<M::N, M::N>,
 {
-    let problem = Problem { model: UnderSemantics::new(model, opts), t_span, x0, opts };
-    match method {
-        Method::Ros4 => {
-            check_matrices(problem.model.dim().value())?;
-            solve_with::<UnderSemantics<M>, Ros4<M::N>>(problem)
-        }
-        explicit => solve_explicit(problem, explicit),
-    }
-}
-
-/// The user's model with the run's semantics stamped on every mode it is
-/// handed, so that [`Mode::semantics`] answers inside the model (the engine
-/// builds and copies its modes without knowing the model's laws). One store
-/// per call; everything else is forwarded.
-struct UnderSemantics<M> {
-    model: M,
-    semantics: crate::options::Semantics,
-}
-
-impl<M> UnderSemantics<M> {
-    fn new(model: M, opts: &Options) -> Self {
-        UnderSemantics { model, semantics: opts.get_semantics() }
-    }
-}
-
-impl<M: Model> Model for UnderSemantics<M>
-where
-    DefaultAllocator: Allocator<M::N>,
-{
-    type N = M::N;
-    #[inline]
-    fn dim(&self) -> M::N {
-        self.model.dim()
-    }
-    fn state_names(&self) -> Vec<String> {
-        self.model.state_names()
-    }
-    #[inline]
-    fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
-        mode.set_semantics(self.semantics);
-        self.model.rhs(t, x, mode, dx);
-    }
-    fn guards(&self) -> Guards {
-        self.model.guards()
-    }
-    #[inline]
-    fn guard(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
-        mode.set_semantics(self.semantics);
-        self.model.guard(id, t, x, mode)
-    }
-    #[inline]
-    fn guard_gradient(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode, grad: &mut State<M::N>) -> Option<f64> {
-        mode.set_semantics(self.semantics);
-        self.model.guard_gradient(id, t, x, mode, grad)
-    }
-    #[inline]
-    fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
-    where
-        DefaultAllocator: Allocator<M::N, M::N>,
-    {
-        mode.set_semantics(self.semantics);
-        self.model.jacobian(t, x, mode, jac)
-    }
-}
-
-/// The method dispatch of the explicit methods (one monomorphised engine
-/// per method); an implicit method is refused.
-fn solve_explicit<M: Model>(problem: Problem<'_, M>, method: Method) -> SolveResult<M::N>
-where
-    DefaultAllocator: Allocator<M::N>,
-{
-    match method {
-        Method::Rk4 => solve_with::<M, Rk4<M::N>>(problem),
-        Method::Dopri5 => solve_with::<M, Dopri5<M::N>>(problem),
-        Method::Dop853 => solve_with::<M, Dop853<M::N>>(problem),
-        Method::Ros4 => Err(SetupError::NeedsSolveStiff { method }.into()),
-    }
-}
-
-/// The run with one scheme: storage checks, the engine, then a storage
-/// overflow (the first cause when it cut the output short).
-fn solve_with<M: Model, S: Scheme<M::N>>(problem: Problem<'_, M>) -> SolveResult<M::N>
-where
-    DefaultAllocator: Allocator<M::N>,
-{
-    check_storage(problem.model.dim().value(), problem.opts)?;
-    match run::<M, S>(problem) {
-        Ok(solution) => match solution.overflow_error() {
-            Some(error) => Err(SolveError::Run(Box::new(Incomplete { error, solution }))),
-            None => Ok(solution),
-        },
-        Err(SolveError::Run(mut inc)) => {
-            if let Some(error) = inc.solution.overflow_error() {
-                inc.error = error;
-            }
-            Err(SolveError::Run(inc))
-        }
-        Err(setup) => Err(setup),
-    }
-}
-
-/// Before the stiff method allocates: its two `n × n` matrices (the
-/// Jacobian, the LU factors) within [`MAX_STORED_VALUES`].
-fn check_matrices(n: usize) -> Result<(), SetupError> {
-    let values = 2.0 * (n as f64) * (n as f64);
-    if values > MAX_STORED_VALUES as f64 {
-        return Err(SetupError::WorkspaceTooLarge {
-            what: "the Jacobian and its LU factors (2 n×n matrices)",
-            n,
-            values,
-            limit: MAX_STORED_VALUES,
-        });
-    }
-    Ok(())
-}
-
-/// Before anything runs: a kept invalid grid request, and a grid whose
-/// states would not fit in [`MAX_STORED_VALUES`].
-fn check_storage(n: usize, opts: &Options) -> Result<(), SetupError> {
-    opts.check_steps()?;
-    if let Some(g) = &opts.grid {
-        let values = g.len() as f64 * (n as f64 + 1.0);
-        if values > MAX_STORED_VALUES as f64 {
-            return Err(SetupError::InvalidGrid {
-                index: 0,
-                t: g.first().copied().unwrap_or(f64::NAN),
-                reason: "whose states would exceed MAX_STORED_VALUES = 2^28 numbers",
-                points: Some(g.len() as f64),
-            });
-        }
-    }
-    Ok(())
+    let mut run = Run::new_stiff(model, method, t_span, x0, opts)?;
+    let _ = run.run_to_end();
+    run.finish()
 }

@@ -64,7 +64,7 @@ where
 /// function must follow exactly for any step) and not with time; every
 /// independent surface's side changes only the components of its gradient.
 pub(crate) fn check_declarations<M: Model>(
-    w: &Switched<'_, M>,
+    w: &Switched<M>,
     guards: &[Guard],
     t0: f64,
     t_end: f64,
@@ -191,7 +191,7 @@ where
 /// While surface `i` slides at `(t, x)`: its two sides (with the sliding
 /// law in force) may differ only in the components of its gradient.
 pub(crate) fn check_independent<M: Model>(
-    w: &Switched<'_, M>,
+    w: &Switched<M>,
     guards: &[Guard],
     i: usize,
     t: f64,

@@ -77,7 +77,7 @@ pub(crate) type SideFields<N> = ((f64, f64), [State<N>; 2]);
 /// `mode`) and their rates `(q−, q+)`. The fields `[f−, f+]` come back
 /// too: one of them is the restart derivative after a crossing.
 pub(crate) fn two_sided<M: Model>(
-    w: &Switched<'_, M>,
+    w: &Switched<M>,
     i: usize,
     t: f64,
     x: &State<M::N>,
@@ -141,7 +141,7 @@ pub(crate) fn sliding_error(e: SlideEval, t: f64, surfaces: usize) -> RunError {
 /// remains, `tmp` holds the sliding field at the final `(t, x)`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn resolve_sliding<M: Model>(
-    w: &Switched<'_, M>,
+    w: &Switched<M>,
     guards: &[Guard],
     mode: &mut Mode,
     t: f64,

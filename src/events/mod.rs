@@ -45,6 +45,8 @@ mod smooth;
 pub(crate) mod switched;
 mod transition;
 
+use std::rc::Rc;
+
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
 use crate::error::{RunError, SetupError};
@@ -56,7 +58,7 @@ use crate::model::{Guard, GuardKind, Guards};
 use crate::model::{Misuse, Mode, Model, State};
 use crate::options::check_span;
 use crate::options::{Options, Semantics};
-use crate::outcome::{SolveError, SolveResult};
+use crate::outcome::SolveError;
 use crate::solution::{Incomplete, Solution};
 
 use detect::THETA_TOL;
@@ -214,19 +216,11 @@ fn sliding_set(mode: &Mode) -> Vec<usize> {
 }
 
 /// Guard `i` returned a non-finite value at `t`.
-fn non_finite_guard<M: Model>(w: &Switched<'_, M>, i: usize, t: f64) -> RunError
+fn non_finite_guard<M: Model>(w: &Switched<M>, i: usize, t: f64) -> RunError
 where
     DefaultAllocator: Allocator<M::N>,
 {
     RunError::NonFiniteGuard { t, guard: w.id(i), name: w.guard_name(i).to_string() }
-}
-
-/// Stop the run with `error`, keeping the partial solution.
-fn fail<N: Dim>(error: RunError, solution: Solution<N>) -> SolveResult<N>
-where
-    DefaultAllocator: Allocator<N>,
-{
-    Err(SolveError::Run(Box::new(Incomplete { error, solution })))
 }
 
 /// A failure of the integrator's construction: a setup error (nothing
@@ -244,7 +238,7 @@ where
 /// The model's own fault behind a run error at `t`, if any: a misuse of
 /// the mode (first), or a non-finite guard gradient (at the time it was
 /// computed). Either comes ahead of the error it led to.
-fn model_fault<M: Model>(w: &Switched<'_, M>, t: f64) -> Option<RunError>
+fn model_fault<M: Model>(w: &Switched<M>, t: f64) -> Option<RunError>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -338,57 +332,126 @@ where
     Ok((sol, declared))
 }
 
-pub(crate) fn run<M: Model, S: Scheme<M::N>>(p: Problem<'_, M>) -> SolveResult<M::N>
+/// The start of a run: every setup check, then the engine (the plain step
+/// loop of [`smooth`] for a model without guards), as the driver the
+/// stepping [`Run`](crate::Run) owns. A run that stops at t0 keeps its
+/// initial point, like any other partial run.
+pub(crate) fn start<'a, M: Model + 'a, S: Scheme<M::N> + 'a>(
+    p: Problem<'_, M>,
+) -> Result<Box<dyn Drive<M::N> + 'a>, SolveError<M::N>>
 where
     DefaultAllocator: Allocator<M::N>,
 {
     let (sol, declared) = check_setup::<M, S>(&p)?;
     let Problem { model, t_span, x0, opts } = p;
     let grid = opts.grid.as_deref();
-    // a run that stops at t0 keeps its initial point, like any other partial run
     let x_first = x0.clone();
-    let keep_t0 = |r: SolveResult<M::N>| match r {
-        Err(SolveError::Run(mut inc)) if inc.solution.is_empty() => {
+    let keep_t0 = |e: SolveError<M::N>| match e {
+        SolveError::Run(mut inc) if inc.solution.is_empty() => {
             record_start(&mut inc.solution, grid, t_span.0, &x_first);
-            Err(SolveError::Run(inc))
+            SolveError::Run(inc)
         }
-        r => r,
+        e => e,
     };
     if declared.is_empty() {
-        return keep_t0(smooth::run_smooth::<M, S>(Problem { model, t_span, x0, opts }, sol));
+        return match smooth::Smooth::<M, S>::start(Problem { model, t_span, x0, opts }, sol) {
+            Ok(run) => Ok(Box::new(run)),
+            Err(e) => Err(keep_t0(e)),
+        };
     }
-    let wrapper = Switched::new(&model, &declared, opts.semantics);
+    let wrapper = Rc::new(Switched::new(model, &declared, opts.semantics));
     wrapper.set_time_scale(1e-3 * (t_span.1 - t_span.0));
-    let mut engine = match Engine::<M, S>::start(&wrapper, declared.as_slice(), t_span, x0, opts, sol) {
-        Ok(engine) => engine,
-        Err(e) => return keep_t0(Err(e)),
-    };
-    match engine.run_to_end() {
-        Ok(()) => {
-            engine.finish();
-            Ok(engine.sol)
-        }
-        Err(e) => {
-            engine.finish();
-            // a misuse of the mode (or a non-finite gradient) comes first:
-            // the error it led to (a repelling surface, a singular sliding,
-            // a non-finite rate, ...) is its consequence
-            let e = model_fault(engine.w, e.t()).unwrap_or(e);
-            fail(e, engine.sol)
-        }
+    match Engine::<M, S>::start(wrapper, t_span, x0, opts, sol) {
+        Ok(engine) => Ok(Box::new(engine)),
+        Err(e) => Err(keep_t0(e)),
+    }
+}
+
+/// What one [`Drive::advance`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Stepped {
+    /// A step to its end (record-only events inside it included).
+    Step,
+    /// A step ended at an event that changed the mode.
+    Event,
+    /// A terminal event ended the run.
+    Terminal,
+}
+
+/// What the stepping [`Run`](crate::Run) asks of a running engine; one
+/// implementation per engine kind ([`Engine`], [`smooth::Smooth`]), so that
+/// the public run type is generic over the dimension only and the engine
+/// stays monomorphised per model and scheme (one indirect call per step).
+pub(crate) trait Drive<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// One accepted step towards `t_stop` (clamped there, keeping the step
+    /// size), ended early by an event; its output and events recorded.
+    fn advance(&mut self, t_stop: f64) -> Result<Stepped, RunError>;
+    /// Current time and state (the end of the last step, or the event).
+    fn t(&self) -> f64;
+    fn x(&self) -> &State<N>;
+    /// The mode the next step runs in.
+    fn mode(&self) -> &Mode;
+    /// The last step `[start, end]` the interpolant covers (`end` the event
+    /// time when an event ended it); `None` before the first step.
+    fn last_step(&self) -> Option<(f64, f64)>;
+    /// The state at `t` inside [`Drive::last_step`], from its interpolant.
+    fn interpolate(&mut self, t: f64, out: &mut State<N>) -> bool;
+    /// The end of the run (where a guard zero is final: there is no next
+    /// step), moved by [`Run::set_stop_time`](crate::Run::set_stop_time).
+    fn set_end(&mut self, t_end: f64);
+    fn solution(&self) -> &Solution<N>;
+    fn solution_mut(&mut self) -> &mut Solution<N>;
+    /// Counters and the time reached into the solution.
+    fn sync_stats(&mut self);
+    /// The error to report for `e`: the model's own fault first (a misuse
+    /// of the mode, a non-finite gradient), which the error is a
+    /// consequence of.
+    fn fault(&self, e: RunError) -> RunError;
+}
+
+/// The wrapper as the integrator holds it: shared with the engine's
+/// stages, which call its own (index-based) methods through the `Rc`.
+struct Shared<M: Model>(Rc<Switched<M>>)
+where
+    DefaultAllocator: Allocator<M::N>;
+
+impl<M: Model> Model for Shared<M>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    type N = M::N;
+    #[inline]
+    fn dim(&self) -> M::N {
+        Model::dim(&*self.0)
+    }
+    fn state_names(&self) -> Vec<String> {
+        Model::state_names(&*self.0)
+    }
+    #[inline]
+    fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        Model::rhs(&*self.0, t, x, mode, dx);
+    }
+    fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut nalgebra::OMatrix<f64, M::N, M::N>) -> bool
+    where
+        DefaultAllocator: Allocator<M::N, M::N>,
+    {
+        Model::jacobian(&*self.0, t, x, mode, jac)
     }
 }
 
 /// One run of the event engine. The state is grouped by the stage that
 /// owns it: `samples` (detect reads, restart refreshes), `memory`
 /// (restart), `progress` (record), `count` and `sol` (record).
-struct Engine<'a, M: Model, S: Scheme<M::N>>
+struct Engine<M: Model, S: Scheme<M::N>>
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    w: &'a Switched<'a, M>,
-    integ: Integrator<&'a Switched<'a, M>, S>,
-    guards: &'a [Guard],
+    w: Rc<Switched<M>>,
+    integ: Integrator<Shared<M>, S>,
+    guards: Rc<[Guard]>,
     /// Guards that produce events in this run (all in exact runs; terminal
     /// and observer guards only in regularized and naive runs).
     watched: Vec<usize>,
@@ -412,25 +475,34 @@ where
     sol: Solution<M::N>,
     /// Next grid point to fill.
     next_grid: usize,
-    opts: &'a Options,
+    /// The run's options (its own copy: a run object owns its engine).
+    opts: Options,
     t_end: f64,
     buf: Buffers<M::N>,
+    /// The last step as its interpolant covers it (see [`Drive::last_step`]),
+    /// and whether an event ended it: the integrator then holds the restart
+    /// point, and the interpolant (built at the event) is read as it is.
+    last: Option<(f64, f64)>,
+    after_event: bool,
+    /// A terminal event ended the run: its time (its state is
+    /// `buf.x_event`; the integrator stays at the end of its step).
+    terminal_at: Option<f64>,
 }
 
-impl<'a, M: Model, S: Scheme<M::N>> Engine<'a, M, S>
+impl<M: Model, S: Scheme<M::N>> Engine<M, S>
 where
     DefaultAllocator: Allocator<M::N>,
 {
     /// Checks at t0, the initial mode, the integrator.
     fn start(
-        w: &'a Switched<'a, M>,
-        guards: &'a [Guard],
+        w: Rc<Switched<M>>,
         t_span: (f64, f64),
         x0: State<M::N>,
-        opts: &'a Options,
+        opts: &Options,
         mut sol: Solution<M::N>,
     ) -> Result<Self, SolveError<M::N>> {
         let (t0, t_end) = t_span;
+        let guards = w.guard_list();
         let m = guards.len();
         let watched: Vec<usize> = (0..m)
             .filter(|&i| {
@@ -440,12 +512,12 @@ where
             .collect();
         let mut mode = Mode::of_sets(w.sets());
         let progress = Progress::new(m, ChatterMonitor::new(m, opts.chatter_span));
-        checks::check_declarations(w, guards, t0, t_end, &x0, &mode)?;
+        checks::check_declarations(&w, &guards, t0, t_end, &x0, &mode)?;
         let mut x_start = x0;
         let mut start_events = Vec::new();
-        if let Err(e) = transition::initial_mode(w, guards, &mut mode, t0, &mut x_start, opts, &mut start_events) {
+        if let Err(e) = transition::initial_mode(&w, &guards, &mut mode, t0, &mut x_start, opts, &mut start_events) {
             sol.stats.rhs_evals = w.model_evals();
-            let e = model_fault(w, t0).unwrap_or(e);
+            let e = model_fault(&w, t0).unwrap_or(e);
             return Err(SolveError::Run(Box::new(Incomplete { error: e, solution: sol })));
         }
         if start_events.len() > opts.max_events {
@@ -458,7 +530,7 @@ where
             return Err(SolveError::Run(Box::new(Incomplete { error, solution: sol })));
         }
         let init_evals = w.model_evals();
-        let integ = match Integrator::<_, S>::new(w, mode.clone(), t0, x_start.clone(), opts) {
+        let integ = match Integrator::<_, S>::new(Shared(Rc::clone(&w)), mode.clone(), t0, x_start.clone(), opts) {
             Ok(i) => i,
             Err(e) => return Err(start_failure(e, sol)),
         };
@@ -479,9 +551,12 @@ where
             event_residual: 0.0,
             sol,
             next_grid: 0,
-            opts,
+            opts: opts.clone(),
             t_end,
             buf: Buffers { scratch: zero.clone(), x_event: zero.clone(), xbuf: zero },
+            last: None,
+            after_event: false,
+            terminal_at: None,
         };
         engine.sol.events.extend(start_events);
         let fail_here = |mut engine: Self, e: RunError| {
@@ -491,7 +566,7 @@ where
         if let Err(e) = engine.check_misuse(t0) {
             return fail_here(engine, e);
         }
-        w.set_time_scale(engine.integ.proposed_step());
+        engine.w.set_time_scale(engine.integ.proposed_step());
         let f0 = engine.integ.derivative().clone();
         if let Err(e) = engine.refresh_start(t0, &x_start, &f0, &[]) {
             return fail_here(engine, e);
@@ -500,9 +575,15 @@ where
         Ok(engine)
     }
 
+    /// The time the run is at: the end of the last step, or the terminal
+    /// event that ended it.
+    fn now(&self) -> f64 {
+        self.terminal_at.unwrap_or_else(|| self.integ.t())
+    }
+
     /// Counters into the solution.
     fn finish(&mut self) {
-        self.sol.set_reached(self.integ.t());
+        self.sol.set_reached(self.now());
         let s = self.integ.stats();
         let stats = &mut self.sol.stats;
         stats.steps = s.steps;
@@ -520,7 +601,7 @@ where
     /// have, a handle of another declaration) ends the run.
     /// A non-finite guard gradient ends it too, at the time it was computed.
     fn check_misuse(&self, t: f64) -> Result<(), RunError> {
-        match model_fault(self.w, t) {
+        match model_fault(&*self.w, t) {
             Some(e) => Err(e),
             None => Ok(()),
         }
@@ -537,44 +618,42 @@ where
         }
     }
 
-    fn run_to_end(&mut self) -> Result<(), RunError> {
-        while self.integ.t() < self.t_end {
-            self.integ.step(self.t_end)?;
-            let (ta, tb) = (self.integ.t_prev(), self.integ.t());
-            self.check_misuse(tb)?;
-            self.memory.learn(self.integ.proposed_step());
-            self.w.set_time_scale(tb - ta);
-            if self.watched.is_empty() {
-                record_step(&mut self.sol, &mut self.integ, self.opts.grid.as_deref(), &mut self.next_grid, tb);
+    /// One accepted step towards `t_stop` with its events (see
+    /// [`Drive::advance`]).
+    fn step_once(&mut self, t_stop: f64) -> Result<Stepped, RunError> {
+        self.integ.step(t_stop)?;
+        let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        self.last = Some((ta, tb));
+        self.after_event = false;
+        self.check_misuse(tb)?;
+        self.memory.learn(self.integ.proposed_step());
+        self.w.set_time_scale(tb - ta);
+        if self.watched.is_empty() {
+            record_step(&mut self.sol, &mut self.integ, self.opts.grid.as_deref(), &mut self.next_grid, tb);
+            return Ok(Stepped::Step);
+        }
+        let mut found = self.detect(0.0)?;
+        self.exits(&mut found)?;
+        // (reads of the mode inside guard() during detection)
+        self.check_misuse(tb)?;
+        // groups of record-only events (observers) are logged and the
+        // search goes on in the same step; anything else ends the step
+        loop {
+            if found.is_empty() {
+                self.step_without_events(tb);
+                return Ok(Stepped::Step);
+            }
+            found.sort_by(|a, b| a.br.after.total_cmp(&b.br.after));
+            let first = found[0];
+            let tie = first.br.after + 2.0 * THETA_TOL;
+            let (group, rest): (Vec<Found>, Vec<Found>) = found.iter().partition(|f| f.br.before <= tie);
+            if group.iter().all(|f| self.records_only(f)) {
+                found = rest;
+                self.record_only_group(&group, &mut found)?;
                 continue;
             }
-            let mut found = self.detect(0.0)?;
-            self.exits(&mut found)?;
-            // (reads of the mode inside guard() during detection)
-            self.check_misuse(tb)?;
-            // groups of record-only events (observers) are logged and the
-            // search goes on in the same step; anything else ends the step
-            loop {
-                if found.is_empty() {
-                    self.step_without_events(tb);
-                    break;
-                }
-                found.sort_by(|a, b| a.br.after.total_cmp(&b.br.after));
-                let first = found[0];
-                let tie = first.br.after + 2.0 * THETA_TOL;
-                let (group, rest): (Vec<Found>, Vec<Found>) = found.iter().partition(|f| f.br.before <= tie);
-                if group.iter().all(|f| self.records_only(f)) {
-                    found = rest;
-                    self.record_only_group(&group, &mut found)?;
-                    continue;
-                }
-                if self.event(&group)? {
-                    return Ok(());
-                }
-                break;
-            }
+            return Ok(if self.event(&group)? { Stepped::Terminal } else { Stepped::Event });
         }
-        Ok(())
     }
 
     /// One event at the earliest group of zeros, one way: the event point
@@ -583,6 +662,8 @@ where
     /// event).
     fn event(&mut self, group: &[Found]) -> Result<bool, RunError> {
         let te = self.event_point(group[0].theta());
+        self.last = Some((self.integ.t_prev(), te));
+        self.after_event = true;
         let offsets = self.restart_point(group, te)?;
         let evals_before = self.w.model_evals();
         let tr = self.classify_group(group, te)?;
@@ -591,6 +672,7 @@ where
             // the run ends at the zero: nothing to restart
             self.record_event(&tr)?;
             self.sol.terminated = Some((te, self.mode.id(i)));
+            self.terminal_at = Some(te);
             return Ok(true);
         }
         self.restart(&tr, group, offsets, evals_before)?;
@@ -625,9 +707,69 @@ where
             if self.guards[i].independent && self.mode.is_sliding_at(i) && !self.independence_checked[i] {
                 self.independence_checked[i] = true;
                 let x = self.integ.x().clone();
-                checks::check_independent(self.w, self.guards, i, t, &x, &self.mode)?;
+                checks::check_independent(&self.w, &self.guards, i, t, &x, &self.mode)?;
             }
         }
         Ok(())
+    }
+}
+
+impl<M: Model, S: Scheme<M::N>> Drive<M::N> for Engine<M, S>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    fn advance(&mut self, t_stop: f64) -> Result<Stepped, RunError> {
+        if self.terminal_at.is_some() {
+            return Ok(Stepped::Terminal);
+        }
+        self.step_once(t_stop)
+    }
+    fn t(&self) -> f64 {
+        self.now()
+    }
+    fn x(&self) -> &State<M::N> {
+        if self.terminal_at.is_some() { &self.buf.x_event } else { self.integ.x() }
+    }
+    fn mode(&self) -> &Mode {
+        &self.mode
+    }
+    fn last_step(&self) -> Option<(f64, f64)> {
+        self.last
+    }
+    fn interpolate(&mut self, t: f64, out: &mut State<M::N>) -> bool {
+        let Some((a, b)) = self.last else { return false };
+        if !(a..=b).contains(&t) {
+            return false;
+        }
+        if t == b {
+            // the step's end, or the state the run goes on from after an event
+            out.copy_from(Drive::x(self));
+            return true;
+        }
+        if !self.after_event {
+            // (after an event the interpolant was built at the event, and
+            // the integrator already holds the restart point)
+            self.integ.ensure_dense();
+        }
+        self.integ.dense_ref().eval_into(t, out);
+        true
+    }
+    fn set_end(&mut self, t_end: f64) {
+        self.t_end = t_end;
+    }
+    fn solution(&self) -> &Solution<M::N> {
+        &self.sol
+    }
+    fn solution_mut(&mut self) -> &mut Solution<M::N> {
+        &mut self.sol
+    }
+    fn sync_stats(&mut self) {
+        self.finish();
+    }
+    fn fault(&self, e: RunError) -> RunError {
+        // a misuse of the mode (or a non-finite gradient) comes first: the
+        // error it led to (a repelling surface, a singular sliding, a
+        // non-finite rate, ...) is its consequence
+        model_fault(&self.w, e.t()).unwrap_or(e)
     }
 }

@@ -172,7 +172,7 @@ impl Progress {
     }
 }
 
-impl<M: Model, S: Scheme<M::N>> Engine<'_, M, S>
+impl<M: Model, S: Scheme<M::N>> Engine<M, S>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -196,7 +196,7 @@ where
         if self.sol.events.len() >= self.opts.max_events {
             return Err(RunError::TooManyEvents { t, max_events: self.opts.max_events });
         }
-        self.sol.log_event(t, guard, kind, (before, &self.mode), self.buf.x_event.as_slice(), self.opts);
+        self.sol.log_event(t, guard, kind, (before, &self.mode), self.buf.x_event.as_slice(), &self.opts);
         self.progress.chatter.note(guard, self.w.id(guard), self.w.guard_name(guard), t)
     }
 }

@@ -104,7 +104,7 @@ fn surface_offset(br: &Bracket, h: f64) -> f64 {
     2.0 * (br.g_before.abs().max(br.g_after.abs()) + h.abs())
 }
 
-impl<M: Model, S: Scheme<M::N>> Engine<'_, M, S>
+impl<M: Model, S: Scheme<M::N>> Engine<M, S>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -182,7 +182,7 @@ where
         f: &State<M::N>,
         on_surface: &[usize],
     ) -> Result<(), RunError> {
-        let (w, mode, samples) = (self.w, &self.mode, &mut self.samples);
+        let (w, mode, samples) = (&*self.w, &self.mode, &mut self.samples);
         for &i in &self.watched {
             samples.offset[i] = (0.0, 0.0);
             let h = if on_surface.contains(&i) { 0.0 } else { w.guard(i, t, x, mode) };

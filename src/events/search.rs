@@ -52,7 +52,7 @@ pub(super) struct Resume {
     isolated: Vec<(usize, f64)>,
 }
 
-impl<M: Model, S: Scheme<M::N>> Engine<'_, M, S>
+impl<M: Model, S: Scheme<M::N>> Engine<M, S>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -79,7 +79,7 @@ where
         {
             // the step end's values and rates (disjoint borrows: no copy of
             // the state per step)
-            let (w, guards, mode, samples) = (self.w, self.guards, &self.mode, &mut self.samples);
+            let (w, guards, mode, samples) = (&*self.w, &*self.guards, &self.mode, &mut self.samples);
             let (integ, scratch) = (&self.integ, &mut self.buf.scratch);
             let (x_end, f_end) = (integ.x(), integ.derivative());
             for &i in &self.watched {
@@ -203,7 +203,7 @@ where
         let gb = side * self.samples.h_end[i] + shift(1.0);
         let tol = theta_tolerance(ta, hstep);
         let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
-        let (w, mode) = (self.w, &self.mode);
+        let (w, mode) = (&*self.w, &self.mode);
         let xbuf = &mut self.buf.xbuf;
         let mut evals = 0usize;
         let mut trace = |th: f64| {
@@ -294,7 +294,7 @@ where
             view.state_into(hi, &mut self.buf.xbuf);
             self.sol.push(t, self.buf.xbuf.clone());
         }
-        non_finite_guard(self.w, i, t)
+        non_finite_guard(&*self.w, i, t)
     }
 
     /// Does guard `i` (side `side`), exactly zero at the step's end, move to
@@ -332,7 +332,7 @@ where
         self.integ.ensure_dense();
         let before = self.w.model_evals();
         let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
-        let (w, mode) = (self.w, &self.mode);
+        let (w, mode) = (&*self.w, &self.mode);
         let (xbuf, scratch) = (&mut self.buf.xbuf, &mut self.buf.scratch);
         let mut failure: Option<(f64, SlideEval)> = None;
         let mut at = |th: f64, out: &mut Vec<f64>| {

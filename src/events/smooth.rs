@@ -3,52 +3,108 @@
 
 use nalgebra::{DefaultAllocator, allocator::Allocator};
 
+use crate::error::RunError;
 use crate::events::record::{record_start, record_step};
-use crate::events::{Problem, fail, misuse_error, start_failure};
+use crate::events::{Drive, Problem, Stepped, misuse_error, start_failure};
 use crate::integration::integrator::Integrator;
 use crate::integration::method::Scheme;
-use crate::model::{Mode, Model};
-use crate::outcome::SolveResult;
-use crate::solution::Solution;
+use crate::model::{Mode, Model, State};
+use crate::outcome::SolveError;
+use crate::solution::{Incomplete, Solution};
 
-/// A model without guards: the plain step loop on the model itself (no
-/// wrapper, no guard bookkeeping), the fast path for smooth problems.
-pub(super) fn run_smooth<M: Model, S: Scheme<M::N>>(p: Problem<'_, M>, mut sol: Solution<M::N>) -> SolveResult<M::N>
+/// A run of a model without guards: the plain step loop on the model
+/// itself (no wrapper, no guard bookkeeping), the fast path for smooth
+/// problems.
+pub(super) struct Smooth<M: Model, S: Scheme<M::N>>
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    let Problem { model, t_span, x0, opts } = p;
-    let (t0, t_end) = t_span;
-    let grid = opts.grid.as_deref();
-    // the mode of a declaration of no guards: any handle read is foreign
-    // (a read costs nothing unless the model makes one, a misuse anyway)
-    let mode = Mode::of_sets(std::sync::Arc::from(Vec::new()));
-    let mut integ = match Integrator::<M, S>::new(model, mode, t0, x0, opts) {
-        Ok(i) => i,
-        Err(error) => return Err(start_failure(error, sol)),
-    };
-    let misuse = |integ: &Integrator<M, S>, t: f64| integ.mode().take_misuse().map(|m| misuse_error(m, t, 0));
-    let mut next = record_start(&mut sol, grid, t0, integ.x());
-    if let Some(e) = misuse(&integ, t0) {
-        sol.stats = integ.stats();
-        sol.set_reached(integ.t());
-        return fail(e, sol);
-    }
-    while integ.t() < t_end {
-        if let Err(error) = integ.step(t_end) {
-            sol.stats = integ.stats();
-            sol.set_reached(integ.t());
-            return fail(error, sol);
+    integ: Integrator<M, S>,
+    sol: Solution<M::N>,
+    /// The output grid (the run's own copy).
+    grid: Option<Vec<f64>>,
+    /// Next grid point to fill.
+    next: usize,
+}
+
+impl<M: Model, S: Scheme<M::N>> Smooth<M, S>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    pub(super) fn start(p: Problem<'_, M>, mut sol: Solution<M::N>) -> Result<Self, SolveError<M::N>> {
+        let Problem { model, t_span, x0, opts } = p;
+        let grid = opts.grid.clone();
+        // the mode of a declaration of no guards: any handle read is foreign
+        // (a read costs nothing unless the model makes one, a misuse anyway)
+        let mode = Mode::of_sets(std::sync::Arc::from(Vec::new()));
+        let integ = match Integrator::<M, S>::new(model, mode, t_span.0, x0, opts) {
+            Ok(i) => i,
+            Err(error) => return Err(start_failure(error, sol)),
+        };
+        let next = record_start(&mut sol, grid.as_deref(), t_span.0, integ.x());
+        let mut run = Smooth { integ, sol, grid, next };
+        if let Some(error) = run.misuse(t_span.0) {
+            run.sync_stats();
+            return Err(SolveError::Run(Box::new(Incomplete { error, solution: run.sol })));
         }
-        let tb = integ.t();
-        if let Some(e) = misuse(&integ, tb) {
-            sol.stats = integ.stats();
-            sol.set_reached(integ.t());
-            return fail(e, sol);
-        }
-        record_step(&mut sol, &mut integ, grid, &mut next, tb);
+        Ok(run)
     }
-    sol.stats = integ.stats();
-    sol.set_reached(integ.t());
-    Ok(sol)
+
+    /// A handle the model read (every handle is foreign here).
+    fn misuse(&self, t: f64) -> Option<RunError> {
+        self.integ.mode().take_misuse().map(|m| misuse_error(m, t, 0))
+    }
+}
+
+impl<M: Model, S: Scheme<M::N>> Drive<M::N> for Smooth<M, S>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    fn advance(&mut self, t_stop: f64) -> Result<Stepped, RunError> {
+        self.integ.step(t_stop)?;
+        let tb = self.integ.t();
+        if let Some(e) = self.misuse(tb) {
+            return Err(e);
+        }
+        record_step(&mut self.sol, &mut self.integ, self.grid.as_deref(), &mut self.next, tb);
+        Ok(Stepped::Step)
+    }
+    fn t(&self) -> f64 {
+        self.integ.t()
+    }
+    fn x(&self) -> &State<M::N> {
+        self.integ.x()
+    }
+    fn mode(&self) -> &Mode {
+        self.integ.mode()
+    }
+    fn last_step(&self) -> Option<(f64, f64)> {
+        (self.integ.stats().steps > 0).then(|| (self.integ.t_prev(), self.integ.t()))
+    }
+    fn interpolate(&mut self, t: f64, out: &mut State<M::N>) -> bool {
+        let Some((a, b)) = self.last_step() else { return false };
+        if !(a..=b).contains(&t) {
+            return false;
+        }
+        if t == b {
+            out.copy_from(self.integ.x());
+        } else {
+            self.integ.dense().eval_into(t, out);
+        }
+        true
+    }
+    fn set_end(&mut self, _t_end: f64) {}
+    fn solution(&self) -> &Solution<M::N> {
+        &self.sol
+    }
+    fn solution_mut(&mut self) -> &mut Solution<M::N> {
+        &mut self.sol
+    }
+    fn sync_stats(&mut self) {
+        self.sol.stats = self.integ.stats();
+        self.sol.set_reached(self.integ.t());
+    }
+    fn fault(&self, e: RunError) -> RunError {
+        e
+    }
 }

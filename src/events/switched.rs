@@ -19,6 +19,7 @@
 //! true model calls (a sliding RHS is `k + 1` of them).
 
 use std::cell::{Cell, RefCell};
+use std::rc::Rc;
 
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
@@ -66,12 +67,14 @@ pub(crate) enum SlideEval {
 }
 
 /// The user's model under a run's switching semantics.
-pub(crate) struct Switched<'a, M: Model>
+pub(crate) struct Switched<M: Model>
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    model: &'a M,
-    guards: &'a [Guard],
+    /// Owned (the caller's `&M` is a model too), so that a run object can
+    /// own its whole engine.
+    model: M,
+    guards: Rc<[Guard]>,
     /// The declaration id of each guard (the handles passed to the model).
     sets: std::sync::Arc<[u32]>,
     semantics: Semantics,
@@ -105,18 +108,18 @@ const LADDER: f64 = 8.0;
 /// stops early (the rounding error is then below it).
 const LADDER_AGREE: f64 = 1e-11;
 
-impl<'a, M: Model> Switched<'a, M>
+impl<M: Model> Switched<M>
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    pub(crate) fn new(model: &'a M, declared: &'a Guards, semantics: Semantics) -> Self {
+    pub(crate) fn new(model: M, declared: &Guards, semantics: Semantics) -> Self {
         let dim = model.dim();
         let z = || State::<M::N>::zeros_generic(dim, U1);
         let m = declared.len();
         let sets = declared.sets();
         Switched {
             model,
-            guards: declared.as_slice(),
+            guards: Rc::from(declared.as_slice()),
             sets: sets.clone(),
             semantics,
             evals: Cell::new(0),
@@ -178,6 +181,11 @@ where
     }
 
     /// The declaration id of each of the run's guards.
+    /// The declared guards (shared with the engine).
+    pub(crate) fn guard_list(&self) -> Rc<[Guard]> {
+        Rc::clone(&self.guards)
+    }
+
     pub(crate) fn sets(&self) -> std::sync::Arc<[u32]> {
         self.sets.clone()
     }
@@ -643,7 +651,7 @@ where
     }
 }
 
-impl<M: Model> Switched<'_, M>
+impl<M: Model> Switched<M>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -731,7 +739,7 @@ fn solve_in_place(k: usize, a: &mut [f64], b: &mut [f64]) -> bool {
     true
 }
 
-impl<M: Model> Model for Switched<'_, M>
+impl<M: Model> Model for Switched<M>
 where
     DefaultAllocator: Allocator<M::N>,
 {

@@ -6,6 +6,8 @@
 //! The mode at t0 (`initial_mode`) is the same classification for guards
 //! that start exactly on their surface.
 
+use std::rc::Rc;
+
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
 use crate::error::RunError;
@@ -53,7 +55,7 @@ where
     pub(super) spacing: f64,
 }
 
-impl<M: Model, S: Scheme<M::N>> Engine<'_, M, S>
+impl<M: Model, S: Scheme<M::N>> Engine<M, S>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -61,7 +63,7 @@ where
     /// guard's outcome (with the progress rule), then the joint check of
     /// the sliding set. The engine's mode is not touched.
     pub(super) fn classify_group(&mut self, group: &[Found], te: f64) -> Result<Transition<M::N>, RunError> {
-        let guards = self.guards;
+        let guards = Rc::clone(&self.guards);
         let before = self.mode.clone();
         let mut mode = before.clone();
         let mut logged: Vec<(usize, EventKind)> = Vec::new();
@@ -130,8 +132,8 @@ where
         let mut known = None;
         if terminal.is_none() {
             // joint check of the sliding set (active set on the multiplier bounds)
-            let (w, x, scratch) = (self.w, &mut self.buf.x_event, &mut self.buf.scratch);
-            resolve_sliding(w, guards, &mut mode, te, x, &new_slides, &fallback, &mut logged, scratch)?;
+            let (w, x, scratch) = (&*self.w, &mut self.buf.x_event, &mut self.buf.scratch);
+            resolve_sliding(w, &guards, &mut mode, te, x, &new_slides, &fallback, &mut logged, scratch)?;
             // (the state did not move since the fields were computed)
             known = if mode.any_sliding() {
                 Some(self.buf.scratch.clone())
@@ -156,7 +158,7 @@ where
         repeated: bool,
     ) -> Result<(Outcome, Outcome, SideFields<M::N>), RunError> {
         let from = mode.raw_side(i);
-        let ((q_minus, q_plus), fields) = two_sided(self.w, i, te, &self.buf.x_event, mode, &mut self.buf.scratch)?;
+        let ((q_minus, q_plus), fields) = two_sided(&*self.w, i, te, &self.buf.x_event, mode, &mut self.buf.scratch)?;
         let regular =
             if repeated { repeated_outcome(q_minus, q_plus) } else { regular_outcome(q_minus, q_plus, Some(from)) };
         let g = &self.guards[i];
@@ -195,7 +197,7 @@ where
 /// The mode at t0: each guard's side; a switching surface exactly at zero
 /// is classified (it may start sliding, e.g. a block at rest on a belt).
 pub(super) fn initial_mode<M: Model>(
-    w: &Switched<'_, M>,
+    w: &Switched<M>,
     guards: &[Guard],
     mode: &mut Mode,
     t0: f64,

@@ -476,34 +476,46 @@ where
     }
 }
 
-/// Every model behind a reference is a model (lets the caller keep ownership).
-impl<M: Model + ?Sized> Model for &M
-where
-    DefaultAllocator: Allocator<M::N>,
-{
-    type N = M::N;
-    fn dim(&self) -> M::N {
-        (**self).dim()
-    }
-    fn state_names(&self) -> Vec<String> {
-        (**self).state_names()
-    }
-    fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
-        (**self).rhs(t, x, mode, dx);
-    }
-    fn guards(&self) -> Guards {
-        (**self).guards()
-    }
-    fn guard(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
-        (**self).guard(id, t, x, mode)
-    }
-    fn guard_gradient(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode, grad: &mut State<M::N>) -> Option<f64> {
-        (**self).guard_gradient(id, t, x, mode, grad)
-    }
-    fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
-    where
-        DefaultAllocator: Allocator<M::N, M::N>,
-    {
-        (**self).jacobian(t, x, mode, jac)
-    }
+/// A model behind a pointer is a model: `&M` lets the caller keep
+/// ownership, `Arc<M>` / `Box<M>` share or own it (a sweep's runs can
+/// share one `Arc` of a large model).
+macro_rules! forward_model {
+    ($($ptr:ty),*) => {$(
+        impl<M: Model + ?Sized> Model for $ptr
+        where
+            DefaultAllocator: Allocator<M::N>,
+        {
+            type N = M::N;
+            #[inline]
+            fn dim(&self) -> M::N {
+                (**self).dim()
+            }
+            fn state_names(&self) -> Vec<String> {
+                (**self).state_names()
+            }
+            #[inline]
+            fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+                (**self).rhs(t, x, mode, dx);
+            }
+            fn guards(&self) -> Guards {
+                (**self).guards()
+            }
+            #[inline]
+            fn guard(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
+                (**self).guard(id, t, x, mode)
+            }
+            #[inline]
+            fn guard_gradient(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode, grad: &mut State<M::N>) -> Option<f64> {
+                (**self).guard_gradient(id, t, x, mode, grad)
+            }
+            fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
+            where
+                DefaultAllocator: Allocator<M::N, M::N>,
+            {
+                (**self).jacobian(t, x, mode, jac)
+            }
+        }
+    )*};
 }
+
+forward_model!(&M, std::sync::Arc<M>, Box<M>);

@@ -2,9 +2,11 @@
 //! log, CSV export.
 
 mod analysis;
+mod ending;
 pub(crate) mod log;
 
 pub use analysis::{Crossing, Period, detect_period, fraction_of};
+pub use ending::{Ending, StopReason};
 
 use std::io::Write;
 use std::path::Path;
@@ -172,6 +174,8 @@ where
     /// The last time the integration reached (a step's end), whatever the
     /// output grid: where an analysis closes an interval still open.
     reached: Option<f64>,
+    /// How the run ended (None while it runs, or after an error).
+    ending: Option<Ending>,
 }
 
 /// One CSV record: `t` then the state, serialized as a flat sequence.
@@ -399,6 +403,7 @@ where
             stored: 0,
             overflow: None,
             reached: None,
+            ending: None,
         }
     }
 
@@ -464,6 +469,37 @@ where
         })
     }
 
+    /// How the run ended: at its stop time, at a terminal event, or by a
+    /// stop condition or an observer of a [`Run`](crate::Run) (with the
+    /// time). `None` for a run that stopped with an error, and for the
+    /// solution so far of a run still going.
+    #[must_use]
+    pub fn ending(&self) -> Option<&Ending> {
+        self.ending.as_ref()
+    }
+
+    pub(crate) fn set_ending(&mut self, ending: Ending) {
+        self.ending = Some(ending);
+    }
+
+    /// End the solution at `t` (inside its last step, where a stop
+    /// condition fired): output points and events after `t` go, the state
+    /// `x` at `t` becomes the last output point (without an output grid),
+    /// and `t` the time reached. The dense history keeps the whole last
+    /// step (it covers `t`).
+    pub(crate) fn truncate_after(&mut self, t: f64, x: &State<N>, grid: bool) {
+        let keep = self.t.partition_point(|&s| s <= t);
+        self.t.truncate(keep);
+        self.x.truncate(keep);
+        let keep = self.events.partition_point(|e| e.t <= t);
+        self.events.truncate(keep);
+        self.stats.events = self.events.len();
+        if !grid && self.t.last().is_none_or(|&s| s < t) {
+            self.push(t, x.clone());
+        }
+        self.reached = Some(t);
+    }
+
     /// Record the last time the integration reached.
     pub(crate) fn set_reached(&mut self, t: f64) {
         self.reached = Some(t);
@@ -499,6 +535,7 @@ where
             stored: self.stored,
             overflow: self.overflow,
             reached: self.reached,
+            ending: self.ending,
         }
     }
 

@@ -25,4 +25,5 @@ mod run_errors;
 mod setup_errors;
 mod sliding;
 mod solution;
+mod stepping;
 mod stiff;

@@ -1,0 +1,813 @@
+//! The stepping API: a run the caller drives, one accepted step (or one
+//! event, or one stretch of time) at a time, with observers and stop
+//! conditions. [`solve`](crate::solve) and [`solve_stiff`](crate::solve_stiff)
+//! are this run driven to its end.
+
+use std::ops::Range;
+
+use nalgebra::{DefaultAllocator, Dim, OMatrix, U1, allocator::Allocator};
+
+use crate::error::{RunError, SetupError};
+use crate::events::{Drive, Problem, Stepped, start};
+use crate::integration::method::{Dop853, Dopri5, Rk4, Ros4, Scheme};
+use crate::method::Method;
+use crate::model::{Direction, GuardId, Guards, Mode, Model, State};
+use crate::options::Options;
+use crate::outcome::{SolveError, SolveResult};
+use crate::solution::{
+    Crossing, Ending, Event, Incomplete, MAX_STORED_VALUES, Period, Solution, StopReason, detect_period,
+};
+
+/// What one call of a [`Run`]'s stepping methods did.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Advance {
+    /// An accepted step to `t` that no event ended. `events` are the
+    /// indices in [`Solution::events`] of what it logged (record-only
+    /// observer events inside it; usually empty).
+    Step {
+        /// The step's end.
+        t: f64,
+        /// The events it logged, as indices into [`Solution::events`].
+        events: Range<usize>,
+    },
+    /// A step ended at an event at `t` that changed the mode (or at
+    /// several at one instant): the run goes on from there in the new
+    /// [`Run::mode`].
+    Event {
+        /// The event time.
+        t: f64,
+        /// Its records, as indices into [`Solution::events`].
+        events: Range<usize>,
+    },
+    /// [`Run::advance_to`] reached its time `t` (the run goes on).
+    Reached {
+        /// The time asked for.
+        t: f64,
+        /// Everything logged on the way, as indices into [`Solution::events`].
+        events: Range<usize>,
+    },
+    /// The run has ended (this and every later call says so).
+    Ended(Ending),
+}
+
+/// An observer's answer: go on, or end the run here (cleanly:
+/// [`StopReason::Observer`], not an error).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Control {
+    /// Go on.
+    Continue,
+    /// End the run at the current time.
+    Stop,
+}
+
+/// Where the run stands: going, ended, or failed (kept, so that every
+/// later call answers the same).
+enum Status {
+    Going,
+    Ended(Ending),
+    Failed(RunError),
+}
+
+/// A run that the caller drives: [`Run::step`] advances one accepted step
+/// and says what happened, [`Run::next_event`] goes to the next event,
+/// [`Run::advance_to`] to a time; in between, [`Run::t`], [`Run::x`],
+/// [`Run::mode`], [`Run::interpolate`] on the last step, and
+/// [`Run::set_stop_time`]. Observers ([`Run::observe`]) and stop
+/// conditions ([`Run::stop_after_crossings`], [`Run::stop_after_periods`],
+/// [`Run::stop_after_events`], [`Run::stop_when`]) end a run cleanly, with
+/// the reason in [`Solution::ending`]. [`Run::finish`] hands over the
+/// solution as [`solve`](crate::solve) returns it (which is this run driven
+/// to its end: one code path).
+///
+/// A run lives on one thread (it is not `Send`: the engine shares its
+/// model wrapper between the integrator and the event stages).
+///
+/// ```
+/// use filippov::nalgebra::{Const, SVector};
+/// use filippov::{Advance, Direction, Guard, GuardId, Guards, Method, Mode, Model, Options, Run, StopReason};
+///
+/// /// x'' = −x − Fc·sgn(x'), Fc = 0.4, static Fs = 0.5: a few swings, then stuck
+/// struct Coulomb { guards: Guards, v: GuardId }
+/// impl Model for Coulomb {
+///     type N = Const<2>;
+///     fn dim(&self) -> Const<2> { Const }
+///     fn guards(&self) -> Guards { self.guards.clone() }
+///     fn guard(&self, _id: GuardId, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 { x[1] }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, m: &Mode, dx: &mut SVector<f64, 2>) {
+///         (dx[0], dx[1]) = (x[1], -x[0] - filippov::elements::coulomb_force(m, self.v, 0.4, 0.5));
+///     }
+/// }
+///
+/// let mut guards = Guards::new();
+/// let v = guards.add(Guard::switching("v").affine(vec![(1, 1.0)]).set_valued());
+/// let opts = Options::default().rtol(1e-10).atol(1e-12);
+/// let mut run = Run::new(Coulomb { guards, v }, Method::Dopri5, (0.0, 100.0), SVector::from([3.0, 0.0]), &opts).unwrap();
+/// // own the loop: stop at the second upward crossing of x = 0
+/// run.stop_after_crossings(|_t, x| x[0], Direction::Rising, 2);
+/// let mut events = 0;
+/// loop {
+///     match run.step().unwrap() {
+///         Advance::Event { events: e, .. } => events += e.len(),
+///         Advance::Ended(end) => {
+///             assert!(matches!(end.reason, StopReason::Crossings { count: 2, .. }));
+///             break;
+///         }
+///         _ => {}
+///     }
+/// }
+/// assert!(events > 0);
+/// let sol = run.finish().unwrap();
+/// assert!(sol.last().unwrap().1[0].abs() < 1e-9); // ends on the section
+/// ```
+pub struct Run<'a, N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    drive: Box<dyn Drive<N> + 'a>,
+    t_end: f64,
+    grid: bool,
+    status: Status,
+    conditions: Vec<Condition<'a, N>>,
+    observers: Vec<Observer<'a, N>>,
+    /// Where a stop condition ended the run inside its last step: the
+    /// time and the state there (the engine stays at the step's end).
+    stopped_at: Option<(f64, State<N>)>,
+    scratch: State<N>,
+}
+
+type Observer<'a, N> = Box<dyn FnMut(&mut Run<'a, N>, &Advance) -> Control + 'a>;
+/// A section function `s(t, x)`.
+type SectionFn<'a, N> = Box<dyn FnMut(f64, &State<N>) -> f64 + 'a>;
+/// A predicate on `(t, x)`.
+type PredicateFn<'a, N> = Box<dyn FnMut(f64, &State<N>) -> bool + 'a>;
+
+/// A section `s(t, x) = 0` watched along the run: its last sign and where
+/// it was exactly zero.
+struct Watch<'a, N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    s: SectionFn<'a, N>,
+    direction: Direction,
+    /// The sign at the last step end where it was not zero (0: none yet).
+    sign: f64,
+    /// A step end where `s` was exactly 0 after a nonzero sign: the
+    /// crossing is there if the sign changes across it.
+    zero: Option<(f64, State<N>)>,
+}
+
+enum Condition<'a, N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    Crossings { watch: Watch<'a, N>, count: usize, target: usize },
+    Periods { watch: Watch<'a, N>, crossings: Vec<Crossing<N>>, periods: usize, rtol: f64 },
+    Events { keep: Box<dyn FnMut(&Event) -> bool + 'a>, count: usize, target: usize, seen: usize },
+    Predicate(PredicateFn<'a, N>),
+}
+
+impl<'a, N: Dim> Run<'a, N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Set up a run of `model` over `t_span` from `x0` with an explicit
+    /// method (as [`solve`](crate::solve): [`Method::Ros4`] is refused with
+    /// [`SetupError::NeedsSolveStiff`]; use [`Run::new_stiff`]). Every setup
+    /// check runs here, and the model is evaluated at `t0` (the initial
+    /// mode, the first derivative).
+    ///
+    /// # Errors
+    ///
+    /// As [`solve`](crate::solve) before its first step: [`SolveError::Setup`],
+    /// or [`SolveError::Run`] for a failure at `t0` (with the point at `t0`).
+    pub fn new<M: Model<N = N> + 'a>(
+        model: M,
+        method: Method,
+        t_span: (f64, f64),
+        x0: State<N>,
+        opts: &Options,
+    ) -> Result<Self, SolveError<N>> {
+        let problem = Problem { model: UnderSemantics::new(model, opts), t_span, x0, opts };
+        match method {
+            Method::Rk4 => Self::with_scheme::<_, Rk4<N>>(problem),
+            Method::Dopri5 => Self::with_scheme::<_, Dopri5<N>>(problem),
+            Method::Dop853 => Self::with_scheme::<_, Dop853<N>>(problem),
+            Method::Ros4 => Err(SetupError::NeedsSolveStiff { method }.into()),
+        }
+    }
+
+    /// [`Run::new`] with every method, the implicit [`Method::Ros4`]
+    /// included (as [`solve_stiff`](crate::solve_stiff)).
+    ///
+    /// # Errors
+    ///
+    /// As [`Run::new`], without the refusal of [`Method::Ros4`].
+    pub fn new_stiff<M: Model<N = N> + 'a>(
+        model: M,
+        method: Method,
+        t_span: (f64, f64),
+        x0: State<N>,
+        opts: &Options,
+    ) -> Result<Self, SolveError<N>>
+    where
+        DefaultAllocator: Allocator<N, N>,
+    {
+        if method != Method::Ros4 {
+            return Self::new(model, method, t_span, x0, opts);
+        }
+        check_matrices(model.dim().value())?;
+        Self::with_scheme::<_, Ros4<N>>(Problem { model: UnderSemantics::new(model, opts), t_span, x0, opts })
+    }
+
+    fn with_scheme<M: Model<N = N> + 'a, S: Scheme<N> + 'a>(problem: Problem<'_, M>) -> Result<Self, SolveError<N>> {
+        check_storage(problem.model.dim().value(), problem.opts)?;
+        let (t_end, grid) = (problem.t_span.1, problem.opts.grid.is_some());
+        let scratch = State::<N>::zeros_generic(problem.model.dim(), U1);
+        let drive = start::<M, S>(problem)?;
+        Ok(Run {
+            drive,
+            t_end,
+            grid,
+            status: Status::Going,
+            conditions: Vec::new(),
+            observers: Vec::new(),
+            stopped_at: None,
+            scratch,
+        })
+    }
+
+    // ---- where the run stands ----
+
+    /// The current time: the end of the last step, the event that ended
+    /// it, or where a stop condition ended the run.
+    #[must_use]
+    pub fn t(&self) -> f64 {
+        self.stopped_at.as_ref().map_or_else(|| self.drive.t(), |(t, _)| *t)
+    }
+
+    /// The state at [`Run::t`] (after an event: the state the run goes on
+    /// from, on the surfaces of the event).
+    #[must_use]
+    pub fn x(&self) -> &State<N> {
+        self.stopped_at.as_ref().map_or_else(|| self.drive.x(), |(_, x)| x)
+    }
+
+    /// The mode the next step runs in (after an event: the new mode).
+    #[must_use]
+    pub fn mode(&self) -> &Mode {
+        self.drive.mode()
+    }
+
+    /// The time the run ends at (the end of its span unless
+    /// [`Run::set_stop_time`] moved it).
+    #[must_use]
+    pub fn stop_time(&self) -> f64 {
+        self.t_end
+    }
+
+    /// The last step `[start, end]` (its `end` the event time when an event
+    /// ended it), on which [`Run::interpolate`] answers; `None` before the
+    /// first step.
+    #[must_use]
+    pub fn last_step(&self) -> Option<(f64, f64)> {
+        self.drive.last_step()
+    }
+
+    /// The state at `t` on the last step, from its interpolant (the
+    /// method's dense output, of the mode the step ran in); `None` for a
+    /// `t` outside [`Run::last_step`]. DOP853 builds its interpolant on
+    /// the first request (3 evaluations of the model).
+    pub fn interpolate(&mut self, t: f64) -> Option<State<N>> {
+        let mut out = self.scratch.clone();
+        self.drive.interpolate(t, &mut out).then_some(out)
+    }
+
+    /// The solution so far: output points, event log, dense history. Its
+    /// [`Stats`](crate::Stats) are brought up to date by [`Run::finish`]
+    /// (read [`Run::stats`] while running).
+    #[must_use]
+    pub fn solution(&self) -> &Solution<N> {
+        self.drive.solution()
+    }
+
+    /// The work counters so far.
+    pub fn stats(&mut self) -> crate::Stats {
+        self.drive.sync_stats();
+        self.drive.solution().stats
+    }
+
+    /// How the run ended, if it has (an error is not an ending: see
+    /// [`Run::error`]).
+    #[must_use]
+    pub fn ending(&self) -> Option<&Ending> {
+        match &self.status {
+            Status::Ended(e) => Some(e),
+            _ => None,
+        }
+    }
+
+    /// The error that stopped the run, if one did.
+    #[must_use]
+    pub fn error(&self) -> Option<&RunError> {
+        match &self.status {
+            Status::Failed(e) => Some(e),
+            _ => None,
+        }
+    }
+
+    /// Move the run's end to `t` (later or earlier than its span's end,
+    /// not before [`Run::t`]). A run that had ended at its stop time goes
+    /// on to the new one; a run ended otherwise, or failed, stays so.
+    ///
+    /// # Errors
+    ///
+    /// [`SetupError::NonFiniteTime`] for a non-finite `t`;
+    /// [`SetupError::EmptyOrReversedSpan`] for `t` before the current time
+    /// (equal ends the run there).
+    pub fn set_stop_time(&mut self, t: f64) -> Result<(), SetupError> {
+        if !t.is_finite() {
+            return Err(SetupError::NonFiniteTime { what: "stop time", value: t });
+        }
+        if t < self.t() {
+            return Err(SetupError::EmptyOrReversedSpan { t0: self.t(), t_end: t });
+        }
+        self.t_end = t;
+        self.drive.set_end(t);
+        if matches!(&self.status, Status::Ended(e) if e.reason == StopReason::StopTime) && t > self.t() {
+            self.status = Status::Going;
+        }
+        Ok(())
+    }
+
+    // ---- observers and stop conditions ----
+
+    /// Call `f` after every step (and every event, which ends a step) with
+    /// the run and what the step did; [`Control::Stop`] ends the run there
+    /// ([`StopReason::Observer`]). Observers run in the order added, after
+    /// the stop conditions; one that stops skips the rest.
+    pub fn observe(&mut self, f: impl FnMut(&mut Run<'a, N>, &Advance) -> Control + 'a) -> &mut Self {
+        self.observers.push(Box::new(f));
+        self
+    }
+
+    /// End the run at the `count`-th crossing of the section `s(t, x) = 0`
+    /// in `direction` ([`Direction::Rising`]: from `s < 0` to `s > 0`),
+    /// located on the step's interpolant by bisection to adjacent floats;
+    /// the state there becomes the run's last point. Sign changes are
+    /// looked for between step ends (a section crossed twice within one
+    /// step is not seen: bound the step with
+    /// [`Options::max_step`](crate::Options::max_step) if it can be). A
+    /// `count` of 0 ends the run at once.
+    pub fn stop_after_crossings(
+        &mut self,
+        s: impl FnMut(f64, &State<N>) -> f64 + 'a,
+        direction: Direction,
+        count: usize,
+    ) -> &mut Self {
+        let watch = self.watch(Box::new(s), direction);
+        self.conditions.push(Condition::Crossings { watch, count: 0, target: count });
+        self
+    }
+
+    /// End the run once the crossings of the section `s(t, x) = 0` in
+    /// `direction` (located as in [`Run::stop_after_crossings`]) have
+    /// repeated with a period for `periods` periods: the smallest `p` such
+    /// that each of the last `periods·p` crossing states returns to within
+    /// `rtol` of the one `p` crossings before, in the sense of
+    /// [`detect_period`] (which this applies to each of the last `periods`
+    /// cycles). The run ends at the last compared crossing, with the
+    /// [`Period`] in [`StopReason::Periodic`].
+    pub fn stop_after_periods(
+        &mut self,
+        s: impl FnMut(f64, &State<N>) -> f64 + 'a,
+        direction: Direction,
+        periods: usize,
+        rtol: f64,
+    ) -> &mut Self {
+        let watch = self.watch(Box::new(s), direction);
+        self.conditions.push(Condition::Periods { watch, crossings: Vec::new(), periods: periods.max(1), rtol });
+        self
+    }
+
+    /// End the run at the `count`-th logged event that `keep` accepts (e.g.
+    /// every stick onset of one guard), at its time.
+    pub fn stop_after_events(&mut self, keep: impl FnMut(&Event) -> bool + 'a, count: usize) -> &mut Self {
+        let seen = self.solution().events.len();
+        self.conditions.push(Condition::Events { keep: Box::new(keep), count: 0, target: count, seen });
+        self
+    }
+
+    /// End the run at the first step end where `pred(t, x)` holds (checked
+    /// at step ends and events, not located inside a step: for a located
+    /// stop, use a section).
+    pub fn stop_when(&mut self, pred: impl FnMut(f64, &State<N>) -> bool + 'a) -> &mut Self {
+        self.conditions.push(Condition::Predicate(Box::new(pred)));
+        self
+    }
+
+    fn watch(&self, mut s: SectionFn<'a, N>, direction: Direction) -> Watch<'a, N> {
+        let (t, x) = (self.t(), self.x().clone());
+        let v = s(t, &x);
+        Watch { sign: sign_of(v), zero: None, s, direction }
+    }
+
+    // ---- stepping ----
+
+    /// One accepted step (ended early by an event), its output and events
+    /// recorded, then the stop conditions and observers. At the stop time
+    /// the run ends ([`StopReason::StopTime`]).
+    ///
+    /// # Errors
+    ///
+    /// The [`RunError`] that stopped the run (naming its time and cause);
+    /// every later call returns it again, and [`Run::finish`] hands it over
+    /// with the trajectory so far.
+    pub fn step(&mut self) -> Result<Advance, RunError> {
+        let t_end = self.t_end;
+        self.step_to(t_end)
+    }
+
+    /// Steps until an event changes the mode (that step's
+    /// [`Advance::Event`]) or the run ends.
+    ///
+    /// # Errors
+    ///
+    /// As [`Run::step`].
+    pub fn next_event(&mut self) -> Result<Advance, RunError> {
+        loop {
+            match self.step()? {
+                Advance::Step { .. } => {}
+                other => return Ok(other),
+            }
+        }
+    }
+
+    /// Steps until time `t` (the last step shortened to land on it, keeping
+    /// the step size for the next), then [`Advance::Reached`] with every
+    /// event logged on the way; the run goes on from there. A `t` at or
+    /// beyond the stop time runs to the end ([`Advance::Ended`]); a `t`
+    /// before [`Run::t`] returns at once.
+    ///
+    /// # Errors
+    ///
+    /// As [`Run::step`].
+    pub fn advance_to(&mut self, t: f64) -> Result<Advance, RunError> {
+        let first = self.solution().events.len();
+        while self.t() < t.min(self.t_end) {
+            if let Advance::Ended(e) = self.step_to(t.min(self.t_end))? {
+                return Ok(Advance::Ended(e));
+            }
+        }
+        if t >= self.t_end {
+            return self.step();
+        }
+        Ok(Advance::Reached { t: self.t(), events: first..self.solution().events.len() })
+    }
+
+    /// Drive the run to its end.
+    ///
+    /// # Errors
+    ///
+    /// As [`Run::step`].
+    pub fn run_to_end(&mut self) -> Result<Ending, RunError> {
+        loop {
+            if let Advance::Ended(e) = self.step()? {
+                return Ok(e);
+            }
+        }
+    }
+
+    /// The solution, as [`solve`](crate::solve) returns it: the whole run
+    /// if it ended, the part so far if it did not; with the error and the
+    /// trajectory up to it if it failed. A storage overflow (the output
+    /// cut short) is an error here too.
+    ///
+    /// # Errors
+    ///
+    /// [`SolveError::Run`] with the [`Incomplete`] solution.
+    pub fn finish(mut self) -> SolveResult<N> {
+        self.drive.sync_stats();
+        if let Some((t, x)) = self.stopped_at.take() {
+            self.drive.solution_mut().truncate_after(t, &x, self.grid);
+        }
+        if let Status::Ended(e) = &self.status {
+            self.drive.solution_mut().set_ending(e.clone());
+        }
+        let error = match std::mem::replace(&mut self.status, Status::Going) {
+            Status::Failed(e) => Some(e),
+            _ => None,
+        };
+        let solution = std::mem::replace(self.drive.solution_mut(), Solution::new(Vec::new(), Method::Rk4, false));
+        // a storage overflow is the first cause when it cut the output short
+        match (solution.overflow_error(), error) {
+            (Some(error), _) | (None, Some(error)) => Err(SolveError::Run(Box::new(Incomplete { error, solution }))),
+            (None, None) => Ok(solution),
+        }
+    }
+
+    /// One step towards `t_stop` (≤ the stop time), then conditions and
+    /// observers.
+    fn step_to(&mut self, t_stop: f64) -> Result<Advance, RunError> {
+        match &self.status {
+            Status::Ended(e) => return Ok(Advance::Ended(e.clone())),
+            Status::Failed(e) => return Err(e.clone()),
+            Status::Going => {}
+        }
+        if self.t() >= self.t_end {
+            return Ok(self.end(StopReason::StopTime));
+        }
+        let first = self.solution().events.len();
+        let stepped = match self.drive.advance(t_stop) {
+            Ok(stepped) => stepped,
+            Err(e) => {
+                let e = self.drive.fault(e);
+                self.drive.sync_stats();
+                self.status = Status::Failed(e.clone());
+                return Err(e);
+            }
+        };
+        let (t, events) = (self.drive.t(), first..self.solution().events.len());
+        let advance = match stepped {
+            Stepped::Step => Advance::Step { t, events },
+            Stepped::Event => Advance::Event { t, events },
+            Stepped::Terminal => {
+                // a stop condition that fired before the terminal zero ends it first
+                if let Some(reason) = self.check_conditions() {
+                    return Ok(self.end(reason));
+                }
+                let reason = match self.solution().terminated {
+                    Some((_, guard)) => StopReason::Terminal { guard },
+                    None => StopReason::StopTime,
+                };
+                return Ok(self.end(reason));
+            }
+        };
+        if let Some(reason) = self.check_conditions() {
+            return Ok(self.end(reason));
+        }
+        if t >= self.t_end {
+            return Ok(self.end(StopReason::StopTime));
+        }
+        if self.notify(&advance) {
+            return Ok(self.end(StopReason::Observer));
+        }
+        Ok(advance)
+    }
+
+    fn end(&mut self, reason: StopReason) -> Advance {
+        self.drive.sync_stats();
+        self.status = Status::Ended(Ending { t: self.t(), reason });
+        self.ended()
+    }
+
+    fn ended(&self) -> Advance {
+        match &self.status {
+            Status::Ended(e) => Advance::Ended(e.clone()),
+            _ => unreachable!("called on an ended run"),
+        }
+    }
+
+    /// The observers, each with the run (taken out meanwhile, so that an
+    /// observer sees the run without them). True: one asked to stop.
+    fn notify(&mut self, advance: &Advance) -> bool {
+        if self.observers.is_empty() {
+            return false;
+        }
+        let mut observers = std::mem::take(&mut self.observers);
+        let stop = observers.iter_mut().any(|f| f(self, advance) == Control::Stop);
+        observers.append(&mut self.observers);
+        self.observers = observers;
+        stop
+    }
+
+    /// The stop conditions on the last step: the first to fire (earliest in
+    /// time; the first added among equal times) ends the run, inside the
+    /// step if it is a located crossing.
+    fn check_conditions(&mut self) -> Option<StopReason> {
+        if self.conditions.is_empty() {
+            return None;
+        }
+        let (a, b) = self.drive.last_step()?;
+        let (t, x) = (self.drive.t(), self.drive.x().clone());
+        let mut conditions = std::mem::take(&mut self.conditions);
+        let mut fired: Option<(f64, State<N>, StopReason)> = None;
+        for (k, c) in conditions.iter_mut().enumerate() {
+            if let Some((tc, xc, reason)) = self.check_one(k, c, (a, b), t, &x) {
+                if fired.as_ref().is_none_or(|(tf, _, _)| tc < *tf) {
+                    fired = Some((tc, xc, reason));
+                }
+            }
+        }
+        self.conditions = conditions;
+        let (tc, xc, reason) = fired?;
+        if tc < t {
+            self.stopped_at = Some((tc, xc));
+        }
+        Some(reason)
+    }
+
+    fn check_one(
+        &mut self,
+        k: usize,
+        c: &mut Condition<'a, N>,
+        step: (f64, f64),
+        t: f64,
+        x: &State<N>,
+    ) -> Option<(f64, State<N>, StopReason)> {
+        match c {
+            Condition::Crossings { watch, count, target } => {
+                if *count >= *target {
+                    return Some((self.t(), self.x().clone(), StopReason::Crossings { condition: k, count: *count }));
+                }
+                let crossing = self.crossing(watch, step, t, x)?;
+                *count += 1;
+                (*count >= *target).then_some((
+                    crossing.t,
+                    crossing.x,
+                    StopReason::Crossings { condition: k, count: *count },
+                ))
+            }
+            Condition::Periods { watch, crossings, periods, rtol } => {
+                let crossing = self.crossing(watch, step, t, x)?;
+                crossings.push(crossing);
+                let period = periodic_for(crossings, *periods, *rtol)?;
+                let last = crossings.last()?;
+                Some((last.t, last.x.clone(), StopReason::Periodic { condition: k, period }))
+            }
+            Condition::Events { keep, count, target, seen } => {
+                let events = &self.drive.solution().events;
+                let mut hit = None;
+                for e in &events[(*seen).min(events.len())..] {
+                    if *count < *target && keep(e) {
+                        *count += 1;
+                        if *count >= *target {
+                            hit = Some(e.t);
+                        }
+                    }
+                }
+                *seen = events.len();
+                if *target == 0 {
+                    return Some((self.t(), self.x().clone(), StopReason::Events { condition: k, count: 0 }));
+                }
+                let te = hit?;
+                let xe = if te == t { x.clone() } else { self.interpolate(te)? };
+                Some((te, xe, StopReason::Events { condition: k, count: *count }))
+            }
+            Condition::Predicate(pred) => pred(t, x).then(|| (t, x.clone(), StopReason::Predicate { condition: k })),
+        }
+    }
+
+    /// The crossing of `watch`'s section in its direction on the last step
+    /// `[a, b]` ending at `(t, x)`, if its sign changed there.
+    fn crossing(&mut self, watch: &mut Watch<'a, N>, (a, b): (f64, f64), t: f64, x: &State<N>) -> Option<Crossing<N>> {
+        let v = (watch.s)(t, x);
+        let sign = sign_of(v);
+        if sign == 0.0 {
+            if watch.sign != 0.0 && watch.zero.is_none() {
+                watch.zero = Some((t, x.clone()));
+            }
+            return None;
+        }
+        let (before, zero) = (watch.sign, watch.zero.take());
+        watch.sign = sign;
+        if before == 0.0 || before == sign || !watch.direction.admits(before, sign) {
+            return None;
+        }
+        if let Some((tz, xz)) = zero {
+            return Some(Crossing { t: tz, x: xz });
+        }
+        // bisection on the interpolant: `s` has the old sign at `lo`, the
+        // new one at `hi` (≤ 64 halvings reach adjacent floats)
+        let (mut lo, mut hi) = (a, b.min(t));
+        let mut at = x.clone();
+        for _ in 0..200 {
+            let mid = lo + (hi - lo) / 2.0;
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            let xm = self.interpolate(mid)?;
+            if sign_of((watch.s)(mid, &xm)) == before {
+                lo = mid;
+            } else {
+                hi = mid;
+                at = xm;
+            }
+        }
+        Some(Crossing { t: hi, x: at })
+    }
+}
+
+fn sign_of(v: f64) -> f64 {
+    if v > 0.0 {
+        1.0
+    } else if v < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// The smallest period `p` for which [`detect_period`] holds on each of
+/// the last `periods` cycles of `crossings` (the run has repeated itself
+/// `periods` times), with the period of the last.
+fn periodic_for<N: Dim>(crossings: &[Crossing<N>], periods: usize, rtol: f64) -> Option<Period>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    let k = crossings.len();
+    (1..=k / (periods + 1)).find_map(|p| {
+        let last = detect_period(&crossings[k - 2 * p..], rtol).filter(|q| q.crossings == p)?;
+        (1..periods)
+            .all(|c| detect_period(&crossings[k - (c + 2) * p..k - c * p], rtol).is_some_and(|q| q.crossings == p))
+            .then_some(last)
+    })
+}
+
+/// The user's model with the run's semantics stamped on every mode it is
+/// handed, so that [`Mode::semantics`] answers inside the model (the engine
+/// builds and copies its modes without knowing the model's laws). One store
+/// per call; everything else is forwarded.
+pub(crate) struct UnderSemantics<M> {
+    model: M,
+    semantics: crate::options::Semantics,
+}
+
+impl<M> UnderSemantics<M> {
+    pub(crate) fn new(model: M, opts: &Options) -> Self {
+        UnderSemantics { model, semantics: opts.get_semantics() }
+    }
+}
+
+impl<M: Model> Model for UnderSemantics<M>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    type N = M::N;
+    #[inline]
+    fn dim(&self) -> M::N {
+        self.model.dim()
+    }
+    fn state_names(&self) -> Vec<String> {
+        self.model.state_names()
+    }
+    #[inline]
+    fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        mode.set_semantics(self.semantics);
+        self.model.rhs(t, x, mode, dx);
+    }
+    fn guards(&self) -> Guards {
+        self.model.guards()
+    }
+    #[inline]
+    fn guard(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
+        mode.set_semantics(self.semantics);
+        self.model.guard(id, t, x, mode)
+    }
+    #[inline]
+    fn guard_gradient(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode, grad: &mut State<M::N>) -> Option<f64> {
+        mode.set_semantics(self.semantics);
+        self.model.guard_gradient(id, t, x, mode, grad)
+    }
+    #[inline]
+    fn jacobian(&self, t: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
+    where
+        DefaultAllocator: Allocator<M::N, M::N>,
+    {
+        mode.set_semantics(self.semantics);
+        self.model.jacobian(t, x, mode, jac)
+    }
+}
+
+/// Before the stiff method allocates: its two `n × n` matrices (the
+/// Jacobian, the LU factors) within [`MAX_STORED_VALUES`].
+pub(crate) fn check_matrices(n: usize) -> Result<(), SetupError> {
+    let values = 2.0 * (n as f64) * (n as f64);
+    if values > MAX_STORED_VALUES as f64 {
+        return Err(SetupError::WorkspaceTooLarge {
+            what: "the Jacobian and its LU factors (2 n×n matrices)",
+            n,
+            values,
+            limit: MAX_STORED_VALUES,
+        });
+    }
+    Ok(())
+}
+
+/// Before anything runs: a kept invalid grid request, and a grid whose
+/// states would not fit in [`MAX_STORED_VALUES`].
+pub(crate) fn check_storage(n: usize, opts: &Options) -> Result<(), SetupError> {
+    opts.check_steps()?;
+    if let Some(g) = &opts.grid {
+        let values = g.len() as f64 * (n as f64 + 1.0);
+        if values > MAX_STORED_VALUES as f64 {
+            return Err(SetupError::InvalidGrid {
+                index: 0,
+                t: g.first().copied().unwrap_or(f64::NAN),
+                reason: "whose states would exceed MAX_STORED_VALUES = 2^28 numbers",
+                points: Some(g.len() as f64),
+            });
+        }
+    }
+    Ok(())
+}
