@@ -392,8 +392,11 @@ where
 
     /// End the run at the `count`-th logged event that `keep` accepts (e.g.
     /// every stick onset of one guard), at its time.
+    /// Events logged before the condition is added do not count, except
+    /// the events at `t0` of a run that has not stepped yet (a motion that
+    /// starts stuck is logged sticking at `t0`).
     pub fn stop_after_events(&mut self, keep: impl FnMut(&Event) -> bool + 'a, count: usize) -> &mut Self {
-        let seen = self.solution().events.len();
+        let seen = if self.last_step().is_none() { 0 } else { self.solution().events.len() };
         self.conditions.push(Condition::Events { keep: Box::new(keep), count: 0, target: count, seen });
         self
     }
@@ -415,8 +418,12 @@ where
     // ---- stepping ----
 
     /// One accepted step (ended early by an event), its output and events
-    /// recorded, then the stop conditions and observers. At the stop time
-    /// the run ends ([`StopReason::StopTime`]).
+    /// recorded, then the stop conditions and observers. The step that
+    /// reaches the stop time is returned as a step; the run has then ended
+    /// ([`StopReason::StopTime`], [`Run::ending`]) and every later call
+    /// returns [`Advance::Ended`]. A terminal event, a stop condition or an
+    /// observer that stops returns [`Advance::Ended`] at once (the step's
+    /// records are in the log).
     ///
     /// # Errors
     ///
@@ -547,9 +554,10 @@ where
             return Ok(self.end(reason));
         }
         if t >= self.t_end {
-            return Ok(self.end(StopReason::StopTime));
+            // the last step is reported as a step; the next call says the run ended
+            self.end(StopReason::StopTime);
         }
-        if self.notify(&advance) {
+        if self.notify(&advance) && self.ending().is_none() {
             return Ok(self.end(StopReason::Observer));
         }
         Ok(advance)

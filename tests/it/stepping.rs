@@ -63,7 +63,7 @@ fn same_as_solve(method: Method) {
     assert_eq!(got.x, want.x);
     assert_eq!(got.events, want.events);
     assert_eq!(got.stats, want.stats);
-    assert_eq!(got.stats.steps, steps);
+    assert_eq!(got.stats.steps, steps, "the last step is reported too");
     assert_eq!(events, want.events.len());
     assert_eq!(got.ending(), want.ending());
 }
@@ -226,10 +226,11 @@ fn stop_after_periods_finds_the_belt_cycle() {
         let StopReason::Periodic { condition: 0, period: p } = end.reason else { panic!("{end:?}") };
         assert_eq!(p.crossings, 1);
         assert!((p.period - period).abs() < 1e-7, "{} vs {period}", p.period);
-        // the first crossing is at t = Fc/vb (stuck from the start); then one
-        // per cycle: periods + 1 crossings of the cycle
-        let first = fs / vb + period - 2.0 * (fs - fc) / vb + (fs - fc) / vb;
-        let want = first + periods as f64 * period;
+        // the first crossing, at t = Fc/vb, is stuck at belt speed (already
+        // on the cycle), the next at 3 + slip time, then one per period: the
+        // run ends at crossing number `periods`
+        let slip_time = period - 2.0 * (fs - fc) / vb;
+        let want = fs / vb + slip_time + (fs - fc) / vb + (periods - 1) as f64 * period;
         assert!((end.t - want).abs() < 1e-6, "{periods}: {} vs {want}", end.t);
         assert!(end.t < 1e3, "the end time need not be guessed");
     }
@@ -244,6 +245,7 @@ fn stop_after_events_and_predicates() {
     let slip = belt.slip();
     let mut run =
         Run::new(DynModel::new(&belt), Method::Dopri5, (0.0, 1e3), SVector::from([0.0, vb]), &tight()).unwrap();
+    // the stick at t0 counts (the condition is added before the first step)
     run.stop_after_events(move |e| e.guard == slip && e.kind == EventKind::SlideBegin, 3);
     let end = run.run_to_end().unwrap();
     assert_eq!(end.reason, StopReason::Events { condition: 0, count: 3 });
@@ -255,14 +257,14 @@ fn stop_after_events_and_predicates() {
 
     let mut run =
         Run::new(DynModel::new(&belt), Method::Dopri5, (0.0, 1e3), SVector::from([0.0, vb]), &tight()).unwrap();
-    run.stop_when(|_, x| x[0] > 1.5);
+    run.stop_when(|_, x| x[0] > 0.9); // stuck, carried by the belt to the breakaway at x = Fs = 1
     let end = run.run_to_end().unwrap();
     assert_eq!(end.reason, StopReason::Predicate { condition: 0 });
     let sol = run.finish().unwrap();
     let (t, x) = sol.last().unwrap();
     assert_eq!(t, end.t);
-    assert!(x[0] > 1.5);
-    assert!(sol.x[..sol.x.len() - 1].iter().all(|x| x[0] <= 1.5), "the first step end where it holds");
+    assert!(x[0] > 0.9 && t <= 2.0 + 1e-9, "{t}"); // (stuck, the step may run to the breakaway)
+    assert!(sol.x[..sol.x.len() - 1].iter().all(|x| x[0] <= 0.9), "the first step end where it holds");
     // the earliest of two conditions wins, whatever the order they were added
     let mut run =
         Run::new(DynModel::new(&belt), Method::Dopri5, (0.0, 1e3), SVector::from([0.0, vb]), &tight()).unwrap();
@@ -286,8 +288,8 @@ fn observers_see_every_step_and_can_stop() {
     run.run_to_end().unwrap();
     let sol = run.finish().unwrap();
     let seen = seen.into_inner();
-    // every step but the last, which ended the run
-    assert_eq!(seen.len() + 1, sol.stats.steps);
+    // every step, the last one included
+    assert_eq!(seen.len(), sol.stats.steps);
     let event_times: Vec<f64> =
         seen.iter().filter_map(|(a, t)| matches!(a, Advance::Event { .. }).then_some(*t)).collect();
     let logged: Vec<f64> = sol.events.iter().map(|e| e.t).collect();
@@ -353,13 +355,14 @@ fn an_error_is_kept_with_the_trajectory() {
     let model = line(false);
     let mut run = Run::new(DynModel::new(&model), Method::Dopri5, (0.0, 10.0), SVector::from([0.0]), &tight()).unwrap();
     let e = run.run_to_end().unwrap_err();
-    assert!(e.t() > 2.0 && e.t() < 10.0, "{e}");
+    // (the failed trial step starts just before x = 2)
+    assert!(e.t() > 1.9 && e.t() < 10.0, "{e}");
     assert_eq!(run.step().unwrap_err(), e);
     assert_eq!(run.error(), Some(&e));
     assert!(run.ending().is_none());
     let Err(SolveError::Run(inc)) = run.finish() else { panic!("an incomplete run") };
     assert_eq!(inc.error, e);
-    assert!(inc.solution.last().unwrap().0 >= 2.0);
+    assert_eq!(inc.solution.last().unwrap().0, e.t(), "up to the step that failed");
     assert_eq!(inc.solution.events.len(), 1, "the observer event at x = 1");
     assert!(inc.solution.ending().is_none());
 }
