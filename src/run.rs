@@ -103,14 +103,17 @@ enum Status {
 /// let v = guards.add(Guard::switching("v").affine(vec![(1, 1.0)]).set_valued());
 /// let opts = Options::default().rtol(1e-10).atol(1e-12);
 /// let mut run = Run::new(Coulomb { guards, v }, Method::Dopri5, (0.0, 100.0), SVector::from([3.0, 0.0]), &opts).unwrap();
-/// // own the loop: stop at the second upward crossing of x = 0
-/// run.stop_after_crossings(|_t, x| x[0], Direction::Rising, 2);
+/// // own the loop: stop at the second downward crossing of x = 0, in the
+/// // third half-swing x = 0.4 + cos(t − 2π), at t = 2π + acos(−0.4)
+/// run.stop_after_crossings(|_t, x| x[0], Direction::Falling, 2);
 /// let mut events = 0;
 /// loop {
 ///     match run.step().unwrap() {
 ///         Advance::Event { events: e, .. } => events += e.len(),
 ///         Advance::Ended(end) => {
 ///             assert!(matches!(end.reason, StopReason::Crossings { count: 2, .. }));
+///             let exact = 2.0 * std::f64::consts::PI + (-0.4f64).acos();
+///             assert!((end.t - exact).abs() < 1e-8);
 ///             break;
 ///         }
 ///         _ => {}
