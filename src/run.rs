@@ -481,6 +481,17 @@ where
     ///
     /// As [`Run::step`].
     pub fn run_to_end(&mut self) -> Result<Ending, RunError> {
+        if self.conditions.is_empty() && self.observers.is_empty() && matches!(self.status, Status::Going) {
+            // nothing to check between steps: the engine's steps back to
+            // back (what `solve` runs), without the per-step report
+            while self.drive.t() < self.t_end {
+                match self.drive.advance(self.t_end) {
+                    Ok(Stepped::Terminal) => break,
+                    Ok(_) => {}
+                    Err(e) => return Err(self.fail(e)),
+                }
+            }
+        }
         loop {
             if let Advance::Ended(e) = self.step()? {
                 return Ok(e);
@@ -530,12 +541,7 @@ where
         let first = self.solution().events.len();
         let stepped = match self.drive.advance(t_stop) {
             Ok(stepped) => stepped,
-            Err(e) => {
-                let e = self.drive.fault(e);
-                self.drive.sync_stats();
-                self.status = Status::Failed(e.clone());
-                return Err(e);
-            }
+            Err(e) => return Err(self.fail(e)),
         };
         let (t, events) = (self.drive.t(), first..self.solution().events.len());
         let advance = match stepped {
@@ -564,6 +570,15 @@ where
             return Ok(self.end(StopReason::Observer));
         }
         Ok(advance)
+    }
+
+    /// The run failed with `e` (the model's own fault first): kept, and
+    /// returned by every later call.
+    fn fail(&mut self, e: RunError) -> RunError {
+        let e = self.drive.fault(e);
+        self.drive.sync_stats();
+        self.status = Status::Failed(e.clone());
+        e
     }
 
     fn end(&mut self, reason: StopReason) -> Advance {
