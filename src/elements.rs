@@ -26,6 +26,7 @@
 
 use crate::model::{Guard, GuardId, Guards};
 use crate::model::{Mode, Semantics};
+use std::ops::Index;
 
 // ---- plain functions (memoryless) ----
 
@@ -357,11 +358,69 @@ impl HysteresisRelayBlock {
     }
 }
 
+/// Declare a friction contact's guard `name`, `x[velocity_index] − v_ref`:
+/// a switching surface, affine in the velocity, set-valued exactly when
+/// `fs > fc`, independent when asked.
+fn declare_slip(guards: &mut Guards, name: &str, velocity_index: usize, set_valued: bool, independent: bool) -> GuardId {
+    guards.add(
+        Guard::switching(name)
+            .affine(vec![(velocity_index, 1.0)])
+            .set_valued_if(set_valued)
+            .independent_if(independent),
+    )
+}
+
 /// Coulomb friction with stiction as a block: one switching surface on the
-/// relative velocity, affine in the velocity's state component,
-/// set-valued when `Fs > Fc`; `Fc·sgn` while slipping, `Fs·λ` while stuck
-/// ([`coulomb_force`]: under [`Semantics::Tanh`] the smooth law
-/// [`coulomb_stiction_tanh`], which keeps `Fs`).
+/// relative velocity `γ = x[velocity_index] − v_ref`, affine in the
+/// velocity's state component, set-valued when `Fs > Fc`; `Fc·sgn γ` while
+/// slipping, `Fs·λ` while stuck ([`coulomb_force`]: under
+/// [`Semantics::Tanh`] the smooth law [`coulomb_stiction_tanh`], which keeps
+/// `Fs`).
+///
+/// One declaration gives the guard and the force: built with
+/// [`Friction::builder`] (or [`Friction::new`]), made relative to a belt
+/// with [`relative_to`](Friction::relative_to), the model's
+/// [`Model::guard`](crate::Model::guard) answers with
+/// [`guard_at`](Friction::guard_at) (which subtracts the reference
+/// velocity itself) and its right-hand side reads [`eval`](Friction::eval).
+///
+/// The reference velocity is a constant: an affine guard may not depend on
+/// time (the run refuses one that does, at t0), so a time-varying belt
+/// speed is a guard the model writes itself, declared without
+/// [`Guard::affine`].
+///
+/// ```
+/// use filippov::elements::Friction;
+/// use filippov::{solve, EventKind, GuardId, Guards, Method, Mode, Model, Options};
+/// use filippov::nalgebra::{Const, SVector};
+///
+/// /// A block on a belt at 0.2, spring to the wall: m x'' = −k x − F(x' − vb).
+/// struct Belt { guards: Guards, friction: Friction }
+///
+/// impl Model for Belt {
+///     type N = Const<2>;
+///     fn dim(&self) -> Const<2> { Const }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+///         dx[0] = x[1];
+///         dx[1] = -x[0] - self.friction.eval(mode);
+///     }
+///     fn guards(&self) -> Guards { self.guards.clone() }
+///     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+///         self.friction.guard_at(id, x).unwrap_or(f64::NAN) // x[1] − 0.2
+///     }
+/// }
+///
+/// let mut guards = Guards::new();
+/// // Fc = 0.5, Fs = 1 on the velocity x[1], relative to the belt; the only
+/// // force on x[1]'s equation: independent
+/// let friction = Friction::builder(0.5, 1.0, 1).relative_to(0.2).independent().declare(&mut guards, "slip");
+/// assert!(guards[friction.id()].is_set_valued() && guards[friction.id()].is_independent());
+/// let belt = Belt { guards, friction };
+/// let sol = solve(&belt, Method::Dop853, (0.0, 6.0), SVector::from([0.0, 0.2]), &Options::default()).unwrap();
+/// // stuck from t0, it breaks loose when the spring force k·x = k·vb·t reaches Fs: t = 5
+/// let loose = sol.events.iter().find(|e| e.kind == EventKind::SlideEnd).unwrap();
+/// assert!((loose.t - 5.0).abs() < 1e-9);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Friction {
     /// Kinetic friction force.
@@ -370,17 +429,31 @@ pub struct Friction {
     pub fs: f64,
     id: GuardId,
     velocity_index: usize,
+    v_ref: f64,
 }
 
 impl Friction {
     /// Friction on the velocity `x[velocity_index]`: the guard `name`,
     /// `x[velocity_index] − v_ref`, is declared affine in `guards` (and
-    /// set-valued if `fs > fc`).
+    /// set-valued if `fs > fc`; not independent: see
+    /// [`Friction::builder`]). The reference velocity is 0 until
+    /// [`relative_to`](Friction::relative_to).
     pub fn new(fc: f64, fs: f64, guards: &mut Guards, name: &str, velocity_index: usize) -> Self {
-        let id = guards.add(Guard::switching(name).affine(vec![(velocity_index, 1.0)]));
-        let f = Friction { fc, fs, id, velocity_index };
-        f.refresh(guards);
-        f
+        Friction::builder(fc, fs, velocity_index).declare(guards, name)
+    }
+    /// A friction to declare: kinetic `fc`, static `fs`, on the velocity
+    /// `x[velocity_index]`; set the reference velocity and independence on
+    /// the builder, then [`declare`](FrictionBuilder::declare) it.
+    pub fn builder(fc: f64, fs: f64, velocity_index: usize) -> FrictionBuilder {
+        FrictionBuilder { fc, fs, velocity_index, v_ref: 0.0, independent: false }
+    }
+    /// The same friction relative to a reference (belt) velocity `v_ref`:
+    /// its guard is `x[velocity_index] − v_ref` ([`guard_at`](Friction::guard_at)).
+    /// The declaration does not change (its affine gradient is the same).
+    #[must_use = "the friction is returned, not changed in place"]
+    pub fn relative_to(mut self, v_ref: f64) -> Self {
+        self.v_ref = v_ref;
+        self
     }
     /// The friction's switching surface.
     #[must_use]
@@ -392,6 +465,12 @@ impl Friction {
     pub fn velocity_index(&self) -> usize {
         self.velocity_index
     }
+    /// The reference (belt) velocity `v_ref` (0 unless set by
+    /// [`relative_to`](Friction::relative_to)).
+    #[must_use]
+    pub fn reference_velocity(&self) -> f64 {
+        self.v_ref
+    }
     /// Bring the guard's declaration in `guards` up to date with `fc`, `fs`
     /// (set-valued exactly when `Fs > Fc`): for a model that changes them
     /// after construction, on the declaration it returns from
@@ -402,16 +481,544 @@ impl Friction {
             *g = g.clone().set_valued_if(self.fs > self.fc);
         }
     }
-    /// The guard's value, the relative velocity `v − v_ref`, if `id` is the
-    /// friction's guard.
+    /// The guard's value, the relative velocity `v − v_ref` computed by
+    /// the caller, if `id` is the friction's guard.
     #[must_use]
     pub fn guard_value(&self, id: GuardId, relative_velocity: f64) -> Option<f64> {
         (id == self.id).then_some(relative_velocity)
+    }
+    /// The relative velocity `γ = x[velocity_index] − v_ref` in state `x`.
+    ///
+    /// # Panics
+    ///
+    /// If `x` has no component `velocity_index` (a run refuses such a
+    /// declaration before calling the model).
+    #[inline]
+    #[must_use]
+    pub fn relative_velocity<X: Index<usize, Output = f64> + ?Sized>(&self, x: &X) -> f64 {
+        x[self.velocity_index] - self.v_ref
+    }
+    /// The guard's value in state `x`, `x[velocity_index] − v_ref`, if `id`
+    /// is the friction's guard (`None` otherwise, so that a model's
+    /// `guard()` can dispatch).
+    #[inline]
+    #[must_use]
+    pub fn guard_at<X: Index<usize, Output = f64> + ?Sized>(&self, id: GuardId, x: &X) -> Option<f64> {
+        (id == self.id).then(|| self.relative_velocity(x))
     }
     /// The friction force (opposing the relative velocity).
     #[inline]
     pub fn eval(&self, mode: &Mode) -> f64 {
         coulomb_force(mode, self.id, self.fc, self.fs)
+    }
+}
+
+/// A [`Friction`] being declared ([`Friction::builder`]): the reference
+/// velocity and the independence flag are set here, so that the guard is
+/// declared once, complete.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[must_use = "nothing is declared until `declare`"]
+pub struct FrictionBuilder {
+    fc: f64,
+    fs: f64,
+    velocity_index: usize,
+    v_ref: f64,
+    independent: bool,
+}
+
+impl FrictionBuilder {
+    /// Friction relative to the reference (belt) velocity `v_ref` (a
+    /// constant: see [`Friction`]).
+    pub fn relative_to(mut self, v_ref: f64) -> Self {
+        self.v_ref = v_ref;
+        self
+    }
+    /// Declare the surface [`independent`](Guard::independent): the
+    /// model's friction force enters only the derivative of the contact's
+    /// own velocity, `dx[velocity_index]` (a block on a belt or on the
+    /// ground, whatever its springs); not a force between two moving bodies.
+    /// A false declaration is refused by the run
+    /// ([`InvalidGuard`](crate::SetupError::InvalidGuard)).
+    pub fn independent(self) -> Self {
+        self.independent_if(true)
+    }
+    /// [`independent`](FrictionBuilder::independent) when `on`.
+    pub fn independent_if(mut self, on: bool) -> Self {
+        self.independent = on;
+        self
+    }
+    /// Declare the guard `name` in `guards` and return the block.
+    pub fn declare(self, guards: &mut Guards, name: &str) -> Friction {
+        let FrictionBuilder { fc, fs, velocity_index, v_ref, independent } = self;
+        let id = declare_slip(guards, name, velocity_index, fs > fc, independent);
+        Friction { fc, fs, id, velocity_index, v_ref }
+    }
+}
+
+/// Exponential Stribeck friction with viscous friction:
+/// `(Fc + (Fs − Fc)·e^{−|v|/vs})·sgn v + cv·v` (0 at `v = 0`).
+///
+/// Distinct from [`stribeck`], whose decay is Gaussian, `e^{−(v/vs)²}`.
+///
+/// ```
+/// use filippov::elements::stribeck_exponential;
+/// let (fc, fs, vs, cv) = (0.5, 1.0, 0.1, 0.2);
+/// assert!((stribeck_exponential(1e-12, fc, fs, vs, cv) - fs).abs() < 1e-10); // Fs at breakaway
+/// let v = -0.3;
+/// let f = -(fc + (fs - fc) * (-3.0f64).exp()) + cv * v;
+/// assert!((stribeck_exponential(v, fc, fs, vs, cv) - f).abs() < 1e-15);
+/// ```
+#[must_use]
+pub fn stribeck_exponential(v: f64, fc: f64, fs: f64, vs: f64, cv: f64) -> f64 {
+    relay(v, 1.0) * (fc + (fs - fc) * (-v.abs() / vs).exp()) + cv * v
+}
+
+/// The regularized exponential Stribeck law that keeps its static bound
+/// (what [`StribeckFriction`] uses under [`Semantics::Tanh`]`(ε)`): with
+/// `s = tanh(v/ε)`, the bump `ψ(s)` of [`coulomb_stiction_tanh`] and the
+/// decay written smoothly, `q = s·e^{−s·v/vs}` (`s·v ≈ |v|`),
+///
+/// `F(v) = Fc·s + (Fs − Fc)·(ψ(s) + (1 − ψ(s))·q) + cv·v`.
+///
+/// Where the bump peaks (`|v| = STICTION_PEAK·ε`, `ψ = 1`) the law is
+/// `Fc·s* + (Fs − Fc) = Fs − 1.0e-5·Fc` (the same value as
+/// [`coulomb_stiction_tanh`]'s peak), and it never exceeds
+/// `Fs + cv·|v|` (`|q| ≤ 1`): a load up to `Fs − 1e-5·Fc` is held with a
+/// creep below `STICTION_PEAK·ε` when `ε ≪ vs`. Away from zero `ψ` decays as
+/// `e^{−2|v|/ε}` and `s → sgn v`, so the law tends to
+/// [`stribeck_exponential`] (to 1e-12 relative beyond `|v| ≈ 15 ε`).
+/// With `Fs = Fc` it is exactly `Fc·tanh(v/ε) + cv·v`. Meant for
+/// `Fs ≥ Fc`; with `Fs < Fc` (a rising curve, nothing set-valued) the block
+/// uses `s·(Fc + (Fs − Fc)·e^{−s·v/vs}) + cv·v` instead.
+///
+/// ```
+/// use filippov::elements::{stribeck_exponential, stribeck_exponential_tanh, STICTION_PEAK};
+/// let (fc, fs, vs, cv, eps) = (0.5, 1.0, 0.1, 0.2, 1e-5);
+/// let peak = stribeck_exponential_tanh(STICTION_PEAK * eps, fc, fs, vs, cv, eps);
+/// assert!((peak - fs).abs() < 2e-5); // the static bound, kept
+/// let v = 0.05; // slipping: the Stribeck curve
+/// assert!((stribeck_exponential_tanh(v, fc, fs, vs, cv, eps) - stribeck_exponential(v, fc, fs, vs, cv)).abs() < 1e-12);
+/// ```
+#[must_use]
+pub fn stribeck_exponential_tanh(v: f64, fc: f64, fs: f64, vs: f64, cv: f64, eps: f64) -> f64 {
+    stribeck_of_tanh((v / eps).tanh(), v, fc, fs, vs) + cv * v
+}
+
+/// [`stribeck_exponential_tanh`] without its viscous term, from
+/// `s = tanh(v/ε)` (a regularized mode's `sgn`) and `v`.
+#[inline]
+fn stribeck_of_tanh(s: f64, v: f64, fc: f64, fs: f64, vs: f64) -> f64 {
+    let q = s * (-(s * v) / vs).exp();
+    if fs > fc {
+        let psi = stiction_bump(s);
+        fc * s + (fs - fc) * (psi + (1.0 - psi) * q)
+    } else {
+        fc * s + (fs - fc) * q
+    }
+}
+
+/// Exponential Stribeck friction with stiction as a block: one switching
+/// surface on the relative velocity `γ = x[velocity_index] − v_ref`
+/// (affine, set-valued when `Fs > Fc`), with the force
+///
+/// - stuck (`mode.is_sliding`, exact semantics): `Fs·λ`, the multiplier
+///   `|λ| ≤ 1` that holds the contact (any load up to `Fs`);
+/// - slipping: the Stribeck curve [`stribeck_exponential`],
+///   `(Fc + (Fs − Fc)·e^{−|γ|/vs})·sgn γ + cv·γ`, with `sgn γ` the mode's
+///   frozen side (and `|γ|` written `sgn·γ`, so that the field extends
+///   smoothly past the surface inside a step);
+/// - under [`Semantics::Tanh`]`(ε)`: [`stribeck_exponential_tanh`], which
+///   keeps the static bound `Fs`;
+/// - under [`Semantics::Naive`]: the curve with the live sign.
+///
+/// The one-sided limits of the curve at `γ = 0` are `±Fs`, so the static
+/// bound is also the Filippov hull of the two sides: a contact sticks
+/// exactly while the load is within `Fs` and breaks loose when it reaches
+/// `Fs`.
+///
+/// ```
+/// use filippov::elements::{stribeck_exponential, StribeckFriction};
+/// use filippov::{Guards, Mode};
+/// use filippov::nalgebra::SVector;
+/// let mut guards = Guards::new();
+/// let f = StribeckFriction::builder(0.5, 1.0, 0.1, 1).viscous(0.2).relative_to(0.3).declare(&mut guards, "slip");
+/// let x = SVector::from([0.0, 0.1]); // slipping backwards: γ = 0.1 − 0.3
+/// assert_eq!(f.guard_at(f.id(), &x), Some(0.1 - 0.3));
+/// let mode = Mode::for_guards(&guards, vec![-1.0]);
+/// let expected = stribeck_exponential(0.1 - 0.3, 0.5, 1.0, 0.1, 0.2);
+/// assert!((f.eval(&x, &mode) - expected).abs() < 1e-15);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StribeckFriction {
+    /// Kinetic (Coulomb) friction force, the curve's limit.
+    pub fc: f64,
+    /// Static friction force (`≥ Fc`), the curve at `γ → 0`.
+    pub fs: f64,
+    /// Stribeck velocity `vs > 0` (the decay `e^{−|γ|/vs}`).
+    pub vs: f64,
+    /// Viscous coefficient `cv`.
+    pub cv: f64,
+    id: GuardId,
+    velocity_index: usize,
+    v_ref: f64,
+}
+
+impl StribeckFriction {
+    /// A Stribeck friction to declare: kinetic `fc`, static `fs`, Stribeck
+    /// velocity `vs`, on the velocity `x[velocity_index]` (no viscous
+    /// term, reference velocity 0, not independent until set on the
+    /// builder).
+    pub fn builder(fc: f64, fs: f64, vs: f64, velocity_index: usize) -> StribeckBuilder {
+        StribeckBuilder { fc, fs, vs, cv: 0.0, velocity_index, v_ref: 0.0, independent: false }
+    }
+    /// The friction's switching surface.
+    #[must_use]
+    pub fn id(&self) -> GuardId {
+        self.id
+    }
+    /// The state component of the velocity.
+    #[must_use]
+    pub fn velocity_index(&self) -> usize {
+        self.velocity_index
+    }
+    /// The reference (belt) velocity `v_ref`.
+    #[must_use]
+    pub fn reference_velocity(&self) -> f64 {
+        self.v_ref
+    }
+    /// The relative velocity `γ = x[velocity_index] − v_ref` in state `x`.
+    ///
+    /// # Panics
+    ///
+    /// If `x` has no component `velocity_index` (a run refuses such a
+    /// declaration before calling the model).
+    #[inline]
+    #[must_use]
+    pub fn relative_velocity<X: Index<usize, Output = f64> + ?Sized>(&self, x: &X) -> f64 {
+        x[self.velocity_index] - self.v_ref
+    }
+    /// The guard's value in state `x`, `γ`, if `id` is the friction's guard.
+    #[inline]
+    #[must_use]
+    pub fn guard_at<X: Index<usize, Output = f64> + ?Sized>(&self, id: GuardId, x: &X) -> Option<f64> {
+        (id == self.id).then(|| self.relative_velocity(x))
+    }
+    /// The friction force in state `x` (opposing the relative velocity).
+    #[inline]
+    pub fn eval<X: Index<usize, Output = f64> + ?Sized>(&self, x: &X, mode: &Mode) -> f64 {
+        self.force(self.relative_velocity(x), mode)
+    }
+    /// The friction force at relative velocity `gamma` (see the type's
+    /// documentation for each semantics).
+    #[inline]
+    pub fn force(&self, gamma: f64, mode: &Mode) -> f64 {
+        let s = mode.sgn(self.id);
+        let viscous = self.cv * gamma;
+        match mode.semantics() {
+            Semantics::Tanh(_) => stribeck_of_tanh(s, gamma, self.fc, self.fs, self.vs) + viscous,
+            _ if mode.is_sliding(self.id) => self.fs * s + viscous,
+            _ => s * (self.fc + (self.fs - self.fc) * (-(s * gamma) / self.vs).exp()) + viscous,
+        }
+    }
+}
+
+/// A [`StribeckFriction`] being declared ([`StribeckFriction::builder`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[must_use = "nothing is declared until `declare`"]
+pub struct StribeckBuilder {
+    fc: f64,
+    fs: f64,
+    vs: f64,
+    cv: f64,
+    velocity_index: usize,
+    v_ref: f64,
+    independent: bool,
+}
+
+impl StribeckBuilder {
+    /// The viscous coefficient `cv` (default 0).
+    pub fn viscous(mut self, cv: f64) -> Self {
+        self.cv = cv;
+        self
+    }
+    /// Friction relative to the reference (belt) velocity `v_ref` (a
+    /// constant: see [`Friction`]).
+    pub fn relative_to(mut self, v_ref: f64) -> Self {
+        self.v_ref = v_ref;
+        self
+    }
+    /// Declare the surface independent (see [`FrictionBuilder::independent`]).
+    pub fn independent(self) -> Self {
+        self.independent_if(true)
+    }
+    /// [`independent`](StribeckBuilder::independent) when `on`.
+    pub fn independent_if(mut self, on: bool) -> Self {
+        self.independent = on;
+        self
+    }
+    /// Declare the guard `name` in `guards` and return the block.
+    pub fn declare(self, guards: &mut Guards, name: &str) -> StribeckFriction {
+        let StribeckBuilder { fc, fs, vs, cv, velocity_index, v_ref, independent } = self;
+        let id = declare_slip(guards, name, velocity_index, fs > fc, independent);
+        StribeckFriction { fc, fs, vs, cv, id, velocity_index, v_ref }
+    }
+}
+
+/// A friction contact on one velocity component: what a [`FrictionSet`]
+/// holds ([`Friction`], [`StribeckFriction`]).
+pub trait Contact {
+    /// The contact's switching surface.
+    fn id(&self) -> GuardId;
+    /// The state component of the contact's velocity.
+    fn velocity_index(&self) -> usize;
+    /// The reference (belt) velocity.
+    fn reference_velocity(&self) -> f64;
+    /// The friction force at relative velocity `gamma` (opposing it).
+    fn force(&self, gamma: f64, mode: &Mode) -> f64;
+}
+
+impl Contact for Friction {
+    fn id(&self) -> GuardId {
+        self.id
+    }
+    fn velocity_index(&self) -> usize {
+        self.velocity_index
+    }
+    fn reference_velocity(&self) -> f64 {
+        self.v_ref
+    }
+    #[inline]
+    fn force(&self, _gamma: f64, mode: &Mode) -> f64 {
+        self.eval(mode)
+    }
+}
+
+impl Contact for StribeckFriction {
+    fn id(&self) -> GuardId {
+        self.id
+    }
+    fn velocity_index(&self) -> usize {
+        self.velocity_index
+    }
+    fn reference_velocity(&self) -> f64 {
+        self.v_ref
+    }
+    #[inline]
+    fn force(&self, gamma: f64, mode: &Mode) -> f64 {
+        StribeckFriction::force(self, gamma, mode)
+    }
+}
+
+/// A contact builder a [`FrictionSet`] declares ([`FrictionBuilder`],
+/// [`StribeckBuilder`]).
+pub trait DeclareContact {
+    /// The block it declares.
+    type Contact: Contact;
+    /// The state component of the contact's velocity.
+    fn velocity_index(&self) -> usize;
+    /// Is the contact to be declared independent?
+    fn is_independent(&self) -> bool;
+    /// The builder with the independence flag `on`.
+    #[must_use]
+    fn with_independent(self, on: bool) -> Self;
+    /// Declare the contact's guard `name` in `guards`.
+    fn declare_in(self, guards: &mut Guards, name: &str) -> Self::Contact;
+}
+
+impl DeclareContact for FrictionBuilder {
+    type Contact = Friction;
+    fn velocity_index(&self) -> usize {
+        self.velocity_index
+    }
+    fn is_independent(&self) -> bool {
+        self.independent
+    }
+    fn with_independent(self, on: bool) -> Self {
+        self.independent_if(on)
+    }
+    fn declare_in(self, guards: &mut Guards, name: &str) -> Friction {
+        self.declare(guards, name)
+    }
+}
+
+impl DeclareContact for StribeckBuilder {
+    type Contact = StribeckFriction;
+    fn velocity_index(&self) -> usize {
+        self.velocity_index
+    }
+    fn is_independent(&self) -> bool {
+        self.independent
+    }
+    fn with_independent(self, on: bool) -> Self {
+        self.independent_if(on)
+    }
+    fn declare_in(self, guards: &mut Guards, name: &str) -> StribeckFriction {
+        self.declare(guards, name)
+    }
+}
+
+/// Several friction contacts of one model, declared and dispatched
+/// together: [`guard_at`](FrictionSet::guard_at) answers for every
+/// contact's guard (in O(1), whatever the number of contacts) and
+/// [`forces`](FrictionSet::forces) gives every contact's force, so the
+/// model's `guard()` is one line and has no `Option` chain.
+///
+/// Independence ([`FrictionBuilder::independent`]): a contact's surface
+/// may be declared independent when its force enters only the derivative
+/// of its own velocity, `dx[velocity_index]`, and no other contact acts on
+/// that velocity. The set keeps the second condition: a contact asked
+/// independent on a velocity that an earlier contact of the set already
+/// uses is declared coupled (two independent surfaces on one component
+/// would make the engine's diagonal multiplier solve wrong; the coupled
+/// solve is right, only slower). The first condition is the model's
+/// `rhs`; a false declaration is refused by the run
+/// ([`InvalidGuard`](crate::SetupError::InvalidGuard)).
+///
+/// ```
+/// use filippov::elements::{Friction, FrictionSet};
+/// use filippov::{solve, GuardId, Guards, Method, Mode, Model, Options};
+/// use filippov::nalgebra::{Const, SVector};
+///
+/// /// Two blocks on a belt at vb, coupled by a spring, one spring to the wall.
+/// struct TwoBlocks { guards: Guards, contacts: FrictionSet }
+///
+/// impl Model for TwoBlocks {
+///     type N = Const<4>;
+///     fn dim(&self) -> Const<4> { Const }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 4>, mode: &Mode, dx: &mut SVector<f64, 4>) {
+///         let [f1, f2] = [0, 1].map(|k| self.contacts.force(k, x, mode));
+///         let coupling = 2.0 * (x[2] - x[0]);
+///         dx[0] = x[1];
+///         dx[1] = -x[0] + coupling - f1;
+///         dx[2] = x[3];
+///         dx[3] = -coupling - f2;
+///     }
+///     fn guards(&self) -> Guards { self.guards.clone() }
+///     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 4>, _mode: &Mode) -> f64 {
+///         self.contacts.guard_at(id, x).unwrap_or(f64::NAN)
+///     }
+/// }
+///
+/// let vb = 0.2;
+/// let mut guards = Guards::new();
+/// let mut contacts = FrictionSet::new();
+/// for (name, v) in [("slip1", 1), ("slip2", 3)] {
+///     // each force acts on its own block only: independent
+///     contacts.add(&mut guards, name, Friction::builder(0.5, 1.0, v).relative_to(vb).independent());
+/// }
+/// let model = TwoBlocks { guards, contacts };
+/// let x0 = SVector::from([0.0, vb, 0.0, vb]); // both stuck at t0
+/// let sol = solve(&model, Method::Dop853, (0.0, 30.0), x0, &Options::default()).unwrap();
+/// assert!(!sol.sliding_intervals(model.contacts[1].id()).is_empty());
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrictionSet<C = Friction> {
+    contacts: Vec<C>,
+    /// Per guard index of the declaration: 1 + the contact's position in
+    /// `contacts`, 0 for a guard that is not a contact's.
+    slot: Vec<u32>,
+}
+
+impl<C> Default for FrictionSet<C> {
+    fn default() -> Self {
+        FrictionSet { contacts: Vec::new(), slot: Vec::new() }
+    }
+}
+
+impl<C: Contact> FrictionSet<C> {
+    /// An empty set.
+    #[must_use]
+    pub fn new() -> Self {
+        FrictionSet::default()
+    }
+    /// Declare the contact `builder` as guard `name` in `guards` (see the
+    /// type's documentation for independence); returns its position in
+    /// the set.
+    pub fn add<B: DeclareContact<Contact = C>>(&mut self, guards: &mut Guards, name: &str, builder: B) -> usize {
+        let vi = builder.velocity_index();
+        let shared = self.contacts.iter().any(|c| c.velocity_index() == vi);
+        let independent = builder.is_independent() && !shared;
+        let contact = builder.with_independent(independent).declare_in(guards, name);
+        self.push(contact)
+    }
+    /// Add a contact declared elsewhere (its declaration as it was made);
+    /// returns its position in the set.
+    pub fn push(&mut self, contact: C) -> usize {
+        let i = contact.id().index();
+        if self.slot.len() <= i {
+            self.slot.resize(i + 1, 0);
+        }
+        self.contacts.push(contact);
+        // more than 2³² contacts cannot be declared (`GuardId` is 32-bit)
+        self.slot[i] = u32::try_from(self.contacts.len()).unwrap_or(u32::MAX);
+        self.contacts.len() - 1
+    }
+    /// Number of contacts.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.contacts.len()
+    }
+    /// True when the set has no contact.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.contacts.is_empty()
+    }
+    /// The contacts, in the order they were added.
+    #[must_use]
+    pub fn contacts(&self) -> &[C] {
+        &self.contacts
+    }
+    /// The position of the contact whose guard is `id`, `None` if `id` is
+    /// not a contact's (another guard, or a handle of another declaration).
+    #[inline]
+    #[must_use]
+    pub fn position(&self, id: GuardId) -> Option<usize> {
+        let k = (*self.slot.get(id.index())? as usize).checked_sub(1)?;
+        (self.contacts.get(k)?.id() == id).then_some(k)
+    }
+    /// The value of guard `id` in state `x`, the relative velocity
+    /// `x[velocity_index] − v_ref` of its contact, if `id` is one of the
+    /// set's guards.
+    #[inline]
+    #[must_use]
+    pub fn guard_at<X: Index<usize, Output = f64> + ?Sized>(&self, id: GuardId, x: &X) -> Option<f64> {
+        self.position(id).map(|k| relative(&self.contacts[k], x))
+    }
+    /// The force of contact `k` in state `x`.
+    ///
+    /// # Panics
+    ///
+    /// If `k ≥ len()`.
+    #[inline]
+    pub fn force<X: Index<usize, Output = f64> + ?Sized>(&self, k: usize, x: &X, mode: &Mode) -> f64 {
+        let c = &self.contacts[k];
+        c.force(relative(c, x), mode)
+    }
+    /// Every contact's force in state `x`, in the order of the set.
+    pub fn forces<'a, X: Index<usize, Output = f64> + ?Sized>(
+        &'a self,
+        x: &'a X,
+        mode: &'a Mode,
+    ) -> impl ExactSizeIterator<Item = f64> + 'a {
+        self.contacts.iter().map(move |c| c.force(relative(c, x), mode))
+    }
+}
+
+/// `x[velocity_index] − v_ref` of contact `c`.
+#[inline]
+fn relative<C: Contact, X: Index<usize, Output = f64> + ?Sized>(c: &C, x: &X) -> f64 {
+    x[c.velocity_index()] - c.reference_velocity()
+}
+
+/// `set[k]`: contact `k`.
+///
+/// # Panics
+///
+/// If `k ≥ len()`.
+impl<C> Index<usize> for FrictionSet<C> {
+    type Output = C;
+    fn index(&self, k: usize) -> &C {
+        &self.contacts[k]
     }
 }
 
@@ -563,8 +1170,14 @@ pub fn coulomb_stiction_tanh(v: f64, fc: f64, fs: f64, eps: f64) -> f64 {
 /// `sgn` holds): a polynomial in `s`, so no `artanh` is needed.
 #[inline]
 fn stiction_of_tanh(s: f64, fc: f64, fs: f64) -> f64 {
-    let bump = STICTION_SCALE * s.powi(STICTION_EXPONENT) * ((1.0 - s) * (1.0 + s));
-    fc * s + (fs - fc) * bump
+    fc * s + (fs - fc) * stiction_bump(s)
+}
+
+/// The stiction bump `ψ(s) = c·s^n·(1 − s²)` (peak exactly 1 at
+/// `s*² = n/(n + 2)`).
+#[inline]
+fn stiction_bump(s: f64) -> f64 {
+    STICTION_SCALE * s.powi(STICTION_EXPONENT) * ((1.0 - s) * (1.0 + s))
 }
 
 #[cfg(test)]
@@ -631,6 +1244,80 @@ mod tests {
         let reg = coulomb_force(&mode(Semantics::Tanh(eps)), slip, 0.5, 1.0);
         assert!((reg - coulomb_stiction_tanh(v, 0.5, 1.0, eps)).abs() < 1e-15);
         assert_eq!(coulomb_force(&mode(Semantics::Tanh(eps)), slip, 0.5, 0.5), 0.5 * s);
+    }
+
+    /// The exponential Stribeck law: `Fs` at breakaway, the curve, odd; its
+    /// regularization keeps the peak `Fs − 1e-5·Fc` at `STICTION_PEAK·ε`,
+    /// never exceeds `Fs` (plus the viscous term), tends to the curve, and
+    /// is `Fc·tanh` exactly when `Fs = Fc`.
+    #[test]
+    fn exponential_stribeck_and_its_regularization() {
+        let (fc, fs, vs, cv) = (0.5, 1.0, 0.1, 0.0);
+        assert_eq!(stribeck_exponential(0.0, fc, fs, vs, cv), 0.0);
+        assert!((stribeck_exponential(1e-14, fc, fs, vs, cv) - fs).abs() < 1e-12);
+        assert!((stribeck_exponential(0.1, fc, fs, vs, 0.3) - (fc + (fs - fc) / std::f64::consts::E + 0.03)).abs() < 1e-15);
+        assert_eq!(stribeck_exponential(-0.2, fc, fs, vs, 0.3), -stribeck_exponential(0.2, fc, fs, vs, 0.3));
+        let eps = 1e-6;
+        let n = f64::from(STICTION_EXPONENT);
+        let s_star = (n / (n + 2.0)).sqrt();
+        let f = |u: f64| stribeck_exponential_tanh(u * eps, fc, fs, vs, cv, eps);
+        let peak = f(STICTION_PEAK);
+        // ψ(s*) = 1 to the rounding of s^n (1e-9, as in stiction_law_peaks_at_fs)
+        assert!((peak - (fc * s_star + (fs - fc))).abs() < 1e-9, "{peak}");
+        assert!((0..100_000).all(|i| f(f64::from(i) * 1e-3) <= fs), "bounded by Fs");
+        for u in [20.0, 50.0, 1e3, 1e5, -3e4] {
+            let (reg, curve) = (f(u), stribeck_exponential(u * eps, fc, fs, vs, cv));
+            assert!((reg - curve).abs() < 1e-12, "u = {u}: {reg} vs {curve}");
+        }
+        for u in [0.0, 1e-3, 0.3, 2.0, 6.1, 30.0, -5.0] {
+            let v = u * eps;
+            assert_eq!(stribeck_exponential_tanh(v, fc, fc, vs, 0.3, eps), fc * u.tanh() + 0.3 * v, "u = {u}");
+        }
+    }
+
+    /// The Stribeck block's force under each semantics, from hand-built modes.
+    #[test]
+    fn stribeck_block_follows_the_semantics() {
+        let mut guards = Guards::new();
+        let b = StribeckFriction::builder(0.5, 1.0, 0.1, 1).viscous(0.2).relative_to(0.3).declare(&mut guards, "slip");
+        assert!(guards[b.id()].is_set_valued() && !guards[b.id()].is_independent());
+        assert_eq!(guards[b.id()].gradient(), Some(&[(1, 1.0)][..]));
+        let x = [0.0, 0.5]; // γ = 0.2
+        let g = 0.5 - 0.3;
+        let slipping = Mode::for_guards(&guards, vec![1.0]);
+        assert_eq!(b.eval(&x[..], &slipping), stribeck_exponential(g, 0.5, 1.0, 0.1, 0.2));
+        let mut stuck = Mode::for_guards(&guards, vec![0.25]);
+        stuck.set_sliding(0, true);
+        assert_eq!(b.force(0.0, &stuck), 0.25); // Fs·λ
+        let eps = 1e-3;
+        let reg = Mode::for_guards(&guards, vec![(g / eps).tanh()]).with_semantics(Semantics::Tanh(eps));
+        assert!((b.eval(&x[..], &reg) - stribeck_exponential_tanh(g, 0.5, 1.0, 0.1, 0.2, eps)).abs() < 1e-15);
+    }
+
+    /// A set dispatches every contact's guard and no other, and declares a
+    /// second contact on one velocity coupled.
+    #[test]
+    fn friction_set_dispatches_and_keeps_independence_sound() {
+        let mut guards = Guards::new();
+        let other = guards.add(Guard::kink("other"));
+        let mut set = FrictionSet::new();
+        let a = set.add(&mut guards, "a", Friction::builder(0.5, 1.0, 1).relative_to(0.2).independent());
+        let b = set.add(&mut guards, "b", Friction::builder(0.5, 0.5, 3).independent());
+        let c = set.add(&mut guards, "c", Friction::builder(0.1, 0.2, 1).independent());
+        assert_eq!((a, b, c), (0, 1, 2));
+        assert!(guards[set[a].id()].is_independent() && guards[set[b].id()].is_independent());
+        assert!(!guards[set[c].id()].is_independent(), "a second contact on x[1] is coupled");
+        assert!(guards[set[a].id()].is_set_valued() && !guards[set[b].id()].is_set_valued());
+        let x = [0.0, 0.7, 0.0, -0.4];
+        assert_eq!(set.guard_at(set[a].id(), &x[..]), Some(0.7 - 0.2));
+        assert_eq!(set.guard_at(set[b].id(), &x[..]), Some(-0.4));
+        assert_eq!(set.guard_at(other, &x[..]), None);
+        let foreign = Guards::new().add(Guard::kink("x"));
+        assert_eq!(set.position(foreign), None);
+        let mode = Mode::for_guards(&guards, vec![1.0, 1.0, -1.0, 1.0]);
+        let f: Vec<f64> = set.forces(&x[..], &mode).collect();
+        assert_eq!(f, vec![0.5, -0.5, 0.1]);
+        assert_eq!(set.force(1, &x[..], &mode), -0.5);
     }
 
     #[test]
