@@ -361,7 +361,13 @@ impl HysteresisRelayBlock {
 /// Declare a friction contact's guard `name`, `x[velocity_index] − v_ref`:
 /// a switching surface, affine in the velocity, set-valued exactly when
 /// `fs > fc`, independent when asked.
-fn declare_slip(guards: &mut Guards, name: &str, velocity_index: usize, set_valued: bool, independent: bool) -> GuardId {
+fn declare_slip(
+    guards: &mut Guards,
+    name: &str,
+    velocity_index: usize,
+    set_valued: bool,
+    independent: bool,
+) -> GuardId {
     guards.add(
         Guard::switching(name)
             .affine(vec![(velocity_index, 1.0)])
@@ -578,7 +584,9 @@ pub fn stribeck_exponential(v: f64, fc: f64, fs: f64, vs: f64, cv: f64) -> f64 {
 /// `s = tanh(v/ε)`, the bump `ψ(s)` of [`coulomb_stiction_tanh`] and the
 /// decay written smoothly, `q = s·e^{−s·v/vs}` (`s·v ≈ |v|`),
 ///
-/// `F(v) = Fc·s + (Fs − Fc)·(ψ(s) + (1 − ψ(s))·q) + cv·v`.
+/// `F(v) = Fc·s + (Fs − Fc)·(ψ(s) + (1 − |ψ(s)|)·q) + cv·v`
+///
+/// (odd: `ψ` and `q` are).
 ///
 /// Where the bump peaks (`|v| = STICTION_PEAK·ε`, `ψ = 1`) the law is
 /// `Fc·s* + (Fs − Fc) = Fs − 1.0e-5·Fc` (the same value as
@@ -611,7 +619,7 @@ fn stribeck_of_tanh(s: f64, v: f64, fc: f64, fs: f64, vs: f64) -> f64 {
     let q = s * (-(s * v) / vs).exp();
     if fs > fc {
         let psi = stiction_bump(s);
-        fc * s + (fs - fc) * (psi + (1.0 - psi) * q)
+        fc * s + (fs - fc) * (psi + (1.0 - psi.abs()) * q)
     } else {
         fc * s + (fs - fc) * q
     }
@@ -1255,7 +1263,9 @@ mod tests {
         let (fc, fs, vs, cv) = (0.5, 1.0, 0.1, 0.0);
         assert_eq!(stribeck_exponential(0.0, fc, fs, vs, cv), 0.0);
         assert!((stribeck_exponential(1e-14, fc, fs, vs, cv) - fs).abs() < 1e-12);
-        assert!((stribeck_exponential(0.1, fc, fs, vs, 0.3) - (fc + (fs - fc) / std::f64::consts::E + 0.03)).abs() < 1e-15);
+        assert!(
+            (stribeck_exponential(0.1, fc, fs, vs, 0.3) - (fc + (fs - fc) / std::f64::consts::E + 0.03)).abs() < 1e-15
+        );
         assert_eq!(stribeck_exponential(-0.2, fc, fs, vs, 0.3), -stribeck_exponential(0.2, fc, fs, vs, 0.3));
         let eps = 1e-6;
         let n = f64::from(STICTION_EXPONENT);
@@ -1265,6 +1275,7 @@ mod tests {
         // ψ(s*) = 1 to the rounding of s^n (1e-9, as in stiction_law_peaks_at_fs)
         assert!((peak - (fc * s_star + (fs - fc))).abs() < 1e-9, "{peak}");
         assert!((0..100_000).all(|i| f(f64::from(i) * 1e-3) <= fs), "bounded by Fs");
+        assert!((0..100_000).all(|i| f(-f64::from(i) * 1e-3) == -f(f64::from(i) * 1e-3)), "odd");
         for u in [20.0, 50.0, 1e3, 1e5, -3e4] {
             let (reg, curve) = (f(u), stribeck_exponential(u * eps, fc, fs, vs, cv));
             assert!((reg - curve).abs() < 1e-12, "u = {u}: {reg} vs {curve}");

@@ -723,3 +723,291 @@ fn sliding_exit_resolution_past_the_sample_budget_is_a_typed_error() {
         }
     }
 }
+
+// ---- friction elements: relative friction, contact sets, Stribeck (issue 16 item 6) ----
+
+use filippov::elements::{Friction, FrictionSet, StribeckFriction, stribeck_exponential};
+use filippov::{GuardId, Guards, Mode, Model, SetupError};
+use nalgebra::Const;
+
+/// `m x'' = −k x − F(x' − vb)`: one block on a belt, its guard and force
+/// from one `Friction` declared relative to the belt (no hand-written
+/// subtraction). The rhs is `CoulombOscillator`'s with `c = 0`, operation
+/// for operation.
+struct RelativeBelt {
+    m: f64,
+    k: f64,
+    guards: Guards,
+    friction: Friction,
+}
+
+impl RelativeBelt {
+    fn new(m: f64, k: f64, fc: f64, fs: f64, vb: f64, independent: bool) -> Self {
+        let mut guards = Guards::new();
+        let friction =
+            Friction::builder(fc, fs, 1).relative_to(vb).independent_if(independent).declare(&mut guards, "slip");
+        RelativeBelt { m, k, guards, friction }
+    }
+}
+
+impl Model for RelativeBelt {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        let friction = self.friction.eval(mode);
+        dx[0] = x[1];
+        dx[1] = (-self.k * x[0] - 0.0 * x[1] - friction) / self.m;
+    }
+    fn guards(&self) -> Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
+        self.friction.guard_at(id, x).unwrap_or(f64::NAN)
+    }
+}
+
+/// The relative `Friction` on a belt (m = k = 1, Fc = 0.5, Fs = 1,
+/// vb = 0.2, stuck from t0), declared independent: its stick intervals are
+/// the closed form of `belt_stick_slip_cycle_has_closed_form_period`
+/// (first breakaway at Fs/(k vb) = 5, then stick `2(Fs − Fc)/(k vb)` and
+/// slip `2(π − atan(ω (Fs − Fc)/(k vb)))/ω` per cycle), to 1e-10 (events
+/// located to ~1e-12 at rtol 1e-12). Declared coupled it is the hand-written
+/// `CoulombOscillator` bit for bit (the same operations).
+#[test]
+fn relative_friction_on_a_belt_has_the_closed_form_stick_intervals() {
+    let (m, k, fc, fs, vb): (f64, f64, f64, f64, f64) = (1.0, 1.0, 0.5, 1.0, 0.2);
+    let omega = (k / m).sqrt();
+    let t_stick = 2.0 * (fs - fc) / (k * vb);
+    let t_slip = 2.0 / omega * (PI - ((fs - fc) / k * omega / vb).atan());
+    let period = t_stick + t_slip;
+    let t_first = fs / (k * vb);
+    let t_end = t_first + 4.0 * period + t_slip + 0.5 * t_stick;
+    let x0 = v2(0.0, vb);
+    for method in [Method::Dop853, Method::Ros4] {
+        let model = RelativeBelt::new(m, k, fc, fs, vb, true);
+        let sol = ok!(solve_stiff(&model, method, (0.0, t_end), x0, &tight()), method);
+        let stuck = sol.sliding_intervals(model.friction.id());
+        println!("{method:?}: {stuck:?}");
+        assert_eq!(stuck.len(), 6, "{method:?}: the start, 4 cycles and the open one");
+        assert!(stuck[0].0 == 0.0 && (stuck[0].1 - t_first).abs() < 1e-10, "{method:?}: {:?}", stuck[0]);
+        for (c, iv) in stuck[1..].iter().enumerate() {
+            let begin = t_first + c as f64 * period + t_slip;
+            let end = (begin + t_stick).min(t_end);
+            assert!((iv.0 - begin).abs() < 1e-10 && (iv.1 - end).abs() < 1e-10, "{method:?} cycle {c}: {iv:?}");
+        }
+        // the hand-written model, subtracting vb in its guard, bit for bit
+        let coupled = RelativeBelt::new(m, k, fc, fs, vb, false);
+        let hand = CoulombOscillator::new(m, k, 0.0, fc, fs, vb);
+        let a = ok!(solve_stiff(&coupled, method, (0.0, t_end), x0, &tight()), method);
+        let b = ok!(solve_stiff(&hand, method, (0.0, t_end), x0, &tight()), method);
+        assert_eq!(a.t, b.t, "{method:?}");
+        assert_eq!(a.x, b.x, "{method:?}");
+        assert_eq!(evs(&a.events), evs(&b.events), "{method:?}");
+    }
+}
+
+/// `TwoMassBelt` with its two contacts in a `FrictionSet` instead of the
+/// hand-written `Option` chain: the model's `guard()` is one line.
+struct TwoMassContacts {
+    vb: f64,
+    guards: Guards,
+    contacts: FrictionSet,
+}
+
+impl TwoMassContacts {
+    fn new(vb: f64, independent: bool) -> Self {
+        let mut guards = Guards::new();
+        let mut contacts = FrictionSet::new();
+        for (name, v) in [("slip1", 1), ("slip2", 3)] {
+            let b = Friction::builder(0.5, 1.0, v).relative_to(vb).independent_if(independent);
+            contacts.add(&mut guards, name, b);
+        }
+        TwoMassContacts { vb, guards, contacts }
+    }
+}
+
+impl Model for TwoMassContacts {
+    type N = Const<4>;
+    fn dim(&self) -> Const<4> {
+        Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 4>, mode: &Mode, dx: &mut SVector<f64, 4>) {
+        let (k1, kc, c, m1, m2) = (1.0, 2.0, 0.1, 1.0, 0.5);
+        let mut f = self.contacts.forces(x, mode);
+        let (f1, f2) = (f.next().unwrap_or(f64::NAN), f.next().unwrap_or(f64::NAN));
+        let coupling = kc * (x[2] - x[0]);
+        dx[0] = x[1];
+        dx[1] = (-k1 * x[0] + coupling - c * (x[1] - self.vb) - f1) / m1;
+        dx[2] = x[3];
+        dx[3] = (-coupling - c * (x[3] - self.vb) - f2) / m2;
+    }
+    fn guards(&self) -> Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 4>, _m: &Mode) -> f64 {
+        self.contacts.guard_at(id, x).unwrap_or(f64::NAN)
+    }
+}
+
+/// The two-mass belt study (period-2 stick–slip, both stuck at t0, 200 s):
+/// the `FrictionSet` model is the hand-written `TwoMassBelt` bit for bit
+/// (the same guard values and forces). Declared independent (each force on
+/// its own mass's velocity only) the run takes the engine's diagonal
+/// multiplier path, which passes its checks at t0 and at every stick, and
+/// the trajectory agrees with the coupled one: measured identical (event
+/// times and the 0.01 grid, bit for bit; 19,577 RHS evaluations against
+/// 20,302) although the multipliers come from a different formula, so the
+/// bound is rounding, 1e-12.
+#[test]
+fn two_mass_belt_with_a_friction_set_is_the_hand_written_dispatch() {
+    let vb = 0.2;
+    let (x0, t_end) = (SVector::from([0.0, vb, 0.0, vb]), 200.0);
+    let hand = TwoMassBelt::new(vb);
+    let set = TwoMassContacts::new(vb, false);
+    let a = ok!(solve(&hand, Method::Dop853, (0.0, t_end), x0, &opts()), "hand");
+    let b = ok!(solve(&set, Method::Dop853, (0.0, t_end), x0, &opts()), "set");
+    assert_eq!(a.t, b.t);
+    assert_eq!(a.x, b.x);
+    assert_eq!(evs(&a.events), evs(&b.events));
+    assert!(a.events.len() > 30, "{} events", a.events.len());
+    let ind = TwoMassContacts::new(vb, true);
+    assert!(ind.guards.iter().all(|(_, g)| g.is_independent()));
+    let o = opts().uniform_grid(0.0, t_end, 0.01);
+    let c = ok!(solve(&ind, Method::Dop853, (0.0, t_end), x0, &o), "independent");
+    let r = ok!(solve(&set, Method::Dop853, (0.0, t_end), x0, &o), "coupled");
+    let kinds =
+        |s: &filippov::Solution<Const<4>>| s.events.iter().map(|e| (e.guard.index(), e.kind)).collect::<Vec<_>>();
+    assert_eq!(kinds(&c), kinds(&r));
+    let dt = c.events.iter().zip(&r.events).map(|(p, q)| (p.t - q.t).abs()).fold(0.0, f64::max);
+    let dx = c.x.iter().zip(&r.x).map(|(p, q)| (p - q).amax()).fold(0.0, f64::max);
+    println!("independent vs coupled: events {dt:.2e}, grid {dx:.2e}; {:?} vs {:?}", c.stats, r.stats);
+    assert!(dt < 1e-12 && dx < 1e-12, "{dt:e} {dx:e}");
+}
+
+/// A contact whose force also acts on the other mass (the reaction of a
+/// block riding on the first): declared independent through the builder,
+/// the run refuses it at t0, naming the guard.
+struct RidingBlock {
+    guards: Guards,
+    contacts: FrictionSet,
+}
+
+impl Model for RidingBlock {
+    type N = Const<4>;
+    fn dim(&self) -> Const<4> {
+        Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 4>, mode: &Mode, dx: &mut SVector<f64, 4>) {
+        let f = self.contacts.force(0, x, mode);
+        dx[0] = x[1];
+        dx[1] = -x[0] - f;
+        dx[2] = x[3];
+        dx[3] = -x[2] + f; // the reaction: outside the contact's gradient
+    }
+    fn guards(&self) -> Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 4>, _m: &Mode) -> f64 {
+        self.contacts.guard_at(id, x).unwrap_or(f64::NAN)
+    }
+}
+
+#[test]
+fn a_falsely_independent_contact_is_refused() {
+    let mut guards = Guards::new();
+    let mut contacts = FrictionSet::new();
+    contacts.add(&mut guards, "ride", Friction::builder(0.5, 1.0, 1).relative_to(0.1).independent());
+    let model = RidingBlock { guards, contacts };
+    let x0 = SVector::from([0.3, 0.0, 0.0, 0.0]);
+    match setup_error(solve(&model, Method::Dopri5, (0.0, 5.0), x0, &opts())) {
+        SetupError::InvalidGuard { name, reason, .. } => {
+            assert_eq!(name, "ride");
+            assert!(reason.contains("independent"), "{reason}");
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+/// `m x'' = −k x − F(x' − vb)` with the exponential Stribeck block.
+struct StribeckOnBelt {
+    k: f64,
+    guards: Guards,
+    friction: StribeckFriction,
+}
+
+impl Model for StribeckOnBelt {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -self.k * x[0] - self.friction.eval(x, mode);
+    }
+    fn guards(&self) -> Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _m: &Mode) -> f64 {
+        self.friction.guard_at(id, x).unwrap_or(f64::NAN)
+    }
+}
+
+/// The exponential Stribeck block (Fc = 0.5, Fs = 1, vs = 0.1, cv = 0.05)
+/// on a belt at vb = 0.2, spring k = 1 to the wall, stuck from t0 at x = 0:
+/// the spring force `k·vb·t` reaches `Fs` at exactly `t* = Fs/(k vb) = 5`,
+/// where it breaks loose (to 1e-10: the stuck state is exact and the
+/// multiplier `λ = k x/Fs` linear in t). While slipping the trajectory is
+/// that of the smooth ODE with the plain law `stribeck_exponential` (no
+/// guards), started from the exact run's state just after t*: to 1e-8
+/// (both runs at rtol 1e-12 over a few seconds). Under `Tanh(ε)` the
+/// regularized law keeps the static bound: the block stays within
+/// `2·STICTION_PEAK·ε` of the belt speed until within 0.05 of t* (a law
+/// that dropped `Fs` would let go when the load reached `Fc`, at 2.5), and
+/// leaves that band within 1e-2 of the exact run's crossing of it (the
+/// exact relative velocity needs ~0.03 s to grow past it).
+#[test]
+fn stribeck_block_breaks_away_at_fs_and_slips_on_the_curve() {
+    let (k, fc, fs, vs, cv, vb) = (1.0, 0.5, 1.0, 0.1, 0.05, 0.2);
+    let mut guards = Guards::new();
+    let friction = StribeckFriction::builder(fc, fs, vs, 1).viscous(cv).relative_to(vb).declare(&mut guards, "slip");
+    let model = StribeckOnBelt { k, guards, friction };
+    let t_star = fs / (k * vb);
+    let x0 = v2(0.0, vb);
+    let sol = ok!(solve(&model, Method::Dop853, (0.0, 12.0), x0, &tight().dense_output(true)), "stribeck");
+    let ev = evs(&sol.events);
+    println!("{ev:?}");
+    assert_eq!(ev[0], (0.0, 0, EventKind::SlideBegin));
+    assert_eq!(ev[1].2, EventKind::SlideEnd);
+    assert!((ev[1].0 - t_star).abs() < 1e-10, "breakaway at {} vs {t_star}", ev[1].0);
+    assert!((sol.events[1].x[0] * k - fs).abs() < 1e-10, "spring force {} at breakaway", sol.events[1].x[0] * k);
+    // the slip phase against the plain law (γ < 0: the block falls behind)
+    let t_next = ev.get(2).map_or(12.0, |e| e.0);
+    assert!(t_next > t_star + 1.0, "slips for a while: {ev:?}");
+    let ta = t_star + 0.05;
+    let xa = sol.eval(ta).unwrap();
+    assert!(xa[1] - vb < 0.0);
+    let plain = Closure::<2>::new(move |_t, x, _m, dx| {
+        dx[0] = x[1];
+        dx[1] = -k * x[0] - stribeck_exponential(x[1] - vb, fc, fs, vs, cv);
+    });
+    let tb = t_next - 0.05;
+    let reference = ok!(solve(plain, Method::Dop853, (ta, tb), xa, &tight().dense_output(true)), "plain");
+    let worst = (0..=200)
+        .map(|i| ta + (tb - ta) * f64::from(i) / 200.0)
+        .map(|t| (sol.eval(t).unwrap() - reference.eval(t).unwrap()).amax())
+        .fold(0.0, f64::max);
+    println!("slip phase [{ta}, {tb}]: max deviation from the plain law {worst:.2e}");
+    assert!(worst < 1e-8, "{worst:e}");
+    // regularized: held up to Fs
+    let eps = 1e-5;
+    let o = opts().semantics(Semantics::Tanh(eps)).uniform_grid(0.0, 8.0, 1e-3);
+    let reg = ok!(solve_stiff(&model, Method::Ros4, (0.0, 8.0), x0, &o), "tanh");
+    let stuck = reg.intervals_below(|_, x| x[1] - vb, 2.0 * filippov::elements::STICTION_PEAK * eps);
+    // the exact run's relative velocity passes the same threshold at te
+    let exact = sol.intervals_below(|_, x| x[1] - vb, 2.0 * filippov::elements::STICTION_PEAK * eps);
+    println!("tanh({eps}): stuck {stuck:?}; exact, by the same threshold: {exact:?}");
+    assert!(stuck[0].0 == 0.0 && (stuck[0].1 - t_star).abs() < 0.05, "{stuck:?}");
+    assert!((stuck[0].1 - exact[0].1).abs() < 1e-2, "{stuck:?} vs {exact:?}");
+}
