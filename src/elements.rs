@@ -817,6 +817,25 @@ impl Contact for StribeckFriction {
     }
 }
 
+/// A boxed contact is a contact, so that one [`FrictionSet`] can hold
+/// contacts of different laws (`FrictionSet<Box<dyn Contact + Send + Sync>>`,
+/// filled with [`FrictionSet::push`]).
+impl<C: Contact + ?Sized> Contact for Box<C> {
+    fn id(&self) -> GuardId {
+        (**self).id()
+    }
+    fn velocity_index(&self) -> usize {
+        (**self).velocity_index()
+    }
+    fn reference_velocity(&self) -> f64 {
+        (**self).reference_velocity()
+    }
+    #[inline]
+    fn force(&self, gamma: f64, mode: &Mode) -> f64 {
+        (**self).force(gamma, mode)
+    }
+}
+
 /// A contact builder a [`FrictionSet`] declares ([`FrictionBuilder`],
 /// [`StribeckBuilder`]).
 pub trait DeclareContact {
@@ -869,7 +888,10 @@ impl DeclareContact for StribeckBuilder {
 /// together: [`guard_at`](FrictionSet::guard_at) answers for every
 /// contact's guard (in O(1), whatever the number of contacts) and
 /// [`forces`](FrictionSet::forces) gives every contact's force, so the
-/// model's `guard()` is one line and has no `Option` chain.
+/// model's `guard()` is one line and has no `Option` chain. The contacts
+/// share one law type `C` ([`Friction`] by default); contacts of different
+/// laws go in a `FrictionSet<Box<dyn Contact + Send + Sync>>`, filled with
+/// [`push`](FrictionSet::push).
 ///
 /// Independence ([`FrictionBuilder::independent`]): a contact's surface
 /// may be declared independent when its force enters only the derivative
@@ -1329,6 +1351,15 @@ mod tests {
         let f: Vec<f64> = set.forces(&x[..], &mode).collect();
         assert_eq!(f, vec![0.5, -0.5, 0.1]);
         assert_eq!(set.force(1, &x[..], &mode), -0.5);
+        // contacts of two laws in one set, boxed
+        let mut mixed: FrictionSet<Box<dyn Contact + Send + Sync>> = FrictionSet::new();
+        let s = StribeckFriction::builder(0.5, 1.0, 0.1, 3).declare(&mut guards, "s");
+        mixed.push(Box::new(set[a]));
+        mixed.push(Box::new(s));
+        let mode = Mode::for_guards(&guards, vec![1.0, 1.0, -1.0, 1.0, -1.0]);
+        let f: Vec<f64> = mixed.forces(&x[..], &mode).collect();
+        assert_eq!(f, vec![0.5, stribeck_exponential(-0.4, 0.5, 1.0, 0.1, 0.0)]);
+        assert_eq!(mixed.guard_at(s.id(), &x[..]), Some(-0.4));
     }
 
     #[test]
