@@ -966,7 +966,8 @@ impl Model for StribeckOnBelt {
 /// `2·STICTION_PEAK·ε` of the belt speed until within 0.05 of t* (a law
 /// that dropped `Fs` would let go when the load reached `Fc`, at 2.5), and
 /// leaves that band within 1e-2 of the exact run's crossing of it (the
-/// exact relative velocity needs ~0.03 s to grow past it).
+/// exact relative velocity needs ~0.03 s to grow past it; measured 7.0e-3
+/// early at ε = 1e-5).
 #[test]
 fn stribeck_block_breaks_away_at_fs_and_slips_on_the_curve() {
     let (k, fc, fs, vs, cv, vb) = (1.0, 0.5, 1.0, 0.1, 0.05, 0.2);
