@@ -48,6 +48,23 @@ pub(crate) fn validate_guards(guards: &Guards, n: usize) -> Result<(), SetupErro
             });
         }
     }
+    // two independent surfaces on one state component: one's sliding force
+    // moves the other's guard, which the diagonal multiplier solve of
+    // independent surfaces would get silently wrong
+    let mut owner = vec![false; n];
+    for (i, g) in guards.iter().filter(|(_, g)| g.independent) {
+        let grad = g.gradient.as_deref().unwrap_or(&[]);
+        if grad.iter().any(|&(j, c)| c != 0.0 && owner[j]) {
+            return Err(SetupError::InvalidGuard {
+                guard: i,
+                name: g.name.clone(),
+                reason: "declared independent, but its gradient shares a state component with another independent guard's",
+            });
+        }
+        for &(j, c) in grad {
+            owner[j] |= c != 0.0;
+        }
+    }
     Ok(())
 }
 

@@ -411,3 +411,43 @@ proptest! {
         }
     }
 }
+
+/// Two surfaces declared `independent()` on one state component (a
+/// friction pair declared by hand on the same velocity): the diagonal
+/// multiplier solve would be wrong when both slide, so the declaration is
+/// refused before any step, naming the second surface.
+#[test]
+fn independent_surfaces_sharing_a_component_are_refused() {
+    let model = Closure::<2>::new(|_t, _x, m, dx| {
+        dx[0] = -m.sgn_at(0) - m.sgn_at(1);
+        dx[1] = 1.0;
+    })
+    .with_guards(
+        vec![
+            Guard::switching("a").affine(vec![(0, 1.0)]).independent(),
+            Guard::switching("b").affine(vec![(1, 1.0), (0, -2.0)]).independent(),
+        ],
+        |i, _, x, _| if i == 0 { x[0] } else { x[1] - 2.0 * x[0] },
+    );
+    match solve(&model, Method::Dopri5, (0.0, 2.0), SVector::from([1.0, 0.0]), &opts()) {
+        Err(SolveError::Setup(SetupError::InvalidGuard { guard, name, reason })) => {
+            assert_eq!((guard.index(), name.as_str()), (1, "b"));
+            assert!(reason.contains("shares a state component"), "{reason}");
+        }
+        other => panic!("{:?}", other.map(|s| s.events.len())),
+    }
+    // on distinct components the same two declarations are accepted
+    let model = Closure::<2>::new(|_t, _x, m, dx| {
+        dx[0] = -m.sgn_at(0);
+        dx[1] = -m.sgn_at(1);
+    })
+    .with_guards(
+        vec![
+            Guard::switching("a").affine(vec![(0, 1.0)]).independent(),
+            Guard::switching("b").affine(vec![(1, 1.0)]).independent(),
+        ],
+        |i, _, x, _| x[i],
+    );
+    let sol = solve(&model, Method::Dopri5, (0.0, 2.0), SVector::from([1.0, 0.5]), &opts()).unwrap();
+    assert!(sol.events.len() >= 2);
+}
