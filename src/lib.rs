@@ -140,8 +140,9 @@ pub use model::{Direction, DynModel, Guard, GuardId, GuardKind, Guards, Mode, Mo
 pub use options::{AUTO_EVENT_STATE_MAX, CHATTER_WINDOW, MAX_GRID_POINTS, MAX_RESOLUTION_SAMPLES};
 pub use options::{EventStates, Options, Repelling, Semantics, Tolerance};
 pub use outcome::{SolveError, SolveResult};
-pub use solution::{Crossing, Event, EventKind, Period, Side, detect_period, fraction_of};
+pub use solution::{Comparison, ComparisonSpec, Crossing, Event, EventKind, Extrema, ModeAt, Period, Side, Stuck};
 pub use solution::{Incomplete, MAX_STORED_VALUES, Solution, write_atomic};
+pub use solution::{compare, detect_period, fraction_of};
 pub use solve::{solve, solve_stiff};
 
 // The README's and the guide's examples are compiled and run as doctests.

@@ -484,6 +484,7 @@ where
             buf: Buffers { scratch: zero.clone(), x_event: zero.clone(), xbuf: zero },
         };
         engine.sol.events.extend(start_events);
+        engine.sol.set_start_mode(t0, &engine.mode, opts.semantics);
         let fail_here = |mut engine: Self, e: RunError| {
             engine.finish();
             Err(SolveError::Run(Box::new(Incomplete { error: e, solution: engine.sol })))

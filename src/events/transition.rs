@@ -206,6 +206,9 @@ pub(super) fn initial_mode<M: Model>(
 where
     DefaultAllocator: Allocator<M::N>,
 {
+    // every mode of the run is a copy of this one: it knows where
+    // sliding is sticking (event names, `Mode::is_stuck`)
+    mode.mark_set_valued(guards);
     let mut zero = Vec::new();
     for (i, g) in guards.iter().enumerate() {
         let h = w.guard(i, t0, x, mode);

@@ -46,11 +46,14 @@ pub(crate) enum Misuse {
 /// sees a smooth field.
 ///
 /// - [`Mode::sgn`] stands for `sgn(h)`: `±1` on either side of a
-///   switching surface; while sliding, the multiplier `λ ∈ [−1, 1]` that
-///   keeps the motion on the surface (regularized runs: `tanh(h/ε)`; naive
-///   runs: the live `sgn(h)`).
+///   switching surface; while sliding (or stuck), the multiplier
+///   `λ ∈ [−1, 1]` that keeps the motion on the surface (regularized runs:
+///   `tanh(h/ε)`; naive runs: the live `sgn(h)`). [`Mode::multiplier`]
+///   reads it under its own name: `Some(λ)` only while sliding or stuck.
 /// - [`Mode::is_sliding`] tells a set-valued law (static friction) that the
 ///   surface is "on": a friction law then reads `Fs·sgn` instead of `Fc·sgn`.
+///   [`Mode::is_stuck`] says the same for a set-valued surface only (a
+///   friction contact that sticks), `false` on a switching surface.
 /// - [`Mode::side`] is the side `±1`, for selecting a branch at a kink.
 /// - [`Mode::semantics`] is the run's [`Semantics`]: under
 ///   [`Semantics::Tanh`] nothing is ever sliding, so a set-valued law reads
@@ -70,7 +73,8 @@ pub(crate) enum Misuse {
 /// let mode = Mode::for_guards(&guards, vec![-1.0, 1.0]);
 /// assert_eq!(mode.sgn(slip), -1.0);
 /// assert_eq!(mode.side(sat_hi), 1.0);
-/// assert!(!mode.is_sliding(slip));
+/// assert!(!mode.is_sliding(slip) && !mode.is_stuck(slip));
+/// assert_eq!(mode.multiplier(slip), None); // not on the surface
 /// assert_eq!(mode.sgn_at(0), -1.0); // the low-level index path
 /// assert_eq!(mode.label(), "-+");
 /// ```
@@ -84,6 +88,9 @@ pub struct Mode {
     /// native handle carries); `None`: a mode not tied to a declaration
     /// ([`Mode::from_signs`]), which range-checks handles only.
     sets: Option<std::sync::Arc<[u32]>>,
+    /// Which guards carry a set-valued law ([`Guard::set_valued`]): where
+    /// sliding is sticking. `None`: not known (a mode built from signs).
+    set_valued: Option<std::sync::Arc<[bool]>>,
     /// The first misuse since the last check: the engine turns it into an
     /// error instead of letting a silent 0 surface later as a wrong answer.
     misuse: std::cell::Cell<Option<Misuse>>,
@@ -117,6 +124,7 @@ impl Mode {
             sliding,
             n_sliding: 0,
             sets: None,
+            set_valued: None,
             misuse: std::cell::Cell::new(None),
             semantics: std::cell::Cell::new(Semantics::Exact),
         }
@@ -131,7 +139,20 @@ impl Mode {
     #[must_use]
     pub fn for_guards(guards: &Guards, sgn: Vec<f64>) -> Self {
         assert_eq!(sgn.len(), guards.len(), "Mode::for_guards: one sign per guard");
-        Mode { sets: Some(guards.sets()), ..Mode::from_signs(sgn) }
+        let mut mode = Mode { sets: Some(guards.sets()), ..Mode::from_signs(sgn) };
+        mode.mark_set_valued(guards.as_slice());
+        mode
+    }
+
+    /// Note which of the run's guards are set-valued (the engine, once at
+    /// the start: every mode of the run is a copy of that one).
+    pub(crate) fn mark_set_valued(&mut self, guards: &[Guard]) {
+        self.set_valued = Some(guards.iter().map(|g| g.set_valued).collect());
+    }
+
+    /// Does guard `i` carry a set-valued law? (`false` when not known.)
+    pub(crate) fn is_set_valued_at(&self, i: usize) -> bool {
+        self.set_valued.as_ref().is_some_and(|s| s.get(i).copied().unwrap_or(false))
     }
 
     /// The engine's mode of a run: the guards of a declaration (their ids
@@ -205,7 +226,9 @@ impl Mode {
     }
 
     /// The value that stands for `sgn(h)` of guard `id` in the field (see
-    /// the type docs).
+    /// the type docs): `±1` off the surface; on a sliding surface, and on a
+    /// stuck friction surface, the multiplier `λ ∈ [−1, 1]` (the same
+    /// value as [`Mode::multiplier`], which names it).
     ///
     /// For a handle of another declaration, or beyond the model's guards,
     /// it returns `0.0` and the run ends with an error at that time (no
@@ -218,13 +241,68 @@ impl Mode {
         }
     }
 
-    /// Is the motion sliding (sticking) on surface `id`? (Misuse as for
-    /// [`Mode::sgn`]: `false` and an error.)
+    /// Is the motion on surface `id`: sliding on a switching surface, or
+    /// stuck on a set-valued (friction) one? `true` for a stuck friction
+    /// contact too, so a law reads one flag for both; [`Mode::is_stuck`]
+    /// tells the two apart. (Misuse as for [`Mode::sgn`]: `false` and an
+    /// error.)
     #[inline]
     pub fn is_sliding(&self, id: GuardId) -> bool {
         match self.slot(id) {
             Ok(i) => self.is_sliding_at(i),
             Err(m) => self.misused(m, false),
+        }
+    }
+
+    /// Is the contact of the set-valued surface `id`
+    /// ([`Guard::set_valued`]: static friction) stuck? `false` on a
+    /// switching surface, sliding or not, and in regularized and naive runs
+    /// (nothing is ever on a surface there). (Misuse as for [`Mode::sgn`]:
+    /// `false` and an error.)
+    ///
+    /// ```
+    /// use filippov::{solve, EventKind, Guard, GuardId, Guards, Method, Mode, Model, Options};
+    /// use filippov::nalgebra::{Const, SVector};
+    ///
+    /// /// A block on a spring pulled from rest by static friction on a
+    /// /// belt at speed 0.2: Fc = 0.5, Fs = 1; it starts stuck.
+    /// struct Belt { guards: Guards, slip: GuardId }
+    /// impl Model for Belt {
+    ///     type N = Const<2>;
+    ///     fn dim(&self) -> Const<2> { Const }
+    ///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+    ///         let bound = if mode.is_stuck(self.slip) { 1.0 } else { 0.5 };
+    ///         dx[0] = x[1];
+    ///         dx[1] = -x[0] + bound * mode.sgn(self.slip);
+    ///     }
+    ///     fn guards(&self) -> Guards { self.guards.clone() }
+    ///     fn guard(&self, _id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 { 0.2 - x[1] }
+    /// }
+    /// let mut guards = Guards::new();
+    /// let slip = guards.add(Guard::switching("slip").affine(vec![(1, -1.0)]).set_valued());
+    /// let sol = solve(&Belt { guards, slip }, Method::Dopri5, (0.0, 5.0), SVector::from([0.0, 0.2]), &Options::default()).unwrap();
+    /// // stuck at t0, slips when the spring force reaches Fs = 1 (x = 1 at t = 5): no slip yet
+    /// assert_eq!(sol.events.len(), 1);
+    /// assert_eq!(sol.events[0].kind, EventKind::StickBegin);
+    /// ```
+    #[inline]
+    pub fn is_stuck(&self, id: GuardId) -> bool {
+        match self.slot(id) {
+            Ok(i) => self.is_stuck_at(i),
+            Err(m) => self.misused(m, false),
+        }
+    }
+
+    /// The multiplier `λ ∈ [−1, 1]` of surface `id` while the motion is on
+    /// it (sliding, or stuck on a friction surface: the friction force is
+    /// `Fs·λ` or `Fc·λ` as the law reads it); `None` off the surface.
+    /// [`Mode::sgn`] returns the same value there, and `±1` elsewhere.
+    /// (Misuse as for [`Mode::sgn`]: `None` and an error.)
+    #[inline]
+    pub fn multiplier(&self, id: GuardId) -> Option<f64> {
+        match self.slot(id) {
+            Ok(i) => self.multiplier_at(i),
+            Err(m) => self.misused(m, None),
         }
     }
 
@@ -254,6 +332,18 @@ impl Mode {
             Some(&v) => v,
             None => self.misused(Misuse::OutOfRange(i), false),
         }
+    }
+
+    /// Low-level: [`Mode::is_stuck`] by index (checked as [`Mode::sgn_at`]).
+    #[inline]
+    pub fn is_stuck_at(&self, i: usize) -> bool {
+        self.is_sliding_at(i) && self.is_set_valued_at(i)
+    }
+
+    /// Low-level: [`Mode::multiplier`] by index (checked as [`Mode::sgn_at`]).
+    #[inline]
+    pub fn multiplier_at(&self, i: usize) -> Option<f64> {
+        self.is_sliding_at(i).then(|| self.sgn_at(i))
     }
 
     /// Low-level: [`Mode::side`] by index (checked as [`Mode::sgn_at`]).
@@ -323,6 +413,7 @@ impl Mode {
         self.sliding.clone_from(&other.sliding);
         self.n_sliding = other.n_sliding;
         self.sets.clone_from(&other.sets);
+        self.set_valued.clone_from(&other.set_valued);
         self.semantics.set(other.semantics.get());
     }
 

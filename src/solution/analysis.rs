@@ -1,11 +1,13 @@
 //! What a stick–slip study asks of a finished run, answered from the event
-//! log and the dense output: the intervals spent on a surface (stuck, or
-//! sliding), the fraction of a window they cover, the crossings of a
-//! Poincaré section, the period of the return map, and the difference of
-//! two runs on a common grid.
+//! log and the dense output: the mode at any time, the intervals spent on a
+//! surface (stuck, or sliding), the fraction of a window they cover, the
+//! crossings of a Poincaré section, the period of the return map, the
+//! extremes and peaks of a quantity, and the comparison of two runs
+//! ([`compare`]: max difference on a common grid, stuck fractions,
+//! periods).
 //!
-//! The event-log answers ([`Solution::sliding_intervals`]) are exact: the
-//! ends are the located event times. The answers that evaluate a function
+//! The event-log answers ([`Solution::sliding_intervals`],
+//! [`Solution::mode_at`]) are exact: the ends are the located event times. The answers that evaluate a function
 //! along the trajectory ([`Solution::intervals_below`],
 //! [`Solution::section`]) look for its sign changes between consecutive
 //! output points and locate each by bracketing on the dense output (to a
@@ -19,8 +21,239 @@
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
 use super::Solution;
-use crate::model::{Direction, GuardId, State};
+use crate::model::{Direction, GuardId, GuardKind, State};
 use crate::solution::log::Side;
+
+/// The side of every guard at one time, read from the event log by
+/// [`Solution::mode_at`]: a read-only view with [`Mode`](crate::Mode)'s
+/// questions (by the model's guard handles).
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct ModeAt {
+    /// The time asked for (after any event at that very time).
+    pub t: f64,
+    /// One entry per guard, in index order: its side at `t`; `None` for a
+    /// guard whose side changes the run does not all log (see
+    /// [`Solution::mode_at`]).
+    pub sides: Vec<Option<Side>>,
+    /// Per guard: set-valued ([`Guard::set_valued`](crate::Guard::set_valued)).
+    set_valued: Vec<bool>,
+    /// The declaration id of each guard (the handles' check).
+    sets: std::sync::Arc<[u32]>,
+}
+
+impl ModeAt {
+    /// The index of a handle of the run's declaration.
+    fn slot(&self, id: GuardId) -> Option<usize> {
+        (self.sets.get(id.index()) == Some(&id.set())).then_some(id.index())
+    }
+
+    /// The side of guard `id` at `t`: `Plus`, `Minus`, or `Sliding` (on the
+    /// surface: sliding, or stuck on a set-valued one). `None` for a side
+    /// the run does not track, or a handle of another declaration.
+    #[must_use]
+    pub fn side(&self, id: GuardId) -> Option<Side> {
+        self.slot(id).and_then(|i| self.sides[i])
+    }
+
+    /// Is the motion on surface `id` at `t` (sliding, or stuck)? As
+    /// [`Mode::is_sliding`](crate::Mode::is_sliding).
+    #[must_use]
+    pub fn is_sliding(&self, id: GuardId) -> bool {
+        self.side(id) == Some(Side::Sliding)
+    }
+
+    /// Is the set-valued (friction) contact `id` stuck at `t`? As
+    /// [`Mode::is_stuck`](crate::Mode::is_stuck): `false` on a switching
+    /// surface.
+    #[must_use]
+    pub fn is_stuck(&self, id: GuardId) -> bool {
+        self.is_sliding(id) && self.slot(id).is_some_and(|i| self.set_valued[i])
+    }
+
+    /// The guards on their surface at `t` (sliding or stuck), in index order.
+    pub fn on_surface(&self) -> impl Iterator<Item = GuardId> + '_ {
+        let on = |i: &usize| self.sides[*i] == Some(Side::Sliding);
+        (0..self.sides.len()).filter(on).map(|i| GuardId::new(i, self.sets[i]))
+    }
+
+    /// One character per guard, as [`Mode::label`](crate::Mode::label):
+    /// `+`, `-`, `s`, and `?` for a side the run does not track.
+    #[must_use]
+    pub fn label(&self) -> String {
+        self.sides.iter().map(|s| s.map_or('?', Side::as_char)).collect()
+    }
+}
+
+/// The extremes of a quantity over a window: found by
+/// [`Solution::extrema`].
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct Extrema {
+    /// The window, clipped to the run.
+    pub window: (f64, f64),
+    /// The smallest value over the window.
+    pub min: f64,
+    /// The largest value over the window.
+    pub max: f64,
+    /// Half the peak-to-peak range, `(max − min)/2` (the amplitude of an
+    /// oscillation about its mean).
+    pub amplitude: f64,
+    /// The local maxima inside the window, `(t, value)`: where the slope
+    /// crosses zero downward, located on the dense output.
+    pub peaks: Vec<(f64, f64)>,
+    /// The local minima inside the window (the slope crossing zero upward).
+    pub troughs: Vec<(f64, f64)>,
+}
+
+/// How a run tells that a contact is stuck: exactly from the event log of
+/// a guard, or by a threshold on the trajectory (a regularized run, where
+/// nothing is ever on a surface). [`Solution::stuck_intervals`] reads it,
+/// so an exact and a regularized run are compared with the same code.
+pub enum Stuck<'a, N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// On the surface of this guard: the intervals of
+    /// [`Solution::sliding_intervals`] (exact).
+    Guard(GuardId),
+    /// `|g(t, x)| < threshold`: the intervals of
+    /// [`Solution::intervals_below`] (`g` the relative velocity of the
+    /// contact, the threshold a few regularization widths).
+    Below(&'a dyn Fn(f64, &State<N>) -> f64, f64),
+}
+
+/// What [`compare`] measures: a common grid for the state difference, a
+/// window for the stuck fractions, the contacts (how each run tells each
+/// one stuck), and a section for the periods.
+///
+/// ```
+/// use filippov::{ComparisonSpec, Direction, Stuck};
+/// use filippov::nalgebra::Const;
+/// let v = |_t: f64, x: &filippov::State<Const<2>>| x[1];
+/// let times: Vec<f64> = (0..=100).map(|k| 0.1 * f64::from(k)).collect();
+/// let spec = ComparisonSpec::<Const<2>>::new(times, (5.0, 10.0))
+///     .contact(Stuck::Below(&v, 1e-3), Stuck::Below(&v, 1e-3))
+///     .period(&v, Direction::Falling, 1e-6);
+/// # let _ = spec;
+/// ```
+pub struct ComparisonSpec<'a, N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    times: Vec<f64>,
+    window: (f64, f64),
+    contacts: Vec<(Stuck<'a, N>, Stuck<'a, N>)>,
+    section: Option<(&'a dyn Fn(f64, &State<N>) -> f64, Direction, f64)>,
+}
+
+impl<'a, N: Dim> ComparisonSpec<'a, N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// The state difference on `times`, the stuck fractions over `window`;
+    /// no contact and no section yet.
+    #[must_use]
+    pub fn new(times: Vec<f64>, window: (f64, f64)) -> Self {
+        ComparisonSpec { times, window, contacts: Vec::new(), section: None }
+    }
+
+    /// One contact: how the first run tells it stuck, and how the second
+    /// does (the same guard in two exact runs, or a guard and a threshold
+    /// for an exact against a regularized run).
+    #[must_use]
+    pub fn contact(mut self, a: Stuck<'a, N>, b: Stuck<'a, N>) -> Self {
+        self.contacts.push((a, b));
+        self
+    }
+
+    /// The periods from the section `s(t, x) = 0` crossed in `direction`
+    /// ([`Solution::section`]), detected by [`detect_period`] to `rtol`.
+    #[must_use]
+    pub fn period(mut self, s: &'a dyn Fn(f64, &State<N>) -> f64, direction: Direction, rtol: f64) -> Self {
+        self.section = Some((s, direction, rtol));
+        self
+    }
+}
+
+/// Two runs compared: by [`compare`].
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub struct Comparison {
+    /// Per state component, the largest `|x_a(t) − x_b(t)|` over the grid
+    /// ([`Solution::max_difference`]); `None` if either run cannot give a
+    /// value at one of the times, or the dimensions differ.
+    pub max_difference: Option<Vec<f64>>,
+    /// Per contact, the stuck fraction of the window in each run `(a, b)`.
+    pub stuck_fractions: Vec<(f64, f64)>,
+    /// Per contact, `b − a` of the stuck fractions.
+    pub stuck_fraction_difference: Vec<f64>,
+    /// The period of each run (`None`: no section given, or not periodic
+    /// to the tolerance).
+    pub periods: (Option<Period>, Option<Period>),
+    /// `b − a` of the periods in time, when both runs are periodic.
+    pub period_difference: Option<f64>,
+}
+
+/// Compare two runs of one model (an exact and a regularized run, two
+/// methods, two tolerances): the state difference on a common grid, the
+/// stuck fraction of each contact, and the periods, as `spec` asks.
+///
+/// ```
+/// use filippov::{compare, solve, ComparisonSpec, Direction, Method, Mode, Model, Options};
+/// use filippov::nalgebra::{Const, SVector};
+///
+/// /// x'' = −ω²x.
+/// struct Osc(f64);
+/// impl Model for Osc {
+///     type N = Const<2>;
+///     fn dim(&self) -> Const<2> { Const }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _m: &Mode, dx: &mut SVector<f64, 2>) {
+///         dx[0] = x[1];
+///         dx[1] = -self.0 * self.0 * x[0];
+///     }
+/// }
+/// let opts = Options::default().rtol(1e-10).atol(1e-12).dense_output(true);
+/// let x0 = SVector::from([1.0, 0.0]);
+/// let a = solve(Osc(1.0), Method::Dop853, (0.0, 40.0), x0, &opts).unwrap();
+/// let b = solve(Osc(1.25), Method::Dop853, (0.0, 40.0), x0, &opts).unwrap();
+/// let v = |_t: f64, x: &SVector<f64, 2>| x[1];
+/// let times: Vec<f64> = (0..=400).map(|k| 0.1 * f64::from(k)).collect();
+/// let spec = ComparisonSpec::new(times, (0.0, 40.0)).period(&v, Direction::Falling, 1e-6);
+/// let c = compare(&a, &b, &spec);
+/// // periods 2π and 2π/1.25
+/// let dt = c.period_difference.unwrap();
+/// assert!((dt - (2.0 * std::f64::consts::PI / 1.25 - 2.0 * std::f64::consts::PI)).abs() < 1e-8);
+/// assert!(c.max_difference.unwrap()[0] > 1.9); // out of phase within 40 s
+/// ```
+#[must_use]
+pub fn compare<N: Dim>(a: &Solution<N>, b: &Solution<N>, spec: &ComparisonSpec<'_, N>) -> Comparison
+where
+    DefaultAllocator: Allocator<N>,
+{
+    let stuck_fractions: Vec<(f64, f64)> = spec
+        .contacts
+        .iter()
+        .map(|(sa, sb)| (a.stuck_fraction(sa, spec.window), b.stuck_fraction(sb, spec.window)))
+        .collect();
+    let periods = match spec.section {
+        Some((s, direction, rtol)) => {
+            let period = |sol: &Solution<N>| detect_period(&sol.section(s, direction), rtol);
+            (period(a), period(b))
+        }
+        None => (None, None),
+    };
+    Comparison {
+        max_difference: a.max_difference(b, &spec.times),
+        stuck_fraction_difference: stuck_fractions.iter().map(|(p, q)| q - p).collect(),
+        stuck_fractions,
+        period_difference: match periods {
+            (Some(p), Some(q)) => Some(q.period - p.period),
+            _ => None,
+        },
+        periods,
+    }
+}
 
 /// One crossing of a section: its time and the state there.
 #[derive(Debug, Clone, PartialEq)]
@@ -108,6 +341,194 @@ impl<N: Dim> Solution<N>
 where
     DefaultAllocator: Allocator<N>,
 {
+    /// The mode at `t`: the side of every guard (and which are sliding or
+    /// stuck), exact from the event log: the mode the run started in,
+    /// then the side after each event of each guard up to `t`. At an event
+    /// time it is the mode *after* the event (a stick onset at `t` reads
+    /// stuck at `t`). `None` outside the run (before `t0`, after the last
+    /// time it reached) or for a run that failed before its first step.
+    ///
+    /// Exact for every guard whose side changes are all logged: switching
+    /// surfaces and kinks in an exact run; terminal and observer guards
+    /// without a [`Direction`] (one with a direction flips unlogged in the
+    /// direction it ignores). Other sides are `None`: in a regularized or
+    /// naive run nothing is ever on a surface and the engine does not
+    /// follow the sides of switching surfaces (read their sign from the
+    /// state, and "stuck" with [`Stuck::Below`]).
+    ///
+    /// ```
+    /// use filippov::elements::Friction;
+    /// use filippov::nalgebra::{Const, SVector};
+    /// use filippov::{solve, GuardId, Guards, Method, Mode, Model, Options, Side};
+    ///
+    /// /// x'' = −x − F(x'): Coulomb friction Fc = 0.1, Fs = 0.15, stops at t = 2π.
+    /// struct Block { guards: Guards, friction: Friction }
+    /// impl Model for Block {
+    ///     type N = Const<2>;
+    ///     fn dim(&self) -> Const<2> { Const }
+    ///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+    ///         dx[0] = x[1];
+    ///         dx[1] = -x[0] - self.friction.eval(mode);
+    ///     }
+    ///     fn guards(&self) -> Guards { self.guards.clone() }
+    ///     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+    ///         self.friction.guard_value(id, x[1]).unwrap_or(f64::NAN)
+    ///     }
+    /// }
+    /// let mut guards = Guards::new();
+    /// let friction = Friction::new(0.1, 0.15, &mut guards, "slip", 1);
+    /// let slip = friction.id();
+    /// let sol = solve(&Block { guards, friction }, Method::Dopri5, (0.0, 10.0), SVector::from([0.5, 0.0]), &Options::default()).unwrap();
+    /// // x = 0.4 cos t + 0.1 moving left (v < 0) to −0.3 at π, then right to 0.1 ≤ Fs at 2π: stuck
+    /// assert_eq!(sol.mode_at(1.0).unwrap().side(slip), Some(Side::Minus));
+    /// assert_eq!(sol.mode_at(4.0).unwrap().side(slip), Some(Side::Plus));
+    /// let t_stick = sol.events.last().unwrap().t;
+    /// assert!(sol.mode_at(t_stick).unwrap().is_stuck(slip)); // after the event at its time
+    /// assert!(sol.mode_at(10.0).unwrap().is_stuck(slip));
+    /// assert!(sol.mode_at(10.5).is_none()); // beyond the run
+    /// ```
+    #[must_use]
+    pub fn mode_at(&self, t: f64) -> Option<ModeAt> {
+        let (t0, start, exact) = self.start.as_ref()?;
+        let end = self.reached()?;
+        if !(t >= *t0 && t <= end) {
+            return None;
+        }
+        let tracked = |&(_, kind, direction): &(bool, GuardKind, Direction)| match kind {
+            GuardKind::Terminal | GuardKind::Observer => direction == Direction::Any,
+            _ => *exact,
+        };
+        let mut sides: Vec<Option<Side>> =
+            start.iter().zip(self.guard_info.iter()).map(|(&s, info)| tracked(info).then_some(s)).collect();
+        // the log is in time order: replay what happened up to t
+        let upto = self.events.partition_point(|e| e.t <= t);
+        for e in &self.events[..upto] {
+            if let Some(Some(side)) = sides.get_mut(e.guard.index()) {
+                *side = e.side_after;
+            }
+        }
+        Some(ModeAt {
+            t,
+            sides,
+            set_valued: self.guard_info.iter().map(|g| g.0).collect(),
+            sets: self.guard_sets.clone(),
+        })
+    }
+
+    /// The intervals a friction contact spent stuck: for a set-valued
+    /// guard, the same as [`Solution::sliding_intervals`] (which names the
+    /// switching-surface case).
+    #[must_use]
+    pub fn stick_intervals(&self, guard: GuardId) -> Vec<(f64, f64)> {
+        self.sliding_intervals(guard)
+    }
+
+    /// The stuck intervals of a contact, as `how` reads them: exact from
+    /// the log ([`Stuck::Guard`]) or from a threshold ([`Stuck::Below`]).
+    #[must_use]
+    pub fn stuck_intervals(&self, how: &Stuck<'_, N>) -> Vec<(f64, f64)> {
+        match *how {
+            Stuck::Guard(id) => self.sliding_intervals(id),
+            Stuck::Below(g, threshold) => self.intervals_below(g, threshold),
+        }
+    }
+
+    /// The fraction of `window` a contact spent stuck ([`fraction_of`] the
+    /// [`Solution::stuck_intervals`]).
+    ///
+    /// ```
+    /// # use filippov::elements::Friction;
+    /// # use filippov::nalgebra::{Const, SVector};
+    /// # use filippov::{solve, GuardId, Guards, Method, Mode, Model, Options};
+    /// # struct Block { guards: Guards, friction: Friction }
+    /// # impl Model for Block {
+    /// #     type N = Const<2>;
+    /// #     fn dim(&self) -> Const<2> { Const }
+    /// #     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+    /// #         dx[0] = x[1];
+    /// #         dx[1] = -x[0] - self.friction.eval(mode);
+    /// #     }
+    /// #     fn guards(&self) -> Guards { self.guards.clone() }
+    /// #     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+    /// #         self.friction.guard_value(id, x[1]).unwrap_or(f64::NAN)
+    /// #     }
+    /// # }
+    /// # let mut guards = Guards::new();
+    /// # let friction = Friction::new(0.1, 0.15, &mut guards, "slip", 1);
+    /// use filippov::Stuck;
+    /// // the block of `mode_at`'s example: stuck from 2π on
+    /// let slip = friction.id();
+    /// let sol = solve(&Block { guards, friction }, Method::Dopri5, (0.0, 10.0), SVector::from([0.5, 0.0]), &Options::default()).unwrap();
+    /// let f = sol.stuck_fraction(&Stuck::Guard(slip), (0.0, 10.0));
+    /// assert!((f - (10.0 - 2.0 * std::f64::consts::PI) / 10.0).abs() < 1e-8);
+    /// ```
+    #[must_use]
+    pub fn stuck_fraction(&self, how: &Stuck<'_, N>, window: (f64, f64)) -> f64 {
+        fraction_of(&self.stuck_intervals(how), window)
+    }
+
+    /// The extremes of `value(t, x)` over `window`: its smallest and
+    /// largest value, the amplitude, and its peaks and troughs, located
+    /// where `slope(t, x)` (the time derivative of `value`, e.g. the
+    /// velocity component of a position) crosses zero, by
+    /// [`Solution::section`] on the dense output (to a few ulps of `t`; see
+    /// the module's notes on resolution). The extremes are taken over the
+    /// peaks and troughs, the window's ends and the output points inside,
+    /// so with dense output they are exact to the run's accuracy. A flat
+    /// stretch (a stuck block) that ends going down counts as a peak at its
+    /// end. `None` when the window holds no part of the run, or the value
+    /// is not finite somewhere there.
+    ///
+    /// ```
+    /// use filippov::{solve, Method, Mode, Model, Options};
+    /// use filippov::nalgebra::{Const, SVector};
+    /// /// x'' = −4x from x = 1: peaks at kπ, troughs at π/2 + kπ.
+    /// struct Osc;
+    /// impl Model for Osc {
+    ///     type N = Const<2>;
+    ///     fn dim(&self) -> Const<2> { Const }
+    ///     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _m: &Mode, dx: &mut SVector<f64, 2>) {
+    ///         dx[0] = x[1];
+    ///         dx[1] = -4.0 * x[0];
+    ///     }
+    /// }
+    /// let opts = Options::default().rtol(1e-10).atol(1e-12).dense_output(true);
+    /// let sol = solve(Osc, Method::Dop853, (0.0, 10.0), SVector::from([1.0, 0.0]), &opts).unwrap();
+    /// let e = sol.extrema(|_, x| x[0], |_, x| x[1], (0.5, 10.0)).unwrap();
+    /// assert_eq!(e.peaks.len(), 3); // π, 2π, 3π
+    /// assert!((e.peaks[1].0 - 2.0 * std::f64::consts::PI).abs() < 1e-8);
+    /// assert!((e.amplitude - 1.0).abs() < 1e-8);
+    /// ```
+    pub fn extrema(
+        &self,
+        value: impl Fn(f64, &State<N>) -> f64,
+        slope: impl Fn(f64, &State<N>) -> f64,
+        (a, b): (f64, f64),
+    ) -> Option<Extrema> {
+        let (t0, end) = (*self.t.first()?, self.reached()?);
+        let (a, b) = (a.max(t0), b.min(end));
+        if !(a <= b) {
+            return None;
+        }
+        let located = |direction| -> Vec<(f64, f64)> {
+            self.section(&slope, direction)
+                .into_iter()
+                .filter(|c| c.t >= a && c.t <= b)
+                .map(|c| (c.t, value(c.t, &c.x)))
+                .collect()
+        };
+        let (peaks, troughs) = (located(Direction::Falling), located(Direction::Rising));
+        let ends = [a, b].into_iter().filter_map(|t| self.value_at(t).map(|x| value(t, &x)));
+        let points = self.t.iter().zip(&self.x).filter(|(t, _)| **t >= a && **t <= b).map(|(&t, x)| value(t, x));
+        let all: Vec<f64> = ends.chain(points).chain(peaks.iter().chain(&troughs).map(|p| p.1)).collect();
+        if all.is_empty() || all.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let min = all.iter().copied().fold(f64::INFINITY, f64::min);
+        let max = all.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        Some(Extrema { window: (a, b), min, max, amplitude: (max - min) / 2.0, peaks, troughs })
+    }
+
     /// The intervals `[begin, end]` the motion spent on the surface of
     /// `guard`: stuck, for a set-valued (friction) guard; sliding, for a
     /// switching surface. Exact, from the event log: each interval opens at
@@ -177,7 +598,7 @@ where
     }
 
     /// The crossings of a section at the events of one guard that the
-    /// filter keeps (e.g. every stick onset, `|e| e.kind == EventKind::SlideBegin`):
+    /// filter keeps (e.g. every stick onset, `|e| e.kind == EventKind::StickBegin`):
     /// exact times; the state is the event's own when the run kept event
     /// states, else the dense output's, and such an event is left out when
     /// the run kept neither.

@@ -12,10 +12,20 @@ use crate::model::GuardId;
 pub enum EventKind {
     /// Transversal crossing of a switching surface: the mode flipped.
     Cross,
-    /// The motion entered sliding (sticking) on a switching surface.
+    /// The motion entered sliding on a switching surface (Filippov
+    /// sliding: a relay, a sliding-mode controller, a friction law without
+    /// a static bound, `Fs = Fc`, declared as a plain switching surface).
     SlideBegin,
     /// The motion left the sliding surface (multiplier at its bound).
     SlideEnd,
+    /// The motion stuck on a set-valued surface
+    /// ([`Guard::set_valued`](crate::Guard::set_valued): static friction):
+    /// what [`EventKind::SlideBegin`] is on a switching surface.
+    StickBegin,
+    /// The motion slipped off a set-valued surface (the multiplier reached
+    /// the static bound): what [`EventKind::SlideEnd`] is on a switching
+    /// surface.
+    StickEnd,
     /// A kink of a continuous field: integration restarted.
     Kink,
     /// A terminal event: the run stopped.
@@ -27,17 +37,57 @@ pub enum EventKind {
 }
 
 impl EventKind {
-    /// The name used in CSV files (`cross`, `slide_begin`, ...).
+    /// The name used in CSV files (`cross`, `slide_begin`, `stick_begin`, ...).
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             EventKind::Cross => "cross",
             EventKind::SlideBegin => "slide_begin",
             EventKind::SlideEnd => "slide_end",
+            EventKind::StickBegin => "stick_begin",
+            EventKind::StickEnd => "stick_end",
             EventKind::Kink => "kink",
             EventKind::Terminal => "terminal",
             EventKind::Observer => "observer",
             EventKind::Graze => "graze",
+        }
+    }
+
+    /// Does the motion enter its surface here: sliding on a switching
+    /// surface or sticking on a set-valued one ([`EventKind::SlideBegin`]
+    /// or [`EventKind::StickBegin`])? For code that means either.
+    ///
+    /// ```
+    /// use filippov::EventKind;
+    /// assert!(EventKind::StickBegin.begins_sliding() && EventKind::SlideBegin.begins_sliding());
+    /// assert!(!EventKind::Cross.begins_sliding() && !EventKind::StickEnd.begins_sliding());
+    /// ```
+    #[must_use]
+    pub fn begins_sliding(self) -> bool {
+        matches!(self, EventKind::SlideBegin | EventKind::StickBegin)
+    }
+
+    /// Does the motion leave its surface here ([`EventKind::SlideEnd`] or
+    /// [`EventKind::StickEnd`])?
+    ///
+    /// ```
+    /// use filippov::EventKind;
+    /// assert!(EventKind::StickEnd.ends_sliding() && EventKind::SlideEnd.ends_sliding());
+    /// assert!(!EventKind::StickBegin.ends_sliding());
+    /// ```
+    #[must_use]
+    pub fn ends_sliding(self) -> bool {
+        matches!(self, EventKind::SlideEnd | EventKind::StickEnd)
+    }
+
+    /// The kind logged for an event of a guard: entering or leaving a
+    /// set-valued surface is sticking or slipping, on a switching surface
+    /// sliding (the engine classifies both as sliding).
+    pub(crate) fn on_surface(self, set_valued: bool) -> EventKind {
+        match self {
+            EventKind::SlideBegin if set_valued => EventKind::StickBegin,
+            EventKind::SlideEnd if set_valued => EventKind::StickEnd,
+            k => k,
         }
     }
 }
@@ -108,9 +158,9 @@ pub struct Event {
     /// What happened.
     pub kind: EventKind,
     /// The guard's side just before the event. A motion that starts on a
-    /// sliding surface comes from neither side: its `slide_begin` at `t0`
-    /// is logged from the slipping side `Plus` into `Sliding` (a
-    /// `slide_begin` never has `Sliding` before it).
+    /// sliding surface comes from neither side: its `slide_begin` (or
+    /// `stick_begin`) at `t0` is logged from the slipping side `Plus` into
+    /// `Sliding` (neither ever has `Sliding` before it).
     pub side_before: Side,
     /// The guard's side just after.
     pub side_after: Side,
@@ -132,6 +182,9 @@ impl Event {
     ) -> Event {
         let x = if opts.keeps_event_states(x.len()) { x.to_vec() } else { Vec::new() };
         let (side_before, side_after) = (Side::of(before, guard), Side::of(after, guard));
+        // the one place where a kind gets its name: stick / slip on a
+        // set-valued surface, slide on a switching one
+        let kind = kind.on_surface(after.is_set_valued_at(guard));
         Event { t, guard: after.id(guard), kind, side_before, side_after, x }
     }
 }

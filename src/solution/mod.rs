@@ -4,7 +4,9 @@
 mod analysis;
 pub(crate) mod log;
 
-pub use analysis::{Crossing, Period, detect_period, fraction_of};
+pub use analysis::{
+    Comparison, ComparisonSpec, Crossing, Extrema, ModeAt, Period, Stuck, compare, detect_period, fraction_of,
+};
 
 use std::io::Write;
 use std::path::Path;
@@ -15,7 +17,7 @@ use crate::error::{OutputError, RunError};
 use crate::integration::Stats;
 use crate::integration::dense::{DenseStep, nested_eval_strided};
 use crate::method::Method;
-use crate::model::{GuardId, Guards, State};
+use crate::model::{Direction, GuardId, GuardKind, Guards, State};
 #[cfg(feature = "csv")]
 use log::write_events_csv;
 pub use log::{Event, EventKind, Side};
@@ -127,7 +129,7 @@ impl DenseHistory {
 /// assert!((mid[0] - ((1.05 - 0.1) * 1.234f64.cos() + 0.1)).abs() < 1e-8);
 /// // the event log, by the model's guard handle
 /// let slip: Vec<_> = sol.events_of(model.friction.id()).collect();
-/// assert_eq!(slip.last().unwrap().kind, EventKind::SlideBegin); // it sticks
+/// assert_eq!(slip.last().unwrap().kind, EventKind::StickBegin); // it sticks (Fs > Fc: set-valued)
 /// assert_eq!(sol.guard_name(model.friction.id()), Some("slip"));
 /// assert_eq!(sol.component(0).last(), Some(&x_end[0]));
 /// // CSV: `t,x,xdot`, and the event log `t,guard,kind,name,...`
@@ -162,6 +164,13 @@ where
     pub terminated: Option<(f64, GuardId)>,
     /// The id of the run's guard declaration (for [`Solution::guard_name`]).
     guard_sets: std::sync::Arc<[u32]>,
+    /// Per guard: set-valued, kind and direction (what
+    /// [`Solution::mode_at`] needs to read its sides from the log).
+    guard_info: std::sync::Arc<[(bool, GuardKind, Direction)]>,
+    /// The mode the run started in (after its events at `t0`): `t0`, each
+    /// guard's side, and whether the run was exact (where every side
+    /// change of a switching surface or kink is logged).
+    start: Option<(f64, Vec<Side>, bool)>,
     /// Whether the run keeps the state at events (the event CSV's columns).
     event_states: bool,
     dense: Option<DenseHistory>,
@@ -394,6 +403,8 @@ where
             guard_names: Vec::new(),
             terminated: None,
             guard_sets: std::sync::Arc::from([]),
+            guard_info: std::sync::Arc::from([]),
+            start: None,
             event_states: n <= crate::options::AUTO_EVENT_STATE_MAX,
             dense: dense.then(|| DenseHistory { n, ..Default::default() }),
             stored: 0,
@@ -494,6 +505,8 @@ where
             guard_names: self.guard_names,
             terminated: self.terminated,
             guard_sets: self.guard_sets,
+            guard_info: self.guard_info,
+            start: self.start,
             event_states: self.event_states,
             dense: self.dense,
             stored: self.stored,
@@ -513,6 +526,14 @@ where
     pub(crate) fn set_guards(&mut self, guards: &Guards) {
         self.guard_names = guards.as_slice().iter().map(|g| g.name.clone()).collect();
         self.guard_sets = guards.sets();
+        self.guard_info = guards.as_slice().iter().map(|g| (g.set_valued, g.kind, g.direction)).collect();
+    }
+
+    /// Record the mode the run starts in at `t0` (after its events there)
+    /// and its semantics: where [`Solution::mode_at`] starts reading.
+    pub(crate) fn set_start_mode(&mut self, t0: f64, mode: &crate::Mode, semantics: crate::Semantics) {
+        let sides = (0..mode.len()).map(|i| Side::of(mode, i)).collect();
+        self.start = Some((t0, sides, semantics == crate::Semantics::Exact));
     }
 
     /// The declared name of guard `id` (an event's [`Event::guard`], or a

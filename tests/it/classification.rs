@@ -81,7 +81,7 @@ fn graze_and_near_graze(method: Method) {
             println!("{what}: {ev:?} x(2) = {:?}", x.as_slice());
             let s = (2.0 * (x0 + 0.5)).sqrt();
             if eps == 0.0 {
-                assert!(ev.iter().all(|e| e.2 != EventKind::SlideBegin), "{what}: {ev:?}");
+                assert!(ev.iter().all(|e| !e.2.begins_sliding()), "{what}: {ev:?}");
                 assert!((x[0] + 0.5).abs() < tol && (x[1] + 1.0).abs() < tol, "{what}: {:?}", x.as_slice());
             } else {
                 let cross: Vec<_> = ev.iter().filter(|e| e.2 == EventKind::Cross).collect();

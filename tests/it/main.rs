@@ -5,6 +5,7 @@
 #[macro_use]
 mod common;
 
+mod analysis;
 mod api;
 mod classification;
 mod convergence;

@@ -62,7 +62,8 @@ fn simulate_writes_trace_events_plot_and_stats() {
     assert!(trace.starts_with("t,x,xdot\n"));
     let log = std::fs::read_to_string(&events).unwrap();
     assert!(log.starts_with("t,guard,kind,"));
-    assert!(log.contains(",slide_end,") && log.contains(",slide_begin,"));
+    // Fs > Fc: a set-valued friction surface sticks and slips
+    assert!(log.contains(",stick_end,") && log.contains(",stick_begin,") && !log.contains(",slide_"));
     assert!(std::fs::read_to_string(&plot).unwrap().starts_with("<svg"));
     let json = err.lines().find(|l| l.starts_with('{')).expect("stats JSON on stderr");
     for key in ["\"rhs_evals\"", "\"steps\"", "\"rejected\"", "\"events\"", "\"wall_s\""] {
