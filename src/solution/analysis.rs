@@ -182,7 +182,8 @@ where
 pub struct Comparison {
     /// Per state component, the largest `|x_a(t) − x_b(t)|` over the grid
     /// ([`Solution::max_difference`]); `None` if either run cannot give a
-    /// value at one of the times, or the dimensions differ.
+    /// value at one of the times, the dimensions differ, or the grid is
+    /// empty.
     pub max_difference: Option<Vec<f64>>,
     /// Per contact, the stuck fraction of the window in each run `(a, b)`.
     pub stuck_fractions: Vec<(f64, f64)>,
@@ -346,7 +347,8 @@ where
     /// then the side after each event of each guard up to `t`. At an event
     /// time it is the mode *after* the event (a stick onset at `t` reads
     /// stuck at `t`). `None` outside the run (before `t0`, after the last
-    /// time it reached) or for a run that failed before its first step.
+    /// time it reached) or for a run that failed before its first step;
+    /// for a model without guards, the empty mode from its first output.
     ///
     /// Exact for every guard whose side changes are all logged: switching
     /// surfaces and kinks in an exact run; terminal and observer guards
@@ -389,14 +391,19 @@ where
     /// ```
     #[must_use]
     pub fn mode_at(&self, t: f64) -> Option<ModeAt> {
-        let (t0, start, exact) = self.start.as_ref()?;
+        let (t0, start, exact) = match &self.start {
+            Some((t0, sides, exact)) => (*t0, sides.as_slice(), *exact),
+            // a model without guards: the empty mode, from the first output
+            None if self.guard_info.is_empty() => (*self.t.first()?, &[][..], true),
+            None => return None,
+        };
         let end = self.reached()?;
-        if !(t >= *t0 && t <= end) {
+        if !(t >= t0 && t <= end) {
             return None;
         }
         let tracked = |&(_, kind, direction): &(bool, GuardKind, Direction)| match kind {
             GuardKind::Terminal | GuardKind::Observer => direction == Direction::Any,
-            _ => *exact,
+            _ => exact,
         };
         let mut sides: Vec<Option<Side>> =
             start.iter().zip(self.guard_info.iter()).map(|(&s, info)| tracked(info).then_some(s)).collect();
@@ -476,8 +483,8 @@ where
     /// peaks and troughs, the window's ends and the output points inside,
     /// so with dense output they are exact to the run's accuracy. A flat
     /// stretch (a stuck block) that ends going down counts as a peak at its
-    /// end. `None` when the window holds no part of the run, or the value
-    /// is not finite somewhere there.
+    /// end. `None` when the window holds no part of the run (or an end is
+    /// NaN), or the value is not finite somewhere there.
     ///
     /// ```
     /// use filippov::{solve, Method, Mode, Model, Options};
@@ -506,8 +513,11 @@ where
         (a, b): (f64, f64),
     ) -> Option<Extrema> {
         let (t0, end) = (*self.t.first()?, self.reached()?);
+        if a.is_nan() || b.is_nan() {
+            return None;
+        }
         let (a, b) = (a.max(t0), b.min(end));
-        if !(a <= b) {
+        if a > b {
             return None;
         }
         let located = |direction| -> Vec<(f64, f64)> {

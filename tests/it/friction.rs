@@ -41,7 +41,16 @@ fn free_oscillator(fs: f64, expected_half_cycles: usize, method: Method) {
         assert!((e.x[0] - x_exact).abs() < 1e-10, "half-cycle {n}: x = {} vs {x_exact}", e.x[0]);
         assert!(e.x[1].abs() < 1e-14);
         let last = n + 1 == expected_half_cycles;
-        assert_eq!(e.kind, if last { EventKind::SlideBegin } else { EventKind::Cross });
+        assert_eq!(
+            e.kind,
+            if !last {
+                EventKind::Cross
+            } else if fs > model.fc {
+                EventKind::StickBegin
+            } else {
+                EventKind::SlideBegin
+            }
+        );
     }
     // at rest for good: exactly the stop position, zero velocity
     let (t, x) = sol.last().unwrap();
@@ -85,8 +94,8 @@ fn belt_stick_slip_cycle_has_closed_form_period() {
         let sol = solve_stiff(&model, method, (0.0, t_end), SVector::from([0.0, model.vb]), &tight()).unwrap();
         let ev = &sol.events;
         println!("{method:?}: period {period:.12}, {} events, {:?}", ev.len(), sol.stats);
-        // the start on the surface is logged as a slide_begin at t = 0
-        assert_eq!(ev[0].kind, EventKind::SlideBegin);
+        // the start on the surface is logged as a stick_begin at t = 0
+        assert_eq!(ev[0].kind, EventKind::StickBegin);
         assert_eq!(ev[0].t, 0.0);
         let cycle_events = &ev[1..];
         assert_eq!(cycle_events.len(), 2 * cycles + 1, "exactly two events per cycle");
@@ -94,9 +103,9 @@ fn belt_stick_slip_cycle_has_closed_form_period() {
         for (j, e) in cycle_events.iter().enumerate() {
             let c = (j / 2) as f64;
             let (t_exact, kind, x_exact) = if j % 2 == 0 {
-                (t_first + c * period, EventKind::SlideEnd, model.fs / model.k)
+                (t_first + c * period, EventKind::StickEnd, model.fs / model.k)
             } else {
-                (t_first + c * period + t_slip, EventKind::SlideBegin, (2.0 * model.fc - model.fs) / model.k)
+                (t_first + c * period + t_slip, EventKind::StickBegin, (2.0 * model.fc - model.fs) / model.k)
             };
             assert_eq!(e.kind, kind, "event {j}");
             worst = worst.max((e.t - t_exact).abs());
@@ -107,7 +116,7 @@ fn belt_stick_slip_cycle_has_closed_form_period() {
         // while stuck, the velocity is the belt's to rounding (no drift)
         for (t, x) in sol.t.iter().zip(&sol.x) {
             let stuck =
-                cycle_events.windows(2).any(|w| w[0].kind == EventKind::SlideBegin && *t > w[0].t && *t < w[1].t);
+                cycle_events.windows(2).any(|w| w[0].kind == EventKind::StickBegin && *t > w[0].t && *t < w[1].t);
             if stuck {
                 assert!((x[1] - model.vb).abs() < 1e-15, "drift at t = {t}: v = {}", x[1]);
             }
@@ -172,13 +181,13 @@ fn break_loose_under_a_time_dependent_load() {
     let sol = solve_stiff(&m, Method::Dop853, (0.0, t1 + 1.0), SVector::from([0.0, 0.0]), &tight()).unwrap();
     let ev: Vec<_> = sol.events.iter().map(|e| (e.t, e.kind)).collect();
     println!("{ev:?}, {:?}", sol.stats);
-    assert_eq!(ev[0], (0.0, EventKind::SlideBegin));
-    assert_eq!(ev[1].1, EventKind::SlideEnd);
+    assert_eq!(ev[0], (0.0, EventKind::StickBegin));
+    assert_eq!(ev[1].1, EventKind::StickEnd);
     assert!((ev[1].0 - t_star).abs() < 1e-10, "break-loose at {} vs {t_star}", ev[1].0);
     // at t1 the velocity returns to zero; it sticks only if the load is
     // within the static bound there, else it reverses (a crossing)
     let load = m.f0 * (m.omega * t1).sin();
-    let expected = if load.abs() <= m.fs { EventKind::SlideBegin } else { EventKind::Cross };
+    let expected = if load.abs() <= m.fs { EventKind::StickBegin } else { EventKind::Cross };
     assert_eq!(ev[2].1, expected, "load at t1 = {load}");
     assert!((ev[2].0 - t1).abs() < 1e-9, "velocity zero at {} vs {t1}", ev[2].0);
 }
@@ -188,7 +197,7 @@ fn break_loose_under_a_time_dependent_load() {
 /// Each half period π the amplitude drops by 2Fc/k: turning points
 /// −0.8 (π), 0.6 (2π), −0.4 (3π), 0.2 (4π, |kx| = 0.2 > Fs: reverses), 0 (5π,
 /// |kx| = 0 ≤ Fs: sticks for ever). Events after t0: Cross at π, 2π, 3π, 4π,
-/// SlideBegin at 5π; x(20) = 0, v(20) = 0. Times 1e-7, states 1e-8.
+/// StickBegin at 5π; x(20) = 0, v(20) = 0. Times 1e-7, states 1e-8.
 fn coulomb_oscillator_stops_at_5pi(method: Method) {
     let model = CoulombOscillator::new(1.0, 1.0, 0.0, 0.1, 0.15, 0.0);
     let sol = ok!(solve_stiff(model, method, (0.0, 20.0), v2(1.0, 0.0), &opts()), method);
@@ -200,7 +209,7 @@ fn coulomb_oscillator_stops_at_5pi(method: Method) {
         assert_eq!(ev[k].2, EventKind::Cross, "{method:?}: {ev:?}");
         assert!((ev[k].0 - (k + 1) as f64 * PI).abs() < 1e-7, "{method:?}: {:?}", ev[k]);
     }
-    assert_eq!(ev[4].2, EventKind::SlideBegin, "{method:?}: {ev:?}");
+    assert_eq!(ev[4].2, EventKind::StickBegin, "{method:?}: {ev:?}");
     assert!((ev[4].0 - 5.0 * PI).abs() < 1e-6, "{method:?}: {:?}", ev[4]);
     assert!(x[0].abs() < 1e-7 && x[1].abs() < 1e-12, "{method:?}: {:?}", x.as_slice());
 }
@@ -220,7 +229,7 @@ fn rk4_coulomb_oscillator_stops_at_5pi() {
         assert_eq!(ev[k].2, EventKind::Cross, "rk4: {ev:?}");
         assert!((ev[k].0 - (k + 1) as f64 * PI).abs() < 1e-5, "rk4: {:?}", ev[k]);
     }
-    assert_eq!(ev[4].2, EventKind::SlideBegin);
+    assert_eq!(ev[4].2, EventKind::StickBegin);
     assert!(x[0].abs() < 1e-5 && x[1].abs() < 1e-12, "rk4: {:?}", x.as_slice());
 }
 
@@ -240,10 +249,10 @@ fn stick_slip_on_a_belt(method: Method) {
     let ev: Vec<_> = evs(&sol.events).into_iter().filter(|e| e.0 > 0.0).collect();
     println!("{method:?}: {:?} x(20) = {:?}", evs(&sol.events), x.as_slice());
     let expect = [
-        (5.0, EventKind::SlideEnd),
-        (5.0 + ts, EventKind::SlideBegin),
-        (10.0 + ts, EventKind::SlideEnd),
-        (10.0 + 2.0 * ts, EventKind::SlideBegin),
+        (5.0, EventKind::StickEnd),
+        (5.0 + ts, EventKind::StickBegin),
+        (10.0 + ts, EventKind::StickEnd),
+        (10.0 + 2.0 * ts, EventKind::StickBegin),
     ];
     assert_eq!(ev.len(), expect.len(), "{method:?}: {ev:?}");
     for (e, (t, k)) in ev.iter().zip(expect) {
@@ -263,7 +272,7 @@ fn two_blocks_held_by_static_friction_do_not_creep() {
     let x0 = DVector::from_vec(vec![0.3, 0.0, -0.2, 0.0]);
     let sol = solve(&chain, Method::Dop853, (0.0, 100.0), x0.clone(), &tight()).unwrap();
     assert_eq!(sol.events.len(), 2, "both stick at t = 0: {:?}", sol.events);
-    assert!(sol.events.iter().all(|e| e.kind == EventKind::SlideBegin && e.t == 0.0));
+    assert!(sol.events.iter().all(|e| e.kind == EventKind::StickBegin && e.t == 0.0));
     let (_, x) = sol.last().unwrap();
     assert_eq!(*x, x0, "no creep");
     // The regularized law keeps the static bound (issue 16 item 2): loads
@@ -283,7 +292,7 @@ fn two_blocks_held_by_static_friction_do_not_creep() {
 /// velocities v_i = i·1e-12, belt at 0.2, Fc = 0.5, Fs = 1, k = m = 1.
 /// Coupling ~ kc·1e-12 is negligible: each block obeys v' = −x + 0.5,
 /// v = 0.5 sin t + v_i, reaching the belt speed (stick, attractive since
-/// |−x| < Fs) at t_i = asin((0.2 − v_i)/0.5) ≈ 0.4115: 60 SlideBegin events
+/// |−x| < Fs) at t_i = asin((0.2 − v_i)/0.5) ≈ 0.4115: 60 StickBegin events
 /// of 60 different guards within 1e-10, not chattering. Stick lasts until
 /// x = Fs/k = 1, i.e. until t ≈ 5.2 > 3. Times: v error ~ 10·rtol ⇒ time
 /// error / (0.5 cos t) ≲ 1e-9.
@@ -300,7 +309,7 @@ fn sixty_contacts_sticking_at_nearly_one_instant_are_not_chattering(method: Meth
         assert_eq!(sol.events.len(), 60, "{method:?}");
         let mut seen = [false; 60];
         for e in &sol.events {
-            assert_eq!(e.kind, EventKind::SlideBegin);
+            assert_eq!(e.kind, EventKind::StickBegin);
             assert!(!seen[e.guard.index()], "{method:?}: guard {} twice", e.guard.index());
             seen[e.guard.index()] = true;
             let ti = ((0.2 - e.guard.index() as f64 * 1e-12) / 0.5).asin();
@@ -406,8 +415,8 @@ impl filippov::Model for GaussianLoad {
 /// from t0 on), if any.
 fn gaussian_break_away(m: &GaussianLoad, method: Method, t0: f64, opts: &Options) -> Option<f64> {
     let sol = ok!(solve_stiff(m, method, (t0, m.center + 1.0), v2(0.0, 0.0), opts), method);
-    assert_eq!(sol.events.first().map(|e| (e.t, e.kind)), Some((t0, EventKind::SlideBegin)), "{method:?}");
-    sol.events.iter().find(|e| e.kind == EventKind::SlideEnd).map(|e| e.t)
+    assert_eq!(sol.events.first().map(|e| (e.t, e.kind)), Some((t0, EventKind::StickBegin)), "{method:?}");
+    sol.events.iter().find(|e| e.kind == EventKind::StickEnd).map(|e| e.t)
 }
 
 /// Issue 15 §4: the load `0.99 + 0.05·exp(−((t − 2.3)/0.02)²)` exceeds

@@ -92,7 +92,7 @@ fn declarations_follow_parameters_changed_after_construction() {
     assert!(belt.guards()[belt.slip()].is_set_valued());
     // and the run sees it: stuck at t0 on the belt with Fs > Fc
     let sol = solve_stiff(&belt, Method::Dop853, (0.0, 1.0), SVector::from([0.0, 0.2]), &tight()).unwrap();
-    assert_eq!((sol.events[0].guard, sol.events[0].kind), (belt.slip(), EventKind::SlideBegin));
+    assert_eq!((sol.events[0].guard, sol.events[0].kind), (belt.slip(), EventKind::StickBegin));
 }
 
 #[test]

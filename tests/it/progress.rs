@@ -406,7 +406,7 @@ per_method! {
 }
 
 /// The budget holds for events at t0: 1000 blocks of a friction chain at
-/// rest on a still belt all start stuck (1000 `slide_begin` at t0); with
+/// rest on a still belt all start stuck (1000 `stick_begin` at t0); with
 /// `max_events(10)` the run stops at t0 with `TooManyEvents`, keeping the
 /// first 10 events and the initial point. For several budgets.
 fn max_events_holds_for_events_at_t0(method: Method) {
@@ -414,7 +414,7 @@ fn max_events_holds_for_events_at_t0(method: Method) {
     let x0 = nalgebra::DVector::zeros(2000);
     let all = ok!(solve_stiff(&chain, method, (0.0, 0.1), x0.clone(), &opts()), method);
     assert_eq!(all.events.len(), 1000, "{method:?}: the chain does not start stuck");
-    assert!(all.events.iter().all(|e| e.t == 0.0 && e.kind == EventKind::SlideBegin));
+    assert!(all.events.iter().all(|e| e.t == 0.0 && e.kind == EventKind::StickBegin));
     for budget in [0, 1, 10, 999] {
         let inc = run_error(solve_stiff(&chain, method, (0.0, 0.1), x0.clone(), &opts().max_events(budget)));
         println!("{method:?} max_events({budget}): {:?}, {} events", inc.error, inc.solution.events.len());

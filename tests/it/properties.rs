@@ -823,7 +823,7 @@ proptest! {
     /// (π a random permutation), belt vb, kinetic fc, static 2fc. Each block
     /// (coupling ~ kc·nε, negligible) obeys x'' = −x + fc: v = fc sin t + v_i cos t,
     /// and sticks when v = vb (stick holds: |x| = fc(1 − cos t) < 2fc):
-    /// n SlideBegin events of n different guards within ~nε/fc, not chattering.
+    /// n StickBegin events (Fs = 2Fc: set-valued) of n different guards within ~nε/fc, not chattering.
     /// Times: solve fc sin t + v_i cos t = vb; state error ~10·rtol (1e-10)
     /// over the slope fc cos t ≥ 0.05: within 1e-8. Run to t_s + 0.5, before
     /// any release (x reaches 2fc only after (2fc − x_s)/vb ≥ 1.1 s).
@@ -868,7 +868,7 @@ proptest! {
             prop_assert_eq!(sol.events.len(), n, "{:?}: {:?}", method, evs(&sol.events));
             let mut seen = vec![false; n];
             for e in &sol.events {
-                prop_assert_eq!(e.kind, EventKind::SlideBegin);
+                prop_assert_eq!(e.kind, EventKind::StickBegin);
                 prop_assert!(!seen[e.guard.index()], "{:?}: guard {} twice", method, e.guard.index());
                 seen[e.guard.index()] = true;
                 let te = t_stick(vi[e.guard.index()]);

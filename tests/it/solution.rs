@@ -280,13 +280,13 @@ fn stick_intervals_sections_and_period_of_a_belt_cycle_are_the_closed_form() {
     assert_eq!(p.crossings, 1);
     assert!((p.period - period).abs() < 1e-7, "{} vs {period}", p.period);
     // the same period from the exact stick onsets
-    let onsets = sol.section_at_events(belt.slip(), |e| e.kind == EventKind::SlideBegin);
+    let onsets = sol.section_at_events(belt.slip(), |e| e.kind == EventKind::StickBegin);
     assert_eq!(onsets.len(), exact.len());
     let q = detect_period(&onsets[1..], 1e-7).expect("periodic onsets");
     assert!((q.period - period).abs() < 1e-7 && q.crossings == 1);
-    // one period's events: one slip (slide_end) and one stick (slide_begin)
+    // one period's events: one slip (stick_end) and one stick (stick_begin)
     let kinds: Vec<EventKind> = sol.events.iter().filter(|e| e.t >= q.start && e.t < q.end).map(|e| e.kind).collect();
-    assert_eq!(kinds, [EventKind::SlideBegin, EventKind::SlideEnd]);
+    assert_eq!(kinds, [EventKind::StickBegin, EventKind::StickEnd]);
 }
 
 /// Two runs compared on a common grid: the largest difference per
@@ -330,7 +330,7 @@ fn analysis_at_its_edges_grid_shorter_than_the_run_threshold_at_t0_nan() {
         let sol =
             solve(&belt, Method::Dopri5, (0.0, 47.0), SVector::from([0.0, 0.2]), &tight.clone().grid(grid)).unwrap();
         assert_eq!(sol.sliding_intervals(belt.slip()), want, "grid of {} points", sol.len());
-        let onsets = sol.section_at_events(belt.slip(), |e| e.kind == EventKind::SlideBegin);
+        let onsets = sol.section_at_events(belt.slip(), |e| e.kind == EventKind::StickBegin);
         assert_eq!(onsets.len(), want.len(), "onsets from the events' own states");
     }
     // a NaN component never returns
