@@ -144,8 +144,11 @@ where
     times: Vec<f64>,
     window: (f64, f64),
     contacts: Vec<(Stuck<'a, N>, Stuck<'a, N>)>,
-    section: Option<(&'a dyn Fn(f64, &State<N>) -> f64, Direction, f64)>,
+    section: Option<(Probe<'a, N>, Direction, f64)>,
 }
+
+/// A function along the trajectory, `(t, x) ↦ value`, borrowed by a spec.
+type Probe<'a, N> = &'a dyn Fn(f64, &State<N>) -> f64;
 
 impl<'a, N: Dim> ComparisonSpec<'a, N>
 where
