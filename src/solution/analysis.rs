@@ -468,7 +468,8 @@ where
     /// use filippov::Stuck;
     /// // the block of `mode_at`'s example: stuck from 2π on
     /// let slip = friction.id();
-    /// let sol = solve(&Block { guards, friction }, Method::Dopri5, (0.0, 10.0), SVector::from([0.5, 0.0]), &Options::default()).unwrap();
+    /// let opts = Options::default().rtol(1e-10).atol(1e-12);
+    /// let sol = solve(&Block { guards, friction }, Method::Dopri5, (0.0, 10.0), SVector::from([0.5, 0.0]), &opts).unwrap();
     /// let f = sol.stuck_fraction(&Stuck::Guard(slip), (0.0, 10.0));
     /// assert!((f - (10.0 - 2.0 * std::f64::consts::PI) / 10.0).abs() < 1e-8);
     /// ```
