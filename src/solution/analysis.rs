@@ -524,14 +524,12 @@ where
         if a > b {
             return None;
         }
-        let located = |direction| -> Vec<(f64, f64)> {
-            self.section(&slope, direction)
-                .into_iter()
-                .filter(|c| c.t >= a && c.t <= b)
-                .map(|c| (c.t, value(c.t, &c.x)))
-                .collect()
-        };
-        let (peaks, troughs) = (located(Direction::Falling), located(Direction::Rising));
+        // one pass over the slope's sign changes: falling ones are peaks
+        let (mut peaks, mut troughs) = (Vec::new(), Vec::new());
+        for c in self.sign_changes(&slope).filter(|c| c.t >= a && c.t <= b) {
+            let at = (c.t, value(c.t, &c.x));
+            if c.rising { troughs.push(at) } else { peaks.push(at) }
+        }
         let ends = [a, b].into_iter().filter_map(|t| self.value_at(t).map(|x| value(t, &x)));
         let points = self.t.iter().zip(&self.x).filter(|(t, _)| **t >= a && **t <= b).map(|(&t, x)| value(t, x));
         let all: Vec<f64> = ends.chain(points).chain(peaks.iter().chain(&troughs).map(|p| p.1)).collect();
@@ -687,8 +685,8 @@ where
     }
 
     /// The zero of `f` between output points `i` and `j` (where its sign
-    /// changes), by bisection on the dense output down to adjacent floats,
-    /// or by linear interpolation when there is no dense output.
+    /// changes), bracketed on the dense output down to adjacent floats, or
+    /// by linear interpolation when there is no dense output.
     fn locate_change(&self, f: &impl Fn(f64, &State<N>) -> f64, i: usize, j: usize, rising: bool) -> Change<N> {
         let (mut a, mut b) = (self.t[i], self.t[j]);
         if self.eval(a).is_none() {
@@ -697,18 +695,41 @@ where
             let x = &self.x[i] + (&self.x[j] - &self.x[i]) * w;
             return Change { t: a + (b - a) * w, x, rising };
         }
-        let below = |t: f64| self.eval(t).is_some_and(|x| (f(t, &x) < 0.0) == rising);
-        // `below(a)` holds, `below(b)` does not: keep it so while halving
-        // (≤ 64 halvings reach adjacent floats from any interval).
+        // the value at t (NaN where the dense output has none), and whether
+        // it is on the side the change starts from
+        let value = |t: f64| self.eval(t).map_or(f64::NAN, |x| f(t, &x));
+        let below = |v: f64| (v < 0.0) == rising && !v.is_nan();
+        let (mut fa, mut fb) = (value(a), value(b));
+        // `below(a)` holds, `below(b)` does not: keep it so while shrinking
+        // the bracket to adjacent floats, by regula falsi with the Illinois
+        // halving of a retained end (superlinear: ~10 evaluations where
+        // halving takes ~60), halving whenever the secant point is not
+        // strictly inside (a NaN, rounding).
+        let mut kept = 0i8;
         for _ in 0..200 {
-            let m = a + (b - a) / 2.0;
-            if m <= a || m >= b {
+            let mid = a + (b - a) / 2.0;
+            if mid <= a || mid >= b {
                 break;
             }
-            if below(m) {
-                a = m;
+            // at least 1/64 of the bracket from either end: a secant point
+            // at the end just moved (a zero found by the secant itself)
+            // would creep, this one moves the other end past the zero
+            let w = (b - a) / 64.0;
+            let secant = (b - fb * (b - a) / (fb - fa)).clamp(a + w, b - w);
+            let m = if secant > a && secant < b { secant } else { mid };
+            let fm = value(m);
+            if below(fm) {
+                (a, fa) = (m, fm);
+                if kept == 1 {
+                    fb /= 2.0;
+                }
+                kept = 1;
             } else {
-                b = m;
+                (b, fb) = (m, fm);
+                if kept == -1 {
+                    fa /= 2.0;
+                }
+                kept = -1;
             }
         }
         let x = self.eval(b).unwrap_or_else(|| self.x[j].clone());
