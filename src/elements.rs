@@ -424,7 +424,7 @@ fn declare_slip(
 /// let belt = Belt { guards, friction };
 /// let sol = solve(&belt, Method::Dop853, (0.0, 6.0), SVector::from([0.0, 0.2]), &Options::default()).unwrap();
 /// // stuck from t0, it breaks loose when the spring force k·x = k·vb·t reaches Fs: t = 5
-/// let loose = sol.events.iter().find(|e| e.kind == EventKind::SlideEnd).unwrap();
+/// let loose = sol.events.iter().find(|e| e.kind == EventKind::StickEnd).unwrap();
 /// assert!((loose.t - 5.0).abs() < 1e-9);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -142,8 +142,9 @@ pub use options::{AUTO_EVENT_STATE_MAX, CHATTER_WINDOW, MAX_GRID_POINTS, MAX_RES
 pub use options::{EventStates, Options, Repelling, Semantics, Tolerance};
 pub use outcome::{SolveError, SolveResult};
 pub use run::{Advance, Control, Run};
-pub use solution::{Crossing, Event, EventKind, Period, Side, detect_period, fraction_of};
+pub use solution::{Comparison, ComparisonSpec, Crossing, Event, EventKind, Extrema, ModeAt, Period, Side, Stuck};
 pub use solution::{Ending, Incomplete, MAX_STORED_VALUES, Solution, StopReason, write_atomic};
+pub use solution::{compare, detect_period, fraction_of};
 pub use solve::{solve, solve_stiff};
 
 // The README's and the guide's examples are compiled and run as doctests.

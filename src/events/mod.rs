@@ -559,6 +559,7 @@ where
             terminal_at: None,
         };
         engine.sol.events.extend(start_events);
+        engine.sol.set_start_mode(t0, &engine.mode, opts.semantics);
         let fail_here = |mut engine: Self, e: RunError| {
             engine.finish();
             Err(SolveError::Run(Box::new(Incomplete { error: e, solution: engine.sol })))

@@ -246,11 +246,11 @@ fn stop_after_events_and_predicates() {
     let mut run =
         Run::new(DynModel::new(&belt), Method::Dopri5, (0.0, 1e3), SVector::from([0.0, vb]), &tight()).unwrap();
     // the stick at t0 counts (the condition is added before the first step)
-    run.stop_after_events(move |e| e.guard == slip && e.kind == EventKind::SlideBegin, 3);
+    run.stop_after_events(move |e| e.guard == slip && e.kind == EventKind::StickBegin, 3);
     let end = run.run_to_end().unwrap();
     assert_eq!(end.reason, StopReason::Events { condition: 0, count: 3 });
     let sol = run.finish().unwrap();
-    let onsets: Vec<f64> = sol.events.iter().filter(|e| e.kind == EventKind::SlideBegin).map(|e| e.t).collect();
+    let onsets: Vec<f64> = sol.events.iter().filter(|e| e.kind == EventKind::StickBegin).map(|e| e.t).collect();
     assert_eq!(onsets.len(), 3);
     assert_eq!(*onsets.last().unwrap(), end.t);
     assert_eq!(sol.last().unwrap().0, end.t);
