@@ -128,6 +128,7 @@ mod options;
 mod outcome;
 mod solution;
 mod solve;
+mod sweep;
 
 /// The `nalgebra` this crate is built with (states are its vectors): use it
 /// as `filippov::nalgebra` so that the versions always match.
@@ -143,6 +144,7 @@ pub use outcome::{SolveError, SolveResult};
 pub use solution::{Crossing, Event, EventKind, Period, Side, detect_period, fraction_of};
 pub use solution::{Incomplete, MAX_STORED_VALUES, Solution, write_atomic};
 pub use solve::{solve, solve_stiff};
+pub use sweep::{Failure, GridError, MAX_SWEEP_POINTS, Measure, Panicked, Section, Summary, Sweep, cartesian, linspace, sweep};
 
 // The README's and the guide's examples are compiled and run as doctests.
 #[cfg(doctest)]
@@ -173,6 +175,7 @@ mod tests {
         ("outcome", 5),
         ("events", 6),
         ("solve", 7),
+        ("sweep", 8),
     ];
 
     fn rs_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {

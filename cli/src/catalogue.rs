@@ -17,7 +17,7 @@ use filippov::{RunError, SetupError, SolveError};
 use filippov::Solution;
 use filippov::solve_stiff;
 use filippov_problems::{CoulombOscillator, SlidingModeController};
-pub use filippov_problems::{Pendulum, RelayFeedback, StribeckBelt, WorkedModel};
+pub use filippov_problems::{Pendulum, RelayFeedback, StribeckBelt, TwoMassBelt, WorkedModel};
 
 /// The valid values of a catalogue parameter (always finite).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -147,6 +147,23 @@ pub const CATALOGUE: &[Entry] = &[
         states: POSITION_VELOCITY,
         init: &[0.0, 0.2],
         t_end: 40.0,
+    },
+    Entry {
+        name: "belt2",
+        doc: "two blocks on a belt at vb (issue 16's stick-slip study): m1 x1'' = -k1 x1 - kc (x1 - x2) - c u1 - F(u1), m2 x2'' = -kc (x2 - x1) - c u2 - F(u2), u = x' - vb (states: velocities relative to the belt, so 0 is both stuck)",
+        params: &[
+            pos("m1", 1.0, "kg", "mass of block 1"),
+            pos("m2", 0.5, "kg", "mass of block 2"),
+            pos("k1", 1.0, "N/m", "spring from the wall to block 1"),
+            nonneg("kc", 2.0, "N/m", "coupling spring between the blocks"),
+            nonneg("c", 0.1, "N s/m", "viscous damping relative to the belt"),
+            nonneg("Fc", 0.5, "N", "kinetic friction"),
+            nonneg("Fs", 1.0, "N", "static friction"),
+            p("vb", 0.5, "m/s", "belt speed"),
+        ],
+        states: &["x1", "u1", "x2", "u2"],
+        init: &[0.0, 0.0, 0.0, 0.0],
+        t_end: 300.0,
     },
     Entry {
         name: "relay",
@@ -320,6 +337,15 @@ pub fn run(
         }
         "coulomb" => job.run(CoulombOscillator::new(g("m"), g("k"), g("c"), g("Fc"), g("Fs"), g("vb"))),
         "stribeck-belt" => job.run(StribeckBelt::new(g("m"), g("k"), g("vb"), g("Fs"), g("delta"))),
+        "belt2" => job.run(TwoMassBelt::new(
+            [g("m1"), g("m2")],
+            g("k1"),
+            g("kc"),
+            g("c"),
+            g("Fc"),
+            g("Fs"),
+            g("vb"),
+        )),
         "relay" => job.run(RelayFeedback::new(g("xi"), g("omega"), g("sigma"))),
         "smc" => job.run(SlidingModeController::new(g("k"), g("c"))),
         "pendulum" => job.run(Pendulum { g: g("g"), l: g("l"), d: g("d") }),

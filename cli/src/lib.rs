@@ -9,5 +9,6 @@ pub mod error;
 pub mod lab;
 pub mod output;
 pub mod plot;
+pub mod sweep;
 
 pub use error::CliError;

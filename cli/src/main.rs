@@ -1,5 +1,5 @@
-//! The `filippov` command line: the model catalogue, single runs, and the
-//! ideal-vs-regularized comparison (the main job).
+//! The `filippov` command line: the model catalogue, single runs, the
+//! ideal-vs-regularized comparison (the main job) and parameter sweeps.
 
 use std::collections::BTreeMap;
 use std::io::Write as _;
@@ -82,6 +82,65 @@ enum Command {
         /// Print run statistics as one JSON object on stderr.
         #[arg(long)]
         stats: bool,
+    },
+    /// Sweep a model over a grid of parameter values (in parallel): one CSV
+    /// row per run and a bifurcation diagram.
+    Sweep {
+        /// Model name (see `filippov models`).
+        model: String,
+        /// A swept parameter, NAME=START:STOP:COUNT (both ends included;
+        /// repeatable: every combination, the first varying slowest).
+        #[arg(long = "param", value_name = "NAME=START:STOP:COUNT", required = true, allow_hyphen_values = true)]
+        param: Vec<String>,
+        /// Set a fixed parameter, NAME=VALUE (repeatable).
+        #[arg(long = "set", value_name = "NAME=VALUE", allow_hyphen_values = true)]
+        set: Vec<String>,
+        /// Set an initial state component, STATE=VALUE (repeatable).
+        #[arg(long = "init", value_name = "STATE=VALUE", allow_hyphen_values = true)]
+        init: Vec<String>,
+        /// End time of every run.
+        #[arg(long, allow_hyphen_values = true)]
+        t_end: f64,
+        /// Start of the analysis window: t < T0 is discarded as transient.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        transient: f64,
+        /// Method: rk4, dp5, dop853, ros4 (stiff).
+        #[arg(long, default_value = "dp5")]
+        method: String,
+        #[command(flatten)]
+        tol: Tol,
+        /// Fixed step (RK4; for dp5/dop853 switches error control off).
+        #[arg(long, allow_hyphen_values = true)]
+        h: Option<f64>,
+        /// How the runs treat sgn: exact, naive, tanh:EPS, or tanh (as simulate).
+        #[arg(long, alias = "switching", default_value = "exact", allow_hyphen_values = true)]
+        semantics: String,
+        /// Largest number of steps of each run.
+        #[arg(long, default_value_t = 1_000_000, allow_hyphen_values = true)]
+        max_steps: i64,
+        /// Poincaré section: stick (the stick onsets of --guard) or
+        /// STATE=VALUE[:rising|:falling|:any] (default: the model's, see the guide).
+        #[arg(long, allow_hyphen_values = true)]
+        section: Option<String>,
+        /// The state whose amplitude and section values are reported (default: the model's).
+        #[arg(long)]
+        observe: Option<String>,
+        /// The guard whose stuck fraction is reported and whose stick onsets
+        /// are the `stick` section (default: the model's first guard).
+        #[arg(long)]
+        guard: Option<String>,
+        /// Tolerance of the period detection on the section's states (default: 1000 rtol).
+        #[arg(long, allow_hyphen_values = true)]
+        period_rtol: Option<f64>,
+        /// Threads (default: all cores; 1: one run after the other).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// The CSV table, one row per run (default: printed).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// SVG bifurcation diagram: the section values against the first swept parameter.
+        #[arg(long)]
+        plot: Option<PathBuf>,
     },
     /// The main job: ideal vs regularized friction, side by side.
     Compare {
@@ -414,6 +473,163 @@ fn compare_job(
     Ok(())
 }
 
+/// The arguments of `filippov sweep`.
+struct SweepArgs {
+    model: String,
+    param: Vec<String>,
+    set: Vec<String>,
+    init: Vec<String>,
+    t_end: f64,
+    transient: f64,
+    method: String,
+    rtol: f64,
+    atol: f64,
+    h: Option<f64>,
+    semantics: String,
+    max_steps: i64,
+    section: Option<String>,
+    observe: Option<String>,
+    guard: Option<String>,
+    period_rtol: Option<f64>,
+    threads: usize,
+    out: Option<PathBuf>,
+    plot: Option<PathBuf>,
+}
+
+/// `filippov sweep`: every input checked before the first run (the ranges,
+/// the parameters of every point, the section, state and guard names);
+/// a run that fails is a row with its failure (reported on stderr, exit 0).
+fn sweep_job(a: SweepArgs) -> Result<(), String> {
+    use filippov_cli::sweep::{self, SectionSpec};
+    let entry = model_entry(&a.model)?;
+    let fixed = parse_assignments(&a.set, "parameter")?;
+    let mut swept: Vec<String> = Vec::new();
+    let mut axes: Vec<Vec<f64>> = Vec::new();
+    for p in &a.param {
+        let (name, values) = sweep::parse_param(p)?;
+        if !entry.params.iter().any(|q| q.name == name) {
+            let known: Vec<&str> = entry.params.iter().map(|q| q.name).collect();
+            return Err(format!("model '{}' has no parameter {} (parameters: {})", entry.name, quote(&name), known.join(", ")));
+        }
+        if swept.contains(&name) || fixed.contains_key(&name) {
+            return Err(format!("parameter {} is swept twice, or swept and --set", quote(&name)));
+        }
+        swept.push(name);
+        axes.push(values);
+    }
+    let grid = filippov::cartesian(&axes).map_err(|e| e.to_string())?;
+    if !(a.t_end > 0.0 && a.t_end.is_finite()) {
+        return Err(format!("t-end = {} must be finite and after t0 = 0", num(a.t_end)));
+    }
+    if !(a.transient >= 0.0 && a.transient < a.t_end) {
+        return Err(format!("transient = {} must be in [0, t-end = {})", num(a.transient), num(a.t_end)));
+    }
+    if a.max_steps < 1 {
+        return Err(format!("max-steps = {} must be a positive integer", a.max_steps));
+    }
+    let method: Method = a.method.parse().map_err(|e: filippov::UnknownMethod| e.to_string())?;
+    if a.h.is_none() && method == Method::Rk4 {
+        return Err("rk4 needs a step size: --h H".into());
+    }
+    let (rtol, atol) = (positive(a.rtol, "rtol")?, positive(a.atol, "atol")?);
+    let period_rtol = positive(a.period_rtol.unwrap_or(1e3 * rtol), "period-rtol")?;
+    let mut x0 = entry.init.to_vec();
+    for (name, v) in parse_assignments(&a.init, "initial state")? {
+        let i = entry.states.iter().position(|s| *s == name).ok_or_else(|| {
+            format!("model '{}' has no state {} (states: {})", entry.name, quote(&name), entry.states.join(", "))
+        })?;
+        x0[i] = v;
+    }
+    // every point's parameters and options, checked before any run
+    let mut points = Vec::with_capacity(grid.len());
+    for values in grid {
+        let mut set = fixed.clone();
+        set.extend(swept.iter().cloned().zip(values.iter().copied()));
+        let params = catalogue::resolve(entry, &set)?;
+        let mut opts = Options::default()
+            .rtol(rtol)
+            .atol(atol)
+            .dense_output(true)
+            .semantics(parse_semantics(&a.semantics, catalogue::default_tanh_width(entry, &params))?)
+            .max_steps(usize::try_from(a.max_steps).unwrap_or(usize::MAX));
+        if let Some(h) = a.h {
+            opts = opts.fixed_step(positive(h, "h")?);
+        }
+        points.push((values, params, opts));
+    }
+    let (default_section, default_observe) = sweep::defaults(entry.name);
+    let section = SectionSpec::parse(a.section.as_deref().unwrap_or(default_section))?;
+    let state_index = |name: &str, what: &str| {
+        entry.states.iter().position(|s| *s == name).ok_or_else(|| {
+            format!("{what}: model '{}' has no state {} (states: {})", entry.name, quote(name), entry.states.join(", "))
+        })
+    };
+    let observe = state_index(a.observe.as_deref().unwrap_or(default_observe), "--observe")?;
+    if let SectionSpec::Level { state, .. } = &section {
+        state_index(state, "--section")?;
+    }
+    // the model's guard names, from a probe run of the first point
+    let (_, params0, opts0) = &points[0];
+    let probe = catalogue::run(entry, params0, method, a.t_end * 1e-9, &x0, opts0).map_err(|e| library_message(&e))?;
+    let guard = match a.guard {
+        Some(g) if probe.guard_names.contains(&g) => Some(g),
+        Some(g) => {
+            return Err(format!(
+                "--guard: model '{}' has no guard {} (guards: {})",
+                entry.name,
+                quote(&g),
+                if probe.guard_names.is_empty() { "none".to_string() } else { probe.guard_names.join(", ") }
+            ));
+        }
+        None => probe.guard_names.first().cloned(),
+    };
+    if section == SectionSpec::Stick && guard.is_none() {
+        return Err(format!("--section stick: model '{}' has no guard (use --section STATE=VALUE)", entry.name));
+    }
+    let title = format!("{} sweep ({})", entry.name, method.name());
+    let cfg = sweep::Config {
+        entry,
+        swept,
+        points,
+        x0,
+        method,
+        t_end: a.t_end,
+        transient: a.transient,
+        section,
+        observe,
+        guard,
+        period_rtol,
+        threads: a.threads,
+        title: &title,
+    };
+    let rows = sweep::run(&cfg);
+    let mut problems: Vec<String> = Vec::new();
+    match &a.out {
+        Some(path) => {
+            if let Err(e) = sweep::write_csv(path, &cfg.swept, &rows) {
+                problems.push(e.to_string());
+            }
+        }
+        None => {
+            let mut buf = Vec::new();
+            if let Err(e) = sweep::write_csv_to(&mut buf, &cfg.swept, &rows) {
+                problems.push(e.to_string());
+            }
+            let _ = std::io::stdout().write_all(&buf);
+        }
+    }
+    if let Some(path) = &a.plot {
+        if let Err(e) = sweep::write_plot(path, &cfg, &rows) {
+            problems.push(e.to_string());
+        }
+    }
+    let failed = rows.iter().filter(|r| r.summary.failure.is_some()).count();
+    if failed > 0 {
+        eprintln!("warning: {failed} of {} runs failed (see the failure column)", rows.len());
+    }
+    if problems.is_empty() { Ok(()) } else { Err(problems.join("; also: ")) }
+}
+
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
         Ok(c) => c,
@@ -458,6 +674,46 @@ fn main() -> ExitCode {
         } => simulate(
             &model, &set, &init, t_end, &method, rtol, atol, h, grid, &semantics, max_steps, out, events, plot, stats,
         ),
+        Command::Sweep {
+            model,
+            param,
+            set,
+            init,
+            t_end,
+            transient,
+            method,
+            tol: Tol { rtol, atol },
+            h,
+            semantics,
+            max_steps,
+            section,
+            observe,
+            guard,
+            period_rtol,
+            threads,
+            out,
+            plot,
+        } => sweep_job(SweepArgs {
+            model,
+            param,
+            set,
+            init,
+            t_end,
+            transient,
+            method,
+            rtol,
+            atol,
+            h,
+            semantics,
+            max_steps,
+            section,
+            observe,
+            guard,
+            period_rtol,
+            threads,
+            out,
+            plot,
+        }),
         Command::Compare { model, eps, set, method, tol: Tol { rtol, atol }, out_dir } => {
             compare_job(&model, &eps, &set, &method, rtol, atol, out_dir)
         }

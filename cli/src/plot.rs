@@ -50,6 +50,8 @@ pub enum Marker {
     Circle,
     /// Filled triangles.
     Triangle,
+    /// Small filled dots (scatter plots of many points).
+    Dot,
 }
 
 /// One named series of `(x, y)` points.
@@ -61,13 +63,22 @@ pub struct Series<'a> {
     pub dashed: bool,
     /// Markers at the points as well as the line.
     pub marker: Marker,
+    /// Draw the line through the points (`false`: a scatter series, the
+    /// markers only).
+    pub line: bool,
 }
 
 impl<'a> Series<'a> {
     /// A solid line without markers.
     #[must_use]
     pub fn line(name: &'a str, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
-        Series { name, points, color, dashed: false, marker: Marker::None }
+        Series { name, points, color, dashed: false, marker: Marker::None, line: true }
+    }
+    /// A scatter series: small filled dots at the points, no line (a
+    /// bifurcation diagram's Poincaré points).
+    #[must_use]
+    pub fn scatter(name: &'a str, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
+        Series { name, points, color, dashed: false, marker: Marker::Dot, line: false }
     }
     #[must_use]
     pub fn dashed(mut self) -> Self {
@@ -294,9 +305,9 @@ where
     for s in &panel.series {
         let pts: Vec<(f64, f64)> = s.points.iter().filter(usable(log)).copied().collect();
         let style = s.color.stroke_width(2);
-        if s.dashed {
+        if s.line && s.dashed {
             chart.draw_series(DashedLineSeries::new(pts.iter().copied(), 8, 5, style)).map_err(|e| err(&e))?;
-        } else {
+        } else if s.line {
             chart.draw_series(LineSeries::new(pts.iter().copied(), style)).map_err(|e| err(&e))?;
         }
         match s.marker {
@@ -310,6 +321,9 @@ where
                 chart
                     .draw_series(pts.iter().map(|&p| TriangleMarker::new(p, 4, s.color.filled())))
                     .map_err(|e| err(&e))?;
+            }
+            Marker::Dot => {
+                chart.draw_series(pts.iter().map(|&p| Circle::new(p, 2, s.color.filled()))).map_err(|e| err(&e))?;
             }
         }
     }
@@ -329,17 +343,18 @@ fn draw_legend(area: &DrawingArea<SVGBackend<'_>, Shift>, fig: &Figure<'_>) -> R
         }
         seen.push(s.name);
         let style = s.color.stroke_width(2);
-        if s.dashed {
+        if s.line && s.dashed {
             for x in [8, 20] {
                 area.draw(&PathElement::new(vec![(x, y), (x + 8, y)], style)).map_err(|e| err(&e))?;
             }
-        } else {
+        } else if s.line {
             area.draw(&PathElement::new(vec![(8, y), (36, y)], style)).map_err(|e| err(&e))?;
         }
         match s.marker {
             Marker::None => {}
             Marker::Circle => area.draw(&Circle::new((22, y), 6, s.color.stroke_width(2))).map_err(|e| err(&e))?,
             Marker::Triangle => area.draw(&TriangleMarker::new((22, y), 4, s.color.filled())).map_err(|e| err(&e))?,
+            Marker::Dot => area.draw(&Circle::new((22, y), 3, s.color.filled())).map_err(|e| err(&e))?,
         }
         area.draw(&Text::new(s.name.to_string(), (44, y - 7), font.clone())).map_err(|e| err(&e))?;
         y += 24;

@@ -413,6 +413,98 @@ impl Model for FrictionChain {
     }
 }
 
+/// Two blocks on a belt moving at `vb` (the stick–slip study of issue 16):
+/// block 1 (mass `m1`) tied to the wall by `k1`, block 2 (mass `m2`) tied
+/// to block 1 by `kc`; each with viscous damping `c` and Coulomb friction
+/// (kinetic `Fc`, static `Fs ≥ Fc`) on its velocity relative to the belt,
+///
+/// `m1 x1'' = −k1 x1 − kc (x1 − x2) − c u1 − F1`,
+/// `m2 x2'' = −kc (x2 − x1) − c u2 − F2`, `u_i = x_i' − vb`.
+///
+/// The state is `[x1, u1, x2, u2]`, velocities relative to the belt, so
+/// that the zero state is both blocks stuck at rest length whatever `vb`
+/// (a sweep over `vb` starts every run stuck). Guard `slip1` is `u1`,
+/// `slip2` is `u2`: set-valued when `Fs > Fc`, independent (each acts on
+/// its own block).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwoMassBelt {
+    /// Mass of block 1.
+    pub m1: f64,
+    /// Mass of block 2.
+    pub m2: f64,
+    /// Spring from the wall to block 1.
+    pub k1: f64,
+    /// Coupling spring between the blocks.
+    pub kc: f64,
+    /// Viscous damping of each block relative to the belt.
+    pub c: f64,
+    /// Kinetic Coulomb friction force.
+    pub fc: f64,
+    /// Static (breakaway) friction force, `Fs ≥ Fc`.
+    pub fs: f64,
+    /// Belt velocity.
+    pub vb: f64,
+    guards: Guards,
+    slips: [GuardId; 2],
+}
+
+impl TwoMassBelt {
+    /// The study's blocks (`m1 = 1`, `m2 = 0.5`, `k1 = 1`, `kc = 2`,
+    /// `c = 0.1`, `Fc = 0.5`, `Fs = 1`) on a belt at `vb`.
+    pub fn study(vb: f64) -> Self {
+        Self::new([1.0, 0.5], 1.0, 2.0, 0.1, 0.5, 1.0, vb)
+    }
+
+    /// Masses `[m1, m2]`, springs `k1` (wall) and `kc` (coupling), damping
+    /// `c`, kinetic and static friction `fc ≤ fs`, belt speed `vb`.
+    pub fn new([m1, m2]: [f64; 2], k1: f64, kc: f64, c: f64, fc: f64, fs: f64, vb: f64) -> Self {
+        let mut guards = Guards::new();
+        let slips = [1, 3].map(|i| {
+            let name = if i == 1 { "slip1" } else { "slip2" };
+            guards.add(Guard::switching(name).affine(vec![(i, 1.0)]).independent())
+        });
+        TwoMassBelt { m1, m2, k1, kc, c, fc, fs, vb, guards, slips }
+    }
+
+    /// The friction surface of block `i` (1 or 2): `u_i = 0`.
+    ///
+    /// # Panics
+    ///
+    /// If `i` is not 1 or 2.
+    pub fn slip(&self, i: usize) -> GuardId {
+        assert!(i == 1 || i == 2, "TwoMassBelt has blocks 1 and 2, not {i}");
+        self.slips[i - 1]
+    }
+}
+
+impl Model for TwoMassBelt {
+    fixed_state!(4: "x1", "u1", "x2", "u2");
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 4>, mode: &Mode, dx: &mut SVector<f64, 4>) {
+        let (x1, u1, x2, u2) = (x[0], x[1], x[2], x[3]);
+        let f1 = coulomb_force(mode, self.slips[0], self.fc, self.fs);
+        let f2 = coulomb_force(mode, self.slips[1], self.fc, self.fs);
+        let spring = self.kc * (x1 - x2);
+        dx[0] = u1 + self.vb;
+        dx[1] = (-self.k1 * x1 - spring - self.c * u1 - f1) / self.m1;
+        dx[2] = u2 + self.vb;
+        dx[3] = (spring - self.c * u2 - f2) / self.m2;
+    }
+    fn guards(&self) -> Guards {
+        with_sticking(&self.guards, &self.slips, self.fs, self.fc)
+    }
+    #[inline]
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 4>, _mode: &Mode) -> f64 {
+        if id == self.slips[0] {
+            x[1]
+        } else if id == self.slips[1] {
+            x[3]
+        } else {
+            f64::NAN
+        }
+    }
+}
+
 /// Robertson's chemical kinetics, the classic stiff test:
 /// `y1' = −0.04 y1 + 1e4 y2 y3`, `y2' = 0.04 y1 − 1e4 y2 y3 − 3e7 y2²`,
 /// `y3' = 3e7 y2²`, from (1, 0, 0). States `y1`, `y2`, `y3`.

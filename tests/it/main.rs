@@ -26,3 +26,4 @@ mod setup_errors;
 mod sliding;
 mod solution;
 mod stiff;
+mod sweep;
