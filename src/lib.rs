@@ -144,7 +144,9 @@ pub use outcome::{SolveError, SolveResult};
 pub use solution::{Crossing, Event, EventKind, Period, Side, detect_period, fraction_of};
 pub use solution::{Incomplete, MAX_STORED_VALUES, Solution, write_atomic};
 pub use solve::{solve, solve_stiff};
-pub use sweep::{Failure, GridError, MAX_SWEEP_POINTS, Measure, Panicked, Section, Summary, Sweep, cartesian, linspace, sweep};
+pub use sweep::{
+    Failure, GridError, MAX_SWEEP_POINTS, Measure, Panicked, Section, Summary, Sweep, cartesian, linspace, sweep,
+};
 
 // The README's and the guide's examples are compiled and run as doctests.
 #[cfg(doctest)]

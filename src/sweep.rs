@@ -58,7 +58,9 @@ pub enum GridError {
 }
 
 /// `count` equally spaced values from `start` to `stop`, both included
-/// (exactly: the ends are `start` and `stop` themselves). `start > stop`
+/// (exactly: the ends are `start` and `stop` themselves; an interior value
+/// is the shortest decimal within `ε·max(|start|, |stop|)` of the
+/// computed one, so that `0.1:0.4:4` gives `0.2`, not `0.20000000000000004`). `start > stop`
 /// is allowed and gives a decreasing range (a sweep downwards); `count = 1`
 /// needs `start == stop`.
 ///
@@ -85,10 +87,13 @@ pub fn linspace(start: f64, stop: f64, count: usize) -> Result<Vec<f64>, GridErr
         n if n > MAX_SWEEP_POINTS => Err(GridError::TooManyPoints { count: n, max: MAX_SWEEP_POINTS }),
         n => {
             let last = (n - 1) as f64;
-            // (start·(n−1−i) + stop·i)/(n−1): the shortest decimals on
-            // common ranges (0.1:1:10 gives 0.9, not 0.8999999999999999);
-            // where that overflows, the convex combination (which cannot);
+            // (start·(n−1−i) + stop·i)/(n−1), or where that overflows the
+            // convex combination (which cannot), is a few ulps of the
+            // range off the exact value: snapped to the shortest decimal
+            // within ε·max(|start|, |stop|) (0.1:0.4:4 gives 0.2, not
+            // 0.20000000000000004; 0:1:4 keeps 1/3 as computed);
             // the ends are `start` and `stop` themselves
+            let tol = f64::EPSILON * start.abs().max(stop.abs());
             Ok((0..n)
                 .map(|i| {
                     let k = i as f64;
@@ -99,12 +104,21 @@ pub fn linspace(start: f64, stop: f64, count: usize) -> Result<Vec<f64>, GridErr
                     } else if i == n - 1 {
                         stop
                     } else {
-                        v
+                        shortest_near(v, tol)
                     }
                 })
                 .collect())
         }
     }
+}
+
+/// The decimal of fewest significant digits within `tol` of `v` (`v`
+/// itself if none is).
+fn shortest_near(v: f64, tol: f64) -> f64 {
+    (1..17)
+        .filter_map(|digits| format!("{v:.digits$e}", digits = digits - 1).parse::<f64>().ok())
+        .find(|d| (d - v).abs() <= tol)
+        .unwrap_or(v)
 }
 
 /// The cartesian product of several axes of parameter values: every
@@ -595,6 +609,11 @@ mod tests {
         let v = linspace(-1e308, 1e308, 3).unwrap();
         assert_eq!(v, [-1e308, 0.0, 1e308]);
         assert_eq!(linspace(1.0, 0.0, 3).unwrap(), [1.0, 0.5, 0.0]);
+        assert_eq!(linspace(0.1, 0.4, 4).unwrap(), [0.1, 0.2, 0.3, 0.4]);
+        assert_eq!(linspace(0.1, 1.0, 10).unwrap()[8], 0.9);
+        // no decimal near: the computed value
+        let third = linspace(0.0, 1.0, 4).unwrap()[1];
+        assert_eq!(third, 1.0 / 3.0);
         assert_eq!(linspace(2.0, 2.0, 1).unwrap(), [2.0]);
         assert_eq!(linspace(1.0, 2.0, 1), Err(GridError::SinglePoint { start: 1.0, stop: 2.0 }));
         assert!(matches!(linspace(f64::NAN, 1.0, 2), Err(GridError::NonFinite { .. })));

@@ -337,15 +337,7 @@ pub fn run(
         }
         "coulomb" => job.run(CoulombOscillator::new(g("m"), g("k"), g("c"), g("Fc"), g("Fs"), g("vb"))),
         "stribeck-belt" => job.run(StribeckBelt::new(g("m"), g("k"), g("vb"), g("Fs"), g("delta"))),
-        "belt2" => job.run(TwoMassBelt::new(
-            [g("m1"), g("m2")],
-            g("k1"),
-            g("kc"),
-            g("c"),
-            g("Fc"),
-            g("Fs"),
-            g("vb"),
-        )),
+        "belt2" => job.run(TwoMassBelt::new([g("m1"), g("m2")], g("k1"), g("kc"), g("c"), g("Fc"), g("Fs"), g("vb"))),
         "relay" => job.run(RelayFeedback::new(g("xi"), g("omega"), g("sigma"))),
         "smc" => job.run(SlidingModeController::new(g("k"), g("c"))),
         "pendulum" => job.run(Pendulum { g: g("g"), l: g("l"), d: g("d") }),

@@ -509,7 +509,12 @@ fn sweep_job(a: SweepArgs) -> Result<(), String> {
         let (name, values) = sweep::parse_param(p)?;
         if !entry.params.iter().any(|q| q.name == name) {
             let known: Vec<&str> = entry.params.iter().map(|q| q.name).collect();
-            return Err(format!("model '{}' has no parameter {} (parameters: {})", entry.name, quote(&name), known.join(", ")));
+            return Err(format!(
+                "model '{}' has no parameter {} (parameters: {})",
+                entry.name,
+                quote(&name),
+                known.join(", ")
+            ));
         }
         if swept.contains(&name) || fixed.contains_key(&name) {
             return Err(format!("parameter {} is swept twice, or swept and --set", quote(&name)));

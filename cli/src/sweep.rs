@@ -144,22 +144,22 @@ pub fn run(cfg: &Config<'_>) -> Vec<Row> {
                 let sol = &run.solution;
                 // the guard's handle, from the run's own events (a guard
                 // without events never stuck and has no stick onsets)
-                let guard = cfg.guard.as_deref().and_then(|name| {
-                    sol.events.iter().map(|e| e.guard).find(|&g| sol.guard_name(g) == Some(name))
-                });
+                let guard = cfg
+                    .guard
+                    .as_deref()
+                    .and_then(|name| sol.events.iter().map(|e| e.guard).find(|&g| sol.guard_name(g) == Some(name)));
                 let mut m = Measure::new(cfg.observe).transient(cfg.transient).period_rtol(cfg.period_rtol);
                 if let Some(g) = guard {
                     m = m.stuck(g);
                 }
                 let section = match &cfg.section {
                     SectionSpec::Stick => guard.map(|guard| Section::Events { guard, kind: EventKind::SlideBegin }),
-                    SectionSpec::Level { state, value, direction } => {
-                        cfg.entry.states.iter().position(|s| s == state).map(|component| Section::Level {
-                            component,
-                            value: *value,
-                            direction: *direction,
-                        })
-                    }
+                    SectionSpec::Level { state, value, direction } => cfg
+                        .entry
+                        .states
+                        .iter()
+                        .position(|s| s == state)
+                        .map(|component| Section::Level { component, value: *value, direction: *direction }),
                 };
                 if let Some(s) = section {
                     m = m.section(s);

@@ -6,3 +6,4 @@ mod fuzz;
 mod lesson_lab;
 mod outputs;
 mod plots;
+mod sweep;
