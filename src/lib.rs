@@ -129,6 +129,7 @@ mod outcome;
 mod run;
 mod solution;
 mod solve;
+mod sweep;
 
 /// The `nalgebra` this crate is built with (states are its vectors): use it
 /// as `filippov::nalgebra` so that the versions always match.
@@ -146,6 +147,9 @@ pub use solution::{Comparison, ComparisonSpec, Crossing, Event, EventKind, Extre
 pub use solution::{Ending, Incomplete, MAX_STORED_VALUES, Solution, StopReason, write_atomic};
 pub use solution::{compare, detect_period, fraction_of};
 pub use solve::{solve, solve_stiff};
+pub use sweep::{
+    Failure, GridError, MAX_SWEEP_POINTS, Measure, Panicked, Section, Summary, Sweep, cartesian, linspace, sweep,
+};
 
 // The README's and the guide's examples are compiled and run as doctests.
 #[cfg(doctest)]
@@ -177,6 +181,7 @@ mod tests {
         ("events", 6),
         ("run", 7),
         ("solve", 8),
+        ("sweep", 9),
     ];
 
     fn rs_files(dir: &Path, out: &mut Vec<std::path::PathBuf>) {

@@ -28,3 +28,4 @@ mod sliding;
 mod solution;
 mod stepping;
 mod stiff;
+mod sweep;
