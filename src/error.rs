@@ -354,23 +354,38 @@ pub enum RunError {
         name: String,
     },
 
-    /// `Options::guard_resolution(Δ)` asked for more samples of a
-    /// non-affine guard on one step than the detection budget
-    /// ([`MAX_RESOLUTION_SAMPLES`](crate::MAX_RESOLUTION_SAMPLES)) allows: the
-    /// guard is resolved to `Δ` up to `t` only. Every zero before `t` was
-    /// found; a `max_step` of at most `2¹⁶·Δ` keeps every step within the
-    /// budget.
+    /// `Options::guard_resolution(Δ)` asked for more samples on one step
+    /// than the detection budget
+    /// ([`MAX_RESOLUTION_SAMPLES`](crate::MAX_RESOLUTION_SAMPLES)) allows.
+    /// Two searches raise it:
+    ///
+    /// - the zero search of a guard that is not declared affine (its
+    ///   value sampled along the step): `guard` is that guard and `t` the
+    ///   time up to which it was resolved to `Δ`, somewhere inside the
+    ///   step; every zero before `t` was found;
+    /// - the sliding-exit scan (the multipliers and attractivities of the
+    ///   sliding surfaces sampled along the step, whatever their guards'
+    ///   declarations): `guard` is the first sliding surface (by index)
+    ///   and `t` the step's start, since the scan is refused before its
+    ///   first sample when the step is longer than
+    ///   `MAX_RESOLUTION_SAMPLES·Δ`; every exit before `t` was found.
+    ///
+    /// The run stops at `t` either way. A `max_step` of at most `2¹⁶·Δ`
+    /// keeps every step within both budgets.
     #[error(
-        "guard {guard} ({name}) cannot be resolved to {} on a step of length {}: resolved up to t = {}, the sample budget is exhausted (set max_step to at most 65536 times the resolution)",
+        "guard {guard} ({name}) cannot be resolved to {} on a step of length {} (its zeros, or its exit from sliding): resolved up to t = {}, the sample budget is exhausted (set max_step to at most 65536 times the resolution)",
         num(*.resolution),
         num(*.step),
         num(*.t)
     )]
     GuardResolutionExceeded {
-        /// Time up to which the guard was resolved (the run stops there).
+        /// Time up to which the search was resolved to `Δ` and the run
+        /// stops: inside the step for a guard's zero search, the step's
+        /// start for a sliding-exit scan.
         t: f64,
-        /// The guard, as this run's declaration hands it out (its index:
-        /// [`GuardId::index`]).
+        /// The guard whose zero search ran out, or the first sliding
+        /// surface of an exit scan, as this run's declaration hands it out
+        /// (its index: [`GuardId::index`]).
         guard: GuardId,
         /// Name of the guard.
         name: String,
@@ -388,6 +403,33 @@ pub enum RunError {
         t: f64,
         /// Number of sliding surfaces.
         surfaces: usize,
+    },
+
+    /// The sliding motion on `surfaces` surfaces at once, not all of them
+    /// declared [`independent`](crate::Guard::independent) with an affine
+    /// gradient, would need more numbers than
+    /// [`MAX_STORED_VALUES`](crate::MAX_STORED_VALUES): the coupled sliding
+    /// field keeps one side field per surface and the `k × k` multiplier
+    /// matrix, `k·(n + k)` numbers for `k` surfaces of an `n`-component
+    /// model. Refused before any of it is allocated or evaluated (at t0 and
+    /// at an event, as soon as the surfaces that will stick are known).
+    /// Surfaces that each move only their own components can be declared
+    /// `independent()`: their field needs two evaluations and no matrix.
+    #[error(
+        "sliding on {surfaces} coupled surfaces at t = {} would hold {} numbers (a side field per surface and the {surfaces}×{surfaces} multiplier matrix), more than MAX_STORED_VALUES = {limit}",
+        num(*.t),
+        num(*.values)
+    )]
+    SlidingSetTooLarge {
+        /// Time the run stopped at.
+        t: f64,
+        /// Number of surfaces that would slide at once.
+        surfaces: usize,
+        /// How many numbers the sliding field would hold (`f64`: it may
+        /// exceed `usize`).
+        values: f64,
+        /// The budget in numbers.
+        limit: usize,
     },
 
     /// The run would store more numbers than
@@ -455,6 +497,7 @@ impl RunError {
             | RunError::UnlocatedEvent { t, .. }
             | RunError::GuardResolutionExceeded { t, .. }
             | RunError::SingularSliding { t, .. }
+            | RunError::SlidingSetTooLarge { t, .. }
             | RunError::OutputTooLarge { t, .. }
             | RunError::ForeignGuardHandle { t, .. }
             | RunError::Internal { t, .. } => t,

@@ -137,6 +137,7 @@ pub use error::{Error, OutputError, RunError, SetupError};
 pub use integration::Stats;
 pub use method::{Method, UnknownMethod};
 pub use model::{Direction, DynModel, Guard, GuardId, GuardKind, Guards, Mode, Model, State};
+pub use model::{ModelFn, NoGuard, NoJacobian};
 pub use options::{AUTO_EVENT_STATE_MAX, CHATTER_WINDOW, MAX_GRID_POINTS, MAX_RESOLUTION_SAMPLES};
 pub use options::{EventStates, Options, Repelling, Semantics, Tolerance};
 pub use outcome::{SolveError, SolveResult};

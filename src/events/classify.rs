@@ -89,6 +89,9 @@ where
 {
     let mut m = mode.clone();
     m.set_sliding(i, false);
+    // the side fields are sliding fields of the other surfaces: a set too
+    // large to hold is that error, not a NaN read as the model's
+    w.check_sliding_mode(t, &m)?;
     let mut f_minus = tmp.clone();
     let mut f_plus = tmp.clone();
     m.set_sgn(i, -1.0);
@@ -130,6 +133,9 @@ where
 pub(crate) fn sliding_error(e: SlideEval, t: f64, surfaces: usize) -> RunError {
     match e {
         SlideEval::NonFinite { component } => RunError::NonFiniteDerivative { t, component },
+        SlideEval::TooLarge { values } => {
+            RunError::SlidingSetTooLarge { t, surfaces, values, limit: crate::solution::MAX_STORED_VALUES }
+        }
         _ => RunError::SingularSliding { t, surfaces },
     }
 }

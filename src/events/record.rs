@@ -81,33 +81,57 @@ pub(crate) fn grid_until<N: Dim>(
     }
 }
 
-/// The chattering / Zeno guard: the same guard switching
-/// [`CHATTER_WINDOW`] times within a span of at most
-/// `max(chatter_span·max(1, S_prev), 64·ε·|t|)`, where `S_prev` is the span
-/// of that guard's previous complete block of [`CHATTER_WINDOW`] events (0
-/// before its first): a spacing that collapses (Zeno), or events of one
-/// guard `chatter_span` (in seconds) apart from the start, or an
-/// accumulation at the clock's resolution (the second term). Neither where
-/// time starts nor where the run ends enters, so a regular oscillation is
-/// never flagged however long the run (its blocks have equal spans). Many
-/// *different* surfaces switching at nearly one instant (a long friction
-/// chain coming to rest) is not chattering.
+/// The chattering / Zeno guard, per guard (many *different* surfaces
+/// switching at nearly one instant, a long friction chain coming to rest,
+/// is not chattering). Two rules:
+///
+/// - **shrinking spacing**: the guard's last [`CHATTER_WINDOW`] events are
+///   a run of strictly shrinking intervals (each interval between two of
+///   its consecutive events shorter than the one before), and the newest
+///   interval is at most `chatter_span` times the run's *second* interval
+///   (its first may be a rest before the motion that shrinks). A geometric
+///   accumulation (Zeno) with ratio `r` is flagged at event
+///   `max(CHATTER_WINDOW, ⌈3 + ln(chatter_span)/ln r⌉)` of the run (96
+///   for r = 0.8 at the default 1e-9; 50 for r up to 0.64);
+/// - **clock resolution**: the guard's last [`CHATTER_WINDOW`] events lie
+///   within `64·ε·|t|` (about 32–64 ulp of `t`).
+///
+/// A regular oscillation is never flagged by the first rule, whatever its
+/// period and whatever came before: two equal intervals end every run (and
+/// intervals that vary by less than the factor `1/chatter_span` never
+/// reach the ratio). Neither t0 nor t_end enters either rule. Events of one
+/// guard at one instant are the progress rule's (`Progress`): a zero
+/// interval ends a run.
 pub(crate) struct ChatterMonitor {
+    /// Per guard: the times of its last `CHATTER_WINDOW` events.
     recent: Vec<VecDeque<f64>>,
-    /// Per guard: the span of its last complete block of `CHATTER_WINDOW`
-    /// events (0 before the first).
-    previous_block: Vec<f64>,
-    /// Per guard: its events so far (the blocks are counted from its first).
-    counts: Vec<usize>,
+    /// Per guard: its current run of strictly shrinking intervals.
+    runs: Vec<ShrinkRun>,
     chatter_span: f64,
+}
+
+/// A guard's current run of strictly shrinking intervals.
+#[derive(Debug, Clone, Copy)]
+struct ShrinkRun {
+    /// The interval ending at the guard's last event (NaN before its second).
+    last: f64,
+    /// Intervals in the run (0: none, 1: one interval, not yet a shrink).
+    len: usize,
+    /// The run's second interval (its reference), NaN until it has one.
+    second: f64,
+    /// The time of the run's first event.
+    start: f64,
+}
+
+impl ShrinkRun {
+    const NONE: ShrinkRun = ShrinkRun { last: f64::NAN, len: 0, second: f64::NAN, start: f64::NAN };
 }
 
 impl ChatterMonitor {
     pub(crate) fn new(guards: usize, chatter_span: f64) -> Self {
         ChatterMonitor {
             recent: (0..guards).map(|_| VecDeque::new()).collect(),
-            previous_block: vec![0.0; guards],
-            counts: vec![0; guards],
+            runs: vec![ShrinkRun::NONE; guards],
             chatter_span,
         }
     }
@@ -115,25 +139,34 @@ impl ChatterMonitor {
     /// Note an event of `guard` (handle `id`, named `name`) at `t`.
     pub(crate) fn note(&mut self, guard: usize, id: GuardId, name: &str, t: f64) -> Result<(), RunError> {
         let q = &mut self.recent[guard];
+        let previous = q.back().copied();
         q.push_back(t);
-        self.counts[guard] += 1;
         if q.len() > CHATTER_WINDOW {
             q.pop_front();
-            let span = t - q[0];
-            let window = self.chatter_span * self.previous_block[guard].max(1.0);
-            if span <= window.max(64.0 * f64::EPSILON * t.abs()) {
-                return Err(RunError::Chattering {
-                    t,
-                    guard: id,
-                    name: name.to_string(),
-                    events: CHATTER_WINDOW,
-                    span,
-                });
-            }
         }
-        if self.counts[guard] % CHATTER_WINDOW == 0 && q.len() == CHATTER_WINDOW {
-            // the reference of the next block: this guard's own time scale
-            self.previous_block[guard] = t - q[0];
+        let first = q[0];
+        let chattering =
+            |events: usize, span: f64| RunError::Chattering { t, guard: id, name: name.to_string(), events, span };
+        if q.len() == CHATTER_WINDOW && t - first <= 64.0 * f64::EPSILON * t.abs() {
+            return Err(chattering(CHATTER_WINDOW, t - first));
+        }
+        let run = &mut self.runs[guard];
+        let Some(prev) = previous else { return Ok(()) };
+        let d = t - prev;
+        if d > 0.0 && d < run.last {
+            run.len += 1;
+            if run.len == 2 {
+                run.second = d;
+            }
+        } else {
+            // a run starts with this interval (the guard's first interval,
+            // one no shorter than the one before, or a zero one)
+            *run = ShrinkRun { last: f64::NAN, len: usize::from(d > 0.0), second: f64::NAN, start: prev };
+        }
+        run.last = if d > 0.0 { d } else { f64::NAN };
+        // a run of len intervals spans len + 1 events
+        if run.len + 1 >= CHATTER_WINDOW && d <= self.chatter_span * run.second {
+            return Err(chattering(run.len + 1, t - run.start));
         }
         Ok(())
     }
@@ -211,14 +244,48 @@ mod tests {
         for g in 0..200 {
             m.note(g, GuardId::new(g, 0), "g", 1.0 + 1e-13 * g as f64).unwrap();
         }
+        // one guard: 51 events spaced 1e-14 at t = 1 lie within 64 ε
         let mut m = ChatterMonitor::new(2, 1e-9);
         let mut res = Ok(());
         for k in 0..=CHATTER_WINDOW {
-            res = res.and(m.note(0, GuardId::new(0, 0), "g", 1.0 + 1e-12 * k as f64));
+            res = res.and(m.note(0, GuardId::new(0, 0), "g", 1.0 + 1e-14 * k as f64));
         }
         assert!(
             matches!(&res, Err(RunError::Chattering { guard, name, .. }) if guard.index() == 0 && name == "g"),
             "{res:?}"
         );
+    }
+
+    /// The rule on synthetic times: evenly spaced events after a long rest
+    /// never; a geometric accumulation at the event the rule states.
+    #[test]
+    fn regular_after_a_rest_never_and_geometric_at_the_stated_event() {
+        let id = GuardId::new(0, 0);
+        let mut m = ChatterMonitor::new(1, 1e-9);
+        let mut t = 0.0;
+        for _ in 0..100 {
+            t += 1e3;
+            m.note(0, id, "g", t).unwrap();
+        }
+        t += 1e6; // a rest, then a fast regular oscillation
+        for k in 0..10_000 {
+            m.note(0, id, "g", t + 1e-5 * f64::from(k)).unwrap();
+        }
+        let r: f64 = 0.8;
+        let mut m = ChatterMonitor::new(1, 1e-9);
+        let (mut t, mut d) = (0.0, 1.0);
+        let mut flagged = None;
+        for k in 1..1000 {
+            if m.note(0, id, "g", t).is_err() {
+                flagged = Some(k);
+                break;
+            }
+            t += d;
+            d *= r;
+        }
+        // event k has k − 1 intervals; the run is all of them; its second
+        // interval is r, the newest r^(k−2): r^(k−3) ≤ 1e-9
+        let expected = (3.0 + (1e-9f64).ln() / r.ln()).ceil().max(CHATTER_WINDOW as f64) as usize;
+        assert_eq!(flagged, Some(expected));
     }
 }

@@ -22,9 +22,11 @@ use std::cell::{Cell, RefCell};
 
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
+use crate::error::RunError;
 use crate::model::{Guard, GuardId, GuardKind, Guards, Misuse};
 use crate::model::{Mode, Model, State};
 use crate::options::Semantics;
+use crate::solution::MAX_STORED_VALUES;
 
 /// Scratch space of the wrapper (allocated once per run).
 struct Scratch<N: Dim>
@@ -63,6 +65,19 @@ pub(crate) enum SlideEval {
     NonFinite {
         component: usize,
     },
+    /// The coupled field of this many surfaces would hold more numbers
+    /// than [`MAX_STORED_VALUES`] (refused before anything is allocated).
+    TooLarge {
+        values: f64,
+    },
+}
+
+/// The numbers the coupled sliding field holds for `k` surfaces of an
+/// `n`-component model: one side field per surface and the `k × k`
+/// multiplier matrix.
+fn coupled_values(k: usize, n: usize) -> f64 {
+    // f64: k·(n + k) may exceed usize
+    k as f64 * (n as f64 + k as f64)
 }
 
 /// The user's model under a run's switching semantics.
@@ -396,6 +411,38 @@ where
         self.call_guard(i, tp, tmp, mode)
     }
 
+    /// Refuse a sliding set whose coupled field would not fit in
+    /// [`MAX_STORED_VALUES`], before anything of it is allocated or
+    /// evaluated: the surfaces `sliding` (guard indices) at `t`. Surfaces
+    /// all declared independent with an affine gradient take the diagonal
+    /// path (two evaluations, no k×k storage) and always fit.
+    pub(crate) fn check_sliding_set(&self, t: f64, sliding: impl Iterator<Item = usize>) -> Result<(), RunError> {
+        let (mut k, mut independent) = (0usize, true);
+        for j in sliding {
+            k += 1;
+            independent &= self.is_diagonal(j);
+        }
+        let values = coupled_values(k, self.model.dim().value());
+        if independent || values <= MAX_STORED_VALUES as f64 {
+            return Ok(());
+        }
+        Err(RunError::SlidingSetTooLarge { t, surfaces: k, values, limit: MAX_STORED_VALUES })
+    }
+
+    /// [`Switched::check_sliding_set`] on the surfaces sliding in `mode`
+    /// (free unless something slides).
+    pub(crate) fn check_sliding_mode(&self, t: f64, mode: &Mode) -> Result<(), RunError> {
+        if !mode.any_sliding() {
+            return Ok(());
+        }
+        self.check_sliding_set(t, (0..mode.len()).filter(|&i| mode.is_sliding_at(i)))
+    }
+
+    /// Does surface `j` take the independent (diagonal) sliding path?
+    fn is_diagonal(&self, j: usize) -> bool {
+        self.guards[j].independent && self.guards[j].gradient.is_some()
+    }
+
     /// The sliding field at `(t, x)` for the surfaces marked sliding in
     /// `mode` (costs `k + 1` model evaluations, 2 for independent
     /// surfaces) into `dx`; the multipliers `λ` and attractivities (in the
@@ -429,6 +476,15 @@ where
         s.sliding.clear();
         s.sliding.extend((0..mode.len()).filter(|&i| mode.is_sliding_at(i)));
         let k = s.sliding.len();
+        let independent = s.sliding.iter().all(|&j| self.is_diagonal(j));
+        // a coupled set too large to hold is refused before its side fields
+        // and matrix are allocated (or the model evaluated k + 1 times)
+        let values = coupled_values(k, x.len());
+        if !independent && values > MAX_STORED_VALUES as f64 {
+            s.last_lambda.clear();
+            s.last_attract.clear();
+            return failed(dx, SlideEval::TooLarge { values });
+        }
         s.mode.copy_from(mode);
         for &j in &s.sliding {
             s.mode.set_sgn(j, -1.0);
@@ -446,7 +502,6 @@ where
         for a in 0..k {
             s.r0[a] = self.rate(s.sliding[a], t, x, &s.base, &s.mode, &mut s.tmp);
         }
-        let independent = s.sliding.iter().all(|&j| self.guards[j].independent && self.guards[j].gradient.is_some());
         // side fields: one for independent surfaces, k otherwise (and the
         // k×k system only then: a 10,000-contact chain must not allocate it)
         let needed = if independent { 1 } else { k };

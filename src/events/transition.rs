@@ -73,6 +73,15 @@ where
         // the two side fields of a lone switching guard, for the restart
         let mut side_fields: Option<(usize, [State<M::N>; 2])> = None;
         let spacing = self.progress.spacing(group.iter().map(|f| f.guard), te);
+        // the sliding set after the group holds at least the surfaces that
+        // stay stuck and every set-valued surface reached: refuse it before
+        // the classification evaluates the growing set's coupled fields
+        let exits = |i: usize| group.iter().any(|f| f.guard == i && f.reason == Reason::Exit);
+        let sticks = group.iter().filter(|f| {
+            f.reason == Reason::Zero && guards[f.guard].kind == GuardKind::Switching && guards[f.guard].set_valued
+        });
+        let staying = (0..before.len()).filter(|&i| before.is_sliding_at(i) && !exits(i));
+        self.w.check_sliding_set(te, staying.chain(sticks.map(|f| f.guard).filter(|&i| !before.is_sliding_at(i))))?;
         for f in group {
             let i = f.guard;
             let gk = &guards[i];
@@ -217,6 +226,12 @@ where
         } else {
             mode.set_sgn(i, sign(h));
         }
+    }
+    if opts.semantics == Semantics::Exact {
+        // every set-valued surface at zero starts stuck: a coupled set too
+        // large to hold is refused before any of its fields is evaluated
+        let sticks = zero.iter().copied().filter(|&i| guards[i].kind == GuardKind::Switching && guards[i].set_valued);
+        w.check_sliding_set(t0, sticks)?;
     }
     let mut tmp = State::<M::N>::zeros_generic(w.dim(), U1);
     let mut new_slides = Vec::new();

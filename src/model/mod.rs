@@ -15,10 +15,12 @@
 
 use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector, allocator::Allocator};
 
+mod closure;
 mod dyn_model;
 mod guard;
 mod semantics;
 
+pub use closure::{ModelFn, NoGuard, NoJacobian};
 pub use dyn_model::DynModel;
 pub use guard::{Direction, Guard, GuardId, GuardKind, Guards};
 pub use semantics::Semantics;

@@ -65,50 +65,46 @@ use filippov::{
 use filippov_problems::Oscillator;
 use nalgebra::{Const, SVector};
 
-/// Right-hand side of a closure model.
+/// Right-hand side of a closure model (boxed: every test's closures share
+/// one model type per dimension).
 pub type Rhs<const D: usize> = Box<dyn Fn(f64, &SVector<f64, D>, &Mode, &mut SVector<f64, D>) + Send + Sync>;
-/// Guard function of a closure model: `(i, t, x, mode) -> h_i`, by index
-/// (the low-level path: the closures read the mode with `sgn_at(i)`).
-pub type GuardFn<const D: usize> = Box<dyn Fn(usize, f64, &SVector<f64, D>, &Mode) -> f64 + Send + Sync>;
+/// Guard function of a closure model, by handle.
+pub type GuardById<const D: usize> = Box<dyn Fn(GuardId, f64, &SVector<f64, D>, &Mode) -> f64 + Send + Sync>;
 
 /// A model written as closures, so that a reproduction is a few lines:
-/// `Closure::new(|t, x, m, dx| ..).guards(vec![..], |i, t, x, m| ..)`.
-pub struct Closure<const D: usize> {
-    pub rhs: Rhs<D>,
-    pub guards: Vec<Guard>,
-    pub guard: GuardFn<D>,
+/// `Closure::new(|t, x, m, dx| ..).with_guards(vec![..], |i, t, x, m| ..)`.
+/// It is the library's [`filippov::ModelFn`] with boxed closures, built
+/// through [`ClosureExt`] with guards by index (the low-level path: the
+/// closures read the mode with `sgn_at(i)`).
+pub type Closure<const D: usize> = filippov::ModelFn<Const<D>, Rhs<D>, GuardById<D>, filippov::NoJacobian<Const<D>>>;
+
+/// The test-suite spelling of [`Closure`]'s construction.
+pub trait ClosureExt<const D: usize>: Sized {
+    /// A model without guards.
+    fn new(rhs: impl Fn(f64, &SVector<f64, D>, &Mode, &mut SVector<f64, D>) + Send + Sync + 'static) -> Self;
+    /// Guards declared in index order, their values by index.
+    fn with_guards(
+        self,
+        guards: Vec<Guard>,
+        guard: impl Fn(usize, f64, &SVector<f64, D>, &Mode) -> f64 + Send + Sync + 'static,
+    ) -> Self;
 }
 
-impl<const D: usize> Closure<D> {
-    pub fn new(rhs: impl Fn(f64, &SVector<f64, D>, &Mode, &mut SVector<f64, D>) + Send + Sync + 'static) -> Self {
-        Closure { rhs: Box::new(rhs), guards: Vec::new(), guard: Box::new(|_, _, _, _| f64::NAN) }
+impl<const D: usize> ClosureExt<D> for Closure<D> {
+    fn new(rhs: impl Fn(f64, &SVector<f64, D>, &Mode, &mut SVector<f64, D>) + Send + Sync + 'static) -> Self {
+        let rhs: Rhs<D> = Box::new(rhs);
+        let none: GuardById<D> = Box::new(|_, _, _, _| f64::NAN);
+        filippov::ModelFn::new(rhs).guard_fn(none)
     }
 
-    pub fn with_guards(
-        mut self,
+    fn with_guards(
+        self,
         guards: Vec<Guard>,
         guard: impl Fn(usize, f64, &SVector<f64, D>, &Mode) -> f64 + Send + Sync + 'static,
     ) -> Self {
-        self.guards = guards;
-        self.guard = Box::new(guard);
-        self
-    }
-}
-
-impl<const D: usize> Model for Closure<D> {
-    type N = Const<D>;
-    fn dim(&self) -> Const<D> {
-        Const
-    }
-    fn rhs(&self, t: f64, x: &SVector<f64, D>, mode: &Mode, dx: &mut SVector<f64, D>) {
-        (self.rhs)(t, x, mode, dx)
-    }
-    fn guards(&self) -> Guards {
-        // a declaration per run, in index order (the closures use indices)
-        self.guards.iter().cloned().collect()
-    }
-    fn guard(&self, id: GuardId, t: f64, x: &SVector<f64, D>, mode: &Mode) -> f64 {
-        (self.guard)(id.index(), t, x, mode)
+        let by_id: GuardById<D> = Box::new(move |id, t, x, m| guard(id.index(), t, x, m));
+        // a declaration in index order (the closures use indices)
+        self.declare(guards.into_iter().collect()).guard_fn(by_id)
     }
 }
 
