@@ -133,15 +133,9 @@ pub struct Options {
     /// builder cannot fail, so the error is kept here and the run returns it
     /// before the first step (read it with [`Options::grid_error`]).
     grid_error: Option<SetupError>,
-    /// Chattering / Zeno guard: the run stops with
-    /// [`RunError::Chattering`](crate::RunError::Chattering) when the same guard switches
-    /// [`CHATTER_WINDOW`] times within a time span of at most
-    /// `max(chatter_span·max(1, S_prev), 64·ε·|t|)`, `S_prev` the span of
-    /// that guard's previous block of [`CHATTER_WINDOW`] events (0 before
-    /// its first; default `chatter_span` 1e-9; ε = `f64::EPSILON`, so the
-    /// second term is 32–64 ulp of `t`, the clock's resolution). Neither t0
-    /// nor `t_end` enters: a regular oscillation is never flagged. Many
-    /// different guards switching at nearly one instant is not chattering.
+    /// Chattering / Zeno guard (see [`Options::chatter_span`]): the
+    /// shrink factor of a guard's run of strictly shrinking intervals at
+    /// which it is chattering (default 1e-9; 0 turns that rule off).
     pub(crate) chatter_span: f64,
     /// Hard detection guarantee for guards that are not affine and for
     /// exits from sliding: every excursion of such a guard to the other
@@ -350,15 +344,18 @@ impl Options {
     }
     /// Chattering / Zeno guard: the run stops with
     /// [`RunError::Chattering`](crate::RunError::Chattering) when the same
-    /// guard switches [`CHATTER_WINDOW`] times within a time span of at
-    /// most `max(span·max(1, S_prev), 64·ε·|t|)`, where `S_prev` is the
-    /// span of that guard's previous block of [`CHATTER_WINDOW`] events (0
-    /// before its first; default `span` 1e-9; ε = `f64::EPSILON`, so the
-    /// second term is 32–64 ulp of `t`). The window follows the guard's own
-    /// time scale: a spacing that collapses (Zeno) is flagged, a regular
-    /// oscillation never, whatever t0 and `t_end` (only one whose 50 events
-    /// fit within `span` seconds from the start). Many different guards
-    /// switching at nearly one instant is not chattering.
+    /// guard's last [`CHATTER_WINDOW`] events form a run of strictly
+    /// shrinking intervals (each interval between consecutive events
+    /// shorter than the one before) whose newest interval is at most
+    /// `span` times the run's second (default 1e-9; 0 turns this rule
+    /// off), or when those events are on average less than `1000·ε·|t|`
+    /// apart (the engine's shortest step after an event; ε =
+    /// `f64::EPSILON`). A geometric accumulation with ratio `r` is flagged
+    /// at event `max(50, ⌈3 + ln(span)/ln r⌉)` of the run; a regular
+    /// oscillation never, whatever its period above that resolution,
+    /// whatever came before it (a long rest included), t0 and `t_end`.
+    /// Many different guards switching at nearly one instant is not
+    /// chattering. The rule exactly: `docs/guarantees.md`.
     #[must_use = "the options are returned, not changed in place"]
     pub fn chatter_span(mut self, span: f64) -> Self {
         self.chatter_span = span;
@@ -448,8 +445,8 @@ impl Options {
     pub fn get_event_states(&self) -> EventStates {
         self.event_states
     }
-    /// The chattering window as a fraction of the guard's previous block of
-    /// events, at least of 1 s (default 1e-9).
+    /// The chattering rule's shrink factor (see [`Options::chatter_span`];
+    /// default 1e-9).
     #[must_use]
     pub fn get_chatter_span(&self) -> f64 {
         self.chatter_span

@@ -92,14 +92,19 @@ pub(crate) fn grid_until<N: Dim>(
 ///   (its first may be a rest before the motion that shrinks). A geometric
 ///   accumulation (Zeno) with ratio `r` is flagged at event
 ///   `max(CHATTER_WINDOW, ⌈3 + ln(chatter_span)/ln r⌉)` of the run (96
-///   for r = 0.8 at the default 1e-9; 50 for r up to 0.64);
-/// - **clock resolution**: the guard's last [`CHATTER_WINDOW`] events lie
-///   within `64·ε·|t|` (about 32–64 ulp of `t`).
+///   for r = 0.8 at the default 1e-9; 50 for r up to 0.64); `chatter_span`
+///   0 turns it off;
+/// - **resolution**: the guard's last [`CHATTER_WINDOW`] events are on
+///   average less than `1000·ε·|t|` apart (about 500–1000 ulp of `t`),
+///   the shortest step the engine takes after an event (`restart.rs`): a
+///   motion that fast is not resolved, it is the engine looping at one
+///   instant that advances by its step floor.
 ///
 /// A regular oscillation is never flagged by the first rule, whatever its
 /// period and whatever came before: two equal intervals end every run (and
 /// intervals that vary by less than the factor `1/chatter_span` never
-/// reach the ratio). Neither t0 nor t_end enters either rule. Events of one
+/// reach the ratio); the second flags only spacings below the engine's
+/// resolution. Neither t0 nor t_end enters either rule. Events of one
 /// guard at one instant are the progress rule's (`Progress`): a zero
 /// interval ends a run.
 pub(crate) struct ChatterMonitor {
@@ -109,6 +114,10 @@ pub(crate) struct ChatterMonitor {
     runs: Vec<ShrinkRun>,
     chatter_span: f64,
 }
+
+/// The shortest step after an event, relative to |t| (`restart.rs`): a
+/// guard whose events are on average closer is not resolved.
+const RESOLVED_SPACING: f64 = 1e3 * f64::EPSILON;
 
 /// A guard's current run of strictly shrinking intervals.
 #[derive(Debug, Clone, Copy)]
@@ -147,7 +156,7 @@ impl ChatterMonitor {
         let first = q[0];
         let chattering =
             |events: usize, span: f64| RunError::Chattering { t, guard: id, name: name.to_string(), events, span };
-        if q.len() == CHATTER_WINDOW && t - first <= 64.0 * f64::EPSILON * t.abs() {
+        if q.len() == CHATTER_WINDOW && t - first <= RESOLVED_SPACING * (CHATTER_WINDOW - 1) as f64 * t.abs() {
             return Err(chattering(CHATTER_WINDOW, t - first));
         }
         let run = &mut self.runs[guard];

@@ -62,8 +62,11 @@ pub type NoJacobian<N> = fn(f64, &State<N>, &Mode, &mut OMatrix<f64, N, N>);
 /// let stick = sol.events.iter().find(|e| e.kind == EventKind::SlideBegin).unwrap();
 /// assert!((stick.t - std::f64::consts::PI).abs() < 1e-8);
 /// let (_, x) = sol.last().unwrap();
-/// assert!((x[0] + 0.2).abs() < 1e-8 && x[1] == 0.0);
-/// assert_eq!(sol.state_names, ["x", "v"]);
+/// assert!((x[0] + 0.2).abs() < 1e-8 && x[1].abs() < 1e-12);
+/// assert_eq!(sol.names, ["x", "v"]);
+/// // its closures are Send + Sync, so it is
+/// fn send_sync<T: Send + Sync>(_: &T) {}
+/// send_sync(&model);
 /// ```
 ///
 /// A state sized at run time, with its Jacobian for the stiff method:

@@ -82,9 +82,11 @@ fn zeno_accumulation_stops_with_a_typed_error() {
     match inc.error {
         RunError::Chattering { t, events, span, .. } => {
             println!("chattering at t = {t}: {events} events within {span:e}");
-            // either the window (50 switchings of one guard within 1e-9·t) or
-            // the progress rule (a guard's third event at one instant)
-            assert!(events >= 3 && span <= 1e-9 * t.max(1.0));
+            // either the shrinking rule (50 events of one guard, each
+            // interval shorter than the one before, the newest 1e-9 of the
+            // run's second) or the progress rule (a third event at one
+            // instant, span 0)
+            assert!(events >= filippov::CHATTER_WINDOW || (events >= 3 && span == 0.0), "{events} events in {span}");
             // the accumulation time: each half-turn of x takes a fixed
             // fraction of the one before, the sum is finite and below 20
             assert!(t > 1.0 && t < 20.0);
@@ -393,6 +395,7 @@ fn zeno_accumulation_is_chattering_whatever_t_end() {
 }
 
 per_method! {
+    regular_oscillation_after_a_long_rest_is_not_chattering,
     fast_switching_shifted_to_1e9_is_not_chattering,
     regular_relay_oscillation_is_not_chattering_whatever_t_end,
     mode_dependent_guard_zeno_at_one_instant_is_chattering,
@@ -429,3 +432,116 @@ fn max_events_holds_for_events_at_t0(method: Method) {
 }
 
 per_method! { max_events_holds_for_events_at_t0 }
+
+/// A guard of time alone whose zeros are `cos(π φ(t)) = 0`, `φ` piecewise
+/// linear: a regular oscillation of period `slow` (`n1` zeros), one rest
+/// of length `rest`, then a regular oscillation of period `fast`. The
+/// second state integrates `cos(π φ)` so that error control keeps the
+/// steps on the oscillation's scale (the guard itself is exact).
+fn rest_then_fast(t0: f64, slow: f64, n1: usize, rest: f64, fast: f64) -> Closure<2> {
+    let phi = move |t: f64| {
+        let s = t - t0;
+        let t1 = n1 as f64 * slow;
+        if s <= t1 {
+            s / slow
+        } else if s <= t1 + rest {
+            n1 as f64 + (s - t1) / rest
+        } else {
+            n1 as f64 + 1.0 + (s - t1 - rest) / fast
+        }
+    };
+    Closure::<2>::new(move |t, _x, m, dx| {
+        dx[0] = m.sgn_at(0);
+        dx[1] = (PI * phi(t)).cos();
+    })
+    .with_guards(vec![Guard::switching("c")], move |_, t, _, _| (PI * phi(t)).cos())
+}
+
+/// The end of a `rest_then_fast` run with `n2` fast zeros (a quarter
+/// period past the last), and the number of zeros to it.
+fn rest_then_fast_end(t0: f64, slow: f64, n1: usize, rest: f64, fast: f64, n2: usize) -> (f64, usize) {
+    (t0 + n1 as f64 * slow + rest + (n2 as f64 + 0.25) * fast, n1 + n2 + 1)
+}
+
+/// Issue 15's open edge of §11, found from outside: the window was
+/// `chatter_span·max(1, S_prev)` with `S_prev` the span of the guard's
+/// previous block of 50 events, so a regular oscillation after a long rest
+/// (here 20 zeros 0.01 apart, a rest of 1e6 s, then a 1e-5 s oscillation)
+/// was `Chattering` once a block holding the rest had completed: 50 zeros
+/// within 4.9e-4 ≤ 1e-9·1e6. The rule now looks at shrinking intervals
+/// only: every zero is found and none is flagged.
+fn regular_oscillation_after_a_long_rest_is_not_chattering(method: Method) {
+    let (t0, slow, n1, rest, fast, n2) = (0.0, 0.01, 20, 1e6, 1e-5, 200);
+    let model = rest_then_fast(t0, slow, n1, rest, fast);
+    let (t_end, zeros) = rest_then_fast_end(t0, slow, n1, rest, fast, n2);
+    let sol = ok!(solve_stiff(&model, method, (t0, t_end), v2(0.0, 0.0), &opts()), method);
+    assert_eq!(sol.events.len(), zeros, "{method:?}");
+}
+
+/// Property (issue 15 §11, the open edge): random regular oscillations
+/// after random rests are never `Chattering`: a slow oscillation (period
+/// 1e-3 to 1, 5 to 45 zeros), a rest of 1 to 1e6 s, then 120 zeros of
+/// period 1e-5 to 1e-2, from t0 up to 1e4. Every zero found, no error.
+/// 24 cases by default (`PROPTEST_CASES` for a deep search).
+#[test]
+fn regular_oscillations_after_random_rests_are_never_chattering() {
+    use proptest::prelude::*;
+    let strategy = (0.0..1e4f64, -3.0..0.0f64, 5usize..45, 0.0..6.0f64, -5.0..-2.0f64, 0usize..3);
+    proptest!(crate::properties::config(24), |((t0, slow, n1, rest, fast, m) in strategy)| {
+        let (slow, rest, fast) = (10f64.powf(slow), 10f64.powf(rest), 10f64.powf(fast));
+        let method = METHODS[m];
+        let model = rest_then_fast(t0, slow, n1, rest, fast);
+        let (t_end, zeros) = rest_then_fast_end(t0, slow, n1, rest, fast, 120);
+        let r = solve_stiff(&model, method, (t0, t_end), v2(0.0, 0.0), &opts());
+        match r {
+            Ok(sol) => prop_assert_eq!(sol.events.len(), zeros, "{:?}", method),
+            Err(e) => prop_assert!(false, "{:?}: {}", method, e),
+        }
+    });
+}
+
+/// Property (the other half): a true accumulation is `Chattering` by the
+/// rule's stated event. The twisting controller `x'' = −sgn x − b·sgn x'`
+/// (b < 1) from (1, 0): each half-turn's amplitude is `q = (1 − b)/(1 + b)`
+/// of the one before and its duration `√q`, so each guard's intervals
+/// shrink geometrically with ratio `r = √q` (drawn from 0.3 to 0.8) toward
+/// the accumulation time. The guard flagged has at most
+/// `max(50, ⌈3 + ln(1e-9)/ln r⌉)` events (96 at r = 0.8), or, when its
+/// intervals reach the clock's resolution first (r^50 below ~1e-13, r <
+/// 0.55), a third event at one instant (the progress rule) follows within
+/// the events that take the intervals from 1 to an ulp. Both guards are
+/// affine, so the motion is exact to rounding. 32 cases by default.
+#[test]
+fn geometric_accumulations_are_chattering_by_the_stated_event() {
+    use proptest::prelude::*;
+    let strategy = (0.3..0.8f64, 0usize..3);
+    proptest!(crate::properties::config(32), |((r, m) in strategy)| {
+        let method = METHODS[m];
+        let q = r * r;
+        let b = (1.0 - q) / (1.0 + q);
+        let model = Closure::<2>::new(move |_t, x, m, dx| {
+            dx[0] = x[1];
+            dx[1] = -m.sgn_at(0) - b * m.sgn_at(1);
+        })
+        .with_guards(
+            vec![Guard::switching("x").affine(vec![(0, 1.0)]), Guard::switching("v").affine(vec![(1, 1.0)])],
+            |i, _t, x, _m| x[i],
+        );
+        // the accumulation time: the first half-turn lasts √(2(1−b)) + √(2(1−b))·... (a bound: 1e3)
+        let res = solve_stiff(&model, method, (0.0, 1e3), v2(1.0, 0.0), &tight());
+        let rule = (3.0 + (1e-9f64).ln() / r.ln()).ceil().max(filippov::CHATTER_WINDOW as f64) as usize;
+        // half-turns until an interval is an ulp of t (t < 20 here)
+        let to_ulp = ((20.0 * f64::EPSILON).ln() / r.ln()).ceil() as usize;
+        match res {
+            Err(SolveError::Run(inc)) => {
+                let RunError::Chattering { guard, t, events, .. } = inc.error else {
+                    return Err(TestCaseError::fail(format!("{method:?} r = {r}: {:?}", inc.error)));
+                };
+                let n = inc.solution.events.iter().filter(|e| e.guard == guard).count();
+                println!("{method:?} r = {r:.3}: chattering at t = {t} ({events} events), the guard's {n}th (rule {rule}, ulp after {to_ulp})");
+                prop_assert!(n <= rule.max(to_ulp + 10), "{:?} r = {}: the guard's {} events, the rule says {}", method, r, n, rule);
+            }
+            other => prop_assert!(false, "{:?} r = {}: {:?}", method, r, other.map(|s| s.events.len()).map_err(|e| e.to_string())),
+        }
+    });
+}

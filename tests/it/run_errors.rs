@@ -430,3 +430,94 @@ per_method! {
     guard_turning_nan_inside_a_step_is_located,
     nan_guard_gradient_is_reported_when_computed,
 }
+
+/// A chain of `k` blocks (state: their velocities `v_i`), each with
+/// Coulomb friction of bound 1 on its own velocity (a set-valued guard
+/// `v_i`, declared affine but not independent) and viscous coupling to
+/// its neighbours, under the load `a`: `v_i' = a + c·(v_{i+1} − 2v_i +
+/// v_{i−1}) − sgn_i`. From `v ≡ v0` every block moves alike.
+fn coupled_stuck_chain(
+    k: usize,
+    a: f64,
+) -> filippov::ModelFn<
+    nalgebra::Dyn,
+    impl Fn(f64, &nalgebra::DVector<f64>, &Mode, &mut nalgebra::DVector<f64>),
+    impl Fn(filippov::GuardId, f64, &nalgebra::DVector<f64>, &Mode) -> f64,
+    filippov::NoJacobian<nalgebra::Dyn>,
+> {
+    let c = 0.3;
+    let guards: Guards =
+        (0..k).map(|i| Guard::switching(format!("slip{i}")).affine(vec![(i, 1.0)]).set_valued()).collect();
+    filippov::ModelFn::dynamic(k, move |_t, v: &nalgebra::DVector<f64>, m: &Mode, dv: &mut nalgebra::DVector<f64>| {
+        let n = v.len();
+        for i in 0..n {
+            let left = if i > 0 { v[i - 1] } else { v[i] };
+            let right = if i + 1 < n { v[i + 1] } else { v[i] };
+            dv[i] = a + c * (left - 2.0 * v[i] + right) - m.sgn_at(i);
+        }
+    })
+    .declare(guards)
+    .guard_fn(|id, _t, v: &nalgebra::DVector<f64>, _m: &Mode| v[id.index()])
+}
+
+/// Issue 15 §10's edge: the coupled sliding field of `k` surfaces holds a
+/// side field per surface and the k×k multiplier matrix, `k·(n + k)`
+/// numbers. A chain of k = n = 16,400 coupled friction blocks all stuck at
+/// t0 (load 0.5 within the bound 1) would hold 5.4e8 > 2²⁸: the run ends at
+/// t0 with `SlidingSetTooLarge` naming k and the limit, before the model's
+/// field is evaluated once (the stuck set is known from the guards alone),
+/// instead of allocating 4.3 GB (and evaluating the field k + 1 times per
+/// sliding field, for every surface that joins the set).
+#[test]
+fn coupled_sliding_set_too_large_at_t0_is_a_typed_error_before_any_evaluation() {
+    let k = 16_400;
+    let model = coupled_stuck_chain(k, 0.5);
+    let start = std::time::Instant::now();
+    let inc = run_error(solve(&model, Method::Dopri5, (0.0, 1.0), nalgebra::DVector::zeros(k), &opts()));
+    println!("{:?} in {:?}: {}", inc.error, start.elapsed(), inc.error);
+    let values = k as f64 * 2.0 * k as f64;
+    assert!(
+        matches!(inc.error, RunError::SlidingSetTooLarge { t: 0.0, surfaces, values: v, limit }
+            if surfaces == k && v == values && limit == filippov::MAX_STORED_VALUES),
+        "{:?}",
+        inc.error
+    );
+    assert_eq!(inc.solution.stats.rhs_evals, 0, "the field was evaluated before the refusal");
+    assert!(inc.error.to_string().contains("16400 coupled surfaces"), "{}", inc.error);
+}
+
+/// The same refusal mid-run: from v ≡ −1.5 every block accelerates at
+/// a + 1 = 1.5 and all k reach v = 0 at t = 1, in one event group; they
+/// would all stick (load 0.5 < 1). The group is refused before its
+/// classification evaluates any sliding field: `SlidingSetTooLarge` at the
+/// located t = 1, the trajectory up to it kept.
+#[test]
+fn coupled_sliding_set_too_large_mid_run_is_a_typed_error_at_the_event() {
+    let k = 16_400;
+    let model = coupled_stuck_chain(k, 0.5);
+    let x0 = nalgebra::DVector::from_element(k, -1.5);
+    let inc = run_error(solve(&model, Method::Dopri5, (0.0, 2.0), x0, &opts()));
+    println!("{:?}, {} rhs evals", inc.error, inc.solution.stats.rhs_evals);
+    assert!(
+        matches!(inc.error, RunError::SlidingSetTooLarge { t, surfaces, .. } if surfaces == k && (t - 1.0).abs() < 1e-9),
+        "{:?}",
+        inc.error
+    );
+    let (t_last, v) = inc.solution.last().unwrap();
+    assert!(t_last <= 1.0 + 1e-9 && (v[0] - 1.5 * (t_last - 1.0)).abs() < 1e-8, "kept up to t = {t_last}: {}", v[0]);
+    // a few steps to t = 1 (x' exact), not a sliding field per surface
+    assert!(inc.solution.stats.rhs_evals < 200, "{} rhs evals", inc.solution.stats.rhs_evals);
+}
+
+/// Below the limit the same chain runs: k = 40 coupled blocks stuck from
+/// t0 stay stuck (load 0.5 within 1): v ≡ 0 to t = 1, every multiplier
+/// 0.5 (the check refuses only what does not fit).
+#[test]
+fn coupled_sliding_set_within_the_limit_runs() {
+    let k = 40;
+    let model = coupled_stuck_chain(k, 0.5);
+    let sol = ok!(solve(&model, Method::Dopri5, (0.0, 1.0), nalgebra::DVector::zeros(k), &opts()), "k = 40");
+    let (_, v) = sol.last().unwrap();
+    assert!(v.iter().all(|&vi| vi.abs() < 1e-12), "{v:?}");
+    assert_eq!(sol.events.len(), k);
+}
