@@ -104,7 +104,7 @@ pub(crate) fn grid_until<N: Dim>(
 /// period and whatever came before: two equal intervals end every run (and
 /// intervals that vary by less than the factor `1/chatter_span` never
 /// reach the ratio); the second flags only spacings below the engine's
-/// resolution. Neither t0 nor t_end enters either rule. Events of one
+/// resolution. Neither t0 nor `t_end` enters either rule. Events of one
 /// guard at one instant are the progress rule's (`Progress`): a zero
 /// interval ends a run.
 pub(crate) struct ChatterMonitor {
@@ -294,7 +294,8 @@ mod tests {
         }
         // event k has k − 1 intervals; the run is all of them; its second
         // interval is r, the newest r^(k−2): r^(k−3) ≤ 1e-9
-        let expected = (3.0 + (1e-9f64).ln() / r.ln()).ceil().max(CHATTER_WINDOW as f64) as usize;
-        assert_eq!(flagged, Some(expected));
+        let expected = (CHATTER_WINDOW..1000).find(|&k| r.powi(i32::try_from(k).unwrap() - 3) <= 1e-9);
+        assert_eq!(flagged, expected);
+        assert_eq!(expected, Some(96));
     }
 }

@@ -527,7 +527,7 @@ fn geometric_accumulations_are_chattering_by_the_stated_event() {
             vec![Guard::switching("x").affine(vec![(0, 1.0)]), Guard::switching("v").affine(vec![(1, 1.0)])],
             |i, _t, x, _m| x[i],
         );
-        // the accumulation time: the first half-turn lasts √(2(1−b)) + √(2(1−b))·... (a bound: 1e3)
+        // (the accumulation time is below 20; the span only has to pass it)
         let res = solve_stiff(&model, method, (0.0, 1e3), v2(1.0, 0.0), &tight());
         let rule = (3.0 + (1e-9f64).ln() / r.ln()).ceil().max(filippov::CHATTER_WINDOW as f64) as usize;
         // half-turns until an interval is an ulp of t (t < 20 here)
@@ -539,7 +539,13 @@ fn geometric_accumulations_are_chattering_by_the_stated_event() {
                 };
                 let n = inc.solution.events.iter().filter(|e| e.guard == guard).count();
                 println!("{method:?} r = {r:.3}: chattering at t = {t} ({events} events), the guard's {n}th (rule {rule}, ulp after {to_ulp})");
-                prop_assert!(n <= rule.max(to_ulp + 10), "{:?} r = {}: the guard's {} events, the rule says {}", method, r, n, rule);
+                if events >= filippov::CHATTER_WINDOW {
+                    // the shrinking rule: at exactly the stated event
+                    prop_assert_eq!(n, rule, "{:?} r = {}: the guard's {} events, the rule says {}", method, r, n, rule);
+                } else {
+                    // the progress rule, once the intervals reached an ulp
+                    prop_assert!(n <= rule.max(to_ulp + 10), "{:?} r = {}: the guard's {} events, the rule says {}", method, r, n, rule);
+                }
             }
             other => prop_assert!(false, "{:?} r = {}: {:?}", method, r, other.map(|s| s.events.len()).map_err(|e| e.to_string())),
         }

@@ -436,15 +436,7 @@ per_method! {
 /// `v_i`, declared affine but not independent) and viscous coupling to
 /// its neighbours, under the load `a`: `v_i' = a + c·(v_{i+1} − 2v_i +
 /// v_{i−1}) − sgn_i`. From `v ≡ v0` every block moves alike.
-fn coupled_stuck_chain(
-    k: usize,
-    a: f64,
-) -> filippov::ModelFn<
-    nalgebra::Dyn,
-    impl Fn(f64, &nalgebra::DVector<f64>, &Mode, &mut nalgebra::DVector<f64>),
-    impl Fn(filippov::GuardId, f64, &nalgebra::DVector<f64>, &Mode) -> f64,
-    filippov::NoJacobian<nalgebra::Dyn>,
-> {
+fn coupled_stuck_chain(k: usize, a: f64) -> impl Model<N = nalgebra::Dyn> {
     let c = 0.3;
     let guards: Guards =
         (0..k).map(|i| Guard::switching(format!("slip{i}")).affine(vec![(i, 1.0)]).set_valued()).collect();
