@@ -3,9 +3,10 @@
 //! A [`Model`] is a trait so that a model can own parameters, guard handles
 //! and caches. A study that tries an idea needs none of that: a right-hand
 //! side, perhaps a declaration of guards and their values, is enough.
-//! `ModelFn` is that model. Its closures are type parameters, not boxes,
-//! so a run of a `ModelFn` is as fast as the same model written as a
-//! struct, and it is `Send + Sync` exactly when its closures are.
+//! `ModelFn` is that model. Its closures are type parameters, not boxes:
+//! the engine is compiled for them as for a struct's methods (no indirect
+//! call, unlike [`DynModel`](crate::DynModel)), and it is `Send + Sync`
+//! exactly when its closures are.
 
 use nalgebra::{Const, DefaultAllocator, Dim, Dyn, OMatrix, allocator::Allocator};
 
@@ -31,8 +32,8 @@ pub type NoJacobian<N> = fn(f64, &State<N>, &Mode, &mut OMatrix<f64, N, N>);
 ///   dimension comes from the closure's or the initial state's type);
 ///   [`ModelFn::dynamic`]: a `DVector` state of a size chosen at run time.
 /// - The closures are type parameters: the model is `Send + Sync` when
-///   they are (so it runs from threads, `rayon` sweeps included) and
-///   costs nothing over a hand-written struct.
+///   they are (so it runs from threads), and the engine calls them
+///   directly, as it calls a struct's methods.
 /// - The declaration is the model's: [`Model::guards`] returns a clone of
 ///   it, so the handles it gave out (captured by the closures) stay valid.
 ///

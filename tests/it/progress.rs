@@ -480,15 +480,18 @@ fn regular_oscillation_after_a_long_rest_is_not_chattering(method: Method) {
 
 /// Property (issue 15 §11, the open edge): random regular oscillations
 /// after random rests are never `Chattering`: a slow oscillation (period
-/// 1e-3 to 1, 5 to 45 zeros), a rest of 1 to 1e6 s, then 120 zeros of
-/// period 1e-5 to 1e-2, from t0 up to 1e4. Every zero found, no error.
-/// 24 cases by default (`PROPTEST_CASES` for a deep search).
+/// 1e-3 to 1, 5 to 45 zeros), a rest of 1 to 1e6 s, then 120 zeros whose
+/// period is 3e-12 to 1e-5 of the time reached (14× the resolution rule's
+/// bound and up; the old window flagged every period below 2e-11 of the
+/// rest), from t0 up to 1e4. Every zero found, no error. 24 cases by
+/// default (`PROPTEST_CASES` for a deep search).
 #[test]
 fn regular_oscillations_after_random_rests_are_never_chattering() {
     use proptest::prelude::*;
-    let strategy = (0.0..1e4f64, -3.0..0.0f64, 5usize..45, 0.0..6.0f64, -5.0..-2.0f64, 0usize..3);
+    let strategy = (0.0..1e4f64, -3.0..0.0f64, 5usize..45, 0.0..6.0f64, -11.5..-5.0f64, 0usize..3);
     proptest!(crate::properties::config(24), |((t0, slow, n1, rest, fast, m) in strategy)| {
-        let (slow, rest, fast) = (10f64.powf(slow), 10f64.powf(rest), 10f64.powf(fast));
+        let (slow, rest) = (10f64.powf(slow), 10f64.powf(rest));
+        let fast = (t0 + n1 as f64 * slow + rest) * 10f64.powf(fast);
         let method = METHODS[m];
         let model = rest_then_fast(t0, slow, n1, rest, fast);
         let (t_end, zeros) = rest_then_fast_end(t0, slow, n1, rest, fast, 120);
