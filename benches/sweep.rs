@@ -26,7 +26,7 @@ fn study(threads: usize, speeds: &[f64]) -> Vec<Summary> {
             Measure::new(0)
                 .transient(300.0)
                 .stuck(slip)
-                .section(Section::Events { guard: slip, kind: EventKind::SlideBegin })
+                .section(Section::Events { guard: slip, kind: EventKind::StickBegin })
                 .period_rtol(1e-5)
                 .summarize(&r)
         })

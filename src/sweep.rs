@@ -311,7 +311,12 @@ impl From<Panicked> for Failure {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Section {
     /// The events of `guard` of one `kind`, at their exact times: e.g. the
-    /// stick onsets of a friction contact ([`EventKind::SlideBegin`]).
+    /// stick onsets of a friction contact ([`EventKind::StickBegin`]). The
+    /// entries onto a surface are one kind here whatever the surface logs
+    /// (`StickBegin` for a set-valued friction law, `SlideBegin` when
+    /// `Fs = Fc` makes it a plain switching surface), and so are the exits
+    /// (`StickEnd`, `SlideEnd`), so that one section serves a sweep across
+    /// `Fs = Fc`.
     Events {
         /// The guard.
         guard: GuardId,
@@ -421,7 +426,11 @@ impl Measure {
             return Vec::new();
         };
         let all = match section {
-            Section::Events { guard, kind } => sol.section_at_events(guard, |e| e.kind == kind),
+            Section::Events { guard, kind } => sol.section_at_events(guard, |e| {
+                e.kind == kind
+                    || (kind.begins_sliding() && e.kind.begins_sliding())
+                    || (kind.ends_sliding() && e.kind.ends_sliding())
+            }),
             Section::Level { component, value, direction } => {
                 sol.section(|_, x| x.get(component).map_or(f64::NAN, |v| v - value), direction)
             }

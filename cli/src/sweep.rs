@@ -153,7 +153,7 @@ pub fn run(cfg: &Config<'_>) -> Vec<Row> {
                     m = m.stuck(g);
                 }
                 let section = match &cfg.section {
-                    SectionSpec::Stick => guard.map(|guard| Section::Events { guard, kind: EventKind::SlideBegin }),
+                    SectionSpec::Stick => guard.map(|guard| Section::Events { guard, kind: EventKind::StickBegin }),
                     SectionSpec::Level { state, value, direction } => cfg
                         .entry
                         .states

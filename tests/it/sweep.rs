@@ -66,7 +66,7 @@ fn belt_summary(vb: f64) -> Summary {
     let m = Measure::new(0)
         .transient(t0)
         .stuck(model.slip())
-        .section(Section::Events { guard: model.slip(), kind: EventKind::SlideBegin })
+        .section(Section::Events { guard: model.slip(), kind: EventKind::StickBegin })
         .period_rtol(1e-7);
     m.summarize(&r)
 }
@@ -104,7 +104,7 @@ fn rows_are_in_input_order_and_bit_identical_on_one_and_two_threads() {
         let m = Measure::new(0)
             .transient(30.0)
             .stuck(guard)
-            .section(Section::Events { guard, kind: EventKind::SlideBegin })
+            .section(Section::Events { guard, kind: EventKind::StickBegin })
             .period_rtol(1e-7);
         (m.summary(&sol), sol.t, sol.x)
     };
