@@ -60,7 +60,7 @@ pub type NoJacobian<N> = fn(f64, &State<N>, &Mode, &mut OMatrix<f64, N, N>);
 ///
 /// let opts = Options::default().rtol(1e-10).atol(1e-12);
 /// let sol = solve(&model, Method::Dopri5, (0.0, 5.0), SVector::from([1.0, 0.0]), &opts).unwrap();
-/// let stick = sol.events.iter().find(|e| e.kind == EventKind::SlideBegin).unwrap();
+/// let stick = sol.events.iter().find(|e| e.kind == EventKind::StickBegin).unwrap();
 /// assert!((stick.t - std::f64::consts::PI).abs() < 1e-8);
 /// let (_, x) = sol.last().unwrap();
 /// assert!((x[0] + 0.2).abs() < 1e-8 && x[1].abs() < 1e-12);
