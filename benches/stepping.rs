@@ -15,8 +15,8 @@ use std::f64::consts::PI;
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use filippov::{Advance, Control, Direction, Method, Options, Run, solve};
-use filippov_problems::{CoulombOscillator, WorkedModel, WorkedModelTanh};
+use filippov::{Advance, Control, Direction, Method, Options, Run, detect_period, fraction_of, solve};
+use filippov_problems::{CoulombOscillator, TwoMassBelt, WorkedModel, WorkedModelTanh};
 use nalgebra::SVector;
 
 fn belt() -> CoulombOscillator {
@@ -53,6 +53,30 @@ fn stepping(c: &mut Criterion) {
             run.stop_after_crossings(|_, x| x[0] - 0.5, Direction::Rising, 101);
             run.run_to_end().unwrap();
             run.finish().unwrap().stats
+        })
+    });
+    g.finish();
+
+    // what the analysis of a finished 600 s run costs against the run (the
+    // two-block study of examples/stick_slip_2dof.rs): stick intervals and
+    // stuck fractions of both contacts, a section with its period, the
+    // mode at one instant, the extrema of x1 over the second half
+    let two = TwoMassBelt::study(0.2);
+    let dense = Options::default().rtol(1e-10).atol(1e-12).dense_output(true);
+    let x0 = SVector::<f64, 4>::zeros(); // both stuck (velocities relative to the belt)
+    let run = || solve(&two, Method::Dopri5, (0.0, 600.0), x0, &dense).unwrap();
+    let sol = run();
+    let mut g = c.benchmark_group("analysis");
+    g.bench_function("two_mass_belt_600s/solve", |b| b.iter(|| black_box(run()).stats.steps));
+    g.bench_function("two_mass_belt_600s/analysis", |b| {
+        b.iter(|| {
+            let window = (300.0, 600.0);
+            let stuck = [1, 2].map(|k| fraction_of(&sol.stick_intervals(two.slip(k)), window));
+            let up = sol.section(|_, x| x[1] + 0.1, Direction::Rising);
+            let period = detect_period(&up, 1e-6);
+            let mode = sol.mode_at(450.0);
+            let ext = sol.extrema(|_, x| x[0], |_, x| x[1] + 0.2, window);
+            black_box((stuck, period, mode, ext))
         })
     });
     g.finish();

@@ -526,7 +526,10 @@ where
         }
         // one pass over the slope's sign changes: falling ones are peaks
         let (mut peaks, mut troughs) = (Vec::new(), Vec::new());
-        for c in self.sign_changes(&slope).filter(|c| c.t >= a && c.t <= b) {
+        // only the output points around the window are scanned
+        let lo = self.t.partition_point(|&t| t < a).saturating_sub(1);
+        let hi = (self.t.partition_point(|&t| t <= b) + 1).min(self.t.len());
+        for c in self.sign_changes_in(&slope, lo..hi).filter(|c| c.t >= a && c.t <= b) {
             let at = (c.t, value(c.t, &c.x));
             if c.rising { troughs.push(at) } else { peaks.push(at) }
         }
@@ -663,8 +666,18 @@ where
     /// linear interpolation without one). A zero at an output point between
     /// two signs counts once; a start at zero is no change.
     fn sign_changes<'a>(&'a self, f: &'a impl Fn(f64, &State<N>) -> f64) -> impl Iterator<Item = Change<N>> + 'a {
+        self.sign_changes_in(f, 0..self.t.len())
+    }
+
+    /// [`Solution::sign_changes`] between the output points of `range`.
+    fn sign_changes_in<'a>(
+        &'a self,
+        f: &'a impl Fn(f64, &State<N>) -> f64,
+        range: std::ops::Range<usize>,
+    ) -> impl Iterator<Item = Change<N>> + 'a {
         let mut prev_sign = 0.0;
-        (0..self.t.len()).filter_map(move |i| {
+        let first = range.start;
+        range.filter_map(move |i| {
             let v = f(self.t[i], &self.x[i]);
             let sign = if v > 0.0 {
                 1.0
@@ -677,7 +690,7 @@ where
             if sign != 0.0 {
                 prev_sign = sign;
             }
-            if i == 0 || before == 0.0 || sign == 0.0 || sign == before {
+            if i == first || before == 0.0 || sign == 0.0 || sign == before {
                 return None;
             }
             Some(self.locate_change(f, i - 1, i, sign > 0.0))
