@@ -14,9 +14,7 @@ use crate::method::Method;
 use crate::model::{Direction, GuardId, Guards, Mode, Model, State};
 use crate::options::Options;
 use crate::outcome::{SolveError, SolveResult};
-use crate::solution::{
-    Crossing, Ending, Event, Incomplete, MAX_STORED_VALUES, Period, Solution, StopReason, detect_period,
-};
+use crate::solution::{Crossing, Ending, Event, Incomplete, MAX_STORED_VALUES, Period, Solution, StopReason};
 
 /// What one call of a [`Run`]'s stepping methods did.
 #[derive(Debug, Clone, PartialEq)]
@@ -378,9 +376,13 @@ where
     /// repeated with a period for `periods` periods: the smallest `p` such
     /// that each of the last `periods·p` crossing states returns to within
     /// `rtol` of the one `p` crossings before, in the sense of
-    /// [`detect_period`] (which this applies to each of the last `periods`
-    /// cycles). The run ends at the last compared crossing, with the
-    /// [`Period`] in [`StopReason::Periodic`].
+    /// [`detect_period`](crate::detect_period) (which this applies to each of the last `periods`
+    /// cycles), for periods of up to 256 crossings (the crossings of the
+    /// last `(periods + 1)·256` are kept). The run ends at the last
+    /// compared crossing, with the [`Period`] in [`StopReason::Periodic`].
+    /// A section value that is NaN at a step end forgets the side, for this
+    /// condition and for [`Run::stop_after_crossings`]: a change of sign
+    /// across NaN values is not a crossing (its zero cannot be located).
     pub fn stop_after_periods(
         &mut self,
         s: impl FnMut(f64, &State<N>) -> f64 + 'a,
@@ -457,13 +459,23 @@ where
     /// the step size for the next), then [`Advance::Reached`] with every
     /// event logged on the way; the run goes on from there. A `t` at or
     /// beyond the stop time runs to the end ([`Advance::Ended`]); a `t`
-    /// before [`Run::t`] returns at once.
+    /// before [`Run::t`] (or NaN) returns at once. An ended run says
+    /// [`Advance::Ended`], a failed one returns its error.
     ///
     /// # Errors
     ///
     /// As [`Run::step`].
     pub fn advance_to(&mut self, t: f64) -> Result<Advance, RunError> {
+        match &self.status {
+            Status::Ended(e) => return Ok(Advance::Ended(e.clone())),
+            Status::Failed(e) => return Err(e.clone()),
+            Status::Going => {}
+        }
         let first = self.solution().events.len();
+        if t.is_nan() {
+            // (a time that is not after the current one: nothing to do)
+            return Ok(Advance::Reached { t: self.t(), events: first..first });
+        }
         while self.t() < t.min(self.t_end) {
             if let Advance::Ended(e) = self.step_to(t.min(self.t_end))? {
                 return Ok(Advance::Ended(e));
@@ -534,6 +546,9 @@ where
             Status::Ended(e) => return Ok(Advance::Ended(e.clone())),
             Status::Failed(e) => return Err(e.clone()),
             Status::Going => {}
+        }
+        if let Some(reason) = self.at_once() {
+            return Ok(self.end(reason));
         }
         if self.t() >= self.t_end {
             return Ok(self.end(StopReason::StopTime));
@@ -607,9 +622,21 @@ where
         stop
     }
 
-    /// The stop conditions on the last step: the first to fire (earliest in
-    /// time; the first added among equal times) ends the run, inside the
-    /// step if it is a located crossing.
+    /// A condition that asks for no crossing or event at all (a count of
+    /// 0) ends the run where it stands, before any step.
+    fn at_once(&self) -> Option<StopReason> {
+        self.conditions.iter().enumerate().find_map(|(condition, c)| match c {
+            Condition::Crossings { target: 0, .. } => Some(StopReason::Crossings { condition, count: 0 }),
+            Condition::Events { target: 0, .. } => Some(StopReason::Events { condition, count: 0 }),
+            _ => None,
+        })
+    }
+
+    /// The stop conditions on the last step: the earliest in time to fire
+    /// ends the run (the first added among those recognised at one step
+    /// end at equal times; a section exactly zero at a step end is
+    /// recognised at the next step end where it has a sign, dated at the
+    /// zero), inside the step if it is a located crossing.
     fn check_conditions(&mut self) -> Option<StopReason> {
         if self.conditions.is_empty() {
             return None;
@@ -657,6 +684,10 @@ where
             Condition::Periods { watch, crossings, periods, rtol } => {
                 let crossing = self.crossing(watch, step, t, x)?;
                 crossings.push(crossing);
+                let keep = (*periods + 1) * MAX_PERIOD_CROSSINGS;
+                if crossings.len() > 2 * keep {
+                    crossings.drain(..crossings.len() - keep);
+                }
                 let period = periodic_for(crossings, *periods, *rtol)?;
                 let last = crossings.last()?;
                 Some((last.t, last.x.clone(), StopReason::Periodic { condition: k, period }))
@@ -688,6 +719,13 @@ where
     /// `[a, b]` ending at `(t, x)`, if its sign changed there.
     fn crossing(&mut self, watch: &mut Watch<'a, N>, (a, b): (f64, f64), t: f64, x: &State<N>) -> Option<Crossing<N>> {
         let v = (watch.s)(t, x);
+        if v.is_nan() {
+            // no sign there: the side is forgotten, so that a change across
+            // NaN values (where the zero cannot be located) is not counted
+            watch.sign = 0.0;
+            watch.zero = None;
+            return None;
+        }
         let sign = sign_of(v);
         if sign == 0.0 {
             if watch.sign != 0.0 && watch.zero.is_none() {
@@ -713,7 +751,11 @@ where
                 break;
             }
             let xm = self.interpolate(mid)?;
-            if sign_of((watch.s)(mid, &xm)) == before {
+            let sm = (watch.s)(mid, &xm);
+            if sm.is_nan() {
+                break; // (no sign to bracket on: the bracket so far)
+            }
+            if sign_of(sm) == before {
                 lo = mid;
             } else {
                 hi = mid;
@@ -734,19 +776,34 @@ fn sign_of(v: f64) -> f64 {
     }
 }
 
-/// The smallest period `p` for which [`detect_period`] holds on each of
-/// the last `periods` cycles of `crossings` (the run has repeated itself
-/// `periods` times), with the period of the last.
+/// Longest period, in section crossings, that [`Run::stop_after_periods`]
+/// looks for (it keeps the crossings of `(periods + 1)` such periods).
+pub(crate) const MAX_PERIOD_CROSSINGS: usize = 256;
+
+/// The smallest period `p` (up to [`MAX_PERIOD_CROSSINGS`]) for which each
+/// of the last `periods·p` crossing states returns to within `rtol` of the
+/// one `p` crossings before, as [`detect_period`](crate::detect_period) measures it
+/// (`|x_k − x_{k−p}|_∞ ≤ rtol·(1 + |x_k|_∞)`), with the period of the last
+/// cycle. Each `p` stops at its first failed return, so a motion that never
+/// repeats costs about one comparison per candidate and crossing.
 fn periodic_for<N: Dim>(crossings: &[Crossing<N>], periods: usize, rtol: f64) -> Option<Period>
 where
     DefaultAllocator: Allocator<N>,
 {
     let k = crossings.len();
-    (1..=k / (periods + 1)).find_map(|p| {
-        let last = detect_period(&crossings[k - 2 * p..], rtol).filter(|q| q.crossings == p)?;
-        (1..periods)
-            .all(|c| detect_period(&crossings[k - (c + 2) * p..k - c * p], rtol).is_some_and(|q| q.crossings == p))
-            .then_some(last)
+    let mismatch = |j: usize, p: usize| {
+        let (x, back) = (&crossings[j].x, &crossings[j - p].x);
+        let d = x.iter().zip(back.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let scale = 1.0 + x.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        // NaN never returns
+        if d.is_nan() || scale.is_nan() { f64::INFINITY } else { d / scale }
+    };
+    (1..=(k / (periods + 1)).min(MAX_PERIOD_CROSSINGS)).find_map(|p| {
+        (k - periods * p..k).rev().all(|j| mismatch(j, p) <= rtol).then(|| {
+            let (start, end) = (crossings[k - 1 - p].t, crossings[k - 1].t);
+            let worst = (k - p..k).map(|j| mismatch(j, p)).fold(0.0, f64::max);
+            Period { period: end - start, crossings: p, start, end, mismatch: worst }
+        })
     })
 }
 

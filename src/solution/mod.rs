@@ -496,8 +496,9 @@ where
     /// End the solution at `t` (inside its last step, where a stop
     /// condition fired): output points and events after `t` go, the state
     /// `x` at `t` becomes the last output point (without an output grid),
-    /// and `t` the time reached. The dense history keeps the whole last
-    /// step (it covers `t`).
+    /// `t` the time reached (a terminal event after it did not happen).
+    /// The dense history keeps the whole last step, but
+    /// [`Solution::eval`] answers only up to `t`.
     pub(crate) fn truncate_after(&mut self, t: f64, x: &State<N>, grid: bool) {
         let keep = self.t.partition_point(|&s| s <= t);
         self.t.truncate(keep);
@@ -505,6 +506,9 @@ where
         let keep = self.events.partition_point(|e| e.t <= t);
         self.events.truncate(keep);
         self.stats.events = self.events.len();
+        if self.terminated.is_some_and(|(te, _)| te > t) {
+            self.terminated = None;
+        }
         if !grid && self.t.last().is_none_or(|&s| s < t) {
             self.push(t, x.clone());
         }
@@ -621,10 +625,10 @@ where
     #[must_use]
     pub fn eval(&self, t: f64) -> Option<State<N>> {
         let hist = self.dense.as_ref()?;
-        if let Some((t_term, _)) = self.terminated {
-            if t > t_term {
-                return None;
-            }
+        // the last step's interpolant reaches past a terminal event or a
+        // stop condition inside it: the solution ends where the run did
+        if self.reached().is_some_and(|end| t > end) {
+            return None;
         }
         let n = hist.n;
         let mut out = State::<N>::zeros_generic(N::from_usize(n), nalgebra::U1);

@@ -27,5 +27,6 @@ mod setup_errors;
 mod sliding;
 mod solution;
 mod stepping;
+mod stepping_edges;
 mod stiff;
 mod sweep;
