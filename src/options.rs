@@ -346,12 +346,12 @@ impl Options {
     /// [`RunError::Chattering`](crate::RunError::Chattering) when the same
     /// guard's last [`CHATTER_WINDOW`] events form a run of strictly
     /// shrinking intervals (each interval between consecutive events
-    /// shorter than the one before) whose newest interval is at most
-    /// `span` times the run's second (default 1e-9; 0 turns this rule
-    /// off), or when those events are on average less than `1000·ε·|t|`
+    /// shorter than the one before) whose newest three intervals are each
+    /// at most `span` times the run's second and 0.1 % shorter than the one
+    /// before (default 1e-9; 0 turns this rule off), or when those events are on average less than `1000·ε·|t|`
     /// apart (the engine's shortest step after an event; ε =
     /// `f64::EPSILON`). A geometric accumulation with ratio `r` is flagged
-    /// at event `max(50, ⌈3 + ln(span)/ln r⌉)` of the run; a regular
+    /// at event `max(50, ⌈3 + ln(span)/ln r⌉ + 2)` of the run; a regular
     /// oscillation never, whatever its period above that resolution,
     /// whatever came before it (a long rest included), t0 and `t_end`.
     /// Many different guards switching at nearly one instant is not

@@ -59,8 +59,11 @@ pub enum GridError {
 
 /// `count` equally spaced values from `start` to `stop`, both included
 /// (exactly: the ends are `start` and `stop` themselves; an interior value
-/// is the shortest decimal within `ε·max(|start|, |stop|)` of the
-/// computed one, so that `0.1:0.4:4` gives `0.2`, not `0.20000000000000004`). `start > stop`
+/// is the shortest decimal within `ε·max(|start|, |stop|)` and an eighth
+/// of the spacing of the computed one, so that `0.1:0.4:4` gives `0.2`,
+/// not `0.20000000000000004`; the values are monotone and within the
+/// range, with repeats only where the range is narrower than its count of
+/// floats). `start > stop`
 /// is allowed and gives a decreasing range (a sweep downwards); `count = 1`
 /// needs `start == stop`.
 ///
@@ -93,8 +96,11 @@ pub fn linspace(start: f64, stop: f64, count: usize) -> Result<Vec<f64>, GridErr
             // within ε·max(|start|, |stop|) (0.1:0.4:4 gives 0.2, not
             // 0.20000000000000004; 0:1:4 keeps 1/3 as computed);
             // the ends are `start` and `stop` themselves
-            let tol = f64::EPSILON * start.abs().max(stop.abs());
-            Ok((0..n)
+            // (and within an eighth of the spacing, so that two neighbours
+            // never swap or merge: a range a few ulps wide is not snapped)
+            let tol = (f64::EPSILON * start.abs().max(stop.abs())).min((stop - start).abs() / last / 8.0);
+            let (lo, hi) = (start.min(stop), start.max(stop));
+            let mut out: Vec<f64> = (0..n)
                 .map(|i| {
                     let k = i as f64;
                     let v = (start * (last - k) + stop * k) / last;
@@ -104,10 +110,15 @@ pub fn linspace(start: f64, stop: f64, count: usize) -> Result<Vec<f64>, GridErr
                     } else if i == n - 1 {
                         stop
                     } else {
-                        shortest_near(v, tol)
+                        shortest_near(v, tol).clamp(lo, hi)
                     }
                 })
-                .collect())
+                .collect();
+            // monotone whatever the rounding of a range of a few ulps
+            for i in 1..n {
+                out[i] = if stop >= start { out[i].max(out[i - 1]) } else { out[i].min(out[i - 1]) };
+            }
+            Ok(out)
         }
     }
 }
@@ -501,7 +512,9 @@ pub struct Summary {
     /// Fraction of the window the [`Measure::stuck`] guard spent stuck
     /// (exact, from the event log); `None` without a stuck guard.
     pub stuck_fraction: Option<f64>,
-    /// `max − min` of the measured component over the window: the output
+    /// The peak-to-peak range `max − min` of the measured component over
+    /// the window (twice [`Extrema::amplitude`](crate::Extrema), which is
+    /// the half range about the mean): the output
     /// points inside it, each local extremum refined on the dense output
     /// when the run kept one (golden-section search between the output
     /// points around it). NaN without a point (or for a component out of

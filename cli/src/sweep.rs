@@ -41,10 +41,14 @@ pub fn parse_param(s: &str) -> Result<(String, Vec<f64>), String> {
         }
     };
     let (start, stop) = (number(start, "start")?, number(stop, "stop")?);
-    let count: usize = count
-        .trim()
-        .parse()
-        .map_err(|_| format!("--param {name}: count '{}' is not a positive integer", count.escape_default()))?;
+    let count: usize = count.trim().parse().map_err(|e: std::num::ParseIntError| {
+        let why = if *e.kind() == std::num::IntErrorKind::PosOverflow {
+            format!("is too large (at most {} points)", filippov::MAX_SWEEP_POINTS)
+        } else {
+            "is not a positive integer".to_string()
+        };
+        format!("--param {name}: count '{}' {why}", count.escape_default())
+    })?;
     let values = filippov::linspace(start, stop, count).map_err(|e| format!("--param {name}: {e}"))?;
     Ok((name.to_string(), values))
 }

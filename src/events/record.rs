@@ -87,12 +87,13 @@ pub(crate) fn grid_until<N: Dim>(
 ///
 /// - **shrinking spacing**: the guard's last [`CHATTER_WINDOW`] events are
 ///   a run of strictly shrinking intervals (each interval between two of
-///   its consecutive events shorter than the one before), and the newest
-///   interval is at most `chatter_span` times the run's *second* interval
-///   (its first may be a rest before the motion that shrinks). A geometric
-///   accumulation (Zeno) with ratio `r` is flagged at event
-///   `max(CHATTER_WINDOW, ⌈3 + ln(chatter_span)/ln r⌉)` of the run (96
-///   for r = 0.8 at the default 1e-9; 50 for r up to 0.64); `chatter_span`
+///   its consecutive events shorter than the one before), and its newest
+///   three intervals are each at most `chatter_span` times the run's
+///   *second* interval (its first may be a rest before the motion that
+///   shrinks) and 0.1 % or more shorter than the one before. A geometric
+///   accumulation (Zeno) with ratio `r ≤ 0.999` is flagged at event
+///   `max(CHATTER_WINDOW, ⌈3 + ln(chatter_span)/ln r⌉ + 2)` of the run (98
+///   for r = 0.8 at the default 1e-9; 50 for r up to 0.63); `chatter_span`
 ///   0 turns it off;
 /// - **resolution**: the guard's last [`CHATTER_WINDOW`] events are on
 ///   average less than `1000·ε·|t|` apart (about 500–1000 ulp of `t`),
@@ -101,9 +102,9 @@ pub(crate) fn grid_until<N: Dim>(
 ///   instant that advances by its step floor.
 ///
 /// A regular oscillation is never flagged by the first rule, whatever its
-/// period and whatever came before: two equal intervals end every run (and
-/// intervals that vary by less than the factor `1/chatter_span` never
-/// reach the ratio); the second flags only spacings below the engine's
+/// period and whatever came before: it gives at most one confirming
+/// interval (the drop into it), never three in a row (and intervals that
+/// vary by less than the factor `1/chatter_span` never reach the ratio); the second flags only spacings below the engine's
 /// resolution. Neither t0 nor `t_end` enters either rule. Events of one
 /// guard at one instant are the progress rule's (`Progress`): a zero
 /// interval ends a run.
@@ -119,6 +120,16 @@ pub(crate) struct ChatterMonitor {
 /// guard whose events are on average closer is not resolved.
 const RESOLVED_SPACING: f64 = 1e3 * f64::EPSILON;
 
+/// Intervals in a row that must each be within `chatter_span` of the run's
+/// second and a real shrink of the one before before the shrinking rule
+/// fires: a slowly shrinking spacing that drops once to a fast regular
+/// oscillation gives one such interval, an accumulation one per event.
+const CONFIRM: usize = 3;
+
+/// What a confirming interval must shrink by (relative): far above the
+/// rounding jitter of event times, far below any accumulation's.
+const REAL_SHRINK: f64 = 1e-3;
+
 /// A guard's current run of strictly shrinking intervals.
 #[derive(Debug, Clone, Copy)]
 struct ShrinkRun {
@@ -130,10 +141,13 @@ struct ShrinkRun {
     second: f64,
     /// The time of the run's first event.
     start: f64,
+    /// Its newest intervals in a row within `chatter_span` of `second`,
+    /// each a real shrink ([`REAL_SHRINK`]) of the one before.
+    confirmed: usize,
 }
 
 impl ShrinkRun {
-    const NONE: ShrinkRun = ShrinkRun { last: f64::NAN, len: 0, second: f64::NAN, start: f64::NAN };
+    const NONE: ShrinkRun = ShrinkRun { last: f64::NAN, len: 0, second: f64::NAN, start: f64::NAN, confirmed: 0 };
 }
 
 impl ChatterMonitor {
@@ -167,14 +181,16 @@ impl ChatterMonitor {
             if run.len == 2 {
                 run.second = d;
             }
+            let confirms = d <= self.chatter_span * run.second && d <= (1.0 - REAL_SHRINK) * run.last;
+            run.confirmed = if confirms { run.confirmed + 1 } else { 0 };
         } else {
             // a run starts with this interval (the guard's first interval,
             // one no shorter than the one before, or a zero one)
-            *run = ShrinkRun { last: f64::NAN, len: usize::from(d > 0.0), second: f64::NAN, start: prev };
+            *run = ShrinkRun { last: f64::NAN, len: usize::from(d > 0.0), second: f64::NAN, start: prev, confirmed: 0 };
         }
         run.last = if d > 0.0 { d } else { f64::NAN };
         // a run of len intervals spans len + 1 events
-        if run.len + 1 >= CHATTER_WINDOW && d <= self.chatter_span * run.second {
+        if run.len + 1 >= CHATTER_WINDOW && run.confirmed >= CONFIRM {
             return Err(chattering(run.len + 1, t - run.start));
         }
         Ok(())
@@ -293,9 +309,11 @@ mod tests {
             d *= r;
         }
         // event k has k − 1 intervals; the run is all of them; its second
-        // interval is r, the newest r^(k−2): r^(k−3) ≤ 1e-9
-        let expected = (CHATTER_WINDOW..1000).find(|&k| r.powi(i32::try_from(k).unwrap() - 3) <= 1e-9);
-        assert_eq!(flagged, expected);
-        assert_eq!(expected, Some(96));
+        // interval is r, the newest r^(k−2): r^(k−3) ≤ 1e-9 from event 96,
+        // and three such intervals in a row at event 98
+        let first = (1..1000).find(|&k| r.powi(i32::try_from(k).unwrap() - 3) <= 1e-9).unwrap();
+        assert_eq!(first, 96);
+        assert_eq!(flagged, Some((first + CONFIRM - 1).max(CHATTER_WINDOW)));
+        assert_eq!(flagged, Some(98));
     }
 }

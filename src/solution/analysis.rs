@@ -97,7 +97,8 @@ pub struct Extrema {
     /// The largest value over the window.
     pub max: f64,
     /// Half the peak-to-peak range, `(max − min)/2` (the amplitude of an
-    /// oscillation about its mean).
+    /// oscillation about its mean; a sweep's `Summary::amplitude` is the
+    /// whole range `max − min`).
     pub amplitude: f64,
     /// The local maxima inside the window, `(t, value)`: where the slope
     /// crosses zero downward, located on the dense output.

@@ -509,7 +509,7 @@ fn regular_oscillations_after_random_rests_are_never_chattering() {
 /// of the one before and its duration `√q`, so each guard's intervals
 /// shrink geometrically with ratio `r = √q` (drawn from 0.3 to 0.8) toward
 /// the accumulation time. The guard flagged has at most
-/// `max(50, ⌈3 + ln(1e-9)/ln r⌉)` events (96 at r = 0.8), or, when its
+/// `max(50, ⌈3 + ln(1e-9)/ln r⌉ + 2)` events (98 at r = 0.8), or, when its
 /// intervals reach the clock's resolution first (r^50 below ~1e-13, r <
 /// 0.55), a third event at one instant (the progress rule) follows within
 /// the events that take the intervals from 1 to an ulp. Both guards are
@@ -532,7 +532,9 @@ fn geometric_accumulations_are_chattering_by_the_stated_event() {
         );
         // (the accumulation time is below 20; the span only has to pass it)
         let res = solve_stiff(&model, method, (0.0, 1e3), v2(1.0, 0.0), &tight());
-        let rule = (3.0 + (1e-9f64).ln() / r.ln()).ceil().max(filippov::CHATTER_WINDOW as f64) as usize;
+        // the span condition first holds at event ⌈3 + ln(span)/ln r⌉, and
+        // three confirming intervals in a row end two events later
+        let rule = ((3.0 + (1e-9f64).ln() / r.ln()).ceil() + 2.0).max(filippov::CHATTER_WINDOW as f64) as usize;
         // half-turns until an interval is an ulp of t (t < 20 here)
         let to_ulp = ((20.0 * f64::EPSILON).ln() / r.ln()).ceil() as usize;
         match res {
