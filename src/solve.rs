@@ -15,13 +15,13 @@ use crate::run::Run;
 /// Needs only `DefaultAllocator: Allocator<N>` (vectors of the model's
 /// dimension), so generic code over any `N: Dim` can call it. The implicit
 /// [`Method::Ros4`] also needs `N × N` matrices (its Jacobian): it is
-/// refused here with [`SetupError::NeedsSolveStiff`] before anything runs;
+/// refused here with [`SetupError::NeedsSolveStiff`](crate::SetupError::NeedsSolveStiff) before anything runs;
 /// call [`solve_stiff`], which takes every method.
 ///
-/// On failure the [`SolveError`] says when: [`SolveError::Setup`] (found
-/// before the first step, no trajectory) or [`SolveError::Run`] (the run
+/// On failure the [`SolveError`](crate::SolveError) says when: [`SolveError::Setup`](crate::SolveError::Setup) (found
+/// before the first step, no trajectory) or [`SolveError::Run`](crate::SolveError::Run) (the run
 /// stopped at [`RunError::t`](crate::RunError::t), the trajectory up to
-/// there is kept in [`Incomplete`]).
+/// there is kept in [`Incomplete`](crate::Incomplete)).
 ///
 /// ```
 /// use filippov::nalgebra::{Const, SVector};
@@ -46,9 +46,9 @@ use crate::run::Run;
 ///
 /// # Errors
 ///
-/// [`SolveError::Setup`] for invalid options, span, grid, initial state or
+/// [`SolveError::Setup`](crate::SolveError::Setup) for invalid options, span, grid, initial state or
 /// guard declarations, and for [`Method::Ros4`] (use [`solve_stiff`]);
-/// [`SolveError::Run`] when the run stops early (the [`RunError`](crate::RunError)
+/// [`SolveError::Run`](crate::SolveError::Run) when the run stops early (the [`RunError`](crate::RunError)
 /// names the time and cause; the trajectory so far is kept).
 #[must_use = "the solution (or why there is none) is returned"]
 pub fn solve<M: Model>(

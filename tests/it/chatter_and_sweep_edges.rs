@@ -10,46 +10,16 @@ use filippov::{
 use filippov_problems::CoulombOscillator;
 use nalgebra::{Const, SVector};
 
-const FC: f64 = 0.5;
-const FS: f64 = 1.0;
+use crate::sweep::{FC, FS, belt, cycle};
 
 fn opts() -> Options {
     Options::default().rtol(1e-10).atol(1e-12).dense_output(true)
 }
 
-struct Cycle {
-    first_slip: f64,
-    slip: f64,
-    stick: f64,
-    amplitude: f64,
-}
-
-fn cycle(vb: f64) -> Cycle {
-    let d = FS - FC;
-    Cycle {
-        first_slip: FS / vb,
-        slip: 2.0 * std::f64::consts::PI - 2.0 * (d / vb).atan(),
-        stick: 2.0 * d / vb,
-        amplitude: 2.0 * (d * d + vb * vb).sqrt(),
-    }
-}
-impl Cycle {
-    fn period(&self) -> f64 {
-        self.slip + self.stick
-    }
-    fn stick_start(&self, k: usize) -> f64 {
-        self.first_slip + self.slip + (k - 1) as f64 * self.period()
-    }
-}
-
-fn belt(vb: f64) -> CoulombOscillator {
-    CoulombOscillator::new(1.0, 1.0, 0.0, FC, FS, vb)
-}
-
-/// `Section::Events` is documented with "e.g. the stick onsets of a
-/// friction contact ([`EventKind::SlideBegin`])" (src/sweep.rs), and the
-/// CLI's `--section stick` builds exactly that. On a friction contact with
-/// Fs > Fc the log now says `StickBegin`, so the section is silently empty.
+/// A `SlideBegin` events section on a friction contact with Fs > Fc
+/// (whose log says `StickBegin`) keeps its stick onsets: one section
+/// serves a sweep across Fs = Fc (it was silently empty after the names
+/// change).
 #[test]
 fn a_slide_begin_section_keeps_a_friction_contacts_stick_onsets() {
     let vb = 0.5;

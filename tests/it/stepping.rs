@@ -16,20 +16,20 @@ use filippov_problems::CoulombOscillator;
 use nalgebra::{Const, SVector};
 use proptest::prelude::*;
 
-type Sv2 = SVector<f64, 2>;
+pub(crate) type Sv2 = SVector<f64, 2>;
 
-fn tight() -> Options {
+pub(crate) fn tight() -> Options {
     Options::default().rtol(1e-10).atol(1e-12)
 }
 
 /// A Coulomb oscillator `x'' = −x − Fc·sgn(x')`, Fc = 0.4, Fs = 0.5, from
 /// (3, 0): half-swings about ±Fc of amplitudes 2.6, 1.8, 1.0, 0.2, then
 /// stuck at x = −0.2 from t = 4π.
-fn coulomb() -> CoulombOscillator {
+pub(crate) fn coulomb() -> CoulombOscillator {
     CoulombOscillator::new(1.0, 1.0, 0.0, 0.4, 0.5, 0.0)
 }
 
-fn x0() -> Sv2 {
+pub(crate) fn x0() -> Sv2 {
     SVector::from([3.0, 0.0])
 }
 

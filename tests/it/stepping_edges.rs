@@ -15,19 +15,7 @@ use filippov::{
 use filippov_problems::CoulombOscillator;
 use nalgebra::{Const, SVector};
 
-type Sv2 = SVector<f64, 2>;
-
-fn tight() -> Options {
-    Options::default().rtol(1e-10).atol(1e-12)
-}
-
-fn coulomb() -> CoulombOscillator {
-    CoulombOscillator::new(1.0, 1.0, 0.0, 0.4, 0.5, 0.0)
-}
-
-fn x0() -> Sv2 {
-    SVector::from([3.0, 0.0])
-}
+use crate::stepping::{Sv2, coulomb, tight, x0};
 
 /// First falling zero of x: first half-swing x = 0.4 + 2.6 cos t.
 fn first_zero() -> f64 {

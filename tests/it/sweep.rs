@@ -15,17 +15,17 @@ use nalgebra::SVector;
 /// half-turn of the circle about `x = Fc` through `(Fs, vb)`, so `x`
 /// swings between `Fc ± √((Fs − Fc)² + vb²)`, and each stick starts at
 /// `x = 2Fc − Fs`.
-struct Cycle {
-    first_slip: f64,
-    slip: f64,
-    stick: f64,
-    amplitude: f64,
+pub(crate) struct Cycle {
+    pub(crate) first_slip: f64,
+    pub(crate) slip: f64,
+    pub(crate) stick: f64,
+    pub(crate) amplitude: f64,
 }
 
-const FC: f64 = 0.5;
-const FS: f64 = 1.0;
+pub(crate) const FC: f64 = 0.5;
+pub(crate) const FS: f64 = 1.0;
 
-fn cycle(vb: f64) -> Cycle {
+pub(crate) fn cycle(vb: f64) -> Cycle {
     let d = FS - FC;
     Cycle {
         first_slip: FS / vb,
@@ -36,16 +36,16 @@ fn cycle(vb: f64) -> Cycle {
 }
 
 impl Cycle {
-    fn period(&self) -> f64 {
+    pub(crate) fn period(&self) -> f64 {
         self.slip + self.stick
     }
     /// Start of the `k`-th stick (k ≥ 1) after the first slip.
-    fn stick_start(&self, k: usize) -> f64 {
+    pub(crate) fn stick_start(&self, k: usize) -> f64 {
         self.first_slip + self.slip + (k - 1) as f64 * self.period()
     }
 }
 
-fn belt(vb: f64) -> CoulombOscillator {
+pub(crate) fn belt(vb: f64) -> CoulombOscillator {
     CoulombOscillator::new(1.0, 1.0, 0.0, FC, FS, vb)
 }
 
