@@ -670,9 +670,7 @@ where
     ) -> Option<(f64, State<N>, StopReason)> {
         match c {
             Condition::Crossings { watch, count, target } => {
-                if *count >= *target {
-                    return Some((self.t(), self.x().clone(), StopReason::Crossings { condition: k, count: *count }));
-                }
+                // (a target of 0 ended the run before its first step: `at_once`)
                 let crossing = self.crossing(watch, step, t, x)?;
                 *count += 1;
                 (*count >= *target).then_some((
@@ -704,9 +702,6 @@ where
                     }
                 }
                 *seen = events.len();
-                if *target == 0 {
-                    return Some((self.t(), self.x().clone(), StopReason::Events { condition: k, count: 0 }));
-                }
                 let te = hit?;
                 let xe = if te == t { x.clone() } else { self.interpolate(te)? };
                 Some((te, xe, StopReason::Events { condition: k, count: *count }))
@@ -750,8 +745,10 @@ where
             if mid <= lo || mid >= hi {
                 break;
             }
-            let xm = self.interpolate(mid)?;
-            let sm = (watch.s)(mid, &xm);
+            if !self.drive.interpolate(mid, &mut self.scratch) {
+                return None;
+            }
+            let sm = (watch.s)(mid, &self.scratch);
             if sm.is_nan() {
                 break; // (no sign to bracket on: the bracket so far)
             }
@@ -759,7 +756,7 @@ where
                 lo = mid;
             } else {
                 hi = mid;
-                at = xm;
+                at.copy_from(&self.scratch);
             }
         }
         Some(Crossing { t: hi, x: at })

@@ -138,7 +138,7 @@ where
 {
     /// Set up at `(t0, x0)` with the given mode: evaluates `f(t0, x0)` and
     /// picks the first step. The span, the initial state and the step
-    /// options are checked by the caller (`events::run`, the one place for
+    /// options are checked by the caller (`events::start`, the one place for
     /// setup checks); the tolerances are expanded here (and fail as a
     /// [`StartError::Setup`] if the caller did not check them).
     pub(crate) fn new(model: M, mode: Mode, t0: f64, x0: State<M::N>, opts: &Options) -> Result<Self, StartError> {

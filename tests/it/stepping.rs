@@ -304,11 +304,11 @@ fn observers_see_every_step_and_can_stop() {
     assert_eq!(sol.ending().map(|e| e.reason.clone()), Some(StopReason::Observer));
 }
 
-/// x' = 1 from 0 with a terminal guard x − 1 and a field that turns NaN
-/// at x = 2 (when the terminal guard is off).
-struct Line {
+/// x' = 1 from 0; a guard x − 1 (terminal or observer); the field turns
+/// NaN past x = `nan_at` (never if infinite).
+pub(crate) struct Line {
     guards: Guards,
-    terminal: bool,
+    nan_at: f64,
 }
 
 impl Model for Line {
@@ -323,21 +323,21 @@ impl Model for Line {
         x[0] - 1.0
     }
     fn rhs(&self, _t: f64, x: &SVector<f64, 1>, _m: &Mode, dx: &mut SVector<f64, 1>) {
-        dx[0] = if x[0] > 2.0 && !self.terminal { f64::NAN } else { 1.0 };
+        dx[0] = if x[0] > self.nan_at { f64::NAN } else { 1.0 };
     }
 }
 
-fn line(terminal: bool) -> Line {
+pub(crate) fn line(terminal: bool, nan_at: f64) -> Line {
     let mut guards = Guards::new();
     let guard = if terminal { Guard::terminal("one") } else { Guard::observer("one") };
     guards.add(guard.affine(vec![(0, 1.0)]));
-    Line { guards, terminal }
+    Line { guards, nan_at }
 }
 
 /// A terminal event ends the run at its zero: time, state, reason.
 #[test]
 fn a_terminal_event_ends_the_run_at_its_zero() {
-    let model = line(true);
+    let model = line(true, f64::INFINITY);
     let mut run = Run::new(DynModel::new(&model), Method::Dopri5, (0.0, 10.0), SVector::from([0.0]), &tight()).unwrap();
     let end = run.run_to_end().unwrap();
     assert!(matches!(end.reason, StopReason::Terminal { .. }));
@@ -352,7 +352,7 @@ fn a_terminal_event_ends_the_run_at_its_zero() {
 /// call, and the trajectory up to it in `finish`.
 #[test]
 fn an_error_is_kept_with_the_trajectory() {
-    let model = line(false);
+    let model = line(false, 2.0);
     let mut run = Run::new(DynModel::new(&model), Method::Dopri5, (0.0, 10.0), SVector::from([0.0]), &tight()).unwrap();
     let e = run.run_to_end().unwrap_err();
     // (the failed trial step starts just before x = 2)

@@ -9,47 +9,15 @@ use std::cell::{Cell, RefCell};
 use std::f64::consts::PI;
 
 use crate::common::{solve, solve_stiff};
-use filippov::{
-    Advance, Control, Direction, DynModel, Guard, GuardId, Guards, Method, Mode, Model, Options, Run, StopReason,
-};
+use filippov::{Advance, Control, Direction, DynModel, Method, Mode, Model, Options, Run, StopReason};
 use filippov_problems::CoulombOscillator;
 use nalgebra::{Const, SVector};
 
-use crate::stepping::{Sv2, coulomb, tight, x0};
+use crate::stepping::{Sv2, coulomb, line, tight, x0};
 
 /// First falling zero of x: first half-swing x = 0.4 + 2.6 cos t.
 fn first_zero() -> f64 {
     (-0.4f64 / 2.6).acos()
-}
-
-/// x' = 1 from 0; a guard x − 1 (terminal or observer); the field turns
-/// NaN past x = `nan_at` (never if infinite).
-struct Line {
-    guards: Guards,
-    nan_at: f64,
-}
-
-impl Model for Line {
-    type N = Const<1>;
-    fn dim(&self) -> Const<1> {
-        Const
-    }
-    fn guards(&self) -> Guards {
-        self.guards.clone()
-    }
-    fn guard(&self, _id: GuardId, _t: f64, x: &SVector<f64, 1>, _m: &Mode) -> f64 {
-        x[0] - 1.0
-    }
-    fn rhs(&self, _t: f64, x: &SVector<f64, 1>, _m: &Mode, dx: &mut SVector<f64, 1>) {
-        dx[0] = if x[0] > self.nan_at { f64::NAN } else { 1.0 };
-    }
-}
-
-fn line(terminal: bool, nan_at: f64) -> Line {
-    let mut guards = Guards::new();
-    let guard = if terminal { Guard::terminal("one") } else { Guard::observer("one") };
-    guards.add(guard.affine(vec![(0, 1.0)]));
-    Line { guards, nan_at }
 }
 
 /// A smooth 2-D drift without guards: x0' = 1, x1' = 0 (states never return).
