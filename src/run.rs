@@ -14,6 +14,7 @@ use crate::method::Method;
 use crate::model::{Direction, GuardId, Guards, Mode, Model, State};
 use crate::options::Options;
 use crate::outcome::{SolveError, SolveResult};
+use crate::solution::analysis::{return_mismatch, sign3};
 use crate::solution::{Crossing, Ending, Event, Incomplete, MAX_STORED_VALUES, Period, Solution, StopReason};
 
 /// What one call of a [`Run`]'s stepping methods did.
@@ -135,6 +136,9 @@ where
     /// time and the state there (the engine stays at the step's end).
     stopped_at: Option<(f64, State<N>)>,
     scratch: State<N>,
+    /// The state at the last step end, as the stop conditions read it
+    /// (a buffer of the run, lent out while they run).
+    x_now: Option<State<N>>,
 }
 
 type Observer<'a, N> = Box<dyn FnMut(&mut Run<'a, N>, &Advance) -> Control + 'a>;
@@ -234,6 +238,7 @@ where
             conditions: Vec::new(),
             observers: Vec::new(),
             stopped_at: None,
+            x_now: Some(scratch.clone()),
             scratch,
         })
     }
@@ -276,7 +281,9 @@ where
     }
 
     /// The state at `t` on the last step, from its interpolant (the
-    /// method's dense output, of the mode the step ran in); `None` for a
+    /// method's dense output, of the mode the step ran in; at the step's
+    /// end exactly, [`Run::x`]: after an event, the state the run goes on
+    /// from, on the event's surfaces); `None` for a
     /// `t` outside [`Run::last_step`]. DOP853 builds its interpolant on
     /// the first request (3 evaluations of the model).
     pub fn interpolate(&mut self, t: f64) -> Option<State<N>> {
@@ -417,7 +424,7 @@ where
     fn watch(&self, mut s: SectionFn<'a, N>, direction: Direction) -> Watch<'a, N> {
         let (t, x) = (self.t(), self.x().clone());
         let v = s(t, &x);
-        Watch { sign: sign_of(v), zero: None, s, direction }
+        Watch { sign: sign3(v), zero: None, s, direction }
     }
 
     // ---- stepping ----
@@ -642,7 +649,11 @@ where
             return None;
         }
         let (a, b) = self.drive.last_step()?;
-        let (t, x) = (self.drive.t(), self.drive.x().clone());
+        // the state at the step end into a buffer of the run (no state
+        // allocated per step for a `Dyn` model)
+        let t = self.drive.t();
+        let mut x = self.x_now.take().unwrap_or_else(|| self.scratch.clone());
+        x.copy_from(self.drive.x());
         let mut conditions = std::mem::take(&mut self.conditions);
         let mut fired: Option<(f64, State<N>, StopReason)> = None;
         for (k, c) in conditions.iter_mut().enumerate() {
@@ -653,6 +664,7 @@ where
             }
         }
         self.conditions = conditions;
+        self.x_now = Some(x);
         let (tc, xc, reason) = fired?;
         if tc < t {
             self.stopped_at = Some((tc, xc));
@@ -721,7 +733,7 @@ where
             watch.zero = None;
             return None;
         }
-        let sign = sign_of(v);
+        let sign = sign3(v);
         if sign == 0.0 {
             if watch.sign != 0.0 && watch.zero.is_none() {
                 watch.zero = Some((t, x.clone()));
@@ -752,7 +764,7 @@ where
             if sm.is_nan() {
                 break; // (no sign to bracket on: the bracket so far)
             }
-            if sign_of(sm) == before {
+            if sign3(sm) == before {
                 lo = mid;
             } else {
                 hi = mid;
@@ -760,16 +772,6 @@ where
             }
         }
         Some(Crossing { t: hi, x: at })
-    }
-}
-
-fn sign_of(v: f64) -> f64 {
-    if v > 0.0 {
-        1.0
-    } else if v < 0.0 {
-        -1.0
-    } else {
-        0.0
     }
 }
 
@@ -788,19 +790,26 @@ where
     DefaultAllocator: Allocator<N>,
 {
     let k = crossings.len();
+    // a NaN never returns
     let mismatch = |j: usize, p: usize| {
-        let (x, back) = (&crossings[j].x, &crossings[j - p].x);
-        let d = x.iter().zip(back.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        let scale = 1.0 + x.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        // NaN never returns
-        if d.is_nan() || scale.is_nan() { f64::INFINITY } else { d / scale }
+        let m = return_mismatch(&crossings[j].x, &crossings[j - p].x);
+        if m.is_nan() { f64::INFINITY } else { m }
     };
     (1..=(k / (periods + 1)).min(MAX_PERIOD_CROSSINGS)).find_map(|p| {
-        (k - periods * p..k).rev().all(|j| mismatch(j, p) <= rtol).then(|| {
-            let (start, end) = (crossings[k - 1 - p].t, crossings[k - 1].t);
-            let worst = (k - p..k).map(|j| mismatch(j, p)).fold(0.0, f64::max);
-            Period { period: end - start, crossings: p, start, end, mismatch: worst }
-        })
+        // newest first, stopping at the first failed return; the last
+        // cycle's worst return is the period's mismatch
+        let mut worst = 0.0f64;
+        for (n, j) in (k - periods * p..k).rev().enumerate() {
+            let m = mismatch(j, p);
+            if m > rtol {
+                return None;
+            }
+            if n < p {
+                worst = worst.max(m);
+            }
+        }
+        let (start, end) = (crossings[k - 1 - p].t, crossings[k - 1].t);
+        Some(Period { period: end - start, crossings: p, start, end, mismatch: worst })
     })
 }
 

@@ -269,7 +269,8 @@ mod tests {
         for g in 0..200 {
             m.note(g, GuardId::new(g, 0), "g", 1.0 + 1e-13 * g as f64).unwrap();
         }
-        // one guard: 51 events spaced 1e-14 at t = 1 lie within 64 ε
+        // one guard: 51 events spaced 1e-14 at t = 1, on average below
+        // 1000·ε·|t| apart (the resolution rule)
         let mut m = ChatterMonitor::new(2, 1e-9);
         let mut res = Ok(());
         for k in 0..=CHATTER_WINDOW {

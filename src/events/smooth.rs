@@ -79,7 +79,7 @@ where
         self.integ.mode()
     }
     fn last_step(&self) -> Option<(f64, f64)> {
-        (self.integ.stats().steps > 0).then(|| (self.integ.t_prev(), self.integ.t()))
+        self.integ.has_stepped().then(|| (self.integ.t_prev(), self.integ.t()))
     }
     fn interpolate(&mut self, t: f64, out: &mut State<M::N>) -> bool {
         let Some((a, b)) = self.last_step() else { return false };

@@ -463,6 +463,10 @@ where
     pub(crate) fn proposed_step(&self) -> f64 {
         self.h_next
     }
+    /// Whether a step has been accepted (the last step exists).
+    pub(crate) fn has_stepped(&self) -> bool {
+        self.stats.steps > 0
+    }
     /// Counters so far.
     pub(crate) fn stats(&self) -> Stats {
         let (jacobians, factorizations) = self.scheme.linear_algebra();

@@ -323,18 +323,35 @@ where
 {
     let k = crossings.len();
     (1..=k / 2).find_map(|p| {
-        let mismatch = (k - p..k)
-            .map(|j| {
-                let (x, back) = (&crossings[j].x, &crossings[j - p].x);
-                let d = x.iter().zip(back.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, nan_max);
-                d / (1.0 + x.iter().map(|v| v.abs()).fold(0.0, nan_max))
-            })
-            .fold(0.0, nan_max);
+        let mismatch = (k - p..k).map(|j| return_mismatch(&crossings[j].x, &crossings[j - p].x)).fold(0.0, nan_max);
         (mismatch <= rtol).then(|| {
             let (start, end) = (crossings[k - 1 - p].t, crossings[k - 1].t);
             Period { period: end - start, crossings: p, start, end, mismatch }
         })
     })
+}
+
+/// How far the section state `x` is from `back`, the one a period
+/// before: `|x − back|_∞ / (1 + |x|_∞)`, NaN for a non-finite state (which
+/// never returns). The measure of [`detect_period`] and of
+/// [`Run::stop_after_periods`](crate::Run::stop_after_periods).
+pub(crate) fn return_mismatch<N: Dim>(x: &State<N>, back: &State<N>) -> f64
+where
+    DefaultAllocator: Allocator<N>,
+{
+    let d = x.iter().zip(back.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, nan_max);
+    d / (1.0 + x.iter().map(|v| v.abs()).fold(0.0, nan_max))
+}
+
+/// The sign of `v` as −1, 0 or +1 (0 for a zero and for NaN).
+pub(crate) fn sign3(v: f64) -> f64 {
+    if v > 0.0 {
+        1.0
+    } else if v < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
 }
 
 /// `max` that keeps a NaN (a non-finite state never returns).
@@ -679,14 +696,7 @@ where
         let mut prev_sign = 0.0;
         let first = range.start;
         range.filter_map(move |i| {
-            let v = f(self.t[i], &self.x[i]);
-            let sign = if v > 0.0 {
-                1.0
-            } else if v < 0.0 {
-                -1.0
-            } else {
-                0.0
-            };
+            let sign = sign3(f(self.t[i], &self.x[i]));
             let before = prev_sign;
             if sign != 0.0 {
                 prev_sign = sign;

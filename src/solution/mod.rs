@@ -1,7 +1,7 @@
 //! The result of a run: output points, dense history, counters, the event
 //! log, CSV export.
 
-mod analysis;
+pub(crate) mod analysis;
 mod ending;
 pub(crate) mod log;
 
