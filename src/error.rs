@@ -59,8 +59,12 @@ use crate::model::GuardId;
 #[derive(Debug, Clone, PartialEq, Error)]
 #[non_exhaustive]
 pub enum SetupError {
-    /// The time span is empty (`t_end == t0`) or reversed (`t_end < t0`).
-    #[error("time span [{t0}, {t_end}] is empty or reversed: filippov integrates forward in time")]
+    /// The time span is empty (`t_end == t0`; a span with `t_end < t0` is a
+    /// backward run), or a stop time
+    /// ([`Run::set_stop_time`](crate::Run::set_stop_time)) lies behind the
+    /// run's current time in its direction of integration (`t0` is then
+    /// the current time).
+    #[error("time span from {t0} to {t_end} is empty, or goes back behind the current time of the run")]
     EmptyOrReversedSpan {
         /// Start of the span.
         t0: f64,

@@ -126,6 +126,7 @@ mod method;
 mod model;
 mod options;
 mod outcome;
+mod reverse;
 mod run;
 mod solution;
 mod solve;
@@ -180,6 +181,7 @@ mod tests {
         ("solution", 4),
         ("outcome", 5),
         ("events", 6),
+        ("reverse", 6),
         ("run", 7),
         ("solve", 8),
         ("sweep", 9),

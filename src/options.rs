@@ -129,7 +129,7 @@ pub struct Options {
     /// [`AUTO_EVENT_STATE_MAX`] components).
     pub(crate) event_states: EventStates,
     /// An invalid [`Options::uniform_grid`] request (spacing not finite and
-    /// positive, reversed span, more than [`MAX_GRID_POINTS`] points): the
+    /// positive, a non-finite span, more than [`MAX_GRID_POINTS`] points): the
     /// builder cannot fail, so the error is kept here and the run returns it
     /// before the first step (read it with [`Options::grid_error`]).
     grid_error: Option<SetupError>,
@@ -253,7 +253,8 @@ impl Options {
         self.max_steps = n;
         self
     }
-    /// Output on this grid (like `solve_ivp`'s `t_eval`: sorted, inside
+    /// Output on this grid (like `solve_ivp`'s `t_eval`: sorted in the
+    /// direction of integration, so decreasing for a backward run, inside
     /// the span) through dense output. Without a grid the solution records
     /// every accepted step.
     #[must_use = "the options are returned, not changed in place"]
@@ -265,10 +266,12 @@ impl Options {
     /// Output on the uniform grid `t0, t0 + dt, t0 + 2 dt, ...` below
     /// `t_end`, and always `t_end` itself (a last point within a relative
     /// 1e-12 of `t_end` becomes `t_end`, so a span that is a multiple of
-    /// `dt` does not end on two nearly equal points).
+    /// `dt` does not end on two nearly equal points). For a backward run
+    /// (`t_end < t0`) the grid steps down: `t0, t0 − dt, ...` above `t_end`,
+    /// then `t_end` (`dt` is a spacing, positive either way).
     ///
     /// An invalid request (`dt` NaN, infinite, zero or negative; `t0` or
-    /// `t_end` not finite or `t_end < t0`; more than [`MAX_GRID_POINTS`]
+    /// `t_end` not finite; more than [`MAX_GRID_POINTS`]
     /// points) sets no grid: it is kept in [`Options::grid_error`] and the
     /// run fails with [`SetupError::InvalidGrid`] before the first step.
     ///
@@ -278,6 +281,9 @@ impl Options {
     /// assert_eq!(opts.get_grid(), Some(&[0.0, 7.0, 14.0, 20.0][..]));
     /// let bad = Options::default().uniform_grid(0.0, 1.0, 1e-300);
     /// assert!(bad.get_grid().is_none() && bad.grid_error().is_some());
+    /// // backward, for a run from t = 1 down to t = 0
+    /// let back = Options::default().uniform_grid(1.0, 0.0, 0.375);
+    /// assert_eq!(back.get_grid(), Some(&[1.0, 0.625, 0.25, 0.0][..]));
     /// ```
     #[must_use = "the options are returned, not changed in place"]
     pub fn uniform_grid(self, t0: f64, t_end: f64, dt: f64) -> Self {
@@ -292,7 +298,7 @@ impl Options {
     /// # Errors
     ///
     /// [`SetupError::InvalidGrid`] for a spacing that is not finite and
-    /// positive, a reversed or non-finite span, or more than
+    /// positive, a non-finite span, or more than
     /// [`MAX_GRID_POINTS`] points.
     #[must_use = "the options are returned, not changed in place"]
     pub fn try_uniform_grid(self, t0: f64, t_end: f64, dt: f64) -> Result<Self, SetupError> {
@@ -515,10 +521,9 @@ fn uniform(t0: f64, t_end: f64, dt: f64) -> Result<Vec<f64>, SetupError> {
     if !(dt > 0.0 && dt.is_finite()) {
         return Err(bad(0, dt, "uniform grid spacing must be finite and positive"));
     }
-    if t_end < t0 {
-        return Err(bad(0, t_end, "uniform grid ends before it starts"));
-    }
-    let ratio = (t_end - t0) / dt;
+    // a backward grid (t_end < t0) steps down from t0
+    let dir = if t_end < t0 { -1.0 } else { 1.0 };
+    let ratio = dir * (t_end - t0) / dt;
     if ratio.is_nan() || ratio >= MAX_GRID_POINTS as f64 {
         return Err(SetupError::InvalidGrid {
             index: 0,
@@ -532,12 +537,15 @@ fn uniform(t0: f64, t_end: f64, dt: f64) -> Result<Vec<f64>, SetupError> {
     // finite, nonnegative and at most MAX_GRID_POINTS (checked above)
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let k = intervals.max(0.0) as usize;
-    let mut grid: Vec<f64> = (0..k).map(|i| (t0 + i as f64 * dt).min(t_end)).collect();
+    let mut grid: Vec<f64> = (0..k).map(|i| dir * (dir * t0 + i as f64 * dt).min(dir * t_end)).collect();
     grid.push(t_end);
     Ok(grid)
 }
 
-/// Check the span and the grid before anything runs.
+/// Check the span and the grid before anything runs: `t_end` on either
+/// side of `t0` (backward integration for `t_end < t0`), not equal; the grid
+/// inside the span and sorted in the direction of integration (decreasing
+/// for a backward run).
 pub(crate) fn check_span(t_span: (f64, f64), grid: Option<&[f64]>) -> Result<(), SetupError> {
     let (t0, t_end) = t_span;
     if !t0.is_finite() {
@@ -546,17 +554,19 @@ pub(crate) fn check_span(t_span: (f64, f64), grid: Option<&[f64]>) -> Result<(),
     if !t_end.is_finite() {
         return Err(SetupError::NonFiniteTime { what: "t_end", value: t_end });
     }
-    if t_end <= t0 {
+    if t_end == t0 {
         return Err(SetupError::EmptyOrReversedSpan { t0, t_end });
     }
+    // times in the direction of integration: increasing either way
+    let dir = if t_end > t0 { 1.0 } else { -1.0 };
     if let Some(g) = grid {
         for (index, &t) in g.iter().enumerate() {
             let reason = if !t.is_finite() {
                 Some("not finite")
-            } else if t < t0 || t > t_end {
+            } else if dir * t < dir * t0 || dir * t > dir * t_end {
                 Some("outside the time span")
-            } else if index > 0 && t < g[index - 1] {
-                Some("not sorted")
+            } else if index > 0 && dir * t < dir * g[index - 1] {
+                Some(if dir > 0.0 { "not sorted" } else { "not sorted in the direction of integration (decreasing)" })
             } else {
                 None
             };

@@ -12,8 +12,9 @@ use crate::events::{Drive, Problem, Stepped, start};
 use crate::integration::method::{Dop853, Dopri5, Rk4, Ros4, Scheme};
 use crate::method::Method;
 use crate::model::{Direction, GuardId, Guards, Mode, Model, State};
-use crate::options::Options;
+use crate::options::{Options, check_span};
 use crate::outcome::{SolveError, SolveResult};
+use crate::reverse::{Directed, map_error_time};
 use crate::solution::analysis::{return_mismatch, sign3};
 use crate::solution::{Crossing, Ending, Event, Incomplete, MAX_STORED_VALUES, Period, Solution, StopReason};
 
@@ -127,8 +128,12 @@ where
     DefaultAllocator: Allocator<N>,
 {
     drive: Box<dyn Drive<N> + 'a>,
+    /// The stop time, like every time the run keeps, in engine time (see
+    /// [`Run::user`]).
     t_end: f64,
     grid: bool,
+    /// A backward run (`t_end < t0`): the engine integrates in `s = −t`.
+    backward: bool,
     status: Status,
     conditions: Vec<Condition<'a, N>>,
     observers: Vec<Observer<'a, N>>,
@@ -193,12 +198,16 @@ where
         x0: State<N>,
         opts: &Options,
     ) -> Result<Self, SolveError<N>> {
-        let problem = Problem { model: UnderSemantics::new(model, opts), t_span, x0, opts };
+        if method == Method::Ros4 {
+            return Err(SetupError::NeedsSolveStiff { method }.into());
+        }
+        let (backward, span, engine_opts) = directed(t_span, opts)?;
+        let model = Directed::new(UnderSemantics::new(model, opts), backward);
+        let problem = Problem { model, t_span: span, x0, opts: &engine_opts };
         match method {
-            Method::Rk4 => Self::with_scheme::<_, Rk4<N>>(problem),
-            Method::Dopri5 => Self::with_scheme::<_, Dopri5<N>>(problem),
-            Method::Dop853 => Self::with_scheme::<_, Dop853<N>>(problem),
-            Method::Ros4 => Err(SetupError::NeedsSolveStiff { method }.into()),
+            Method::Rk4 => Self::with_scheme::<_, Rk4<N>>(problem, opts, backward),
+            Method::Dopri5 => Self::with_scheme::<_, Dopri5<N>>(problem, opts, backward),
+            _ => Self::with_scheme::<_, Dop853<N>>(problem, opts, backward),
         }
     }
 
@@ -222,18 +231,39 @@ where
             return Self::new(model, method, t_span, x0, opts);
         }
         check_matrices(model.dim().value())?;
-        Self::with_scheme::<_, Ros4<N>>(Problem { model: UnderSemantics::new(model, opts), t_span, x0, opts })
+        let (backward, span, engine_opts) = directed(t_span, opts)?;
+        let model = Directed::new(UnderSemantics::new(model, opts), backward);
+        Self::with_scheme::<_, Ros4<N>>(Problem { model, t_span: span, x0, opts: &engine_opts }, opts, backward)
     }
 
-    fn with_scheme<M: Model<N = N> + 'a, S: Scheme<N> + 'a>(problem: Problem<'_, M>) -> Result<Self, SolveError<N>> {
-        check_storage(problem.model.dim().value(), problem.opts)?;
+    /// The run of `problem` (in engine time; `opts` as the user gave them).
+    fn with_scheme<M: Model<N = N> + 'a, S: Scheme<N> + 'a>(
+        problem: Problem<'_, M>,
+        opts: &Options,
+        backward: bool,
+    ) -> Result<Self, SolveError<N>> {
+        check_storage(problem.model.dim().value(), opts)?;
         let (t_end, grid) = (problem.t_span.1, problem.opts.grid.is_some());
         let scratch = State::<N>::zeros_generic(problem.model.dim(), U1);
-        let drive = start::<M, S>(problem)?;
+        let mut drive = match start::<M, S>(problem) {
+            Ok(drive) => drive,
+            Err(SolveError::Run(mut inc)) if backward => {
+                inc.error = map_error_time(inc.error, |s| -s);
+                inc.solution.set_backward();
+                inc.solution.map_to_user_time();
+                return Err(SolveError::Run(inc));
+            }
+            Err(e) => return Err(e),
+        };
+        if backward {
+            drive.solution_mut().set_backward();
+            drive.solution_mut().map_to_user_time();
+        }
         Ok(Run {
             drive,
             t_end,
             grid,
+            backward,
             status: Status::Going,
             conditions: Vec::new(),
             observers: Vec::new(),
@@ -249,7 +279,27 @@ where
     /// it, or where a stop condition ended the run.
     #[must_use]
     pub fn t(&self) -> f64 {
+        self.user(self.now())
+    }
+
+    /// [`Run::t`] in engine time.
+    fn now(&self) -> f64 {
         self.stopped_at.as_ref().map_or_else(|| self.drive.t(), |(t, _)| *t)
+    }
+
+    /// The user's time at the engine's time `s` (the identity forward, `−s`
+    /// backward). The run keeps its times in engine time, increasing
+    /// whichever the direction, and maps them here at its boundary: what
+    /// it returns and what it hands to observers, sections and predicates.
+    #[inline]
+    fn user(&self, s: f64) -> f64 {
+        if self.backward { -s } else { s }
+    }
+
+    /// The engine's time at the user's `t` (the same involution).
+    #[inline]
+    fn engine(&self, t: f64) -> f64 {
+        self.user(t)
     }
 
     /// The state at [`Run::t`] (after an event: the state the run goes on
@@ -269,15 +319,16 @@ where
     /// [`Run::set_stop_time`] moved it).
     #[must_use]
     pub fn stop_time(&self) -> f64 {
-        self.t_end
+        self.user(self.t_end)
     }
 
-    /// The last step `[start, end]` (its `end` the event time when an event
+    /// The last step `(start, end)` (its `end` the event time when an event
     /// ended it), on which [`Run::interpolate`] answers; `None` before the
-    /// first step.
+    /// first step. In the direction of integration: `start > end` for a
+    /// backward run.
     #[must_use]
     pub fn last_step(&self) -> Option<(f64, f64)> {
-        self.drive.last_step()
+        self.drive.last_step().map(|(a, b)| (self.user(a), self.user(b)))
     }
 
     /// The state at `t` on the last step, from its interpolant (the
@@ -288,7 +339,7 @@ where
     /// the first request (3 evaluations of the model).
     pub fn interpolate(&mut self, t: f64) -> Option<State<N>> {
         let mut out = self.scratch.clone();
-        self.drive.interpolate(t, &mut out).then_some(out)
+        self.drive.interpolate(self.engine(t), &mut out).then_some(out)
     }
 
     /// The solution so far: output points, event log, dense history. Its
@@ -325,24 +376,26 @@ where
     }
 
     /// Move the run's end to `t` (later or earlier than its span's end,
-    /// not before [`Run::t`]). A run that had ended at its stop time goes
-    /// on to the new one; a run ended otherwise, or failed, stays so.
+    /// not behind [`Run::t`] in the direction of integration: for a
+    /// backward run, not above it). A run that had ended at its stop time
+    /// goes on to the new one; a run ended otherwise, or failed, stays so.
     ///
     /// # Errors
     ///
     /// [`SetupError::NonFiniteTime`] for a non-finite `t`;
-    /// [`SetupError::EmptyOrReversedSpan`] for `t` before the current time
-    /// (equal ends the run there).
+    /// [`SetupError::EmptyOrReversedSpan`] for `t` behind the current time
+    /// (equal ends the run there): a run does not turn round.
     pub fn set_stop_time(&mut self, t: f64) -> Result<(), SetupError> {
         if !t.is_finite() {
             return Err(SetupError::NonFiniteTime { what: "stop time", value: t });
         }
-        if t < self.t() {
+        let s = self.engine(t);
+        if s < self.now() {
             return Err(SetupError::EmptyOrReversedSpan { t0: self.t(), t_end: t });
         }
-        self.t_end = t;
-        self.drive.set_end(t);
-        if matches!(&self.status, Status::Ended(e) if e.reason == StopReason::StopTime) && t > self.t() {
+        self.t_end = s;
+        self.drive.set_end(s);
+        if matches!(&self.status, Status::Ended(e) if e.reason == StopReason::StopTime) && s > self.now() {
             self.status = Status::Going;
         }
         Ok(())
@@ -479,16 +532,17 @@ where
             Status::Going => {}
         }
         let first = self.solution().events.len();
-        if t.is_nan() {
+        let s = self.engine(t);
+        if s.is_nan() {
             // (a time that is not after the current one: nothing to do)
             return Ok(Advance::Reached { t: self.t(), events: first..first });
         }
-        while self.t() < t.min(self.t_end) {
-            if let Advance::Ended(e) = self.step_to(t.min(self.t_end))? {
+        while self.now() < s.min(self.t_end) {
+            if let Advance::Ended(e) = self.step_to(s.min(self.t_end))? {
                 return Ok(Advance::Ended(e));
             }
         }
-        if t >= self.t_end {
+        if s >= self.t_end {
             return self.step();
         }
         Ok(Advance::Reached { t: self.t(), events: first..self.solution().events.len() })
@@ -504,7 +558,7 @@ where
             // nothing to check between steps: the engine's steps back to
             // back (what `solve` runs), without the per-step report
             while self.drive.t() < self.t_end {
-                match self.drive.advance(self.t_end) {
+                match self.advance_engine(self.t_end) {
                     Ok(Stepped::Terminal) => break,
                     Ok(_) => {}
                     Err(e) => return Err(self.fail(e)),
@@ -528,7 +582,8 @@ where
     /// [`SolveError::Run`] with the [`Incomplete`] solution.
     pub fn finish(mut self) -> SolveResult<N> {
         self.drive.sync_stats();
-        if let Some((t, x)) = self.stopped_at.take() {
+        if let Some((s, x)) = self.stopped_at.take() {
+            let t = self.user(s);
             self.drive.solution_mut().truncate_after(t, &x, self.grid);
         }
         if let Status::Ended(e) = &self.status {
@@ -546,8 +601,21 @@ where
         }
     }
 
-    /// One step towards `t_stop` (≤ the stop time), then conditions and
-    /// observers.
+    /// One engine step towards `t_stop` (engine time); the solution's new
+    /// records brought to user time (the one bracket around every engine
+    /// step).
+    fn advance_engine(&mut self, t_stop: f64) -> Result<Stepped, RunError> {
+        if !self.backward {
+            return self.drive.advance(t_stop);
+        }
+        self.drive.solution_mut().last_to_engine_time();
+        let stepped = self.drive.advance(t_stop);
+        self.drive.solution_mut().map_to_user_time();
+        stepped
+    }
+
+    /// One step towards `t_stop` (engine time, ≤ the stop time), then
+    /// conditions and observers.
     fn step_to(&mut self, t_stop: f64) -> Result<Advance, RunError> {
         match &self.status {
             Status::Ended(e) => return Ok(Advance::Ended(e.clone())),
@@ -557,15 +625,15 @@ where
         if let Some(reason) = self.at_once() {
             return Ok(self.end(reason));
         }
-        if self.t() >= self.t_end {
+        if self.now() >= self.t_end {
             return Ok(self.end(StopReason::StopTime));
         }
         let first = self.solution().events.len();
-        let stepped = match self.drive.advance(t_stop) {
+        let stepped = match self.advance_engine(t_stop) {
             Ok(stepped) => stepped,
             Err(e) => return Err(self.fail(e)),
         };
-        let (t, events) = (self.drive.t(), first..self.solution().events.len());
+        let (t, events) = (self.user(self.drive.t()), first..self.solution().events.len());
         let advance = match stepped {
             Stepped::Step => Advance::Step { t, events },
             Stepped::Event => Advance::Event { t, events },
@@ -584,7 +652,7 @@ where
         if let Some(reason) = self.check_conditions() {
             return Ok(self.end(reason));
         }
-        if t >= self.t_end {
+        if self.drive.t() >= self.t_end {
             // the last step is reported as a step; the next call says the run ended
             self.end(StopReason::StopTime);
         }
@@ -597,7 +665,8 @@ where
     /// The run failed with `e` (the model's own fault first): kept, and
     /// returned by every later call.
     fn fail(&mut self, e: RunError) -> RunError {
-        let e = self.drive.fault(e);
+        let backward = self.backward;
+        let e = map_error_time(self.drive.fault(e), |s| if backward { -s } else { s });
         self.drive.sync_stats();
         self.status = Status::Failed(e.clone());
         e
@@ -698,7 +767,8 @@ where
                 if crossings.len() > 2 * keep {
                     crossings.drain(..crossings.len() - keep);
                 }
-                let period = periodic_for(crossings, *periods, *rtol)?;
+                let mut period = periodic_for(crossings, *periods, *rtol)?;
+                (period.start, period.end) = (self.user(period.start), self.user(period.end));
                 let last = crossings.last()?;
                 Some((last.t, last.x.clone(), StopReason::Periodic { condition: k, period }))
             }
@@ -714,18 +784,27 @@ where
                     }
                 }
                 *seen = events.len();
-                let te = hit?;
-                let xe = if te == t { x.clone() } else { self.interpolate(te)? };
+                // (the log is in user time)
+                let te = self.engine(hit?);
+                let xe = if te == t {
+                    x.clone()
+                } else {
+                    let mut out = self.scratch.clone();
+                    self.drive.interpolate(te, &mut out).then_some(out)?
+                };
                 Some((te, xe, StopReason::Events { condition: k, count: *count }))
             }
-            Condition::Predicate(pred) => pred(t, x).then(|| (t, x.clone(), StopReason::Predicate { condition: k })),
+            Condition::Predicate(pred) => {
+                pred(self.user(t), x).then(|| (t, x.clone(), StopReason::Predicate { condition: k }))
+            }
         }
     }
 
     /// The crossing of `watch`'s section in its direction on the last step
-    /// `[a, b]` ending at `(t, x)`, if its sign changed there.
+    /// `[a, b]` ending at `(t, x)`, if its sign changed there (engine times;
+    /// the section sees the user's).
     fn crossing(&mut self, watch: &mut Watch<'a, N>, (a, b): (f64, f64), t: f64, x: &State<N>) -> Option<Crossing<N>> {
-        let v = (watch.s)(t, x);
+        let v = (watch.s)(self.user(t), x);
         if v.is_nan() {
             // no sign there: the side is forgotten, so that a change across
             // NaN values (where the zero cannot be located) is not counted
@@ -760,7 +839,7 @@ where
             if !self.drive.interpolate(mid, &mut self.scratch) {
                 return None;
             }
-            let sm = (watch.s)(mid, &self.scratch);
+            let sm = (watch.s)(self.user(mid), &self.scratch);
             if sm.is_nan() {
                 break; // (no sign to bracket on: the bracket so far)
             }
@@ -866,6 +945,29 @@ where
         mode.set_semantics(self.semantics);
         self.model.jacobian(t, x, mode, jac)
     }
+}
+
+/// Backward or not, the span and the options the engine runs on.
+type EngineSpan<'o> = (bool, (f64, f64), std::borrow::Cow<'o, Options>);
+
+/// The problem as the engine runs it: forward, as given; backward
+/// (`t_end < t0`), checked in user time (span, grid decreasing from `t0`),
+/// then reversed to `(−t0, −t_end)` with the grid `g ↦ −g` (options owned
+/// only then).
+fn directed(t_span: (f64, f64), opts: &Options) -> Result<EngineSpan<'_>, SetupError> {
+    let (t0, t_end) = t_span;
+    // (a NaN end is the engine's check to refuse)
+    if t_end.partial_cmp(&t0) != Some(std::cmp::Ordering::Less) {
+        return Ok((false, t_span, std::borrow::Cow::Borrowed(opts)));
+    }
+    check_span(t_span, opts.grid.as_deref())?;
+    let mut reversed = opts.clone();
+    if let Some(g) = &mut reversed.grid {
+        for t in g.iter_mut() {
+            *t = -*t;
+        }
+    }
+    Ok((true, (-t0, -t_end), std::borrow::Cow::Owned(reversed)))
 }
 
 /// Before the stiff method allocates: its two `n × n` matrices (the

@@ -276,14 +276,17 @@ where
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Period {
     /// The period in time: the time between the first and the last
-    /// crossing of the last detected cycle.
+    /// crossing of the last detected cycle (positive, whichever the
+    /// direction of integration).
     pub period: f64,
     /// Section crossings per period (2 or more for a period-doubled orbit).
     pub crossings: usize,
     /// Start and end time of the last detected cycle: the events of one
-    /// period are those with `start <= t < end`.
+    /// period are those from `start` (included) to `end` (excluded), in the
+    /// order of the crossings (for a backward run `end = start − period`).
     pub start: f64,
-    /// End time of the last detected cycle (`start + period`).
+    /// End time of the last detected cycle (`start + period`, or
+    /// `start − period` backward).
     pub end: f64,
     /// The largest return distance over the compared cycle,
     /// `|x_k − x_{k−p}|_∞ / (1 + |x_k|_∞)`: at most the tolerance asked.
@@ -326,7 +329,8 @@ where
         let mismatch = (k - p..k).map(|j| return_mismatch(&crossings[j].x, &crossings[j - p].x)).fold(0.0, nan_max);
         (mismatch <= rtol).then(|| {
             let (start, end) = (crossings[k - 1 - p].t, crossings[k - 1].t);
-            Period { period: end - start, crossings: p, start, end, mismatch }
+            // (crossings of a backward run come in decreasing time)
+            Period { period: (end - start).abs(), crossings: p, start, end, mismatch }
         })
     })
 }
@@ -413,13 +417,15 @@ where
     #[must_use]
     pub fn mode_at(&self, t: f64) -> Option<ModeAt> {
         let (t0, start, exact) = match &self.start {
-            Some((t0, sides, exact)) => (*t0, sides.as_slice(), *exact),
+            // (kept in engine time)
+            Some((t0, sides, exact)) => (self.fwd(*t0), sides.as_slice(), *exact),
             // a model without guards: the empty mode, from the first output
             None if self.guard_info.is_empty() => (*self.t.first()?, &[][..], true),
             None => return None,
         };
         let end = self.reached()?;
-        if !(t >= t0 && t <= end) {
+        // (compared in the direction of integration: a backward run too)
+        if !(self.fwd(t) >= self.fwd(t0) && self.fwd(t) <= self.fwd(end)) {
             return None;
         }
         let tracked = |&(_, kind, direction): &(bool, GuardKind, Direction)| match kind {
@@ -428,8 +434,8 @@ where
         };
         let mut sides: Vec<Option<Side>> =
             start.iter().zip(self.guard_info.iter()).map(|(&s, info)| tracked(info).then_some(s)).collect();
-        // the log is in time order: replay what happened up to t
-        let upto = self.events.partition_point(|e| e.t <= t);
+        // the log is in the order of integration: replay what happened up to t
+        let upto = self.events.partition_point(|e| self.fwd(e.t) <= self.fwd(t));
         for e in &self.events[..upto] {
             if let Some(Some(side)) = sides.get_mut(e.guard.index()) {
                 *side = e.side_after;
@@ -538,18 +544,22 @@ where
         if a.is_nan() || b.is_nan() {
             return None;
         }
-        let (a, b) = (a.max(t0), b.min(end));
+        let (lo_t, hi_t) = if self.backward { (end, t0) } else { (t0, end) };
+        let (a, b) = (a.max(lo_t), b.min(hi_t));
         if a > b {
             return None;
         }
         // one pass over the slope's sign changes: falling ones are peaks
+        // (falling in time: backward, a slope rising along the run)
         let (mut peaks, mut troughs) = (Vec::new(), Vec::new());
-        // only the output points around the window are scanned
-        let lo = self.t.partition_point(|&t| t < a).saturating_sub(1);
-        let hi = (self.t.partition_point(|&t| t <= b) + 1).min(self.t.len());
+        // only the output points around the window are scanned (in the
+        // direction of integration)
+        let (ua, ub) = if self.backward { (-b, -a) } else { (a, b) };
+        let lo = self.t.partition_point(|&t| self.fwd(t) < ua).saturating_sub(1);
+        let hi = (self.t.partition_point(|&t| self.fwd(t) <= ub) + 1).min(self.t.len());
         for c in self.sign_changes_in(&slope, lo..hi).filter(|c| c.t >= a && c.t <= b) {
             let at = (c.t, value(c.t, &c.x));
-            if c.rising { troughs.push(at) } else { peaks.push(at) }
+            if c.rising == self.backward { peaks.push(at) } else { troughs.push(at) }
         }
         let ends = [a, b].into_iter().filter_map(|t| self.value_at(t).map(|x| value(t, &x)));
         let points = self.t.iter().zip(&self.x).filter(|(t, _)| **t >= a && **t <= b).map(|(&t, x)| value(t, x));
@@ -583,9 +593,21 @@ where
             }
         }
         if let (Some(s), Some(end)) = (open, self.reached()) {
-            out.push((s, end.max(s)));
+            out.push((s, if self.fwd(end) < self.fwd(s) { s } else { end }));
         }
-        out
+        self.ascending(out)
+    }
+
+    /// Intervals found in the order of integration as `[begin, end]` in
+    /// time order, sorted (a backward run finds them reversed).
+    fn ascending(&self, mut v: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
+        if self.backward {
+            v.reverse();
+            for iv in &mut v {
+                *iv = (iv.1, iv.0);
+            }
+        }
+        v
     }
 
     /// The intervals on which `|g(t, x(t))| < threshold`: e.g. "stuck" in a
@@ -611,12 +633,14 @@ where
             }
         }
         out.extend(open.map(|s| (s, end)));
-        out
+        self.ascending(out)
     }
 
     /// The crossings of the section `s(t, x) = 0` in `direction`
-    /// ([`Direction::Rising`]: from `s < 0` to `s > 0`), each with its time
-    /// and state, located on the dense output (see the module's notes).
+    /// ([`Direction::Rising`]: from `s < 0` to `s > 0` in the direction of
+    /// integration, as for guards), each with its time and state, in the
+    /// order of integration, located on the dense output (see the module's
+    /// notes).
     /// With a closure on the state, the same section works on an exact and
     /// a regularized run.
     pub fn section(&self, s: impl Fn(f64, &State<N>) -> f64, direction: Direction) -> Vec<Crossing<N>> {
@@ -674,7 +698,7 @@ where
     /// The state at `t`: the dense output, or an output point at exactly `t`.
     fn value_at(&self, t: f64) -> Option<State<N>> {
         self.eval(t).or_else(|| {
-            let i = self.t.partition_point(|&s| s < t);
+            let i = self.t.partition_point(|&s| self.fwd(s) < self.fwd(t));
             (self.t.get(i) == Some(&t)).then(|| self.x[i].clone())
         })
     }
@@ -712,16 +736,22 @@ where
     /// changes), bracketed on the dense output down to adjacent floats, or
     /// by linear interpolation when there is no dense output.
     fn locate_change(&self, f: &impl Fn(f64, &State<N>) -> f64, i: usize, j: usize, rising: bool) -> Change<N> {
-        let (mut a, mut b) = (self.t[i], self.t[j]);
-        if self.eval(a).is_none() {
-            let (fa, fb) = (f(a, &self.x[i]), f(b, &self.x[j]));
+        let (ti, tj) = (self.t[i], self.t[j]);
+        if self.eval(ti).is_none() {
+            let (fa, fb) = (f(ti, &self.x[i]), f(tj, &self.x[j]));
             let w = (fa / (fa - fb)).clamp(0.0, 1.0);
             let x = &self.x[i] + (&self.x[j] - &self.x[i]) * w;
-            return Change { t: a + (b - a) * w, x, rising };
+            return Change { t: ti + (tj - ti) * w, x, rising };
         }
-        // the value at t (NaN where the dense output has none), and whether
-        // it is on the side the change starts from
-        let value = |t: f64| self.eval(t).map_or(f64::NAN, |x| f(t, &x));
+        // bracketed in the direction of integration (`a < b` for a
+        // backward run too): the value at time `fwd(u)` (NaN where the
+        // dense output has none), and whether it is on the side the change
+        // starts from
+        let (mut a, mut b) = (self.fwd(ti), self.fwd(tj));
+        let value = |u: f64| {
+            let t = self.fwd(u);
+            self.eval(t).map_or(f64::NAN, |x| f(t, &x))
+        };
         let below = |v: f64| (v < 0.0) == rising && !v.is_nan();
         let (mut fa, mut fb) = (value(a), value(b));
         // `below(a)` holds, `below(b)` does not: keep it so while shrinking
@@ -756,8 +786,9 @@ where
                 kept = -1;
             }
         }
-        let x = self.eval(b).unwrap_or_else(|| self.x[j].clone());
-        Change { t: b, x, rising }
+        let t = self.fwd(b);
+        let x = self.eval(t).unwrap_or_else(|| self.x[j].clone());
+        Change { t, x, rising }
     }
 }
 

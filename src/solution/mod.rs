@@ -147,7 +147,8 @@ pub struct Solution<N: Dim>
 where
     DefaultAllocator: Allocator<N>,
 {
-    /// Output times (the grid, or every accepted step).
+    /// Output times (the grid, or every accepted step), in the order of
+    /// integration: decreasing for a backward run (`t_end < t0`).
     pub t: Vec<f64>,
     /// States at the output times.
     pub x: Vec<State<N>>,
@@ -157,7 +158,8 @@ where
     pub stats: Stats,
     /// The method that produced it.
     pub method: Method,
-    /// The event log (empty for a model without guards).
+    /// The event log (empty for a model without guards), in the order of
+    /// integration.
     pub events: Vec<Event>,
     /// One name per guard, in index order (for the event log; see also
     /// [`Solution::guard_name`]).
@@ -185,6 +187,12 @@ where
     reached: Option<f64>,
     /// How the run ended (None while it runs, or after an error).
     ending: Option<Ending>,
+    /// A backward run (`t_end < t0`): the engine integrates in `s = −t` and
+    /// writes engine times; see [`Solution::map_to_user_time`].
+    backward: bool,
+    /// How many output points and events are in user time already, and
+    /// whether `terminated` is (a backward run maps them once each).
+    mapped: (usize, usize, bool),
 }
 
 /// One CSV record: `t` then the state, serialized as a flat sequence.
@@ -415,6 +423,59 @@ where
             overflow: None,
             reached: None,
             ending: None,
+            backward: false,
+            mapped: (0, 0, false),
+        }
+    }
+
+    /// Make this the solution of a backward run (before anything is stored).
+    pub(crate) fn set_backward(&mut self) {
+        self.backward = true;
+    }
+
+    /// `t` in the direction of integration: `t`, or `−t` for a backward
+    /// run (what the engine integrates in; an involution, so it also maps
+    /// an engine time back to the user's). Time comparisons on a solution
+    /// go through it, so that they hold whichever way the run went.
+    #[inline]
+    pub(crate) fn fwd(&self, t: f64) -> f64 {
+        if self.backward { -t } else { t }
+    }
+
+    /// A backward run's time mapping, the one place it happens: the engine
+    /// stores engine times (`s = −t`); after each engine call the
+    /// [`Run`](crate::Run) brings the public fields written since (output
+    /// times, event times, the terminal event) to user time, in place, once
+    /// each. The private ones (the dense history, the time reached, the
+    /// start, an overflow) stay in engine time and are mapped where read.
+    /// A no-op for a forward run.
+    pub(crate) fn map_to_user_time(&mut self) {
+        if !self.backward {
+            return;
+        }
+        for t in &mut self.t[self.mapped.0..] {
+            *t = -*t;
+        }
+        for e in &mut self.events[self.mapped.1..] {
+            e.t = -e.t;
+        }
+        if let (Some((t, _)), false) = (&mut self.terminated, self.mapped.2) {
+            *t = -*t;
+            self.mapped.2 = true;
+        }
+        self.mapped.0 = self.t.len();
+        self.mapped.1 = self.events.len();
+    }
+
+    /// Before an engine call of a backward run: the last output point back
+    /// to engine time (the engine compares the points it records with the
+    /// last one, and reads no other time of the solution);
+    /// [`Solution::map_to_user_time`] maps it again after the call.
+    pub(crate) fn last_to_engine_time(&mut self) {
+        if self.backward && self.mapped.0 > 0 && self.mapped.0 == self.t.len() {
+            self.mapped.0 -= 1;
+            let t = &mut self.t[self.mapped.0];
+            *t = -*t;
         }
     }
 
@@ -473,7 +534,7 @@ where
     /// The storage overflow as an error, if one happened.
     pub(crate) fn overflow_error(&self) -> Option<RunError> {
         self.overflow.map(|(t, what)| RunError::OutputTooLarge {
-            t,
+            t: self.fwd(t),
             what,
             limit: MAX_STORED_VALUES,
             hint: "give an output grid, lower max_steps, or turn dense output or event states off",
@@ -499,23 +560,31 @@ where
     /// `t` the time reached (a terminal event after it did not happen).
     /// The dense history keeps the whole last step, but
     /// [`Solution::eval`] answers only up to `t`.
+    ///
+    /// In user time (after [`Solution::map_to_user_time`]), compared in the
+    /// direction of integration.
     pub(crate) fn truncate_after(&mut self, t: f64, x: &State<N>, grid: bool) {
-        let keep = self.t.partition_point(|&s| s <= t);
+        let u = self.fwd(t);
+        let keep = self.t.partition_point(|&s| self.fwd(s) <= u);
         self.t.truncate(keep);
         self.x.truncate(keep);
-        let keep = self.events.partition_point(|e| e.t <= t);
+        let keep = self.events.partition_point(|e| self.fwd(e.t) <= u);
         self.events.truncate(keep);
         self.stats.events = self.events.len();
-        if self.terminated.is_some_and(|(te, _)| te > t) {
+        if self.terminated.is_some_and(|(te, _)| self.fwd(te) > u) {
             self.terminated = None;
         }
-        if !grid && self.t.last().is_none_or(|&s| s < t) {
+        if !grid && self.t.last().is_none_or(|&s| self.fwd(s) < u) {
             self.push(t, x.clone());
         }
-        self.reached = Some(t);
+        if self.backward {
+            // (everything was mapped, the point pushed here included)
+            self.mapped = (self.t.len(), self.events.len(), self.mapped.2);
+        }
+        self.reached = Some(u);
     }
 
-    /// Record the last time the integration reached.
+    /// Record the last time the integration reached (engine time).
     pub(crate) fn set_reached(&mut self, t: f64) {
         self.reached = Some(t);
     }
@@ -523,8 +592,9 @@ where
     /// The last time the run reached: the terminal event's time if one
     /// stopped it, else the end of its last accepted step (whatever the
     /// output grid), else its last output point.
+    /// In user time (as the public fields are between engine calls).
     pub(crate) fn reached(&self) -> Option<f64> {
-        self.terminated.map(|(t, _)| t).or(self.reached).or_else(|| self.t.last().copied())
+        self.terminated.map(|(t, _)| t).or(self.reached.map(|s| self.fwd(s))).or_else(|| self.t.last().copied())
     }
 
     pub(crate) fn wants_dense(&self) -> bool {
@@ -553,6 +623,8 @@ where
             overflow: self.overflow,
             reached: self.reached,
             ending: self.ending,
+            backward: self.backward,
+            mapped: self.mapped,
         }
     }
 
@@ -588,7 +660,8 @@ where
         }
     }
 
-    /// The events of guard `id`, in time order.
+    /// The events of guard `id`, in the order of integration (time order;
+    /// decreasing time for a backward run).
     pub fn events_of(&self, id: GuardId) -> impl Iterator<Item = &Event> + '_ {
         self.events.iter().filter(move |e| e.guard == id)
     }
@@ -627,12 +700,13 @@ where
         let hist = self.dense.as_ref()?;
         // the last step's interpolant reaches past a terminal event or a
         // stop condition inside it: the solution ends where the run did
-        if self.reached().is_some_and(|end| t > end) {
+        if self.reached().is_some_and(|end| self.fwd(t) > self.fwd(end)) {
             return None;
         }
         let n = hist.n;
         let mut out = State::<N>::zeros_generic(N::from_usize(n), nalgebra::U1);
-        hist.eval_into(t, out.as_mut_slice()).then_some(out)
+        // (the history is kept in engine time)
+        hist.eval_into(self.fwd(t), out.as_mut_slice()).then_some(out)
     }
 
     /// Write the trajectory as CSV (`t,<names>`) to any writer.

@@ -1,0 +1,112 @@
+//! Backward integration (`t_end < t0`) by time reversal: the engine, which
+//! assumes increasing time throughout, integrates the model in `s = −t`
+//! over `(−t0, −t_end)`, and the [`Run`](crate::Run) maps every time at its
+//! boundary (and the [`Solution`](crate::Solution) its own).
+//!
+//! With `y(s) = x(−s)`: `y' = −f(−s, y)`, the guards are `h(−s, y)` (their
+//! state gradient unchanged, their time derivative negated), the Jacobian
+//! is `−J`. A guard's [`Direction`](crate::Direction) is not swapped: as in
+//! scipy's `solve_ivp` and DifferentialEquations.jl, a direction is the
+//! sign change in the direction of integration (a `Rising` guard of a
+//! backward run fires where `h` goes from negative to positive as `t`
+//! decreases), which is how `h(−s, y)` changes as `s` increases.
+//!
+//! One wrapper type for both directions (a flag, not a second type): the
+//! engine is monomorphised once per model, whichever way it runs.
+
+use nalgebra::{DefaultAllocator, OMatrix, allocator::Allocator};
+
+use crate::error::RunError;
+use crate::model::{GuardId, Guards, Mode, Model, State};
+
+/// The model as the engine integrates it: unchanged forward, time-reversed
+/// backward (see the module docs).
+pub(crate) struct Directed<M> {
+    model: M,
+    backward: bool,
+}
+
+impl<M> Directed<M> {
+    pub(crate) fn new(model: M, backward: bool) -> Self {
+        Directed { model, backward }
+    }
+
+    /// The model's time at the engine's time `s` (and back: an involution).
+    #[inline]
+    fn time(&self, s: f64) -> f64 {
+        if self.backward { -s } else { s }
+    }
+}
+
+impl<M: Model> Model for Directed<M>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    type N = M::N;
+    #[inline]
+    fn dim(&self) -> M::N {
+        self.model.dim()
+    }
+    fn state_names(&self) -> Vec<String> {
+        self.model.state_names()
+    }
+    #[inline]
+    fn rhs(&self, s: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        self.model.rhs(self.time(s), x, mode, dx);
+        if self.backward {
+            dx.neg_mut();
+        }
+    }
+    fn guards(&self) -> Guards {
+        // directions are in the direction of integration: nothing to swap
+        self.model.guards()
+    }
+    #[inline]
+    fn guard(&self, id: GuardId, s: f64, x: &State<M::N>, mode: &Mode) -> f64 {
+        self.model.guard(id, self.time(s), x, mode)
+    }
+    #[inline]
+    fn guard_gradient(&self, id: GuardId, s: f64, x: &State<M::N>, mode: &Mode, grad: &mut State<M::N>) -> Option<f64> {
+        // ∂/∂s h(−s, x) = −∂h/∂t; the gradient in x is the same
+        let dt = self.model.guard_gradient(id, self.time(s), x, mode, grad)?;
+        Some(if self.backward { -dt } else { dt })
+    }
+    #[inline]
+    fn jacobian(&self, s: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
+    where
+        DefaultAllocator: Allocator<M::N, M::N>,
+    {
+        let given = self.model.jacobian(self.time(s), x, mode, jac);
+        if given && self.backward {
+            jac.neg_mut();
+        }
+        given
+    }
+}
+
+/// `e` with its time mapped by `f` (the engine's time to the user's): the
+/// one place that knows which variants carry a time (all of them).
+pub(crate) fn map_error_time(mut e: RunError, f: impl Fn(f64) -> f64) -> RunError {
+    match &mut e {
+        RunError::NonFiniteState { t, .. }
+        | RunError::NonFiniteDerivative { t, .. }
+        | RunError::NonFiniteJacobian { t, .. }
+        | RunError::StepSizeUnderflow { t, .. }
+        | RunError::TooManySteps { t, .. }
+        | RunError::InvalidGuard { t, .. }
+        | RunError::GuardIndexOutOfRange { t, .. }
+        | RunError::NonFiniteGuard { t, .. }
+        | RunError::NonFiniteGuardGradient { t, .. }
+        | RunError::RepellingSurface { t, .. }
+        | RunError::Chattering { t, .. }
+        | RunError::TooManyEvents { t, .. }
+        | RunError::UnlocatedEvent { t, .. }
+        | RunError::GuardResolutionExceeded { t, .. }
+        | RunError::SingularSliding { t, .. }
+        | RunError::SlidingSetTooLarge { t, .. }
+        | RunError::OutputTooLarge { t, .. }
+        | RunError::ForeignGuardHandle { t, .. }
+        | RunError::Internal { t, .. } => *t = f(*t),
+    }
+    e
+}
