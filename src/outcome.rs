@@ -31,8 +31,8 @@ pub type SolveResult<N> = Result<Solution<N>, SolveError<N>>;
 ///     }
 /// }
 ///
-/// let reversed = (1.0, 0.0);
-/// let r = solve(Oscillator, Method::Dopri5, reversed, SVector::from([1.0, 0.0]), &Options::default());
+/// let empty = (1.0, 1.0);
+/// let r = solve(Oscillator, Method::Dopri5, empty, SVector::from([1.0, 0.0]), &Options::default());
 /// match r {
 ///     Err(SolveError::Setup(SetupError::EmptyOrReversedSpan { .. })) => {}
 ///     Err(SolveError::Run(inc)) => panic!("stopped at {}: {}", inc.error.t(), inc.solution.len()),

@@ -58,13 +58,13 @@ fn solve_errors_go_into_box_dyn_error() {
         Ok(solve(
             Oscillator { omega: 1.0 },
             Method::Dopri5,
-            (1.0, 0.0),
+            (1.0, 1.0),
             SVector::from([1.0, 0.0]),
             &Options::default(),
         )?)
     }
     let e = run().unwrap_err();
-    assert!(e.to_string().contains("empty or reversed"), "{e}");
+    assert!(e.to_string().contains("is empty"), "{e}");
     assert!(matches!(e.downcast_ref::<SolveError<Const<2>>>(), Some(SolveError::Setup(_))));
 }
 
@@ -251,7 +251,7 @@ fn generic_callers_over_dyn_and_const() {
 #[test]
 fn question_mark_into_boxed_errors_for_every_error_type() {
     fn run_const() -> Result<(), Box<dyn StdError + Send + Sync>> {
-        let _sol = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (1.0, 0.0), x0(), &opts())?;
+        let _sol = solve(Oscillator { omega: 1.0 }, Method::Dopri5, (1.0, 1.0), x0(), &opts())?;
         Ok(())
     }
     fn run_dyn() -> Result<(), Box<dyn StdError + Send + Sync>> {
@@ -290,7 +290,7 @@ fn question_mark_works_into_the_library_error_and_box_dyn_error() {
     let r = solve(BreaksAtOne, Method::Dopri5, (0.0, 3.0), SVector::from([1.0]), &Options::default());
     let e = via_question_mark(r).unwrap_err();
     assert!(matches!(e, filippov::Error::Run(RunError::NonFiniteDerivative { .. })), "{e:?}");
-    let r = solve(BreaksAtOne, Method::Dopri5, (1.0, 0.0), SVector::from([1.0]), &Options::default());
+    let r = solve(BreaksAtOne, Method::Dopri5, (1.0, 1.0), SVector::from([1.0]), &Options::default());
     let e = via_question_mark(r).unwrap_err();
     assert!(matches!(e, filippov::Error::Setup(SetupError::EmptyOrReversedSpan { .. })), "{e:?}");
 

@@ -7,6 +7,7 @@ mod common;
 
 mod analysis;
 mod api;
+mod backward;
 mod chatter_and_sweep_edges;
 mod classification;
 mod convergence;

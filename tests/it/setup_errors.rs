@@ -24,8 +24,9 @@ fn bad_time_spans() {
             setup_error(solve(osc(), method, (1.0, 1.0), x0(), &o)),
             SetupError::EmptyOrReversedSpan { .. }
         ));
+        // (t_end < t0 is a backward run: backward.rs)
         assert!(
-            matches!(setup_error(solve(osc(), method, (1.0, 0.0), x0(), &o)), SetupError::EmptyOrReversedSpan { t0, t_end } if t0 == 1.0 && t_end == 0.0)
+            matches!(setup_error(solve(osc(), method, (1.0, 1.0), x0(), &o)), SetupError::EmptyOrReversedSpan { t0, t_end } if t0 == 1.0 && t_end == 1.0)
         );
         assert!(matches!(
             setup_error(solve(osc(), method, (f64::NAN, 1.0), x0(), &o)),
@@ -180,7 +181,9 @@ fn setup_errors_come_back_before_any_step() {
             let _ = setup_error(crate::common::solve_stiff(Counting(&calls), method, (0.0, 1.0), x, o));
         }
     }
-    let _ = setup_error(solve(Counting(&calls), Method::Dopri5, (1.0, 0.0), x, &Options::default()));
+    let _ = setup_error(solve(Counting(&calls), Method::Dopri5, (1.0, 1.0), x, &Options::default()));
+    let backward_up = Options::default().grid(vec![0.5, 1.0]);
+    let _ = setup_error(solve(Counting(&calls), Method::Dopri5, (1.0, 0.0), x, &backward_up));
     assert_eq!(calls.get(), 0, "a setup error evaluates nothing");
 }
 
@@ -238,7 +241,7 @@ fn every_setup_error_comes_back_before_any_model_evaluation() {
     type Case = (&'static str, (f64, f64), SVector<f64, 2>, Options);
     let cases: Vec<Case> = vec![
         ("empty span", (1.0, 1.0), x0(), opts()),
-        ("reversed span", (1.0, 0.0), x0(), opts()),
+        ("backward grid not decreasing", (1.0, 0.0), x0(), opts().grid(vec![0.2, 0.5])),
         ("nan t0", (nan, 1.0), x0(), opts()),
         ("inf t_end", (0.0, f64::INFINITY), x0(), opts()),
         ("nan x0", (0.0, 1.0), SVector::from([nan, 0.0]), opts()),
@@ -483,7 +486,7 @@ fn bad_cases() -> Vec<BadCase> {
         v.push(("inf t_end", m, (0.0, inf), [0.0, 0.0], o.clone()));
         v.push(("-inf t0", m, (-inf, 1.0), [0.0, 0.0], o.clone()));
         v.push(("inf both", m, (inf, inf), [0.0, 0.0], o.clone()));
-        v.push(("reversed", m, (1.0, 0.0), [0.0, 0.0], o.clone()));
+        v.push(("backward grid increasing", m, (1.0, 0.0), [0.0, 0.0], o.clone().grid(vec![0.2, 0.5])));
         v.push(("empty", m, (1.0, 1.0), [0.0, 0.0], o.clone()));
         v.push(("-0 span", m, (0.0, -0.0), [0.0, 0.0], o.clone()));
         v.push(("nan x0", m, (0.0, 1.0), [nan, 0.0], o.clone()));
@@ -516,7 +519,7 @@ fn bad_cases() -> Vec<BadCase> {
         v.push(("min nan", m, (0.0, 1.0), [0.0, 0.0], o.clone().min_step(nan)));
         v.push(("bad uniform grid 0", m, (0.0, 1.0), [0.0, 0.0], o.clone().uniform_grid(0.0, 1.0, 0.0)));
         v.push(("bad uniform grid nan", m, (0.0, 1.0), [0.0, 0.0], o.clone().uniform_grid(0.0, 1.0, nan)));
-        v.push(("bad uniform grid reversed", m, (0.0, 1.0), [0.0, 0.0], o.clone().uniform_grid(1.0, 0.0, 0.1)));
+        v.push(("uniform grid backward on a forward span", m, (0.0, 1.0), [0.0, 0.0], o.clone().uniform_grid(1.0, 0.0, 0.1)));
         v.push(("grid before span", m, (0.0, 1.0), [0.0, 0.0], o.clone().grid(vec![-1.0, 0.5])));
         v.push(("grid after span", m, (0.0, 1.0), [0.0, 0.0], o.clone().grid(vec![0.5, 2.0])));
         v.push(("grid nan", m, (0.0, 1.0), [0.0, 0.0], o.clone().grid(vec![0.5, nan])));

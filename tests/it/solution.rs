@@ -40,7 +40,7 @@ fn unreasonable_uniform_grids_are_invalid_grid_errors_with_their_size() {
         (0.0, 1.0, f64::NAN, None),
         (0.0, 1.0, f64::INFINITY, None),
         (0.0, f64::NAN, 0.1, None),
-        (1.0, 0.0, 0.1, None),
+        (1e308, -1e308, 1.0, Some(f64::INFINITY)),
     ] {
         let opts = Options::default().uniform_grid(t0, t1, dt);
         assert!(opts.get_grid().is_none(), "{dt}: nothing allocated");

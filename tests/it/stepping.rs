@@ -373,7 +373,7 @@ fn setup_is_checked_as_solve_checks_it() {
     let (o, c) = (osc(), coulomb());
     let r = Run::new(DynModel::new(&o), Method::Ros4, (0.0, 1.0), x0(), &tight());
     assert!(matches!(r, Err(SolveError::Setup(SetupError::NeedsSolveStiff { .. }))));
-    let r = Run::new(DynModel::new(&o), Method::Dopri5, (1.0, 0.0), x0(), &tight());
+    let r = Run::new(DynModel::new(&o), Method::Dopri5, (1.0, 1.0), x0(), &tight());
     assert!(matches!(r, Err(SolveError::Setup(SetupError::EmptyOrReversedSpan { .. }))));
     let r = Run::new(DynModel::new(&o), Method::Dopri5, (0.0, 1.0), SVector::from([f64::NAN, 0.0]), &tight());
     assert!(matches!(r, Err(SolveError::Setup(SetupError::NonFiniteInitialState { .. }))));

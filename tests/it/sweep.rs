@@ -133,7 +133,7 @@ fn rows_are_in_input_order_and_bit_identical_on_one_and_two_threads() {
 #[test]
 fn failed_and_panicking_runs_are_rows() {
     // BreaksAtOne: y' = −y, NaN from t = 1 on
-    let ends = [0.5, 2.0, -1.0, 0.75, 3.0];
+    let ends = [0.5, 2.0, 0.0, 0.75, 3.0];
     let rows = Sweep::new().threads(2).run(&ends, |&t_end| {
         assert!(t_end != 3.0, "no run to 3");
         let r = solve(BreaksAtOne, Method::Dopri5, (0.0, t_end), SVector::from([1.0]), &opts());
