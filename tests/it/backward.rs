@@ -493,3 +493,76 @@ fn incomplete_backward_run_is_in_user_time() {
     assert!((y[0] - 1f64.exp()).abs() < 1e-8, "{}", y[0]);
     assert!(inc.solution.eval(0.5).is_none());
 }
+
+/// The oscillator with its Jacobian, and a moving switching surface
+/// `h = x − 3t` with its gradient and time derivative (∂h/∂t = −3).
+struct Given {
+    guards: filippov::Guards,
+}
+
+impl filippov::Model for Given {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _m: &filippov::Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -x[0];
+    }
+    fn guards(&self) -> filippov::Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, _id: filippov::GuardId, t: f64, x: &SVector<f64, 2>, _m: &filippov::Mode) -> f64 {
+        x[0] - 3.0 * t
+    }
+    fn guard_gradient(
+        &self,
+        _id: filippov::GuardId,
+        _t: f64,
+        _x: &SVector<f64, 2>,
+        _m: &filippov::Mode,
+        grad: &mut SVector<f64, 2>,
+    ) -> Option<f64> {
+        grad[0] = 1.0;
+        Some(-3.0)
+    }
+    fn jacobian(&self, _t: f64, _x: &SVector<f64, 2>, _m: &filippov::Mode, j: &mut nalgebra::Matrix2<f64>) -> bool {
+        *j = nalgebra::Matrix2::new(0.0, 1.0, -1.0, 0.0);
+        true
+    }
+}
+
+/// What the model gives is reversed with it: the Jacobian (−J: Ros4's
+/// backward run is, bit for bit, the reflected forward run, as for the
+/// explicit methods; a Jacobian of the wrong sign changes every step), and
+/// the guard's time derivative (−∂h/∂t). Going down from t0 = 1 (x = cos t
+/// below 3t) the surface is met where cos t = 3t, t* ≈ 0.3167: a
+/// transversal crossing (rate ∂h/∂t + x' = −3 − sin t ≠ 0), which a rate
+/// of the wrong sign would classify differently.
+#[test]
+fn given_jacobian_and_guard_time_derivative_are_reversed() {
+    let none = Given { guards: filippov::Guards::none() };
+    let (t0, t_end) = (1.5, -4.0);
+    let back = ok!(solve_stiff(&none, Method::Ros4, (t0, t_end), SVector::from([0.3, 0.8]), &opts()), "backward");
+    let fwd = ok!(solve_stiff(&none, Method::Ros4, (-t0, -t_end), SVector::from([0.3, -0.8]), &opts()), "fwd");
+    assert_eq!(back.len(), fwd.len());
+    for k in 0..back.len() {
+        assert_eq!(back.t[k], -fwd.t[k]);
+        assert_eq!((back.x[k][0], back.x[k][1]), (fwd.x[k][0], -fwd.x[k][1]), "point {k}");
+    }
+    // cos t = 3t at t* (Newton on the closed form)
+    let mut ts = 0.3f64;
+    for _ in 0..50 {
+        ts -= (ts.cos() - 3.0 * ts) / (-ts.sin() - 3.0);
+    }
+    let mut guards = filippov::Guards::new();
+    guards.add(Guard::switching("moving"));
+    let moving = Given { guards };
+    for method in [Method::Dopri5, Method::Ros4] {
+        let sol = ok!(solve_stiff(&moving, method, (1.0, -1.0), SVector::from(exact(1.0)), &opts()), method);
+        println!("{method:?}: {:?}", evs(&sol.events));
+        assert_eq!(sol.events.len(), 1, "{method:?}: {:?}", evs(&sol.events));
+        assert_eq!(sol.events[0].kind, EventKind::Cross);
+        assert!((sol.events[0].t - ts).abs() < 1e-8, "{method:?}: {} vs {ts}", sol.events[0].t);
+    }
+}
