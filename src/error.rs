@@ -155,6 +155,14 @@ pub enum SetupError {
         reason: &'static str,
     },
 
+    /// [`Options::terminal_after`](crate::Options::terminal_after) names a
+    /// guard the model does not declare.
+    #[error("terminal_after names guard {name:?}, which the model does not declare")]
+    UnknownGuard {
+        /// The name given.
+        name: String,
+    },
+
     /// The method's work space would hold more numbers than
     /// [`MAX_STORED_VALUES`](crate::MAX_STORED_VALUES): [`Method::Ros4`]
     /// keeps two `n × n` matrices (the Jacobian and its LU factors), `2n²`
@@ -275,6 +283,34 @@ pub enum RunError {
         index: usize,
         /// How many guards the model declares.
         guards: usize,
+    },
+
+    /// The model read a discrete memory slot ([`Mode::memory`](crate::Mode::memory))
+    /// beyond the memory it declares ([`Model::initial_memory`](crate::Model::initial_memory)).
+    #[error("the model read discrete memory slot {index} at t = {t}, but declares {slots} slots")]
+    MemoryIndexOutOfRange {
+        /// Time the run stopped at.
+        t: f64,
+        /// The slot the model read.
+        index: usize,
+        /// How many slots the model declares.
+        slots: usize,
+    },
+
+    /// A reset map ([`Model::reset`](crate::Model::reset), or the caller's
+    /// [`Run::modify`](crate::Run::modify)) left a state component NaN or
+    /// infinite. The trajectory up to the event is kept.
+    #[error("the reset of guard {guard} ({name}) at t = {t} left state component {component} not finite")]
+    NonFiniteReset {
+        /// Time of the event.
+        t: f64,
+        /// The reset guard (for a caller's change, the guard of the last
+        /// event, or index 0 if none).
+        guard: GuardId,
+        /// Name of the guard (`"modify"` for a caller's change).
+        name: String,
+        /// The first non-finite component.
+        component: usize,
     },
 
     /// A guard returned NaN or infinity.
@@ -489,6 +525,8 @@ impl RunError {
             | RunError::TooManySteps { t, .. }
             | RunError::InvalidGuard { t, .. }
             | RunError::GuardIndexOutOfRange { t, .. }
+            | RunError::MemoryIndexOutOfRange { t, .. }
+            | RunError::NonFiniteReset { t, .. }
             | RunError::NonFiniteGuard { t, .. }
             | RunError::NonFiniteGuardGradient { t, .. }
             | RunError::RepellingSurface { t, .. }

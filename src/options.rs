@@ -144,6 +144,11 @@ pub struct Options {
     /// engine samples it at least this densely). Default `None`: the
     /// adaptive Hermite enclosure and exit scan alone (see `docs/guarantees.md`).
     pub(crate) guard_resolution: Option<f64>,
+    /// End the run at the N-th event of a guard, by name
+    /// ([`Options::terminal_after`]).
+    pub(crate) terminal_after: Vec<(String, usize)>,
+    /// Output the event points with a grid too ([`Options::save_events`]).
+    pub(crate) save_events: bool,
 }
 
 /// Whether event records keep the state at the event ([`Event::x`](crate::Event::x)).
@@ -205,6 +210,8 @@ impl Default for Options {
             grid_error: None,
             chatter_span: 1e-9,
             guard_resolution: None,
+            terminal_after: Vec::new(),
+            save_events: false,
         }
     }
 }
@@ -310,6 +317,39 @@ impl Options {
         self.event_states = e;
         self
     }
+    /// End the run at the `n`-th event the log records for the guard named
+    /// `guard` (any kind: the `n`-th impact of a reset guard, the `n`-th
+    /// crossing or sliding event of a switching surface), as if that guard
+    /// were terminal there: [`Solution::terminated`](crate::Solution::terminated)
+    /// names it and the run's [`Ending`](crate::Ending) says
+    /// [`StopReason::Terminal`](crate::StopReason::Terminal). The state at
+    /// the end is the one after the event (after a reset: the state it
+    /// left). A name the model does not declare is
+    /// [`SetupError::UnknownGuard`](crate::SetupError::UnknownGuard); `n = 0`
+    /// ends the run at t0. Several calls add several conditions (the
+    /// earliest ends the run).
+    ///
+    /// ```
+    /// use filippov::Options;
+    /// let opts = Options::default().terminal_after("floor", 2);
+    /// # let _ = opts;
+    /// ```
+    #[must_use = "the options are returned, not changed in place"]
+    pub fn terminal_after(mut self, guard: impl Into<String>, n: usize) -> Self {
+        self.terminal_after.push((guard.into(), n));
+        self
+    }
+
+    /// Save both sides of every event: with an output grid, the event
+    /// points are output too, between the grid points in time order (a
+    /// jump with its left and right value, in that order). Without a grid
+    /// they always are. Default `false`.
+    #[must_use = "the options are returned, not changed in place"]
+    pub fn save_events(mut self, on: bool) -> Self {
+        self.save_events = on;
+        self
+    }
+
     /// Does an event record of a model with `n` components keep the state?
     pub(crate) fn keeps_event_states(&self, n: usize) -> bool {
         match self.event_states {

@@ -166,9 +166,31 @@ enum Condition<'a, N: Dim>
 where
     DefaultAllocator: Allocator<N>,
 {
-    Crossings { watch: Watch<'a, N>, count: usize, target: usize },
-    Periods { watch: Watch<'a, N>, crossings: Vec<Crossing<N>>, periods: usize, rtol: f64 },
-    Events { keep: Box<dyn FnMut(&Event) -> bool + 'a>, count: usize, target: usize, seen: usize },
+    Crossings {
+        watch: Watch<'a, N>,
+        count: usize,
+        target: usize,
+    },
+    Periods {
+        watch: Watch<'a, N>,
+        crossings: Vec<Crossing<N>>,
+        periods: usize,
+        rtol: f64,
+    },
+    Events {
+        keep: Box<dyn FnMut(&Event) -> bool + 'a>,
+        count: usize,
+        target: usize,
+        seen: usize,
+    },
+    /// [`Options::terminal_after`]: the `target`-th event of `guard` ends
+    /// the run as a terminal event of it.
+    Occurrences {
+        guard: crate::GuardId,
+        count: usize,
+        target: usize,
+        seen: usize,
+    },
     Predicate(PredicateFn<'a, N>),
 }
 
@@ -194,12 +216,13 @@ where
         opts: &Options,
     ) -> Result<Self, SolveError<N>> {
         let problem = Problem { model: UnderSemantics::new(model, opts), t_span, x0, opts };
-        match method {
+        let run = match method {
             Method::Rk4 => Self::with_scheme::<_, Rk4<N>>(problem),
             Method::Dopri5 => Self::with_scheme::<_, Dopri5<N>>(problem),
             Method::Dop853 => Self::with_scheme::<_, Dop853<N>>(problem),
             Method::Ros4 => Err(SetupError::NeedsSolveStiff { method }.into()),
-        }
+        }?;
+        run.with_terminal_after(opts)
     }
 
     /// [`Run::new`] with every method, the implicit [`Method::Ros4`]
@@ -222,7 +245,22 @@ where
             return Self::new(model, method, t_span, x0, opts);
         }
         check_matrices(model.dim().value())?;
-        Self::with_scheme::<_, Ros4<N>>(Problem { model: UnderSemantics::new(model, opts), t_span, x0, opts })
+        Self::with_scheme::<_, Ros4<N>>(Problem { model: UnderSemantics::new(model, opts), t_span, x0, opts })?
+            .with_terminal_after(opts)
+    }
+
+    /// The conditions of [`Options::terminal_after`], by the names of the
+    /// run's guards.
+    fn with_terminal_after(mut self, opts: &Options) -> Result<Self, SolveError<N>> {
+        for (name, n) in &opts.terminal_after {
+            let sol = self.drive.solution();
+            let Some(index) = sol.guard_names.iter().position(|g| g == name) else {
+                return Err(SetupError::UnknownGuard { name: name.clone() }.into());
+            };
+            let guard = sol.guard_id(index);
+            self.conditions.push(Condition::Occurrences { guard, count: 0, target: *n, seen: 0 });
+        }
+        Ok(self)
     }
 
     fn with_scheme<M: Model<N = N> + 'a, S: Scheme<N> + 'a>(problem: Problem<'_, M>) -> Result<Self, SolveError<N>> {
@@ -421,6 +459,52 @@ where
         self
     }
 
+    /// Act on the run at the current time: `change(x, memory)` may change
+    /// the state and the model's discrete memory (and, through interior
+    /// mutability the caller shares with the model, its parameters: the
+    /// guide's "Actions at events" shows a `Cell`). The engine then decides
+    /// the mode again at the new state (as at t0: a surface reached slides,
+    /// a contact at rest closes), restarts the integrator afresh (its
+    /// step-size memory and interpolant dropped), outputs both sides (the
+    /// state before and after, at one time) and logs an
+    /// [`EventKind::Action`](crate::EventKind::Action) with both states,
+    /// then every change of the mode. Typically called after
+    /// [`Run::next_event`] returned an event. Returns `Ok(false)` and
+    /// changes nothing on an ended run.
+    ///
+    /// ```
+    /// use filippov::nalgebra::SVector;
+    /// use filippov::{Advance, Method, ModelFn, Options, Run};
+    /// // x' = 1 from 0; at t = 1 the caller adds 2 (DifferentialEquations.jl's `u += 2`)
+    /// let model = ModelFn::new(|_t, _x: &SVector<f64, 1>, _m, dx: &mut SVector<f64, 1>| dx[0] = 1.0);
+    /// let mut run = Run::new(&model, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &Options::default()).unwrap();
+    /// assert!(matches!(run.advance_to(1.0).unwrap(), Advance::Reached { .. }));
+    /// assert!(run.modify(|x, _memory| x[0] += 2.0).unwrap());
+    /// run.run_to_end().unwrap();
+    /// let sol = run.finish().unwrap();
+    /// assert!((sol.last().unwrap().1[0] - 4.0).abs() < 1e-12);
+    /// // both sides of the change are in the trajectory, in order
+    /// let k = sol.t.iter().position(|&t| t == 1.0).unwrap();
+    /// assert_eq!((sol.t[k + 1], sol.x[k][0], sol.x[k + 1][0]), (1.0, 1.0, 3.0));
+    /// ```
+    ///
+    /// # Errors
+    ///
+    /// A failed run's error; a non-finite state after the change
+    /// ([`RunError::NonFiniteState`]); an error of the model at the new
+    /// state (the run has then failed, as for any run error).
+    pub fn modify(&mut self, mut change: impl FnMut(&mut State<N>, &mut [i64])) -> Result<bool, RunError> {
+        match &self.status {
+            Status::Ended(_) => return Ok(false),
+            Status::Failed(e) => return Err(e.clone()),
+            Status::Going => {}
+        }
+        match self.drive.modify(&mut change) {
+            Ok(()) => Ok(true),
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+
     fn watch(&self, mut s: SectionFn<'a, N>, direction: Direction) -> Watch<'a, N> {
         let (t, x) = (self.t(), self.x().clone());
         let v = s(t, &x);
@@ -604,6 +688,14 @@ where
     }
 
     fn end(&mut self, reason: StopReason) -> Advance {
+        if let StopReason::Terminal { guard } = reason {
+            // (Options::terminal_after: the run ends as at a terminal event)
+            let t = self.t();
+            let sol = self.drive.solution_mut();
+            if sol.terminated.is_none() {
+                sol.terminated = Some((t, guard));
+            }
+        }
         self.drive.sync_stats();
         self.status = Status::Ended(Ending { t: self.t(), reason });
         self.ended()
@@ -635,6 +727,7 @@ where
         self.conditions.iter().enumerate().find_map(|(condition, c)| match c {
             Condition::Crossings { target: 0, .. } => Some(StopReason::Crossings { condition, count: 0 }),
             Condition::Events { target: 0, .. } => Some(StopReason::Events { condition, count: 0 }),
+            Condition::Occurrences { target: 0, guard, .. } => Some(StopReason::Terminal { guard: *guard }),
             _ => None,
         })
     }
@@ -717,6 +810,22 @@ where
                 let te = hit?;
                 let xe = if te == t { x.clone() } else { self.interpolate(te)? };
                 Some((te, xe, StopReason::Events { condition: k, count: *count }))
+            }
+            Condition::Occurrences { guard, count, target, seen } => {
+                let events = &self.drive.solution().events;
+                let mut hit = None;
+                for e in &events[(*seen).min(events.len())..] {
+                    if *count < *target && e.guard == *guard && e.kind != crate::EventKind::Action {
+                        *count += 1;
+                        if *count >= *target {
+                            hit = Some(e.t);
+                        }
+                    }
+                }
+                *seen = events.len();
+                let te = hit?;
+                let xe = if te == t { x.clone() } else { self.interpolate(te)? };
+                Some((te, xe, StopReason::Terminal { guard: *guard }))
             }
             Condition::Predicate(pred) => pred(t, x).then(|| (t, x.clone(), StopReason::Predicate { condition: k })),
         }
@@ -847,6 +956,13 @@ where
     }
     fn guards(&self) -> Guards {
         self.model.guards()
+    }
+    fn initial_memory(&self, t0: f64, x0: &State<M::N>) -> Vec<i64> {
+        self.model.initial_memory(t0, x0)
+    }
+    fn reset(&self, id: GuardId, t: f64, x: &mut State<M::N>, memory: &mut [i64], mode: &Mode) {
+        mode.set_semantics(self.semantics);
+        self.model.reset(id, t, x, memory, mode);
     }
     #[inline]
     fn guard(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {

@@ -6,7 +6,7 @@
 use nalgebra::{Const, DVector, Dyn, SVector};
 
 use filippov::elements::coulomb_force;
-use filippov::{Guard, GuardId, Guards, Mode, Model};
+use filippov::{Direction, Guard, GuardId, Guards, Mode, Model};
 
 /// The state of a model of fixed size `K`: `type N = Const<K>`, `dim` and
 /// the `K` state names (their number is checked at compile time).
@@ -785,5 +785,139 @@ impl Model for Pendulum {
     fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
         dx[0] = x[1];
         dx[1] = -self.d * x[1] - self.g / self.l * x[0].sin();
+    }
+}
+
+/// A ball bouncing on a rigid floor: height `x ≥ 0`, velocity `v`,
+/// `x'' = −g` in flight, Newton restitution `v⁺ = −e·v⁻` at each impact.
+/// The floor is a unilateral contact (guard `floor` = `x`, falling; its
+/// normal velocity `v`, its force on `v`), so that for `e < 1` the impacts
+/// accumulate (Zeno) and the ball comes to rest. Dropped from `h0` at rest:
+/// impacts at `t₁ = √(2h0/g)`, `tₖ₊₁ = tₖ + 2eᵏ·v₁/g` with `v₁ = g·t₁`,
+/// accumulating at `t₁(1 + e)/(1 − e)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BouncingBall {
+    /// Gravity.
+    pub g: f64,
+    /// Coefficient of restitution.
+    pub e: f64,
+    guards: Guards,
+    floor: GuardId,
+}
+
+impl BouncingBall {
+    /// Gravity `g`, restitution `e`.
+    pub fn new(g: f64, e: f64) -> Self {
+        let mut guards = Guards::new();
+        let floor = guards.add(
+            Guard::reset("floor")
+                .affine(vec![(0, 1.0)])
+                .direction(Direction::Falling)
+                .unilateral(vec![(1, 1.0)], vec![(1, 1.0)]),
+        );
+        BouncingBall { g, e, guards, floor }
+    }
+
+    /// The floor's guard.
+    pub fn floor(&self) -> GuardId {
+        self.floor
+    }
+
+    /// The impact times of a drop from `h0` at rest (the first `n`).
+    pub fn impact_times(&self, h0: f64, n: usize) -> Vec<f64> {
+        let t1 = (2.0 * h0 / self.g).sqrt();
+        let v1 = self.g * t1;
+        let mut t = vec![t1];
+        for k in 1..n {
+            let prev = t[k - 1];
+            t.push(prev + 2.0 * self.e.powi(i32::try_from(k).unwrap_or(i32::MAX)) * v1 / self.g);
+        }
+        t.truncate(n);
+        t
+    }
+
+    /// Where the impacts of a drop from `h0` accumulate (`e < 1`).
+    pub fn zeno_time(&self, h0: f64) -> f64 {
+        (2.0 * h0 / self.g).sqrt() * (1.0 + self.e) / (1.0 - self.e)
+    }
+}
+
+impl Model for BouncingBall {
+    fixed_state!(2: "x", "v");
+    #[inline]
+    fn rhs(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -self.g;
+    }
+    fn guards(&self) -> Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, _id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        x[0]
+    }
+    fn reset(&self, _id: GuardId, _t: f64, x: &mut SVector<f64, 2>, _memory: &mut [i64], _mode: &Mode) {
+        x[1] *= -self.e;
+    }
+}
+
+/// A ball on a table that moves vertically, in the table's frame: gap
+/// `y ≥ 0`, relative velocity `w`, `y'' = −g − a(t)` with the table's
+/// acceleration `a(t) = a0 − j·t` (a steady ramp of jerk `j`). Resting on
+/// the table from t0, the ball stays while the contact presses
+/// (`a(t) > −g`) and lifts off exactly when the table's acceleration
+/// reaches `−g`: at `t = (a0 + g)/j`. Impacts with restitution `e`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableBall {
+    /// Gravity.
+    pub g: f64,
+    /// Restitution.
+    pub e: f64,
+    /// Table acceleration at `t = 0`.
+    pub a0: f64,
+    /// Rate at which the table's acceleration falls.
+    pub jerk: f64,
+    guards: Guards,
+    floor: GuardId,
+}
+
+impl TableBall {
+    /// Gravity, restitution, the table's acceleration `a0 − jerk·t`.
+    pub fn new(g: f64, e: f64, a0: f64, jerk: f64) -> Self {
+        let mut guards = Guards::new();
+        let floor = guards.add(
+            Guard::reset("table")
+                .affine(vec![(0, 1.0)])
+                .direction(Direction::Falling)
+                .unilateral(vec![(1, 1.0)], vec![(1, 1.0)]),
+        );
+        TableBall { g, e, a0, jerk, guards, floor }
+    }
+
+    /// The table's guard.
+    pub fn table(&self) -> GuardId {
+        self.floor
+    }
+
+    /// The lift-off time of a ball resting on the table at `t = 0`.
+    pub fn lift_off_time(&self) -> f64 {
+        (self.a0 + self.g) / self.jerk
+    }
+}
+
+impl Model for TableBall {
+    fixed_state!(2: "y", "w");
+    #[inline]
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = -self.g - (self.a0 - self.jerk * t);
+    }
+    fn guards(&self) -> Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, _id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        x[0]
+    }
+    fn reset(&self, _id: GuardId, _t: f64, x: &mut SVector<f64, 2>, _memory: &mut [i64], _mode: &Mode) {
+        x[1] *= -self.e;
     }
 }

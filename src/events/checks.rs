@@ -10,7 +10,7 @@ use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
 use crate::error::{RunError, SetupError};
 use crate::events::switched::Switched;
-use crate::model::{Guard, GuardId, Guards};
+use crate::model::{Guard, GuardId, GuardKind, Guards};
 use crate::model::{Mode, Model, State};
 
 /// Most independent-surface declarations checked at t0 (spread over the
@@ -47,6 +47,12 @@ pub(crate) fn validate_guards(guards: &Guards, n: usize) -> Result<(), SetupErro
                 reason: "declared independent without an affine gradient",
             });
         }
+        if let Some(c) = &g.contact {
+            let reason = contact_fault(g, c, n);
+            if let Some(reason) = reason {
+                return Err(SetupError::InvalidGuard { guard: i, name: g.name.clone(), reason });
+            }
+        }
     }
     // two independent surfaces on one state component: one's sliding force
     // moves the other's guard, which the diagonal multiplier solve of
@@ -66,6 +72,25 @@ pub(crate) fn validate_guards(guards: &Guards, n: usize) -> Result<(), SetupErro
         }
     }
     Ok(())
+}
+
+/// What is wrong with the unilateral contact `c` of guard `g` in a model
+/// of `n` components, if anything.
+fn contact_fault(g: &Guard, c: &crate::model::Contact, n: usize) -> Option<&'static str> {
+    let bad = |v: &[(usize, f64)]| v.iter().any(|&(j, a)| j >= n || !a.is_finite()) || v.iter().all(|&(_, a)| a == 0.0);
+    if g.kind != GuardKind::Reset {
+        Some("a unilateral contact must be a reset guard")
+    } else if g.gradient.is_none() {
+        Some("a unilateral contact needs an affine gap (Guard::affine)")
+    } else if bad(&c.velocity) {
+        Some("unilateral contact: normal velocity gradient index out of range, not finite or zero")
+    } else if bad(&c.force) {
+        Some("unilateral contact: force direction index out of range, not finite or zero")
+    } else if !(c.stiffness() > 0.0 && c.stiffness().is_finite()) {
+        Some("unilateral contact: the force must open the gap (normal velocity gradient · force direction > 0)")
+    } else {
+        None
+    }
 }
 
 /// The scale of an affine guard's value at `x`: `Σ|c_j x_j|`.
@@ -130,6 +155,7 @@ where
             return Err(invalid(i, "declared affine, but guard() depends on time"));
         }
     }
+    check_contacts(w, guards, t0, x0, mode)?;
     let independent: Vec<usize> = (0..guards.len()).filter(|&i| guards[i].independent).collect();
     if independent.is_empty() {
         return Ok(());
@@ -139,6 +165,44 @@ where
         // a contradiction found at t0 is a setup error
         if let Err(RunError::InvalidGuard { guard, name, reason, .. }) = check_independent(w, guards, i, t0, x0, mode) {
             return Err(SetupError::InvalidGuard { guard, name, reason });
+        }
+    }
+    Ok(())
+}
+
+/// A unilateral contact's normal velocity must be its gap's rate along the
+/// field (`σ = ∇h·f`), checked at t0 (one model evaluation if the model
+/// declares a contact): else closing the contact would not hold the gap.
+fn check_contacts<M: Model>(
+    w: &Switched<M>,
+    guards: &[Guard],
+    t0: f64,
+    x0: &State<M::N>,
+    mode: &Mode,
+) -> Result<(), SetupError>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    if guards.iter().all(|g| g.contact.is_none()) {
+        return Ok(());
+    }
+    let mut f = x0.clone();
+    w.free_field(t0, x0, mode, &mut f);
+    if f.iter().any(|v| !v.is_finite()) {
+        return Ok(()); // the run reports the non-finite field at t0
+    }
+    for (i, g) in guards.iter().enumerate() {
+        let (Some(c), Some(grad)) = (&g.contact, &g.gradient) else { continue };
+        let rate: f64 = grad.iter().map(|&(j, a)| a * f[j]).sum();
+        let sigma = c.normal_velocity(x0.as_slice());
+        let scale: f64 = grad.iter().map(|&(j, a)| (a * f[j]).abs()).sum::<f64>()
+            + c.velocity.iter().map(|&(j, a)| (a * x0[j]).abs()).sum::<f64>();
+        if (rate - sigma).abs() > AFFINE_RTOL * scale + f64::MIN_POSITIVE {
+            return Err(SetupError::InvalidGuard {
+                guard: w.id(i),
+                name: g.name.clone(),
+                reason: "unilateral contact: the declared normal velocity is not the gap's rate along the field",
+            });
         }
     }
     Ok(())

@@ -366,10 +366,12 @@ pub(crate) fn sliding_margin(sample: &[f64], k: usize, a: usize, a_ref: f64) -> 
 /// step length, or ∞), so that an excursion longer than that holds a
 /// sample. A multiplier that is linear in time (a block stuck under a
 /// steadily growing spring force) costs one sample per step.
-/// `at(θ, out)` writes `[λ.., A..]`; `start`, `end` are the samples at θ = 0, 1.
+/// `at(θ, out)` writes `[λ.., A..]`; `start`, `end` are the samples at θ = 0, 1;
+/// `margin(sample, a)` is surface `a`'s condition (`≥ 0` while it holds:
+/// [`sliding_margin`] for sliding, the multiplier itself for a contact).
 pub(crate) fn exit_along_step(
     k: usize,
-    a_ref: &[f64],
+    margin: impl Fn(&[f64], usize) -> f64,
     start: &[f64],
     end: &[f64],
     max_width: f64,
@@ -417,7 +419,7 @@ pub(crate) fn exit_along_step(
         variation = variation.max(hi - lo);
     }
     for w in pts.windows(2) {
-        let out: Vec<usize> = (0..k).filter(|&a| fails(sliding_margin(&w[1].1, k, a, a_ref[a]))).collect();
+        let out: Vec<usize> = (0..k).filter(|&a| fails(margin(&w[1].1, a))).collect();
         if !out.is_empty() {
             return ExitScan { first: Some((w[0].0, w[1].0, out)), variation };
         }

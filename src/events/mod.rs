@@ -37,6 +37,7 @@
 mod checks;
 mod classify;
 mod detect;
+mod jump;
 mod locate;
 mod record;
 mod restart;
@@ -62,6 +63,7 @@ use crate::outcome::SolveError;
 use crate::solution::{Incomplete, Solution};
 
 use detect::THETA_TOL;
+use jump::Impacts;
 use locate::Bracket;
 use record::{ChatterMonitor, Progress, grid_until, record_start, record_step};
 use restart::StepMemory;
@@ -243,7 +245,7 @@ where
     DefaultAllocator: Allocator<M::N>,
 {
     if let Some(m) = w.take_misuse() {
-        return Some(misuse_error(m, t, w.sets().len()));
+        return Some(misuse_error(m, t, w.sets().len(), w.memory_slots()));
     }
     if let Some((i, t)) = w.take_bad_gradient() {
         return Some(RunError::NonFiniteGuardGradient { t, guard: w.id(i), name: w.guard_name(i).to_string() });
@@ -289,10 +291,11 @@ fn event_time(ta: f64, tb: f64, th: f64, carried: f64) -> (f64, f64) {
 }
 
 /// The error for a misuse of the mode at `t` by a model with `guards` guards.
-fn misuse_error(m: Misuse, t: f64, guards: usize) -> RunError {
+fn misuse_error(m: Misuse, t: f64, guards: usize, slots: usize) -> RunError {
     match m {
         Misuse::OutOfRange(index) => RunError::GuardIndexOutOfRange { t, index, guards },
         Misuse::Foreign(guard) => RunError::ForeignGuardHandle { t, guard },
+        Misuse::Memory(index) => RunError::MemoryIndexOutOfRange { t, index, slots },
     }
 }
 
@@ -367,6 +370,9 @@ where
     }
 }
 
+/// The caller's change of the state and the discrete memory ([`Run::modify`](crate::Run::modify)).
+pub(crate) type Change<'c, N> = dyn FnMut(&mut State<N>, &mut [i64]) + 'c;
+
 /// What one [`Drive::advance`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Stepped {
@@ -406,6 +412,9 @@ where
     fn solution_mut(&mut self) -> &mut Solution<N>;
     /// Counters and the time reached into the solution.
     fn sync_stats(&mut self);
+    /// The caller's change of the state and discrete memory at the current
+    /// time; the integrator restarts from it (see [`Run::modify`](crate::Run::modify)).
+    fn modify(&mut self, change: &mut Change<'_, N>) -> Result<(), RunError>;
     /// The error to report for `e`: the model's own fault first (a misuse
     /// of the mode, a non-finite gradient), which the error is a
     /// consequence of.
@@ -463,6 +472,8 @@ where
     resume: Resume,
     /// Independent surfaces whose declaration was checked while sliding.
     independence_checked: Vec<bool>,
+    /// Per guard: the impacts of a unilateral contact (Zeno detection).
+    impacts: Vec<Impacts>,
     /// The part of the current step start's time that the f64 clock does
     /// not hold (the residual of the last restart time, at most ~½ ulp):
     /// the integrator runs on `t`, the motion is at `t + clock_residual`.
@@ -507,10 +518,11 @@ where
         let watched: Vec<usize> = (0..m)
             .filter(|&i| {
                 opts.semantics == Semantics::Exact
-                    || matches!(guards[i].kind, GuardKind::Terminal | GuardKind::Observer)
+                    || matches!(guards[i].kind, GuardKind::Terminal | GuardKind::Observer | GuardKind::Reset)
             })
             .collect();
         let mut mode = Mode::of_sets(w.sets());
+        mode.set_memory(&w.initial_memory(t0, &x0));
         let progress = Progress::new(m, ChatterMonitor::new(m, opts.chatter_span));
         checks::check_declarations(&w, &guards, t0, t_end, &x0, &mode)?;
         let mut x_start = x0;
@@ -547,6 +559,7 @@ where
             count: Counters { event_evals: init_evals, guard_evals: 0 },
             resume: Resume::default(),
             independence_checked: vec![false; m],
+            impacts: vec![Impacts::NONE; m],
             clock_residual: 0.0,
             event_residual: 0.0,
             sol,
@@ -635,6 +648,7 @@ where
         }
         let mut found = self.detect(0.0)?;
         self.exits(&mut found)?;
+        self.contact_exits(&mut found)?;
         // (reads of the mode inside guard() during detection)
         self.check_misuse(tb)?;
         // groups of record-only events (observers) are logged and the
@@ -680,6 +694,9 @@ where
         self.clock_residual = self.event_residual;
         self.record_event(&tr)?;
         self.check_new_independent(&tr.new_slides, te)?;
+        if let Some((i, t_inf)) = tr.jump.as_ref().and_then(|j| j.zeno) {
+            self.zeno_jump(i, t_inf)?;
+        }
         Ok(false)
     }
 
@@ -766,6 +783,9 @@ where
     }
     fn sync_stats(&mut self) {
         self.finish();
+    }
+    fn modify(&mut self, change: &mut Change<'_, M::N>) -> Result<(), RunError> {
+        self.act(change)
     }
     fn fault(&self, e: RunError) -> RunError {
         // a misuse of the mode (or a non-finite gradient) comes first: the

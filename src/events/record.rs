@@ -239,13 +239,47 @@ where
     /// then its log records.
     pub(super) fn record_event(&mut self, tr: &Transition<M::N>) -> Result<(), RunError> {
         let te = tr.t;
-        if self.opts.grid.is_none() && self.sol.last().is_none_or(|(t, _)| t < te) {
+        if let Some(jump) = &tr.jump {
+            // both sides of the jump, left then right (with a grid, the
+            // grid's own points only, unless asked for)
+            if self.opts.grid.is_none() || self.opts.save_events {
+                if self.sol.last().is_none_or(|(t, _)| t < te) {
+                    self.sol.push(te, jump.x_before.clone());
+                }
+                self.sol.push(te, tr.x.clone());
+            }
+            for &(guard, kind) in &tr.logged {
+                self.log_jump(te, guard, kind, &tr.before, &jump.x_before, &tr.x)?;
+            }
+            return Ok(());
+        }
+        if (self.opts.grid.is_none() || self.opts.save_events) && self.sol.last().is_none_or(|(t, _)| t < te) {
             self.sol.push(te, tr.x.clone());
         }
         for &(guard, kind) in &tr.logged {
             self.log_event(te, guard, kind, &tr.before)?;
         }
         Ok(())
+    }
+
+    /// One event record of a jump: the state before (`x_before`) and, for
+    /// the jump's own kinds (reset, Zeno), after it.
+    pub(super) fn log_jump(
+        &mut self,
+        t: f64,
+        guard: usize,
+        kind: EventKind,
+        before: &Mode,
+        x_before: &State<M::N>,
+        x_after: &State<M::N>,
+    ) -> Result<(), RunError> {
+        if self.sol.events.len() >= self.opts.max_events {
+            return Err(RunError::TooManyEvents { t, max_events: self.opts.max_events });
+        }
+        let after = matches!(kind, EventKind::Reset | EventKind::Zeno).then(|| x_after.as_slice());
+        let x = if after.is_some() { x_before } else { x_after };
+        self.sol.log_event_jump(t, guard, kind, (before, &self.mode), x.as_slice(), after, &self.opts);
+        self.progress.chatter.note(guard, self.w.id(guard), self.w.guard_name(guard), t)
     }
 
     /// One event record (the mode after it is the engine's, the state

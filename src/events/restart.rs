@@ -47,7 +47,7 @@ impl StepMemory {
 
     /// The proposal after an event into `mode` (`changed`: it differs from
     /// the mode before), `spacing` after the previous event of its guards.
-    fn propose<W: Model, S: Scheme<W::N>>(
+    pub(super) fn propose<W: Model, S: Scheme<W::N>>(
         &mut self,
         integ: &mut Integrator<W, S>,
         mode: &Mode,
@@ -92,8 +92,9 @@ fn mode_key(mode: &Mode) -> u64 {
     use std::hash::{Hash, Hasher};
     let mut h = std::collections::hash_map::DefaultHasher::new();
     for i in 0..mode.len() {
-        (mode.raw_side(i) > 0.0, mode.is_sliding_at(i)).hash(&mut h);
+        (mode.raw_side(i) > 0.0, mode.is_sliding_at(i), mode.in_contact_at(i)).hash(&mut h);
     }
+    mode.memories().hash(&mut h);
     h.finish()
 }
 
@@ -124,7 +125,7 @@ where
                 Some(grad) => {
                     let ends = (self.samples.h_start[f.guard], self.samples.h_end[f.guard]);
                     checks::check_located_zero(g, self.w.id(f.guard), te, h, ends, grad, &self.buf.x_event)?;
-                    if matches!(g.kind, GuardKind::Switching | GuardKind::Kink) {
+                    if matches!(g.kind, GuardKind::Switching | GuardKind::Kink | GuardKind::Reset) {
                         project(grad, h, &mut self.buf.x_event);
                     }
                 }
@@ -157,11 +158,24 @@ where
         self.memory.propose(&mut self.integ, &self.mode, self.mode != tr.before, tr.spacing, te);
         self.count.event_evals += self.w.model_evals() - evals_before;
         let f_restart = self.integ.derivative().clone();
-        let on_surface: Vec<usize> = group.iter().map(|f| f.guard).collect();
-        self.refresh_start(te, &tr.x, &f_restart, &on_surface)?;
-        for (i, off) in offsets {
-            self.samples.offset[i] = (off, 0.0);
+        if let Some(jump) = &tr.jump {
+            // the state jumped: the guards at zero there start on their
+            // surface, the located zeros' uncertainty is gone
+            self.refresh_start(te, &tr.x, &f_restart, &jump.on_surface)?;
+        } else {
+            let on_surface: Vec<usize> = group.iter().map(|f| f.guard).collect();
+            self.refresh_start(te, &tr.x, &f_restart, &on_surface)?;
+            for (i, off) in offsets {
+                self.samples.offset[i] = (off, 0.0);
+            }
         }
+        self.refresh_sliding_start();
+        Ok(())
+    }
+
+    /// The sliding multipliers at a new step start (from the last sliding
+    /// evaluation, at the restart point).
+    pub(super) fn refresh_sliding_start(&mut self) {
         if self.mode.any_sliding() {
             let k = crate::events::sliding_set(&self.mode).len();
             self.w.last_sliding(&mut self.samples.lambda_start);
@@ -169,7 +183,6 @@ where
         } else {
             self.samples.lambda_start.clear();
         }
-        Ok(())
     }
 
     /// Guard values and rates at a new step start (every watched guard,
@@ -191,7 +204,7 @@ where
                 return Err(non_finite_guard(w, i, t));
             }
             samples.h_start[i] = h;
-            if self.guards[i].gradient.is_none() && !mode.is_sliding_at(i) {
+            if self.guards[i].gradient.is_none() && !mode.is_constrained_at(i) {
                 samples.d_start[i] = w.rate(i, t, x, f, mode, &mut self.buf.scratch);
                 self.count.guard_evals += 2;
             }

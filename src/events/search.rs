@@ -63,7 +63,7 @@ where
         f.reason == Reason::Zero
             && match g.kind {
                 GuardKind::Observer => true,
-                GuardKind::Terminal => {
+                GuardKind::Terminal | GuardKind::Reset => {
                     let from = self.mode.raw_side(f.guard);
                     !g.direction.admits(from, -from)
                 }
@@ -90,7 +90,7 @@ where
                     break;
                 }
                 samples.h_end[i] = hb;
-                if guards[i].gradient.is_none() && !mode.is_sliding_at(i) {
+                if guards[i].gradient.is_none() && !mode.is_constrained_at(i) {
                     samples.d_end[i] = w.rate(i, tb, x_end, f_end, mode, scratch);
                     self.count.guard_evals += 2;
                 }
@@ -105,7 +105,7 @@ where
         let mut found = Vec::new();
         for wi in 0..self.watched.len() {
             let i = self.watched[wi];
-            if self.mode.is_sliding_at(i) || self.cleared_without_dense(i) {
+            if self.mode.is_constrained_at(i) || self.cleared_without_dense(i) {
                 continue;
             }
             // built once per step, on the first guard that needs it
@@ -370,7 +370,8 @@ where
             let resolution = self.opts.guard_resolution.unwrap_or(f64::INFINITY);
             return Err(RunError::GuardResolutionExceeded { t: ta, guard, name, resolution, step: tb - ta });
         }
-        let exit = exit_along_step(k, &a_ref, &self.samples.lambda_start, &end, max_width, &mut at);
+        let margin = |sample: &[f64], a: usize| sliding_margin(sample, k, a, a_ref[a]);
+        let exit = exit_along_step(k, margin, &self.samples.lambda_start, &end, max_width, &mut at);
         let mut located = Vec::new();
         if let Some((lo, hi, surfaces)) = exit.first {
             for a in surfaces {
@@ -406,6 +407,76 @@ where
             }
         }
         self.samples.lambda_start = end;
+        Ok(())
+    }
+
+    /// Lift-offs: where the force of a closed contact changes sign along
+    /// the step (sampled as sliding exits are, on the multiplier scaled by
+    /// its size at the step's ends, then bracketed to 4 ulp of t), as exits
+    /// of their reset guards.
+    pub(super) fn contact_exits(&mut self, found: &mut Vec<Found>) -> Result<(), RunError> {
+        if !self.mode.any_contact() {
+            return Ok(());
+        }
+        let closed: Vec<usize> = (0..self.mode.len()).filter(|&i| self.mode.in_contact_at(i)).collect();
+        let k = closed.len();
+        let (ta, tb) = (self.integ.t_prev(), self.integ.t());
+        self.integ.ensure_dense();
+        let before = self.w.model_evals();
+        let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
+        let (w, mode) = (&*self.w, &self.mode);
+        let (xbuf, scratch) = (&mut self.buf.xbuf, &mut self.buf.scratch);
+        let mut raw = |th: f64, out: &mut Vec<f64>| {
+            let t = view.time(th);
+            view.state_into(th, xbuf);
+            w.contact_multipliers(t, xbuf, mode, scratch, out);
+        };
+        let (mut start, mut end) = (Vec::new(), Vec::new());
+        raw(0.0, &mut start);
+        raw(1.0, &mut end);
+        if let Some(a) = start.iter().chain(&end).position(|v| !v.is_finite()) {
+            let i = closed[a % k];
+            return Err(non_finite_guard(w, i, if a < k { ta } else { tb }));
+        }
+        let scale: Vec<f64> = (0..k).map(|a| start[a].abs().max(end[a].abs()).max(f64::MIN_POSITIVE)).collect();
+        let mut at = |th: f64, out: &mut Vec<f64>| {
+            raw(th, out);
+            for (a, v) in out.iter_mut().enumerate() {
+                *v /= scale[a];
+            }
+            out.resize(2 * k, 1.0);
+        };
+        let pad = |v: &mut Vec<f64>| {
+            for (a, x) in v.iter_mut().enumerate() {
+                *x /= scale[a];
+            }
+            v.resize(2 * k, 1.0);
+        };
+        pad(&mut start);
+        pad(&mut end);
+        let max_width = self.opts.guard_resolution.map_or(f64::INFINITY, |r| r / (tb - ta));
+        let margin = |sample: &[f64], a: usize| sample[a];
+        let exit =
+            exit_along_step(k, margin, &start, &end, max_width.max(1.0 / MAX_RESOLUTION_SAMPLES as f64), &mut at);
+        if let Some((lo, hi, surfaces)) = exit.first {
+            for a in surfaces {
+                let mut lam = Vec::new();
+                let mut g = |th: f64| {
+                    at(th, &mut lam);
+                    lam[a]
+                };
+                let (glo, ghi) = (g(lo).max(0.0), g(hi));
+                if ghi < 0.0 {
+                    let h = tb - ta;
+                    let tol =
+                        |a: f64, b: f64| 4.0 * f64::EPSILON * (ta + a * h).abs().max((ta + b * h).abs()).max(h) / h;
+                    if let Ok(br) = bracket(lo, glo, hi, ghi, tol, &mut g) {
+                        found.push(Found { guard: closed[a], reason: Reason::Exit, br });
+                    }
+                }
+            }
+        }
+        self.count.event_evals += self.w.model_evals() - before;
         Ok(())
     }
 

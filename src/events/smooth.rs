@@ -5,7 +5,7 @@ use nalgebra::{DefaultAllocator, allocator::Allocator};
 
 use crate::error::RunError;
 use crate::events::record::{record_start, record_step};
-use crate::events::{Drive, Problem, Stepped, misuse_error, start_failure};
+use crate::events::{Change, Drive, Problem, Stepped, misuse_error, start_failure};
 use crate::integration::integrator::Integrator;
 use crate::integration::method::Scheme;
 use crate::model::{Mode, Model, State};
@@ -25,6 +25,12 @@ where
     grid: Option<Vec<f64>>,
     /// Next grid point to fill.
     next: usize,
+    /// Slots of the model's discrete memory.
+    slots: usize,
+    /// Event records keep states (for the caller's changes).
+    keep_states: bool,
+    /// The caller changed the state since the last step: no interpolant.
+    changed: bool,
 }
 
 impl<M: Model, S: Scheme<M::N>> Smooth<M, S>
@@ -36,13 +42,18 @@ where
         let grid = opts.grid.clone();
         // the mode of a declaration of no guards: any handle read is foreign
         // (a read costs nothing unless the model makes one, a misuse anyway)
-        let mode = Mode::of_sets(std::sync::Arc::from(Vec::new()));
+        let mut mode = Mode::of_sets(std::sync::Arc::from(Vec::new()));
+        let memory = model.initial_memory(t_span.0, &x0);
+        let x0_len = x0.len();
+        let slots = memory.len();
+        mode.set_memory(&memory);
         let integ = match Integrator::<M, S>::new(model, mode, t_span.0, x0, opts) {
             Ok(i) => i,
             Err(error) => return Err(start_failure(error, sol)),
         };
         let next = record_start(&mut sol, grid.as_deref(), t_span.0, integ.x());
-        let mut run = Smooth { integ, sol, grid, next };
+        let keep_states = opts.keeps_event_states(x0_len);
+        let mut run = Smooth { integ, sol, grid, next, slots, keep_states, changed: false };
         if let Some(error) = run.misuse(t_span.0) {
             run.sync_stats();
             return Err(SolveError::Run(Box::new(Incomplete { error, solution: run.sol })));
@@ -52,7 +63,7 @@ where
 
     /// A handle the model read (every handle is foreign here).
     fn misuse(&self, t: f64) -> Option<RunError> {
-        self.integ.mode().take_misuse().map(|m| misuse_error(m, t, 0))
+        self.integ.mode().take_misuse().map(|m| misuse_error(m, t, 0, self.slots))
     }
 }
 
@@ -62,6 +73,7 @@ where
 {
     fn advance(&mut self, t_stop: f64) -> Result<Stepped, RunError> {
         self.integ.step(t_stop)?;
+        self.changed = false;
         let tb = self.integ.t();
         if let Some(e) = self.misuse(tb) {
             return Err(e);
@@ -79,7 +91,7 @@ where
         self.integ.mode()
     }
     fn last_step(&self) -> Option<(f64, f64)> {
-        self.integ.has_stepped().then(|| (self.integ.t_prev(), self.integ.t()))
+        (self.integ.has_stepped() && !self.changed).then(|| (self.integ.t_prev(), self.integ.t()))
     }
     fn interpolate(&mut self, t: f64, out: &mut State<M::N>) -> bool {
         let Some((a, b)) = self.last_step() else { return false };
@@ -106,5 +118,29 @@ where
     }
     fn fault(&self, e: RunError) -> RunError {
         e
+    }
+    fn modify(&mut self, change: &mut Change<'_, M::N>) -> Result<(), RunError> {
+        let t = self.integ.t();
+        let x_before = self.integ.x().clone();
+        let mut x = x_before.clone();
+        let mut mode = self.integ.mode().clone();
+        let mut memory = mode.memories().to_vec();
+        change(&mut x, &mut memory);
+        if let Some(component) = x.iter().position(|v| !v.is_finite()) {
+            return Err(RunError::NonFiniteState { t, component, value: x[component] });
+        }
+        mode.set_memory(&memory);
+        self.integ.restart(t, &x, mode)?;
+        let h = self.integ.estimate_initial_step();
+        self.integ.set_proposed_step(h);
+        self.changed = true;
+        if self.grid.is_none() {
+            if self.sol.last().is_none_or(|(tl, _)| tl < t) {
+                self.sol.push(t, x_before.clone());
+            }
+            self.sol.push(t, x.clone());
+        }
+        self.sol.log_action(t, x_before.as_slice(), x.as_slice(), self.keep_states);
+        Ok(())
     }
 }

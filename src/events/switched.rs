@@ -109,6 +109,8 @@ where
     /// differed outside the sliding surfaces' gradients: the first sliding
     /// guard's index and the time.
     false_independence: Cell<Option<(usize, f64)>>,
+    /// Slots of the model's discrete memory.
+    memory_slots: Cell<usize>,
 }
 
 /// Relative step of the central differences for guard rates (≈ ε^(1/3),
@@ -158,6 +160,7 @@ where
             misuse: Cell::new(None),
             bad_gradient: Cell::new(None),
             false_independence: Cell::new(None),
+            memory_slots: Cell::new(0),
         }
     }
 
@@ -239,6 +242,72 @@ where
         let v = self.model.guard(self.id(i), t, x, mode);
         self.collect_misuse(mode);
         v
+    }
+
+    /// The model's discrete memory at the start of a run (its length kept
+    /// for error messages).
+    pub(crate) fn initial_memory(&self, t0: f64, x0: &State<M::N>) -> Vec<i64> {
+        let m = self.model.initial_memory(t0, x0);
+        self.memory_slots.set(m.len());
+        m
+    }
+
+    /// The number of discrete memory slots the model declared.
+    pub(crate) fn memory_slots(&self) -> usize {
+        self.memory_slots.get()
+    }
+
+    /// The model's reset map of reset guard `i` (its misuse of the mode
+    /// collected).
+    pub(crate) fn reset(&self, i: usize, t: f64, x: &mut State<M::N>, memory: &mut [i64], mode: &Mode) {
+        self.model.reset(self.id(i), t, x, memory, mode);
+        self.collect_misuse(mode);
+    }
+
+    /// The field without the contact forces (the sliding field where
+    /// surfaces slide): what the contact multipliers are computed from.
+    pub(crate) fn free_field(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        if self.semantics == Semantics::Exact && mode.any_sliding() {
+            let _ = self.sliding_field(t, x, mode, dx);
+        } else if self.semantics == Semantics::Exact {
+            self.eval_model(t, x, mode, dx);
+        } else {
+            self.rhs_regularized(t, x, mode, dx);
+        }
+    }
+
+    /// The multiplier `λ` of each closed contact of `mode` (in guard
+    /// order) at `(t, x)` from one evaluation of the free field, into `out`;
+    /// `f` receives that field.
+    pub(crate) fn contact_multipliers(
+        &self,
+        t: f64,
+        x: &State<M::N>,
+        mode: &Mode,
+        f: &mut State<M::N>,
+        out: &mut Vec<f64>,
+    ) {
+        self.free_field(t, x, mode, f);
+        out.clear();
+        for (i, g) in self.guards.iter().enumerate() {
+            if mode.in_contact_at(i) {
+                if let Some(c) = &g.contact {
+                    out.push(c.multiplier(f.as_slice()));
+                }
+            }
+        }
+    }
+
+    /// Add the force of every closed contact to the free field `dx`.
+    fn apply_contacts(&self, mode: &Mode, dx: &mut State<M::N>) {
+        for (i, g) in self.guards.iter().enumerate() {
+            if mode.in_contact_at(i) {
+                if let Some(c) = &g.contact {
+                    let lambda = c.multiplier(dx.as_slice());
+                    c.apply(lambda, dx.as_mut_slice());
+                }
+            }
+        }
     }
 
     /// The declared name of guard `i`.
@@ -710,13 +779,21 @@ impl<M: Model> Switched<M>
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    /// The RHS on a sliding surface, or under the tanh and naive semantics.
+    /// The RHS on a sliding surface or a closed contact, or under the
+    /// tanh and naive semantics.
     #[inline(never)]
     fn rhs_switched(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
+        self.free_field(t, x, mode, dx);
+        if mode.any_contact() {
+            self.apply_contacts(mode, dx);
+        }
+    }
+
+    /// The RHS under the tanh and naive semantics (switching surfaces and
+    /// kinks evaluated live).
+    fn rhs_regularized(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         match self.semantics {
-            Semantics::Exact => {
-                let _ = self.sliding_field(t, x, mode, dx);
-            }
+            Semantics::Exact => self.eval_model(t, x, mode, dx),
             Semantics::Naive | Semantics::Tanh(_) => {
                 let mut s = self.scratch.borrow_mut();
                 s.mode.copy_from(mode);
@@ -741,7 +818,7 @@ where
                                 1.0
                             }
                         }
-                        (GuardKind::Terminal | GuardKind::Observer, _) => mode.sgn_at(i),
+                        (GuardKind::Terminal | GuardKind::Observer | GuardKind::Reset, _) => mode.sgn_at(i),
                     };
                     s.mode.set_sgn(i, v);
                 }
@@ -814,13 +891,13 @@ where
     {
         // the model's Jacobian is that of its frozen-mode field: valid for an
         // exact run off the sliding surfaces; elsewhere finite differences
-        self.semantics == Semantics::Exact && !mode.any_sliding() && self.model.jacobian(t, x, mode, jac)
+        self.semantics == Semantics::Exact && !mode.any_constrained() && self.model.jacobian(t, x, mode, jac)
     }
 
     #[inline]
     fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
-        // the hot path (exact, nothing sliding) stays small enough to inline
-        if self.semantics == Semantics::Exact && !mode.any_sliding() {
+        // the hot path (exact, nothing sliding, no contact) stays small enough to inline
+        if self.semantics == Semantics::Exact && !mode.any_constrained() {
             self.eval_model(t, x, mode, dx);
         } else {
             self.rhs_switched(t, x, mode, dx);

@@ -53,6 +53,20 @@ where
     /// The shortest time since a guard of the event last switched (∞ for
     /// none): the restart's 2Δ cap.
     pub(super) spacing: f64,
+    /// A jump (resets applied): the state just before it (`x` is the state
+    /// after), the guards that start the next step on their surface, and
+    /// the accumulation of impacts detected there (guard, its time).
+    pub(super) jump: Option<Jump<N>>,
+}
+
+/// What a reset changed beyond the mode (see [`Transition::jump`]).
+pub(super) struct Jump<N: Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    pub(super) x_before: State<N>,
+    pub(super) on_surface: Vec<usize>,
+    pub(super) zeno: Option<(usize, f64)>,
 }
 
 impl<M: Model, S: Scheme<M::N>> Engine<M, S>
@@ -70,6 +84,7 @@ where
         let mut new_slides: Vec<usize> = Vec::new();
         let mut fallback: Vec<(usize, Outcome)> = Vec::new();
         let mut terminal = None;
+        let mut resets: Vec<usize> = Vec::new();
         let lone_switching =
             group.len() == 1 && guards[group[0].guard].kind == GuardKind::Switching && group[0].reason == Reason::Zero;
         // the two side fields of a lone switching guard, for the restart
@@ -95,6 +110,20 @@ where
                 span: 0.0,
             })?;
             match (gk.kind, f.reason) {
+                (GuardKind::Reset, Reason::Exit) => {
+                    // a closed contact's force changed sign: lift-off
+                    mode.set_contact(i, false);
+                    mode.set_sgn(i, 1.0);
+                    logged.push((i, EventKind::LiftOff));
+                }
+                (GuardKind::Reset, Reason::Zero) => {
+                    let from = mode.raw_side(i);
+                    if gk.direction.admits(from, -from) {
+                        resets.push(i);
+                    } else {
+                        mode.set_sgn(i, -from);
+                    }
+                }
                 (_, Reason::Exit) => {
                     let lam = self.exit_multiplier(i, te, &mode)?;
                     mode.set_sliding(i, false);
@@ -138,6 +167,9 @@ where
                 }
             }
         }
+        if terminal.is_none() && !resets.is_empty() {
+            return self.jump_transition(te, before, &resets, spacing);
+        }
         let mut known = None;
         if terminal.is_none() {
             // joint check of the sliding set (active set on the multiplier bounds)
@@ -151,7 +183,7 @@ where
             };
         }
         let x = self.buf.x_event.clone();
-        Ok(Transition { t: te, before, after: mode, logged, new_slides, terminal, x, known, spacing })
+        Ok(Transition { t: te, before, after: mode, logged, new_slides, terminal, x, known, spacing, jump: None })
     }
 
     /// The outcome of a zero of switching surface `i` (in `mode`;
@@ -204,7 +236,8 @@ where
 }
 
 /// The mode at t0: each guard's side; a switching surface exactly at zero
-/// is classified (it may start sliding, e.g. a block at rest on a belt).
+/// is classified (it may start sliding, e.g. a block at rest on a belt), a
+/// unilateral contact at rest on its surface closes.
 pub(super) fn initial_mode<M: Model>(
     w: &Switched<M>,
     guards: &[Guard],
@@ -220,11 +253,51 @@ where
     // every mode of the run is a copy of this one: it knows where
     // sliding is sticking (event names, `Mode::is_stuck`)
     mode.mark_set_valued(guards);
+    let before = mode.clone();
+    let decided = decide_mode(w, guards, mode, t0, x, opts)?;
+    for (guard, kind) in decided.logged {
+        if kind == EventKind::SlideBegin || kind == EventKind::ContactBegin {
+            // a motion that starts on a surface comes from neither side:
+            // logged from its slipping side (+) into sliding
+            let mut from = before.clone();
+            from.set_sliding(guard, false);
+            from.set_contact(guard, false);
+            events.push(Event::record(t0, guard, kind, (&from, mode), x.as_slice(), opts));
+        }
+    }
+    Ok(())
+}
+
+/// What [`decide_mode`] found: the guards exactly on their surface, and
+/// the surfaces that began sliding or contacts that closed.
+pub(super) struct Decided {
+    pub(super) zeros: Vec<usize>,
+    pub(super) logged: Vec<(usize, EventKind)>,
+}
+
+/// Decide every guard's side at `(t, x)` from scratch, as at t0: the side
+/// of its value; a switching surface at zero by the two-sided test (it may
+/// slide; a set-valued one sticks), a unilateral contact at zero with no
+/// normal velocity closed where its force presses, any other guard at zero
+/// by the direction it moves in. `mode` comes in with no surface sliding
+/// and no contact closed (its memory set); `x` may be projected onto the
+/// sliding surfaces and closed contacts.
+pub(super) fn decide_mode<M: Model>(
+    w: &Switched<M>,
+    guards: &[Guard],
+    mode: &mut Mode,
+    t: f64,
+    x: &mut State<M::N>,
+    opts: &Options,
+) -> Result<Decided, RunError>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
     let mut zero = Vec::new();
     for (i, g) in guards.iter().enumerate() {
-        let h = w.guard(i, t0, x, mode);
+        let h = w.guard(i, t, x, mode);
         if !h.is_finite() {
-            return Err(RunError::NonFiniteGuard { t: t0, guard: w.id(i), name: g.name.clone() });
+            return Err(RunError::NonFiniteGuard { t, guard: w.id(i), name: g.name.clone() });
         }
         if h == 0.0 {
             zero.push(i);
@@ -236,16 +309,16 @@ where
         // every set-valued surface at zero starts stuck: a coupled set too
         // large to hold is refused before any of its fields is evaluated
         let sticks = zero.iter().copied().filter(|&i| guards[i].kind == GuardKind::Switching && guards[i].set_valued);
-        w.check_sliding_set(t0, sticks)?;
+        w.check_sliding_set(t, sticks)?;
     }
     let mut tmp = State::<M::N>::zeros_generic(w.dim(), U1);
     let mut new_slides = Vec::new();
     let mut fallback = Vec::new();
     let mut logged = Vec::new();
-    for i in zero {
+    for &i in &zero {
         let g = &guards[i];
         if g.kind == GuardKind::Switching && opts.semantics == Semantics::Exact {
-            let ((q_minus, q_plus), _) = two_sided(w, i, t0, x, mode, &mut tmp)?;
+            let ((q_minus, q_plus), _) = two_sided(w, i, t, x, mode, &mut tmp)?;
             let regular = regular_outcome(q_minus, q_plus, None);
             match regular {
                 Outcome::Slide => {
@@ -262,35 +335,66 @@ where
                 Outcome::Graze => mode.set_sgn(i, 1.0),
                 Outcome::Repel => match opts.repelling {
                     Repelling::Error => {
-                        return Err(RunError::RepellingSurface { t: t0, guard: w.id(i), name: g.name.clone() });
+                        return Err(RunError::RepellingSurface { t, guard: w.id(i), name: g.name.clone() });
                     }
                     Repelling::StayOnSide => mode.set_sgn(i, 1.0),
                 },
             }
+        } else if close_contact(w, g, i, t, x, mode, &mut tmp)? {
+            logged.push((i, EventKind::ContactBegin));
         } else {
             // side from the direction the guard moves in
             let mut f = tmp.clone();
-            w.rhs(t0, x, mode, &mut f);
+            w.rhs(t, x, mode, &mut f);
             if let Some(component) = f.iter().position(|v| !v.is_finite()) {
-                return Err(RunError::NonFiniteDerivative { t: t0, component });
+                return Err(RunError::NonFiniteDerivative { t, component });
             }
-            let r = w.rate(i, t0, x, &f, mode, &mut tmp);
+            let r = w.rate(i, t, x, &f, mode, &mut tmp);
             if !r.is_finite() {
-                return Err(RunError::NonFiniteGuard { t: t0, guard: w.id(i), name: g.name.clone() });
+                return Err(RunError::NonFiniteGuard { t, guard: w.id(i), name: g.name.clone() });
             }
             mode.set_sgn(i, sign(r));
         }
     }
-    let before = mode.clone();
-    resolve_sliding(w, guards, mode, t0, x, &new_slides, &fallback, &mut logged, &mut tmp)?;
-    for (guard, kind) in logged {
-        if kind == EventKind::SlideBegin {
-            // a motion that starts on a surface comes from neither side:
-            // logged from its slipping side (+) into sliding
-            let mut from = before.clone();
-            from.set_sliding(guard, false);
-            events.push(Event::record(t0, guard, kind, (&from, mode), x.as_slice(), opts));
-        }
+    resolve_sliding(w, guards, mode, t, x, &new_slides, &fallback, &mut logged, &mut tmp)?;
+    Ok(Decided { zeros: zero, logged })
+}
+
+/// A unilateral contact (reset guard `i`, `g`) on its surface at `(t, x)`
+/// closes when its normal velocity is zero to rounding (then set exactly
+/// to zero) and its force presses (`λ ≥ 0`): the contact is set in `mode`
+/// and its side is the gap's (`+`). False, and nothing changed, otherwise.
+fn close_contact<M: Model>(
+    w: &Switched<M>,
+    g: &Guard,
+    i: usize,
+    t: f64,
+    x: &mut State<M::N>,
+    mode: &mut Mode,
+    tmp: &mut State<M::N>,
+) -> Result<bool, RunError>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let Some(c) = (if g.kind == GuardKind::Reset { g.contact.as_ref() } else { None }) else {
+        return Ok(false);
+    };
+    let sigma = c.normal_velocity(x.as_slice());
+    let scale: f64 = c.velocity.iter().map(|&(j, a)| (a * x[j]).abs()).sum();
+    if sigma.abs() > 8.0 * f64::EPSILON * scale {
+        return Ok(false);
     }
-    Ok(())
+    let mut xc = x.clone();
+    c.close(xc.as_mut_slice());
+    w.free_field(t, &xc, mode, tmp);
+    if let Some(component) = tmp.iter().position(|v| !v.is_finite()) {
+        return Err(RunError::NonFiniteDerivative { t, component });
+    }
+    if c.multiplier(tmp.as_slice()) < 0.0 {
+        return Ok(false);
+    }
+    x.copy_from(&xc);
+    mode.set_contact(i, true);
+    mode.set_sgn(i, 1.0);
+    Ok(true)
 }

@@ -23,6 +23,10 @@ pub type NoGuard<N> = fn(GuardId, f64, &State<N>, &Mode) -> f64;
 /// forward differences).
 pub type NoJacobian<N> = fn(f64, &State<N>, &Mode, &mut OMatrix<f64, N, N>);
 
+/// The reset closure type of a [`ModelFn`] before [`ModelFn::reset_fn`]
+/// gives one (a reset guard's zero then changes nothing).
+pub type NoReset<N> = fn(GuardId, f64, &mut State<N>, &mut [i64], &Mode);
+
 /// A [`Model`] from closures: the right-hand side `rhs(t, x, mode, dx)`,
 /// optionally a [`Guards`] declaration with the guard values
 /// `guard(id, t, x, mode)`, a Jacobian `jacobian(t, x, mode, jac)` for the
@@ -93,12 +97,14 @@ pub type NoJacobian<N> = fn(f64, &State<N>, &Mode, &mut OMatrix<f64, N, N>);
 /// assert!((x[1] - (-2.0f64).exp()).abs() < 1e-5);
 /// ```
 #[derive(Clone)]
-pub struct ModelFn<N: Dim, F, G, J> {
+pub struct ModelFn<N: Dim, F, G, J, R = NoReset<N>> {
     dim: N,
     rhs: F,
     declared: Guards,
     guard: G,
     jacobian: Option<J>,
+    reset: Option<R>,
+    memory: Vec<i64>,
     names: Option<Vec<String>>,
 }
 
@@ -130,11 +136,20 @@ where
     DefaultAllocator: Allocator<N> + Allocator<N, N>,
 {
     fn with_dim(dim: N, rhs: F) -> Self {
-        ModelFn { dim, rhs, declared: Guards::none(), guard: |_, _, _, _| f64::NAN, jacobian: None, names: None }
+        ModelFn {
+            dim,
+            rhs,
+            declared: Guards::none(),
+            guard: |_, _, _, _| f64::NAN,
+            jacobian: None,
+            reset: None,
+            memory: Vec::new(),
+            names: None,
+        }
     }
 }
 
-impl<N: Dim, F, G, J> ModelFn<N, F, G, J> {
+impl<N: Dim, F, G, J, R> ModelFn<N, F, G, J, R> {
     /// The model's guard declaration (its handles are what the closures
     /// read the mode with; see [`Guards`]).
     #[must_use]
@@ -147,25 +162,47 @@ impl<N: Dim, F, G, J> ModelFn<N, F, G, J> {
     /// declared guard `id` (return `NaN` for a handle the closure does not
     /// know: the run names it as not finite).
     #[must_use]
-    pub fn guard_fn<G2>(self, guard: G2) -> ModelFn<N, F, G2, J>
+    pub fn guard_fn<G2>(self, guard: G2) -> ModelFn<N, F, G2, J, R>
     where
         DefaultAllocator: Allocator<N>,
         G2: Fn(GuardId, f64, &State<N>, &Mode) -> f64,
     {
-        let ModelFn { dim, rhs, declared, jacobian, names, .. } = self;
-        ModelFn { dim, rhs, declared, guard, jacobian, names }
+        let ModelFn { dim, rhs, declared, jacobian, reset, memory, names, .. } = self;
+        ModelFn { dim, rhs, declared, guard, jacobian, reset, memory, names }
+    }
+
+    /// The reset map of the declared reset guards
+    /// ([`Guard::reset`](crate::Guard::reset)): `reset(id, t, x, memory,
+    /// mode)` overwrites the state before the event with the state after it
+    /// and may update the discrete memory (see [`Model::reset`]).
+    #[must_use]
+    pub fn reset_fn<R2>(self, reset: R2) -> ModelFn<N, F, G, J, R2>
+    where
+        DefaultAllocator: Allocator<N>,
+        R2: Fn(GuardId, f64, &mut State<N>, &mut [i64], &Mode),
+    {
+        let ModelFn { dim, rhs, declared, guard, jacobian, memory, names, .. } = self;
+        ModelFn { dim, rhs, declared, guard, jacobian, reset: Some(reset), memory, names }
+    }
+
+    /// The discrete memory a run starts with (see
+    /// [`Model::initial_memory`]; default none).
+    #[must_use]
+    pub fn memory(mut self, initial: Vec<i64>) -> Self {
+        self.memory = initial;
+        self
     }
 
     /// The Jacobian `∂f/∂x` for the stiff method, written into `jac` in the
     /// frozen mode (without one, forward differences).
     #[must_use]
-    pub fn jacobian_fn<J2>(self, jacobian: J2) -> ModelFn<N, F, G, J2>
+    pub fn jacobian_fn<J2>(self, jacobian: J2) -> ModelFn<N, F, G, J2, R>
     where
         DefaultAllocator: Allocator<N> + Allocator<N, N>,
         J2: Fn(f64, &State<N>, &Mode, &mut OMatrix<f64, N, N>),
     {
-        let ModelFn { dim, rhs, declared, guard, names, .. } = self;
-        ModelFn { dim, rhs, declared, guard, jacobian: Some(jacobian), names }
+        let ModelFn { dim, rhs, declared, guard, reset, memory, names, .. } = self;
+        ModelFn { dim, rhs, declared, guard, jacobian: Some(jacobian), reset, memory, names }
     }
 
     /// One name per state component (CSV headers; default `x0, x1, ...`).
@@ -178,22 +215,25 @@ impl<N: Dim, F, G, J> ModelFn<N, F, G, J> {
     }
 }
 
-impl<N: Dim, F, G, J> std::fmt::Debug for ModelFn<N, F, G, J> {
+impl<N: Dim, F, G, J, R> std::fmt::Debug for ModelFn<N, F, G, J, R> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ModelFn")
             .field("dim", &self.dim.value())
             .field("guards", &self.declared.len())
             .field("jacobian", &self.jacobian.is_some())
+            .field("reset", &self.reset.is_some())
+            .field("memory", &self.memory)
             .finish_non_exhaustive()
     }
 }
 
-impl<N: Dim, F, G, J> Model for ModelFn<N, F, G, J>
+impl<N: Dim, F, G, J, R> Model for ModelFn<N, F, G, J, R>
 where
     DefaultAllocator: Allocator<N> + Allocator<N, N>,
     F: Fn(f64, &State<N>, &Mode, &mut State<N>),
     G: Fn(GuardId, f64, &State<N>, &Mode) -> f64,
     J: Fn(f64, &State<N>, &Mode, &mut OMatrix<f64, N, N>),
+    R: Fn(GuardId, f64, &mut State<N>, &mut [i64], &Mode),
 {
     type N = N;
 
@@ -215,6 +255,16 @@ where
 
     fn guards(&self) -> Guards {
         self.declared.clone()
+    }
+
+    fn initial_memory(&self, _t0: f64, _x0: &State<N>) -> Vec<i64> {
+        self.memory.clone()
+    }
+
+    fn reset(&self, id: GuardId, t: f64, x: &mut State<N>, memory: &mut [i64], mode: &Mode) {
+        if let Some(r) = &self.reset {
+            r(id, t, x, memory, mode);
+        }
     }
 
     #[inline]

@@ -82,6 +82,8 @@ where
     fn state_names(&self) -> Vec<String>;
     fn rhs(&self, t: f64, x: &State<N>, mode: &Mode, dx: &mut State<N>);
     fn guards(&self) -> Guards;
+    fn initial_memory(&self, t0: f64, x0: &State<N>) -> Vec<i64>;
+    fn reset(&self, id: GuardId, t: f64, x: &mut State<N>, memory: &mut [i64], mode: &Mode);
     fn guard(&self, id: GuardId, t: f64, x: &State<N>, mode: &Mode) -> f64;
     fn guard_gradient(&self, id: GuardId, t: f64, x: &State<N>, mode: &Mode, grad: &mut State<N>) -> Option<f64>;
     fn jacobian(&self, t: f64, x: &State<N>, mode: &Mode, jac: &mut OMatrix<f64, N, N>) -> bool
@@ -104,6 +106,12 @@ where
     }
     fn guards(&self) -> Guards {
         Model::guards(self)
+    }
+    fn initial_memory(&self, t0: f64, x0: &State<M::N>) -> Vec<i64> {
+        Model::initial_memory(self, t0, x0)
+    }
+    fn reset(&self, id: GuardId, t: f64, x: &mut State<M::N>, memory: &mut [i64], mode: &Mode) {
+        Model::reset(self, id, t, x, memory, mode);
     }
     fn guard(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
         Model::guard(self, id, t, x, mode)
@@ -135,6 +143,12 @@ where
     }
     fn guards(&self) -> Guards {
         self.0.guards()
+    }
+    fn initial_memory(&self, t0: f64, x0: &State<N>) -> Vec<i64> {
+        self.0.initial_memory(t0, x0)
+    }
+    fn reset(&self, id: GuardId, t: f64, x: &mut State<N>, memory: &mut [i64], mode: &Mode) {
+        self.0.reset(id, t, x, memory, mode);
     }
     fn guard(&self, id: GuardId, t: f64, x: &State<N>, mode: &Mode) -> f64 {
         self.0.guard(id, t, x, mode)

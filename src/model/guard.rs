@@ -14,6 +14,13 @@
 //!   integration so that every step stays smooth.
 //! - [`GuardKind::Terminal`]: the run stops at the first zero.
 //! - [`GuardKind::Observer`]: the zero is logged, nothing else happens.
+//! - [`GuardKind::Reset`]: a jump. At a zero in the guard's direction the
+//!   model's [`Model::reset`](crate::Model::reset) maps the state and the
+//!   discrete memory (an impact with restitution, a relay that remembers
+//!   its output, a quantizer that remembers its level). A reset guard that
+//!   is a unilateral contact ([`Guard::unilateral`]) can also close: an
+//!   accumulation of impacts (Zeno) ends in contact, which opens again
+//!   where the contact force changes sign.
 //!
 //! A guard affine in the state (`h = c·x + d`, the common case: `v = 0`,
 //! `x = const`) should say so with [`Guard::affine`]: the event engine then
@@ -33,10 +40,13 @@ pub enum GuardKind {
     Terminal,
     /// Log the zero only.
     Observer,
+    /// A jump: the model's reset map at the zero (impacts, discrete memory).
+    Reset,
 }
 
-/// Which sign changes count (for terminal and observer guards; switching
-/// surfaces and kinks react to both directions).
+/// Which sign changes count (for terminal, observer and reset guards;
+/// switching surfaces and kinks react to both directions). A reset guard's
+/// zero in the other direction only flips its side.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "csv", derive(serde::Serialize))]
 pub enum Direction {
@@ -112,6 +122,81 @@ pub struct Guard {
     /// evaluations however many surfaces slide (instead of k + 1 and a k×k
     /// solve): what makes long chains of contacts linear in their length.
     pub(crate) independent: bool,
+    /// A reset guard that is a unilateral contact (the gap `h ≥ 0`): its
+    /// normal velocity and the direction of its contact force.
+    pub(crate) contact: Option<Contact>,
+}
+
+/// A unilateral contact declared on a reset guard ([`Guard::unilateral`]):
+/// the gap is the guard `h ≥ 0` (affine in the state), its normal velocity
+/// `σ = Σ c_j x_j = dh/dt` and the direction `n` in which the contact force
+/// acts on the state. While the contact is closed the engine adds `λ·n`
+/// to the field with `λ = −(∇σ·f)/(∇σ·n)`, which keeps `σ = 0` and so
+/// `h = 0`; the contact opens where `λ` changes sign (lift-off).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Contact {
+    pub(crate) velocity: Vec<(usize, f64)>,
+    pub(crate) force: Vec<(usize, f64)>,
+}
+
+impl Contact {
+    /// The normal velocity's sparse gradient `(j, c_j)`: `σ = Σ c_j x_j`.
+    #[must_use]
+    pub fn velocity(&self) -> &[(usize, f64)] {
+        &self.velocity
+    }
+
+    /// The contact force's direction `(j, n_j)` in the state.
+    #[must_use]
+    pub fn force(&self) -> &[(usize, f64)] {
+        &self.force
+    }
+
+    /// `σ` at `x`.
+    pub(crate) fn normal_velocity(&self, x: &[f64]) -> f64 {
+        self.velocity.iter().map(|&(j, c)| c * x[j]).sum()
+    }
+
+    /// `∇σ·v` for a vector `v` of the state's dimension.
+    pub(crate) fn rate_along(&self, v: &[f64]) -> f64 {
+        self.normal_velocity(v)
+    }
+
+    /// `∇σ·n` (positive for a valid declaration).
+    pub(crate) fn stiffness(&self) -> f64 {
+        let mut d = 0.0;
+        for &(j, c) in &self.velocity {
+            for &(k, n) in &self.force {
+                if j == k {
+                    d += c * n;
+                }
+            }
+        }
+        d
+    }
+
+    /// The contact multiplier `λ = −(∇σ·f)/(∇σ·n)` for the free field `f`:
+    /// `≥ 0` while the contact presses, `< 0` where it would pull.
+    pub(crate) fn multiplier(&self, f: &[f64]) -> f64 {
+        -self.rate_along(f) / self.stiffness()
+    }
+
+    /// Add the contact force `λ·n` to `f`.
+    pub(crate) fn apply(&self, lambda: f64, f: &mut [f64]) {
+        for &(k, n) in &self.force {
+            f[k] += lambda * n;
+        }
+    }
+
+    /// Move `x` along `n` so that `σ(x) = 0`.
+    pub(crate) fn close(&self, x: &mut [f64]) {
+        let s = self.normal_velocity(x);
+        if s != 0.0 {
+            self.apply(-s / self.stiffness(), x);
+            // (exact for a single component; the residual of a combination
+            // is rounding)
+        }
+    }
 }
 
 impl Guard {
@@ -123,6 +208,7 @@ impl Guard {
             gradient: None,
             set_valued: false,
             independent: false,
+            contact: None,
         }
     }
 
@@ -148,6 +234,43 @@ impl Guard {
     #[must_use]
     pub fn observer(name: impl Into<String>) -> Self {
         Guard::new(name, GuardKind::Observer)
+    }
+
+    /// A reset (jump) guard: at a zero in its [`direction`](Guard::direction)
+    /// the model's [`Model::reset`](crate::Model::reset) maps the state and
+    /// the discrete memory, logged as [`EventKind::Reset`](crate::EventKind::Reset)
+    /// with the state before and after.
+    ///
+    /// ```
+    /// use filippov::{Direction, Guard, GuardKind, Guards};
+    /// let mut guards = Guards::new();
+    /// // a ball on the floor x[0] = 0, velocity x[1]: impacts on the way down,
+    /// // a unilateral contact whose force acts on the velocity
+    /// let floor = guards.add(
+    ///     Guard::reset("floor").affine(vec![(0, 1.0)]).direction(Direction::Falling).unilateral(vec![(1, 1.0)], vec![(1, 1.0)]),
+    /// );
+    /// assert_eq!(guards[floor].kind(), GuardKind::Reset);
+    /// assert!(guards[floor].contact().is_some());
+    /// ```
+    #[must_use]
+    pub fn reset(name: impl Into<String>) -> Self {
+        Guard::new(name, GuardKind::Reset)
+    }
+
+    /// Declare a reset guard a unilateral contact: the guard is the gap
+    /// `h ≥ 0` (it must be [`affine`](Guard::affine)), `velocity` the sparse
+    /// gradient of its normal velocity `σ = Σ c_j x_j`, which must equal
+    /// `dh/dt` along the field, and `force` the direction `n` in which the
+    /// contact force acts on the state, with `∇σ·n > 0` (the force opens the
+    /// gap). Checked at setup. Such a contact can close: after an
+    /// accumulation of impacts (Zeno), after an impact that leaves no normal
+    /// velocity (`e = 0`), or at t0 (at rest on the surface); it opens
+    /// where the contact force changes sign. See the guide's section on
+    /// impacts.
+    #[must_use = "the guard is returned, not changed in place"]
+    pub fn unilateral(mut self, velocity: Vec<(usize, f64)>, force: Vec<(usize, f64)>) -> Self {
+        self.contact = Some(Contact { velocity, force });
+        self
     }
 
     /// Declare the guard affine in the state, `h = Σ c_j x_j + d`, with
@@ -238,6 +361,12 @@ impl Guard {
     #[must_use]
     pub fn is_independent(&self) -> bool {
         self.independent
+    }
+
+    /// The unilateral contact of a reset guard ([`Guard::unilateral`]).
+    #[must_use]
+    pub fn contact(&self) -> Option<&Contact> {
+        self.contact.as_ref()
     }
 }
 

@@ -20,9 +20,9 @@ mod dyn_model;
 mod guard;
 mod semantics;
 
-pub use closure::{ModelFn, NoGuard, NoJacobian};
+pub use closure::{ModelFn, NoGuard, NoJacobian, NoReset};
 pub use dyn_model::DynModel;
-pub use guard::{Direction, Guard, GuardId, GuardKind, Guards};
+pub use guard::{Contact, Direction, Guard, GuardId, GuardKind, Guards};
 pub use semantics::Semantics;
 
 /// A state vector of dimension `N` (`SVector<f64, K>` for `N = Const<K>`,
@@ -38,6 +38,8 @@ pub(crate) enum Misuse {
     OutOfRange(usize),
     /// A handle of another [`Guards`] declaration than the run's.
     Foreign(GuardId),
+    /// A discrete memory slot beyond the model's [`Model::initial_memory`].
+    Memory(usize),
 }
 
 /// The switching state that a model's right-hand side sees.
@@ -86,6 +88,13 @@ pub struct Mode {
     sliding: Vec<bool>,
     /// How many entries of `sliding` are set (the RHS hot path asks).
     n_sliding: usize,
+    /// Closed unilateral contacts (reset guards at rest on their surface).
+    contact: Vec<bool>,
+    /// How many entries of `contact` are set.
+    n_contact: usize,
+    /// The model's discrete memory ([`Model::initial_memory`]), changed
+    /// only by resets and the caller's actions: frozen inside a step.
+    memory: Vec<i64>,
     /// The declaration id of each guard of the run's [`Guards`] (what a
     /// native handle carries); `None`: a mode not tied to a declaration
     /// ([`Mode::from_signs`]), which range-checks handles only.
@@ -103,7 +112,10 @@ pub struct Mode {
 
 impl PartialEq for Mode {
     fn eq(&self, other: &Self) -> bool {
-        self.sgn == other.sgn && self.sliding == other.sliding
+        self.sgn == other.sgn
+            && self.sliding == other.sliding
+            && self.contact == other.contact
+            && self.memory == other.memory
     }
 }
 
@@ -121,10 +133,14 @@ impl Mode {
     #[must_use]
     pub fn from_signs(sgn: Vec<f64>) -> Self {
         let sliding = vec![false; sgn.len()];
+        let contact = sliding.clone();
         Mode {
             sgn,
             sliding,
             n_sliding: 0,
+            contact,
+            n_contact: 0,
+            memory: Vec::new(),
             sets: None,
             set_valued: None,
             misuse: std::cell::Cell::new(None),
@@ -373,6 +389,94 @@ impl Mode {
         self.n_sliding > 0
     }
 
+    /// Is a surface sliding or a contact closed (the field is not the
+    /// model's own)?
+    #[inline]
+    pub(crate) fn any_constrained(&self) -> bool {
+        self.n_sliding + self.n_contact > 0
+    }
+
+    /// Is any unilateral contact closed?
+    #[inline]
+    pub(crate) fn any_contact(&self) -> bool {
+        self.n_contact > 0
+    }
+
+    /// Is the unilateral contact of reset guard `id`
+    /// ([`Guard::unilateral`]) closed: at rest on its surface, the contact
+    /// force from the constraint? The engine adds that force to the field
+    /// itself; a model reads this to report it or to change its own law
+    /// while in contact. A foreign handle reads `false` and ends the run
+    /// with an error, as for [`Mode::sgn`].
+    pub fn in_contact(&self, id: GuardId) -> bool {
+        match self.slot(id) {
+            Ok(i) if i < self.contact.len() => self.contact[i],
+            Ok(i) => self.misused(Misuse::OutOfRange(i), false),
+            Err(m) => self.misused(m, false),
+        }
+    }
+
+    /// [`Mode::in_contact`] by guard index.
+    pub(crate) fn in_contact_at(&self, i: usize) -> bool {
+        self.contact.get(i).copied().unwrap_or(false)
+    }
+
+    /// Is guard `i` on its surface by a constraint (sliding, or a closed
+    /// contact): its zeros are not searched, its exit is.
+    pub(crate) fn is_constrained_at(&self, i: usize) -> bool {
+        self.sliding[i] || self.contact[i]
+    }
+
+    pub(crate) fn set_contact(&mut self, i: usize, on: bool) {
+        if self.contact[i] != on {
+            self.contact[i] = on;
+            if on {
+                self.n_contact += 1;
+            } else {
+                self.n_contact -= 1;
+            }
+        }
+    }
+
+    /// Discrete memory slot `k` of the model ([`Model::initial_memory`]):
+    /// what its resets last wrote there. A slot beyond the model's memory
+    /// reads `0` and ends the run with
+    /// [`RunError::MemoryIndexOutOfRange`](crate::RunError::MemoryIndexOutOfRange).
+    ///
+    /// ```
+    /// use filippov::Mode;
+    /// let mode = Mode::smooth().with_memory(vec![1, -1]);
+    /// assert_eq!(mode.memory(1), -1);
+    /// assert_eq!(mode.memories(), &[1, -1]);
+    /// ```
+    #[inline]
+    pub fn memory(&self, k: usize) -> i64 {
+        match self.memory.get(k) {
+            Some(&v) => v,
+            None => self.misused(Misuse::Memory(k), 0),
+        }
+    }
+
+    /// The whole discrete memory (see [`Mode::memory`]).
+    #[must_use]
+    pub fn memories(&self) -> &[i64] {
+        &self.memory
+    }
+
+    /// The same mode with this discrete memory (for calling a model's
+    /// `rhs` or `guard` by hand as a run would with that memory).
+    #[must_use]
+    pub fn with_memory(mut self, memory: Vec<i64>) -> Self {
+        self.memory = memory;
+        self
+    }
+
+    /// Replace the discrete memory (the engine, at a reset).
+    pub(crate) fn set_memory(&mut self, memory: &[i64]) {
+        self.memory.clear();
+        self.memory.extend_from_slice(memory);
+    }
+
     /// Compact label for logs: one character per guard, `+`, `-`, or `s`
     /// (sliding).
     pub fn label(&self) -> String {
@@ -380,6 +484,8 @@ impl Mode {
             .map(|i| {
                 if self.sliding[i] {
                     's'
+                } else if self.contact[i] {
+                    'c'
                 } else if self.sgn[i] < 0.0 {
                     '-'
                 } else {
@@ -414,6 +520,9 @@ impl Mode {
         self.sgn.clone_from(&other.sgn);
         self.sliding.clone_from(&other.sliding);
         self.n_sliding = other.n_sliding;
+        self.contact.clone_from(&other.contact);
+        self.n_contact = other.n_contact;
+        self.memory.clone_from(&other.memory);
         self.sets.clone_from(&other.sets);
         self.set_valued.clone_from(&other.set_valued);
         self.semantics.set(other.semantics.get());
@@ -567,6 +676,32 @@ where
         let _ = (t, x, mode, jac);
         false
     }
+
+    /// The discrete memory the run starts with (integers, flags: a relay's
+    /// output, a quantizer's level, backlash engaged or free), one slot per
+    /// entry, read by the field and the guards through [`Mode::memory`] and
+    /// changed only by [`Model::reset`] (and the caller's
+    /// [`Run::modify`](crate::Run::modify)), so that it is frozen inside
+    /// every step. Called once, at the start, with the initial state.
+    /// Default: no memory.
+    fn initial_memory(&self, t0: f64, x0: &State<Self::N>) -> Vec<i64> {
+        let _ = (t0, x0);
+        Vec::new()
+    }
+
+    /// The reset map of reset guard `id` ([`Guard::reset`]) at its zero:
+    /// `x` holds the state just before the event (on the guard's surface
+    /// when the guard is affine), to be overwritten with the state after
+    /// it; `memory` the discrete memory, to be updated (its length is
+    /// fixed). `mode` is the mode before the event. Several resets at one
+    /// instant are applied in declaration order, each to the result of the
+    /// one before. Newton restitution at a contact `x[0] ≥ 0`:
+    /// `x[1] = -e * x[1]`. A non-finite result ends the run with
+    /// [`RunError::NonFiniteReset`](crate::RunError::NonFiniteReset).
+    /// Default: nothing changes.
+    fn reset(&self, id: GuardId, t: f64, x: &mut State<Self::N>, memory: &mut [i64], mode: &Mode) {
+        let _ = (id, t, x, memory, mode);
+    }
 }
 
 /// A model behind a pointer is a model: `&M` lets the caller keep
@@ -589,6 +724,12 @@ macro_rules! forward_model {
             #[inline]
             fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
                 (**self).rhs(t, x, mode, dx);
+            }
+            fn initial_memory(&self, t0: f64, x0: &State<M::N>) -> Vec<i64> {
+                (**self).initial_memory(t0, x0)
+            }
+            fn reset(&self, id: GuardId, t: f64, x: &mut State<M::N>, memory: &mut [i64], mode: &Mode) {
+                (**self).reset(id, t, x, memory, mode);
             }
             fn guards(&self) -> Guards {
                 (**self).guards()

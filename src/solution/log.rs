@@ -34,6 +34,22 @@ pub enum EventKind {
     Observer,
     /// A touch of a switching surface without crossing (grazing): mode kept.
     Graze,
+    /// A reset guard's jump ([`Guard::reset`](crate::Guard::reset)): the
+    /// model's reset map applied; the record holds the state before
+    /// ([`Event::x`]) and after ([`Event::x_after`]).
+    Reset,
+    /// An accumulation of impacts (Zeno) summed: the run jumped to its
+    /// time, onto the closed contact; states before and after as for
+    /// [`EventKind::Reset`].
+    Zeno,
+    /// A unilateral contact closed (at rest on its surface: at t0, after
+    /// an impact that left no normal velocity).
+    ContactBegin,
+    /// A closed contact opened: its force changed sign.
+    LiftOff,
+    /// The caller changed the state or the memory
+    /// ([`Run::modify`](crate::Run::modify)); states before and after.
+    Action,
 }
 
 impl EventKind {
@@ -50,6 +66,11 @@ impl EventKind {
             EventKind::Terminal => "terminal",
             EventKind::Observer => "observer",
             EventKind::Graze => "graze",
+            EventKind::Reset => "reset",
+            EventKind::Zeno => "zeno",
+            EventKind::ContactBegin => "contact_begin",
+            EventKind::LiftOff => "lift_off",
+            EventKind::Action => "action",
         }
     }
 
@@ -96,6 +117,7 @@ impl EventKind {
 /// [`Mode::label`](crate::Mode::label).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "csv", derive(serde::Serialize))]
+#[non_exhaustive]
 pub enum Side {
     /// `h > 0` (or `sgn = +1`).
     Plus,
@@ -103,6 +125,8 @@ pub enum Side {
     Minus,
     /// Sliding (sticking) on the surface.
     Sliding,
+    /// A unilateral contact closed ([`Mode::in_contact`](crate::Mode::in_contact)).
+    Contact,
 }
 
 impl Side {
@@ -113,6 +137,7 @@ impl Side {
             Side::Plus => '+',
             Side::Minus => '-',
             Side::Sliding => 's',
+            Side::Contact => 'c',
         }
     }
 
@@ -120,6 +145,8 @@ impl Side {
     pub(crate) fn of(mode: &crate::Mode, i: usize) -> Side {
         if mode.is_sliding_at(i) {
             Side::Sliding
+        } else if mode.in_contact_at(i) {
+            Side::Contact
         } else if mode.raw_side(i) < 0.0 {
             Side::Minus
         } else {
@@ -164,9 +191,15 @@ pub struct Event {
     pub side_before: Side,
     /// The guard's side just after.
     pub side_after: Side,
-    /// State at the event (after projection onto a sliding surface); empty
-    /// when the run does not keep event states.
+    /// State at the event (after projection onto a sliding surface; for
+    /// a jump, the state before it); empty when the run does not keep
+    /// event states.
     pub x: Vec<f64>,
+    /// The state after a jump, read with [`Event::x_after`] (boxed, one
+    /// pointer: a record stays a few dozen bytes; a box of a slice would be
+    /// two).
+    #[allow(clippy::box_collection)]
+    pub(crate) after: Option<Box<Vec<f64>>>,
 }
 
 impl Event {
@@ -185,7 +218,32 @@ impl Event {
         // the one place where a kind gets its name: stick / slip on a
         // set-valued surface, slide on a switching one
         let kind = kind.on_surface(after.is_set_valued_at(guard));
-        Event { t, guard: after.id(guard), kind, side_before, side_after, x }
+        Event { t, guard: after.id(guard), kind, side_before, side_after, x, after: None }
+    }
+
+    /// The state after a jump ([`EventKind::Reset`], [`EventKind::Zeno`],
+    /// [`EventKind::Action`]) when event states are kept; empty otherwise
+    /// (an event that does not jump has one state, [`Event::x`]).
+    #[must_use]
+    pub fn x_after(&self) -> &[f64] {
+        self.after.as_deref().map_or(&[], Vec::as_slice)
+    }
+}
+
+impl Event {
+    /// The record of the caller's change at `t` (no guard: its handle is
+    /// of no declaration, its sides `+`), with the states before and after
+    /// if `keep`.
+    pub(crate) fn action(t: f64, x: &[f64], x_after: &[f64], keep: bool) -> Event {
+        Event {
+            t,
+            guard: GuardId::new(0, 0),
+            kind: EventKind::Action,
+            side_before: Side::Plus,
+            side_after: Side::Plus,
+            x: if keep { x.to_vec() } else { Vec::new() },
+            after: keep.then(|| Box::new(x_after.to_vec())),
+        }
     }
 }
 
@@ -201,17 +259,33 @@ pub(crate) fn write_events_csv<W: std::io::Write>(
 ) -> std::io::Result<()> {
     /// One CSV record: the event's fields, then its state (if kept).
     #[derive(serde::Serialize)]
-    struct Row<'a>(f64, usize, &'a str, &'a str, char, char, &'a [f64]);
+    struct Row<'a>(f64, Option<usize>, &'a str, &'a str, char, char, &'a [f64], &'a [f64]);
     let mut wtr = csv::WriterBuilder::new().has_headers(false).from_writer(w);
-    let mut header = vec!["t", "guard", "kind", "name", "side_before", "side_after"];
+    let mut header: Vec<String> =
+        ["t", "guard", "kind", "name", "side_before", "side_after"].iter().map(|s| (*s).to_string()).collect();
+    // a log with jumps has the state after each event too (`<name>_after`;
+    // the state itself for an event that does not jump)
+    let jumps = with_state && events.iter().any(|e| !e.x_after().is_empty());
     if with_state {
-        header.extend(state_names.iter().map(String::as_str));
+        header.extend(state_names.iter().cloned());
+    }
+    if jumps {
+        header.extend(state_names.iter().map(|n| format!("{n}_after")));
     }
     wtr.write_record(&header)?;
     for e in events {
-        let i = e.guard.index();
-        let name = guard_names.get(i).map_or("", String::as_str);
-        wtr.serialize(Row(e.t, i, e.kind.name(), name, e.side_before.as_char(), e.side_after.as_char(), &e.x))?;
+        // an action of the caller names no guard
+        let i = (e.kind != EventKind::Action).then(|| e.guard.index());
+        let name = i.and_then(|i| guard_names.get(i)).map_or("", String::as_str);
+        let x_after: &[f64] = if !jumps {
+            &[]
+        } else if e.x_after().is_empty() {
+            &e.x
+        } else {
+            e.x_after()
+        };
+        let (before, after) = (e.side_before.as_char(), e.side_after.as_char());
+        wtr.serialize(Row(e.t, i, e.kind.name(), name, before, after, &e.x, x_after))?;
     }
     wtr.flush()?;
     Ok(())

@@ -463,9 +463,41 @@ where
         x: &[f64],
         opts: &crate::Options,
     ) {
-        let mut e = Event::record(t, guard, kind, modes, x, opts);
-        if !e.x.is_empty() && !self.budget(e.x.len(), t, "event states") {
+        self.log_event_jump(t, guard, kind, modes, x, None, opts);
+    }
+
+    /// Log the caller's change ([`EventKind::Action`](crate::EventKind::Action)),
+    /// with the states before and after when event states are kept.
+    pub(crate) fn log_action(&mut self, t: f64, x: &[f64], x_after: &[f64], keep: bool) {
+        let mut e = Event::action(t, x, x_after, keep);
+        if !e.x.is_empty() && !self.budget(2 * e.x.len(), t, "event states") {
             e.x = Vec::new();
+            e.after = None;
+        }
+        self.events.push(e);
+    }
+
+    /// Log an event with the state after a jump too (a reset, a Zeno jump).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn log_event_jump(
+        &mut self,
+        t: f64,
+        guard: usize,
+        kind: crate::EventKind,
+        modes: (&crate::Mode, &crate::Mode),
+        x: &[f64],
+        x_after: Option<&[f64]>,
+        opts: &crate::Options,
+    ) {
+        let mut e = Event::record(t, guard, kind, modes, x, opts);
+        if let Some(after) = x_after {
+            if !e.x.is_empty() {
+                e.after = Some(Box::new(after.to_vec()));
+            }
+        }
+        if !e.x.is_empty() && !self.budget(e.x.len() + e.x_after().len(), t, "event states") {
+            e.x = Vec::new();
+            e.after = None;
         }
         self.events.push(e);
     }
@@ -564,6 +596,11 @@ where
 
     /// Record the run's guard declaration: the guards' names and the
     /// handles' declaration id (for [`Solution::guard_name`]).
+    /// The handle of the run's guard at `index`.
+    pub(crate) fn guard_id(&self, index: usize) -> GuardId {
+        GuardId::new(index, self.guard_sets[index])
+    }
+
     pub(crate) fn set_guards(&mut self, guards: &Guards) {
         self.guard_names = guards.as_slice().iter().map(|g| g.name.clone()).collect();
         self.guard_sets = guards.sets();

@@ -328,6 +328,7 @@ proptest::proptest! {
                 Side::Sliding => proptest::prop_assert!(h.abs() < 1e-12 && m.is_stuck(slip), "t {}: {}", t, h),
                 Side::Plus => proptest::prop_assert!(h > 0.0, "t {}: {}", t, h),
                 Side::Minus => proptest::prop_assert!(h < 0.0, "t {}: {}", t, h),
+                other => proptest::prop_assert!(false, "t {}: side {:?} of a friction surface", t, other),
             }
         }
     }
