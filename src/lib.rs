@@ -1,8 +1,8 @@
 //! # filippov
 //!
 //! Event-driven simulation of nonsmooth dynamical systems — Coulomb friction
-//! and stick–slip, saturation, dead-zones, relays, quantizers — on adaptive
-//! Runge–Kutta integrators with dense output.
+//! and stick–slip, saturation, dead-zones, relays, quantizers, impacts — on
+//! adaptive Runge–Kutta integrators with dense output.
 //!
 //! A [`Model`] writes its vector field once, reading `mode.sgn(g)` where the
 //! physics has `sgn(h_g(t, x))`, and declares the guard functions `h_g` of its
@@ -22,6 +22,13 @@
 //!   ([`elements::coulomb_stiction_tanh`]), which a model's own law can
 //!   reach through [`Mode::semantics`].
 //! - [`Semantics::Naive`]: the live sign, as a plain ODE solver sees it.
+//!
+//! Hybrid models jump as well: a reset guard ([`Guard::reset`]) maps the
+//! state and the model's discrete memory at its zero ([`Model::reset`]:
+//! an impact with restitution, a relay that remembers its output), and a
+//! unilateral contact ([`Guard::unilateral`]) closes after an accumulation
+//! of impacts (Zeno, summed to its limit) and opens where its force changes
+//! sign. The caller can act at events too ([`Run::modify`]).
 //!
 //! A block on a spring with Coulomb friction, released from rest, slides
 //! back and forth and sticks once the spring can no longer overcome static
@@ -68,7 +75,7 @@
 //!
 //! - the model: the [`Model`] trait, the [`Mode`] the field reads, guard
 //!   declarations ([`Guard`], [`Guards`], [`GuardId`], [`GuardKind`],
-//!   [`Direction`]).
+//!   [`Direction`], [`Contact`]), closure models ([`ModelFn`]).
 //! - [`elements`]: saturation, dead-zone, relay, hysteresis relay, friction
 //!   and quantizer as plain functions and as blocks that declare their own
 //!   guards.
