@@ -55,3 +55,88 @@ fn ball_on_a_table_lifts_off_when_the_table_reaches_minus_g() {
     let (_, x) = sol.last().unwrap();
     assert!(x[0] > 0.0);
 }
+
+#[test]
+fn plastic_impact_closes_the_contact_at_once() {
+    let ball = BouncingBall::new(9.81, 0.0);
+    let sol = solve(&ball, Method::Dopri5, (0.0, 2.0), SVector::from([2.0, 0.0]), &opts()).unwrap();
+    let kinds: Vec<EventKind> = sol.events.iter().map(|ev| ev.kind).collect();
+    assert_eq!(kinds, [EventKind::Reset, EventKind::ContactBegin], "{:?}", sol.events);
+    let t1 = (4.0f64 / 9.81).sqrt();
+    assert!((sol.events[0].t - t1).abs() < 1e-12);
+    assert_eq!(sol.last().unwrap().1.as_slice(), &[0.0, 0.0]);
+}
+
+#[test]
+fn both_sides_of_an_impact_are_in_the_output_in_order() {
+    let ball = BouncingBall::new(9.81, 0.5);
+    let sol = solve(&ball, Method::Dopri5, (0.0, 1.0), SVector::from([2.0, 0.0]), &opts()).unwrap();
+    let t1 = (4.0f64 / 9.81).sqrt();
+    let k = sol.t.iter().position(|&t| (t - t1).abs() < 1e-12).unwrap();
+    assert_eq!(sol.t[k], sol.t[k + 1]);
+    let (v_minus, v_plus) = (sol.x[k][1], sol.x[k + 1][1]);
+    assert!((v_minus + 9.81 * t1).abs() < 1e-9 && (v_plus + 0.5 * v_minus).abs() < 1e-15, "{v_minus} {v_plus}");
+    let ev = &sol.events[0];
+    assert_eq!(ev.x[1], v_minus);
+    assert_eq!(ev.x_after()[1], v_plus);
+}
+
+#[test]
+fn a_grid_over_the_zeno_jump_reads_the_rest_state_and_events_can_be_saved() {
+    let ball = BouncingBall::new(9.81, 0.7);
+    let grid: Vec<f64> = (0..=100).map(|k| 0.05 * f64::from(k)).collect();
+    let o = opts().grid(grid.clone());
+    let sol = solve(&ball, Method::Dopri5, (0.0, 5.0), SVector::from([2.0, 0.0]), &o).unwrap();
+    assert_eq!(sol.t, grid);
+    let tz = ball.zeno_time(2.0);
+    for (t, x) in sol.t.iter().zip(&sol.x) {
+        if *t > tz {
+            assert_eq!(x.as_slice(), &[0.0, 0.0]);
+        }
+        assert!(x[0] >= -1e-12, "below the floor at {t}: {x:?}");
+    }
+    let saved = solve(&ball, Method::Dopri5, (0.0, 5.0), SVector::from([2.0, 0.0]), &o.clone().save_events(true)).unwrap();
+    assert!(saved.t.windows(2).all(|w| w[0] <= w[1]));
+    let t1 = (4.0f64 / 9.81).sqrt();
+    let k = saved.t.iter().position(|&t| t == saved.events[0].t).unwrap();
+    assert!((saved.t[k] - t1).abs() < 1e-12 && saved.t[k + 1] == saved.t[k] && saved.x[k + 1][1] > 0.0);
+}
+
+#[test]
+fn a_ball_on_a_vibrating_table_bounces_rests_and_lifts_off_again() {
+    use filippov::{Direction, Guard, Guards, ModelFn};
+    // table x_T = A cos(ωt), A ω² = 1.5 g: in the table's frame y'' = −g + A ω² cos(ωt)
+    let (g, w, e) = (9.81, 10.0, 0.3);
+    let amp = 1.5 * g / (w * w);
+    let mut guards = Guards::new();
+    let table =
+        guards.add(Guard::reset("table").affine(vec![(0, 1.0)]).direction(Direction::Falling).unilateral(vec![(1, 1.0)], vec![(1, 1.0)]));
+    let model = ModelFn::new(move |t, x: &SVector<f64, 2>, _m, dx: &mut SVector<f64, 2>| {
+        dx[0] = x[1];
+        dx[1] = -g + amp * w * w * (w * t).cos();
+    })
+    .declare(guards)
+    .guard_fn(|_, _, x, _| x[0])
+    .reset_fn(move |_, _, x, _, _| x[1] *= -e);
+    let sol = solve(&model, Method::Dopri5, (0.0, 20.0), SVector::from([0.0, 0.0]), &opts()).unwrap();
+    let count = |k: EventKind| sol.events.iter().filter(|ev| ev.kind == k).count();
+    eprintln!(
+        "resets {} zeno {} lift-offs {} contact {} events {}",
+        count(EventKind::Reset),
+        count(EventKind::Zeno),
+        count(EventKind::LiftOff),
+        count(EventKind::ContactBegin),
+        sol.events.len()
+    );
+    assert!(count(EventKind::LiftOff) >= 2 && count(EventKind::Reset) > 2);
+    // every lift-off where the table's acceleration passes −g downward:
+    // −A ω² cos(ωt) = −g
+    for ev in sol.events.iter().filter(|ev| ev.kind == EventKind::LiftOff) {
+        let a = -amp * w * w * (w * ev.t).cos();
+        assert!((a + g).abs() < 1e-6 * g, "lift-off at {} with table acceleration {a}", ev.t);
+        assert_eq!(ev.guard, table);
+    }
+    for (t, x) in sol.t.iter().zip(&sol.x) {
+        assert!(x[0] >= -1e-9, "below the table at {t}: {x:?}");
+    }
+}
