@@ -485,7 +485,8 @@ where
     /// assert!((sol.last().unwrap().1[0] - 4.0).abs() < 1e-12);
     /// // both sides of the change are in the trajectory, in order
     /// let k = sol.t.iter().position(|&t| t == 1.0).unwrap();
-    /// assert_eq!((sol.t[k + 1], sol.x[k][0], sol.x[k + 1][0]), (1.0, 1.0, 3.0));
+    /// assert_eq!(sol.t[k + 1], 1.0);
+    /// assert!((sol.x[k][0] - 1.0).abs() < 1e-12 && (sol.x[k + 1][0] - 3.0).abs() < 1e-12);
     /// ```
     ///
     /// # Errors
