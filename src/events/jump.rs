@@ -148,6 +148,7 @@ where
         before: Mode,
         resets: &[usize],
         spacing: f64,
+        offsets: &[(usize, f64)],
     ) -> Result<Transition<M::N>, RunError> {
         let guards = Rc::clone(&self.guards);
         let x_before = self.buf.x_event.clone();
@@ -166,7 +167,29 @@ where
             }
         }
         self.check_misuse(te)?;
-        let (after, decided) = self.redecide(te, &before, &memory)?;
+        let (mut after, mut decided) = self.redecide(te, &before, &memory)?;
+        // a non-affine reset guard still within its location's uncertainty
+        // of zero is on its surface: its side is where it moves (a value of
+        // rounding size on the wrong side would fire the reset again)
+        let mut kept_offsets = Vec::new();
+        for &(i, unc) in offsets {
+            if !resets.contains(&i) || after.is_constrained_at(i) {
+                continue;
+            }
+            let h = self.w.guard(i, te, &self.buf.x_event, &after);
+            if h != 0.0 && h.abs() <= unc {
+                let mut f = State::<M::N>::zeros_generic(self.w.dim(), U1);
+                self.w.rhs(te, &self.buf.x_event, &after, &mut f);
+                let mut tmp = f.clone();
+                let r = self.w.rate(i, te, &self.buf.x_event, &f, &after, &mut tmp);
+                if !r.is_finite() {
+                    return Err(RunError::NonFiniteGuard { t: te, guard: self.w.id(i), name: guards[i].name.clone() });
+                }
+                after.set_sgn(i, if r < 0.0 { -1.0 } else { 1.0 });
+                decided.zeros.push(i);
+                kept_offsets.push((i, unc));
+            }
+        }
         let mut logged: Vec<(usize, EventKind)> = Vec::new();
         for &i in &resets {
             logged.push((i, EventKind::Reset));
@@ -197,7 +220,7 @@ where
         let known = (!after.any_constrained() && f.iter().all(|v| v.is_finite())).then_some(f);
         let new_slides = decided.logged.iter().filter(|(_, k)| *k == EventKind::SlideBegin).map(|&(i, _)| i).collect();
         let x = self.buf.x_event.clone();
-        let jump = Some(Jump { x_before, on_surface: decided.zeros, zeno });
+        let jump = Some(Jump { x_before, on_surface: decided.zeros, offsets: kept_offsets, zeno });
         Ok(Transition { t: te, before, after, logged, new_slides, terminal: None, x, known, spacing, jump })
     }
 

@@ -681,7 +681,7 @@ where
         self.after_event = true;
         let offsets = self.restart_point(group, te)?;
         let evals_before = self.w.model_evals();
-        let tr = self.classify_group(group, te)?;
+        let tr = self.classify_group(group, te, &offsets)?;
         self.mode = tr.after.clone();
         if let Some(i) = tr.terminal {
             // the run ends at the zero: nothing to restart

@@ -162,6 +162,9 @@ where
             // the state jumped: the guards at zero there start on their
             // surface, the located zeros' uncertainty is gone
             self.refresh_start(te, &tr.x, &f_restart, &jump.on_surface)?;
+            for &(i, off) in &jump.offsets {
+                self.samples.offset[i] = (off, 0.0);
+            }
         } else {
             let on_surface: Vec<usize> = group.iter().map(|f| f.guard).collect();
             self.refresh_start(te, &tr.x, &f_restart, &on_surface)?;

@@ -66,6 +66,9 @@ where
 {
     pub(super) x_before: State<N>,
     pub(super) on_surface: Vec<usize>,
+    /// The fading offsets of non-affine reset guards left on their surface
+    /// (their location's uncertainty, as after a crossing).
+    pub(super) offsets: Vec<(usize, f64)>,
     pub(super) zeno: Option<(usize, f64)>,
 }
 
@@ -76,7 +79,12 @@ where
     /// Classify the group at its restart point (`te`, `buf.x_event`): each
     /// guard's outcome (with the progress rule), then the joint check of
     /// the sliding set. The engine's mode is not touched.
-    pub(super) fn classify_group(&mut self, group: &[Found], te: f64) -> Result<Transition<M::N>, RunError> {
+    pub(super) fn classify_group(
+        &mut self,
+        group: &[Found],
+        te: f64,
+        offsets: &[(usize, f64)],
+    ) -> Result<Transition<M::N>, RunError> {
         let guards = Rc::clone(&self.guards);
         let before = self.mode.clone();
         let mut mode = before.clone();
@@ -168,7 +176,7 @@ where
             }
         }
         if terminal.is_none() && !resets.is_empty() {
-            return self.jump_transition(te, before, &resets, spacing);
+            return self.jump_transition(te, before, &resets, spacing, offsets);
         }
         let mut known = None;
         if terminal.is_none() {

@@ -95,7 +95,8 @@ fn a_grid_over_the_zeno_jump_reads_the_rest_state_and_events_can_be_saved() {
         }
         assert!(x[0] >= -1e-12, "below the floor at {t}: {x:?}");
     }
-    let saved = solve(&ball, Method::Dopri5, (0.0, 5.0), SVector::from([2.0, 0.0]), &o.clone().save_events(true)).unwrap();
+    let saved =
+        solve(&ball, Method::Dopri5, (0.0, 5.0), SVector::from([2.0, 0.0]), &o.clone().save_events(true)).unwrap();
     assert!(saved.t.windows(2).all(|w| w[0] <= w[1]));
     let t1 = (4.0f64 / 9.81).sqrt();
     let k = saved.t.iter().position(|&t| t == saved.events[0].t).unwrap();
@@ -109,8 +110,12 @@ fn a_ball_on_a_vibrating_table_bounces_rests_and_lifts_off_again() {
     let (g, w, e) = (9.81, 10.0, 0.3);
     let amp = 1.5 * g / (w * w);
     let mut guards = Guards::new();
-    let table =
-        guards.add(Guard::reset("table").affine(vec![(0, 1.0)]).direction(Direction::Falling).unilateral(vec![(1, 1.0)], vec![(1, 1.0)]));
+    let table = guards.add(
+        Guard::reset("table")
+            .affine(vec![(0, 1.0)])
+            .direction(Direction::Falling)
+            .unilateral(vec![(1, 1.0)], vec![(1, 1.0)]),
+    );
     let model = ModelFn::new(move |t, x: &SVector<f64, 2>, _m, dx: &mut SVector<f64, 2>| {
         dx[0] = x[1];
         dx[1] = -g + amp * w * w * (w * t).cos();
@@ -138,5 +143,34 @@ fn a_ball_on_a_vibrating_table_bounces_rests_and_lifts_off_again() {
     }
     for (t, x) in sol.t.iter().zip(&sol.x) {
         assert!(x[0] >= -1e-9, "below the table at {t}: {x:?}");
+    }
+}
+
+#[test]
+fn a_non_affine_reset_guard_in_both_directions_fires_once_per_impact() {
+    use filippov::{Guard, Guards, ModelFn};
+    // the floor as h = x + x³ (not declared affine), any direction: a value
+    // of rounding size on the wrong side after the bounce must not fire the
+    // reset again (which would send the ball through the floor)
+    let (g, e, h0) = (9.81, 0.7, 2.0);
+    let ball = BouncingBall::new(g, e);
+    let mut guards = Guards::new();
+    guards.add(Guard::reset("floor"));
+    let model = ModelFn::new(move |_t, x: &SVector<f64, 2>, _m, dx: &mut SVector<f64, 2>| {
+        dx[0] = x[1];
+        dx[1] = -g;
+    })
+    .declare(guards)
+    .guard_fn(|_, _, x, _| x[0] + x[0].powi(3))
+    .reset_fn(move |_, _, x, _, _| x[1] *= -e);
+    for method in [Method::Dopri5, Method::Dop853] {
+        let sol = solve(&model, method, (0.0, 3.0), SVector::from([h0, 0.0]), &opts()).unwrap();
+        let resets: Vec<f64> = sol.events.iter().filter(|ev| ev.kind == EventKind::Reset).map(|ev| ev.t).collect();
+        let exact: Vec<f64> = ball.impact_times(h0, 40).into_iter().filter(|&t| t < 3.0).collect();
+        assert_eq!(resets.len(), exact.len(), "{method:?}: {resets:?}");
+        for (t, te) in resets.iter().zip(&exact) {
+            assert!((t - te).abs() < 1e-8, "{method:?}: {t} vs {te}");
+        }
+        assert!(sol.x.iter().all(|x| x[0] > -1e-9), "{method:?}: through the floor");
     }
 }
