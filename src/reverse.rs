@@ -71,6 +71,14 @@ where
         let dt = self.model.guard_gradient(id, self.time(s), x, mode, grad)?;
         Some(if self.backward { -dt } else { dt })
     }
+    fn initial_memory(&self, s0: f64, x0: &State<M::N>) -> Vec<i64> {
+        self.model.initial_memory(self.time(s0), x0)
+    }
+    fn reset(&self, id: GuardId, s: f64, x: &mut State<M::N>, memory: &mut [i64], mode: &Mode) {
+        // the model's map as it wrote it: a backward run applies the same
+        // jump (to undo an impact, a backward model gives the inverse map)
+        self.model.reset(id, self.time(s), x, memory, mode);
+    }
     #[inline]
     fn jacobian(&self, s: f64, x: &State<M::N>, mode: &Mode, jac: &mut OMatrix<f64, M::N, M::N>) -> bool
     where
@@ -95,6 +103,8 @@ pub(crate) fn map_error_time(mut e: RunError, f: impl Fn(f64) -> f64) -> RunErro
         | RunError::TooManySteps { t, .. }
         | RunError::InvalidGuard { t, .. }
         | RunError::GuardIndexOutOfRange { t, .. }
+        | RunError::MemoryIndexOutOfRange { t, .. }
+        | RunError::NonFiniteReset { t, .. }
         | RunError::NonFiniteGuard { t, .. }
         | RunError::NonFiniteGuardGradient { t, .. }
         | RunError::RepellingSurface { t, .. }

@@ -171,9 +171,31 @@ enum Condition<'a, N: Dim>
 where
     DefaultAllocator: Allocator<N>,
 {
-    Crossings { watch: Watch<'a, N>, count: usize, target: usize },
-    Periods { watch: Watch<'a, N>, crossings: Vec<Crossing<N>>, periods: usize, rtol: f64 },
-    Events { keep: Box<dyn FnMut(&Event) -> bool + 'a>, count: usize, target: usize, seen: usize },
+    Crossings {
+        watch: Watch<'a, N>,
+        count: usize,
+        target: usize,
+    },
+    Periods {
+        watch: Watch<'a, N>,
+        crossings: Vec<Crossing<N>>,
+        periods: usize,
+        rtol: f64,
+    },
+    Events {
+        keep: Box<dyn FnMut(&Event) -> bool + 'a>,
+        count: usize,
+        target: usize,
+        seen: usize,
+    },
+    /// [`Options::terminal_after`]: the `target`-th event of `guard` ends
+    /// the run as a terminal event of it.
+    Occurrences {
+        guard: crate::GuardId,
+        count: usize,
+        target: usize,
+        seen: usize,
+    },
     Predicate(PredicateFn<'a, N>),
 }
 
@@ -204,11 +226,12 @@ where
         let (backward, span, engine_opts) = directed(t_span, opts)?;
         let model = Directed::new(UnderSemantics::new(model, opts), backward);
         let problem = Problem { model, t_span: span, x0, opts: &engine_opts };
-        match method {
+        let run = match method {
             Method::Rk4 => Self::with_scheme::<_, Rk4<N>>(problem, opts, backward),
             Method::Dopri5 => Self::with_scheme::<_, Dopri5<N>>(problem, opts, backward),
             _ => Self::with_scheme::<_, Dop853<N>>(problem, opts, backward),
-        }
+        }?;
+        run.with_terminal_after(opts)
     }
 
     /// [`Run::new`] with every method, the implicit [`Method::Ros4`]
@@ -233,7 +256,22 @@ where
         check_matrices(model.dim().value())?;
         let (backward, span, engine_opts) = directed(t_span, opts)?;
         let model = Directed::new(UnderSemantics::new(model, opts), backward);
-        Self::with_scheme::<_, Ros4<N>>(Problem { model, t_span: span, x0, opts: &engine_opts }, opts, backward)
+        Self::with_scheme::<_, Ros4<N>>(Problem { model, t_span: span, x0, opts: &engine_opts }, opts, backward)?
+            .with_terminal_after(opts)
+    }
+
+    /// The conditions of [`Options::terminal_after`], by the names of the
+    /// run's guards.
+    fn with_terminal_after(mut self, opts: &Options) -> Result<Self, SolveError<N>> {
+        for (name, n) in &opts.terminal_after {
+            let sol = self.drive.solution();
+            let Some(index) = sol.guard_names.iter().position(|g| g == name) else {
+                return Err(SetupError::UnknownGuard { name: name.clone() }.into());
+            };
+            let guard = sol.guard_id(index);
+            self.conditions.push(Condition::Occurrences { guard, count: 0, target: *n, seen: 0 });
+        }
+        Ok(self)
     }
 
     /// The run of `problem` (in engine time; `opts` as the user gave them).
@@ -474,6 +512,57 @@ where
         self
     }
 
+    /// Act on the run at the current time: `change(x, memory)` may change
+    /// the state and the model's discrete memory (and, through interior
+    /// mutability the caller shares with the model, its parameters: the
+    /// guide's "Actions at events" shows a `Cell`). The engine then decides
+    /// the mode again at the new state (as at t0: a surface reached slides,
+    /// a contact at rest closes), restarts the integrator afresh (its
+    /// step-size memory and interpolant dropped), outputs both sides (the
+    /// state before and after, at one time) and logs an
+    /// [`EventKind::Action`](crate::EventKind::Action) with both states,
+    /// then every change of the mode. Typically called after
+    /// [`Run::next_event`] returned an event. Returns `Ok(false)` and
+    /// changes nothing on an ended run.
+    ///
+    /// ```
+    /// use filippov::nalgebra::SVector;
+    /// use filippov::{Advance, Method, ModelFn, Options, Run};
+    /// // x' = 1 from 0; at t = 1 the caller adds 2 (DifferentialEquations.jl's `u += 2`)
+    /// let model = ModelFn::new(|_t, _x: &SVector<f64, 1>, _m, dx: &mut SVector<f64, 1>| dx[0] = 1.0);
+    /// let mut run = Run::new(&model, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &Options::default()).unwrap();
+    /// assert!(matches!(run.advance_to(1.0).unwrap(), Advance::Reached { .. }));
+    /// assert!(run.modify(|x, _memory| x[0] += 2.0).unwrap());
+    /// run.run_to_end().unwrap();
+    /// let sol = run.finish().unwrap();
+    /// assert!((sol.last().unwrap().1[0] - 4.0).abs() < 1e-12);
+    /// // both sides of the change are in the trajectory, in order
+    /// let k = sol.t.iter().position(|&t| t == 1.0).unwrap();
+    /// assert_eq!(sol.t[k + 1], 1.0);
+    /// assert!((sol.x[k][0] - 1.0).abs() < 1e-12 && (sol.x[k + 1][0] - 3.0).abs() < 1e-12);
+    /// ```
+    ///
+    /// # Errors
+    ///
+    /// A failed run's error; a non-finite state after the change
+    /// ([`RunError::NonFiniteState`]); an error of the model at the new
+    /// state (the run has then failed, as for any run error).
+    pub fn modify(&mut self, mut change: impl FnMut(&mut State<N>, &mut [i64])) -> Result<bool, RunError> {
+        match &self.status {
+            Status::Ended(_) => return Ok(false),
+            Status::Failed(e) => return Err(e.clone()),
+            Status::Going => {}
+        }
+        // (the change is logged as an engine step's records are)
+        self.drive.solution_mut().last_to_engine_time();
+        let changed = self.drive.modify(&mut change);
+        self.drive.solution_mut().map_to_user_time();
+        match changed {
+            Ok(()) => Ok(true),
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+
     fn watch(&self, mut s: SectionFn<'a, N>, direction: Direction) -> Watch<'a, N> {
         let (t, x) = (self.t(), self.x().clone());
         let v = s(t, &x);
@@ -517,7 +606,9 @@ where
 
     /// Steps until time `t` (the last step shortened to land on it, keeping
     /// the step size for the next), then [`Advance::Reached`] with every
-    /// event logged on the way; the run goes on from there. A `t` at or
+    /// event logged on the way; the run goes on from there. (A Zeno jump
+    /// over `t` is not cut: the run then reaches the accumulation time,
+    /// which `Reached` reports.) A `t` at or
     /// beyond the stop time runs to the end ([`Advance::Ended`]); a `t`
     /// before [`Run::t`] (or NaN) returns at once. An ended run says
     /// [`Advance::Ended`], a failed one returns its error.
@@ -673,6 +764,11 @@ where
     }
 
     fn end(&mut self, reason: StopReason) -> Advance {
+        if let StopReason::Terminal { guard } = reason {
+            // (Options::terminal_after: the run ends as at a terminal event)
+            let t = self.t();
+            self.drive.solution_mut().terminate_at_user_time(t, guard);
+        }
         self.drive.sync_stats();
         self.status = Status::Ended(Ending { t: self.t(), reason });
         self.ended()
@@ -704,6 +800,7 @@ where
         self.conditions.iter().enumerate().find_map(|(condition, c)| match c {
             Condition::Crossings { target: 0, .. } => Some(StopReason::Crossings { condition, count: 0 }),
             Condition::Events { target: 0, .. } => Some(StopReason::Events { condition, count: 0 }),
+            Condition::Occurrences { target: 0, guard, .. } => Some(StopReason::Terminal { guard: *guard }),
             _ => None,
         })
     }
@@ -793,6 +890,28 @@ where
                     self.drive.interpolate(te, &mut out).then_some(out)?
                 };
                 Some((te, xe, StopReason::Events { condition: k, count: *count }))
+            }
+            Condition::Occurrences { guard, count, target, seen } => {
+                let events = &self.drive.solution().events;
+                let mut hit = None;
+                for e in &events[(*seen).min(events.len())..] {
+                    if *count < *target && e.guard == *guard && e.kind != crate::EventKind::Action {
+                        *count += 1;
+                        if *count >= *target {
+                            hit = Some(e.t);
+                        }
+                    }
+                }
+                *seen = events.len();
+                // (the log is in user time)
+                let te = self.engine(hit?);
+                let xe = if te == t {
+                    x.clone()
+                } else {
+                    let mut out = self.scratch.clone();
+                    self.drive.interpolate(te, &mut out).then_some(out)?
+                };
+                Some((te, xe, StopReason::Terminal { guard: *guard }))
             }
             Condition::Predicate(pred) => {
                 pred(self.user(t), x).then(|| (t, x.clone(), StopReason::Predicate { condition: k }))
@@ -926,6 +1045,13 @@ where
     }
     fn guards(&self) -> Guards {
         self.model.guards()
+    }
+    fn initial_memory(&self, t0: f64, x0: &State<M::N>) -> Vec<i64> {
+        self.model.initial_memory(t0, x0)
+    }
+    fn reset(&self, id: GuardId, t: f64, x: &mut State<M::N>, memory: &mut [i64], mode: &Mode) {
+        mode.set_semantics(self.semantics);
+        self.model.reset(id, t, x, memory, mode);
     }
     #[inline]
     fn guard(&self, id: GuardId, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {

@@ -566,3 +566,83 @@ fn given_jacobian_and_guard_time_derivative_are_reversed() {
         assert!((sol.events[0].t - ts).abs() < 1e-8, "{method:?}: {} vs {ts}", sol.events[0].t);
     }
 }
+
+/// A ball dropped from `h0` with restitution `e`, run forward to `T`
+/// (between its third and fourth impacts, long before the Zeno time), then
+/// backward from its state at `T` with the inverse impact map
+/// `v⁺ = −v⁻/e` (the same model, the map as written: a backward run
+/// applies the model's reset as it is given). The backward run meets the
+/// floor at the same instants t₃, t₂, t₁ (closed form), and returns to
+/// `(h0, 0)` at t = 0. Bound: each leg is a parabola, integrated exactly
+/// by every method up to rounding; the impact times are located by the
+/// root finder to rounding of `t`, and an error δt in an impact time moves
+/// the state by `g·δt·(1 + 1/e)` at most: 1e-9 covers hundreds of ulps.
+#[test]
+fn bouncing_ball_backward_with_the_inverse_map_returns_to_the_drop() {
+    use filippov::{Guards, ModelFn, solve};
+    let (g, e, h0) = (9.81, 0.7, 2.0);
+    let ball = filippov_problems::BouncingBall::new(g, e);
+    let impacts = ball.impact_times(h0, 4);
+    let t_end = 0.5 * (impacts[2] + impacts[3]);
+    let model = |restitution: f64| {
+        let mut guards = Guards::new();
+        guards.add(Guard::reset("floor").direction(Direction::Falling));
+        ModelFn::new(move |_t, x: &SVector<f64, 2>, _m, dx: &mut SVector<f64, 2>| {
+            dx[0] = x[1];
+            dx[1] = -g;
+        })
+        .declare(guards)
+        .guard_fn(|_, _, x, _| x[0])
+        .reset_fn(move |_, _, x, _, _| x[1] *= -restitution)
+    };
+    for method in [Method::Rk4, Method::Dopri5, Method::Dop853] {
+        let o = method_opts(method);
+        let fwd = ok!(solve(&model(e), method, (0.0, t_end), SVector::from([h0, 0.0]), &o), method);
+        let x_end = *fwd.x.last().unwrap();
+        let back = ok!(solve(&model(1.0 / e), method, (t_end, 0.0), x_end, &o), method);
+        let resets: Vec<f64> = back.events.iter().filter(|ev| ev.kind == EventKind::Reset).map(|ev| ev.t).collect();
+        assert_eq!(resets.len(), 3, "{method:?}: {:?}", evs(&back.events));
+        for (t, te) in resets.iter().zip(impacts[..3].iter().rev()) {
+            assert!((t - te).abs() < 1e-9, "{method:?}: impact at {t} vs {te}");
+        }
+        // both sides of each impact, in the order of integration: rising
+        // before (later in t), falling after
+        let k = back.t.iter().position(|&t| t == resets[0]).unwrap();
+        assert_eq!(back.t[k + 1], resets[0]);
+        assert!(back.x[k][1] > 0.0 && back.x[k + 1][1] < 0.0, "{method:?}: {:?} {:?}", back.x[k], back.x[k + 1]);
+        let x0 = back.x.last().unwrap();
+        assert_eq!(*back.t.last().unwrap(), 0.0);
+        assert!((x0[0] - h0).abs() < 1e-9 && x0[1].abs() < 1e-9, "{method:?}: back at {x0:?}");
+    }
+}
+
+/// The options of issue 17 hold backward as forward, in the direction of
+/// integration: `terminal_after(name, 2)` stops at the second crossing
+/// met going down in time, and `Run::modify` logs its action at the
+/// run's (user) time. x' = 1 from x(0) = 0 backward to t = −5 crosses
+/// x = −1, −2 (a guard `x − round-down`) at t = −1, −2.
+#[test]
+fn terminal_after_and_modify_backward() {
+    use filippov::{Guards, ModelFn};
+    let mut guards = Guards::new();
+    guards.add(Guard::switching("unit"));
+    let model = ModelFn::new(|_t, _x: &SVector<f64, 1>, _m, dx: &mut SVector<f64, 1>| dx[0] = 1.0)
+        .declare(guards)
+        .guard_fn(|_, _, x, _| (x[0] * std::f64::consts::PI).sin());
+    let o = Options::default().terminal_after("unit", 2);
+    let sol = ok!(filippov::solve(&model, Method::Dopri5, (0.0, -5.0), SVector::from([0.0]), &o), "terminal");
+    let (t, _) = sol.terminated.expect("terminated");
+    assert!((t + 2.0).abs() < 1e-12, "terminal at {t}");
+    assert!((*sol.t.last().unwrap() + 2.0).abs() < 1e-12);
+    // modify at t = −0.5: x jumps by +2 (x = 1.5), then x' = 1 backward
+    let mut run = Run::new(&model, Method::Dopri5, (0.0, -5.0), SVector::from([0.0]), &Options::default()).unwrap();
+    run.advance_to(-0.5).unwrap();
+    assert!(run.modify(|x, _| x[0] += 2.0).unwrap());
+    run.run_to_end().unwrap();
+    let sol = run.finish().unwrap();
+    let action = sol.events.iter().find(|ev| ev.kind == EventKind::Action).expect("action logged");
+    assert_eq!(action.t, -0.5);
+    let x = sol.x.last().unwrap()[0];
+    assert!((x - (1.5 - 4.5)).abs() < 1e-10, "x(−5) = {x}");
+    assert!(sol.t.windows(2).all(|w| w[1] <= w[0]), "times decrease");
+}
