@@ -18,8 +18,8 @@
 use std::f64::consts::PI;
 
 use filippov::{
-    Advance, Direction, DynModel, EventKind, Guard, Method, Options, Repelling, Run, RunError, SetupError, SolveError,
-    Solution, StopReason, Tolerance,
+    Advance, Direction, DynModel, EventKind, Guard, Method, Options, Repelling, Run, RunError, SetupError, Solution,
+    SolveError, StopReason, Tolerance,
 };
 use nalgebra::{Const, SVector};
 use proptest::prelude::*;
@@ -163,7 +163,8 @@ fn crossings_backward(method: Method) {
     let sol = ok!(r, method);
     let b = bound(&sol, &opts, method);
     let times = |g: usize| sol.events.iter().filter(|e| e.guard.index() == g).map(|e| e.t).collect::<Vec<_>>();
-    let close = |got: &[f64], want: &[f64]| got.len() == want.len() && got.iter().zip(want).all(|(g, w)| (g - w).abs() <= b);
+    let close =
+        |got: &[f64], want: &[f64]| got.len() == want.len() && got.iter().zip(want).all(|(g, w)| (g - w).abs() <= b);
     let (any, rising, falling) = (times(0), times(1), times(2));
     println!("{method:?}: any {any:?} rising {rising:?} falling {falling:?}, bound {b:.2e}");
     assert!(close(&any, &[2.5 * PI, 1.5 * PI, 0.5 * PI]), "{method:?}: {any:?}");
@@ -335,7 +336,8 @@ fn run_steps_backward() {
 #[test]
 fn run_stop_conditions_backward() {
     let t0 = 10.0;
-    let mut run = Run::new(DynModel::new(osc()), Method::Dopri5, (t0, -20.0), SVector::from(exact(t0)), &opts()).unwrap();
+    let mut run =
+        Run::new(DynModel::new(osc()), Method::Dopri5, (t0, -20.0), SVector::from(exact(t0)), &opts()).unwrap();
     run.stop_after_crossings(|_t, x| x[0], Direction::Rising, 2);
     let times = std::rc::Rc::new(std::cell::RefCell::new(Vec::new()));
     let seen = times.clone();
@@ -351,7 +353,8 @@ fn run_stop_conditions_backward() {
     assert_eq!(sol.t.last(), Some(&end.t));
     assert!(sol.last().unwrap().1[0].abs() < 1e-9);
     // periods
-    let mut run = Run::new(DynModel::new(osc()), Method::Dopri5, (t0, -30.0), SVector::from(exact(t0)), &opts()).unwrap();
+    let mut run =
+        Run::new(DynModel::new(osc()), Method::Dopri5, (t0, -30.0), SVector::from(exact(t0)), &opts()).unwrap();
     run.stop_after_periods(|_t, x| x[0], Direction::Falling, 2, 1e-6);
     let end = run.run_to_end().unwrap();
     let StopReason::Periodic { period, .. } = end.reason else { panic!("{end:?}") };
@@ -365,10 +368,8 @@ fn run_stop_conditions_backward() {
 #[test]
 fn analysis_of_a_backward_solution() {
     let t0 = 10.0;
-    let sol = ok!(
-        solve(osc(), Method::Dop853, (t0, 0.0), SVector::from(exact(t0)), &opts().dense_output(true)),
-        "backward"
-    );
+    let sol =
+        ok!(solve(osc(), Method::Dop853, (t0, 0.0), SVector::from(exact(t0)), &opts().dense_output(true)), "backward");
     // cos t on [0.5, 9.5]: peaks at 2π, troughs at π, 3π
     let e = sol.extrema(|_, x| x[0], |_, x| x[1], (0.5, 9.5)).unwrap();
     assert_eq!(e.window, (0.5, 9.5));
@@ -431,7 +432,7 @@ fn hostile_backward_spans_and_grids() {
     let model = Closure::<1>::new(|t, x, _m, dx| dx[0] = if t > -1.0 { -x[0] } else { f64::NAN });
     let inc = run_error(solve(&model, Method::Dopri5, (0.0, -3.0), v1(1.0), &o));
     let t = inc.error.t();
-    assert!(t >= -1.0 - 1e-9 && t < -0.9, "{:?}", inc.error);
+    assert!((-1.0 - 1e-9..-0.9).contains(&t), "{:?}", inc.error);
     assert!(inc.solution.t.iter().all(|&s| s >= t && s <= 0.0));
     // a run error at t0 of a backward run: the initial point kept at t0
     let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = f64::NAN);
@@ -487,7 +488,7 @@ fn incomplete_backward_run_is_in_user_time() {
         panic!("expected a run error")
     };
     let t = inc.error.t();
-    assert!(t >= 1.0 - 1e-9 && t < 1.1, "{:?}", inc.error);
+    assert!((1.0 - 1e-9..1.1).contains(&t), "{:?}", inc.error);
     // y' = −y backward from y(3) = 1: y = e^{3−t}
     let y = inc.solution.eval(2.0).unwrap();
     assert!((y[0] - 1f64.exp()).abs() < 1e-8, "{}", y[0]);

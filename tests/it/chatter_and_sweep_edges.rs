@@ -120,8 +120,15 @@ fn sweep_bits_and_order_across_thread_counts() {
         if vb == 99.0 {
             std::panic::panic_any(42_u32);
         }
-        let o = if vb == 0.8 { opts().max_steps(50) } else { opts() };
-        let t_end = if vb < 0.0 { -1.0 } else { 40.0 };
+        // a setup error (a negative tolerance) at vb < 0
+        let o = if vb == 0.8 {
+            opts().max_steps(50)
+        } else if vb < 0.0 {
+            opts().rtol(-1.0)
+        } else {
+            opts()
+        };
+        let t_end = 40.0;
         let model = belt(vb.abs());
         let r = solve(&model, Method::Dopri5, (0.0, t_end), SVector::from([0.0, vb.abs()]), &o);
         Measure::new(0)
@@ -138,6 +145,7 @@ fn sweep_bits_and_order_across_thread_counts() {
         .collect();
     assert!(reference[5].starts_with("panic 5 a panic without a message"), "{}", reference[5]);
     assert!(reference[4].contains("TooManySteps") || reference[4].contains("Run("), "{}", reference[4]);
+    assert!(reference[2].contains("Setup"), "{}", reference[2]);
     for threads in [2, 3, 0] {
         let rows: Vec<String> = Sweep::new()
             .threads(threads)

@@ -519,7 +519,13 @@ fn bad_cases() -> Vec<BadCase> {
         v.push(("min nan", m, (0.0, 1.0), [0.0, 0.0], o.clone().min_step(nan)));
         v.push(("bad uniform grid 0", m, (0.0, 1.0), [0.0, 0.0], o.clone().uniform_grid(0.0, 1.0, 0.0)));
         v.push(("bad uniform grid nan", m, (0.0, 1.0), [0.0, 0.0], o.clone().uniform_grid(0.0, 1.0, nan)));
-        v.push(("uniform grid backward on a forward span", m, (0.0, 1.0), [0.0, 0.0], o.clone().uniform_grid(1.0, 0.0, 0.1)));
+        v.push((
+            "uniform grid backward on a forward span",
+            m,
+            (0.0, 1.0),
+            [0.0, 0.0],
+            o.clone().uniform_grid(1.0, 0.0, 0.1),
+        ));
         v.push(("grid before span", m, (0.0, 1.0), [0.0, 0.0], o.clone().grid(vec![-1.0, 0.5])));
         v.push(("grid after span", m, (0.0, 1.0), [0.0, 0.0], o.clone().grid(vec![0.5, 2.0])));
         v.push(("grid nan", m, (0.0, 1.0), [0.0, 0.0], o.clone().grid(vec![0.5, nan])));
