@@ -24,9 +24,9 @@
 //! assert_eq!(s.eval(2.0, &mode), 1.5);
 //! ```
 
-use crate::model::{Guard, GuardId, Guards};
+use crate::model::{Direction, Guard, GuardId, Guards};
 use crate::model::{Mode, Semantics};
-use std::ops::Index;
+use std::ops::{Index, IndexMut};
 
 // ---- plain functions (memoryless) ----
 
@@ -318,12 +318,101 @@ impl Relay {
     }
 }
 
-/// Relay with hysteresis as a block: one guard whose threshold moves with
-/// the relay's state, `u − off` while on (side `+`), `u − on` while off
-/// (side `−`). Its zero flips the state; the output `±M` jumps with the
-/// input signal, and the two thresholds differ, so nothing can slide there:
-/// the guard is a kink (restart and flip). At t0 the relay starts on if
-/// `u > off`.
+// ---- blocks with discrete memory ----
+
+/// The layout of a model's discrete memory ([`Model::initial_memory`](crate::Model::initial_memory)):
+/// each block with memory takes its slots from it when it is built, so that
+/// blocks composed in one model never share a slot.
+///
+/// ```
+/// use filippov::elements::Memory;
+/// let mut memory = Memory::new();
+/// assert_eq!((memory.slot(), memory.slot()), (0, 1));
+/// assert_eq!(memory.len(), 2);
+/// assert_eq!(memory.zeros(), vec![0, 0]);
+/// ```
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Memory {
+    slots: usize,
+}
+
+impl Memory {
+    /// An empty layout.
+    #[must_use]
+    pub fn new() -> Self {
+        Memory::default()
+    }
+    /// Take the next free slot (its index in the model's memory).
+    pub fn slot(&mut self) -> usize {
+        self.slots += 1;
+        self.slots - 1
+    }
+    /// Number of slots taken.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.slots
+    }
+    /// No slot taken?
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.slots == 0
+    }
+    /// A memory of this layout, all zero (for `initial_memory` to fill in).
+    #[must_use]
+    pub fn zeros(&self) -> Vec<i64> {
+        vec![0; self.slots]
+    }
+}
+
+/// Relay with hysteresis as a block whose state is a slot of the model's
+/// discrete memory (`+1` on, `−1` off). One reset guard `name` whose
+/// threshold moves with the state: `u − off` while on, `u − on` while off.
+/// Its zero is always a switch: the block's [`reset`](Self::reset) flips
+/// the slot, after which the guard is `off − on` or `on − off` away from
+/// zero, so nothing slides or chatters there. The output `±M` is read from
+/// memory, frozen between switches.
+///
+/// The model delegates to it: [`initial`](Self::initial) in
+/// `initial_memory`, [`guard_value`](Self::guard_value) in `guard`,
+/// [`reset`](Self::reset) in `reset`, [`output`](Self::output) in `rhs`.
+/// Declare the guard [`affine`](HysteresisRelayBuilder::affine) when the
+/// input is (the event state is then projected onto the threshold).
+///
+/// ```
+/// use filippov::elements::{HysteresisRelayBlock, Memory};
+/// use filippov::{solve, GuardId, Guards, Method, Mode, Model, Options};
+/// use filippov::nalgebra::{Const, SVector};
+///
+/// /// x' = −x + 2·y, y the relay's output switching at x = ±0.5.
+/// struct Loop { guards: Guards, memory: Memory, relay: HysteresisRelayBlock }
+/// impl Model for Loop {
+///     type N = Const<1>;
+///     fn dim(&self) -> Const<1> { Const }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
+///         dx[0] = -x[0] + 2.0 * self.relay.output(mode);
+///     }
+///     fn guards(&self) -> Guards { self.guards.clone() }
+///     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 1>, mode: &Mode) -> f64 {
+///         self.relay.guard_value(id, x[0], mode).unwrap_or(f64::NAN)
+///     }
+///     fn initial_memory(&self, _t0: f64, x0: &SVector<f64, 1>) -> Vec<i64> {
+///         let mut m = self.memory.zeros();
+///         m[self.relay.slot()] = self.relay.initial(x0[0]);
+///         m
+///     }
+///     fn reset(&self, id: GuardId, _t: f64, _x: &mut SVector<f64, 1>, memory: &mut [i64], _mode: &Mode) {
+///         self.relay.reset(id, memory);
+///     }
+/// }
+///
+/// let (mut guards, mut memory) = (Guards::new(), Memory::new());
+/// let relay = HysteresisRelayBlock::builder(0.5, -0.5, 1.0).affine(vec![(0, 1.0)]).declare(&mut guards, &mut memory, "relay");
+/// let model = Loop { guards, memory, relay };
+/// let sol = solve(&model, Method::Dop853, (0.0, 10.0), SVector::from([0.0]), &Options::default()).unwrap();
+/// // the limit cycle between ±0.5: half-period ln((2 + 0.5)/(2 − 0.5))
+/// let t: Vec<f64> = sol.events.iter().map(|e| e.t).collect();
+/// assert!((t[2] - t[1] - (2.5f64 / 1.5).ln()).abs() < 1e-9);
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HysteresisRelayBlock {
     /// Switch-on threshold.
@@ -333,28 +422,452 @@ pub struct HysteresisRelayBlock {
     /// Output amplitude.
     pub m: f64,
     id: GuardId,
+    slot: usize,
+}
+
+/// A hysteresis relay to declare ([`HysteresisRelayBlock::builder`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct HysteresisRelayBuilder {
+    on: f64,
+    off: f64,
+    m: f64,
+    gradient: Option<Vec<(usize, f64)>>,
+}
+
+impl HysteresisRelayBuilder {
+    /// The input is affine in the state with this sparse gradient (so is
+    /// the guard: its offset, the threshold, depends on memory only).
+    #[must_use]
+    pub fn affine(mut self, gradient: Vec<(usize, f64)>) -> Self {
+        self.gradient = Some(gradient);
+        self
+    }
+    /// Declare the guard `name` in `guards` and take a slot of `memory`.
+    pub fn declare(self, guards: &mut Guards, memory: &mut Memory, name: &str) -> HysteresisRelayBlock {
+        let mut guard = Guard::reset(name);
+        if let Some(g) = self.gradient {
+            guard = guard.affine(g);
+        }
+        let id = guards.add(guard);
+        HysteresisRelayBlock { on: self.on, off: self.off, m: self.m, id, slot: memory.slot() }
+    }
 }
 
 impl HysteresisRelayBlock {
-    /// A hysteresis relay whose guard `name` is declared in `guards`.
-    pub fn new(on: f64, off: f64, m: f64, guards: &mut Guards, name: &str) -> Self {
-        let id = guards.add(Guard::kink(name));
-        HysteresisRelayBlock { on, off, m, id }
+    /// A hysteresis relay (input not declared affine): guard `name` in
+    /// `guards`, state in a slot of `memory`.
+    pub fn new(on: f64, off: f64, m: f64, guards: &mut Guards, memory: &mut Memory, name: &str) -> Self {
+        HysteresisRelayBlock::builder(on, off, m).declare(guards, memory, name)
+    }
+    /// A relay switching on at `on`, off at `off`, of amplitude `m`, to declare.
+    #[must_use]
+    pub fn builder(on: f64, off: f64, m: f64) -> HysteresisRelayBuilder {
+        HysteresisRelayBuilder { on, off, m, gradient: None }
     }
     /// The relay's guard.
     #[must_use]
     pub fn id(&self) -> GuardId {
         self.id
     }
-    /// Guard value for input `u` in the current state, if `id` is the
-    /// relay's guard.
-    pub fn guard_value(&self, id: GuardId, u: f64, mode: &Mode) -> Option<f64> {
-        (id == self.id).then(|| if mode.side(self.id) > 0.0 { u - self.off } else { u - self.on })
+    /// The relay's memory slot.
+    #[must_use]
+    pub fn slot(&self) -> usize {
+        self.slot
     }
-    /// Output `±M` from the relay's state.
+    /// The state to start in for the initial input `u0`: off (`−1`) at or
+    /// below `off`, on (`+1`) above it. Inside the band `(off, on)` both
+    /// are consistent: a model that wants the relay off there writes `−1`.
+    #[must_use]
+    pub fn initial(&self, u0: f64) -> i64 {
+        if u0 > self.off { 1 } else { -1 }
+    }
+    /// The guard's value for input `u` in the mode's state, if `id` is the
+    /// relay's guard: `u − off` while on, `u − on` while off.
+    #[must_use]
+    pub fn guard_value(&self, id: GuardId, u: f64, mode: &Mode) -> Option<f64> {
+        (id == self.id).then(|| if mode.memory(self.slot) > 0 { u - self.off } else { u - self.on })
+    }
+    /// The switch, if `id` is the relay's guard: flips the state in
+    /// `memory` and returns `true`; `false` (nothing changed) otherwise.
+    pub fn reset(&self, id: GuardId, memory: &mut [i64]) -> bool {
+        if id != self.id {
+            return false;
+        }
+        if let Some(s) = memory.get_mut(self.slot) {
+            *s = if *s > 0 { -1 } else { 1 };
+        }
+        true
+    }
+    /// Output `±M` from the state in the mode's memory.
     #[inline]
-    pub fn eval(&self, mode: &Mode) -> f64 {
-        self.m * mode.side(self.id)
+    pub fn output(&self, mode: &Mode) -> f64 {
+        // the handle read catches a block built against another declaration
+        // (its slot alone could be a valid slot of this model)
+        let _ = mode.sgn(self.id);
+        if mode.memory(self.slot) > 0 { self.m } else { -self.m }
+    }
+}
+
+/// A quantizer `Δ·round(u/Δ)` as a block whose level `k` is a slot of the
+/// model's discrete memory; the output is `Δ·k`. Two reset guards watch
+/// the next edges: `{name}_up = u − (k + ½)Δ` (rising) and
+/// `{name}_down = u − (k − ½)Δ` (falling); the block's
+/// [`reset`](Self::reset) moves the level by ±1, and the guards move with
+/// it. Levels are unbounded (an `i64`), so no edge is declared per level.
+///
+/// Without hysteresis an edge that the field pushes toward from both sides
+/// (a quantized feedback at rest on an edge) is crossed again at once:
+/// reset guards do not slide, and such a run chatters. Put a
+/// [`HysteresisRelayBlock`] or a dead band in such loops.
+///
+/// ```
+/// use filippov::elements::{Memory, Quantizer};
+/// use filippov::{solve, EventKind, GuardId, Guards, Method, Mode, Model, Options};
+/// use filippov::nalgebra::{Const, SVector};
+///
+/// /// A ramp u = t quantized by Δ = 0.25, integrated: y' = q(u).
+/// struct Ramp { guards: Guards, memory: Memory, q: Quantizer }
+/// impl Model for Ramp {
+///     type N = Const<2>;
+///     fn dim(&self) -> Const<2> { Const }
+///     fn rhs(&self, _t: f64, _x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+///         dx[0] = 1.0;
+///         dx[1] = self.q.output(mode);
+///     }
+///     fn guards(&self) -> Guards { self.guards.clone() }
+///     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, mode: &Mode) -> f64 {
+///         self.q.guard_value(id, x[0], mode).unwrap_or(f64::NAN)
+///     }
+///     fn initial_memory(&self, _t0: f64, x0: &SVector<f64, 2>) -> Vec<i64> {
+///         let mut m = self.memory.zeros();
+///         m[self.q.slot()] = self.q.initial(x0[0]);
+///         m
+///     }
+///     fn reset(&self, id: GuardId, _t: f64, _x: &mut SVector<f64, 2>, memory: &mut [i64], _mode: &Mode) {
+///         self.q.reset(id, memory);
+///     }
+/// }
+///
+/// let (mut guards, mut memory) = (Guards::new(), Memory::new());
+/// let q = Quantizer::builder(0.25).affine(vec![(0, 1.0)]).declare(&mut guards, &mut memory, "q");
+/// let sol = solve(&Ramp { guards, memory, q }, Method::Dopri5, (0.0, 1.0), SVector::from([0.0, 0.0]), &Options::default()).unwrap();
+/// // steps up at u = 0.125, 0.375, 0.625, 0.875
+/// let t: Vec<f64> = sol.events.iter().filter(|e| e.kind == EventKind::Reset).map(|e| e.t).collect();
+/// assert_eq!(t.len(), 4);
+/// assert!(t.iter().zip([0.125, 0.375, 0.625, 0.875]).all(|(a, b)| (a - b).abs() < 1e-12));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Quantizer {
+    /// The quantum `Δ`.
+    pub delta: f64,
+    up: GuardId,
+    down: GuardId,
+    slot: usize,
+}
+
+/// A quantizer to declare ([`Quantizer::builder`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct QuantizerBuilder {
+    delta: f64,
+    gradient: Option<Vec<(usize, f64)>>,
+}
+
+impl QuantizerBuilder {
+    /// The input is affine in the state with this sparse gradient (so are
+    /// both guards; their offsets depend on memory only).
+    #[must_use]
+    pub fn affine(mut self, gradient: Vec<(usize, f64)>) -> Self {
+        self.gradient = Some(gradient);
+        self
+    }
+    /// Declare `{name}_up` and `{name}_down` in `guards`, take a slot of
+    /// `memory`.
+    pub fn declare(self, guards: &mut Guards, memory: &mut Memory, name: &str) -> Quantizer {
+        let guard = |suffix: &str, d: Direction| {
+            let g = Guard::reset(format!("{name}_{suffix}")).direction(d);
+            match &self.gradient {
+                Some(grad) => g.affine(grad.clone()),
+                None => g,
+            }
+        };
+        let up = guards.add(guard("up", Direction::Rising));
+        let down = guards.add(guard("down", Direction::Falling));
+        Quantizer { delta: self.delta, up, down, slot: memory.slot() }
+    }
+}
+
+impl Quantizer {
+    /// A quantizer of quantum `delta` (input not declared affine).
+    pub fn new(delta: f64, guards: &mut Guards, memory: &mut Memory, name: &str) -> Self {
+        Quantizer::builder(delta).declare(guards, memory, name)
+    }
+    /// A quantizer of quantum `delta`, to declare.
+    #[must_use]
+    pub fn builder(delta: f64) -> QuantizerBuilder {
+        QuantizerBuilder { delta, gradient: None }
+    }
+    /// The guard at the next edge up.
+    #[must_use]
+    pub fn up(&self) -> GuardId {
+        self.up
+    }
+    /// The guard at the next edge down.
+    #[must_use]
+    pub fn down(&self) -> GuardId {
+        self.down
+    }
+    /// The level's memory slot.
+    #[must_use]
+    pub fn slot(&self) -> usize {
+        self.slot
+    }
+    /// The level of the initial input `u0`: `round(u0/Δ)` (half-way rounds
+    /// away from zero, as [`quantize`]), saturated to the `i64` range.
+    #[must_use]
+    #[allow(clippy::cast_possible_truncation)] // a float-to-int `as` saturates: intended
+    pub fn initial(&self, u0: f64) -> i64 {
+        (u0 / self.delta).round() as i64
+    }
+    /// The level in the mode's memory.
+    #[must_use]
+    pub fn level(&self, mode: &Mode) -> i64 {
+        mode.memory(self.slot)
+    }
+    /// The guard's value for input `u` at the mode's level, if `id` is one
+    /// of the block's guards.
+    #[must_use]
+    #[allow(clippy::cast_precision_loss)] // levels beyond 2⁵³ are not distinguishable in f64 anyway
+    pub fn guard_value(&self, id: GuardId, u: f64, mode: &Mode) -> Option<f64> {
+        let k = mode.memory(self.slot) as f64;
+        if id == self.up {
+            Some(u - (k + 0.5) * self.delta)
+        } else if id == self.down {
+            Some(u - (k - 0.5) * self.delta)
+        } else {
+            None
+        }
+    }
+    /// The step, if `id` is one of the block's guards: the level in
+    /// `memory` one up (at `up`) or one down (at `down`), and `true`;
+    /// `false` (nothing changed) otherwise.
+    pub fn reset(&self, id: GuardId, memory: &mut [i64]) -> bool {
+        let step = if id == self.up {
+            1
+        } else if id == self.down {
+            -1
+        } else {
+            return false;
+        };
+        if let Some(k) = memory.get_mut(self.slot) {
+            *k = k.saturating_add(step);
+        }
+        true
+    }
+    /// Output `Δ·k` from the level in the mode's memory.
+    #[inline]
+    #[allow(clippy::cast_precision_loss)] // as in guard_value
+    pub fn output(&self, mode: &Mode) -> f64 {
+        let _ = mode.sgn(self.up); // catches a block of another declaration
+        self.delta * mode.memory(self.slot) as f64
+    }
+}
+
+/// Where a [`BacklashBlock`] is: free inside the gap, or engaged (a closed
+/// contact) at one of its ends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BacklashPhase {
+    /// Inside the gap: the two inertias move independently.
+    Free,
+    /// At the upper end, `x_driver − x_driven = +δ`: the driver pushes the
+    /// driven inertia forward.
+    EngagedHi,
+    /// At the lower end, `x_driver − x_driven = −δ`.
+    EngagedLo,
+}
+
+/// Backlash between two inertias as a block: a driver (position `x1`,
+/// velocity `v1`, mass `m1`) and a driven inertia (`x2`, `v2`, `m2`) with
+/// a play `z = x1 − x2 ∈ [−δ, δ]` (total gap `2δ`). Each end of the gap is
+/// a unilateral reset guard, `{name}_hi = δ − z ≥ 0` and
+/// `{name}_lo = z + δ ≥ 0` (affine, falling), whose impact is Newton's
+/// restitution on the relative velocity with the momentum of the pair kept:
+/// the impulse `P = −(1 + e)·σ⁻/(1/m1 + 1/m2)` (`σ` the gap's rate) gives
+/// `σ⁺ = −e·σ⁻`. A mass may be infinite (`f64::INFINITY`: a prescribed
+/// driver whose velocity no impact changes), not both.
+///
+/// Being unilateral contacts, the ends can engage: after an impact that
+/// leaves no relative velocity (`e = 0`), after rattling accumulates
+/// (the engine sums the Zeno series), or at t0 at an end with the load
+/// pressing; they release where the contact force changes sign. The
+/// contact force is added by the engine (the model writes the free
+/// motion of the two inertias, `x1' = v1`, `x2' = v2`, which the contact
+/// declaration presumes); [`phase`](Self::phase) reads the engagement from
+/// the mode. The phase is not kept in discrete memory: the engine closes
+/// and opens contacts (Zeno, lift-off) without calling the model's reset,
+/// so only the mode knows it.
+///
+/// ```
+/// use filippov::elements::BacklashBlock;
+/// use filippov::{solve, EventKind, GuardId, Guards, Method, Mode, Model, Options};
+/// use filippov::nalgebra::{Const, SVector};
+///
+/// /// A driver at constant speed (infinite mass) and a free driven
+/// /// inertia: states x1, v1, x2, v2.
+/// struct Pair { guards: Guards, gap: BacklashBlock }
+/// impl Model for Pair {
+///     type N = Const<4>;
+///     fn dim(&self) -> Const<4> { Const }
+///     fn rhs(&self, _t: f64, x: &SVector<f64, 4>, _mode: &Mode, dx: &mut SVector<f64, 4>) {
+///         (dx[0], dx[1], dx[2], dx[3]) = (x[1], 0.0, x[3], 0.0);
+///     }
+///     fn guards(&self) -> Guards { self.guards.clone() }
+///     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 4>, _mode: &Mode) -> f64 {
+///         self.gap.guard_value(id, x).unwrap_or(f64::NAN)
+///     }
+///     fn reset(&self, id: GuardId, _t: f64, x: &mut SVector<f64, 4>, _memory: &mut [i64], _mode: &Mode) {
+///         self.gap.reset(id, x);
+///     }
+/// }
+///
+/// let mut guards = Guards::new();
+/// // half gap 0.1, e = 0.5; driver (0, 1) of infinite mass, driven (2, 3) of mass 1
+/// let gap = BacklashBlock::builder(0.1, 0.5).driver(0, 1, f64::INFINITY).driven(2, 3, 1.0).declare(&mut guards, "gap");
+/// let model = Pair { guards, gap };
+/// // from the lower end at speed 2: the gap 2δ = 0.2 is crossed in 0.1
+/// let sol = solve(&model, Method::Dop853, (0.0, 0.15), SVector::from([-0.1, 2.0, 0.0, 0.0]), &Options::default()).unwrap();
+/// let hit = sol.events.iter().find(|e| e.kind == EventKind::Reset).unwrap();
+/// assert!((hit.t - 0.1).abs() < 1e-12);
+/// // σ⁺ = −e·σ⁻: the driven inertia leaves at v1·(1 + e) = 3
+/// assert!((sol.x.last().unwrap()[3] - 3.0).abs() < 1e-12);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BacklashBlock {
+    /// The half gap `δ` (total play `2δ`).
+    pub delta: f64,
+    /// The coefficient of restitution `e ∈ [0, 1]` at both ends.
+    pub e: f64,
+    driver: Inertia,
+    driven: Inertia,
+    hi: GuardId,
+    lo: GuardId,
+}
+
+/// One side of a [`BacklashBlock`]: position and velocity indices, inverse
+/// mass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Inertia {
+    x: usize,
+    v: usize,
+    inv_mass: f64,
+}
+
+/// A backlash to declare ([`BacklashBlock::builder`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BacklashBuilder {
+    delta: f64,
+    e: f64,
+    driver: Inertia,
+    driven: Inertia,
+}
+
+impl BacklashBuilder {
+    /// The driver's position and velocity indices and its mass (default:
+    /// states 0, 1, mass 1).
+    #[must_use]
+    pub fn driver(mut self, x: usize, v: usize, mass: f64) -> Self {
+        self.driver = Inertia { x, v, inv_mass: mass.recip() };
+        self
+    }
+    /// The driven inertia's position and velocity indices and its mass
+    /// (default: states 2, 3, mass 1).
+    #[must_use]
+    pub fn driven(mut self, x: usize, v: usize, mass: f64) -> Self {
+        self.driven = Inertia { x, v, inv_mass: mass.recip() };
+        self
+    }
+    /// Declare the two ends' guards `{name}_hi` and `{name}_lo` in `guards`.
+    pub fn declare(self, guards: &mut Guards, name: &str) -> BacklashBlock {
+        let (a, b) = (self.driver, self.driven);
+        // end `s` (+1: hi, −1: lo): h = δ − s·(x1 − x2), σ = −s·(v1 − v2),
+        // the force opens the gap: −s/m1 on v1, +s/m2 on v2
+        let end = |suffix: &str, s: f64| {
+            let force: Vec<(usize, f64)> =
+                [(a.v, -s * a.inv_mass), (b.v, s * b.inv_mass)].into_iter().filter(|&(_, c)| c != 0.0).collect();
+            Guard::reset(format!("{name}_{suffix}"))
+                .affine(vec![(a.x, -s), (b.x, s)])
+                .direction(Direction::Falling)
+                .unilateral(vec![(a.v, -s), (b.v, s)], force)
+        };
+        let hi = guards.add(end("hi", 1.0));
+        let lo = guards.add(end("lo", -1.0));
+        BacklashBlock { delta: self.delta, e: self.e, driver: a, driven: b, hi, lo }
+    }
+}
+
+impl BacklashBlock {
+    /// A backlash of half gap `delta` and restitution `e`, to declare.
+    #[must_use]
+    pub fn builder(delta: f64, e: f64) -> BacklashBuilder {
+        BacklashBuilder {
+            delta,
+            e,
+            driver: Inertia { x: 0, v: 1, inv_mass: 1.0 },
+            driven: Inertia { x: 2, v: 3, inv_mass: 1.0 },
+        }
+    }
+    /// The upper end's guard `δ − (x1 − x2)`.
+    #[must_use]
+    pub fn hi(&self) -> GuardId {
+        self.hi
+    }
+    /// The lower end's guard `δ + (x1 − x2)`.
+    #[must_use]
+    pub fn lo(&self) -> GuardId {
+        self.lo
+    }
+    /// The play taken up, `z = x1 − x2`.
+    pub fn play<X: Index<usize, Output = f64> + ?Sized>(&self, x: &X) -> f64 {
+        x[self.driver.x] - x[self.driven.x]
+    }
+    /// The value of guard `id` at `x`, if it is one of the block's.
+    pub fn guard_value<X: Index<usize, Output = f64> + ?Sized>(&self, id: GuardId, x: &X) -> Option<f64> {
+        let z = self.play(x);
+        if id == self.hi {
+            Some(self.delta - z)
+        } else if id == self.lo {
+            Some(self.delta + z)
+        } else {
+            None
+        }
+    }
+    /// The impact at an end, if `id` is one of the block's guards: the
+    /// velocities in `x` changed by the restitution impulse, `true`;
+    /// `false` (nothing changed) otherwise.
+    pub fn reset<X: IndexMut<usize, Output = f64> + ?Sized>(&self, id: GuardId, x: &mut X) -> bool {
+        let s = if id == self.hi {
+            1.0
+        } else if id == self.lo {
+            -1.0
+        } else {
+            return false;
+        };
+        let (a, b) = (self.driver, self.driven);
+        let sigma = -s * (x[a.v] - x[b.v]);
+        let p = -(1.0 + self.e) * sigma / (a.inv_mass + b.inv_mass);
+        x[a.v] -= s * a.inv_mass * p;
+        x[b.v] += s * b.inv_mass * p;
+        true
+    }
+    /// Free, or engaged at an end (the mode's closed contacts).
+    #[must_use]
+    pub fn phase(&self, mode: &Mode) -> BacklashPhase {
+        if mode.in_contact(self.hi) {
+            BacklashPhase::EngagedHi
+        } else if mode.in_contact(self.lo) {
+            BacklashPhase::EngagedLo
+        } else {
+            BacklashPhase::Free
+        }
     }
 }
 
@@ -1052,69 +1565,6 @@ impl<C> Index<usize> for FrictionSet<C> {
     }
 }
 
-/// A quantizer `Δ·round(u/Δ)` over `levels` levels either side of zero,
-/// as a block: one switching guard per level edge `u − (j + ½)Δ`,
-/// `j = −levels … levels − 1`, named `{name}_edge{e}`. (Edges beyond the
-/// range are not watched: the output saturates at `±levels·Δ`.)
-#[derive(Debug, Clone, PartialEq)]
-pub struct Quantizer {
-    /// The quantum `Δ`.
-    pub delta: f64,
-    levels: usize,
-    /// The edges' handles, consecutive in the declaration.
-    edges: Vec<GuardId>,
-}
-
-impl Quantizer {
-    /// A quantizer whose `2·levels` edge guards are declared in `guards`.
-    pub fn new(delta: f64, levels: usize, guards: &mut Guards, name: &str) -> Self {
-        let edges = (0..2 * levels).map(|e| guards.add(Guard::switching(format!("{name}_edge{e}")))).collect();
-        Quantizer { delta, levels, edges }
-    }
-    /// Levels either side of zero.
-    #[must_use]
-    pub fn levels(&self) -> usize {
-        self.levels
-    }
-    /// Number of guards (`2·levels`).
-    #[must_use]
-    pub fn n_guards(&self) -> usize {
-        2 * self.levels
-    }
-    /// The handle of edge `e` (`0 … 2·levels − 1`).
-    ///
-    /// # Panics
-    ///
-    /// If `e` is out of range.
-    #[must_use]
-    pub fn edge(&self, e: usize) -> GuardId {
-        assert!(e < self.n_guards(), "Quantizer::edge: edge {e} of {}", self.n_guards());
-        self.edges[e]
-    }
-    /// The edge number of `id` if it is one of this block's guards.
-    #[must_use]
-    pub fn edge_of(&self, id: GuardId) -> Option<usize> {
-        let first = self.edges.first()?;
-        let e = id.index().wrapping_sub(first.index());
-        (self.edges.get(e) == Some(&id)).then_some(e)
-    }
-    /// Value of edge `e` for input `u`.
-    #[must_use]
-    pub fn edge_value(&self, e: usize, u: f64) -> f64 {
-        u - (e as f64 - self.levels as f64 + 0.5) * self.delta
-    }
-    /// The value of guard `id` for input `u` if it is one of this block's.
-    #[must_use]
-    pub fn guard_value(&self, id: GuardId, u: f64) -> Option<f64> {
-        self.edge_of(id).map(|e| self.edge_value(e, u))
-    }
-    /// Output: the number of edges the input is above, from the frozen sides.
-    pub fn eval(&self, mode: &Mode) -> f64 {
-        let above = (0..self.n_guards()).filter(|&e| mode.side(self.edge(e)) > 0.0).count();
-        (above as f64 - self.levels as f64) * self.delta
-    }
-}
-
 /// Coulomb friction law seen from a model: kinetic `Fc` while slipping
 /// (`mode.sgn(id) = ±1`), static `Fs·λ`, `λ ∈ [−1, 1]` while stuck. The
 /// force opposes the relative velocity.
@@ -1376,27 +1826,75 @@ mod tests {
         assert!((b.update(0.0) - 0.1).abs() < 1e-15);
     }
 
+    /// The quantizer's guards and output at each level, its steps, and
+    /// that it answers for its own guards only.
     #[test]
-    fn quantizer_block_counts_edges() {
+    fn quantizer_block_reads_its_level() {
         let mut guards = Guards::new();
+        let mut memory = Memory::new();
         let other = guards.add(Guard::kink("before"));
-        let q = Quantizer::new(0.1, 3, &mut guards, "q");
-        assert_eq!(guards.len(), 7);
-        assert_eq!(guards.name(q.edge(5)), Some("q_edge5"));
-        assert_eq!(q.edge_of(q.edge(2)), Some(2));
-        assert_eq!(q.edge_of(other), None);
-        for &u in &[-0.27, -0.04, 0.0, 0.06, 0.16, 0.24] {
-            let signs: Vec<f64> = guards
-                .ids()
-                .map(|id| match q.guard_value(id, u) {
-                    Some(h) if h > 0.0 => 1.0,
-                    Some(_) => -1.0,
-                    None => 1.0,
-                })
-                .collect();
-            let mode = Mode::for_guards(&guards, signs);
-            assert!((q.eval(&mode) - quantize(u, 0.1)).abs() < 1e-12, "u = {u}");
+        let _pad = memory.slot();
+        let q = Quantizer::new(0.1, &mut guards, &mut memory, "q");
+        assert_eq!((guards.len(), memory.len(), q.slot()), (3, 2, 1));
+        assert_eq!((guards.name(q.up()), guards.name(q.down())), (Some("q_up"), Some("q_down")));
+        assert_eq!(guards[q.up()].get_direction(), Direction::Rising);
+        assert_eq!(guards[q.down()].get_direction(), Direction::Falling);
+        for &u in &[-0.27, -0.04, 0.0, 0.06, 0.16, 0.24, 0.25] {
+            let k = q.initial(u);
+            let mode = Mode::for_guards(&guards, vec![1.0; 3]).with_memory(vec![7, k]);
+            assert!((q.output(&mode) - quantize(u, 0.1)).abs() < 1e-12, "u = {u}");
+            // the input lies between the two edges of its level
+            assert!(q.guard_value(q.up(), u, &mode).unwrap() < 0.0);
+            assert!(q.guard_value(q.down(), u, &mode).unwrap() >= 0.0);
+            assert_eq!(q.guard_value(other, u, &mode), None);
         }
+        let mut m = vec![7, 2];
+        assert!(q.reset(q.up(), &mut m) && m == [7, 3]);
+        assert!(q.reset(q.down(), &mut m) && q.reset(q.down(), &mut m) && m == [7, 1]);
+        assert!(!q.reset(other, &mut m) && m == [7, 1]);
+    }
+
+    #[test]
+    fn hysteresis_relay_block_flips_its_slot() {
+        let mut guards = Guards::new();
+        let mut memory = Memory::new();
+        let r = HysteresisRelayBlock::new(0.5, -0.3, 2.0, &mut guards, &mut memory, "r");
+        assert_eq!((r.initial(-0.3), r.initial(-0.29), r.initial(0.6)), (-1, 1, 1));
+        let on = Mode::for_guards(&guards, vec![1.0]).with_memory(vec![1]);
+        let off = Mode::for_guards(&guards, vec![1.0]).with_memory(vec![-1]);
+        assert_eq!((r.output(&on), r.output(&off)), (2.0, -2.0));
+        assert_eq!(r.guard_value(r.id(), 0.1, &on), Some(0.1 + 0.3));
+        assert_eq!(r.guard_value(r.id(), 0.1, &off), Some(0.1 - 0.5));
+        let mut m = vec![1];
+        assert!(r.reset(r.id(), &mut m) && m == [-1]);
+        assert!(r.reset(r.id(), &mut m) && m == [1]);
+        let foreign = Guards::new().add(Guard::kink("x"));
+        assert!(!r.reset(foreign, &mut m) && m == [1]);
+        assert_eq!(r.guard_value(foreign, 0.1, &on), None);
+    }
+
+    /// Restitution with the pair's momentum kept, both masses finite and a
+    /// prescribed driver.
+    #[test]
+    fn backlash_impulse_keeps_momentum() {
+        let mut guards = Guards::new();
+        let b = BacklashBlock::builder(0.1, 0.6).driver(0, 1, 2.0).driven(2, 3, 3.0).declare(&mut guards, "g");
+        assert_eq!(guards[b.hi()].gradient(), Some(&[(0, -1.0), (2, 1.0)][..]));
+        let c = guards[b.lo()].contact().unwrap();
+        assert_eq!((c.velocity(), c.force()), (&[(1, 1.0), (3, -1.0)][..], &[(1, 0.5), (3, -1.0 / 3.0)][..]));
+        let mut x = [0.1, 1.5, 0.0, -0.5]; // at the upper end, closing at 2
+        assert_eq!(b.guard_value(b.hi(), &x[..]), Some(0.0));
+        assert!((b.guard_value(b.lo(), &x[..]).unwrap() - 0.2).abs() < 1e-15);
+        assert!(b.reset(b.hi(), &mut x[..]));
+        let (p0, p1) = (2.0 * 1.5 + 3.0 * -0.5, 2.0 * x[1] + 3.0 * x[3]);
+        assert!((p1 - p0).abs() < 1e-14, "momentum {p0} → {p1}");
+        assert!((x[3] - x[1] - 0.6 * 2.0).abs() < 1e-14, "σ⁺ = −e σ⁻");
+        let mut guards = Guards::new();
+        let d = BacklashBlock::builder(0.1, 0.6).driver(0, 1, f64::INFINITY).declare(&mut guards, "g");
+        assert_eq!(guards[d.hi()].contact().unwrap().force(), &[(3, 1.0)][..]);
+        let mut x = [-0.1, -1.0, 0.0, 0.0];
+        assert!(d.reset(d.lo(), &mut x[..]));
+        assert_eq!((x[1], x[3]), (-1.0, -1.6));
     }
 
     #[test]

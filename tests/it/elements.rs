@@ -1,7 +1,7 @@
 //! Models composed from element blocks, against closed forms.
 
 use crate::common::solve;
-use filippov::elements::{DeadZone, HysteresisRelayBlock, Quantizer, Saturation};
+use filippov::elements::{DeadZone, HysteresisRelayBlock, Memory, Quantizer, Saturation};
 use filippov::{EventKind, GuardId, Guards, Method, Mode, Model, Options};
 use nalgebra::{Const, SVector};
 
@@ -10,6 +10,7 @@ use nalgebra::{Const, SVector};
 /// T = 2 ln((M + a)/(M − a)).
 struct HysteresisLoop {
     guards: Guards,
+    memory: Memory,
     relay: HysteresisRelayBlock,
 }
 
@@ -19,7 +20,7 @@ impl Model for HysteresisLoop {
         Const
     }
     fn rhs(&self, _t: f64, x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
-        dx[0] = -x[0] - self.relay.eval(mode);
+        dx[0] = -x[0] - self.relay.output(mode);
     }
     fn guards(&self) -> Guards {
         self.guards.clone()
@@ -27,19 +28,27 @@ impl Model for HysteresisLoop {
     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 1>, mode: &Mode) -> f64 {
         self.relay.guard_value(id, x[0], mode).unwrap_or(f64::NAN)
     }
+    fn initial_memory(&self, _t0: f64, x0: &SVector<f64, 1>) -> Vec<i64> {
+        let mut m = self.memory.zeros();
+        m[self.relay.slot()] = self.relay.initial(x0[0]);
+        m
+    }
+    fn reset(&self, id: GuardId, _t: f64, _x: &mut SVector<f64, 1>, memory: &mut [i64], _mode: &Mode) {
+        self.relay.reset(id, memory);
+    }
 }
 
 #[test]
 fn relay_with_hysteresis_has_the_closed_form_period() {
     let (m, a) = (1.0, 0.4);
-    let mut guards = Guards::new();
-    let relay = HysteresisRelayBlock::new(a, -a, m, &mut guards, "relay");
-    let model = HysteresisLoop { guards, relay };
+    let (mut guards, mut memory) = (Guards::new(), Memory::new());
+    let relay = HysteresisRelayBlock::new(a, -a, m, &mut guards, &mut memory, "relay");
+    let model = HysteresisLoop { guards, memory, relay };
     let sol =
         solve(model, Method::Dop853, (0.0, 20.0), SVector::from([0.0]), &Options::default().rtol(1e-12).atol(1e-14))
             .unwrap();
     let t: Vec<f64> = sol.events.iter().map(|e| e.t).collect();
-    assert!(sol.events.iter().all(|e| e.kind == EventKind::Kink));
+    assert!(sol.events.iter().all(|e| e.kind == EventKind::Reset));
     let half = ((m + a) / (m - a)).ln();
     // starts on (x0 = 0 > off): decays from 0 to −a first
     assert!((t[0] - ((m) / (m - a)).ln()).abs() < 1e-10, "{}", t[0]);
@@ -57,6 +66,7 @@ fn relay_with_hysteresis_has_the_closed_form_period() {
 /// functions along the run.
 struct Blocks {
     guards: Guards,
+    memory: Memory,
     sat: Saturation,
     dz: DeadZone,
     q: Quantizer,
@@ -69,29 +79,38 @@ impl Model for Blocks {
     }
     fn rhs(&self, t: f64, x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
         let u = self.sat.eval(2.0 * t.sin(), mode);
-        dx[0] = u - self.dz.eval(x[0], mode) - 0.1 * self.q.eval(mode);
+        dx[0] = u - self.dz.eval(x[0], mode) - 0.1 * self.q.output(mode);
     }
     fn guards(&self) -> Guards {
         self.guards.clone()
     }
-    fn guard(&self, id: GuardId, t: f64, x: &SVector<f64, 1>, _mode: &Mode) -> f64 {
+    fn guard(&self, id: GuardId, t: f64, x: &SVector<f64, 1>, mode: &Mode) -> f64 {
         self.sat
             .guard_value(id, 2.0 * t.sin())
             .or_else(|| self.dz.guard_value(id, x[0]))
-            .or_else(|| self.q.guard_value(id, x[0]))
+            .or_else(|| self.q.guard_value(id, x[0], mode))
             .unwrap_or(f64::NAN)
+    }
+    fn initial_memory(&self, _t0: f64, x0: &SVector<f64, 1>) -> Vec<i64> {
+        let mut m = self.memory.zeros();
+        m[self.q.slot()] = self.q.initial(x0[0]);
+        m
+    }
+    fn reset(&self, id: GuardId, _t: f64, _x: &mut SVector<f64, 1>, memory: &mut [i64], _mode: &Mode) {
+        self.q.reset(id, memory);
     }
 }
 
 #[test]
 fn composed_blocks_follow_the_plain_functions() {
     use filippov::elements::{deadzone, quantize, sat};
-    let mut guards = Guards::new();
+    let (mut guards, mut memory) = (Guards::new(), Memory::new());
     let model = Blocks {
         sat: Saturation::new(1.5, &mut guards, "sat"),
         dz: DeadZone::new(0.2, &mut guards, "dz"),
-        q: Quantizer::new(0.25, 8, &mut guards, "q"),
+        q: Quantizer::new(0.25, &mut guards, &mut memory, "q"),
         guards,
+        memory,
     };
     let opts = Options::default().rtol(1e-10).atol(1e-12).dense_output(true);
     let sol = solve(&model, Method::Dop853, (0.0, 12.0), SVector::from([0.0]), &opts).unwrap();

@@ -5,7 +5,7 @@
 //! error naming the guard or the handle, at the time it happens.
 
 use crate::common::{solve, solve_stiff};
-use filippov::elements::{DeadZone, Friction, HysteresisRelayBlock, Quantizer, Relay, Saturation};
+use filippov::elements::{DeadZone, Friction, HysteresisRelayBlock, Memory, Quantizer, Relay, Saturation};
 use filippov::{Guard, GuardId, Guards, Method, Mode, Model, Options, RunError, Semantics, SolveError};
 use filippov_problems::CoulombOscillator;
 use nalgebra::{Const, SVector};
@@ -369,16 +369,16 @@ fn every_element_block_against_another_declaration_is_caught() {
             Box::new(move |m| b.eval(m))
         }),
         ("hysteresis", {
-            let b = HysteresisRelayBlock::new(0.5, -0.5, 1.0, &mut stray, "hyst");
-            Box::new(move |m| b.eval(m))
+            let b = HysteresisRelayBlock::new(0.5, -0.5, 1.0, &mut stray, &mut Memory::new(), "hyst");
+            Box::new(move |m| b.output(m))
         }),
         ("friction", {
             let b = Friction::new(0.3, 0.5, &mut stray, "fr", 1);
             Box::new(move |m| b.eval(m))
         }),
         ("quantizer", {
-            let b = Quantizer::new(0.1, 3, &mut stray, "q");
-            Box::new(move |m| b.eval(m))
+            let b = Quantizer::new(0.1, &mut stray, &mut Memory::new(), "q");
+            Box::new(move |m| b.output(m))
         }),
     ];
     for (name, eval) in blocks {
