@@ -20,6 +20,7 @@ mod impacts;
 mod invariance;
 mod lesson_reference;
 mod location;
+mod memory;
 mod misuse;
 mod outputs;
 mod progress;
