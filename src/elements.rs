@@ -383,13 +383,14 @@ impl Memory {
 /// use filippov::{solve, GuardId, Guards, Method, Mode, Model, Options};
 /// use filippov::nalgebra::{Const, SVector};
 ///
-/// /// x' = −x + 2·y, y the relay's output switching at x = ±0.5.
+/// /// x' = −x − 2·y, y the relay's output switching at x = ±0.5 (negative
+/// /// feedback: a limit cycle).
 /// struct Loop { guards: Guards, memory: Memory, relay: HysteresisRelayBlock }
 /// impl Model for Loop {
 ///     type N = Const<1>;
 ///     fn dim(&self) -> Const<1> { Const }
 ///     fn rhs(&self, _t: f64, x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
-///         dx[0] = -x[0] + 2.0 * self.relay.output(mode);
+///         dx[0] = -x[0] - 2.0 * self.relay.output(mode);
 ///     }
 ///     fn guards(&self) -> Guards { self.guards.clone() }
 ///     fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 1>, mode: &Mode) -> f64 {
@@ -408,7 +409,7 @@ impl Memory {
 /// let (mut guards, mut memory) = (Guards::new(), Memory::new());
 /// let relay = HysteresisRelayBlock::builder(0.5, -0.5, 1.0).affine(vec![(0, 1.0)]).declare(&mut guards, &mut memory, "relay");
 /// let model = Loop { guards, memory, relay };
-/// let sol = solve(&model, Method::Dop853, (0.0, 10.0), SVector::from([0.0]), &Options::default()).unwrap();
+/// let sol = solve(&model, Method::Dop853, (0.0, 10.0), SVector::from([0.0]), &Options::default().rtol(1e-10).atol(1e-12)).unwrap();
 /// // the limit cycle between ±0.5: half-period ln((2 + 0.5)/(2 − 0.5))
 /// let t: Vec<f64> = sol.events.iter().map(|e| e.t).collect();
 /// assert!((t[2] - t[1] - (2.5f64 / 1.5).ln()).abs() < 1e-9);

@@ -18,10 +18,10 @@ fn opts() -> Options {
     Options::default().rtol(RTOL).atol(ATOL)
 }
 
-/// `x' = −x/τ + k·y`, `y = ±1` the output of a relay switching on at
-/// `x = a` and off at `x = −a` (`a < kτ`): the limit cycle between ±a has
-/// the half-period `τ·ln((kτ + a)/(kτ − a))` (docs/exact-references.md,
-/// "Hysteresis relay limit cycle").
+/// `x' = −x/τ − k·y`, `y = ±1` the output of a relay switching on at
+/// `x = a` and off at `x = −a` (`a < kτ`), in negative feedback: the limit
+/// cycle between ±a has the half-period `τ·ln((kτ + a)/(kτ − a))`
+/// (docs/exact-references.md, "Hysteresis relay limit cycle").
 struct RelayLoop {
     tau: f64,
     k: f64,
@@ -60,7 +60,7 @@ impl Model for RelayLoop {
         Const
     }
     fn rhs(&self, _t: f64, x: &SVector<f64, 1>, mode: &Mode, dx: &mut SVector<f64, 1>) {
-        dx[0] = -x[0] / self.tau + self.k * self.relay.output(mode);
+        dx[0] = -x[0] / self.tau - self.k * self.relay.output(mode);
     }
     fn guards(&self) -> Guards {
         self.guards.clone()
@@ -82,7 +82,7 @@ impl Model for RelayLoop {
 }
 
 /// The switch times of a relay loop from x0 = 0 (the relay starts on, so
-/// x rises to a first: `t1 = τ·ln(kτ/(kτ − a))`), checked against the closed
+/// x falls to −a first: `t1 = τ·ln(kτ/(kτ − a))`), checked against the closed
 /// form; returns the worst error of a half-period.
 fn check_relay_cycle(model: &RelayLoop, t_end: f64) -> f64 {
     let sol = solve(model, Method::Dop853, (0.0, t_end), SVector::from([0.0]), &opts()).unwrap();
@@ -99,9 +99,9 @@ fn check_relay_cycle(model: &RelayLoop, t_end: f64) -> f64 {
         worst = worst.max((w[1] - w[0] - half).abs());
         assert!((w[1] - w[0] - half).abs() < tol, "half-period {i}: {} vs {half} (tol {tol:e})", w[1] - w[0]);
     }
-    // the switches alternate between the thresholds, on then off
+    // the switches alternate between the thresholds, off (at −a) then on
     for (i, e) in sol.events.iter().enumerate() {
-        let want = if i % 2 == 0 { a } else { -a };
+        let want = if i % 2 == 0 { -a } else { a };
         assert!((e.x[0] - want).abs() < 1e-9 * kt + tol * kt, "switch {i} at x = {}", e.x[0]);
     }
     worst
