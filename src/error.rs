@@ -516,34 +516,44 @@ pub enum RunError {
     },
 }
 
+/// `$body` with `$t` bound to the time of the [`RunError`] `$e` (by
+/// reference, as `$e` is borrowed): the one list of which variants carry a
+/// time (all of them), for reading it and for mapping it (a backward run).
+macro_rules! run_error_time {
+    ($e:expr, $t:ident => $body:expr) => {
+        match $e {
+            RunError::NonFiniteState { $t, .. }
+            | RunError::NonFiniteDerivative { $t, .. }
+            | RunError::NonFiniteJacobian { $t, .. }
+            | RunError::StepSizeUnderflow { $t, .. }
+            | RunError::TooManySteps { $t, .. }
+            | RunError::InvalidGuard { $t, .. }
+            | RunError::GuardIndexOutOfRange { $t, .. }
+            | RunError::MemoryIndexOutOfRange { $t, .. }
+            | RunError::NonFiniteReset { $t, .. }
+            | RunError::NonFiniteGuard { $t, .. }
+            | RunError::NonFiniteGuardGradient { $t, .. }
+            | RunError::RepellingSurface { $t, .. }
+            | RunError::Chattering { $t, .. }
+            | RunError::TooManyEvents { $t, .. }
+            | RunError::UnlocatedEvent { $t, .. }
+            | RunError::GuardResolutionExceeded { $t, .. }
+            | RunError::SingularSliding { $t, .. }
+            | RunError::SlidingSetTooLarge { $t, .. }
+            | RunError::OutputTooLarge { $t, .. }
+            | RunError::ForeignGuardHandle { $t, .. }
+            | RunError::Internal { $t, .. } => $body,
+        }
+    };
+}
+pub(crate) use run_error_time;
+
 impl RunError {
     /// The time the run stopped at (finite: the last time the run reached,
     /// or the located time of the event that failed).
     #[must_use]
     pub fn t(&self) -> f64 {
-        match *self {
-            RunError::NonFiniteState { t, .. }
-            | RunError::NonFiniteDerivative { t, .. }
-            | RunError::NonFiniteJacobian { t, .. }
-            | RunError::StepSizeUnderflow { t, .. }
-            | RunError::TooManySteps { t, .. }
-            | RunError::InvalidGuard { t, .. }
-            | RunError::GuardIndexOutOfRange { t, .. }
-            | RunError::MemoryIndexOutOfRange { t, .. }
-            | RunError::NonFiniteReset { t, .. }
-            | RunError::NonFiniteGuard { t, .. }
-            | RunError::NonFiniteGuardGradient { t, .. }
-            | RunError::RepellingSurface { t, .. }
-            | RunError::Chattering { t, .. }
-            | RunError::TooManyEvents { t, .. }
-            | RunError::UnlocatedEvent { t, .. }
-            | RunError::GuardResolutionExceeded { t, .. }
-            | RunError::SingularSliding { t, .. }
-            | RunError::SlidingSetTooLarge { t, .. }
-            | RunError::OutputTooLarge { t, .. }
-            | RunError::ForeignGuardHandle { t, .. }
-            | RunError::Internal { t, .. } => t,
-        }
+        run_error_time!(self, t => *t)
     }
 }
 

@@ -16,7 +16,7 @@
 
 use nalgebra::{DefaultAllocator, OMatrix, allocator::Allocator};
 
-use crate::error::RunError;
+use crate::error::{RunError, run_error_time};
 use crate::model::{GuardId, Guards, Mode, Model, State};
 
 /// The model as the engine integrates it: unchanged forward, time-reversed
@@ -92,31 +92,8 @@ where
     }
 }
 
-/// `e` with its time mapped by `f` (the engine's time to the user's): the
-/// one place that knows which variants carry a time (all of them).
+/// `e` with its time mapped by `f` (the engine's time to the user's).
 pub(crate) fn map_error_time(mut e: RunError, f: impl Fn(f64) -> f64) -> RunError {
-    match &mut e {
-        RunError::NonFiniteState { t, .. }
-        | RunError::NonFiniteDerivative { t, .. }
-        | RunError::NonFiniteJacobian { t, .. }
-        | RunError::StepSizeUnderflow { t, .. }
-        | RunError::TooManySteps { t, .. }
-        | RunError::InvalidGuard { t, .. }
-        | RunError::GuardIndexOutOfRange { t, .. }
-        | RunError::MemoryIndexOutOfRange { t, .. }
-        | RunError::NonFiniteReset { t, .. }
-        | RunError::NonFiniteGuard { t, .. }
-        | RunError::NonFiniteGuardGradient { t, .. }
-        | RunError::RepellingSurface { t, .. }
-        | RunError::Chattering { t, .. }
-        | RunError::TooManyEvents { t, .. }
-        | RunError::UnlocatedEvent { t, .. }
-        | RunError::GuardResolutionExceeded { t, .. }
-        | RunError::SingularSliding { t, .. }
-        | RunError::SlidingSetTooLarge { t, .. }
-        | RunError::OutputTooLarge { t, .. }
-        | RunError::ForeignGuardHandle { t, .. }
-        | RunError::Internal { t, .. } => *t = f(*t),
-    }
+    run_error_time!(&mut e, t => *t = f(*t));
     e
 }

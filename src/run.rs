@@ -870,53 +870,57 @@ where
                 Some((last.t, last.x.clone(), StopReason::Periodic { condition: k, period }))
             }
             Condition::Events { keep, count, target, seen } => {
-                let events = &self.drive.solution().events;
-                let mut hit = None;
-                for e in &events[(*seen).min(events.len())..] {
-                    if *count < *target && keep(e) {
-                        *count += 1;
-                        if *count >= *target {
-                            hit = Some(e.t);
-                        }
-                    }
-                }
-                *seen = events.len();
-                // (the log is in user time)
-                let te = self.engine(hit?);
-                let xe = if te == t {
-                    x.clone()
-                } else {
-                    let mut out = self.scratch.clone();
-                    self.drive.interpolate(te, &mut out).then_some(out)?
-                };
+                let (te, xe) = self.nth_event(seen, count, *target, |e| keep(e), t, x)?;
                 Some((te, xe, StopReason::Events { condition: k, count: *count }))
             }
             Condition::Occurrences { guard, count, target, seen } => {
-                let events = &self.drive.solution().events;
-                let mut hit = None;
-                for e in &events[(*seen).min(events.len())..] {
-                    if *count < *target && e.guard == *guard && e.kind != crate::EventKind::Action {
-                        *count += 1;
-                        if *count >= *target {
-                            hit = Some(e.t);
-                        }
-                    }
-                }
-                *seen = events.len();
-                // (the log is in user time)
-                let te = self.engine(hit?);
-                let xe = if te == t {
-                    x.clone()
-                } else {
-                    let mut out = self.scratch.clone();
-                    self.drive.interpolate(te, &mut out).then_some(out)?
-                };
-                Some((te, xe, StopReason::Terminal { guard: *guard }))
+                let guard = *guard;
+                let (te, xe) = self.nth_event(
+                    seen,
+                    count,
+                    *target,
+                    |e| e.guard == guard && e.kind != crate::EventKind::Action,
+                    t,
+                    x,
+                )?;
+                Some((te, xe, StopReason::Terminal { guard }))
             }
             Condition::Predicate(pred) => {
                 pred(self.user(t), x).then(|| (t, x.clone(), StopReason::Predicate { condition: k }))
             }
         }
+    }
+
+    /// The `target`-th event that `keep` counts, if among those logged since
+    /// `seen` (`count` the ones counted so far): its time (engine time) and
+    /// the state there, from the last step ending at `(t, x)`.
+    fn nth_event(
+        &mut self,
+        seen: &mut usize,
+        count: &mut usize,
+        target: usize,
+        mut keep: impl FnMut(&crate::Event) -> bool,
+        t: f64,
+        x: &State<N>,
+    ) -> Option<(f64, State<N>)> {
+        let events = &self.drive.solution().events;
+        let mut hit = None;
+        for e in &events[(*seen).min(events.len())..] {
+            if *count < target && keep(e) {
+                *count += 1;
+                if *count >= target {
+                    hit = Some(e.t);
+                }
+            }
+        }
+        *seen = events.len();
+        // (the log is in user time)
+        let te = self.engine(hit?);
+        if te == t {
+            return Some((te, x.clone()));
+        }
+        let mut out = self.scratch.clone();
+        self.drive.interpolate(te, &mut out).then_some((te, out))
     }
 
     /// The crossing of `watch`'s section in its direction on the last step

@@ -372,28 +372,14 @@ where
         }
         let margin = |sample: &[f64], a: usize| sliding_margin(sample, k, a, a_ref[a]);
         let exit = exit_along_step(k, margin, &self.samples.lambda_start, &end, max_width, &mut at);
-        let mut located = Vec::new();
-        if let Some((lo, hi, surfaces)) = exit.first {
-            for a in surfaces {
-                let mut lam = Vec::new();
-                let mut g = |th: f64| {
-                    at(th, &mut lam);
-                    sliding_margin(&lam, k, a, a_ref[a])
-                };
-                let (glo, ghi) = (g(lo).max(0.0), g(hi));
-                if ghi < 0.0 {
-                    // an exit leaves tangentially (the restart error is second
-                    // order in the time error): 4 ulp of t is enough, and each
-                    // evaluation here costs a sliding field
-                    let h = tb - ta;
-                    let tol =
-                        |a: f64, b: f64| 4.0 * f64::EPSILON * (ta + a * h).abs().max((ta + b * h).abs()).max(h) / h;
-                    if let Ok(br) = bracket(lo, glo, hi, ghi, tol, &mut g) {
-                        located.push(Found { guard: sliding[a], reason: Reason::Exit, br });
-                    }
-                }
-            }
-        }
+        let mut lam = Vec::new();
+        let located: Vec<Found> = bracket_exits(exit.first, (ta, tb), |a, th| {
+            at(th, &mut lam);
+            sliding_margin(&lam, k, a, a_ref[a])
+        })
+        .into_iter()
+        .map(|(a, br)| Found { guard: sliding[a], reason: Reason::Exit, br })
+        .collect();
         self.count.event_evals += self.w.model_evals() - before;
         if let Some((t, e)) = failure {
             return Err(sliding_error(e, t, k));
@@ -458,24 +444,12 @@ where
         let margin = |sample: &[f64], a: usize| sample[a];
         let exit =
             exit_along_step(k, margin, &start, &end, max_width.max(1.0 / MAX_RESOLUTION_SAMPLES as f64), &mut at);
-        if let Some((lo, hi, surfaces)) = exit.first {
-            for a in surfaces {
-                let mut lam = Vec::new();
-                let mut g = |th: f64| {
-                    at(th, &mut lam);
-                    lam[a]
-                };
-                let (glo, ghi) = (g(lo).max(0.0), g(hi));
-                if ghi < 0.0 {
-                    let h = tb - ta;
-                    let tol =
-                        |a: f64, b: f64| 4.0 * f64::EPSILON * (ta + a * h).abs().max((ta + b * h).abs()).max(h) / h;
-                    if let Ok(br) = bracket(lo, glo, hi, ghi, tol, &mut g) {
-                        found.push(Found { guard: closed[a], reason: Reason::Exit, br });
-                    }
-                }
-            }
-        }
+        let mut lam = Vec::new();
+        let exits = bracket_exits(exit.first, (ta, tb), |a, th| {
+            at(th, &mut lam);
+            lam[a]
+        });
+        found.extend(exits.into_iter().map(|(a, br)| Found { guard: closed[a], reason: Reason::Exit, br }));
         self.count.event_evals += self.w.model_evals() - before;
         Ok(())
     }
@@ -599,4 +573,33 @@ where
         }
         None
     }
+}
+
+/// The exits in the first sampled interval `(lo, hi)` (in θ over the step
+/// `[ta, tb]`) of an exit scan: each surface `a` whose margin `g(a, θ)` is
+/// negative at `hi`, bracketed (its index with the bracket). An exit
+/// leaves tangentially (the restart error is second order in the time
+/// error): 4 ulp of t is enough, and each evaluation here costs a sliding
+/// field or a multiplier solve.
+fn bracket_exits(
+    first: Option<(f64, f64, Vec<usize>)>,
+    (ta, tb): (f64, f64),
+    mut g: impl FnMut(usize, f64) -> f64,
+) -> Vec<(usize, Bracket)> {
+    let Some((lo, hi, surfaces)) = first else {
+        return Vec::new();
+    };
+    let h = tb - ta;
+    let tol = |a: f64, b: f64| 4.0 * f64::EPSILON * (ta + a * h).abs().max((ta + b * h).abs()).max(h) / h;
+    let mut out = Vec::new();
+    for a in surfaces {
+        let mut ga = |th: f64| g(a, th);
+        let (glo, ghi) = (ga(lo).max(0.0), ga(hi));
+        if ghi < 0.0 {
+            if let Ok(br) = bracket(lo, glo, hi, ghi, tol, &mut ga) {
+                out.push((a, br));
+            }
+        }
+    }
+    out
 }
