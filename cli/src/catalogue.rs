@@ -16,7 +16,7 @@ use filippov::{RunError, SetupError, SolveError};
 // re-exported: the catalogue's models, where the CLI's users look for them
 use filippov::Solution;
 use filippov::solve_stiff;
-use filippov_problems::{CoulombOscillator, SlidingModeController};
+use filippov_problems::{Backlash2, BouncingBall, CoulombOscillator, ImpactOscillator, SlidingModeController};
 pub use filippov_problems::{Pendulum, RelayFeedback, StribeckBelt, TwoMassBelt, WorkedModel};
 
 /// The valid values of a catalogue parameter (always finite).
@@ -95,6 +95,9 @@ pub struct Entry {
     pub states: &'static [&'static str],
     pub init: &'static [f64],
     pub t_end: f64,
+    /// Its nonsmoothness is impacts (reset guards), which every switching
+    /// semantics keeps: there is nothing for `compare` to regularize.
+    pub impacts: bool,
 }
 
 /// The catalogue.
@@ -118,6 +121,7 @@ pub const CATALOGUE: &[Entry] = &[
         states: POSITION_VELOCITY,
         init: &[0.4, 0.0],
         t_end: 20.0,
+        impacts: false,
     },
     Entry {
         name: "coulomb",
@@ -133,6 +137,7 @@ pub const CATALOGUE: &[Entry] = &[
         states: POSITION_VELOCITY,
         init: &[1.0, 0.0],
         t_end: 20.0,
+        impacts: false,
     },
     Entry {
         name: "stribeck-belt",
@@ -147,6 +152,7 @@ pub const CATALOGUE: &[Entry] = &[
         states: POSITION_VELOCITY,
         init: &[0.0, 0.2],
         t_end: 40.0,
+        impacts: false,
     },
     Entry {
         name: "belt2",
@@ -164,6 +170,7 @@ pub const CATALOGUE: &[Entry] = &[
         states: &["x1", "u1", "x2", "u2"],
         init: &[0.0, 0.0, 0.0, 0.0],
         t_end: 300.0,
+        impacts: false,
     },
     Entry {
         name: "relay",
@@ -176,6 +183,7 @@ pub const CATALOGUE: &[Entry] = &[
         states: &["x1", "x2", "x3"],
         init: &[0.1, 0.0, 0.0],
         t_end: 10.0,
+        impacts: false,
     },
     Entry {
         name: "smc",
@@ -184,6 +192,7 @@ pub const CATALOGUE: &[Entry] = &[
         states: &["x1", "x2"],
         init: &[1.0, 0.0],
         t_end: 8.0,
+        impacts: false,
     },
     Entry {
         name: "pendulum",
@@ -196,8 +205,71 @@ pub const CATALOGUE: &[Entry] = &[
         states: &["theta", "omega"],
         init: &[1.0, 0.0],
         t_end: 10.0,
+        impacts: false,
+    },
+    Entry {
+        name: "bouncing-ball",
+        doc: "x'' = -g in flight, v+ = -e v- at each impact on the floor x = 0 (a unilateral contact): the impacts accumulate at t1 (1 + e)/(1 - e) (Zeno), then the ball rests on the floor",
+        params: &[
+            pos("g", 9.81, "m/s^2", "gravity"),
+            Param { range: Range::Closed(0.0, 1.0), ..p("e", 0.7, "-", "coefficient of restitution") },
+            nonneg("h0", 2.0, "m", "drop height: the initial x (unless --init x=...)"),
+        ],
+        states: &["x", "v"],
+        init: &[2.0, 0.0],
+        t_end: 5.0,
+        impacts: true,
+    },
+    Entry {
+        name: "impact-oscillator",
+        doc: "m x'' + c x' + k x = F cos(omega t) against a rigid stop at x = d, v+ = -e v- at each impact (the gap d - x a unilateral contact); undamped, a period-1 orbit in closed form",
+        params: &[
+            MASS,
+            nonneg("c", 0.0, "N s/m", "viscous damping"),
+            STIFFNESS,
+            p("F", 2.0, "N", "forcing amplitude"),
+            pos("omega", 2.5, "rad/s", "forcing frequency"),
+            p("d", 0.1, "m", "position of the stop"),
+            Param { range: Range::Closed(0.0, 1.0), ..p("e", 0.8, "-", "coefficient of restitution") },
+        ],
+        states: &["x", "v"],
+        init: &[0.0, 0.0],
+        t_end: 60.0,
+        impacts: true,
+    },
+    Entry {
+        name: "backlash",
+        doc: "two inertias through a play |x1 - x2| <= b: m1 x1'' = F cos(omega t) - k1 x1 - c v1, m2 x2'' = -k2 x2 - c v2, colliding at either end with restitution e on v1 - v2 (momentum kept)",
+        params: &[
+            pos("m1", 1.0, "kg", "mass of the driven body"),
+            pos("m2", 1.0, "kg", "mass of the load"),
+            nonneg("k1", 1.0, "N/m", "spring from the ground to the driven body"),
+            nonneg("k2", 1.0, "N/m", "spring from the ground to the load"),
+            nonneg("c", 0.05, "N s/m", "viscous damping of each body"),
+            p("F", 1.0, "N", "forcing amplitude on the driven body"),
+            pos("omega", 1.3, "rad/s", "forcing frequency"),
+            pos("b", 0.2, "m", "half the play"),
+            Param { range: Range::Closed(0.0, 1.0), ..p("e", 0.5, "-", "coefficient of restitution") },
+        ],
+        states: &["x1", "v1", "x2", "v2"],
+        init: &[0.0, 0.0, 0.0, 0.0],
+        t_end: 60.0,
+        impacts: true,
     },
 ];
+
+/// The initial state of `entry` with the resolved `params`: its `init`,
+/// with the components that a parameter sets (the bouncing ball's drop
+/// height `h0` is its initial `x`). `--init` overrides it.
+pub fn initial_state(entry: &Entry, params: &BTreeMap<&'static str, f64>) -> Vec<f64> {
+    let mut x0 = entry.init.to_vec();
+    if entry.name == "bouncing-ball" {
+        if let Some(&h0) = params.get("h0") {
+            x0[0] = h0;
+        }
+    }
+    x0
+}
 
 /// Look a model up by name.
 pub fn entry(name: &str) -> Option<&'static Entry> {
@@ -341,6 +413,19 @@ pub fn run(
         "relay" => job.run(RelayFeedback::new(g("xi"), g("omega"), g("sigma"))),
         "smc" => job.run(SlidingModeController::new(g("k"), g("c"))),
         "pendulum" => job.run(Pendulum { g: g("g"), l: g("l"), d: g("d") }),
+        "bouncing-ball" => job.run(BouncingBall::new(g("g"), g("e"))),
+        "impact-oscillator" => {
+            job.run(ImpactOscillator::new(g("m"), g("c"), g("k"), g("F"), g("omega"), g("d"), g("e")))
+        }
+        "backlash" => job.run(Backlash2::new(
+            [g("m1"), g("m2")],
+            [g("k1"), g("k2")],
+            g("c"),
+            g("F"),
+            g("omega"),
+            g("b"),
+            g("e"),
+        )),
         other => Err(CliError::UnknownModel { name: other.to_string() }),
     }
 }

@@ -40,6 +40,7 @@ impl Config {
     /// 1e-10, the regularized runs also with the stiff Ros4; grid 0.005 (the
     /// lesson's).
     pub fn new(entry: &'static Entry, params: BTreeMap<&'static str, f64>) -> Self {
+        let x0 = catalogue::initial_state(entry, &params);
         Config {
             entry,
             params,
@@ -49,7 +50,7 @@ impl Config {
             rtol: 1e-8,
             atol: 1e-10,
             dt: 0.005,
-            x0: entry.init.to_vec(),
+            x0,
             stiff: true,
             max_steps: 20_000_000,
         }
@@ -112,6 +113,12 @@ pub fn compare(config: Config) -> Result<Comparison, CliError> {
         let opts = config.options(s).max_steps(budget);
         catalogue::run(config.entry, &config.params, Method::Ros4, config.t_end, &config.x0, &opts)
     };
+    if config.entry.impacts {
+        return Err(CliError::NotComparable {
+            name: config.entry.name.to_string(),
+            why: "its impacts are reset guards, which every semantics keeps: the regularized runs would repeat the ideal one (simulate it instead)",
+        });
+    }
     let ideal = run_with(config.method, Semantics::Exact)?;
     if let Some(e) = &ideal.error {
         return Err(e.clone().into());

@@ -10,6 +10,9 @@ pub enum CliError {
     Filippov(filippov::Error),
     /// A catalogue run was asked for a model the catalogue does not have.
     UnknownModel { name: String },
+    /// `compare` was asked for a model it has nothing to compare on (no
+    /// switching surface that a regularization would change).
+    NotComparable { name: String, why: &'static str },
 }
 
 impl std::fmt::Display for CliError {
@@ -17,6 +20,7 @@ impl std::fmt::Display for CliError {
         match self {
             CliError::Filippov(e) => e.fmt(f),
             CliError::UnknownModel { name } => write!(f, "unknown model '{name}'"),
+            CliError::NotComparable { name, why } => write!(f, "cannot compare model '{name}': {why}"),
         }
     }
 }
@@ -26,7 +30,7 @@ impl std::error::Error for CliError {
         match self {
             // transparent: the library error's own source
             CliError::Filippov(e) => e.source(),
-            CliError::UnknownModel { .. } => None,
+            CliError::UnknownModel { .. } | CliError::NotComparable { .. } => None,
         }
     }
 }

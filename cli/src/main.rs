@@ -7,11 +7,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use filippov::{Method, Options, Semantics};
+use filippov::{EventKind, Method, Options, Semantics};
 use filippov_cli::catalogue::{self, CATALOGUE, Entry};
 use filippov_cli::compare::{Config, compare};
 use filippov_cli::output::num;
-use filippov_cli::plot::{Figure, Panel, Series, palette, sliding_intervals, write_figure};
+use filippov_cli::plot::{
+    Figure, IDEAL, Marker, Panel, Series, contact_intervals, palette, sliding_intervals, trace_with_jumps, write_figure,
+};
 
 #[derive(Parser)]
 #[command(
@@ -313,27 +315,52 @@ fn models() {
 }
 
 /// `simulate --plot`: the states against time, one panel each (all in one
-/// panel beyond four states), the k-th state in the k-th palette colour;
-/// the intervals where the event log has a guard sliding (a friction guard:
-/// the block sticks) shaded.
+/// panel beyond four states), the k-th state in the k-th palette colour,
+/// every jump drawn as a jump ([`trace_with_jumps`]: a vertical segment,
+/// never a line across it); with up to four states the impacts (the state
+/// before each reset) and the Zeno limits marked in black. Shaded: the
+/// intervals where the event log has a guard sliding (a friction guard: the
+/// block sticks) or a unilateral contact closed (at rest on the stop).
 fn plot_run(path: &std::path::Path, title: &str, run: &catalogue::Run) -> Result<(), filippov::OutputError> {
-    let trace = |j: usize| run.t.iter().zip(&run.x).map(|(t, x)| (*t, x[j])).collect::<Vec<_>>();
+    let trace = |j: usize| trace_with_jumps(&run.t, &run.x, &run.events, j);
+    let marks = |kind: EventKind, after: bool, j: usize| -> Vec<(f64, f64)> {
+        let value = |e: &filippov::Event| if after { e.x_after().get(j).copied() } else { e.x.get(j).copied() };
+        run.events.iter().filter(|e| e.kind == kind).filter_map(|e| value(e).map(|v| (e.t, v))).collect()
+    };
     let series: Vec<Series> =
         run.names.iter().enumerate().map(|(j, name)| Series::line(name, trace(j), palette(j))).collect();
     let panels: Vec<Panel> = if series.len() <= 4 {
-        series.into_iter().map(|s| Panel { y_label: s.name, series: vec![s] }).collect()
+        series
+            .into_iter()
+            .enumerate()
+            .map(|(j, s)| {
+                let mut panel = vec![s];
+                for (name, kind, after, marker) in [
+                    ("impact", EventKind::Reset, false, Marker::Triangle),
+                    ("Zeno limit", EventKind::Zeno, true, Marker::Circle),
+                ] {
+                    let points = marks(kind, after, j);
+                    if !points.is_empty() {
+                        panel.push(Series { line: false, ..Series::line(name, points, IDEAL).marker(marker) });
+                    }
+                }
+                Panel { y_label: &run.names[j], series: panel }
+            })
+            .collect()
     } else {
         vec![Panel { y_label: "state", series }]
     };
     let t_end = run.t.last().copied().unwrap_or(0.0);
-    let fig = Figure {
-        title,
-        x_label: "t",
-        panels,
-        log_log: false,
-        shade: sliding_intervals(&run.events, t_end),
-        shade_label: "sliding / stuck",
+    let sliding = sliding_intervals(&run.events, t_end);
+    let contact = contact_intervals(&run.events, t_end);
+    let shade_label = match (sliding.is_empty(), contact.is_empty()) {
+        (false, false) => "sliding / stuck / in contact",
+        (true, false) => "in contact",
+        _ => "sliding / stuck",
     };
+    let mut shade = sliding;
+    shade.extend(contact);
+    let fig = Figure { title, x_label: "t", panels, log_log: false, shade, shade_label };
     write_figure(path, &fig)
 }
 
@@ -357,7 +384,7 @@ fn simulate(
 ) -> Result<(), String> {
     let entry = model_entry(model)?;
     let params = catalogue::resolve(entry, &parse_assignments(set, "parameter")?)?;
-    let mut x0 = entry.init.to_vec();
+    let mut x0 = catalogue::initial_state(entry, &params);
     for (name, v) in parse_assignments(init, "initial state")? {
         let i = entry.states.iter().position(|s| *s == name).ok_or_else(|| {
             format!("model '{model}' has no state {} (states: {})", quote(&name), entry.states.join(", "))
@@ -538,12 +565,12 @@ fn sweep_job(a: SweepArgs) -> Result<(), String> {
     }
     let (rtol, atol) = (positive(a.rtol, "rtol")?, positive(a.atol, "atol")?);
     let period_rtol = positive(a.period_rtol.unwrap_or(1e3 * rtol), "period-rtol")?;
-    let mut x0 = entry.init.to_vec();
+    let mut init = Vec::new();
     for (name, v) in parse_assignments(&a.init, "initial state")? {
         let i = entry.states.iter().position(|s| *s == name).ok_or_else(|| {
             format!("model '{}' has no state {} (states: {})", entry.name, quote(&name), entry.states.join(", "))
         })?;
-        x0[i] = v;
+        init.push((i, v));
     }
     // every point's parameters and options, checked before any run
     let mut points = Vec::with_capacity(grid.len());
@@ -575,6 +602,7 @@ fn sweep_job(a: SweepArgs) -> Result<(), String> {
     }
     // the model's guard names, from a probe run of the first point
     let (_, params0, opts0) = &points[0];
+    let x0 = sweep::point_state(entry, params0, &init);
     let probe = catalogue::run(entry, params0, method, a.t_end * 1e-9, &x0, opts0).map_err(|e| library_message(&e))?;
     let guard = match a.guard {
         Some(g) if probe.guard_names.contains(&g) => Some(g),
@@ -596,7 +624,7 @@ fn sweep_job(a: SweepArgs) -> Result<(), String> {
         entry,
         swept,
         points,
-        x0,
+        init,
         method,
         t_end: a.t_end,
         transient: a.transient,

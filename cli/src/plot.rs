@@ -18,7 +18,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use filippov::OutputError;
-use filippov::{Event, Side};
+use filippov::{Event, EventKind, Side, State};
+use nalgebra::Dyn;
 
 /// The colour of the ideal (exact) run: black.
 pub const IDEAL: RGBColor = RGBColor(0, 0, 0);
@@ -115,20 +116,33 @@ pub struct Figure<'a> {
 /// at the end.
 #[must_use]
 pub fn sliding_intervals(events: &[Event], t_end: f64) -> Vec<(f64, f64)> {
+    intervals_on(events, t_end, Side::Sliding)
+}
+
+/// The intervals during which some unilateral contact of the log was
+/// closed (a ball at rest on the floor, two bodies moving together), up to
+/// `t_end` for one still closed at the end.
+#[must_use]
+pub fn contact_intervals(events: &[Event], t_end: f64) -> Vec<(f64, f64)> {
+    intervals_on(events, t_end, Side::Contact)
+}
+
+/// The intervals during which some guard of the log was on `side`, merged.
+fn intervals_on(events: &[Event], t_end: f64, side: Side) -> Vec<(f64, f64)> {
     let mut open: Vec<(usize, f64)> = Vec::new();
     let mut out = Vec::new();
     for e in events {
         let g = e.guard.index();
-        if e.side_before == Side::Sliding && e.side_after != Side::Sliding {
+        if e.side_before == side && e.side_after != side {
             if let Some(k) = open.iter().position(|&(h, _)| h == g) {
                 out.push((open.swap_remove(k).1, e.t));
             }
-        } else if e.side_after == Side::Sliding && !open.iter().any(|&(h, _)| h == g) {
+        } else if e.side_after == side && !open.iter().any(|&(h, _)| h == g) {
             open.push((g, e.t));
         }
     }
     out.extend(open.into_iter().map(|(_, t0)| (t0, t_end)));
-    // merge overlaps (several guards sliding at once)
+    // merge overlaps (several guards at once)
     out.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut merged: Vec<(f64, f64)> = Vec::new();
     for (a, b) in out {
@@ -138,6 +152,54 @@ pub fn sliding_intervals(events: &[Event], t_end: f64) -> Vec<(f64, f64)> {
         }
     }
     merged
+}
+
+/// Component `j` of an output `(t, x)` against time, with every jump of
+/// the log drawn as a jump: a reset (or a caller's action) at `te` is the
+/// two points `(te, x⁻)`, `(te, x⁺)` one above the other, inserted where
+/// the output does not have them (an output grid); a Zeno jump is the
+/// limit state from the last impact `t_k` on (what the solution reads over
+/// `(t_k, t∞)`), so the point `(t_k, limit)` follows the state after that
+/// impact. A line through the result never interpolates across a jump.
+/// Events without states ([`Options::event_states`](filippov::Options::event_states)
+/// off) add nothing.
+#[must_use]
+pub fn trace_with_jumps(t: &[f64], x: &[State<Dyn>], events: &[Event], j: usize) -> Vec<(f64, f64)> {
+    let has_point_at = |te: f64| t.binary_search_by(|v| v.total_cmp(&te)).is_ok();
+    let mut extra: Vec<(f64, f64)> = Vec::new();
+    let mut last_reset: Vec<(usize, f64)> = Vec::new();
+    for e in events {
+        let (Some(before), Some(after)) = (e.x.get(j), e.x_after().get(j)) else { continue };
+        match e.kind {
+            EventKind::Reset | EventKind::Action => {
+                if e.kind == EventKind::Reset {
+                    last_reset.retain(|&(g, _)| g != e.guard.index());
+                    last_reset.push((e.guard.index(), e.t));
+                }
+                if !has_point_at(e.t) {
+                    extra.extend([(e.t, *before), (e.t, *after)]);
+                }
+            }
+            EventKind::Zeno => {
+                if let Some(&(_, t_k)) = last_reset.iter().find(|&&(g, _)| g == e.guard.index()) {
+                    extra.push((t_k, *after));
+                }
+            }
+            _ => {}
+        }
+    }
+    // merge by time (both in time order); at one time the output first
+    let mut out = Vec::with_capacity(t.len() + extra.len());
+    let mut k = 0;
+    for (ti, xi) in t.iter().zip(x) {
+        while k < extra.len() && extra[k].0 < *ti {
+            out.push(extra[k]);
+            k += 1;
+        }
+        out.push((*ti, xi[j]));
+    }
+    out.extend_from_slice(&extra[k..]);
+    out
 }
 
 /// A drawing failure (plotters renders into memory, so this is not an I/O

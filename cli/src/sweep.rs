@@ -99,9 +99,23 @@ pub fn defaults(model: &str) -> (&'static str, &'static str) {
         "relay" => ("x1=0:rising", "x2"),
         "smc" => ("x2=0:any", "x1"),
         "pendulum" => ("omega=0:falling", "theta"),
+        // the impact models: the apexes (turning points away from the stop)
+        "bouncing-ball" | "impact-oscillator" => ("v=0:falling", "x"),
+        "backlash" => ("v2=0:falling", "x2"),
         // lesson, coulomb, stribeck-belt
         _ => ("stick", "x"),
     }
+}
+
+/// The initial state of one point: the model's for its parameters, with
+/// the `--init` overrides.
+#[must_use]
+pub fn point_state(entry: &Entry, params: &BTreeMap<&'static str, f64>, init: &[(usize, f64)]) -> Vec<f64> {
+    let mut x0 = catalogue::initial_state(entry, params);
+    for &(i, v) in init {
+        x0[i] = v;
+    }
+    x0
 }
 
 /// A sweep of a catalogue model, all inputs checked.
@@ -112,7 +126,10 @@ pub struct Config<'a> {
     /// One point per run: the swept values (in `swept` order), the
     /// resolved parameters and the run's options.
     pub points: Vec<(Vec<f64>, BTreeMap<&'static str, f64>, Options)>,
-    pub x0: Vec<f64>,
+    /// The `--init` overrides `(state index, value)` of each point's
+    /// initial state ([`catalogue::initial_state`]: it may depend on the
+    /// point's parameters, the bouncing ball's `h0`).
+    pub init: Vec<(usize, f64)>,
     pub method: Method,
     pub t_end: f64,
     pub transient: f64,
@@ -140,7 +157,8 @@ pub struct Row {
 #[must_use]
 pub fn run(cfg: &Config<'_>) -> Vec<Row> {
     let rows = Sweep::new().threads(cfg.threads).run(&cfg.points, |(values, params, opts)| {
-        let r = catalogue::run(cfg.entry, params, cfg.method, cfg.t_end, &cfg.x0, opts);
+        let x0 = point_state(cfg.entry, params, &cfg.init);
+        let r = catalogue::run(cfg.entry, params, cfg.method, cfg.t_end, &x0, opts);
         let summary = match r {
             Err(crate::CliError::Filippov(filippov::Error::Setup(e))) => Summary::failed(Some(Failure::Setup(e))),
             Err(e) => Summary::failed(Some(Failure::Other(e.to_string()))),

@@ -921,3 +921,266 @@ impl Model for TableBall {
         x[1] *= -self.e;
     }
 }
+
+/// A harmonically driven oscillator hitting a rigid stop:
+/// `m x'' + c x' + k x = F cos(ω t)` while `x < d`, Newton restitution
+/// `v⁺ = −e·v⁻` at each impact on the stop `x = d`. States `x`, `v`; one
+/// guard `stop`, the gap `h = d − x ≥ 0` as a unilateral contact (its normal
+/// velocity `−v`, its force on `v`), so that a motion that comes to rest on
+/// the stop (Zeno, `e = 0`) stays there while the forcing presses it and
+/// lifts off when it pulls. Undamped (`c = 0`) it has the closed-form
+/// period-1 orbits of [`ImpactOscillator::period_one_orbits`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImpactOscillator {
+    /// Mass.
+    pub m: f64,
+    /// Viscous damping coefficient.
+    pub c: f64,
+    /// Stiffness.
+    pub k: f64,
+    /// Forcing amplitude `F`.
+    pub force: f64,
+    /// Forcing angular frequency `ω`.
+    pub omega: f64,
+    /// Position of the stop `d` (the gap from the spring's rest position).
+    pub d: f64,
+    /// Coefficient of restitution.
+    pub e: f64,
+    guards: Guards,
+    stop: GuardId,
+}
+
+/// A period-1 orbit of the undamped [`ImpactOscillator`]: one impact per
+/// forcing period `T = 2π/ω`, at the times `(phase + 2πj)/ω`, arriving at
+/// the stop with velocity `impact_velocity > 0` and leaving with
+/// `−e·impact_velocity`. Derived in docs/exact-references.md ("Impact
+/// oscillator period-1 orbit").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PeriodOneOrbit {
+    /// Forcing phase `φ = ω t_impact mod 2π`, in `[0, 2π)`.
+    pub phase: f64,
+    /// Velocity just before each impact (positive: towards the stop).
+    pub impact_velocity: f64,
+    omega0: f64,
+    omega: f64,
+    /// Amplitude of the forced response `A = (F/m)/(ω0² − ω²)`.
+    amplitude: f64,
+    d: f64,
+    e: f64,
+}
+
+impl PeriodOneOrbit {
+    /// The forcing period `2π/ω`.
+    pub fn period(&self) -> f64 {
+        std::f64::consts::TAU / self.omega
+    }
+
+    /// The first impact time at or after `t`.
+    pub fn next_impact(&self, t: f64) -> f64 {
+        let t0 = self.phase / self.omega;
+        t0 + ((t - t0) / self.period()).ceil() * self.period()
+    }
+
+    /// The state `[x, v]` on the orbit at time `t` (at an impact time: the
+    /// state after the impact).
+    pub fn state(&self, t: f64) -> [f64; 2] {
+        let (w0, w, a) = (self.omega0, self.omega, self.amplitude);
+        let t0 = self.phase / w;
+        let tau = (t - t0).rem_euclid(self.period());
+        // the free oscillation about the forced response, from just after an impact
+        let y0 = self.d - a * self.phase.cos();
+        let y1 = -self.e * self.impact_velocity + a * w * self.phase.sin();
+        let (s, c) = (w0 * tau).sin_cos();
+        let (sf, cf) = (self.phase + w * tau).sin_cos();
+        [y0 * c + y1 / w0 * s + a * cf, -y0 * w0 * s + y1 * c - a * w * sf]
+    }
+}
+
+impl ImpactOscillator {
+    /// Mass `m`, damping `c`, stiffness `k`, forcing `F cos(ω t)`, stop at
+    /// `x = d`, restitution `e`.
+    pub fn new(m: f64, c: f64, k: f64, force: f64, omega: f64, d: f64, e: f64) -> Self {
+        let mut guards = Guards::new();
+        let stop = guards.add(
+            Guard::reset("stop")
+                .affine(vec![(0, -1.0)])
+                .direction(Direction::Falling)
+                .unilateral(vec![(1, -1.0)], vec![(1, -1.0)]),
+        );
+        ImpactOscillator { m, c, k, force, omega, d, e, guards, stop }
+    }
+
+    /// The stop's guard.
+    pub fn stop(&self) -> GuardId {
+        self.stop
+    }
+
+    /// The candidate period-1 orbits of the undamped oscillator (`c = 0`),
+    /// in closed form: the roots `φ` of `sin φ + r cos φ = r d/A` with
+    /// `A = (F/m)/(ω0² − ω²)`, `K = ω0 tan(π ω0/ω)`,
+    /// `r = (1 − e) K / ((1 + e) ω)`, and impact velocity
+    /// `V = 2 K (A cos φ − d)/(1 + e)`, kept when `V > 0`. Empty when
+    /// `c ≠ 0`, at resonance (`ω0/ω` an integer or a half-integer) or when
+    /// the equation has no root. Whether the flight between impacts stays
+    /// off the stop (`x < d`, else the orbit is not a motion) and whether
+    /// the orbit is stable is not decided here: the tests check both for
+    /// the parameters they use.
+    pub fn period_one_orbits(&self) -> Vec<PeriodOneOrbit> {
+        let w0 = (self.k / self.m).sqrt();
+        let w = self.omega;
+        let ratio = w0 / w;
+        let resonant = (ratio - ratio.round()).abs() < 1e-12 || (ratio - 0.5 - (ratio - 0.5).round()).abs() < 1e-12;
+        if self.c != 0.0 || resonant || !(w0.is_finite() && w > 0.0) {
+            return Vec::new();
+        }
+        let a = self.force / self.m / (w0 * w0 - w * w);
+        let kk = w0 * (std::f64::consts::PI * ratio).tan();
+        let r = (1.0 - self.e) * kk / ((1.0 + self.e) * w);
+        // sin φ + r cos φ = √(1 + r²) sin(φ + α), α = atan r
+        let rhs = r * self.d / a / r.hypot(1.0);
+        if !(rhs.abs() <= 1.0) {
+            return Vec::new();
+        }
+        let alpha = r.atan();
+        let s = rhs.asin();
+        [s - alpha, std::f64::consts::PI - s - alpha]
+            .into_iter()
+            .map(|phi| phi.rem_euclid(std::f64::consts::TAU))
+            .filter_map(|phase| {
+                let v = 2.0 * kk * (a * phase.cos() - self.d) / (1.0 + self.e);
+                (v > 0.0).then_some(PeriodOneOrbit {
+                    phase,
+                    impact_velocity: v,
+                    omega0: w0,
+                    omega: w,
+                    amplitude: a,
+                    d: self.d,
+                    e: self.e,
+                })
+            })
+            .collect()
+    }
+}
+
+impl Model for ImpactOscillator {
+    fixed_state!(2: "x", "v");
+    #[inline]
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, _mode: &Mode, dx: &mut SVector<f64, 2>) {
+        dx[0] = x[1];
+        dx[1] = (self.force * (self.omega * t).cos() - self.c * x[1] - self.k * x[0]) / self.m;
+    }
+    fn guards(&self) -> Guards {
+        self.guards.clone()
+    }
+    #[inline]
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 2>, _mode: &Mode) -> f64 {
+        the_guard(id, self.stop, self.d - x[0])
+    }
+    fn reset(&self, _id: GuardId, _t: f64, x: &mut SVector<f64, 2>, _memory: &mut [i64], _mode: &Mode) {
+        x[1] *= -self.e;
+    }
+}
+
+/// Two inertias coupled through a gap (backlash) with impacts: a driven
+/// body `m1 x1'' = F cos(ω t) − k1 x1 − c v1` and a load
+/// `m2 x2'' = −k2 x2 − c v2`, each tied to the ground by its spring, free
+/// of each other while the play `δ = x1 − x2` is inside `[−b, b]`. At
+/// either end of the play they collide: the relative velocity
+/// `u = v1 − v2` is reversed with restitution `e` (`u⁺ = −e u⁻`) and the
+/// momentum `m1 v1 + m2 v2` is kept. State `[x1, v1, x2, v2]`; guards
+/// `gap_hi = b − δ` and `gap_lo = b + δ`, each a unilateral contact whose
+/// force acts on both velocities, equal and opposite, so that two bodies
+/// that come to rest against each other (Zeno, `e = 0`) move together
+/// until the contact force changes sign. Written with the library's
+/// reset guards directly (two bodies, two contacts).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Backlash2 {
+    /// Mass of the driven body.
+    pub m1: f64,
+    /// Mass of the load.
+    pub m2: f64,
+    /// Spring from the ground to the driven body.
+    pub k1: f64,
+    /// Spring from the ground to the load.
+    pub k2: f64,
+    /// Viscous damping of each body.
+    pub c: f64,
+    /// Forcing amplitude on the driven body.
+    pub force: f64,
+    /// Forcing angular frequency.
+    pub omega: f64,
+    /// Half the play: `|x1 − x2| ≤ b`.
+    pub b: f64,
+    /// Coefficient of restitution of the collisions.
+    pub e: f64,
+    guards: Guards,
+    hi: GuardId,
+    lo: GuardId,
+}
+
+impl Backlash2 {
+    /// Masses `[m1, m2]`, springs `[k1, k2]`, damping `c`, forcing
+    /// `F cos(ω t)` on body 1, half-play `b`, restitution `e`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new([m1, m2]: [f64; 2], [k1, k2]: [f64; 2], c: f64, force: f64, omega: f64, b: f64, e: f64) -> Self {
+        let mut guards = Guards::new();
+        // gap_hi = b − (x1 − x2): σ = v2 − v1, the force pushes body 1 back
+        // and body 2 on (∇σ·n = 1/m1 + 1/m2 > 0); gap_lo the mirror image
+        let hi = guards.add(
+            Guard::reset("gap_hi")
+                .affine(vec![(0, -1.0), (2, 1.0)])
+                .direction(Direction::Falling)
+                .unilateral(vec![(1, -1.0), (3, 1.0)], vec![(1, -1.0 / m1), (3, 1.0 / m2)]),
+        );
+        let lo = guards.add(
+            Guard::reset("gap_lo")
+                .affine(vec![(0, 1.0), (2, -1.0)])
+                .direction(Direction::Falling)
+                .unilateral(vec![(1, 1.0), (3, -1.0)], vec![(1, 1.0 / m1), (3, -1.0 / m2)]),
+        );
+        Backlash2 { m1, m2, k1, k2, c, force, omega, b, e, guards, hi, lo }
+    }
+
+    /// The guard of the upper end of the play (`x1 − x2 = b`).
+    pub fn gap_hi(&self) -> GuardId {
+        self.hi
+    }
+
+    /// The guard of the lower end of the play (`x1 − x2 = −b`).
+    pub fn gap_lo(&self) -> GuardId {
+        self.lo
+    }
+}
+
+impl Model for Backlash2 {
+    fixed_state!(4: "x1", "v1", "x2", "v2");
+    #[inline]
+    fn rhs(&self, t: f64, x: &SVector<f64, 4>, _mode: &Mode, dx: &mut SVector<f64, 4>) {
+        dx[0] = x[1];
+        dx[1] = (self.force * (self.omega * t).cos() - self.k1 * x[0] - self.c * x[1]) / self.m1;
+        dx[2] = x[3];
+        dx[3] = (-self.k2 * x[2] - self.c * x[3]) / self.m2;
+    }
+    fn guards(&self) -> Guards {
+        self.guards.clone()
+    }
+    #[inline]
+    fn guard(&self, id: GuardId, _t: f64, x: &SVector<f64, 4>, _mode: &Mode) -> f64 {
+        let play = x[0] - x[2];
+        if id == self.hi {
+            self.b - play
+        } else if id == self.lo {
+            self.b + play
+        } else {
+            f64::NAN
+        }
+    }
+    fn reset(&self, _id: GuardId, _t: f64, x: &mut SVector<f64, 4>, _memory: &mut [i64], _mode: &Mode) {
+        // u⁺ = −e u⁻ with the momentum kept: each body's share of the
+        // impulse (1 + e)·μ·u, μ = m1 m2 / (m1 + m2)
+        let u = x[1] - x[3];
+        let impulse = (1.0 + self.e) * self.m1 * self.m2 / (self.m1 + self.m2) * u;
+        x[1] -= impulse / self.m1;
+        x[3] += impulse / self.m2;
+    }
+}

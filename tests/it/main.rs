@@ -16,6 +16,7 @@ mod detection;
 mod elements;
 mod friction;
 mod guards;
+mod impact_oscillator;
 mod impacts;
 mod invariance;
 mod lesson_reference;
