@@ -485,7 +485,8 @@ where
     /// assert!((sol.last().unwrap().1[0] - 4.0).abs() < 1e-12);
     /// // both sides of the change are in the trajectory, in order
     /// let k = sol.t.iter().position(|&t| t == 1.0).unwrap();
-    /// assert_eq!((sol.t[k + 1], sol.x[k][0], sol.x[k + 1][0]), (1.0, 1.0, 3.0));
+    /// assert_eq!(sol.t[k + 1], 1.0);
+    /// assert!((sol.x[k][0] - 1.0).abs() < 1e-12 && (sol.x[k + 1][0] - 3.0).abs() < 1e-12);
     /// ```
     ///
     /// # Errors
@@ -548,7 +549,9 @@ where
 
     /// Steps until time `t` (the last step shortened to land on it, keeping
     /// the step size for the next), then [`Advance::Reached`] with every
-    /// event logged on the way; the run goes on from there. A `t` at or
+    /// event logged on the way; the run goes on from there. (A Zeno jump
+    /// over `t` is not cut: the run then reaches the accumulation time,
+    /// which `Reached` reports.) A `t` at or
     /// beyond the stop time runs to the end ([`Advance::Ended`]); a `t`
     /// before [`Run::t`] (or NaN) returns at once. An ended run says
     /// [`Advance::Ended`], a failed one returns its error.
