@@ -271,6 +271,34 @@ pub fn initial_state(entry: &Entry, params: &BTreeMap<&'static str, f64>) -> Vec
     x0
 }
 
+/// Whether `x0` is a state the impact model `entry` can start from: on
+/// the open side of each stop (the bouncing ball at `x ≥ 0`, the impact
+/// oscillator at `x ≤ d`, the backlash's play `|x1 − x2| ≤ b`); every state
+/// of the other models is.
+///
+/// # Errors
+///
+/// [`CliError::InfeasibleStart`] naming the violated stop.
+pub fn check_start(entry: &Entry, params: &BTreeMap<&'static str, f64>, x0: &[f64]) -> Result<(), CliError> {
+    let g = |name: &str| params.get(name).copied().unwrap_or(f64::NAN);
+    let at = |i: usize| x0.get(i).copied().unwrap_or(f64::NAN);
+    let n = crate::output::num;
+    let why = match entry.name {
+        "bouncing-ball" if !(at(0) >= 0.0) => Some(format!("x = {} is below the floor x = 0", n(at(0)))),
+        "impact-oscillator" if !(at(0) <= g("d")) => {
+            Some(format!("x = {} is beyond the stop d = {}", n(at(0)), n(g("d"))))
+        }
+        "backlash" if !((at(0) - at(2)).abs() <= g("b")) => {
+            Some(format!("the play x1 - x2 = {} is outside [-b, b], b = {}", n(at(0) - at(2)), n(g("b"))))
+        }
+        _ => None,
+    };
+    match why {
+        Some(why) => Err(CliError::InfeasibleStart { name: entry.name.to_string(), why }),
+        None => Ok(()),
+    }
+}
+
 /// Look a model up by name.
 pub fn entry(name: &str) -> Option<&'static Entry> {
     CATALOGUE.iter().find(|e| e.name == name)
@@ -397,6 +425,7 @@ pub fn run(
     x0: &[f64],
     opts: &Options,
 ) -> Result<Run, CliError> {
+    check_start(entry, params, x0)?;
     let g = |name: &str| params.get(name).copied().unwrap_or(f64::NAN);
     let job = Job { method, t_end, x0, opts };
     match entry.name {
@@ -417,15 +446,9 @@ pub fn run(
         "impact-oscillator" => {
             job.run(ImpactOscillator::new(g("m"), g("c"), g("k"), g("F"), g("omega"), g("d"), g("e")))
         }
-        "backlash" => job.run(Backlash2::new(
-            [g("m1"), g("m2")],
-            [g("k1"), g("k2")],
-            g("c"),
-            g("F"),
-            g("omega"),
-            g("b"),
-            g("e"),
-        )),
+        "backlash" => {
+            job.run(Backlash2::new([g("m1"), g("m2")], [g("k1"), g("k2")], g("c"), g("F"), g("omega"), g("b"), g("e")))
+        }
         other => Err(CliError::UnknownModel { name: other.to_string() }),
     }
 }

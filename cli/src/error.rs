@@ -13,6 +13,10 @@ pub enum CliError {
     /// `compare` was asked for a model it has nothing to compare on (no
     /// switching surface that a regularization would change).
     NotComparable { name: String, why: &'static str },
+    /// An impact model started on the far side of its stop (a ball below
+    /// the floor, a play wider than its gap): no motion of the model
+    /// starts there.
+    InfeasibleStart { name: String, why: String },
 }
 
 impl std::fmt::Display for CliError {
@@ -21,6 +25,7 @@ impl std::fmt::Display for CliError {
             CliError::Filippov(e) => e.fmt(f),
             CliError::UnknownModel { name } => write!(f, "unknown model '{name}'"),
             CliError::NotComparable { name, why } => write!(f, "cannot compare model '{name}': {why}"),
+            CliError::InfeasibleStart { name, why } => write!(f, "model '{name}' cannot start there: {why}"),
         }
     }
 }
@@ -30,7 +35,7 @@ impl std::error::Error for CliError {
         match self {
             // transparent: the library error's own source
             CliError::Filippov(e) => e.source(),
-            CliError::UnknownModel { .. } | CliError::NotComparable { .. } => None,
+            CliError::UnknownModel { .. } | CliError::NotComparable { .. } | CliError::InfeasibleStart { .. } => None,
         }
     }
 }

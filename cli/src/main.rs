@@ -12,7 +12,8 @@ use filippov_cli::catalogue::{self, CATALOGUE, Entry};
 use filippov_cli::compare::{Config, compare};
 use filippov_cli::output::num;
 use filippov_cli::plot::{
-    Figure, IDEAL, Marker, Panel, Series, contact_intervals, palette, sliding_intervals, trace_with_jumps, write_figure,
+    Figure, IDEAL, Marker, Panel, Series, contact_intervals, palette, refine_output, sliding_intervals,
+    trace_with_jumps, write_figure,
 };
 
 #[derive(Parser)]
@@ -314,6 +315,10 @@ fn models() {
     }
 }
 
+/// The samples of `simulate --plot` over the run's span, at least: the
+/// dense output fills the longer steps (the SVG is 960 pixels wide).
+const PLOT_RESOLUTION: usize = 1000;
+
 /// `simulate --plot`: the states against time, one panel each (all in one
 /// panel beyond four states), the k-th state in the k-th palette colour,
 /// every jump drawn as a jump ([`trace_with_jumps`]: a vertical segment,
@@ -322,7 +327,10 @@ fn models() {
 /// intervals where the event log has a guard sliding (a friction guard: the
 /// block sticks) or a unilateral contact closed (at rest on the stop).
 fn plot_run(path: &std::path::Path, title: &str, run: &catalogue::Run) -> Result<(), filippov::OutputError> {
-    let trace = |j: usize| trace_with_jumps(&run.t, &run.x, &run.events, j);
+    // the flights between impacts drawn as curves: the dense output sampled
+    // where the steps are long
+    let (t, x) = refine_output(&run.t, &run.x, |t| run.eval(t), PLOT_RESOLUTION);
+    let trace = |j: usize| trace_with_jumps(&t, &x, &run.events, j);
     let marks = |kind: EventKind, after: bool, j: usize| -> Vec<(f64, f64)> {
         let value = |e: &filippov::Event| if after { e.x_after().get(j).copied() } else { e.x.get(j).copied() };
         run.events.iter().filter(|e| e.kind == kind).filter_map(|e| value(e).map(|v| (e.t, v))).collect()
@@ -411,6 +419,10 @@ fn simulate(
     }
     if let Some(dt) = grid {
         opts = opts.try_uniform_grid(0.0, t_end, positive(dt, "grid")?).map_err(|e| compact_numbers(&e.to_string()))?;
+    }
+    if plot.is_some() {
+        // the plot samples the steps between output points
+        opts = opts.dense_output(true);
     }
     let run = catalogue::run(entry, &params, method, t_end, &x0, &opts).map_err(|e| library_message(&e))?;
     // Write everything that can be written; every failure is reported, the

@@ -202,6 +202,47 @@ pub fn trace_with_jumps(t: &[f64], x: &[State<Dyn>], events: &[Event], j: usize)
     out
 }
 
+/// The output `(t, x)` with samples of the dense output `eval` added
+/// between output points further apart than `span / resolution`, so that
+/// a line through it follows the motion where the integrator took long
+/// steps (a free flight is a polynomial its steps integrate exactly: a
+/// few steps per flight, a parabola drawn as straight chords otherwise).
+/// Only interior times of an interval are sampled (never a jump's time,
+/// where the output has both sides); where `eval` has nothing (no dense
+/// output) the output is kept as it is.
+#[must_use]
+pub fn refine_output(
+    t: &[f64],
+    x: &[State<Dyn>],
+    eval: impl Fn(f64) -> Option<State<Dyn>>,
+    resolution: usize,
+) -> (Vec<f64>, Vec<State<Dyn>>) {
+    let (mut ts, mut xs) = (Vec::with_capacity(t.len()), Vec::with_capacity(x.len()));
+    let span = match (t.first(), t.last()) {
+        (Some(a), Some(b)) if b > a => b - a,
+        _ => return (t.to_vec(), x.to_vec()),
+    };
+    let dt = span / resolution.max(1) as f64;
+    for (i, (ti, xi)) in t.iter().zip(x).enumerate() {
+        ts.push(*ti);
+        xs.push(xi.clone());
+        let Some(&next) = t.get(i + 1) else { break };
+        let gap = next - ti;
+        if gap > dt {
+            // gap / dt ≤ resolution: a bounded count
+            let pieces = (gap / dt).ceil() as usize;
+            for k in 1..pieces {
+                let tk = ti + gap * k as f64 / pieces as f64;
+                if let Some(v) = eval(tk) {
+                    ts.push(tk);
+                    xs.push(v);
+                }
+            }
+        }
+    }
+    (ts, xs)
+}
+
 /// A drawing failure (plotters renders into memory, so this is not an I/O
 /// failure of the file system) as an output error for `path`.
 fn draw_err(path: &Path, e: &dyn std::fmt::Display) -> OutputError {

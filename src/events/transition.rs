@@ -307,7 +307,7 @@ where
         if !h.is_finite() {
             return Err(RunError::NonFiniteGuard { t, guard: w.id(i), name: g.name.clone() });
         }
-        if h == 0.0 {
+        if h == 0.0 || affine_contact_at_rounding(g, x.as_slice(), h) {
             zero.push(i);
         } else {
             mode.set_sgn(i, sign(h));
@@ -366,6 +366,21 @@ where
     }
     resolve_sliding(w, guards, mode, t, x, &new_slides, &fallback, &mut logged, &mut tmp)?;
     Ok(Decided { zeros: zero, logged })
+}
+
+/// Whether the affine gap `h` of unilateral contact `g` at `x` is zero to
+/// the rounding of its evaluation: `|h| ≤ 4ε·Σ|c_j x_j|` over its gradient
+/// `c`. The projection onto a gap of several components (two bodies'
+/// positions) leaves a value of that size instead of an exact zero, which
+/// on either side would keep a plastic impact's contact open (and on the
+/// wrong side, let the next impact through).
+fn affine_contact_at_rounding(g: &Guard, x: &[f64], h: f64) -> bool {
+    if g.kind != GuardKind::Reset || g.contact.is_none() {
+        return false;
+    }
+    let Some(grad) = g.gradient.as_ref() else { return false };
+    let scale: f64 = grad.iter().map(|&(j, c)| (c * x[j]).abs()).sum();
+    h.abs() <= 4.0 * f64::EPSILON * scale
 }
 
 /// A unilateral contact (reset guard `i`, `g`) on its surface at `(t, x)`

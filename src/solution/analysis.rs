@@ -298,7 +298,8 @@ pub fn fraction_of(intervals: &[(f64, f64)], (a, b): (f64, f64)) -> f64 {
     if b.partial_cmp(&a) != Some(std::cmp::Ordering::Greater) {
         return 0.0;
     }
-    let covered: f64 = intervals.iter().map(|&(s, e)| (e.min(b) - s.max(a)).max(0.0)).sum();
+    // a fold from +0 (an empty `sum` of f64 is −0, printed "-0")
+    let covered = intervals.iter().map(|&(s, e)| (e.min(b) - s.max(a)).max(0.0)).fold(0.0, |acc, v| acc + v);
     covered / (b - a)
 }
 

@@ -59,24 +59,38 @@ fn impact_oscillator_follows_its_period_one_orbit() {
     let (sn, cs) = (period / 2.0).sin_cos();
     let r = Matrix2::new(cs, sn, -sn, cs);
     let m = r * s * r;
-    let scale = (0..100).map(|i| orbit.state(t_start + period * f64::from(i) / 100.0)).fold(0.0, |acc: f64, x| {
-        acc.max(x[0].abs()).max(x[1].abs())
-    });
+    let scale = (0..100)
+        .map(|i| orbit.state(t_start + period * f64::from(i) / 100.0))
+        .fold(0.0, |acc: f64, x| acc.max(x[0].abs()).max(x[1].abs()));
     let eps = rtol * scale + atol;
     let injected = s.norm() * sol.stats.steps as f64 * eps;
     let bound = |n: i32| (0..n).map(|k| m.pow(k as u32).norm()).sum::<f64>() * injected;
-    eprintln!("steps {}, ‖S‖ {:.3}, bounds {:.2e} (1 period) {:.2e} (10)", sol.stats.steps, s.norm(), bound(1), bound(10));
+    eprintln!(
+        "steps {}, ‖S‖ {:.3}, bounds {:.2e} (1 period) {:.2e} (10)",
+        sol.stats.steps,
+        s.norm(),
+        bound(1),
+        bound(10)
+    );
 
     // the grid: t_start + n·T
     assert_eq!(sol.t.len(), 11, "{:?}", sol.t);
     for n in [1, 10] {
         let (t, x) = (sol.t[n], sol.x[n]);
         let err = norm([x[0], x[1]], orbit.state(t));
+        eprintln!("after {n} periods: state error {err:.2e} (bound {:.2e})", bound(n as i32));
         assert!(err <= bound(n as i32), "after {n} periods: error {err:e} > {:e}", bound(n as i32));
     }
     // one impact per period, at the orbit's phase, nothing else
     assert!(sol.events.iter().all(|ev| ev.kind == EventKind::Reset), "{:?}", sol.events);
     assert_eq!(sol.events.len(), 10);
+    let (mut worst_t, mut worst_v) = (0.0_f64, 0.0_f64);
+    for (n, ev) in sol.events.iter().enumerate() {
+        let te = orbit.next_impact(t_start) + n as f64 * period;
+        worst_t = worst_t.max((ev.t - te).abs());
+        worst_v = worst_v.max((ev.x[1] - v_imp).abs());
+    }
+    eprintln!("impact times: max error {worst_t:.2e}; impact velocities: max error {worst_v:.2e} (V = {v_imp})");
     for (n, ev) in sol.events.iter().enumerate() {
         let tol = bound(n as i32 + 1);
         let te = orbit.next_impact(t_start) + n as f64 * period;
@@ -144,9 +158,12 @@ fn backlash_collisions_keep_the_momentum_and_reverse_the_play() {
 /// `k2 = 0`, `b = 0.1`): body 1 swings `x1 = −cos t`, collides at
 /// `t1 = acos(0.9)` with `v1 = sin t1`, the pair leaves at `v1/2` and
 /// swings with `ω = 1/√2`: `x1 = −0.9 cos ωτ + (v/ω) sin ωτ`, zero at
-/// `τ = atan(0.9 ω/v)/ω`. Lift-off located on the contact force, a state
-/// function: to the integration's accuracy (rtol 1e-10: 1e-8 on the time,
-/// the velocity there being ≈ 0.6).
+/// `τ = atan(0.9 ω/v)/ω`. The collision time to 1e-9: the flight is
+/// harmonic, integrated (rtol 1e-10, |x| ≤ 1) to a position error of a
+/// few 1e-10, which the relative velocity 0.44 at the collision turns into
+/// a time error of up to about 1e-9 (measured: 1.3e-11). Lift-off located
+/// on the contact force, a state function: to the integration's accuracy
+/// (1e-8 on the time, the velocity there being ≈ 0.6).
 #[test]
 fn backlash_plastic_collision_closes_the_contact_until_the_force_pulls() {
     let model = Backlash2::new([1.0, 1.0], [1.0, 0.0], 0.0, 0.0, 1.0, 0.1, 0.0);
@@ -155,7 +172,7 @@ fn backlash_plastic_collision_closes_the_contact_until_the_force_pulls() {
     let kinds: Vec<EventKind> = sol.events.iter().map(|ev| ev.kind).collect();
     assert_eq!(&kinds[..3], [EventKind::Reset, EventKind::ContactBegin, EventKind::LiftOff], "{:?}", sol.events);
     let t1 = 0.9_f64.acos();
-    assert!((sol.events[0].t - t1).abs() <= 1e-12, "{} vs {t1}", sol.events[0].t);
+    assert!((sol.events[0].t - t1).abs() <= 1e-9, "{} vs {t1}", sol.events[0].t);
     assert_eq!((sol.events[1].side_before, sol.events[1].side_after), (Side::Plus, Side::Contact));
     let v = t1.sin() / 2.0;
     let w = 0.5_f64.sqrt();

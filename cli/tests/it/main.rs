@@ -3,6 +3,7 @@
 
 mod commands;
 mod fuzz;
+mod impacts;
 mod lesson_lab;
 mod outputs;
 mod plots;

@@ -62,6 +62,10 @@ fn doc_images_are_what_the_program_draws() {
         let (now, doc) = (read(&out.join(f)), read(&img.join(f)));
         assert_eq!(signature(&doc), signature(&now), "docs/img/{f} is stale: run scripts/regen-doc-images");
     }
+    let ball = out.join("bouncing_ball.svg");
+    filippov(&["simulate", "bouncing-ball", "--plot", ball.to_str().unwrap()]);
+    let (now, doc) = (read(&ball), read(&img.join("bouncing_ball.svg")));
+    assert_eq!(signature(&doc), signature(&now), "docs/img/bouncing_ball.svg is stale: run scripts/regen-doc-images");
 }
 
 #[test]
