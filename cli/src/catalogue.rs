@@ -284,11 +284,11 @@ pub fn check_start(entry: &Entry, params: &BTreeMap<&'static str, f64>, x0: &[f6
     let at = |i: usize| x0.get(i).copied().unwrap_or(f64::NAN);
     let n = crate::output::num;
     let why = match entry.name {
-        "bouncing-ball" if !(at(0) >= 0.0) => Some(format!("x = {} is below the floor x = 0", n(at(0)))),
-        "impact-oscillator" if !(at(0) <= g("d")) => {
+        "bouncing-ball" if at(0).is_nan() || at(0) < 0.0 => Some(format!("x = {} is below the floor x = 0", n(at(0)))),
+        "impact-oscillator" if at(0).is_nan() || at(0) > g("d") => {
             Some(format!("x = {} is beyond the stop d = {}", n(at(0)), n(g("d"))))
         }
-        "backlash" if !((at(0) - at(2)).abs() <= g("b")) => {
+        "backlash" if (at(0) - at(2)).is_nan() || (at(0) - at(2)).abs() > g("b") => {
             Some(format!("the play x1 - x2 = {} is outside [-b, b], b = {}", n(at(0) - at(2)), n(g("b"))))
         }
         _ => None,

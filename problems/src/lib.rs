@@ -1038,7 +1038,7 @@ impl ImpactOscillator {
         let r = (1.0 - self.e) * kk / ((1.0 + self.e) * w);
         // sin φ + r cos φ = √(1 + r²) sin(φ + α), α = atan r
         let rhs = r * self.d / a / r.hypot(1.0);
-        if !(rhs.abs() <= 1.0) {
+        if rhs.is_nan() || rhs.abs() > 1.0 {
             return Vec::new();
         }
         let alpha = r.atan();

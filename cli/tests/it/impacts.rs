@@ -181,16 +181,20 @@ fn bad_impact_model_input_is_a_one_line_error() {
         let msg = one_line_error(&["compare", m]);
         assert!(msg.contains(&format!("cannot compare model '{m}'")), "{msg}");
     }
-    // sweep: each point's start checked, a failed row (not a panic)
+    // sweep: the probe run of the first point refuses its start with one
+    // line; a later point that cannot start is a failed row (not a panic)
+    let msg = one_line_error(&["sweep", "backlash", "--param", "b=0.1:0.3:2", "--init", "x1=0.2", "--t-end", "1"]);
+    assert!(msg.contains("cannot start there: the play x1 - x2 = 0.2 is outside [-b, b], b = 0.1"), "{msg}");
     let (code, out, err) =
-        filippov(&["sweep", "backlash", "--param", "b=0.1:0.3:2", "--init", "x1=0.2", "--t-end", "1"]);
+        filippov(&["sweep", "backlash", "--param", "b=0.3:0.1:2", "--init", "x1=0.2", "--t-end", "1"]);
     assert_eq!(code, 0, "{err}");
-    let rows: Vec<&str> = out.lines().collect();
+    let rows: Vec<Vec<&str>> = out.lines().map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), 3, "{out}");
-    assert!(rows[1].starts_with("0.1,") && rows[1].contains("cannot start there"), "{out}");
-    assert!(rows[2].starts_with("0.3,") && !rows[2].contains("cannot"), "{out}");
+    assert_eq!(rows[0][..3], ["b", "events", "stuck_fraction"], "{out}");
     // a contact is not a stick: the stuck fraction is 0, printed as such
-    assert!(rows[2].contains(",0,") && !out.contains("-0"), "{out}");
+    // (not "-0")
+    assert_eq!((rows[1][0], rows[1][2]), ("0.3", "0"), "{out}");
+    assert!(rows[2][0] == "0.1" && out.lines().nth(2).unwrap().contains("cannot start there"), "{out}");
 }
 
 /// Started on the undamped impact oscillator's period-1 orbit (the
