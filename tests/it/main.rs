@@ -7,6 +7,7 @@ mod common;
 
 mod analysis;
 mod api;
+mod backward;
 mod chatter_and_sweep_edges;
 mod classification;
 mod convergence;
@@ -21,6 +22,7 @@ mod impacts;
 mod invariance;
 mod lesson_reference;
 mod location;
+mod memory;
 mod misuse;
 mod outputs;
 mod progress;
