@@ -10,6 +10,13 @@ pub enum CliError {
     Filippov(filippov::Error),
     /// A catalogue run was asked for a model the catalogue does not have.
     UnknownModel { name: String },
+    /// `compare` was asked for a model it has nothing to compare on (no
+    /// switching surface that a regularization would change).
+    NotComparable { name: String, why: &'static str },
+    /// An impact model started on the far side of its stop (a ball below
+    /// the floor, a play wider than its gap): no motion of the model
+    /// starts there.
+    InfeasibleStart { name: String, why: String },
 }
 
 impl std::fmt::Display for CliError {
@@ -17,6 +24,8 @@ impl std::fmt::Display for CliError {
         match self {
             CliError::Filippov(e) => e.fmt(f),
             CliError::UnknownModel { name } => write!(f, "unknown model '{name}'"),
+            CliError::NotComparable { name, why } => write!(f, "cannot compare model '{name}': {why}"),
+            CliError::InfeasibleStart { name, why } => write!(f, "model '{name}' cannot start there: {why}"),
         }
     }
 }
@@ -26,7 +35,7 @@ impl std::error::Error for CliError {
         match self {
             // transparent: the library error's own source
             CliError::Filippov(e) => e.source(),
-            CliError::UnknownModel { .. } => None,
+            CliError::UnknownModel { .. } | CliError::NotComparable { .. } | CliError::InfeasibleStart { .. } => None,
         }
     }
 }
