@@ -24,6 +24,7 @@ mod misuse;
 mod outputs;
 mod progress;
 mod properties;
+mod resets;
 mod run_errors;
 mod setup_errors;
 mod sliding;
