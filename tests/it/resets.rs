@@ -35,7 +35,13 @@ fn times(sol: &filippov::Solution<nalgebra::Const<2>>, kind: EventKind) -> Vec<f
 
 /// The run of `model` driven by the caller (behind `DynModel`, one engine
 /// copy per dimension, as `common::solve`).
-fn run2<'a>(model: &'a (impl filippov::Model<N = nalgebra::Const<2>> + 'a), method: Method, span: (f64, f64), x0: V2, o: &Options) -> Run<'a, nalgebra::Const<2>> {
+fn run2<'a>(
+    model: &'a (impl filippov::Model<N = nalgebra::Const<2>> + 'a),
+    method: Method,
+    span: (f64, f64),
+    x0: V2,
+    o: &Options,
+) -> Run<'a, nalgebra::Const<2>> {
     Run::new_stiff(DynModel::new(model), method, span, x0, o).unwrap_or_else(|e| panic!("{method:?}: {e:?}"))
 }
 
@@ -48,11 +54,16 @@ const RTOL: f64 = 1e-12;
 /// are polynomials of degree ≤ 3, the `k`-th event (from 0), amplified by
 /// `amp` (the accumulation's `1/(1 − e)`; 1 for a single event).
 ///
-/// RK4, DP5, DOP853 integrate such a motion exactly (order ≥ 4): each event
-/// is located to 4 ulp of its time (plus the clock's carried ulp), and each
-/// velocity after an impact is rounded once, and the times add up: 64 ulp
-/// per event; the sum `Δ̂/(1 − e)` amplifies a relative error of the
-/// measured `e` by `1/(1 − e)`.
+/// RK4, DP5, DOP853 integrate such a motion exactly (order ≥ 4) up to
+/// rounding: each event is located to 4 ulp of its time (plus the clock's
+/// carried ulp), and the rounding of a flight's steps leaves a speed error
+/// of `c·ε·v` that an impact carries into every later flight (elastic:
+/// v⁺ = −v⁻), so the k-th impact is off by about `k²·c·ε·t₁ ≈ (k/2)·c·ulp(t)`:
+/// 64 (k + 1) ulp of t covers both for `c ≤ 128` (measured: `c ≈ 40` for
+/// DOP853 on the 100 elastic flights of R2, ratio 20 of 64; below 1 for
+/// DP5). A restitution e < 1 damps the carried errors. The sum
+/// `Δ̂/(1 − e)` amplifies a relative error of the measured `e` by
+/// `1/(1 − e)`.
 ///
 /// Ros4 is not exact there: its Jacobian is a forward difference (relative
 /// error ~√ε), which makes it a W-method whose local error on the parabola
@@ -111,7 +122,11 @@ fn ball_drop_is_exact(method: Method) {
     let mut worst = 0.0f64;
     for (k, (ev, te)) in sol.events.iter().zip(&exact).enumerate() {
         worst = worst.max((ev.t - te).abs());
-        assert!((ev.t - te).abs() <= drop_tol(method, *te, k, e, h0).min(1e-9), "{method:?} impact {k}: {} vs {te}", ev.t);
+        assert!(
+            (ev.t - te).abs() <= drop_tol(method, *te, k, e, h0).min(1e-9),
+            "{method:?} impact {k}: {} vs {te}",
+            ev.t
+        );
         // the impact is at the floor, and its velocity reversed times e
         assert_eq!(ev.x[0], 0.0, "{method:?} impact {k} projected onto the floor");
         assert_eq!(ev.x_after()[1], -e * ev.x[1], "{method:?} impact {k}: v⁺ = −e v⁻");
@@ -162,7 +177,11 @@ fn elastic_ball_bounces_at_odd_multiples_of_t1(method: Method) {
     // the energy is conserved: back at h0 at rest at 200 t₁ (an even multiple)
     let (_, x) = sol.last().unwrap();
     assert!((x[0] - h0).abs() <= 1e-9 * h0 && x[1].abs() <= 1e-9 * g * t1, "{method:?}: {x:?}");
-    println!("R2 {method:?}: 100 elastic impacts at (2k − 1)t₁, worst error {worst:.3e} (at 199 t₁ = {:.1}: bound {:.3e})", 199.0 * t1, event_tol(method, 199.0 * t1, 99, 1.0));
+    println!(
+        "R2 {method:?}: 100 elastic impacts at (2k − 1)t₁, worst error {worst:.3e} (at 199 t₁ = {:.1}: bound {:.3e})",
+        199.0 * t1,
+        event_tol(method, 199.0 * t1, 99, 1.0)
+    );
 }
 
 /// R2: `terminal_after("floor", 2)` (DiffEq's `terminate!` in the second
@@ -216,12 +235,19 @@ fn table_lift_off_and_cubic_flight(method: Method) {
             let (y, w) = (j * tau.powi(3) / 6.0, j * tau * tau / 2.0);
             let err = (x[0] - y).abs().max((x[1] - w).abs());
             worst = worst.max(err);
-            let bound =
-                if method == Method::Ros4 { 32.0 * RTOL * t * (1.0 + y.abs() + w.abs()) } else { 1e-12 * (1.0 + y.abs()) };
+            let bound = if method == Method::Ros4 {
+                32.0 * RTOL * t * (1.0 + y.abs() + w.abs())
+            } else {
+                1e-12 * (1.0 + y.abs())
+            };
             assert!(err <= bound, "{method:?} at {t}: {x:?} vs ({y}, {w})");
         }
     }
-    println!("R3 {method:?}: lift-off error {:.3e} (bound {:.3e}), flight worst {worst:.3e}", tl - exact, 8.0 * ulp(exact));
+    println!(
+        "R3 {method:?}: lift-off error {:.3e} (bound {:.3e}), flight worst {worst:.3e}",
+        tl - exact,
+        8.0 * ulp(exact)
+    );
 }
 
 // ---- R4: a block stuck on a belt hit by an impulse --------------------------
@@ -264,7 +290,8 @@ fn belt_slip(x0: f64, v0: f64, s: f64) -> (f64, f64) {
 fn belt_events(jv: f64, t_end: f64) -> (Vec<(f64, EventKind)>, f64) {
     let (m, k, _, fs, vb) = BELT;
     let (tau, x_e) = belt_slip(vb * T_HIT, vb + jv / m, jv.signum());
-    let mut expect = vec![(0.0, EventKind::StickBegin), (T_HIT, EventKind::StickEnd), (T_HIT + tau, EventKind::StickBegin)];
+    let mut expect =
+        vec![(0.0, EventKind::StickBegin), (T_HIT, EventKind::StickEnd), (T_HIT + tau, EventKind::StickBegin)];
     let (mut t, mut x) = (T_HIT + tau, x_e);
     loop {
         t += (fs / k - x) / vb;
@@ -558,7 +585,12 @@ fn plastic_impact_sticks_at_once(method: Method) {
     .reset_fn(|_id, _t, x: &mut V2, _mem: &mut [i64], _m: &Mode| x[1] *= -0.0);
     let sol = ok!(solve(&model, method, (0.0, 5.0), v2(-1.0, 2.0), &tight()), method);
     let got: Vec<(usize, EventKind)> = sol.events.iter().map(|ev| (ev.guard.index(), ev.kind)).collect();
-    assert_eq!(got, [(wall.index(), EventKind::Reset), (slip.index(), EventKind::StickBegin)], "{method:?}: {:?}", evs(&sol.events));
+    assert_eq!(
+        got,
+        [(wall.index(), EventKind::Reset), (slip.index(), EventKind::StickBegin)],
+        "{method:?}: {:?}",
+        evs(&sol.events)
+    );
     let tw = 2.0 - 2f64.sqrt();
     // a parabola's first event (`event_tol`)
     assert!((sol.events[0].t - tw).abs() <= event_tol(method, tw, 0, 1.0), "{method:?}: {} vs {tw}", sol.events[0].t);
@@ -999,7 +1031,10 @@ fn thousands_of_elastic_impacts() {
         for (k, t) in resets.iter().enumerate() {
             let exact = (2 * k + 1) as f64 * t1;
             worst = worst.max((t - exact).abs());
-            assert!((t - exact).abs() <= event_tol_at(method, exact, k, 1.0, h0), "{method:?} impact {k}: {t} vs {exact}");
+            assert!(
+                (t - exact).abs() <= event_tol_at(method, exact, k, 1.0, h0),
+                "{method:?} impact {k}: {t} vs {exact}"
+            );
         }
         println!(
             "hostile {method:?}: {n} elastic impacts, worst error {worst:.3e} (bound at t = 100: {:.3e})",
