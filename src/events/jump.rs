@@ -28,7 +28,10 @@
 //! `e = σ⁺/(−σ⁻)`. When [`ZENO_FITS`] flights in a row took their predicted
 //! time to [`ZENO_FIT`] relative, and the next one is predicted shorter
 //! than the last with `e < 1`, the rest of the geometric series is summed:
-//! the impacts accumulate at `t∞ = t_k + Δ̂/(1 − e)`. The run jumps there
+//! the impacts accumulate at `t∞ = t_k + Δ̂/(1 − e)`. A predicted flight
+//! shorter than `ε|t|/ZENO_FIT` is summed at once, whatever the fits
+//! before (its time cannot be measured to `ZENO_FIT`), to at least the
+//! next float. The run jumps there
 //! (if `t∞` is before the end of the run), onto the contact (gap and normal
 //! velocity zero), and goes on with the contact closed. The jump is exact
 //! when the normal acceleration and the restitution are constant over the
@@ -85,7 +88,15 @@ impl Impacts {
         self.predicted =
             if a < 0.0 && sigma_plus > 0.0 && sigma_minus < 0.0 { 2.0 * sigma_plus / -a } else { f64::NAN };
         let shrinking = self.predicted < flight && e < 1.0;
-        (self.fits >= ZENO_FITS && shrinking).then(|| t + self.predicted / (1.0 - e))
+        // A next flight shorter than `ε|t|/ZENO_FIT` cannot take its
+        // predicted time to ZENO_FIT: event times are floats, so its fit is
+        // rounding, and the impacts after it fall on a few floats (a run of
+        // e = 1e-6 ended in `Chattering` at its third impact, 2t₁e³ ≈ 1e-18
+        // being below an ulp of t₁). Its series is summed at once; the limit
+        // is at least a float after `t`, so the jump has a length.
+        let res = f64::EPSILON * t.abs().max(f64::MIN_POSITIVE);
+        let unresolved = e < 1.0 && self.predicted < res / ZENO_FIT;
+        ((self.fits >= ZENO_FITS && shrinking) || unresolved).then(|| (t + self.predicted / (1.0 - e)).max(t + res))
     }
 }
 

@@ -1071,3 +1071,43 @@ fn reset_guards_under_tanh_are_not_regularized() {
     assert_eq!(z.len(), 1, "{:?}", evs(&sol.events));
     assert!((z[0] - ball.zeno_time(h0)).abs() <= 1e-9);
 }
+
+/// A restitution so small that the third flight (2t₁e³ ≈ 1.3e-18 for
+/// e = 1e-6) is below an ulp of t₁: the flight cannot be integrated nor its
+/// fit measured, so the series is summed at the impact before it (the
+/// engine's rule: a predicted flight below `ε|t|/ZENO_FIT`), and the limit
+/// is exact to rounding: t∞ = t₁(1 + e)/(1 − e), within `drop_tol` (at
+/// least a float after the last impact). Before the rule the run ended in
+/// `Chattering` (three impacts on one float). Also e = 1e-5 (third flight
+/// ≈ 11 ulp: its fit is rounding) and e = 1e-12 (second flight below an
+/// ulp), each with fewer than 4 impacts, all at their closed-form times.
+#[test]
+fn tiny_restitution_sums_the_unresolved_flights() {
+    let (g, h0) = (9.81, 2.0);
+    for method in METHODS {
+        for e in [1e-5, 1e-6, 1e-12] {
+            let ball = BouncingBall::new(g, e);
+            let tz = ball.zeno_time(h0);
+            let sol = ok!(solve(&ball, method, (0.0, 1.0), v2(h0, 0.0), &tight()), (method, e));
+            let n = sol.events.iter().take_while(|ev| ev.kind == EventKind::Reset).count();
+            assert!((1..=4).contains(&n), "{method:?} e = {e}: {:?}", evs(&sol.events));
+            assert_eq!(sol.events.len(), n + 1, "{method:?} e = {e}: {:?}", evs(&sol.events));
+            assert_eq!(sol.events[n].kind, EventKind::Zeno, "{method:?} e = {e}");
+            for (k, (ev, te)) in sol.events.iter().zip(ball.impact_times(h0, n)).enumerate() {
+                assert!(
+                    (ev.t - te).abs() <= drop_tol(method, te, k, e, h0),
+                    "{method:?} e = {e} impact {k}: {} vs {te}",
+                    ev.t
+                );
+            }
+            let t = sol.events[n].t;
+            // the limit, or the float after the last impact if it rounds there
+            let bound = drop_tol(method, tz, n, e, h0) + ulp(tz);
+            assert!((t - tz).abs() <= bound, "{method:?} e = {e}: zeno {t} vs {tz}");
+            assert!(t > sol.events[n - 1].t, "{method:?} e = {e}: the jump has a length");
+            let (_, x) = sol.last().unwrap();
+            assert_eq!((x[0], x[1]), (0.0, 0.0), "{method:?} e = {e}: at rest");
+            println!("hostile {method:?}: e = {e}: {n} impacts before the Zeno jump, zeno error {:.3e}", t - tz);
+        }
+    }
+}
