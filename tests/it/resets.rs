@@ -695,6 +695,7 @@ per_method! {
     plastic_impact_sticks_at_once,
     reset_onto_a_relay_surface,
     a_reset_onto_and_across_other_guards,
+    modify_after_a_zeno_jump_bounces_again,
 }
 
 // ---- R6: property tests -----------------------------------------------------
@@ -1109,5 +1110,72 @@ fn tiny_restitution_sums_the_unresolved_flights() {
             assert_eq!((x[0], x[1]), (0.0, 0.0), "{method:?} e = {e}: at rest");
             println!("hostile {method:?}: e = {e}: {n} impacts before the Zeno jump, zeno error {:.3e}", t - tz);
         }
+    }
+}
+
+/// The caller's kick after a Zeno jump: R1's ball at rest on the floor
+/// from t∞, at t_m = t∞ + 0.5 `Run::modify` sets v = u = 3 at x = 0. The
+/// contact opens (`action`, then `lift_off`, at t_m), and the ball bounces
+/// again as a drop whose first flight is 2u/g: impacts at
+/// t_m + (2u/g)(1 − eᵏ)/(1 − e), k = 1..4, and a new accumulation at
+/// t_m + (2u/g)/(1 − e) (the sum of R1's series from the floor), all within
+/// `event_tol` (counted from the kick: the state there is exact).
+fn modify_after_a_zeno_jump_bounces_again(method: Method) {
+    let (g, e, h0, u) = (9.81, 0.7, 2.0, 3.0);
+    let ball = BouncingBall::new(g, e);
+    let tm = ball.zeno_time(h0) + 0.5;
+    let mut run = run2(&ball, method, (0.0, 10.0), v2(h0, 0.0), &tight());
+    assert!(matches!(run.advance_to(tm).unwrap(), Advance::Reached { .. }));
+    assert_eq!((run.t(), run.x()[0], run.x()[1]), (tm, 0.0, 0.0), "{method:?}: at rest on the floor");
+    assert!(run.modify(|x, _| x[1] = u).unwrap());
+    run.run_to_end().unwrap();
+    let sol = run.finish().unwrap();
+    let after: Vec<_> = sol.events.iter().filter(|ev| ev.t >= tm).collect();
+    let kinds: Vec<EventKind> = after.iter().map(|ev| ev.kind).collect();
+    use EventKind::{Action, LiftOff, Reset, Zeno};
+    assert_eq!(kinds, [Action, LiftOff, Reset, Reset, Reset, Reset, Zeno], "{method:?}: {:?}", evs(&sol.events));
+    assert!(after[..2].iter().all(|ev| ev.t == tm));
+    let f = 2.0 * u / g;
+    let mut worst = 0.0f64;
+    for (k, ev) in after[2..6].iter().enumerate() {
+        let te = tm + f * (1.0 - e.powi(k as i32 + 1)) / (1.0 - e);
+        worst = worst.max((ev.t - te).abs());
+        assert!(
+            (ev.t - te).abs() <= event_tol_at(method, te, k, 1.0, u * u / (2.0 * g)),
+            "{method:?} impact {k}: {} vs {te}",
+            ev.t
+        );
+    }
+    let tz = tm + f / (1.0 - e);
+    let err = after[6].t - tz;
+    assert!(
+        err.abs() <= event_tol_at(method, tz, 4, amp(e), u * u / (2.0 * g)),
+        "{method:?}: zeno {} vs {tz}",
+        after[6].t
+    );
+    assert_eq!(sol.last().unwrap().1.as_slice(), &[0.0, 0.0], "{method:?}: at rest again");
+    println!("R1 {method:?}: kicked after the Zeno jump: worst impact error {worst:.3e}, new zeno error {err:.3e}");
+}
+
+/// `terminal_after("floor", 4)` on R1's ball: the 4th impact (t₄ =
+/// 2.5963477838061344) is the one after which the Zeno rule sums the series,
+/// and the engine applies the jump in the same step. The run must end at
+/// t₄ (the 4th event of `floor`, as `terminal_after(.., 2)` ends at the
+/// 2nd); it runs to t_end instead, `terminated` None (with n = 5 it ends at
+/// the Zeno event, the 5th). `stop_after_events` takes the same path.
+#[test]
+#[ignore = "defect: Run's Occurrences/Events condition loses a hit that lies before the last step (the Zeno jump's [t∞, t∞]): interpolate(t₄) is None, `?` drops it and `seen` moves on (src/run.rs check_one)"]
+fn terminal_after_the_impact_that_starts_a_zeno_jump() {
+    let (g, e, h0) = (9.81, 0.7, 2.0);
+    let ball = BouncingBall::new(g, e);
+    let t4 = ball.impact_times(h0, 4)[3];
+    for method in METHODS {
+        let sol = ok!(solve(&ball, method, (0.0, 10.0), v2(h0, 0.0), &tight().terminal_after("floor", 4)), method);
+        let (te, guard) =
+            sol.terminated.unwrap_or_else(|| panic!("{method:?}: not terminated: {:?}", evs(&sol.events)));
+        assert_eq!(guard, ball.floor());
+        assert!((te - t4).abs() <= drop_tol(method, t4, 3, e, h0), "{method:?}: {te} vs {t4}");
+        assert_eq!(sol.last().unwrap().0, te, "{method:?}: the output ends at the 4th impact");
+        assert_eq!(times(&sol, EventKind::Reset).len(), 4, "{method:?}");
     }
 }
