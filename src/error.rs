@@ -301,17 +301,17 @@ pub enum RunError {
         slots: usize,
     },
 
-    /// A reset map ([`Model::reset`](crate::Model::reset), or the caller's
-    /// [`Run::modify`](crate::Run::modify)) left a state component NaN or
-    /// infinite. The trajectory up to the event is kept.
+    /// A reset map ([`Model::reset`](crate::Model::reset)) left a state
+    /// component NaN or infinite. The trajectory up to the event is kept.
+    /// (A caller's [`Run::modify`](crate::Run::modify) that does is
+    /// [`RunError::NonFiniteState`].)
     #[error("the reset of guard {guard} ({name}) at t = {t} left state component {component} not finite")]
     NonFiniteReset {
         /// Time of the event.
         t: f64,
-        /// The reset guard (for a caller's change, the guard of the last
-        /// event, or index 0 if none).
+        /// The reset guard.
         guard: GuardId,
-        /// Name of the guard (`"modify"` for a caller's change).
+        /// Name of the guard.
         name: String,
         /// The first non-finite component.
         component: usize,

@@ -903,24 +903,41 @@ where
         t: f64,
         x: &State<N>,
     ) -> Option<(f64, State<N>)> {
-        let events = &self.drive.solution().events;
+        let sol = self.drive.solution();
         let mut hit = None;
-        for e in &events[(*seen).min(events.len())..] {
+        for (k, e) in sol.events.iter().enumerate().skip(*seen) {
             if *count < target && keep(e) {
                 *count += 1;
                 if *count >= target {
-                    hit = Some(e.t);
+                    hit = Some(k);
                 }
             }
         }
-        *seen = events.len();
+        *seen = sol.events.len();
+        let e = &sol.events[hit?];
+        // the state after the event, as a step ending at it leaves (the
+        // log's, if it keeps states)
+        let (et, logged) = (e.t, if e.x_after().is_empty() { e.x.clone() } else { e.x_after().to_vec() });
         // (the log is in user time)
-        let te = self.engine(hit?);
+        let te = self.engine(et);
         if te == t {
             return Some((te, x.clone()));
         }
         let mut out = self.scratch.clone();
-        self.drive.interpolate(te, &mut out).then_some((te, out))
+        if self.drive.interpolate(te, &mut out) {
+            return Some((te, out));
+        }
+        // before the last step: an event in the same transition as a jump
+        // past it (the impact that starts a Zeno jump)
+        if logged.len() == out.len() {
+            out.copy_from_slice(&logged);
+            return Some((te, out));
+        }
+        let sol = self.drive.solution();
+        if let Some(k) = sol.t.iter().rposition(|&tk| tk == et) {
+            return Some((te, sol.x[k].clone()));
+        }
+        sol.eval(et).map(|x| (te, x))
     }
 
     /// The crossing of `watch`'s section in its direction on the last step

@@ -1161,10 +1161,9 @@ fn modify_after_a_zeno_jump_bounces_again(method: Method) {
 /// 2.5963477838061344) is the one after which the Zeno rule sums the series,
 /// and the engine applies the jump in the same step. The run must end at
 /// t₄ (the 4th event of `floor`, as `terminal_after(.., 2)` ends at the
-/// 2nd); it runs to t_end instead, `terminated` None (with n = 5 it ends at
-/// the Zeno event, the 5th). `stop_after_events` takes the same path.
+/// 2nd), though the last step is the Zeno jump's `[t∞, t∞]` (found by
+/// this test: the hit was dropped and the run went on to t_end).
 #[test]
-#[ignore = "defect: Run's Occurrences/Events condition loses a hit that lies before the last step (the Zeno jump's [t∞, t∞]): interpolate(t₄) is None, `?` drops it and `seen` moves on (src/run.rs check_one)"]
 fn terminal_after_the_impact_that_starts_a_zeno_jump() {
     let (g, e, h0) = (9.81, 0.7, 2.0);
     let ball = BouncingBall::new(g, e);
@@ -1177,5 +1176,10 @@ fn terminal_after_the_impact_that_starts_a_zeno_jump() {
         assert!((te - t4).abs() <= drop_tol(method, t4, 3, e, h0), "{method:?}: {te} vs {t4}");
         assert_eq!(sol.last().unwrap().0, te, "{method:?}: the output ends at the 4th impact");
         assert_eq!(times(&sol, EventKind::Reset).len(), 4, "{method:?}");
+        // the stepping API's condition takes the same path
+        let mut run = filippov::Run::new_stiff(&ball, method, (0.0, 10.0), v2(h0, 0.0), &tight()).unwrap();
+        run.stop_after_events(|ev| ev.kind == EventKind::Reset, 4);
+        let end = run.run_to_end().unwrap();
+        assert!((end.t - t4).abs() <= drop_tol(method, t4, 3, e, h0), "{method:?}: stopped at {} vs {t4}", end.t);
     }
 }
