@@ -7,6 +7,7 @@ mod common;
 
 mod analysis;
 mod api;
+mod attack_hybrid;
 mod backward;
 mod chatter_and_sweep_edges;
 mod classification;
