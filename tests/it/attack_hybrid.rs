@@ -940,3 +940,42 @@ fn a_reset_into_the_floor_is_not_accepted_silently() {
         Err(err) => panic!("{err}"),
     }
 }
+
+/// Bitwise reflection with resets ("a backward run of a time-invariant
+/// model from `(t0, x0)` is, point for point and bit for bit, the
+/// reflection of the forward run of the reversed field from `(−t0, x0)`:
+/// the same steps, the same events"): a ball on a plain (not unilateral)
+/// reset floor, e = 0.5, backward from t0 = 0.3 over 1.5, against the
+/// reversed field `x' = −v, v' = g` forward from −0.3: two impacts each,
+/// every output point and event (both sides) equal bit for bit.
+#[test]
+fn backward_run_with_resets_is_the_reflected_forward_run_bitwise() {
+    let e = 0.5;
+    let make = |sign: f64| {
+        let mut guards = Guards::new();
+        guards.add(Guard::reset("floor").affine(vec![(0, 1.0)]).direction(Direction::Falling));
+        ModelFn::new(move |_t, x: &SVector<f64, 2>, _m, dx: &mut SVector<f64, 2>| {
+            dx[0] = sign * x[1];
+            dx[1] = -sign * G;
+        })
+        .declare(guards)
+        .guard_fn(|_, _, x, _| x[0])
+        .reset_fn(move |_, _, x, _, _| x[1] *= -e)
+    };
+    let (fwd_field, rev_field) = (make(1.0), make(-1.0));
+    let x0 = SVector::from([2.0, 0.0]);
+    let back = solve(&fwd_field, Method::Dopri5, (0.3, -1.2), x0, &opts()).unwrap();
+    let refl = solve(&rev_field, Method::Dopri5, (-0.3, 1.2), x0, &opts()).unwrap();
+    assert_eq!(resets(&refl.events).len(), 2, "{:?}", refl.events);
+    assert_eq!(back.t.len(), refl.t.len());
+    for (i, ((tb, xb), (tr, xr))) in back.t.iter().zip(&back.x).zip(refl.t.iter().zip(&refl.x)).enumerate() {
+        assert!(*tb == -tr && xb == xr, "point {i}: ({tb}, {xb:?}) vs ({tr}, {xr:?})");
+    }
+    assert_eq!(back.events.len(), refl.events.len());
+    for (eb, er) in back.events.iter().zip(&refl.events) {
+        assert!(
+            eb.t == -er.t && eb.kind == er.kind && eb.x == er.x && eb.x_after() == er.x_after(),
+            "{eb:?} vs {er:?}"
+        );
+    }
+}
