@@ -979,3 +979,32 @@ fn backward_run_with_resets_is_the_reflected_forward_run_bitwise() {
         );
     }
 }
+
+/// A jump across a terminal guard does not end the run (documented): x' = 1,
+/// the reset at `x = 1` sets `x = 2`, jumping over the terminal surface
+/// `x = 1.5`; the terminal surface `x = 2.5`, crossed by the flow, ends it
+/// at `t = 1.5` with `x = 2.5` (linear: exact to rounding).
+#[test]
+fn a_jump_across_a_terminal_guard_does_not_end_the_run_a_crossing_does() {
+    let mut guards = Guards::new();
+    let jump = guards.add(Guard::reset("jump").affine(vec![(0, 1.0)]).direction(Direction::Rising));
+    let over = guards.add(Guard::terminal("over").affine(vec![(0, 1.0)]));
+    let wall = guards.add(Guard::terminal("wall").affine(vec![(0, 1.0)]));
+    let model = ModelFn::new(|_t, _x: &SVector<f64, 1>, _m, dx: &mut SVector<f64, 1>| dx[0] = 1.0)
+        .declare(guards)
+        .guard_fn(move |id, _, x, _| {
+            if id == jump {
+                x[0] - 1.0
+            } else if id == over {
+                x[0] - 1.5
+            } else {
+                x[0] - 2.5
+            }
+        })
+        .reset_fn(|_, _, x, _, _| x[0] += 1.0);
+    let sol = solve(&model, Method::Dopri5, (0.0, 3.0), SVector::from([0.0]), &opts()).unwrap();
+    assert_eq!(resets(&sol.events), [1.0], "{:?}", sol.events);
+    let (t, x) = sol.last().unwrap();
+    assert!(matches!(sol.terminated, Some((tt, g)) if g == wall && (tt - 1.5).abs() < 1e-12), "{:?}", sol.terminated);
+    assert!((t - 1.5).abs() < 1e-12 && (x[0] - 2.5).abs() < 1e-12, "{t} {x:?}");
+}
