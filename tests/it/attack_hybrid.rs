@@ -662,18 +662,19 @@ fn a_quantizer_started_on_an_edge_moving_down_follows_its_input() {
     let delta = 0.25;
     // down from +Δ/2 (initial level round(0.5) = 1) and, the mirror image,
     // up from −Δ/2 (round(−0.5) = −1)
+    let mut found = Vec::new();
     for r in [-1.0, 1.0] {
         let (mut guards, mut memory) = (Guards::new(), Memory::new());
         let q = Quantizer::builder(delta).affine(vec![(0, 1.0)]).declare(&mut guards, &mut memory, "q");
         let model = Down { r, guards, memory, q };
         let sol = solve(&model, Method::Dopri5, (0.0, 0.9), SVector::from([-r * delta / 2.0]), &opts()).unwrap();
-        let steps = resets(&sol.events);
-        let exact = [0.25, 0.5, 0.75];
-        assert_eq!(steps.len(), 3, "rate {r}, level at t0 {}: {:?}", model.q.initial(-r * delta / 2.0), sol.events);
-        for (t, te) in steps.iter().zip(exact) {
-            assert!((t - te).abs() < 1e-14, "{t} vs {te}");
-        }
+        found.push((r, model.q.initial(-r * delta / 2.0), resets(&sol.events)));
     }
+    // exact: the edges are crossed at t = 0.25, 0.5, 0.75 (u linear; the
+    // location's rounding is a few ulp)
+    let ok =
+        |steps: &[f64]| steps.len() == 3 && steps.iter().zip([0.25, 0.5, 0.75]).all(|(t, te)| (t - te).abs() < 1e-14);
+    assert!(found.iter().all(|(_, _, steps)| ok(steps)), "(rate, level at t0, steps): {found:?}");
 }
 
 /// The caller's change at the instant of a reset (`Run::next_event`
