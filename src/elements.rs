@@ -624,10 +624,29 @@ impl Quantizer {
     }
     /// The level of the initial input `u0`: `round(u0/Δ)` (half-way rounds
     /// away from zero, as [`quantize`]), saturated to the `i64` range.
+    /// On an edge the input is on that level's own guard at t0, where a
+    /// zero is not an event: if it moves toward the other level from
+    /// there, use [`initial_moving`](Self::initial_moving).
     #[must_use]
     #[allow(clippy::cast_possible_truncation)] // a float-to-int `as` saturates: intended
     pub fn initial(&self, u0: f64) -> i64 {
         (u0 / self.delta).round() as i64
+    }
+    /// The level of the initial input `u0` moving at `rate` (`u̇0`): as
+    /// [`initial`](Self::initial), except on an edge `(k + ½)Δ`, where it
+    /// is the level the input moves into (`k` falling, `k + 1` rising; a
+    /// rate of zero or NaN keeps `initial`'s choice).
+    #[must_use]
+    #[allow(clippy::cast_possible_truncation)] // a float-to-int `as` saturates: intended
+    pub fn initial_moving(&self, u0: f64, rate: f64) -> i64 {
+        let below = (u0 / self.delta - 0.5).floor();
+        #[allow(clippy::cast_precision_loss)] // levels beyond 2⁵³ are not distinguishable in f64 anyway
+        let on_edge = (below + 0.5) * self.delta == u0;
+        match (on_edge, rate > 0.0, rate < 0.0) {
+            (true, true, _) => below as i64 + 1,
+            (true, _, true) => below as i64,
+            _ => self.initial(u0),
+        }
     }
     /// The level in the mode's memory.
     #[must_use]

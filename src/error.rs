@@ -159,6 +159,19 @@ pub enum SetupError {
         reason: &'static str,
     },
 
+    /// A backward span (`t_end < t0`) for a model with a unilateral
+    /// contact ([`Guard::unilateral`](crate::Guard::unilateral)): a
+    /// contact's closing, its force and the Zeno rule are defined in forward
+    /// time. Backward, declare the impact as a plain reset guard with the
+    /// inverse map.
+    #[error(
+        "guard {name:?} is a unilateral contact, which cannot run backward (t_end < t0): declare it as a plain reset guard for a backward run"
+    )]
+    BackwardContact {
+        /// The contact's guard name.
+        name: String,
+    },
+
     /// [`Options::terminal_after`](crate::Options::terminal_after) names a
     /// guard the model does not declare.
     #[error("terminal_after names guard {name:?}, which the model does not declare")]
@@ -315,6 +328,22 @@ pub enum RunError {
         name: String,
         /// The first non-finite component.
         component: usize,
+    },
+
+    /// The reset of a unilateral contact (an impact) left its normal
+    /// velocity into the obstacle (a restitution map of the wrong sign):
+    /// the state would cross the contact's surface, which nothing may. The
+    /// trajectory up to the impact is kept.
+    #[error("the reset of contact {guard} ({name}) at t = {t} left its normal velocity {velocity} into the obstacle")]
+    ResetIntoObstacle {
+        /// Time of the impact.
+        t: f64,
+        /// The contact's guard.
+        guard: GuardId,
+        /// Name of the guard.
+        name: String,
+        /// The normal velocity after the reset (negative).
+        velocity: f64,
     },
 
     /// A guard returned NaN or infinity.
@@ -531,6 +560,7 @@ macro_rules! run_error_time {
             | RunError::GuardIndexOutOfRange { $t, .. }
             | RunError::MemoryIndexOutOfRange { $t, .. }
             | RunError::NonFiniteReset { $t, .. }
+            | RunError::ResetIntoObstacle { $t, .. }
             | RunError::NonFiniteGuard { $t, .. }
             | RunError::NonFiniteGuardGradient { $t, .. }
             | RunError::RepellingSurface { $t, .. }

@@ -223,7 +223,7 @@ where
         if method == Method::Ros4 {
             return Err(SetupError::NeedsSolveStiff { method }.into());
         }
-        let (backward, span, engine_opts) = directed(t_span, opts)?;
+        let (backward, span, engine_opts) = directed(t_span, opts, &model.guards())?;
         let model = Directed::new(UnderSemantics::new(model, opts), backward);
         let problem = Problem { model, t_span: span, x0, opts: &engine_opts };
         let run = match method {
@@ -254,7 +254,7 @@ where
             return Self::new(model, method, t_span, x0, opts);
         }
         check_matrices(model.dim().value())?;
-        let (backward, span, engine_opts) = directed(t_span, opts)?;
+        let (backward, span, engine_opts) = directed(t_span, opts, &model.guards())?;
         let model = Directed::new(UnderSemantics::new(model, opts), backward);
         Self::with_scheme::<_, Ros4<N>>(Problem { model, t_span: span, x0, opts: &engine_opts }, opts, backward)?
             .with_terminal_after(opts)
@@ -1101,13 +1101,16 @@ type EngineSpan<'o> = (bool, (f64, f64), std::borrow::Cow<'o, Options>);
 /// (`t_end < t0`), checked in user time (span, grid decreasing from `t0`),
 /// then reversed to `(−t0, −t_end)` with the grid `g ↦ −g` (options owned
 /// only then).
-fn directed(t_span: (f64, f64), opts: &Options) -> Result<EngineSpan<'_>, SetupError> {
+fn directed<'o>(t_span: (f64, f64), opts: &'o Options, guards: &Guards) -> Result<EngineSpan<'o>, SetupError> {
     let (t0, t_end) = t_span;
     // (a NaN end is the engine's check to refuse)
     if t_end.partial_cmp(&t0) != Some(std::cmp::Ordering::Less) {
         return Ok((false, t_span, std::borrow::Cow::Borrowed(opts)));
     }
     check_span(t_span, opts.grid.as_deref())?;
+    if let Some((_, g)) = guards.iter().find(|(_, g)| g.contact.is_some()) {
+        return Err(SetupError::BackwardContact { name: g.name.clone() });
+    }
     let mut reversed = opts.clone();
     if let Some(g) = &mut reversed.grid {
         for t in g.iter_mut() {

@@ -177,6 +177,24 @@ where
                 });
             }
         }
+        for &i in &resets {
+            // an impact (approaching: σ⁻ < 0) leaves the obstacle or rests on
+            // it, never moves on into it (zero within the rounding
+            // `close_contact` allows, and of σ⁻: a graze's rounding-size σ⁻
+            // of either sign is the mode decision's)
+            if let Some(c) = guards[i].contact.as_ref() {
+                let x = self.buf.x_event.as_slice();
+                let (velocity, approach) = (c.normal_velocity(x), c.normal_velocity(x_before.as_slice()));
+                if approach < 0.0 && velocity < 8.0 * f64::EPSILON * approach && !c.at_rest(x) {
+                    return Err(RunError::ResetIntoObstacle {
+                        t: te,
+                        guard: self.w.id(i),
+                        name: guards[i].name.clone(),
+                        velocity,
+                    });
+                }
+            }
+        }
         self.check_misuse(te)?;
         let (mut after, mut decided) = self.redecide(te, &before, &memory)?;
         // a non-affine reset guard still within its location's uncertainty
@@ -330,12 +348,7 @@ where
         self.impacts.fill(Impacts::NONE);
         self.last = None;
         self.after_event = false;
-        if self.opts.grid.is_none() || self.opts.save_events {
-            if self.sol.last().is_none_or(|(tl, _)| tl < t) {
-                self.sol.push(t, x_before.clone());
-            }
-            self.sol.push(t, x.clone());
-        }
+        self.push_both_sides(t, &x_before, &x);
         let keep = self.opts.keeps_event_states(x.len());
         self.sol.log_action(t, x_before.as_slice(), x.as_slice(), keep);
         for (guard, kind) in logged {

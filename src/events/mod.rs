@@ -681,7 +681,18 @@ where
         self.after_event = true;
         let offsets = self.restart_point(group, te)?;
         let evals_before = self.w.model_evals();
-        let tr = self.classify_group(group, te, &offsets)?;
+        let x_at = self.buf.x_event.clone();
+        let tr = match self.classify_group(group, te, &offsets) {
+            Ok(tr) => tr,
+            Err(e) => {
+                // the trajectory up to the event is kept: its point there (a
+                // reset that failed may have overwritten the event state)
+                if (self.opts.grid.is_none() || self.opts.save_events) && self.sol.last().is_none_or(|(t, _)| t < te) {
+                    self.sol.push(te, x_at);
+                }
+                return Err(e);
+            }
+        };
         self.mode = tr.after.clone();
         if let Some(i) = tr.terminal {
             // the run ends at the zero: nothing to restart

@@ -242,12 +242,7 @@ where
         if let Some(jump) = &tr.jump {
             // both sides of the jump, left then right (with a grid, the
             // grid's own points only, unless asked for)
-            if self.opts.grid.is_none() || self.opts.save_events {
-                if self.sol.last().is_none_or(|(t, _)| t < te) {
-                    self.sol.push(te, jump.x_before.clone());
-                }
-                self.sol.push(te, tr.x.clone());
-            }
+            self.push_both_sides(te, &jump.x_before, &tr.x);
             for &(guard, kind) in &tr.logged {
                 self.log_jump(te, guard, kind, &tr.before, &jump.x_before, &tr.x)?;
             }
@@ -260,6 +255,20 @@ where
             self.log_event(te, guard, kind, &tr.before)?;
         }
         Ok(())
+    }
+
+    /// Both sides of a jump at `te` in the output, left then right. With a
+    /// grid (unless `save_events`) only the grid's own points: one exactly
+    /// at `te` reads the right side, as `Solution::eval` does there.
+    pub(super) fn push_both_sides(&mut self, te: f64, x_before: &State<M::N>, x_after: &State<M::N>) {
+        if self.opts.grid.is_none() || self.opts.save_events {
+            if self.sol.last().is_none_or(|(t, _)| t < te) {
+                self.sol.push(te, x_before.clone());
+            }
+            self.sol.push(te, x_after.clone());
+        } else if self.sol.last().is_some_and(|(t, _)| t == te) {
+            self.sol.set_last_state(x_after.clone());
+        }
     }
 
     /// One event record of a jump: the state before (`x_before`) and, for

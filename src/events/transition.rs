@@ -402,9 +402,7 @@ where
     let Some(c) = (if g.kind == GuardKind::Reset { g.contact.as_ref() } else { None }) else {
         return Ok(false);
     };
-    let sigma = c.normal_velocity(x.as_slice());
-    let scale: f64 = c.velocity.iter().map(|&(j, a)| (a * x[j]).abs()).sum();
-    if sigma.abs() > 8.0 * f64::EPSILON * scale {
+    if !c.at_rest(x.as_slice()) {
         return Ok(false);
     }
     let mut xc = x.clone();

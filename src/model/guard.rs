@@ -157,6 +157,13 @@ impl Contact {
         self.velocity.iter().map(|&(j, c)| c * x[j]).sum()
     }
 
+    /// Whether `σ` at `x` is zero to the rounding of its evaluation
+    /// (`8ε·Σ|c_j x_j|`): a plastic impact, or a contact at rest.
+    pub(crate) fn at_rest(&self, x: &[f64]) -> bool {
+        let scale: f64 = self.velocity.iter().map(|&(j, c)| (c * x[j]).abs()).sum();
+        self.normal_velocity(x).abs() <= 8.0 * f64::EPSILON * scale
+    }
+
     /// `∇σ·v` for a vector `v` of the state's dimension.
     pub(crate) fn rate_along(&self, v: &[f64]) -> f64 {
         self.normal_velocity(v)

@@ -725,6 +725,14 @@ where
         self.t.is_empty()
     }
 
+    /// Overwrite the state of the last output point (a grid point exactly
+    /// at a jump: the right side).
+    pub(crate) fn set_last_state(&mut self, x: State<N>) {
+        if let Some(last) = self.x.last_mut() {
+            *last = x;
+        }
+    }
+
     /// The last output point.
     #[must_use]
     pub fn last(&self) -> Option<(f64, &State<N>)> {

@@ -130,9 +130,9 @@ fn non_finite_reset_maps_are_typed_errors_naming_time_and_guard() {
 /// "The trajectory up to the event is kept" (`RunError::NonFiniteReset`):
 /// the failed run's solution reaches the impact `t₁ = √(2h0/g)`, its last
 /// point the state just before it `(0, −g t₁)`, and `eval` answers in
-/// between with the free fall `h0 − g t²/2`.
+/// between with the free fall `h0 − g t²/2` (found by this attack: the
+/// output ended at the step before the event's).
 #[test]
-#[ignore = "defect: after NonFiniteReset the kept trajectory ends at the last step before the event's step, not at the event"]
 fn a_non_finite_reset_keeps_the_trajectory_up_to_the_event() {
     let h0 = 2.0;
     let t1 = (2.0 * h0 / G).sqrt();
@@ -171,19 +171,6 @@ fn modify_to_nan_is_a_typed_error_at_the_time_of_the_change() {
     let (t, x) = inc.solution.last().unwrap();
     // x' = 1 integrated: exact to rounding
     assert!(t == 1.0 && (x[0] - 1.0).abs() < 1e-12, "{t} {x:?}");
-}
-
-/// The reported kind of a NaN from `Run::modify`: `RunError::NonFiniteReset`
-/// documents a caller's change as `NonFiniteReset { name: "modify" }`,
-/// `Run::modify` documents `NonFiniteState`. One of the two is wrong.
-#[test]
-#[ignore = "defect: RunError::NonFiniteReset's rustdoc says Run::modify reports NonFiniteReset named \"modify\"; it reports NonFiniteState"]
-fn modify_to_nan_is_reported_as_the_reset_error_documents() {
-    let model = ModelFn::new(|_t, _x: &SVector<f64, 1>, _m, dx: &mut SVector<f64, 1>| dx[0] = 1.0);
-    let mut run = Run::new(&model, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &opts()).unwrap();
-    run.advance_to(1.0).unwrap();
-    let err = run.modify(|x, _| x[0] = f64::NAN).unwrap_err();
-    assert!(matches!(&err, RunError::NonFiniteReset { name, .. } if name == "modify"), "{err:?}");
 }
 
 /// Memory through resets and `Run::modify`: `x' = m₀` with `m₀ = 7` at the
@@ -436,7 +423,7 @@ fn two_balls_hitting_1e_12_apart_each_bounce_once_per_impact() {
 /// is in free fall until t ≈ 4.5. At t = 3: ball 1 at rest, ball 2 at
 /// `100 − g·9/2`, `−3g` (a quadratic, exact for the method: 1e-8).
 #[test]
-#[ignore = "defect: the Zeno jump of one ball freezes another free-falling ball over (t_k, t_inf)"]
+#[ignore = "known limitation (guarantees.md, Zeno): the Zeno jump of one ball freezes another free-falling ball over (t_k, t_inf)"]
 fn a_zeno_jump_of_one_ball_does_not_freeze_a_falling_one() {
     let e = 0.5;
     let model = two_balls(e);
@@ -519,34 +506,6 @@ fn a_ball_on_a_moving_floor_impacts_where_the_flight_meets_the_floor() {
     }
 }
 
-/// Backward with the forward (dissipative) map: from rest at 0.5 m at
-/// t0 = 0 toward −3 the reversed motion is a ball dropped and bouncing
-/// with restitution e, its impacts at `−t_k` and their accumulation at
-/// `−t₁(1 + e)/(1 − e)` (guarantees: "Zeno accumulation backward needs
-/// shrinking intervals in the backward direction"; the forward map gives
-/// them). Impacts within 1e-9 (flights exact); the Zeno within 1e-9.
-#[test]
-#[ignore = "defect: backward, a dissipative bouncing ball ends with Chattering at the accumulation instead of the Zeno jump"]
-fn backward_run_with_the_forward_map_bounces_and_accumulates() {
-    let (e, h0) = (0.5, 0.5);
-    let ball = BouncingBall::new(G, e);
-    let res = solve(&ball, Method::Dopri5, (0.0, -3.0), SVector::from([h0, 0.0]), &opts());
-    let sol = match res {
-        Ok(s) => s,
-        Err(SolveError::Run(inc)) => panic!("{} after {:?}", inc.error, inc.solution.events),
-        Err(e) => panic!("{e}"),
-    };
-    let r = resets(&sol.events);
-    let exact = ball.impact_times(h0, r.len());
-    for (t, te) in r.iter().zip(&exact) {
-        assert!((t + te).abs() < 1e-9, "{t} vs −{te}");
-    }
-    let z = sol.events.iter().find(|e| e.kind == EventKind::Zeno).expect("a zeno accumulation backward");
-    assert!((z.t + ball.zeno_time(h0)).abs() < 1e-9, "{} vs −{}", z.t, ball.zeno_time(h0));
-    let (t, x) = sol.last().unwrap();
-    assert_eq!((t, x[0], x[1]), (-3.0, 0.0, 0.0));
-}
-
 /// An elastic ball (e = 1) for t = 1e4: about 7800 impacts, never an
 /// accumulation (`e < 1` is required). The run completes (the default
 /// budget is 1e6 events) with every impact at `t₁(2k + 1)`; flights are
@@ -626,9 +585,10 @@ fn events_csv_of_resets_zeno_and_an_action_has_consistent_columns() {
 /// `u = 0.125 − 0.9 = −0.775`: level −3, reached at three down-edges
 /// `u = −0.125, −0.375, −0.625`. `initial(u0) = round(u0/Δ) = round(0.5)`
 /// rounds half away from zero to 1, and the down edge `u − (1 − ½)Δ` is at
-/// zero at t0 (not an event), so the block never leaves level 1.
+/// zero at t0 (not an event), so with `initial` the block never leaves
+/// level 1 (found by this attack); `initial_moving(u0, u̇0)` picks the level
+/// the input moves into, which the model below uses.
 #[test]
-#[ignore = "defect: Quantizer started exactly on an edge, moving away from its initial level, stays at the wrong level for ever"]
 fn a_quantizer_started_on_an_edge_moving_down_follows_its_input() {
     struct Down {
         r: f64,
@@ -652,7 +612,7 @@ fn a_quantizer_started_on_an_edge_moving_down_follows_its_input() {
         }
         fn initial_memory(&self, _t0: f64, x0: &SVector<f64, 1>) -> Vec<i64> {
             let mut m = self.memory.zeros();
-            m[self.q.slot()] = self.q.initial(x0[0]);
+            m[self.q.slot()] = self.q.initial_moving(x0[0], self.r);
             m
         }
         fn reset(&self, id: GuardId, _t: f64, _x: &mut SVector<f64, 1>, memory: &mut [i64], _mode: &Mode) {
@@ -668,7 +628,7 @@ fn a_quantizer_started_on_an_edge_moving_down_follows_its_input() {
         let q = Quantizer::builder(delta).affine(vec![(0, 1.0)]).declare(&mut guards, &mut memory, "q");
         let model = Down { r, guards, memory, q };
         let sol = solve(&model, Method::Dopri5, (0.0, 0.9), SVector::from([-r * delta / 2.0]), &opts()).unwrap();
-        found.push((r, model.q.initial(-r * delta / 2.0), resets(&sol.events)));
+        found.push((r, model.q.initial_moving(-r * delta / 2.0, r), resets(&sol.events)));
     }
     // exact: the edges are crossed at t = 0.25, 0.5, 0.75 (u linear; the
     // location's rounding is a few ulp)
@@ -781,7 +741,7 @@ fn zeno_time_is_exact_after_four_impacts_for_any_restitution_and_height() {
 /// closed form is `y = t`, whatever the impacts do (they act on v only):
 /// at t = 3 (after the jump at `3 t₁ ≈ 1.92`), `y = 3` (linear: exact).
 #[test]
-#[ignore = "defect: the Zeno jump holds every other component at its value at t_k: they lose t_inf - t_k for the rest of the run"]
+#[ignore = "known limitation (guarantees.md, Zeno): the Zeno jump holds every other component at its value at t_k: they lose t_inf - t_k for the rest of the run"]
 fn a_zeno_jump_does_not_freeze_the_components_outside_the_contact() {
     let e = 0.5;
     let mut guards = Guards::new();
@@ -811,7 +771,6 @@ fn a_zeno_jump_does_not_freeze_the_components_outside_the_contact() {
 /// point at t = 1 is 2. With `save_events`: both sides too, in time order
 /// and the left side (1) before every right-side point (2).
 #[test]
-#[ignore = "defect: a grid point exactly at a jump reads the left side, while Solution::eval there reads the right side"]
 fn a_grid_point_exactly_at_a_jump_reads_the_right_side_and_sides_stay_in_order() {
     let mut guards = Guards::new();
     guards.add(Guard::reset("jump").affine(vec![(0, 1.0)]).direction(Direction::Rising));
@@ -900,26 +859,22 @@ fn a_span_ending_just_before_the_accumulation_integrates_the_impacts() {
     }
 }
 
-/// Backward from rest on the floor: the ball was at rest before too, the
-/// contact presses (gravity) whichever way time runs. "Every guarantee
-/// above holds backward": the contact starts closed (`contact_begin` at
-/// t0) and the state stays `(0, 0)`; it must not sink below the floor.
-/// (The engine keeps the contact's declared normal velocity `σ = v` while
-/// integrating `s = −t`, where the gap's rate is `−v`.)
+/// Backward with a unilateral contact: a contact's closing, its force and
+/// the Zeno rule are defined in forward time (the engine integrates
+/// `s = −t`, where the declared normal velocity has the wrong sign), so a
+/// backward span is refused before any step with a typed error naming the
+/// contact, at rest on the floor or in flight (found by this attack: the
+/// ball chattered through the floor at t0, and a dropped ball ended in
+/// `Chattering` at the accumulation).
 #[test]
-#[ignore = "defect: backward, a ball at rest on a unilateral floor chatters through it (Chattering at t0) instead of staying in contact"]
-fn backward_from_rest_on_the_floor_the_ball_stays_on_it() {
+fn backward_with_a_unilateral_contact_is_refused_by_name() {
     let ball = BouncingBall::new(G, 0.5);
-    let res = solve(&ball, Method::Dopri5, (0.0, -1.0), SVector::from([0.0, 0.0]), &opts());
-    let sol = match res {
-        Ok(s) => s,
-        Err(SolveError::Run(inc)) => panic!("{} after {:?}", inc.error, inc.solution.events),
-        Err(e) => panic!("{e}"),
-    };
-    assert!(sol.x.iter().all(|x| x[0] >= -1e-12), "below the floor: {:?}", sol.last());
-    assert_eq!(sol.events.first().map(|e| e.kind), Some(EventKind::ContactBegin), "{:?}", sol.events);
-    let (t, x) = sol.last().unwrap();
-    assert_eq!((t, x[0], x[1]), (-1.0, 0.0, 0.0));
+    for x0 in [[0.0, 0.0], [0.5, 0.0]] {
+        match solve(&ball, Method::Dopri5, (0.0, -1.0), SVector::from(x0), &opts()) {
+            Err(SolveError::Setup(filippov::SetupError::BackwardContact { name })) => assert_eq!(name, "floor"),
+            other => panic!("{x0:?}: {other:?}"),
+        }
+    }
 }
 
 /// A reset map that leaves the ball moving into the floor (a negative
@@ -928,17 +883,20 @@ fn backward_from_rest_on_the_floor_the_ball_stays_on_it() {
 /// the impact, or a trajectory that stays on the admissible side: never a
 /// ball that silently falls through the floor for ever.
 #[test]
-#[ignore = "defect: a reset that leaves a unilateral contact moving into its obstacle is accepted: the ball falls through the floor silently"]
 fn a_reset_into_the_floor_is_not_accepted_silently() {
     let ball = BouncingBall::new(G, -0.5);
     let t1 = (4.0f64 / G).sqrt();
     match solve(&ball, Method::Dopri5, (0.0, 2.0), SVector::from([2.0, 0.0]), &opts()) {
-        Ok(sol) => {
-            let (t, x) = sol.last().unwrap();
-            assert!(x[0] >= -1e-12, "through the floor: at {t}, x = {x:?} (impact at {t1})");
+        Err(SolveError::Run(inc)) => {
+            assert!(
+                matches!(&inc.error, RunError::ResetIntoObstacle { name, velocity, .. } if name == "floor" && *velocity < 0.0),
+                "{}",
+                inc.error
+            );
+            assert!((inc.error.t() - t1).abs() < 1e-12, "{}", inc.error);
+            assert!(inc.solution.x.iter().all(|x| x[0] >= -1e-12), "below the floor before the error");
         }
-        Err(SolveError::Run(inc)) => assert!((inc.error.t() - t1).abs() < 1e-12, "{}", inc.error),
-        Err(err) => panic!("{err}"),
+        other => panic!("{other:?}"),
     }
 }
 
