@@ -606,9 +606,7 @@ where
 
     /// Steps until time `t` (the last step shortened to land on it, keeping
     /// the step size for the next), then [`Advance::Reached`] with every
-    /// event logged on the way; the run goes on from there. (A Zeno jump
-    /// over `t` is not cut: the run then reaches the accumulation time,
-    /// which `Reached` reports.) A `t` at or
+    /// event logged on the way; the run goes on from there. A `t` at or
     /// beyond the stop time runs to the end ([`Advance::Ended`]); a `t`
     /// before [`Run::t`] (or NaN) returns at once. An ended run says
     /// [`Advance::Ended`], a failed one returns its error.

@@ -31,17 +31,17 @@
 //! the impacts accumulate at `t∞ = t_k + Δ̂/(1 − e)`. A predicted flight
 //! shorter than `ε|t|/ZENO_FIT` is summed at once, whatever the fits
 //! before (its time cannot be measured to `ZENO_FIT`), to at least the
-//! next float. The run jumps there
-//! (if `t∞` is before the end of the run), onto the contact (gap and normal
-//! velocity zero), and goes on with the contact closed. The jump is exact
-//! when the normal acceleration and the restitution are constant over the
-//! remaining flights (a ball under gravity); otherwise its time is off by
-//! the change of the prediction over them (each flight's prediction held
-//! to `ZENO_FIT`). Inside the jump the trajectory reads the limit state
-//! (a constant interpolant from `t_k` to `t∞`: `Solution::eval` and the
-//! grid), which is within the last flight's height `σ⁺²/(2|a|)` and speed
-//! `σ⁺` of the true motion; the other components are held at their value
-//! at `t_k`.
+//! next float. The contact is closed at `t_k` (gap and normal velocity
+//! projected to zero) if `t∞` is before the end of the run, and the run
+//! goes on from `t_k` with it closed: the contact's components read the
+//! limit state over `(t_k, t∞)`, within the last flight's height
+//! `σ⁺²/(2|a|)` and speed `σ⁺` of the true motion, while every other
+//! component moves on and every other guard is watched; the `zeno` record
+//! is logged when the run reaches `t∞` (a step ends there). Its time is
+//! exact when the normal acceleration and the restitution are constant
+//! over the remaining flights (a ball under gravity); otherwise it is off
+//! by the change of the prediction over them (each flight's prediction
+//! held to `ZENO_FIT`).
 
 use std::rc::Rc;
 
@@ -49,10 +49,8 @@ use nalgebra::{DefaultAllocator, U1, allocator::Allocator};
 
 use crate::error::RunError;
 use crate::events::classify::project;
-use crate::events::record::grid_until;
 use crate::events::transition::{Decided, Jump, Transition, decide_mode};
 use crate::events::{Change, Engine};
-use crate::integration::dense::DenseStep;
 use crate::integration::method::Scheme;
 use crate::model::{Guard, GuardKind, Mode, Model, State};
 use crate::solution::log::EventKind;
@@ -64,6 +62,33 @@ pub(crate) const ZENO_FIT: f64 = 1e-3;
 /// Flights in a row that must take their predicted time before the
 /// accumulation is summed.
 pub(crate) const ZENO_FITS: u32 = 3;
+
+/// A Zeno accumulation summed at its last impact, logged at its limit.
+pub(super) struct PendingZeno<N: nalgebra::Dim>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// The contact.
+    guard: usize,
+    /// The limit `t∞`.
+    pub(super) t: f64,
+    /// The records: `zeno`, then the mode's changes.
+    logged: Vec<(usize, EventKind)>,
+    /// The mode before the contact closed.
+    before: Mode,
+    /// The state after the last impact.
+    x_before: State<N>,
+}
+
+impl<N: nalgebra::Dim> PendingZeno<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Whether the pending accumulation is of contact `i`.
+    pub(super) fn is_of(&self, i: usize) -> bool {
+        self.guard == i
+    }
+}
 
 /// A unilateral contact's last impact and the flight predicted from it.
 #[derive(Debug, Clone, Copy)]
@@ -127,22 +152,6 @@ fn changes(before: &Mode, after: &Mode, guards: &[Guard], skip: &[usize], logged
             };
             logged.push((j, kind));
         }
-    }
-}
-
-impl<N: nalgebra::Dim> DenseStep<N>
-where
-    DefaultAllocator: Allocator<N>,
-{
-    /// A constant interpolant `x` on `[t0, t1]` (the limit state over a
-    /// Zeno jump).
-    pub(crate) fn constant(t0: f64, t1: f64, x: &State<N>) -> Self {
-        let mut d = DenseStep::new(x.shape_generic().0);
-        d.t0 = t0;
-        d.h = t1 - t0;
-        d.len = 1;
-        d.r[0].copy_from(x);
-        d
     }
 }
 
@@ -264,51 +273,68 @@ where
         Ok((fresh, decided))
     }
 
-    /// The jump over an accumulation of impacts of contact `i` to `t_inf`:
-    /// from the state after the last impact (the integrator's), onto the
-    /// contact, the mode decided there (the contact closes where its force
-    /// presses), logged as [`EventKind::Zeno`] with the states before and
-    /// after, the limit state as the trajectory over the jump.
+    /// An accumulation of impacts of contact `i` at `t_inf`, summed at its
+    /// last impact `t_k` (now): the contact is closed from `t_k` on (gap
+    /// and normal velocity projected to zero, the mode decided there: the
+    /// contact closes where its force presses), and the run goes on from
+    /// `t_k` with it closed, so that every other component moves on through
+    /// `(t_k, t_inf)` with the contact's force, and every other guard is
+    /// watched there. The output jumps at `t_k` (both sides); the `zeno`
+    /// record and the mode's changes are logged when the run reaches
+    /// `t_inf` ([`Engine::log_pending_zeno`]), or earlier where the contact
+    /// lifts off or the caller changes the state.
     pub(super) fn zeno_jump(&mut self, i: usize, t_inf: f64) -> Result<(), RunError> {
         let guards = Rc::clone(&self.guards);
-        let (Some(c), Some(grad)) = (guards[i].contact.as_ref(), guards[i].gradient.as_ref()) else {
-            return Err(RunError::Internal { t: t_inf, what: "Zeno jump of a guard without a unilateral contact" });
-        };
         let t_k = self.integ.t();
+        let (Some(c), Some(grad)) = (guards[i].contact.as_ref(), guards[i].gradient.as_ref()) else {
+            return Err(RunError::Internal { t: t_k, what: "Zeno jump of a guard without a unilateral contact" });
+        };
         let x_k = self.integ.x().clone();
         self.buf.x_event.copy_from(&x_k);
-        let h = self.w.guard(i, t_inf, &self.buf.x_event, &self.mode);
+        let h = self.w.guard(i, t_k, &self.buf.x_event, &self.mode);
         project(grad, h, &mut self.buf.x_event);
         c.close(self.buf.x_event.as_mut_slice());
         let before = self.mode.clone();
         let memory = before.memories().to_vec();
-        let (after, decided) = self.redecide(t_inf, &before, &memory)?;
+        let (after, decided) = self.redecide(t_k, &before, &memory)?;
         let mut logged = vec![(i, EventKind::Zeno)];
         changes(&before, &after, &guards, &[i], &mut logged);
         let x = self.buf.x_event.clone();
-        let limit = DenseStep::constant(t_k, t_inf, &x);
-        if let Some(g) = self.opts.grid.as_deref() {
-            grid_until(&mut self.sol, g, &mut self.next_grid, &limit, (t_inf, &x), t_inf);
-        }
-        self.sol.push_dense(&limit);
         self.mode = after;
         let evals_before = self.w.model_evals();
-        self.integ.restart(t_inf, &x, self.mode.clone())?;
-        self.check_misuse(t_inf)?;
-        self.memory.propose(&mut self.integ, &self.mode, true, f64::INFINITY, t_inf);
+        self.integ.restart(t_k, &x, self.mode.clone())?;
+        self.check_misuse(t_k)?;
+        self.memory.propose(&mut self.integ, &self.mode, true, f64::INFINITY, t_k);
         self.count.event_evals += self.w.model_evals() - evals_before;
         let f = self.integ.derivative().clone();
-        self.refresh_start(t_inf, &x, &f, &decided.zeros)?;
+        self.refresh_start(t_k, &x, &f, &decided.zeros)?;
         self.refresh_sliding_start();
         self.clock_residual = 0.0;
         self.impacts[i] = Impacts::NONE;
-        self.last = Some((t_inf, t_inf));
+        self.last = Some((t_k, t_k));
         self.after_event = true;
-        if self.opts.grid.is_none() || self.opts.save_events {
-            self.sol.push(t_inf, x.clone());
+        self.push_both_sides(t_k, &x_k, &x);
+        self.pending_zeno = Some(PendingZeno { guard: i, t: t_inf, logged, before, x_before: x_k });
+        Ok(())
+    }
+
+    /// The pending Zeno record, if the run is at its limit (`t`): logged
+    /// with the state at the last impact (`Event::x`) and the state now
+    /// (`Event::x_after`).
+    pub(super) fn log_pending_zeno(&mut self, t: f64) -> Result<(), RunError> {
+        if self.pending_zeno.as_ref().is_some_and(|p| p.t <= t) {
+            self.flush_pending_zeno(t)?;
         }
-        for (guard, kind) in logged {
-            self.log_jump(t_inf, guard, kind, &before, &x_k, &x)?;
+        Ok(())
+    }
+
+    /// The pending Zeno record logged at `t` (its limit, or earlier: the
+    /// contact lifts off, the caller changes the state).
+    pub(super) fn flush_pending_zeno(&mut self, t: f64) -> Result<(), RunError> {
+        let Some(p) = self.pending_zeno.take() else { return Ok(()) };
+        let x = self.integ.x().clone();
+        for (guard, kind) in p.logged {
+            self.log_jump(t.min(p.t), guard, kind, &p.before, &p.x_before, &x)?;
         }
         Ok(())
     }
@@ -320,6 +346,8 @@ where
     /// sides output, logged as [`EventKind::Action`] with the changes.
     pub(super) fn act(&mut self, change: &mut Change<'_, M::N>) -> Result<(), RunError> {
         let t = self.integ.t();
+        // an accumulation still pending ends at the change
+        self.flush_pending_zeno(t)?;
         let x_before = self.integ.x().clone();
         self.buf.x_event.copy_from(&x_before);
         let before = self.mode.clone();

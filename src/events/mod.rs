@@ -474,6 +474,10 @@ where
     independence_checked: Vec<bool>,
     /// Per guard: the impacts of a unilateral contact (Zeno detection).
     impacts: Vec<Impacts>,
+    /// A Zeno accumulation summed at its last impact `t_k`, whose contact
+    /// is closed from there, to be logged when the run reaches its limit
+    /// `t∞` (`jump::PendingZeno`).
+    pending_zeno: Option<jump::PendingZeno<M::N>>,
     /// The part of the current step start's time that the f64 clock does
     /// not hold (the residual of the last restart time, at most ~½ ulp):
     /// the integrator runs on `t`, the motion is at `t + clock_residual`.
@@ -560,6 +564,7 @@ where
             resume: Resume::default(),
             independence_checked: vec![false; m],
             impacts: vec![Impacts::NONE; m],
+            pending_zeno: None,
             clock_residual: 0.0,
             event_residual: 0.0,
             sol,
@@ -635,6 +640,8 @@ where
     /// One accepted step towards `t_stop` with its events (see
     /// [`Drive::advance`]).
     fn step_once(&mut self, t_stop: f64) -> Result<Stepped, RunError> {
+        // a step ends at a pending Zeno limit, where it is logged
+        let t_stop = self.pending_zeno.as_ref().map_or(t_stop, |p| t_stop.min(p.t));
         self.integ.step(t_stop)?;
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         self.last = Some((ta, tb));
@@ -656,6 +663,7 @@ where
         loop {
             if found.is_empty() {
                 self.step_without_events(tb);
+                self.log_pending_zeno(tb)?;
                 return Ok(Stepped::Step);
             }
             found.sort_by(|a, b| a.br.after.total_cmp(&b.br.after));
@@ -677,6 +685,11 @@ where
     /// event).
     fn event(&mut self, group: &[Found]) -> Result<bool, RunError> {
         let te = self.event_point(group[0].theta());
+        if self.pending_zeno.as_ref().is_some_and(|p| group.iter().any(|f| p.is_of(f.guard))) {
+            // the contact of a pending accumulation lifts off before its
+            // limit: the accumulation ends here
+            self.flush_pending_zeno(te)?;
+        }
         self.last = Some((self.integ.t_prev(), te));
         self.after_event = true;
         let offsets = self.restart_point(group, te)?;

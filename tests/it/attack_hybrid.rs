@@ -423,7 +423,7 @@ fn two_balls_hitting_1e_12_apart_each_bounce_once_per_impact() {
 /// is in free fall until t ≈ 4.5. At t = 3: ball 1 at rest, ball 2 at
 /// `100 − g·9/2`, `−3g` (a quadratic, exact for the method: 1e-8).
 #[test]
-#[ignore = "known limitation (guarantees.md, Zeno): the Zeno jump of one ball freezes another free-falling ball over (t_k, t_inf)"]
+
 fn a_zeno_jump_of_one_ball_does_not_freeze_a_falling_one() {
     let e = 0.5;
     let model = two_balls(e);
@@ -741,7 +741,7 @@ fn zeno_time_is_exact_after_four_impacts_for_any_restitution_and_height() {
 /// closed form is `y = t`, whatever the impacts do (they act on v only):
 /// at t = 3 (after the jump at `3 t₁ ≈ 1.92`), `y = 3` (linear: exact).
 #[test]
-#[ignore = "known limitation (guarantees.md, Zeno): the Zeno jump holds every other component at its value at t_k: they lose t_inf - t_k for the rest of the run"]
+
 fn a_zeno_jump_does_not_freeze_the_components_outside_the_contact() {
     let e = 0.5;
     let mut guards = Guards::new();
