@@ -8,6 +8,7 @@ mod common;
 mod analysis;
 mod api;
 mod attack_hybrid;
+mod attack_zeno;
 mod backward;
 mod chatter_and_sweep_edges;
 mod classification;
