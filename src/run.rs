@@ -670,6 +670,15 @@ where
     ///
     /// [`SolveError::Run`] with the [`Incomplete`] solution.
     pub fn finish(mut self) -> SolveResult<N> {
+        if !matches!(self.status, Status::Failed(_)) {
+            // (an accumulation of impacts summed beyond where the run ends)
+            self.drive.solution_mut().last_to_engine_time();
+            let pending = self.drive.finish_pending();
+            self.drive.solution_mut().map_to_user_time();
+            if let Err(e) = pending {
+                self.fail(e);
+            }
+        }
         self.drive.sync_stats();
         if let Some((s, x)) = self.stopped_at.take() {
             let t = self.user(s);

@@ -408,6 +408,12 @@ where
     /// The end of the run (where a guard zero is final: there is no next
     /// step), moved by [`Run::set_stop_time`](crate::Run::set_stop_time).
     fn set_end(&mut self, t_end: f64);
+    /// The run is being finished where it stands: what is still pending
+    /// is logged there (an accumulation of impacts whose limit is after the
+    /// run's end).
+    fn finish_pending(&mut self) -> Result<(), RunError> {
+        Ok(())
+    }
     fn solution(&self) -> &Solution<N>;
     fn solution_mut(&mut self) -> &mut Solution<N>;
     /// Counters and the time reached into the solution.
@@ -708,7 +714,9 @@ where
         };
         self.mode = tr.after.clone();
         if let Some(i) = tr.terminal {
-            // the run ends at the zero: nothing to restart
+            // the run ends at the zero: nothing to restart (an accumulation
+            // still pending ends there too)
+            self.flush_pending_zeno(te)?;
             self.record_event(&tr)?;
             self.sol.terminated = Some((te, self.mode.id(i)));
             self.terminal_at = Some(te);
@@ -795,6 +803,10 @@ where
         }
         self.integ.dense_ref().eval_into(t, out);
         true
+    }
+    fn finish_pending(&mut self) -> Result<(), RunError> {
+        let t = self.now();
+        self.flush_pending_zeno(t)
     }
     fn set_end(&mut self, t_end: f64) {
         self.t_end = t_end;
