@@ -209,6 +209,9 @@ where
     scratch: State<N>,
     /// The state at the event being handled (the restart point).
     x_event: State<N>,
+    /// The restart point kept while the event is classified (a reset that
+    /// fails may overwrite `x_event`; the output keeps the point).
+    x_at: State<N>,
     xbuf: State<N>,
 }
 
@@ -577,7 +580,7 @@ where
             next_grid: 0,
             opts: opts.clone(),
             t_end,
-            buf: Buffers { scratch: zero.clone(), x_event: zero.clone(), xbuf: zero },
+            buf: Buffers { scratch: zero.clone(), x_event: zero.clone(), x_at: zero.clone(), xbuf: zero },
             last: None,
             after_event: false,
             terminal_at: None,
@@ -700,14 +703,14 @@ where
         self.after_event = true;
         let offsets = self.restart_point(group, te)?;
         let evals_before = self.w.model_evals();
-        let x_at = self.buf.x_event.clone();
+        self.buf.x_at.copy_from(&self.buf.x_event);
         let tr = match self.classify_group(group, te, &offsets) {
             Ok(tr) => tr,
             Err(e) => {
                 // the trajectory up to the event is kept: its point there (a
                 // reset that failed may have overwritten the event state)
                 if (self.opts.grid.is_none() || self.opts.save_events) && self.sol.last().is_none_or(|(t, _)| t < te) {
-                    self.sol.push(te, x_at);
+                    self.sol.push(te, self.buf.x_at.clone());
                 }
                 return Err(e);
             }
