@@ -11,7 +11,7 @@ use nalgebra::Dim;
 use crate::CliError;
 use filippov::Method;
 use filippov::Options;
-use filippov::{Model, State};
+use filippov::{DynModel, Model, State};
 use filippov::{RunError, SetupError, SolveError};
 // re-exported: the catalogue's models, where the CLI's users look for them
 use filippov::Solution;
@@ -428,6 +428,11 @@ pub fn run(
     check_start(entry, params, x0)?;
     let g = |name: &str| params.get(name).copied().unwrap_or(f64::NAN);
     let job = Job { method, t_end, x0, opts };
+    // The lesson model (the main job, `compare`) runs concrete: its field
+    // inlines into the stages. Every other model runs behind `DynModel`, so
+    // that the program links one engine per state dimension and method for
+    // them instead of one per model (the CLI's build time), at +3 % of the
+    // instructions of an event-driven run (measured in `DynModel`'s docs).
     match entry.name {
         "lesson" => {
             let mut m = WorkedModel::default();
@@ -436,19 +441,33 @@ pub fn run(
             (m.a1, m.a3) = (g("a1"), g("a3"));
             job.run(m)
         }
-        "coulomb" => job.run(CoulombOscillator::new(g("m"), g("k"), g("c"), g("Fc"), g("Fs"), g("vb"))),
-        "stribeck-belt" => job.run(StribeckBelt::new(g("m"), g("k"), g("vb"), g("Fs"), g("delta"))),
-        "belt2" => job.run(TwoMassBelt::new([g("m1"), g("m2")], g("k1"), g("kc"), g("c"), g("Fc"), g("Fs"), g("vb"))),
-        "relay" => job.run(RelayFeedback::new(g("xi"), g("omega"), g("sigma"))),
-        "smc" => job.run(SlidingModeController::new(g("k"), g("c"))),
-        "pendulum" => job.run(Pendulum { g: g("g"), l: g("l"), d: g("d") }),
-        "bouncing-ball" => job.run(BouncingBall::new(g("g"), g("e"))),
+        "coulomb" => job.run(DynModel::new(CoulombOscillator::new(g("m"), g("k"), g("c"), g("Fc"), g("Fs"), g("vb")))),
+        "stribeck-belt" => job.run(DynModel::new(StribeckBelt::new(g("m"), g("k"), g("vb"), g("Fs"), g("delta")))),
+        "belt2" => job.run(DynModel::new(TwoMassBelt::new(
+            [g("m1"), g("m2")],
+            g("k1"),
+            g("kc"),
+            g("c"),
+            g("Fc"),
+            g("Fs"),
+            g("vb"),
+        ))),
+        "relay" => job.run(DynModel::new(RelayFeedback::new(g("xi"), g("omega"), g("sigma")))),
+        "smc" => job.run(DynModel::new(SlidingModeController::new(g("k"), g("c")))),
+        "pendulum" => job.run(DynModel::new(Pendulum { g: g("g"), l: g("l"), d: g("d") })),
+        "bouncing-ball" => job.run(DynModel::new(BouncingBall::new(g("g"), g("e")))),
         "impact-oscillator" => {
-            job.run(ImpactOscillator::new(g("m"), g("c"), g("k"), g("F"), g("omega"), g("d"), g("e")))
+            job.run(DynModel::new(ImpactOscillator::new(g("m"), g("c"), g("k"), g("F"), g("omega"), g("d"), g("e"))))
         }
-        "backlash" => {
-            job.run(Backlash2::new([g("m1"), g("m2")], [g("k1"), g("k2")], g("c"), g("F"), g("omega"), g("b"), g("e")))
-        }
+        "backlash" => job.run(DynModel::new(Backlash2::new(
+            [g("m1"), g("m2")],
+            [g("k1"), g("k2")],
+            g("c"),
+            g("F"),
+            g("omega"),
+            g("b"),
+            g("e"),
+        ))),
         other => Err(CliError::UnknownModel { name: other.to_string() }),
     }
 }

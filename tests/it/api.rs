@@ -1,6 +1,11 @@
 //! The public API's promises: what is `Send`/`Sync`, what generic code
 //! needs, `solve` from any thread, comparisons and ordering of the public
 //! records, and every error type through `?`.
+//!
+//! The generic entry points are called on two concrete types
+//! (`Oscillator`, `OscillatorBank`: a constant and a run-time dimension);
+//! everything else runs through `common::solve` (behind `DynModel`, one
+//! engine copy per dimension: the test binary's build time).
 
 use std::error::Error as StdError;
 use std::sync::Arc;
@@ -10,7 +15,7 @@ use filippov::nalgebra::allocator::Allocator;
 use filippov::nalgebra::{Const, DVector, DefaultAllocator, Dim, Dyn, SVector};
 use filippov::{
     Direction, Error, Event, EventKind, Guard, GuardId, Guards, Incomplete, Method, Mode, Model, Options, OutputError,
-    RunError, Semantics, SetupError, Solution, SolveError, SolveResult, State, Stats, solve, solve_stiff,
+    RunError, Semantics, SetupError, Solution, SolveError, SolveResult, State, Stats,
 };
 use filippov_problems::{
     CoulombOscillator, FrictionChain, Oscillator, OscillatorBank, Pendulum, RelayFeedback, SlidingModeController,
@@ -75,7 +80,7 @@ where
     DefaultAllocator: Allocator<M::N>,
 {
     let opts = Options::default().rtol(1e-10).atol(1e-12);
-    let sol = solve(model, Method::Dopri5, (0.0, t_end), x0, &opts)?;
+    let sol = filippov::solve(model, Method::Dopri5, (0.0, t_end), x0, &opts)?;
     Ok(sol.last().expect("a point").1.clone())
 }
 
@@ -98,7 +103,7 @@ fn a_generic_caller_needs_only_vector_storage() {
     assert!((x[0] - 1.0f64.cos()).abs() < 1e-8 && is_unit_bound(&x));
     // the implicit method is refused there, before anything runs
     let opts = Options::default();
-    let r = solve(Oscillator { omega: 1.0 }, Method::Ros4, (0.0, 1.0), SVector::from([1.0, 0.0]), &opts);
+    let r = filippov::solve(Oscillator { omega: 1.0 }, Method::Ros4, (0.0, 1.0), SVector::from([1.0, 0.0]), &opts);
     assert!(matches!(r, Err(SolveError::Setup(SetupError::NeedsSolveStiff { method: Method::Ros4 }))));
 }
 
@@ -235,14 +240,14 @@ fn generic_final<M: Model>(m: M, x: State<M::N>) -> Option<State<M::N>>
 where
     filippov::nalgebra::DefaultAllocator: filippov::nalgebra::allocator::Allocator<M::N>,
 {
-    solve(m, Method::Dopri5, (0.0, 1.0), x, &opts()).ok().and_then(|s| s.last().map(|(_, x)| x.clone()))
+    filippov::solve(m, Method::Dopri5, (0.0, 1.0), x, &opts()).ok().and_then(|s| s.last().map(|(_, x)| x.clone()))
 }
 
 #[test]
 fn generic_callers_over_dyn_and_const() {
     assert!(generic_final(Oscillator { omega: 1.0 }, x0()).is_some());
     let m = filippov_problems::OscillatorBank { n: 1 };
-    assert!(generic_final(&m, DVector::from_vec(vec![1.0, 0.0])).is_some());
+    assert!(generic_final(filippov_problems::OscillatorBank { n: 1 }, DVector::from_vec(vec![1.0, 0.0])).is_some());
     // wrong Dyn length: a typed setup error
     let e = setup_error(solve(&m, Method::Dopri5, (0.0, 1.0), DVector::from_vec(vec![1.0]), &opts()));
     assert!(matches!(e, SetupError::DimensionMismatch { expected: 2, got: 1, .. }), "{e:?}");

@@ -154,7 +154,8 @@ fn a_non_finite_reset_keeps_the_trajectory_up_to_the_event() {
 #[test]
 fn modify_to_nan_is_a_typed_error_at_the_time_of_the_change() {
     let model = ModelFn::new(|_t, _x: &SVector<f64, 1>, _m, dx: &mut SVector<f64, 1>| dx[0] = 1.0);
-    let mut run = Run::new(&model, Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &opts()).unwrap();
+    let mut run =
+        Run::new(filippov::DynModel::new(&model), Method::Dopri5, (0.0, 2.0), SVector::from([0.0]), &opts()).unwrap();
     run.advance_to(1.0).unwrap();
     let err = run.modify(|x, _| x[0] = f64::NAN).unwrap_err();
     assert_eq!(err.t(), 1.0, "{err:?}");
@@ -191,7 +192,8 @@ fn memory_is_kept_and_changed_across_resets_and_modify() {
     .guard_fn(|_, _, x, _| x[0] - 8.0)
     .reset_fn(|_, _, _x, mem, _| mem[0] = 2)
     .memory(vec![7]);
-    let mut run = Run::new(&model, Method::Dopri5, (0.0, 3.0), SVector::from([0.0]), &opts()).unwrap();
+    let mut run =
+        Run::new(filippov::DynModel::new(&model), Method::Dopri5, (0.0, 3.0), SVector::from([0.0]), &opts()).unwrap();
     run.advance_to(2.0).unwrap();
     let mut seen = Vec::new();
     run.modify(|_x, mem| {
@@ -548,7 +550,9 @@ fn an_elastic_ball_for_1e4_completes_or_reports_the_budget() {
 #[test]
 fn events_csv_of_resets_zeno_and_an_action_has_consistent_columns() {
     let ball = BouncingBall::new(G, 0.5);
-    let mut run = Run::new(&ball, Method::Dopri5, (0.0, 4.0), SVector::from([2.0, 0.0]), &opts()).unwrap();
+    let mut run =
+        Run::new(filippov::DynModel::new(&ball), Method::Dopri5, (0.0, 4.0), SVector::from([2.0, 0.0]), &opts())
+            .unwrap();
     run.advance_to(3.0).unwrap();
     run.modify(|x, _| x[1] = 1.0).unwrap();
     run.run_to_end().unwrap();
@@ -665,7 +669,9 @@ fn modify_at_the_instant_of_a_reset_sees_its_result_and_orders_the_output() {
     })
     .memory(vec![0]);
     let t1 = (4.0f64 / G).sqrt();
-    let mut run = Run::new(&model, Method::Dopri5, (0.0, 2.5), SVector::from([2.0, 0.0]), &opts()).unwrap();
+    let mut run =
+        Run::new(filippov::DynModel::new(&model), Method::Dopri5, (0.0, 2.5), SVector::from([2.0, 0.0]), &opts())
+            .unwrap();
     run.next_event().unwrap();
     assert!((run.t() - t1).abs() < 1e-12, "{}", run.t());
     let mut seen = None;

@@ -159,7 +159,7 @@ fn a_run_ending_inside_the_zeno_interval_logs_the_zeno_record() {
     assert!(z[0] <= c);
     // a stop time moved inside after the jump
     let model = ball_and_clock(None, 0.0);
-    let mut run = Run::new(&model, Method::Dopri5, (0.0, 3.0), x0(), &opts()).unwrap();
+    let mut run = Run::new(filippov::DynModel::new(&model), Method::Dopri5, (0.0, 3.0), x0(), &opts()).unwrap();
     run.advance_to(t1() * 2.75 + 0.01).unwrap();
     run.set_stop_time(c).unwrap();
     run.run_to_end().unwrap();
@@ -236,7 +236,7 @@ fn stop_time_and_advance_to_inside_the_zeno_interval_land_exactly() {
     assert!((x[2] - c).abs() < 1e-12);
     assert!(sol.events.iter().all(|e| e.t <= c), "{:?}", sol.events);
     // set_stop_time inside, after the jump at t₄
-    let mut run = Run::new(&model, Method::Dopri5, (0.0, 3.0), x0(), &opts()).unwrap();
+    let mut run = Run::new(filippov::DynModel::new(&model), Method::Dopri5, (0.0, 3.0), x0(), &opts()).unwrap();
     let t4 = t1() * 2.75;
     run.advance_to(t4 + 0.01).unwrap();
     assert_eq!((run.x()[0], run.x()[1]), (0.0, 0.0), "after the jump: {:?}", run.x());
@@ -258,7 +258,7 @@ fn stop_time_and_advance_to_inside_the_zeno_interval_land_exactly() {
     let (_, x) = sol.last().unwrap();
     assert_eq!((x[0], x[1]), (0.0, 0.0));
     // advance_to inside
-    let mut run = Run::new(&model, Method::Dopri5, (0.0, 3.0), x0(), &opts()).unwrap();
+    let mut run = Run::new(filippov::DynModel::new(&model), Method::Dopri5, (0.0, 3.0), x0(), &opts()).unwrap();
     assert!(matches!(run.advance_to(c).unwrap(), Advance::Reached { .. }));
     assert_eq!(run.t(), c);
     assert_eq!((run.x()[0], run.x()[1]), (0.0, 0.0), "advance_to: {:?}", run.x());
@@ -279,7 +279,7 @@ fn stop_time_and_advance_to_inside_the_zeno_interval_land_exactly() {
 fn modify_inside_the_zeno_interval_lifting_the_ball_starts_a_new_fall() {
     let c = inside();
     let model = ball_and_clock(None, 0.0);
-    let mut run = Run::new(&model, Method::Dopri5, (0.0, 6.0), x0(), &opts()).unwrap();
+    let mut run = Run::new(filippov::DynModel::new(&model), Method::Dopri5, (0.0, 6.0), x0(), &opts()).unwrap();
     run.advance_to(c).unwrap();
     assert_eq!(run.t(), c);
     assert!(run.modify(|x, _| x[0] = 1.0).unwrap());
@@ -306,7 +306,7 @@ fn modify_inside_the_zeno_interval_lifting_the_ball_starts_a_new_fall() {
 fn modify_of_another_component_inside_the_zeno_interval_keeps_the_ball_at_rest() {
     let c = inside();
     let model = ball_and_clock(None, 0.0);
-    let mut run = Run::new(&model, Method::Dopri5, (0.0, 3.0), x0(), &opts()).unwrap();
+    let mut run = Run::new(filippov::DynModel::new(&model), Method::Dopri5, (0.0, 3.0), x0(), &opts()).unwrap();
     run.advance_to(c).unwrap();
     assert!(run.modify(|x, _| x[2] += 1.0).unwrap());
     run.run_to_end().unwrap();

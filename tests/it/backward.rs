@@ -580,7 +580,9 @@ fn given_jacobian_and_guard_time_derivative_are_reversed() {
 /// the state by `g·δt·(1 + 1/e)` at most: 1e-9 covers hundreds of ulps.
 #[test]
 fn bouncing_ball_backward_with_the_inverse_map_returns_to_the_drop() {
-    use filippov::{Guards, ModelFn, solve};
+    use filippov::{Guards, ModelFn};
+
+    use crate::common::solve;
     let (g, e, h0) = (9.81, 0.7, 2.0);
     let ball = filippov_problems::BouncingBall::new(g, e);
     let impacts = ball.impact_times(h0, 4);
@@ -631,12 +633,19 @@ fn terminal_after_and_modify_backward() {
         .declare(guards)
         .guard_fn(|_, _, x, _| (x[0] * std::f64::consts::PI).sin());
     let o = Options::default().terminal_after("unit", 2);
-    let sol = ok!(filippov::solve(&model, Method::Dopri5, (0.0, -5.0), SVector::from([0.0]), &o), "terminal");
+    let sol = ok!(crate::common::solve(&model, Method::Dopri5, (0.0, -5.0), SVector::from([0.0]), &o), "terminal");
     let (t, _) = sol.terminated.expect("terminated");
     assert!((t + 2.0).abs() < 1e-12, "terminal at {t}");
     assert!((*sol.t.last().unwrap() + 2.0).abs() < 1e-12);
     // modify at t = −0.5: x jumps by +2 (x = 1.5), then x' = 1 backward
-    let mut run = Run::new(&model, Method::Dopri5, (0.0, -5.0), SVector::from([0.0]), &Options::default()).unwrap();
+    let mut run = Run::new(
+        filippov::DynModel::new(&model),
+        Method::Dopri5,
+        (0.0, -5.0),
+        SVector::from([0.0]),
+        &Options::default(),
+    )
+    .unwrap();
     run.advance_to(-0.5).unwrap();
     assert!(run.modify(|x, _| x[0] += 2.0).unwrap());
     run.run_to_end().unwrap();

@@ -343,7 +343,7 @@ fn model_fn_dynamic_wrong_initial_length() {
         }
     });
     let r = std::panic::catch_unwind(|| {
-        filippov::solve(&m, Method::Dopri5, (0.0, 1.0), DVector::from_element(2, 1.0), &Options::default())
+        crate::common::solve(&m, Method::Dopri5, (0.0, 1.0), DVector::from_element(2, 1.0), &Options::default())
     });
     match r {
         Ok(Err(SolveError::Setup(_))) => {}
@@ -359,7 +359,7 @@ fn model_fn_declared_without_guard_fn() {
     let _id = g.add(filippov::Guard::switching("s"));
     let m =
         filippov::ModelFn::new(|_t, x: &SVector<f64, 1>, _m: &Mode, dx: &mut SVector<f64, 1>| dx[0] = -x[0]).declare(g);
-    let r = filippov::solve(&m, Method::Dopri5, (0.5, 1.0), SVector::from([1.0]), &Options::default());
+    let r = crate::common::solve(&m, Method::Dopri5, (0.5, 1.0), SVector::from([1.0]), &Options::default());
     match r {
         Err(SolveError::Setup(e)) => assert!(format!("{e:?}").contains("NonFinite"), "{e:?}"),
         Err(SolveError::Run(inc)) => {
@@ -382,7 +382,7 @@ fn algebraic_zeno_accumulation_is_chattering() {
         .guard_fn(move |_id, t, _x: &SVector<f64, 1>, _m: &Mode| (std::f64::consts::PI / (1.0 - t)).sin());
     let _ = id;
     let o = Options::default().max_events(300_000);
-    let r = filippov::solve(&m, Method::Dopri5, (0.05, 2.0), SVector::from([0.0]), &o);
+    let r = crate::common::solve(&m, Method::Dopri5, (0.05, 2.0), SVector::from([0.0]), &o);
     match r {
         Err(SolveError::Run(inc)) => {
             assert!(
@@ -425,7 +425,7 @@ fn regular_oscillation_after_a_slowly_accelerating_one_is_not_chattering() {
         .guard_fn(move |_id, t, _x: &SVector<f64, 1>, _m: &Mode| (std::f64::consts::PI * phi(t)).sin());
     let t_end = t_switch + 300.0 * p;
     let o = Options::default().chatter_span(1e-2).max_step(p / 8.0);
-    let r = filippov::solve(&m, Method::Dopri5, (-0.01, t_end), SVector::from([0.0]), &o);
+    let r = crate::common::solve(&m, Method::Dopri5, (-0.01, t_end), SVector::from([0.0]), &o);
     match r {
         Ok(s) => assert!(s.events.len() > 300, "{} events", s.events.len()),
         Err(SolveError::Run(inc)) => panic!(

@@ -1177,7 +1177,9 @@ fn terminal_after_the_impact_that_starts_a_zeno_jump() {
         assert_eq!(sol.last().unwrap().0, te, "{method:?}: the output ends at the 4th impact");
         assert_eq!(times(&sol, EventKind::Reset).len(), 4, "{method:?}");
         // the stepping API's condition takes the same path
-        let mut run = filippov::Run::new_stiff(&ball, method, (0.0, 10.0), v2(h0, 0.0), &tight()).unwrap();
+        let mut run =
+            filippov::Run::new_stiff(filippov::DynModel::new(&ball), method, (0.0, 10.0), v2(h0, 0.0), &tight())
+                .unwrap();
         run.stop_after_events(|ev| ev.kind == EventKind::Reset, 4);
         let end = run.run_to_end().unwrap();
         assert!((end.t - t4).abs() <= drop_tol(method, t4, 3, e, h0), "{method:?}: stopped at {} vs {t4}", end.t);

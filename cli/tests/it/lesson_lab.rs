@@ -1,11 +1,24 @@
 //! The lesson reproduced: one model in three semantics, the superposition
 //! test, the saturation-active variant.
 
-use filippov::{EventKind, Method, Options, Semantics, solve};
+use filippov::{DynModel, EventKind, Method, Model, Options, Semantics, SolveResult};
 use filippov_cli::catalogue::WorkedModel;
 use filippov_cli::lab::superposition_statistic;
 use filippov_problems::WorkedModelTanh;
-use nalgebra::SVector;
+use nalgebra::{Const, SVector};
+
+/// [`filippov::solve`] behind [`DynModel`]: the test binary links one
+/// engine per method for all its models (its build time), with the same
+/// numbers.
+fn solve<M: Model<N = Const<2>>>(
+    model: M,
+    method: Method,
+    span: (f64, f64),
+    x0: SVector<f64, 2>,
+    opts: &Options,
+) -> SolveResult<Const<2>> {
+    filippov::solve(DynModel::new(model), method, span, x0, opts)
+}
 
 #[test]
 fn the_lessons_tanh_model_is_the_ideal_model_regularized() {
