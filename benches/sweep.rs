@@ -4,7 +4,7 @@
 //! on 1 and on 2 threads.
 //!
 //! ```text
-//! cargo bench -p filippov --bench sweep
+//! cargo bench -p filippov-benches --bench sweep
 //! ```
 
 use std::hint::black_box;

@@ -3,7 +3,7 @@
 //! each), the setup of `benches/scaling.rs`, output on a grid of 0.01.
 //!
 //! ```text
-//! cargo build --release --example chain_memory
+//! cargo build --release -p filippov-examples --example chain_memory
 //! /usr/bin/time -v target/release/examples/chain_memory 10000 5.0          # event states: auto (dropped)
 //! /usr/bin/time -v target/release/examples/chain_memory 10000 0.5 always   # keep the state per event
 //! ```

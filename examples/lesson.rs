@@ -2,7 +2,7 @@
 //! Coulomb-friction, saturated-input oscillator as one model run three ways.
 //!
 //! ```text
-//! cargo run --release --example lesson -- [OUT_DIR]
+//! cargo run --release -p filippov-examples --example lesson -- [OUT_DIR]
 //! ```
 //!
 //! 1. The lesson's script: the tanh model (`Fc·tanh(v/vs)`, vs = 0.02) with

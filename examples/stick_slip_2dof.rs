@@ -6,7 +6,7 @@
 //! belt; both blocks start stuck.
 //!
 //! ```text
-//! cargo run --release --example stick_slip_2dof [-- OUT_DIR]
+//! cargo run --release -p filippov-examples --example stick_slip_2dof [-- OUT_DIR]
 //! ```
 //!
 //! 1. one exact run, ended when its cycle has repeated: stick intervals,

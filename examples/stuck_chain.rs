@@ -3,7 +3,7 @@
 //! DP5 at rtol 1e-8, every block starting at (or near) the belt speed.
 //!
 //! ```text
-//! cargo build --release --example stuck_chain
+//! cargo build --release -p filippov-examples --example stuck_chain
 //! DV=0.01 target/release/examples/stuck_chain 50 100 200 400
 //! DV=0.01 valgrind --tool=callgrind target/release/examples/stuck_chain 200
 //! ```

@@ -3,7 +3,7 @@
 //! spring and their stability, and the small-angle pendulum.
 //!
 //! ```text
-//! cargo run --release --example lesson_lab
+//! cargo run --release -p filippov-examples --example lesson_lab
 //! ```
 
 use filippov::elements::{cubic_spring, sat};
