@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 
 use crate::common::{solve, solve_stiff};
 use filippov::{EventKind, Guard, Method, Mode, Model, Options, Repelling, RunError, SolveError};
-use nalgebra::{Const, SVector};
+use nalgebra::{Const, DVector, Dyn, SVector};
 
 use crate::common::*;
 
@@ -407,11 +407,13 @@ struct SparseModel {
 }
 
 impl Model for SparseModel {
-    type N = Const<6>;
-    fn dim(&self) -> Const<6> {
-        Const
+    // six states at run time (a dimension the other tests do not use: a
+    // `Const<6>` would link four more engine copies into the test binary)
+    type N = Dyn;
+    fn dim(&self) -> Dyn {
+        Dyn(6)
     }
-    fn rhs(&self, _t: f64, _x: &SVector<f64, 6>, m: &Mode, dx: &mut SVector<f64, 6>) {
+    fn rhs(&self, _t: f64, _x: &DVector<f64>, m: &Mode, dx: &mut DVector<f64>) {
         for j in 0..3 {
             dx[j] = self.case.v[j];
             dx[3 + j] = 0.0;
@@ -426,7 +428,7 @@ impl Model for SparseModel {
     fn guards(&self) -> filippov::Guards {
         self.decl.clone()
     }
-    fn guard(&self, id: filippov::GuardId, _t: f64, x: &SVector<f64, 6>, _m: &Mode) -> f64 {
+    fn guard(&self, id: filippov::GuardId, _t: f64, x: &DVector<f64>, _m: &Mode) -> f64 {
         let i = self.ids.iter().position(|&g| g == id).unwrap_or(usize::MAX);
         self.case.guards.get(i).map_or(f64::NAN, |(c, b)| c.iter().map(|&(j, cj)| cj * x[j]).sum::<f64>() - b)
     }
@@ -434,9 +436,9 @@ impl Model for SparseModel {
         &self,
         id: filippov::GuardId,
         _t: f64,
-        _x: &SVector<f64, 6>,
+        _x: &DVector<f64>,
         _m: &Mode,
-        grad: &mut SVector<f64, 6>,
+        grad: &mut DVector<f64>,
     ) -> Option<f64> {
         let i = self.ids.iter().position(|&g| g == id)?;
         for &(j, cj) in &self.case.guards[i].0 {
@@ -521,7 +523,7 @@ proptest::proptest! {
         let mut decl = filippov::Guards::new();
         let ids = (0..case.guards.len()).map(|i| decl.add(Guard::switching(format!("g{i}")))).collect();
         let model = SparseModel { case: case.clone(), decl, ids };
-        let sol = solve_stiff(&model, method, (0.0, 1.0), SVector::zeros(), &tight());
+        let sol = solve_stiff(&model, method, (0.0, 1.0), DVector::zeros(6), &tight());
         let sol = sol.map_err(|e| proptest::test_runner::TestCaseError::fail(format!("{e}")))?;
         for (i, (&crosses, &t)) in case.crossing.iter().zip(&case.times).enumerate() {
             let got: Vec<(f64, EventKind)> = sol.events.iter().filter(|e| e.guard.index() == i).map(|e| (e.t, e.kind)).collect();
