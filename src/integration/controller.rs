@@ -14,7 +14,11 @@ pub(crate) struct Controller {
     fac_max: f64,
     beta: f64,
     expo: f64,
-    err_prev: f64,
+    /// `err_prev^β`, the previous accepted step's error (at least 1e-4)
+    /// raised to β once when it is set, so that a step costs one `powf`
+    /// (the current error's) instead of two; `1` for β = 0 (DOP853), where
+    /// `x.powf(0.0)` is exactly 1 for every finite `x`.
+    err_prev_pow: f64,
     rejected_last: bool,
 }
 
@@ -26,18 +30,24 @@ impl Controller {
             fac_max,
             beta,
             expo: 1.0 / order - 0.75 * beta,
-            err_prev: 1e-4,
+            err_prev_pow: Self::power(1e-4, beta),
             rejected_last: false,
         }
+    }
+
+    /// `err^β`: exactly what `err.powf(beta)` gives (`powf(x, 0) = 1` for
+    /// every `x`, so the β = 0 shortcut changes no float).
+    fn power(err: f64, beta: f64) -> f64 {
+        if beta == 0.0 { 1.0 } else { err.powf(beta) }
     }
 
     /// Next step after accepting a step of size `h` with error `err ≤ 1`.
     pub(crate) fn accept(&mut self, h: f64, err: f64) -> f64 {
         let fac11 = err.max(1e-300).powf(self.expo);
         // Quotient h/h_new, bounded in [1/fac_max, 1/fac_min].
-        let q = (fac11 / self.err_prev.powf(self.beta) / self.safety).clamp(1.0 / self.fac_max, 1.0 / self.fac_min);
+        let q = (fac11 / self.err_prev_pow / self.safety).clamp(1.0 / self.fac_max, 1.0 / self.fac_min);
         let mut h_new = h / q;
-        self.err_prev = err.max(1e-4);
+        self.err_prev_pow = Self::power(err.max(1e-4), self.beta);
         if self.rejected_last {
             h_new = h_new.min(h);
         }
@@ -62,6 +72,52 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The controller before the cached power: `err_prev.powf(β)` on every
+    /// accepted step. The cached one must give the same floats.
+    struct Uncached {
+        c: Controller,
+        err_prev: f64,
+    }
+
+    impl Uncached {
+        fn accept(&mut self, h: f64, err: f64) -> f64 {
+            let c = &mut self.c;
+            let fac11 = err.max(1e-300).powf(c.expo);
+            let q = (fac11 / self.err_prev.powf(c.beta) / c.safety).clamp(1.0 / c.fac_max, 1.0 / c.fac_min);
+            let mut h_new = h / q;
+            self.err_prev = err.max(1e-4);
+            if c.rejected_last {
+                h_new = h_new.min(h);
+            }
+            c.rejected_last = false;
+            h_new
+        }
+    }
+
+    #[test]
+    fn cached_power_gives_bit_identical_steps() {
+        // DP5's (β = 0.04) and DOP853's (β = 0) parameters; errors over
+        // many decades, rejections in between
+        for (order, fac_min, fac_max, beta) in [(5.0, 0.2, 10.0, 0.04), (8.0, 0.333, 6.0, 0.0)] {
+            let mut new = Controller::new(order, fac_min, fac_max, beta);
+            let mut old = Uncached { c: Controller::new(order, fac_min, fac_max, beta), err_prev: 1e-4 };
+            let (mut h_new, mut h_old) = (0.01, 0.01);
+            let mut err: f64 = 0.37;
+            for k in 0..2000 {
+                // a deterministic error sequence in (1e-9, 3)
+                err = (err * 7.31 + 0.113).fract().max(1e-9) * if k % 5 == 0 { 3.0 } else { 0.9 };
+                if err > 1.0 {
+                    h_new = new.reject(h_new, err);
+                    h_old = old.c.reject(h_old, err);
+                } else {
+                    h_new = new.accept(h_new, err);
+                    h_old = old.accept(h_old, err);
+                }
+                assert_eq!(h_new.to_bits(), h_old.to_bits(), "step {k}, beta {beta}");
+            }
+        }
+    }
 
     #[test]
     fn controller_grows_on_small_error_and_shrinks_on_large() {
