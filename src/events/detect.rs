@@ -210,9 +210,13 @@ pub(crate) fn traced_zero(
         w_at_depth *= 0.5;
         depth_limit += 1;
     }
-    let mut stack = vec![Piece { a: th0, ga: g0, da: d0, b: 1.0, gb: g1, db: d1, depth: 0 }];
+    // The piece examined next: the whole step first, then after a split
+    // the left half; only right halves wait on the stack (left first), so
+    // a guard cleared on its first piece never touches it.
+    let mut next = Some(Piece { a: th0, ga: g0, da: d0, b: 1.0, gb: g1, db: d1, depth: 0 });
+    let mut stack: Option<PieceStack> = None;
     let mut found: Option<(f64, f64, f64, f64)> = None;
-    while let Some(p) = stack.pop() {
+    while let Some(p) = next.take().or_else(|| stack.as_mut().and_then(PieceStack::pop)) {
         let w = p.b - p.a;
         let m = p.a + 0.5 * w;
         if !(m > p.a && m < p.b) {
@@ -276,8 +280,7 @@ pub(crate) fn traced_zero(
                 }
             }
         } else {
-            let (lower, _) = enclosure(p.ga, s0, p.gb, s1, bound);
-            if resolved && lower.bernstein_nonnegative() {
+            if resolved && lower_band_nonnegative(p.ga, s0, p.gb, s1, bound) {
                 continue;
             }
             // the budget bounds the work on touches and plateaus; it never
@@ -298,9 +301,17 @@ pub(crate) fn traced_zero(
         // the first zero lies in the left half if the midpoint is past the
         // surface; otherwise the right half waits on the stack, left first
         if gm >= 0.0 {
-            stack.push(Piece { a: m, ga: gm, da: dm, b: p.b, gb: p.gb, db: p.db, depth: p.depth + 1 });
+            stack.get_or_insert_with(PieceStack::new).push(Piece {
+                a: m,
+                ga: gm,
+                da: dm,
+                b: p.b,
+                gb: p.gb,
+                db: p.db,
+                depth: p.depth + 1,
+            });
         }
-        stack.push(Piece { a: p.a, ga: p.ga, da: p.da, b: m, gb: gm, db: dm, depth: p.depth + 1 });
+        next = Some(Piece { a: p.a, ga: p.ga, da: p.da, b: m, gb: gm, db: dm, depth: p.depth + 1 });
     }
     let Some((lo, glo, hi, ghi)) = found else {
         return Ok(Trace { zero: None, evals });
@@ -317,7 +328,79 @@ pub(crate) fn traced_zero(
 /// Is the lower band `H − bound·s²(1−s)²` of a piece nonnegative
 /// (Bernstein certificate)?
 pub(crate) fn cleared(g0: f64, s0: f64, g1: f64, s1: f64, bound: f64) -> bool {
-    enclosure(g0, s0, g1, s1, bound).0.bernstein_nonnegative()
+    lower_band_nonnegative(g0, s0, g1, s1, bound)
+}
+
+/// Relative margin by which [`far_from_surface`] must hold, in units of the
+/// sizes that enter the band's Bernstein coefficients: far above the
+/// rounding of their computation (a few ε), so that whenever the shortcut
+/// clears a piece the full certificate clears it too.
+const FAR_MARGIN: f64 = 1e-9;
+
+/// The Bernstein certificate of the lower band `H − bound·s²(1−s)²`,
+/// decided in O(1) when the band is far from zero.
+///
+/// `H`'s cubic Bernstein coefficients are `g0, g0 + s0/3, g1 − s1/3, g1`;
+/// raised to degree 4 each coefficient is a convex combination of them,
+/// and `s²(1−s)² = B₂⁴/6` (Bernstein coefficients `0, 0, 1/6, 0, 0`). So
+/// every quartic coefficient of the band is at least
+/// `min(g0, g0 + s0/3, g1 − s1/3, g1) − bound/6`: when that is positive
+/// (by [`FAR_MARGIN`]) the certificate holds without the basis change.
+/// Otherwise the full certificate decides, so the answer is the one the
+/// Bernstein coefficients give, whichever way it is computed.
+fn lower_band_nonnegative(g0: f64, s0: f64, g1: f64, s1: f64, bound: f64) -> bool {
+    far_from_surface(g0, s0, g1, s1, bound) || enclosure(g0, s0, g1, s1, bound).0.bernstein_nonnegative()
+}
+
+/// The O(1) sufficient condition of [`lower_band_nonnegative`].
+#[inline]
+fn far_from_surface(g0: f64, s0: f64, g1: f64, s1: f64, bound: f64) -> bool {
+    let least = g0.min(g0 + s0 / 3.0).min(g1 - s1 / 3.0).min(g1);
+    let scale = g0.abs() + g1.abs() + s0.abs() + s1.abs() + bound.abs();
+    least - bound / 6.0 > FAR_MARGIN * scale
+}
+
+/// The pieces of [`traced_zero`] that wait (right halves, left first):
+/// on the call's own stack up to [`INLINE_PIECES`] deep, on the heap
+/// beyond (a depth the enclosure reaches only on a touch or a plateau
+/// resolved to 2⁻³⁰ of a step, or under a guard resolution far finer than
+/// the step), so that detection allocates nothing. Built only when a piece
+/// is first split: a guard cleared on the whole step never builds it.
+struct PieceStack {
+    inline: [Piece; INLINE_PIECES],
+    len: usize,
+    spill: Vec<Piece>,
+}
+
+/// Pieces [`PieceStack`] keeps without allocating: one per halving level
+/// (only right halves wait), more than the 30 levels of the depth limit.
+const INLINE_PIECES: usize = 40;
+
+impl PieceStack {
+    fn new() -> Self {
+        const EMPTY: Piece = Piece { a: 0.0, ga: 0.0, da: 0.0, b: 0.0, gb: 0.0, db: 0.0, depth: 0 };
+        PieceStack { inline: [EMPTY; INLINE_PIECES], len: 0, spill: Vec::new() }
+    }
+
+    fn push(&mut self, p: Piece) {
+        if self.len < INLINE_PIECES {
+            self.inline[self.len] = p;
+            self.len += 1;
+        } else {
+            self.spill.push(p);
+        }
+    }
+
+    fn pop(&mut self) -> Option<Piece> {
+        if let Some(p) = self.spill.pop() {
+            return Some(p);
+        }
+        if self.len == 0 {
+            return None;
+        }
+        self.len -= 1;
+        Some(self.inline[self.len])
+    }
 }
 
 /// The enclosure of a piece: `H(s) ∓ bound·s²(1−s)²`, with `H` the cubic
