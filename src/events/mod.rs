@@ -198,7 +198,6 @@ impl GuardSamples {
 #[derive(Default)]
 struct Counters {
     event_evals: usize,
-    guard_evals: usize,
 }
 
 /// Work vectors of the model's dimension, allocated once per run.
@@ -569,7 +568,7 @@ where
             samples: GuardSamples::new(m),
             memory: StepMemory::default(),
             progress,
-            count: Counters { event_evals: init_evals, guard_evals: 0 },
+            count: Counters { event_evals: init_evals },
             resume: Resume::default(),
             independence_checked: vec![false; m],
             impacts: vec![Impacts::NONE; m],
@@ -621,7 +620,7 @@ where
         stats.factorizations = s.factorizations;
         stats.rhs_evals = self.w.model_evals();
         stats.event_evals = self.count.event_evals;
-        stats.guard_evals = self.count.guard_evals;
+        stats.guard_evals = self.w.guard_calls();
         stats.events = self.sol.events.len();
     }
 

@@ -202,14 +202,12 @@ where
         for &i in &self.watched {
             samples.offset[i] = (0.0, 0.0);
             let h = if on_surface.contains(&i) { 0.0 } else { w.guard(i, t, x, mode) };
-            self.count.guard_evals += 1;
             if !h.is_finite() {
                 return Err(non_finite_guard(w, i, t));
             }
             samples.h_start[i] = h;
             if self.guards[i].gradient.is_none() && !mode.is_constrained_at(i) {
                 samples.d_start[i] = w.rate(i, t, x, f, mode, &mut self.buf.scratch);
-                self.count.guard_evals += 2;
             }
         }
         self.check_gradient()

@@ -84,7 +84,6 @@ where
             let (x_end, f_end) = (integ.x(), integ.derivative());
             for &i in &self.watched {
                 let hb = w.guard(i, tb, x_end, mode);
-                self.count.guard_evals += 1;
                 if !hb.is_finite() {
                     not_finite = Some(i);
                     break;
@@ -92,7 +91,6 @@ where
                 samples.h_end[i] = hb;
                 if guards[i].gradient.is_none() && !mode.is_constrained_at(i) {
                     samples.d_end[i] = w.rate(i, tb, x_end, f_end, mode, scratch);
-                    self.count.guard_evals += 2;
                 }
             }
         }
@@ -205,9 +203,7 @@ where
         let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
         let (w, mode) = (&*self.w, &self.mode);
         let xbuf = &mut self.buf.xbuf;
-        let mut evals = 0usize;
         let mut trace = |th: f64| {
-            evals += 1;
             view.state_into(th, xbuf);
             side * w.guard(i, view.time(th), xbuf, mode) + shift(th)
         };
@@ -239,7 +235,6 @@ where
             let max_width = self.opts.guard_resolution.map_or(f64::INFINITY, |r| r / hstep);
             traced_zero(th0, g0, d0, gb, d1, max_width, &tol, &mut trace).map(|tr| tr.zero)
         };
-        self.count.guard_evals += evals;
         match result {
             Ok(Some(br)) if br.zero() > th0 || th0 == 0.0 => {
                 return Ok(Some(Found { guard: i, reason: Reason::Zero, br }));
@@ -280,7 +275,6 @@ where
             let mid = 0.5 * (lo + hi);
             view.state_into(mid, &mut self.buf.xbuf);
             let v = self.w.guard(i, view.time(mid), &self.buf.xbuf, &self.mode);
-            self.count.guard_evals += 1;
             if v.is_finite() {
                 lo = mid;
             } else {
@@ -311,10 +305,7 @@ where
             // starts here, however short, included); at t_end there is no
             // next step
             None if tb < self.t_end => false,
-            None => {
-                self.count.guard_evals += 1;
-                side * self.w.guard_ahead(i, tb, x, f, &self.mode, &mut self.buf.scratch) < 0.0
-            }
+            None => side * self.w.guard_ahead(i, tb, x, f, &self.mode, &mut self.buf.scratch) < 0.0,
         }
     }
 
@@ -563,7 +554,6 @@ where
             }
             view.state_into(th, &mut self.buf.xbuf);
             let g = side * self.w.guard(i, view.time(th), &self.buf.xbuf, &self.mode);
-            self.count.guard_evals += 1;
             if g > noise {
                 self.resume.value = g;
                 self.resume.slope = slope;

@@ -94,6 +94,9 @@ where
     sets: std::sync::Arc<[u32]>,
     semantics: Semantics,
     evals: Cell<usize>,
+    /// Guard evaluations: calls of [`Model::guard`], and of
+    /// [`Model::guard_gradient`] that gave a gradient.
+    guard_calls: Cell<usize>,
     scratch: RefCell<Scratch<M::N>>,
     /// Gradient buffer for models that give guard gradients.
     grad: RefCell<State<M::N>>,
@@ -140,6 +143,7 @@ where
             sets: sets.clone(),
             semantics,
             evals: Cell::new(0),
+            guard_calls: Cell::new(0),
             scratch: RefCell::new(Scratch {
                 mode: Mode::of_sets(sets),
                 base: z(),
@@ -220,6 +224,12 @@ where
         self.evals.get()
     }
 
+    /// Guard evaluations so far (every call of the model's guard, and every
+    /// gradient it gave).
+    pub(crate) fn guard_calls(&self) -> usize {
+        self.guard_calls.get()
+    }
+
     /// One counted model evaluation in the given mode.
     #[inline]
     pub(crate) fn eval_model(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
@@ -239,6 +249,7 @@ where
     /// The model's guard `i`, with its misuse of the mode collected.
     #[inline]
     fn call_guard(&self, i: usize, t: f64, x: &State<M::N>, mode: &Mode) -> f64 {
+        self.guard_calls.set(self.guard_calls.get() + 1);
         let v = self.model.guard(self.id(i), t, x, mode);
         self.collect_misuse(mode);
         v
@@ -347,6 +358,7 @@ where
             let rate = self.model.guard_gradient(self.id(i), t, x, mode, &mut grad);
             self.collect_misuse(mode);
             if let Some(dt) = rate {
+                self.guard_calls.set(self.guard_calls.get() + 1);
                 if !dt.is_finite() || grad.iter().any(|v| !v.is_finite()) {
                     // reported as the gradient's fault at the time it was
                     // computed (never read as a guard value or a graze)

@@ -21,7 +21,10 @@ pub struct Stats {
     /// Model evaluations spent on events: classification, locating exits
     /// from sliding, restarts. Included in `rhs_evals`.
     pub event_evals: usize,
-    /// Guard evaluations.
+    /// Guard evaluations: every call of [`Model::guard`](crate::Model::guard)
+    /// (detection, location, classification, restarts, rates by
+    /// differences) and every gradient [`Model::guard_gradient`](crate::Model::guard_gradient)
+    /// gave.
     pub guard_evals: usize,
     /// Jacobian evaluations (implicit methods; each costs n + 1 RHS
     /// evaluations by finite differences, included in `rhs_evals`).
