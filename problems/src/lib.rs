@@ -199,6 +199,12 @@ impl WorkedModelTanh {
     pub fn input(&self, t: f64) -> f64 {
         self.a1 * t.sin() + self.a3 * (3.0 * t).sin()
     }
+
+    /// The input's derivative `u'(t) = a1 cos t + 3 a3 cos 3t`.
+    #[inline]
+    pub fn input_rate(&self, t: f64) -> f64 {
+        self.a1 * t.cos() + 3.0 * self.a3 * (3.0 * t).cos()
+    }
 }
 
 impl Model for WorkedModelTanh {
@@ -632,6 +638,12 @@ impl WorkedModel {
     pub fn input(&self, t: f64) -> f64 {
         self.a1 * t.sin() + self.a3 * (3.0 * t).sin()
     }
+
+    /// The input's derivative `u'(t) = a1 cos t + 3 a3 cos 3t`.
+    #[inline]
+    pub fn input_rate(&self, t: f64) -> f64 {
+        self.a1 * t.cos() + 3.0 * self.a3 * (3.0 * t).cos()
+    }
 }
 
 impl Model for WorkedModel {
@@ -664,6 +676,21 @@ impl Model for WorkedModel {
         } else {
             f64::NAN
         }
+    }
+    /// The saturation kinks read only the time: their rate is the input's
+    /// derivative `u'(t)` (no gradient in the state), which spares the
+    /// engine the two guard evaluations of a central difference per rate.
+    /// The friction surface is affine (declared): the engine never asks.
+    #[inline]
+    fn guard_gradient(
+        &self,
+        id: GuardId,
+        t: f64,
+        _x: &SVector<f64, 2>,
+        _mode: &Mode,
+        _grad: &mut SVector<f64, 2>,
+    ) -> Option<f64> {
+        (id == self.sat_hi || id == self.sat_lo).then(|| self.input_rate(t))
     }
 }
 
