@@ -818,3 +818,169 @@ proptest! {
         }
     }
 }
+
+/// Issue 18: the far-guard shortcut of the Hermite enclosure (a piece whose
+/// cubic Hermite model stays above the band's depth is cleared without the
+/// Bernstein basis change) must not clear a guard that is far from its
+/// surface at both ends of a step and dips through it inside. x' = 0 with
+/// `first_step(20)`: one step over [0, 20] (zero error, accepted at once).
+/// Observers `(t − c)² − r²` (g⁗ = 0) and `((t − c)² − r²)((t − c)² + 1)`
+/// (g⁗ = 24, constant: the enclosure is exact), c = 13.3, r = 0.05: at the
+/// step's ends 176.9 and 44.9 (quadratic), ~3e4 and ~2e3 (quartic), against
+/// a dip of depth r² = 2.5e-3. The zeros c ± r are brackets of a guard
+/// evaluated exactly in t: to 4ε of the step (1.8e-14), so 1e-12.
+/// The third, `1 − 24 s²(1 − s)²` with s = t/20, is 1 with slope 0 at both
+/// ends of the step: its cubic Hermite model is the constant 1, whose
+/// Bernstein coefficients are all far above zero; only the midpoint's
+/// discrepancy (1.5) sees the dip (zeros where s(1 − s) = 1/√24,
+/// s = (1 ± √(1 − 4/√24))/2, t = 5.716 and 14.284), so a shortcut that
+/// ignored the band's depth would clear it.
+#[test]
+fn far_at_both_ends_dip_inside_one_step_is_found() {
+    let (c, r) = (13.3, 0.05);
+    let quad = move |t: f64| (t - c) * (t - c) - r * r;
+    let flat = |t: f64| {
+        let s = t / 20.0;
+        1.0 - 24.0 * s * s * (1.0 - s) * (1.0 - s)
+    };
+    let model = Closure::<1>::new(|_t, _x, _m, dx| dx[0] = 0.0).with_guards(
+        vec![Guard::observer("quadratic"), Guard::observer("quartic"), Guard::observer("flat_ends")],
+        move |i, t, _, _| match i {
+            0 => quad(t),
+            1 => quad(t) * ((t - c) * (t - c) + 1.0),
+            _ => flat(t),
+        },
+    );
+    let root = (1.0 - 4.0 / 24f64.sqrt()).sqrt();
+    let flat_zeros = [10.0 * (1.0 - root), 10.0 * (1.0 + root)];
+    for method in [Method::Dopri5, Method::Dop853, Method::Rk4, Method::Ros4] {
+        let o = if method == Method::Rk4 {
+            Options::default().fixed_step(20.0)
+        } else {
+            Options::default().first_step(20.0)
+        };
+        let sol = ok!(solve_stiff(&model, method, (0.0, 20.0), v1(0.0), &o), method);
+        let ev = evs(&sol.events);
+        println!("{method:?}: {ev:?}, steps {}", sol.stats.steps);
+        assert_eq!(sol.stats.steps, 1, "{method:?}: one step over the dip");
+        for g in 0..3 {
+            let z: Vec<f64> = ev.iter().filter(|e| e.1 == g).map(|e| e.0).collect();
+            let exact = if g < 2 { [c - r, c + r] } else { flat_zeros };
+            assert_eq!(z.len(), 2, "{method:?}: guard {g}: {ev:?}");
+            assert!((z[0] - exact[0]).abs() < 1e-12 && (z[1] - exact[1]).abs() < 1e-12, "{method:?}: guard {g}: {z:?}");
+        }
+    }
+}
+
+/// `WorkedModel` with a count of the model's guard and gradient calls per
+/// guard; `gradients: false` hides the model's `guard_gradient` (the
+/// saturation kinks' analytic `u'(t)`), so the engine differences them.
+struct CountingLesson {
+    inner: filippov_problems::WorkedModel,
+    guard_calls: [std::cell::Cell<usize>; 3],
+    gradient_calls: [std::cell::Cell<usize>; 3],
+    gradients: bool,
+}
+
+impl CountingLesson {
+    fn slot(&self, id: filippov::GuardId) -> usize {
+        [self.inner.slip(), self.inner.sat_hi(), self.inner.sat_lo()].iter().position(|&g| g == id).unwrap()
+    }
+}
+
+impl Model for CountingLesson {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        self.inner.rhs(t, x, mode, dx);
+    }
+    fn guards(&self) -> filippov::Guards {
+        self.inner.guards()
+    }
+    fn guard(&self, id: filippov::GuardId, t: f64, x: &SVector<f64, 2>, mode: &Mode) -> f64 {
+        let c = &self.guard_calls[self.slot(id)];
+        c.set(c.get() + 1);
+        self.inner.guard(id, t, x, mode)
+    }
+    fn guard_gradient(
+        &self,
+        id: filippov::GuardId,
+        t: f64,
+        x: &SVector<f64, 2>,
+        mode: &Mode,
+        grad: &mut SVector<f64, 2>,
+    ) -> Option<f64> {
+        if !self.gradients {
+            return None;
+        }
+        let r = self.inner.guard_gradient(id, t, x, mode, grad);
+        if r.is_some() {
+            let c = &self.gradient_calls[self.slot(id)];
+            c.set(c.get() + 1);
+        }
+        r
+    }
+}
+
+/// Issue 18: a guard that cannot reach its surface within a step costs O(1)
+/// evaluations per step to rule out. The ideal lesson (`WorkedModel`, DP5,
+/// x0 = (0.4, 0) on [0, 20], 12 events) never activates its saturation
+/// kinks `u(t) = ±umax` (|u| ≤ 1.39 < 1.5), so every evaluation of them is
+/// the cost of ruling them out.
+///
+/// What a step costs each kink (the Hermite enclosure, docs/guarantees.md):
+/// its value at the step's end, its rate there (the start's value and rate
+/// are the previous step's end), and one midpoint sample; the certificate
+/// of a far piece is decided without subdividing. So with the model's
+/// analytic rate 3 evaluations (2 guard calls and a gradient); by central
+/// differences 4 (the value, two for the difference, the midpoint). Above
+/// that: each restart (12 events and the start) re-evaluates the value and
+/// rate (2 or 3), a long stuck step (x' = 0 over up to 1.5 s, where the
+/// fourth derivative of u makes the midpoint discrepancy large) is halved
+/// once or twice (3 samples per halving), and by central differences the
+/// rate's half-width climbs from the shortest component time scale (x' = 0
+/// at a restart, or near it) where the components' time scales differ by
+/// more than 8× (2 samples per rung; a slip phase's start and end, where
+/// x' is small). Bounds: with the gradient 3 per step and 4 per restart
+/// (measured excess 2.4–3.6 per restart), without it 6 per step (measured
+/// 5.3–5.5: the rung count is bounded by log₈ of the ratio of the
+/// components' time scales, not by the tolerance), at three tolerances:
+/// the cost per step does not grow as the steps shrink.
+/// Both counts also check `Stats::guard_evals`, which is every call of the
+/// model's guard and every gradient it gave.
+#[test]
+fn far_saturation_kinks_cost_o1_per_step() {
+    for gradients in [true, false] {
+        for rtol in [1e-6, 1e-8, 1e-10] {
+            let m = CountingLesson {
+                inner: filippov_problems::WorkedModel::default(),
+                guard_calls: Default::default(),
+                gradient_calls: Default::default(),
+                gradients,
+            };
+            let o = Options::default().rtol(rtol).atol(rtol * 1e-2);
+            let sol = ok!(solve(&m, Method::Dopri5, (0.0, 20.0), v2(0.4, 0.0), &o), rtol);
+            let steps = sol.stats.steps as f64;
+            let total: usize = (0..3).map(|k| m.guard_calls[k].get() + m.gradient_calls[k].get()).sum();
+            assert_eq!(sol.stats.guard_evals, total, "gradients {gradients}, rtol {rtol}: Stats counts every call");
+            assert_eq!(sol.events.len(), 12, "gradients {gradients}, rtol {rtol}");
+            let restarts = sol.events.len() as f64 + 1.0;
+            let bound = if gradients { 3.0 * steps + 4.0 * restarts } else { 6.0 * steps };
+            for k in [1, 2] {
+                let evaluations = (m.guard_calls[k].get() + m.gradient_calls[k].get()) as f64;
+                println!(
+                    "gradients {gradients}, rtol {rtol:e}: kink {k}: {evaluations} evaluations, {:.3} per step",
+                    evaluations / steps
+                );
+                assert!(evaluations <= bound, "gradients {gradients}, rtol {rtol}: kink {k}: {evaluations} > {bound}");
+                // the analytic rate replaces the differences: no guard call
+                // for a rate, one gradient per step and restart
+                if gradients {
+                    assert!(m.gradient_calls[k].get() as f64 <= steps + 13.0);
+                }
+            }
+        }
+    }
+}
