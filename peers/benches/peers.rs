@@ -11,6 +11,16 @@
 //! Before timing, the bench prints one line per configuration: error, RHS
 //! evaluations, accepted and rejected steps.
 //!
+//! The ideal (event-driven) lesson, group `peers/lesson_ideal`: filippov's
+//! DP5 on `WorkedModel` against a hand-written diffsol 0.20 event loop
+//! (Tsitouras 4(5) with its root finding, restarted at each event; see
+//! `filippov_peers::diffsol_lesson`), at rtol 1e-6, 1e-8, 1e-10 with
+//! `atol = rtol·1e-2`; error at t = 20 against filippov's DOP853 at rtol
+//! 1e-13. Before criterion times it, an interleaved A/B (rounds of both
+//! runs back to back, thread CPU time) prints the median time ratio
+//! filippov / diffsol per tolerance (`RATIO` lines): `cargo bench -p
+//! filippov-peers --bench peers -- lesson_ideal`.
+//!
 //! Output: every solver records every accepted step (filippov without a
 //! grid, ode_solvers with `OutputType::Sparse`, differential-equations by
 //! default), so the output work is the same. (ode_solvers 0.6.2's `Dense`
@@ -23,7 +33,8 @@ use std::hint::black_box;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use differential_equations::prelude::{ExplicitRungeKutta, IVP, ODE};
 use filippov::{Method, Mode, Model, Options, solve};
-use filippov_problems::{ForcedOscillator, WorkedModelTanh};
+use filippov_peers::{Outcome as IdealOutcome, diffsol_lesson, filippov_lesson, lesson_reference};
+use filippov_problems::{ForcedOscillator, WorkedModel, WorkedModelTanh};
 use nalgebra::SVector;
 
 /// One problem in the three solvers' vocabularies.
@@ -178,6 +189,90 @@ fn run(solver: Solver, p: Problem, method: Method, rtol: f64) -> Result<Outcome,
     }
 }
 
+/// Thread CPU time (the machine may be shared: wall time would count the
+/// other processes' share of the cores).
+fn thread_cpu() -> std::time::Duration {
+    let mut ts = Timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes one timespec into the pointer it is given.
+    unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    std::time::Duration::new(ts.tv_sec as u64, ts.tv_nsec as u32)
+}
+
+#[repr(C)]
+struct Timespec {
+    tv_sec: i64,
+    tv_nsec: i64,
+}
+
+const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
+
+unsafe extern "C" {
+    fn clock_gettime(clk: i32, ts: *mut Timespec) -> i32;
+}
+
+/// The ideal lesson: filippov against the hand-written diffsol loop, work
+/// and error printed, then an interleaved A/B of their times and criterion.
+fn lesson_ideal(c: &mut Criterion) {
+    let model = WorkedModel::default();
+    let reference = lesson_reference(&model);
+    let mut g = c.benchmark_group("peers/lesson_ideal");
+    for rtol in [1e-6, 1e-8, 1e-10] {
+        let runs: [(&str, fn(&WorkedModel, f64) -> Result<IdealOutcome, String>); 2] =
+            [("Filippov", filippov_lesson), ("DiffsolTsit45", diffsol_lesson)];
+        for (name, f) in runs {
+            match f(&model, rtol) {
+                Ok(o) => {
+                    let err = (o.x[0] - reference[0]).abs().max((o.x[1] - reference[1]).abs());
+                    println!(
+                        "WP lesson_ideal rtol={rtol:.0e} {name}: err={err:.3e} fevals={} steps={} rejected={} events={} guard_evals={}",
+                        o.fevals, o.steps, o.rejected, o.events, o.guard_evals
+                    );
+                }
+                Err(e) => println!("WP lesson_ideal rtol={rtol:.0e} {name}: FAILED ({e})"),
+            }
+        }
+        // interleaved A/B: each round times a batch of each back to back
+        let (rounds, batch) = (15, 20);
+        let mut ratios = Vec::with_capacity(rounds);
+        let (mut tf, mut td) = (Vec::new(), Vec::new());
+        for _ in 0..rounds {
+            let t0 = thread_cpu();
+            for _ in 0..batch {
+                black_box(filippov_lesson(black_box(&model), rtol).ok());
+            }
+            let t1 = thread_cpu();
+            for _ in 0..batch {
+                black_box(diffsol_lesson(black_box(&model), rtol).ok());
+            }
+            let t2 = thread_cpu();
+            let (a, b) = ((t1 - t0).as_secs_f64() / batch as f64, (t2 - t1).as_secs_f64() / batch as f64);
+            tf.push(a);
+            td.push(b);
+            ratios.push(a / b);
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let (mf, md, mr) = (median(&mut tf), median(&mut td), median(&mut ratios));
+        println!(
+            "RATIO lesson_ideal rtol={rtol:.0e}: filippov {:.1} us, diffsol {:.1} us, filippov/diffsol {mr:.3} (median of {rounds} rounds, range {:.3}..{:.3})",
+            mf * 1e6,
+            md * 1e6,
+            ratios[0],
+            ratios[rounds - 1]
+        );
+        for (name, f) in
+            [("Filippov", filippov_lesson as fn(&WorkedModel, f64) -> _), ("DiffsolTsit45", diffsol_lesson)]
+        {
+            g.bench_with_input(BenchmarkId::new(name, format!("{rtol:.0e}")), &rtol, |b, &r| {
+                b.iter(|| f(black_box(&model), r).map(|o| o.x))
+            });
+        }
+    }
+    g.finish();
+}
+
 fn peers(c: &mut Criterion) {
     let problems = [
         Problem::Lesson(WorkedModelTanh::default()),
@@ -223,6 +318,6 @@ criterion_group! {
     config = Criterion::default()
         .warm_up_time(std::time::Duration::from_secs(1))
         .measurement_time(std::time::Duration::from_secs(2));
-    targets = peers
+    targets = lesson_ideal, peers
 }
 criterion_main!(benches);
