@@ -210,6 +210,9 @@ unsafe extern "C" {
     fn clock_gettime(clk: i32, ts: *mut Timespec) -> i32;
 }
 
+/// One run of the ideal lesson at a tolerance.
+type IdealRun = fn(&WorkedModel, f64) -> Result<IdealOutcome, String>;
+
 /// The ideal lesson: filippov against the hand-written diffsol loop, work
 /// and error printed, then an interleaved A/B of their times and criterion.
 fn lesson_ideal(c: &mut Criterion) {
@@ -217,8 +220,7 @@ fn lesson_ideal(c: &mut Criterion) {
     let reference = lesson_reference(&model);
     let mut g = c.benchmark_group("peers/lesson_ideal");
     for rtol in [1e-6, 1e-8, 1e-10] {
-        let runs: [(&str, fn(&WorkedModel, f64) -> Result<IdealOutcome, String>); 2] =
-            [("Filippov", filippov_lesson), ("DiffsolTsit45", diffsol_lesson)];
+        let runs: [(&str, IdealRun); 2] = [("Filippov", filippov_lesson), ("DiffsolTsit45", diffsol_lesson)];
         for (name, f) in runs {
             match f(&model, rtol) {
                 Ok(o) => {
@@ -262,9 +264,7 @@ fn lesson_ideal(c: &mut Criterion) {
             ratios[0],
             ratios[rounds - 1]
         );
-        for (name, f) in
-            [("Filippov", filippov_lesson as fn(&WorkedModel, f64) -> _), ("DiffsolTsit45", diffsol_lesson)]
-        {
+        for (name, f) in runs {
             g.bench_with_input(BenchmarkId::new(name, format!("{rtol:.0e}")), &rtol, |b, &r| {
                 b.iter(|| f(black_box(&model), r).map(|o| o.x))
             });
