@@ -4,7 +4,7 @@
 //! whatever the engine's own counters include).
 //!
 //! ```text
-//! cargo run --release --example ideal_lesson -- [RTOL] [REPEATS] [fd]
+//! cargo run --release -p filippov-examples --example ideal_lesson -- [RTOL] [REPEATS] [fd]
 //! valgrind --tool=callgrind target/release/examples/ideal_lesson 1e-8 1
 //! ```
 //!
