@@ -163,7 +163,9 @@ where
     let stride = independent.len().div_ceil(MAX_INDEPENDENCE_CHECKS);
     for &i in independent.iter().step_by(stride) {
         // a contradiction found at t0 is a setup error
-        if let Err(RunError::InvalidGuard { guard, name, reason, .. }) = check_independent(w, guards, i, t0, x0, mode) {
+        if let Err(RunError::InvalidGuard { guard, name, reason, .. }) =
+            check_independent(w, guards, i, t0, x0, mode, (&mut mode.clone(), &mut x0.clone(), &mut x0.clone()))
+        {
             return Err(SetupError::InvalidGuard { guard, name, reason });
         }
     }
@@ -278,18 +280,17 @@ pub(crate) fn check_independent<M: Model>(
     t: f64,
     x: &State<M::N>,
     mode: &Mode,
+    (m, minus, plus): crate::events::classify::Sides<'_, M::N>,
 ) -> Result<(), RunError>
 where
     DefaultAllocator: Allocator<M::N>,
 {
     let grad = guards[i].gradient.as_deref().unwrap_or(&[]);
-    let mut m = mode.clone();
-    let mut minus = x.clone();
-    let mut plus = x.clone();
+    m.replace_with(mode);
     m.set_sgn(i, -1.0);
-    w.eval_model(t, x, &m, &mut minus);
+    w.eval_model(t, x, m, minus);
     m.set_sgn(i, 1.0);
-    w.eval_model(t, x, &m, &mut plus);
+    w.eval_model(t, x, m, plus);
     let outside = (0..x.len()).any(|j| minus[j] != plus[j] && !grad.iter().any(|&(c, _)| c == j));
     if outside {
         return Err(RunError::InvalidGuard {

@@ -69,48 +69,48 @@ pub(crate) fn repeated_outcome(q_minus: f64, q_plus: f64) -> Outcome {
     if q_minus >= 0.0 && q_plus <= 0.0 { Outcome::Slide } else { regular_outcome(q_minus, q_plus, None) }
 }
 
-/// The rates `(q−, q+)` of a surface's guard along its two side fields,
-/// and the fields `[f−, f+]`.
-pub(crate) type SideFields<N> = ((f64, f64), [State<N>; 2]);
+/// The work of [`two_sided`]: the mode with the surface's side set, and
+/// the fields `[f−, f+]` it writes.
+pub(crate) type Sides<'a, N> = (&'a mut Mode, &'a mut State<N>, &'a mut State<N>);
 
 /// Fields on both sides of surface `i` at `(t, x)` (other surfaces as in
-/// `mode`) and their rates `(q−, q+)`. The fields `[f−, f+]` come back
-/// too: one of them is the restart derivative after a crossing.
+/// `mode`) and their rates `(q−, q+)`. The fields `[f−, f+]` are left in
+/// the work vectors of `sides` (one of them is the restart derivative
+/// after a crossing), whose mode it overwrites.
 pub(crate) fn two_sided<M: Model>(
     w: &Switched<M>,
     i: usize,
     t: f64,
     x: &State<M::N>,
     mode: &Mode,
+    (m, f_minus, f_plus): Sides<'_, M::N>,
     tmp: &mut State<M::N>,
-) -> Result<SideFields<M::N>, RunError>
+) -> Result<(f64, f64), RunError>
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    let mut m = mode.clone();
+    m.replace_with(mode);
     m.set_sliding(i, false);
     // the side fields are sliding fields of the other surfaces: a set too
     // large to hold is that error, not a NaN read as the model's
-    w.check_sliding_mode(t, &m)?;
-    let mut f_minus = tmp.clone();
-    let mut f_plus = tmp.clone();
+    w.check_sliding_mode(t, m)?;
     m.set_sgn(i, -1.0);
-    w.rhs(t, x, &m, &mut f_minus);
+    w.rhs(t, x, m, f_minus);
     m.set_sgn(i, 1.0);
-    w.rhs(t, x, &m, &mut f_plus);
-    for f in [&f_minus, &f_plus] {
+    w.rhs(t, x, m, f_plus);
+    for f in [&*f_minus, &*f_plus] {
         if let Some(component) = f.iter().position(|v| !v.is_finite()) {
             return Err(RunError::NonFiniteDerivative { t, component });
         }
     }
     m.set_sgn(i, -1.0);
-    let q_minus = w.rate(i, t, x, &f_minus, &m, tmp);
+    let q_minus = w.rate(i, t, x, f_minus, m, tmp);
     m.set_sgn(i, 1.0);
-    let q_plus = w.rate(i, t, x, &f_plus, &m, tmp);
+    let q_plus = w.rate(i, t, x, f_plus, m, tmp);
     if !q_minus.is_finite() || !q_plus.is_finite() {
         return Err(RunError::NonFiniteGuard { t, guard: w.id(i), name: w.guard_name(i).to_string() });
     }
-    Ok(((q_minus, q_plus), [f_minus, f_plus]))
+    Ok((q_minus, q_plus))
 }
 
 /// Move `x` onto the affine surface `∇h·x + d = 0` along its normal
@@ -144,7 +144,8 @@ pub(crate) fn sliding_error(e: SlideEval, t: f64, surfaces: usize) -> RunError {
 /// multipliers; a surface whose multiplier leaves [−1, 1] slips to the side
 /// of its sign (the largest violation first, then solve again). Newly
 /// sliding affine surfaces get the state projected onto them. When sliding
-/// remains, `tmp` holds the sliding field at the final `(t, x)`.
+/// remains, `tmp` holds the sliding field at the final `(t, x)`. `lam` and
+/// `sliding` are work lists (the multipliers, the sliding set).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn resolve_sliding<M: Model>(
     w: &Switched<M>,
@@ -156,6 +157,8 @@ pub(crate) fn resolve_sliding<M: Model>(
     fallback: &[(usize, Outcome)],
     logged: &mut Vec<(usize, EventKind)>,
     tmp: &mut State<M::N>,
+    lam: &mut Vec<f64>,
+    sliding: &mut Vec<usize>,
 ) -> Result<(), RunError>
 where
     DefaultAllocator: Allocator<M::N>,
@@ -166,18 +169,19 @@ where
             project(grad, h, x);
         }
     }
-    let mut lam = Vec::new();
-    let mut f = tmp.clone();
+    // (the sliding field is written straight into `tmp`)
     loop {
-        let sliding: Vec<usize> = (0..mode.len()).filter(|&i| mode.is_sliding_at(i)).collect();
+        sliding.clear();
+        sliding.extend((0..mode.len()).filter(|&i| mode.is_sliding_at(i)));
         if sliding.is_empty() {
             break;
         }
-        let eval = w.sliding_field(t, x, mode, &mut f);
+        let eval = w.sliding_field(t, x, mode, tmp);
         if eval != SlideEval::Ok {
             return Err(sliding_error(eval, t, sliding.len()));
         }
-        w.cached_lambda(t, x, &mut lam);
+        lam.clear();
+        w.cached_lambda(t, x, lam);
         if let Some(a) = lam.iter().position(|v| !v.is_finite()) {
             return Err(RunError::NonFiniteGuard { t, guard: w.id(sliding[a]), name: guards[sliding[a]].name.clone() });
         }
@@ -201,7 +205,6 @@ where
             logged.push((i, EventKind::SlideBegin));
         }
     }
-    *tmp = f;
     Ok(())
 }
 

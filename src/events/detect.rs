@@ -336,11 +336,35 @@ fn enclosure(g0: f64, s0: f64, g1: f64, s1: f64, bound: f64) -> (GuardPoly, Guar
 /// Where the sliding conditions first fail inside a step.
 pub(crate) struct ExitScan {
     /// The first sample interval `(lo, hi)` in θ on which a surface's
-    /// multiplier leaves `[−1, 1]` or its attractivity reaches zero, and
-    /// every surface (index in the sliding list) that does.
-    pub(crate) first: Option<(f64, f64, Vec<usize>)>,
+    /// multiplier leaves `[−1, 1]` or its attractivity reaches zero; every
+    /// surface (index in the sliding list) that does is in
+    /// [`ExitScratch::out`].
+    pub(crate) first: Option<(f64, f64)>,
     /// Largest change of any multiplier over the step (for the step cap).
     pub(crate) variation: f64,
+}
+
+/// The work of [`exit_along_step`], kept by its caller so that its room
+/// stays from step to step: the samples in θ order (θ and the offset of
+/// its `[λ.., A..]` in `values`), the samples' values one after the other,
+/// one sample being taken, and the surfaces that fail first.
+#[derive(Default)]
+pub(crate) struct ExitScratch {
+    pts: Vec<(f64, usize)>,
+    values: Vec<f64>,
+    sample: Vec<f64>,
+    /// The surfaces (indices in the sliding list) that fail in
+    /// [`ExitScan::first`].
+    pub(crate) out: Vec<usize>,
+}
+
+impl ExitScratch {
+    /// Store a sample of `2k` values; its offset.
+    fn keep(values: &mut Vec<f64>, sample: &[f64], k: usize) -> usize {
+        let off = values.len();
+        values.extend((0..2 * k).map(|j| sample.get(j).copied().unwrap_or(f64::NAN)));
+        off
+    }
 }
 
 /// A margin that is negative or NaN: the condition it measures fails.
@@ -376,52 +400,60 @@ pub(crate) fn exit_along_step(
     end: &[f64],
     max_width: f64,
     at: &mut impl FnMut(f64, &mut Vec<f64>),
+    work: &mut ExitScratch,
 ) -> ExitScan {
     const BEND: f64 = 0.02;
     const MAX_DEPTH: usize = 6;
     // Pushes the samples strictly inside (lo, hi), depth-first and left to
-    // right, so the samples stay in order.
+    // right, so the samples stay in order (each a θ and the offset of its
+    // values in `w.values`).
     fn refine(
         k: usize,
-        lo: &(f64, Vec<f64>),
-        hi: &(f64, Vec<f64>),
+        lo: (f64, usize),
+        hi: (f64, usize),
         depth: usize,
         max_width: f64,
-        pts: &mut Vec<(f64, Vec<f64>)>,
+        w: &mut ExitScratch,
         at: &mut impl FnMut(f64, &mut Vec<f64>),
     ) {
         let tm = 0.5 * (lo.0 + hi.0);
-        let mut lm = Vec::new();
-        at(tm, &mut lm);
-        let bend = (0..k).map(|a| (lm[a] - 0.5 * (lo.1[a] + hi.1[a])).abs()).fold(0.0, f64::max);
-        let mid = (tm, lm);
+        at(tm, &mut w.sample);
+        let off = ExitScratch::keep(&mut w.values, &w.sample, k);
+        let v = &w.values;
+        let bend = (0..k).map(|a| (v[off + a] - 0.5 * (v[lo.1 + a] + v[hi.1 + a])).abs()).fold(0.0, f64::max);
+        let mid = (tm, off);
         // (the halves are at least 2⁻⁵² wide: a resolution finer than the
         // clock's ends with the midpoint equal to an end)
         let too_wide = 0.5 * (hi.0 - lo.0) > max_width && tm > lo.0 && tm < hi.0;
         if (bend > BEND && depth < MAX_DEPTH) || too_wide {
-            refine(k, lo, &mid, depth + 1, max_width, pts, at);
-            pts.push(mid.clone());
-            refine(k, &mid, hi, depth + 1, max_width, pts, at);
+            refine(k, lo, mid, depth + 1, max_width, w, at);
+            w.pts.push(mid);
+            refine(k, mid, hi, depth + 1, max_width, w, at);
         } else {
-            pts.push(mid);
+            w.pts.push(mid);
         }
     }
-    let start = if start.len() == 2 * k { start.to_vec() } else { end.to_vec() };
-    let mut pts: Vec<(f64, Vec<f64>)> = vec![(0.0, start)];
-    let hi = (1.0, end.to_vec());
-    let lo = pts[0].clone();
-    refine(k, &lo, &hi, 0, max_width, &mut pts, at);
-    pts.push(hi);
+    work.pts.clear();
+    work.values.clear();
+    work.out.clear();
+    let first = ExitScratch::keep(&mut work.values, if start.len() == 2 * k { start } else { end }, k);
+    let last = ExitScratch::keep(&mut work.values, end, k);
+    work.pts.push((0.0, first));
+    refine(k, (0.0, first), (1.0, last), 0, max_width, work, at);
+    work.pts.push((1.0, last));
+    let (pts, values) = (&work.pts, &work.values);
     let mut variation: f64 = 0.0;
     for a in 0..k {
-        let (lo, hi) =
-            pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1[a]), hi.max(p.1[a])));
+        let (lo, hi) = pts
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(values[p.1 + a]), hi.max(values[p.1 + a])));
         variation = variation.max(hi - lo);
     }
     for w in pts.windows(2) {
-        let out: Vec<usize> = (0..k).filter(|&a| fails(margin(&w[1].1, a))).collect();
-        if !out.is_empty() {
-            return ExitScan { first: Some((w[0].0, w[1].0, out)), variation };
+        let sample = &values[w[1].1..w[1].1 + 2 * k];
+        work.out.extend((0..k).filter(|&a| fails(margin(sample, a))));
+        if !work.out.is_empty() {
+            return ExitScan { first: Some((w[0].0, w[1].0)), variation };
         }
     }
     ExitScan { first: None, variation }

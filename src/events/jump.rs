@@ -255,11 +255,25 @@ where
                 }
             }
         }
-        let known = (!after.any_constrained() && f.iter().all(|v| v.is_finite())).then_some(f);
+        let known = !after.any_constrained() && f.iter().all(|v| v.is_finite());
         let new_slides = decided.logged.iter().filter(|(_, k)| *k == EventKind::SlideBegin).map(|&(i, _)| i).collect();
         let x = self.buf.x_event.clone();
         let jump = Some(Jump { x_before, on_surface: decided.zeros, offsets: kept_offsets, zeno });
-        Ok(Transition { t: te, before, after, logged, new_slides, terminal: None, x, known, spacing, jump })
+        Ok(Transition {
+            t: te,
+            before,
+            after,
+            logged,
+            new_slides,
+            terminal: None,
+            x,
+            known,
+            f_known: f,
+            spacing,
+            jump,
+            fallback: Vec::new(),
+            resets: Vec::new(),
+        })
     }
 
     /// The mode decided from scratch at `(t, buf.x_event)` with `memory`.
@@ -302,12 +316,11 @@ where
         let x = self.buf.x_event.clone();
         self.mode = after;
         let evals_before = self.w.model_evals();
-        self.integ.restart(t_k, &x, self.mode.clone())?;
+        self.integ.restart(t_k, &x, &self.mode)?;
         self.check_misuse(t_k)?;
         self.memory.propose(&mut self.integ, &self.mode, true, f64::INFINITY, t_k);
         self.count.event_evals += self.w.model_evals() - evals_before;
-        let f = self.integ.derivative().clone();
-        self.refresh_start(t_k, &x, &f, &decided.zeros)?;
+        self.refresh_start(t_k, &x, |i| decided.zeros.contains(&i))?;
         self.refresh_sliding_start();
         self.clock_residual = 0.0;
         self.impacts[i] = Impacts::NONE;
@@ -362,15 +375,14 @@ where
         changes(&before, &after, &self.guards, &[], &mut logged);
         let x = self.buf.x_event.clone();
         self.mode = after;
-        self.integ.restart(t, &x, self.mode.clone())?;
+        self.integ.restart(t, &x, &self.mode)?;
         self.check_misuse(t)?;
         // a new problem from here: nothing learnt about step sizes holds
         self.memory = super::restart::StepMemory::default();
         let h = self.integ.estimate_initial_step();
         self.integ.set_proposed_step(h);
         self.count.event_evals += self.w.model_evals() - evals_before;
-        let f = self.integ.derivative().clone();
-        self.refresh_start(t, &x, &f, &decided.zeros)?;
+        self.refresh_start(t, &x, |i| decided.zeros.contains(&i))?;
         self.refresh_sliding_start();
         self.clock_residual = 0.0;
         self.impacts.fill(Impacts::NONE);

@@ -138,14 +138,17 @@ impl GuardPoly {
     }
 
     /// Bernstein coefficients on [0, 1]:
-    /// `b_i = Σ_{j ≤ i} C(i, j) / C(d, j) a_j`.
+    /// `b_i = Σ_{j ≤ i} C(i, j) / C(d, j) a_j`, the basis change a matrix
+    /// per degree computed at compile time ([`MONOMIAL_TO_BERNSTEIN`]: no
+    /// division at run time; the same numbers as dividing here).
     fn bernstein(&self) -> [f64; MAX_COEFFS + 1] {
         let d = self.deg;
+        let m = &MONOMIAL_TO_BERNSTEIN[d];
         let mut b = [0.0; MAX_COEFFS + 1];
         for (i, bi) in b.iter_mut().enumerate().take(d + 1) {
             let mut v = 0.0;
             for j in 0..=i {
-                v += binomial(i, j) / binomial(d, j) * self.c[j];
+                v += m[i][j] * self.c[j];
             }
             *bi = v;
         }
@@ -186,10 +189,26 @@ const BINOMIAL: [[f64; MAX_COEFFS + 1]; MAX_COEFFS + 1] = {
     t
 };
 
-#[inline]
-fn binomial(n: usize, k: usize) -> f64 {
-    BINOMIAL[n][k]
-}
+/// The monomial-to-Bernstein basis change on [0, 1] of each degree `d`:
+/// `[d][i][j] = C(i, j) / C(d, j)` for `j ≤ i ≤ d` (0 elsewhere), rounded
+/// once, as a division at run time would be.
+static MONOMIAL_TO_BERNSTEIN: [[[f64; MAX_COEFFS + 1]; MAX_COEFFS + 1]; MAX_COEFFS + 1] = {
+    let mut m = [[[0.0; MAX_COEFFS + 1]; MAX_COEFFS + 1]; MAX_COEFFS + 1];
+    let mut d = 0;
+    while d <= MAX_COEFFS {
+        let mut i = 0;
+        while i <= d {
+            let mut j = 0;
+            while j <= i {
+                m[d][i][j] = BINOMIAL[i][j] / BINOMIAL[d][j];
+                j += 1;
+            }
+            i += 1;
+        }
+        d += 1;
+    }
+    m
+};
 
 /// Sign changes of a coefficient sequence, zeros skipped.
 fn variations(b: &[f64]) -> usize {
@@ -519,6 +538,20 @@ mod more_tests {
         assert_eq!(p.first_descent_from(0.7), None);
         let (a, b) = p.first_descent_from(0.1).unwrap();
         assert!(a <= 0.2 && (0.2..0.6).contains(&b));
+    }
+
+    /// The compile-time basis change holds the run-time quotients
+    /// exactly (so the Bernstein coefficients are those of dividing here).
+    #[test]
+    fn basis_change_table_is_the_quotients() {
+        for d in 0..=MAX_COEFFS {
+            for i in 0..=d {
+                for j in 0..=i {
+                    let q = std::hint::black_box(BINOMIAL[i][j]) / std::hint::black_box(BINOMIAL[d][j]);
+                    assert_eq!(MONOMIAL_TO_BERNSTEIN[d][i][j].to_bits(), q.to_bits(), "{d} {i} {j}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -213,11 +213,31 @@ where
     /// fails may overwrite `x_event`; the output keeps the point).
     x_at: State<N>,
     xbuf: State<N>,
+    /// The side fields `[f−, f+]` of a switching surface at an event, and
+    /// the mode they are evaluated in (`classify::two_sided`).
+    f_minus: State<N>,
+    f_plus: State<N>,
+    side_mode: Mode,
+    /// Work lists of the event stages (multipliers, samples, sliding sets),
+    /// cleared and refilled: their room stays from event to event.
+    values: Vec<f64>,
+    indices: Vec<usize>,
+    /// The located zeros of the current step, the earliest group of them
+    /// and the rest (`Engine::step_once`).
+    found: Vec<Found>,
+    group: Vec<Found>,
+    rest: Vec<Found>,
+    /// The fading offsets of the non-affine guards of the event being
+    /// handled (`restart_point`).
+    offsets: Vec<(usize, f64)>,
+    /// The sliding-exit scan's work (`search::exits`).
+    exit: search::ExitWork,
 }
 
-/// The surfaces sliding in `mode`.
-fn sliding_set(mode: &Mode) -> Vec<usize> {
-    (0..mode.len()).filter(|&i| mode.is_sliding_at(i)).collect()
+/// The surfaces sliding in `mode`, into `out`.
+fn sliding_set_into(mode: &Mode, out: &mut Vec<usize>) {
+    out.clear();
+    out.extend((0..mode.len()).filter(|&i| mode.is_sliding_at(i)));
 }
 
 /// Guard `i` returned a non-finite value at `t`.
@@ -511,6 +531,9 @@ where
     /// A terminal event ended the run: its time (its state is
     /// `buf.x_event`; the integrator stays at the end of its step).
     terminal_at: Option<f64>,
+    /// The transition of the last event, kept for the next one to fill
+    /// (its modes and vectors keep their room: no allocation per event).
+    spare: Option<transition::Transition<M::N>>,
 }
 
 impl<M: Model, S: Scheme<M::N>> Engine<M, S>
@@ -580,10 +603,26 @@ where
             next_grid: 0,
             opts: opts.clone(),
             t_end,
-            buf: Buffers { scratch: zero.clone(), x_event: zero.clone(), x_at: zero.clone(), xbuf: zero },
+            buf: Buffers {
+                scratch: zero.clone(),
+                x_event: zero.clone(),
+                x_at: zero.clone(),
+                xbuf: zero.clone(),
+                f_minus: zero.clone(),
+                f_plus: zero,
+                side_mode: Mode::default(),
+                values: Vec::new(),
+                indices: Vec::new(),
+                found: Vec::new(),
+                group: Vec::new(),
+                rest: Vec::new(),
+                offsets: Vec::new(),
+                exit: search::ExitWork::default(),
+            },
             last: None,
             after_event: false,
             terminal_at: None,
+            spare: None,
         };
         engine.sol.events.extend(start_events);
         engine.sol.set_start_mode(t0, &engine.mode, opts.semantics);
@@ -595,8 +634,7 @@ where
             return fail_here(engine, e);
         }
         engine.w.set_time_scale(engine.integ.proposed_step());
-        let f0 = engine.integ.derivative().clone();
-        if let Err(e) = engine.refresh_start(t0, &x_start, &f0, &[]) {
+        if let Err(e) = engine.refresh_start(t0, &x_start, |_| false) {
             return fail_here(engine, e);
         }
         engine.next_grid = record_start(&mut engine.sol, engine.opts.grid.as_deref(), t0, &x_start);
@@ -662,9 +700,31 @@ where
             record_step(&mut self.sol, &mut self.integ, self.opts.grid.as_deref(), &mut self.next_grid, tb);
             return Ok(Stepped::Step);
         }
-        let mut found = self.detect(0.0)?;
-        self.exits(&mut found)?;
-        self.contact_exits(&mut found)?;
+        // (the engine's lists, taken for the step and put back: their room
+        // stays from step to step)
+        let mut found = std::mem::take(&mut self.buf.found);
+        let mut group = std::mem::take(&mut self.buf.group);
+        let mut rest = std::mem::take(&mut self.buf.rest);
+        let r = self.step_events(tb, &mut found, &mut group, &mut rest);
+        self.buf.found = found;
+        self.buf.group = group;
+        self.buf.rest = rest;
+        r
+    }
+
+    /// The events of the step just taken (see [`Engine::step_once`]), in the
+    /// work lists `found`, `group`, `rest`.
+    fn step_events(
+        &mut self,
+        tb: f64,
+        found: &mut Vec<Found>,
+        group: &mut Vec<Found>,
+        rest: &mut Vec<Found>,
+    ) -> Result<Stepped, RunError> {
+        found.clear();
+        self.detect(0.0, found)?;
+        self.exits(found)?;
+        self.contact_exits(found)?;
         // (reads of the mode inside guard() during detection)
         self.check_misuse(tb)?;
         // groups of record-only events (observers) are logged and the
@@ -678,13 +738,17 @@ where
             found.sort_by(|a, b| a.br.after.total_cmp(&b.br.after));
             let first = found[0];
             let tie = first.br.after + 2.0 * THETA_TOL;
-            let (group, rest): (Vec<Found>, Vec<Found>) = found.iter().partition(|f| f.br.before <= tie);
+            group.clear();
+            rest.clear();
+            for f in found.iter() {
+                if f.br.before <= tie { group.push(*f) } else { rest.push(*f) }
+            }
             if group.iter().all(|f| self.records_only(f)) {
-                found = rest;
-                self.record_only_group(&group, &mut found)?;
+                std::mem::swap(found, rest);
+                self.record_only_group(group, found)?;
                 continue;
             }
-            return Ok(if self.event(&group)? { Stepped::Terminal } else { Stepped::Event });
+            return Ok(if self.event(group)? { Stepped::Terminal } else { Stepped::Event });
         }
     }
 
@@ -701,7 +765,8 @@ where
         }
         self.last = Some((self.integ.t_prev(), te));
         self.after_event = true;
-        let offsets = self.restart_point(group, te)?;
+        let mut offsets = std::mem::take(&mut self.buf.offsets);
+        self.restart_point(group, te, &mut offsets)?;
         let evals_before = self.w.model_evals();
         self.buf.x_at.copy_from(&self.buf.x_event);
         let tr = match self.classify_group(group, te, &offsets) {
@@ -715,7 +780,7 @@ where
                 return Err(e);
             }
         };
-        self.mode = tr.after.clone();
+        self.mode.replace_with(&tr.after);
         if let Some(i) = tr.terminal {
             // the run ends at the zero: nothing to restart (an accumulation
             // still pending ends there too)
@@ -725,11 +790,14 @@ where
             self.terminal_at = Some(te);
             return Ok(true);
         }
-        self.restart(&tr, group, offsets, evals_before)?;
+        self.restart(&tr, group, &offsets, evals_before)?;
+        self.buf.offsets = offsets;
         self.clock_residual = self.event_residual;
         self.record_event(&tr)?;
         self.check_new_independent(&tr.new_slides, te)?;
-        if let Some((i, t_inf)) = tr.jump.as_ref().and_then(|j| j.zeno) {
+        let zeno = tr.jump.as_ref().and_then(|j| j.zeno);
+        self.spare = Some(tr);
+        if let Some((i, t_inf)) = zeno {
             self.zeno_jump(i, t_inf)?;
         }
         Ok(false)
@@ -759,8 +827,9 @@ where
         for &i in new_slides {
             if self.guards[i].independent && self.mode.is_sliding_at(i) && !self.independence_checked[i] {
                 self.independence_checked[i] = true;
-                let x = self.integ.x().clone();
-                checks::check_independent(&self.w, &self.guards, i, t, &x, &self.mode)?;
+                let b = &mut self.buf;
+                let work = (&mut b.side_mode, &mut b.f_minus, &mut b.f_plus);
+                checks::check_independent(&self.w, &self.guards, i, t, self.integ.x(), &self.mode, work)?;
             }
         }
         Ok(())

@@ -2,8 +2,6 @@
 //! the event log, and the safeguards that watch it (event budget,
 //! chattering).
 
-use std::collections::VecDeque;
-
 use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
 use crate::error::RunError;
@@ -109,8 +107,13 @@ pub(crate) fn grid_until<N: Dim>(
 /// guard at one instant are the progress rule's (`Progress`): a zero
 /// interval ends a run.
 pub(crate) struct ChatterMonitor {
-    /// Per guard: the times of its last `CHATTER_WINDOW` events.
-    recent: Vec<VecDeque<f64>>,
+    /// Per guard: the times of its last `CHATTER_WINDOW` events, a ring of
+    /// `CHATTER_WINDOW` slots per guard in one allocation made at the
+    /// start (8·`CHATTER_WINDOW` bytes per guard; a page the guards never
+    /// use is never touched), so that noting an event allocates nothing.
+    recent: Vec<f64>,
+    /// Per guard: where its oldest time is in its ring, and how many it holds.
+    ring: Vec<(u16, u16)>,
     /// Per guard: its current run of strictly shrinking intervals.
     runs: Vec<ShrinkRun>,
     chatter_span: f64,
@@ -153,7 +156,8 @@ impl ShrinkRun {
 impl ChatterMonitor {
     pub(crate) fn new(guards: usize, chatter_span: f64) -> Self {
         ChatterMonitor {
-            recent: (0..guards).map(|_| VecDeque::new()).collect(),
+            recent: vec![0.0; guards * CHATTER_WINDOW],
+            ring: vec![(0, 0); guards],
             runs: vec![ShrinkRun::NONE; guards],
             chatter_span,
         }
@@ -161,16 +165,22 @@ impl ChatterMonitor {
 
     /// Note an event of `guard` (handle `id`, named `name`) at `t`.
     pub(crate) fn note(&mut self, guard: usize, id: GuardId, name: &str, t: f64) -> Result<(), RunError> {
-        let q = &mut self.recent[guard];
-        let previous = q.back().copied();
-        q.push_back(t);
-        if q.len() > CHATTER_WINDOW {
-            q.pop_front();
+        let q = &mut self.recent[guard * CHATTER_WINDOW..(guard + 1) * CHATTER_WINDOW];
+        let (head, len) = &mut self.ring[guard];
+        let (h, n) = (usize::from(*head), usize::from(*len));
+        let previous = (n > 0).then(|| q[(h + n - 1) % CHATTER_WINDOW]);
+        if n < CHATTER_WINDOW {
+            q[(h + n) % CHATTER_WINDOW] = t;
+            *len += 1;
+        } else {
+            // the oldest time makes room
+            q[h] = t;
+            *head = u16::try_from((h + 1) % CHATTER_WINDOW).unwrap_or(0);
         }
-        let first = q[0];
+        let (first, n) = (q[usize::from(*head)], usize::from(*len));
         let chattering =
             |events: usize, span: f64| RunError::Chattering { t, guard: id, name: name.to_string(), events, span };
-        if q.len() == CHATTER_WINDOW && t - first <= RESOLVED_SPACING * (CHATTER_WINDOW - 1) as f64 * t.abs() {
+        if n == CHATTER_WINDOW && t - first <= RESOLVED_SPACING * (CHATTER_WINDOW - 1) as f64 * t.abs() {
             return Err(chattering(CHATTER_WINDOW, t - first));
         }
         let run = &mut self.runs[guard];

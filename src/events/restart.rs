@@ -14,6 +14,7 @@
 //! Observer groups do not restart (the search resumes inside the step).
 
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
 
 use nalgebra::{DefaultAllocator, allocator::Allocator};
 
@@ -26,14 +27,47 @@ use crate::integration::integrator::Integrator;
 use crate::integration::method::Scheme;
 use crate::model::{GuardKind, Mode, Model, State};
 
+/// Modes whose first step the memory keeps: its table is allocated once,
+/// at the run's start (about 8 KB), and never grows; a run that visits more
+/// modes learns no new ones (a long friction chain, whose events reach a new
+/// mode almost every time, gains nothing from it; a model with a few modes
+/// keeps them all).
+const MEMORY_MODES: usize = 256;
+
 /// The step each mode starts with, learned visit by visit.
-#[derive(Default)]
 pub(super) struct StepMemory {
     /// Step proposal after the first step in each mode seen so far (by
-    /// [`mode_key`]).
-    by_mode: HashMap<u64, f64>,
+    /// [`Mode::key`]).
+    by_mode: HashMap<u64, f64, BuildHasherDefault<KeyHasher>>,
     /// The mode whose first step is pending.
     pending: Option<u64>,
+}
+
+impl Default for StepMemory {
+    fn default() -> Self {
+        StepMemory {
+            by_mode: HashMap::with_capacity_and_hasher(MEMORY_MODES, BuildHasherDefault::default()),
+            pending: None,
+        }
+    }
+}
+
+/// The keys are hashes already ([`Mode::key`]): used as they are.
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ u64::from(b)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        }
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = v;
+    }
 }
 
 impl StepMemory {
@@ -41,7 +75,10 @@ impl StepMemory {
     /// step in a mode is what that mode starts with next time.
     pub(super) fn learn(&mut self, proposed: f64) {
         if let Some(key) = self.pending.take() {
-            self.by_mode.insert(key, proposed);
+            // (within the table's capacity: it never reallocates)
+            if self.by_mode.len() < MEMORY_MODES || self.by_mode.contains_key(&key) {
+                self.by_mode.insert(key, proposed);
+            }
         }
     }
 
@@ -57,7 +94,7 @@ impl StepMemory {
     ) where
         DefaultAllocator: Allocator<W::N>,
     {
-        let key = mode_key(mode);
+        let key = mode.key();
         if changed {
             // Hairer's starting step scales with ‖x‖, which says nothing for
             // a state at ~0 (a crossing at the origin): not below 1e-3 of the
@@ -86,18 +123,6 @@ impl StepMemory {
     }
 }
 
-/// A key for the per-mode step memory (a hash, not the n-character label:
-/// a long chain visits many modes).
-fn mode_key(mode: &Mode) -> u64 {
-    use std::hash::{Hash, Hasher};
-    let mut h = std::collections::hash_map::DefaultHasher::new();
-    for i in 0..mode.len() {
-        (mode.raw_side(i) > 0.0, mode.is_sliding_at(i), mode.in_contact_at(i)).hash(&mut h);
-    }
-    mode.memories().hash(&mut h);
-    h.finish()
-}
-
 /// The offset of a non-affine guard that restarts on its surface: what the
 /// location leaves unknown (the values at the final bracket's ends, and the
 /// guard's value at the restart point `h`), twice.
@@ -113,8 +138,13 @@ where
     /// affine surfaces of the group (switching surfaces and kinks) exactly,
     /// each checked against the model's guard there. Returns the offsets of
     /// the group's non-affine guards.
-    pub(super) fn restart_point(&mut self, group: &[Found], te: f64) -> Result<Vec<(usize, f64)>, RunError> {
-        let mut offsets = Vec::new();
+    pub(super) fn restart_point(
+        &mut self,
+        group: &[Found],
+        te: f64,
+        offsets: &mut Vec<(usize, f64)>,
+    ) -> Result<(), RunError> {
+        offsets.clear();
         for f in group {
             let g = &self.guards[f.guard];
             if f.reason != Reason::Zero {
@@ -132,7 +162,7 @@ where
                 None => offsets.push((f.guard, surface_offset(&f.br, h))),
             }
         }
-        Ok(offsets)
+        Ok(())
     }
 
     /// Restart the integrator as `tr` says (its mode is already the
@@ -146,29 +176,28 @@ where
         &mut self,
         tr: &Transition<M::N>,
         group: &[Found],
-        offsets: Vec<(usize, f64)>,
+        offsets: &[(usize, f64)],
         evals_before: usize,
     ) -> Result<(), RunError> {
         let te = tr.t;
-        match &tr.known {
-            Some(f) => self.integ.restart_with_derivative(te, &tr.x, self.mode.clone(), f)?,
-            None => self.integ.restart(te, &tr.x, self.mode.clone())?,
+        if tr.known {
+            self.integ.restart_with_derivative(te, &tr.x, &self.mode, &tr.f_known)?;
+        } else {
+            self.integ.restart(te, &tr.x, &self.mode)?;
         }
         self.check_misuse(te)?;
         self.memory.propose(&mut self.integ, &self.mode, self.mode != tr.before, tr.spacing, te);
         self.count.event_evals += self.w.model_evals() - evals_before;
-        let f_restart = self.integ.derivative().clone();
         if let Some(jump) = &tr.jump {
             // the state jumped: the guards at zero there start on their
             // surface, the located zeros' uncertainty is gone
-            self.refresh_start(te, &tr.x, &f_restart, &jump.on_surface)?;
+            self.refresh_start(te, &tr.x, |i| jump.on_surface.contains(&i))?;
             for &(i, off) in &jump.offsets {
                 self.samples.offset[i] = (off, 0.0);
             }
         } else {
-            let on_surface: Vec<usize> = group.iter().map(|f| f.guard).collect();
-            self.refresh_start(te, &tr.x, &f_restart, &on_surface)?;
-            for (i, off) in offsets {
+            self.refresh_start(te, &tr.x, |i| group.iter().any(|f| f.guard == i))?;
+            for &(i, off) in offsets {
                 self.samples.offset[i] = (off, 0.0);
             }
         }
@@ -180,7 +209,7 @@ where
     /// evaluation, at the restart point).
     pub(super) fn refresh_sliding_start(&mut self) {
         if self.mode.any_sliding() {
-            let k = crate::events::sliding_set(&self.mode).len();
+            let k = self.mode.sliding_count();
             self.w.last_sliding(&mut self.samples.lambda_start);
             self.samples.lambda_start.resize(2 * k, f64::NAN);
         } else {
@@ -190,18 +219,20 @@ where
 
     /// Guard values and rates at a new step start (every watched guard,
     /// sliding ones included, so that a later exit knows where the surface
-    /// is); the guards in `on_surface` start exactly on it.
+    /// is); the guards for which `on_surface` holds start exactly on it.
+    /// The field there is the integrator's derivative (it was restarted
+    /// at `(t, x)`).
     pub(super) fn refresh_start(
         &mut self,
         t: f64,
         x: &State<M::N>,
-        f: &State<M::N>,
-        on_surface: &[usize],
+        on_surface: impl Fn(usize) -> bool,
     ) -> Result<(), RunError> {
         let (w, mode, samples) = (&*self.w, &self.mode, &mut self.samples);
+        let f = self.integ.derivative();
         for &i in &self.watched {
             samples.offset[i] = (0.0, 0.0);
-            let h = if on_surface.contains(&i) { 0.0 } else { w.guard(i, t, x, mode) };
+            let h = if on_surface(i) { 0.0 } else { w.guard(i, t, x, mode) };
             self.count.guard_evals += 1;
             if !h.is_finite() {
                 return Err(non_finite_guard(w, i, t));

@@ -9,12 +9,12 @@ use nalgebra::{DefaultAllocator, allocator::Allocator};
 use crate::error::RunError;
 use crate::events::classify::sliding_error;
 use crate::events::detect::{
-    self, TraceStop, affine_zero, exit_along_step, sliding_margin, theta_tolerance, traced_zero,
+    self, ExitScratch, TraceStop, affine_zero, exit_along_step, sliding_margin, theta_tolerance, traced_zero,
 };
 use crate::events::locate::{Bracket, bracket};
 use crate::events::record::{grid_until, record_step};
 use crate::events::switched::SlideEval;
-use crate::events::{Engine, Found, Reason, StepView, checks, event_time, non_finite_guard, sliding_set};
+use crate::events::{Engine, Found, Reason, StepView, checks, event_time, non_finite_guard, sliding_set_into};
 use crate::integration::dense;
 use crate::integration::method::{Method, Scheme};
 use crate::model::{GuardKind, Model, State};
@@ -73,7 +73,8 @@ where
 
     /// The step's guard values and rates at its end, then the zero of each
     /// non-sliding watched guard on `[th0, 1]` (all of them for `th0 = 0`).
-    pub(super) fn detect(&mut self, th0: f64) -> Result<Vec<Found>, RunError> {
+    /// Appends them to `found`.
+    pub(super) fn detect(&mut self, th0: f64, found: &mut Vec<Found>) -> Result<(), RunError> {
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         let mut not_finite = None;
         {
@@ -102,7 +103,6 @@ where
         }
         self.check_gradient()?;
         self.check_affine_steps(tb)?;
-        let mut found = Vec::new();
         for wi in 0..self.watched.len() {
             let i = self.watched[wi];
             if self.mode.is_constrained_at(i) || self.cleared_without_dense(i) {
@@ -117,7 +117,7 @@ where
                 found.push(f);
             }
         }
-        Ok(found)
+        Ok(())
     }
 
     /// Every watched affine guard changed over the step as its declared
@@ -323,10 +323,20 @@ where
     /// move (a sliding state can be trivial, a stuck block does not move,
     /// while its multiplier follows a time-dependent load).
     pub(super) fn exits(&mut self, found: &mut Vec<Found>) -> Result<(), RunError> {
-        let sliding = sliding_set(&self.mode);
-        if sliding.is_empty() {
+        if !self.mode.any_sliding() {
             return Ok(());
         }
+        // (the engine's work lists, taken for the scan and put back)
+        let mut work = std::mem::take(&mut self.buf.exit);
+        let r = self.exits_with(found, &mut work);
+        self.buf.exit = work;
+        r
+    }
+
+    /// [`Engine::exits`] with its work lists.
+    fn exits_with(&mut self, found: &mut Vec<Found>, work: &mut ExitWork) -> Result<(), RunError> {
+        let ExitWork { sliding, end, a_ref, lam, located, scan } = work;
+        sliding_set_into(&self.mode, sliding);
         let k = sliding.len();
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         self.integ.ensure_dense();
@@ -350,16 +360,13 @@ where
         };
         // at the step's end the last stage already evaluated the sliding
         // field (every method's last stage is at (t_b, x_b)): reuse it
-        let mut end = Vec::new();
-        if !w.cached_sliding(tb, view.x_end, &mut end) {
-            at(1.0, &mut end);
+        if !w.cached_sliding(tb, view.x_end, end) {
+            at(1.0, end);
         }
-        let a_ref: Vec<f64> =
-            (0..k)
-                .map(|a| {
-                    if self.samples.lambda_start.len() == 2 * k { self.samples.lambda_start[k + a] } else { end[k + a] }
-                })
-                .collect();
+        a_ref.clear();
+        a_ref.extend((0..k).map(|a| {
+            if self.samples.lambda_start.len() == 2 * k { self.samples.lambda_start[k + a] } else { end[k + a] }
+        }));
         let max_width = self.opts.guard_resolution.map_or(f64::INFINITY, |r| r / (tb - ta));
         // the resolution's sample budget holds for exits as for zeros: a
         // stuck block's steps grow to `max_step`, and a step of 1e9 at Δ =
@@ -370,21 +377,18 @@ where
             let resolution = self.opts.guard_resolution.unwrap_or(f64::INFINITY);
             return Err(RunError::GuardResolutionExceeded { t: ta, guard, name, resolution, step: tb - ta });
         }
+        let a_ref = &*a_ref;
         let margin = |sample: &[f64], a: usize| sliding_margin(sample, k, a, a_ref[a]);
-        let exit = exit_along_step(k, margin, &self.samples.lambda_start, &end, max_width, &mut at);
-        let mut lam = Vec::new();
-        let located: Vec<Found> = bracket_exits(exit.first, (ta, tb), |a, th| {
-            at(th, &mut lam);
-            sliding_margin(&lam, k, a, a_ref[a])
-        })
-        .into_iter()
-        .map(|(a, br)| Found { guard: sliding[a], reason: Reason::Exit, br })
-        .collect();
+        let exit = exit_along_step(k, margin, &self.samples.lambda_start, end, max_width, &mut at, scan);
+        bracket_exits(exit.first.map(|(lo, hi)| (lo, hi, &scan.out[..])), (ta, tb), located, |a, th| {
+            at(th, lam);
+            sliding_margin(lam, k, a, a_ref[a])
+        });
         self.count.event_evals += self.w.model_evals() - before;
         if let Some((t, e)) = failure {
             return Err(sliding_error(e, t, k));
         }
-        found.extend(located);
+        found.extend(located.iter().map(|&(a, br)| Found { guard: sliding[a], reason: Reason::Exit, br }));
         // keep the multipliers resolved: at most ~0.5 of change per step
         if exit.variation > 0.0 {
             let h_cap = (tb - ta) * 0.5 / exit.variation;
@@ -392,7 +396,8 @@ where
                 self.integ.set_proposed_step(h_cap);
             }
         }
-        self.samples.lambda_start = end;
+        // (the new start's samples; the old ones' room is reused next step)
+        std::mem::swap(&mut self.samples.lambda_start, end);
         Ok(())
     }
 
@@ -442,10 +447,12 @@ where
         pad(&mut end);
         let max_width = self.opts.guard_resolution.map_or(f64::INFINITY, |r| r / (tb - ta));
         let margin = |sample: &[f64], a: usize| sample[a];
-        let exit =
-            exit_along_step(k, margin, &start, &end, max_width.max(1.0 / MAX_RESOLUTION_SAMPLES as f64), &mut at);
+        let mut scan = ExitScratch::default();
+        let width = max_width.max(1.0 / MAX_RESOLUTION_SAMPLES as f64);
+        let exit = exit_along_step(k, margin, &start, &end, width, &mut at, &mut scan);
         let mut lam = Vec::new();
-        let exits = bracket_exits(exit.first, (ta, tb), |a, th| {
+        let mut exits = Vec::new();
+        bracket_exits(exit.first.map(|(lo, hi)| (lo, hi, &scan.out[..])), (ta, tb), &mut exits, |a, th| {
             at(th, &mut lam);
             lam[a]
         });
@@ -582,17 +589,18 @@ where
 /// error): 4 ulp of t is enough, and each evaluation here costs a sliding
 /// field or a multiplier solve.
 fn bracket_exits(
-    first: Option<(f64, f64, Vec<usize>)>,
+    first: Option<(f64, f64, &[usize])>,
     (ta, tb): (f64, f64),
+    out: &mut Vec<(usize, Bracket)>,
     mut g: impl FnMut(usize, f64) -> f64,
-) -> Vec<(usize, Bracket)> {
+) {
+    out.clear();
     let Some((lo, hi, surfaces)) = first else {
-        return Vec::new();
+        return;
     };
     let h = tb - ta;
     let tol = |a: f64, b: f64| 4.0 * f64::EPSILON * (ta + a * h).abs().max((ta + b * h).abs()).max(h) / h;
-    let mut out = Vec::new();
-    for a in surfaces {
+    for &a in surfaces {
         let mut ga = |th: f64| g(a, th);
         let (glo, ghi) = (ga(lo).max(0.0), ga(hi));
         if ghi < 0.0 {
@@ -601,5 +609,18 @@ fn bracket_exits(
             }
         }
     }
-    out
+}
+
+/// The work lists of the sliding-exit scan ([`Engine::exits`]), kept by
+/// the engine so that their room stays from step to step: the sliding set,
+/// the samples at the step's end, the attractivities' reference, a sample
+/// while bracketing, the located exits, and the scan's own samples.
+#[derive(Default)]
+pub(super) struct ExitWork {
+    sliding: Vec<usize>,
+    end: Vec<f64>,
+    a_ref: Vec<f64>,
+    lam: Vec<f64>,
+    located: Vec<(usize, Bracket)>,
+    scan: ExitScratch,
 }

@@ -130,7 +130,7 @@ where
             return Err(RunError::NonFiniteState { t, component, value: x[component] });
         }
         mode.set_memory(&memory);
-        self.integ.restart(t, &x, mode)?;
+        self.integ.restart(t, &x, &mode)?;
         let h = self.integ.estimate_initial_step();
         self.integ.set_proposed_step(h);
         self.changed = true;

@@ -15,14 +15,11 @@ use crate::events::classify::{
     Outcome, regular_outcome, repeated_outcome, resolve_sliding, sign, sliding_error, two_sided,
 };
 use crate::events::switched::{SlideEval, Switched};
-use crate::events::{Engine, Found, Reason, sliding_set};
+use crate::events::{Engine, Found, Reason};
 use crate::integration::method::Scheme;
 use crate::model::{Guard, GuardKind, Mode, Model, State};
 use crate::options::{Options, Repelling, Semantics};
 use crate::solution::log::{Event, EventKind};
-
-/// The fields on the two sides of a switching surface, `[f−, f+]`.
-type SideFields<N> = [State<N>; 2];
 
 /// What one event changes, decided by the classification before anything
 /// is changed: the restart applies it, the record stage writes it.
@@ -46,10 +43,11 @@ where
     /// The restart state: the located zero, on the affine surfaces of the
     /// event and of the sliding set.
     pub(super) x: State<N>,
-    /// The field at `x` in the new mode, where the classification already
-    /// computed it (the sliding field of the joint check, or the new side's
-    /// field of a lone crossing or graze).
-    pub(super) known: Option<State<N>>,
+    /// Whether the classification already computed the field at `x` in
+    /// the new mode (the sliding field of the joint check, or the new
+    /// side's field of a lone crossing or graze): then it is `f_known`.
+    pub(super) known: bool,
+    pub(super) f_known: State<N>,
     /// The shortest time since a guard of the event last switched (∞ for
     /// none): the restart's 2Δ cap.
     pub(super) spacing: f64,
@@ -57,6 +55,37 @@ where
     /// after), the guards that start the next step on their surface, and
     /// the accumulation of impacts detected there (guard, its time).
     pub(super) jump: Option<Jump<N>>,
+    /// Work lists of the classification (kept with the transition so that
+    /// the engine reuses their room event after event): the regular
+    /// outcome of each surface that began sliding, and the reset guards of
+    /// the group.
+    pub(super) fallback: Vec<(usize, Outcome)>,
+    pub(super) resets: Vec<usize>,
+}
+
+impl<N: Dim> Transition<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// An empty transition whose vectors have the room of the model's
+    /// dimension (`x`: any state of it), to be filled by the classification.
+    pub(super) fn empty(x: &State<N>) -> Self {
+        Transition {
+            t: f64::NAN,
+            before: Mode::default(),
+            after: Mode::default(),
+            logged: Vec::new(),
+            new_slides: Vec::new(),
+            terminal: None,
+            x: x.clone(),
+            known: false,
+            f_known: x.clone(),
+            spacing: f64::INFINITY,
+            jump: None,
+            fallback: Vec::new(),
+            resets: Vec::new(),
+        }
+    }
 }
 
 /// What a reset changed beyond the mode (see [`Transition::jump`]).
@@ -86,18 +115,24 @@ where
         offsets: &[(usize, f64)],
     ) -> Result<Transition<M::N>, RunError> {
         let guards = Rc::clone(&self.guards);
-        let before = self.mode.clone();
-        let mut mode = before.clone();
-        let mut logged: Vec<(usize, EventKind)> = Vec::new();
-        let mut new_slides: Vec<usize> = Vec::new();
-        let mut fallback: Vec<(usize, Outcome)> = Vec::new();
-        let mut terminal = None;
-        let mut resets: Vec<usize> = Vec::new();
+        // the engine's own transition, reused (its vectors keep their room)
+        let mut tr = self.spare.take().unwrap_or_else(|| Transition::empty(&self.buf.x_event));
+        tr.t = te;
+        tr.before.replace_with(&self.mode);
+        tr.after.replace_with(&self.mode);
+        tr.logged.clear();
+        tr.new_slides.clear();
+        tr.fallback.clear();
+        tr.resets.clear();
+        tr.terminal = None;
+        tr.known = false;
+        tr.jump = None;
         let lone_switching =
             group.len() == 1 && guards[group[0].guard].kind == GuardKind::Switching && group[0].reason == Reason::Zero;
-        // the two side fields of a lone switching guard, for the restart
-        let mut side_fields: Option<(usize, [State<M::N>; 2])> = None;
-        let spacing = self.progress.spacing(group.iter().map(|f| f.guard), te);
+        // the two side fields of a lone switching guard (in `buf.f_minus`,
+        // `buf.f_plus`), for the restart
+        let mut side_fields: Option<usize> = None;
+        tr.spacing = self.progress.spacing(group.iter().map(|f| f.guard), te);
         // the sliding set after the group holds at least the surfaces that
         // stay stuck and every set-valued surface reached: refuse it before
         // the classification evaluates the growing set's coupled fields
@@ -105,6 +140,7 @@ where
         let sticks = group.iter().filter(|f| {
             f.reason == Reason::Zero && guards[f.guard].kind == GuardKind::Switching && guards[f.guard].set_valued
         });
+        let before = &tr.before;
         let staying = (0..before.len()).filter(|&i| before.is_sliding_at(i) && !exits(i));
         self.w.check_sliding_set(te, staying.chain(sticks.map(|f| f.guard).filter(|&i| !before.is_sliding_at(i))))?;
         for f in group {
@@ -117,87 +153,105 @@ where
                 events,
                 span: 0.0,
             })?;
+            let mode = &mut tr.after;
             match (gk.kind, f.reason) {
                 (GuardKind::Reset, Reason::Exit) => {
                     // a closed contact's force changed sign: lift-off
                     mode.set_contact(i, false);
                     mode.set_sgn(i, 1.0);
-                    logged.push((i, EventKind::LiftOff));
+                    tr.logged.push((i, EventKind::LiftOff));
                 }
                 (GuardKind::Reset, Reason::Zero) => {
                     let from = mode.raw_side(i);
                     if gk.direction.admits(from, -from) {
-                        resets.push(i);
+                        tr.resets.push(i);
                     } else {
                         mode.set_sgn(i, -from);
                     }
                 }
                 (_, Reason::Exit) => {
-                    let lam = self.exit_multiplier(i, te, &mode)?;
-                    mode.set_sliding(i, false);
-                    mode.set_sgn(i, sign(if lam.is_finite() { lam } else { 1.0 }));
-                    logged.push((i, EventKind::SlideEnd));
+                    let lam = self.exit_multiplier(i, te, &tr.after)?;
+                    tr.after.set_sliding(i, false);
+                    tr.after.set_sgn(i, sign(if lam.is_finite() { lam } else { 1.0 }));
+                    tr.logged.push((i, EventKind::SlideEnd));
                 }
                 (GuardKind::Switching, Reason::Zero) => {
-                    let (regular, outcome, fields) = self.switching_outcome(i, te, &mode, repeated)?;
+                    let (regular, outcome) = self.switching_outcome(i, te, &tr.after, repeated)?;
                     if lone_switching {
-                        side_fields = Some((i, fields));
+                        side_fields = Some(i);
                     }
                     match outcome {
                         Outcome::Slide => {
-                            mode.set_sliding(i, true);
-                            new_slides.push(i);
-                            fallback.push((i, regular));
+                            tr.after.set_sliding(i, true);
+                            tr.new_slides.push(i);
+                            tr.fallback.push((i, regular));
                         }
                         Outcome::Cross(s) => {
-                            mode.set_sgn(i, s);
-                            logged.push((i, EventKind::Cross));
+                            tr.after.set_sgn(i, s);
+                            tr.logged.push((i, EventKind::Cross));
                         }
                         // (a repelling surface under Repelling::StayOnSide)
-                        Outcome::Graze | Outcome::Repel => logged.push((i, EventKind::Graze)),
+                        Outcome::Graze | Outcome::Repel => tr.logged.push((i, EventKind::Graze)),
                     }
                 }
                 (GuardKind::Kink, _) => {
                     mode.set_sgn(i, -mode.raw_side(i));
-                    logged.push((i, EventKind::Kink));
+                    tr.logged.push((i, EventKind::Kink));
                 }
                 (GuardKind::Observer | GuardKind::Terminal, _) => {
                     let from = mode.raw_side(i);
                     mode.set_sgn(i, -from);
                     if gk.direction.admits(from, -from) {
                         if gk.kind == GuardKind::Terminal {
-                            terminal = Some(i);
-                            logged.push((i, EventKind::Terminal));
+                            tr.terminal = Some(i);
+                            tr.logged.push((i, EventKind::Terminal));
                         } else {
-                            logged.push((i, EventKind::Observer));
+                            tr.logged.push((i, EventKind::Observer));
                         }
                     }
                 }
             }
         }
-        if terminal.is_none() && !resets.is_empty() {
-            return self.jump_transition(te, before, &resets, spacing, offsets);
+        if tr.terminal.is_none() && !tr.resets.is_empty() {
+            let resets = std::mem::take(&mut tr.resets);
+            return self.jump_transition(te, std::mem::take(&mut tr.before), &resets, tr.spacing, offsets);
         }
-        let mut known = None;
-        if terminal.is_none() {
+        if tr.terminal.is_none() {
             // joint check of the sliding set (active set on the multiplier bounds)
             let (w, x, scratch) = (&*self.w, &mut self.buf.x_event, &mut self.buf.scratch);
-            resolve_sliding(w, &guards, &mut mode, te, x, &new_slides, &fallback, &mut logged, scratch)?;
+            let (lam, sliding) = (&mut self.buf.values, &mut self.buf.indices);
+            let mode = &mut tr.after;
+            resolve_sliding(
+                w,
+                &guards,
+                mode,
+                te,
+                x,
+                &tr.new_slides,
+                &tr.fallback,
+                &mut tr.logged,
+                scratch,
+                lam,
+                sliding,
+            )?;
             // (the state did not move since the fields were computed)
-            known = if mode.any_sliding() {
-                Some(self.buf.scratch.clone())
-            } else {
-                side_fields.map(|(i, [f_minus, f_plus])| if mode.raw_side(i) > 0.0 { f_plus } else { f_minus })
-            };
+            if tr.after.any_sliding() {
+                tr.f_known.copy_from(&self.buf.scratch);
+                tr.known = true;
+            } else if let Some(i) = side_fields {
+                tr.f_known.copy_from(if tr.after.raw_side(i) > 0.0 { &self.buf.f_plus } else { &self.buf.f_minus });
+                tr.known = true;
+            }
         }
-        let x = self.buf.x_event.clone();
-        Ok(Transition { t: te, before, after: mode, logged, new_slides, terminal, x, known, spacing, jump: None })
+        tr.x.copy_from(&self.buf.x_event);
+        Ok(tr)
     }
 
     /// The outcome of a zero of switching surface `i` (in `mode`;
     /// `repeated`: its second event at this instant): the regular outcome
-    /// (where the joint check sends a rejected slide), the outcome (a
-    /// set-valued surface slides), and the two side fields. A repelling
+    /// (where the joint check sends a rejected slide) and the outcome (a
+    /// set-valued surface slides); the two side fields are left in
+    /// `buf.f_minus`, `buf.f_plus`. A repelling
     /// surface is an error under [`Repelling::Error`].
     fn switching_outcome(
         &mut self,
@@ -205,9 +259,11 @@ where
         te: f64,
         mode: &Mode,
         repeated: bool,
-    ) -> Result<(Outcome, Outcome, SideFields<M::N>), RunError> {
+    ) -> Result<(Outcome, Outcome), RunError> {
         let from = mode.raw_side(i);
-        let ((q_minus, q_plus), fields) = two_sided(&*self.w, i, te, &self.buf.x_event, mode, &mut self.buf.scratch)?;
+        let b = &mut self.buf;
+        let sides = (&mut b.side_mode, &mut b.f_minus, &mut b.f_plus);
+        let (q_minus, q_plus) = two_sided(&*self.w, i, te, &b.x_event, mode, sides, &mut b.scratch)?;
         let regular =
             if repeated { repeated_outcome(q_minus, q_plus) } else { regular_outcome(q_minus, q_plus, Some(from)) };
         let g = &self.guards[i];
@@ -215,22 +271,22 @@ where
         if outcome == Outcome::Repel && self.opts.repelling == Repelling::Error {
             return Err(RunError::RepellingSurface { t: te, guard: self.w.id(i), name: g.name.clone() });
         }
-        Ok((regular, outcome, fields))
+        Ok((regular, outcome))
     }
 
     /// The multiplier of sliding surface `i` where its exit was located
     /// (in `mode`, the sliding set so far); an exit through a repelling
     /// surface is an error under [`Repelling::Error`].
     fn exit_multiplier(&mut self, i: usize, te: f64, mode: &Mode) -> Result<f64, RunError> {
-        let sl = sliding_set(mode);
-        let k = sl.len();
-        let a = sl.iter().position(|&j| j == i).unwrap_or(0);
+        let k = mode.sliding_count();
+        // (i's place in the sliding set)
+        let a = if mode.is_sliding_at(i) { (0..i).filter(|&j| mode.is_sliding_at(j)).count() } else { 0 };
         let eval = self.w.sliding_field(te, &self.buf.x_event, mode, &mut self.buf.scratch);
         if let SlideEval::NonFinite { .. } = eval {
             return Err(sliding_error(eval, te, k));
         }
-        let mut sample = Vec::new();
-        self.w.last_sliding(&mut sample);
+        let sample = &mut self.buf.values;
+        self.w.last_sliding(sample);
         sample.resize(2 * k, f64::NAN);
         let lam = sample[a];
         let a_ref = self.samples.lambda_start.get(k + a).copied().unwrap_or(1.0);
@@ -320,13 +376,15 @@ where
         w.check_sliding_set(t, sticks)?;
     }
     let mut tmp = State::<M::N>::zeros_generic(w.dim(), U1);
+    let (mut side_mode, mut f_minus, mut f_plus) = (Mode::default(), tmp.clone(), tmp.clone());
     let mut new_slides = Vec::new();
     let mut fallback = Vec::new();
     let mut logged = Vec::new();
     for &i in &zero {
         let g = &guards[i];
         if g.kind == GuardKind::Switching && opts.semantics == Semantics::Exact {
-            let ((q_minus, q_plus), _) = two_sided(w, i, t, x, mode, &mut tmp)?;
+            let sides = (&mut side_mode, &mut f_minus, &mut f_plus);
+            let (q_minus, q_plus) = two_sided(w, i, t, x, mode, sides, &mut tmp)?;
             let regular = regular_outcome(q_minus, q_plus, None);
             match regular {
                 Outcome::Slide => {
@@ -364,7 +422,8 @@ where
             mode.set_sgn(i, sign(r));
         }
     }
-    resolve_sliding(w, guards, mode, t, x, &new_slides, &fallback, &mut logged, &mut tmp)?;
+    let (mut lam, mut sliding) = (Vec::new(), Vec::new());
+    resolve_sliding(w, guards, mode, t, x, &new_slides, &fallback, &mut logged, &mut tmp, &mut lam, &mut sliding)?;
     Ok(Decided { zeros: zero, logged })
 }
 

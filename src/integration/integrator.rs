@@ -391,7 +391,7 @@ where
         &mut self,
         t: f64,
         x: &State<M::N>,
-        mode: Mode,
+        mode: &Mode,
         f: &State<M::N>,
     ) -> Result<(), RunError> {
         if x.len() != self.x.len() || f.len() != self.x.len() {
@@ -404,7 +404,7 @@ where
         self.t = t;
         self.x.copy_from(x);
         self.f.copy_from(f);
-        self.mode = mode;
+        self.mode.replace_with(mode);
         self.dense_ready = false;
         Ok(())
     }
@@ -413,14 +413,14 @@ where
     /// new derivative and keeps the current step-size proposal, so that the
     /// step does not collapse after an event. The last step's dense output
     /// must be read before: it is invalid afterwards.
-    pub(crate) fn restart(&mut self, t: f64, x: &State<M::N>, mode: Mode) -> Result<(), RunError> {
+    pub(crate) fn restart(&mut self, t: f64, x: &State<M::N>, mode: &Mode) -> Result<(), RunError> {
         if x.len() != self.x.len() {
             return Err(RunError::Internal { t: self.t, what: "restart state of the wrong dimension" });
         }
         check_restart_point(self.t, t, x)?;
         self.t = t;
         self.x.copy_from(x);
-        self.mode = mode;
+        self.mode.replace_with(mode);
         self.dense_ready = false;
         self.eval_derivative_at_current()
     }
@@ -592,10 +592,10 @@ mod tests {
             Integrator::<_, Dopri5<_>>::new(Oscillator, Mode::smooth(), 0.0, x0, &Options::default()).unwrap();
         integ.step(1.0).unwrap();
         let bad = SVector::from([f64::NAN, 0.0]);
-        let e = integ.restart(0.5, &bad, Mode::smooth()).unwrap_err();
+        let e = integ.restart(0.5, &bad, &Mode::smooth()).unwrap_err();
         assert!(matches!(e, RunError::NonFiniteState { component: 0, .. }), "{e:?}");
         // a non-finite restart time is refused too, at the current (finite) time
-        let e = integ.restart(f64::INFINITY, &x0, Mode::smooth()).unwrap_err();
+        let e = integ.restart(f64::INFINITY, &x0, &Mode::smooth()).unwrap_err();
         assert!(matches!(e, RunError::Internal { .. }) && e.t().is_finite(), "{e:?}");
     }
 }

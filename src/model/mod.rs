@@ -529,8 +529,69 @@ impl Mode {
     }
 
     /// Side of guard `i` without the misuse check (engine bookkeeping).
+    /// `*self = other.clone()` without allocating where `self` has the room
+    /// already (the pending misuse report included).
+    pub(crate) fn replace_with(&mut self, other: &Mode) {
+        self.copy_from(other);
+        self.misuse.set(other.misuse.get());
+    }
+
+    /// How many guards are sliding (no scan).
+    pub(crate) fn sliding_count(&self) -> usize {
+        self.n_sliding
+    }
+
+    /// A 64-bit key of what makes a mode distinct (each guard's side,
+    /// sliding and contact flags, and the discrete memory), for the engine's
+    /// per-mode step memory: the flags packed 64 guards to a word and mixed
+    /// a word at a time (no allocation, no per-guard hashing).
+    pub(crate) fn key(&self) -> u64 {
+        let n = self.len();
+        let mut h = KeyMix::new(n as u64);
+        let mut words = [0u64; 3];
+        for i in 0..n {
+            let b = i % 64;
+            words[0] |= u64::from(self.sgn[i] >= 0.0 || self.sgn[i].is_nan()) << b;
+            words[1] |= u64::from(self.sliding[i]) << b;
+            words[2] |= u64::from(self.contact[i]) << b;
+            if b == 63 || i + 1 == n {
+                for w in &mut words {
+                    h.add(*w);
+                    *w = 0;
+                }
+            }
+        }
+        for &m in &self.memory {
+            h.add(u64::from_ne_bytes(m.to_ne_bytes()));
+        }
+        h.finish()
+    }
+
     pub(crate) fn raw_side(&self, i: usize) -> f64 {
         if self.sgn[i] < 0.0 { -1.0 } else { 1.0 }
+    }
+}
+
+/// A multiplicative word mixer (FxHash's step, each step a bijection of
+/// the running value for a fixed word, then the MurmurHash3 finalizer), for
+/// [`Mode::key`].
+struct KeyMix(u64);
+
+impl KeyMix {
+    const K: u64 = 0x9E37_79B9_7F4A_7C15;
+    fn new(seed: u64) -> Self {
+        KeyMix(seed.wrapping_mul(Self::K))
+    }
+    fn add(&mut self, w: u64) {
+        self.0 = (self.0.rotate_left(5) ^ w).wrapping_mul(Self::K);
+    }
+    fn finish(&self) -> u64 {
+        let mut h = self.0;
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xFF51_AFD7_ED55_8CCD);
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xC4CE_B9FE_1A85_EC53);
+        h ^ (h >> 33)
     }
 }
 

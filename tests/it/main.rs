@@ -5,6 +5,7 @@
 #[macro_use]
 mod common;
 
+mod allocations;
 mod analysis;
 mod api;
 mod attack_hybrid;
