@@ -147,8 +147,8 @@ impl GuardPoly {
         let mut b = [0.0; MAX_COEFFS + 1];
         for (i, bi) in b.iter_mut().enumerate().take(d + 1) {
             let mut v = 0.0;
-            for j in 0..=i {
-                v += m[i][j] * self.c[j];
+            for (j, &mij) in m[i].iter().enumerate().take(i + 1) {
+                v += mij * self.c[j];
             }
             *bi = v;
         }

@@ -217,34 +217,37 @@ where
             return self.jump_transition(te, std::mem::take(&mut tr.before), &resets, tr.spacing, offsets);
         }
         if tr.terminal.is_none() {
-            // joint check of the sliding set (active set on the multiplier bounds)
-            let (w, x, scratch) = (&*self.w, &mut self.buf.x_event, &mut self.buf.scratch);
-            let (lam, sliding) = (&mut self.buf.values, &mut self.buf.indices);
-            let mode = &mut tr.after;
-            resolve_sliding(
-                w,
-                &guards,
-                mode,
-                te,
-                x,
-                &tr.new_slides,
-                &tr.fallback,
-                &mut tr.logged,
-                scratch,
-                lam,
-                sliding,
-            )?;
-            // (the state did not move since the fields were computed)
-            if tr.after.any_sliding() {
-                tr.f_known.copy_from(&self.buf.scratch);
-                tr.known = true;
-            } else if let Some(i) = side_fields {
-                tr.f_known.copy_from(if tr.after.raw_side(i) > 0.0 { &self.buf.f_plus } else { &self.buf.f_minus });
-                tr.known = true;
-            }
+            self.resolve_into(&mut tr, &guards, side_fields)?;
         }
         tr.x.copy_from(&self.buf.x_event);
         Ok(tr)
+    }
+
+    /// The joint check of the sliding set after the group's outcomes (the
+    /// state is `buf.x_event`), and the field already known at the restart
+    /// point: the sliding field, or the new side's field of a lone
+    /// switching guard `side_fields` (in `buf.f_minus`, `buf.f_plus`).
+    fn resolve_into(
+        &mut self,
+        tr: &mut Transition<M::N>,
+        guards: &[Guard],
+        side_fields: Option<usize>,
+    ) -> Result<(), RunError> {
+        // joint check of the sliding set (active set on the multiplier bounds)
+        let te = tr.t;
+        let (w, x, scratch) = (&*self.w, &mut self.buf.x_event, &mut self.buf.scratch);
+        let (lam, sliding) = (&mut self.buf.values, &mut self.buf.indices);
+        let mode = &mut tr.after;
+        resolve_sliding(w, guards, mode, te, x, &tr.new_slides, &tr.fallback, &mut tr.logged, scratch, lam, sliding)?;
+        // (the state did not move since the fields were computed)
+        if tr.after.any_sliding() {
+            tr.f_known.copy_from(&self.buf.scratch);
+            tr.known = true;
+        } else if let Some(i) = side_fields {
+            tr.f_known.copy_from(if tr.after.raw_side(i) > 0.0 { &self.buf.f_plus } else { &self.buf.f_minus });
+            tr.known = true;
+        }
+        Ok(())
     }
 
     /// The outcome of a zero of switching surface `i` (in `mode`;

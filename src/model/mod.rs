@@ -572,8 +572,8 @@ impl Mode {
     }
 }
 
-/// A multiplicative word mixer (FxHash's step, each step a bijection of
-/// the running value for a fixed word, then the MurmurHash3 finalizer), for
+/// A multiplicative word mixer (`FxHash`'s step, each step a bijection of
+/// the running value for a fixed word, then the `MurmurHash3` finalizer), for
 /// [`Mode::key`].
 struct KeyMix(u64);
 
