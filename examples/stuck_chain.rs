@@ -41,12 +41,13 @@ fn main() {
         let s = sol.stats;
         let ev = sol.events.len().max(1);
         println!(
-            "N = {n}: {} events, {} steps ({} rejected), {} RHS evals ({} on events), {:.1} RHS evals per event, {:.1} steps per event, {:.2} ms",
+            "N = {n}: {} events, {} steps ({} rejected), {} RHS evals ({} on events), {} components, {:.1} RHS evals per event, {:.1} steps per event, {:.2} ms",
             sol.events.len(),
             s.steps,
             s.rejected,
             s.rhs_evals,
             s.event_evals,
+            s.component_evals,
             s.rhs_evals as f64 / ev as f64,
             s.steps as f64 / ev as f64,
             wall * 1e3

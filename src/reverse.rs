@@ -57,6 +57,11 @@ where
             dx.neg_mut();
         }
     }
+    #[inline]
+    fn rhs_component(&self, s: f64, x: &dyn Fn(usize) -> f64, mode: &Mode, c: usize) -> Option<f64> {
+        let v = self.model.rhs_component(self.time(s), x, mode, c)?;
+        Some(if self.backward { -v } else { v })
+    }
     fn guards(&self) -> Guards {
         // directions are in the direction of integration: nothing to swap
         self.model.guards()

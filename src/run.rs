@@ -1071,6 +1071,11 @@ where
         mode.set_semantics(self.semantics);
         self.model.rhs(t, x, mode, dx);
     }
+    #[inline]
+    fn rhs_component(&self, t: f64, x: &dyn Fn(usize) -> f64, mode: &Mode, c: usize) -> Option<f64> {
+        mode.set_semantics(self.semantics);
+        self.model.rhs_component(t, x, mode, c)
+    }
     fn guards(&self) -> Guards {
         self.model.guards()
     }

@@ -386,23 +386,39 @@ impl FrictionChain {
     }
 }
 
+impl FrictionChain {
+    /// Block `i`'s acceleration, reading the positions through `x` (one
+    /// arithmetic for [`Model::rhs`] and [`Model::rhs_component`]).
+    #[inline]
+    fn acceleration(&self, i: usize, x: impl Fn(usize) -> f64, mode: &Mode) -> f64 {
+        let xi = x(2 * i);
+        let mut coupling = 0.0;
+        if i > 0 {
+            coupling += x(2 * i - 2) - xi;
+        }
+        if i + 1 < self.n {
+            coupling += x(2 * i + 2) - xi;
+        }
+        let friction = coulomb_force(mode, self.slips[i], self.fc, self.fs);
+        (-self.k * xi + self.kc * coupling - friction) / self.m
+    }
+}
+
 impl Model for FrictionChain {
     position_velocity_pairs!(n);
     fn rhs(&self, _t: f64, x: &DVector<f64>, mode: &Mode, dx: &mut DVector<f64>) {
-        let n = self.n;
-        for i in 0..n {
-            let xi = x[2 * i];
-            let mut coupling = 0.0;
-            if i > 0 {
-                coupling += x[2 * i - 2] - xi;
-            }
-            if i + 1 < n {
-                coupling += x[2 * i + 2] - xi;
-            }
-            let friction = coulomb_force(mode, self.slips[i], self.fc, self.fs);
+        for i in 0..self.n {
             dx[2 * i] = x[2 * i + 1];
-            dx[2 * i + 1] = (-self.k * xi + self.kc * coupling - friction) / self.m;
+            dx[2 * i + 1] = self.acceleration(i, |j| x[j], mode);
         }
+    }
+    fn rhs_component(&self, _t: f64, x: &dyn Fn(usize) -> f64, mode: &Mode, c: usize) -> Option<f64> {
+        // block c/2's velocity (even c) or acceleration (odd c): its own
+        // and its neighbours' positions
+        if c >= 2 * self.n {
+            return None;
+        }
+        Some(if c % 2 == 0 { x(c + 1) } else { self.acceleration(c / 2, x, mode) })
     }
     fn guards(&self) -> Guards {
         with_sticking(&self.guards, &self.slips, self.fs, self.fc)

@@ -353,8 +353,13 @@ fn fails(margin: f64) -> bool {
 /// the surface attracting), `< 0` once it does not. The attractivity is
 /// scaled by its value `a_ref` at the step start, so both parts are O(1).
 pub(crate) fn sliding_margin(sample: &[f64], k: usize, a: usize, a_ref: f64) -> f64 {
-    let lam = sample[a];
-    let attract = sample[k + a] / a_ref.abs().max(f64::MIN_POSITIVE);
+    margin_of(sample[a], sample[k + a], a_ref)
+}
+
+/// [`sliding_margin`] of one surface from its multiplier `lam` and
+/// attractivity `attract`.
+pub(crate) fn margin_of(lam: f64, attract: f64, a_ref: f64) -> f64 {
+    let attract = attract / a_ref.abs().max(f64::MIN_POSITIVE);
     (1.0 - lam.abs()).min(attract)
 }
 

@@ -146,6 +146,12 @@ where
             self.dense.eval_theta_into(th, out);
         }
     }
+
+    /// Component `j` of the state at step fraction θ (what
+    /// [`StepView::state_into`] writes there, one component of it).
+    fn component(&self, th: f64, j: usize) -> f64 {
+        if th >= 1.0 { self.x_end[j] } else { self.dense.component_theta(th, j) }
+    }
 }
 
 /// The guards' samples at the ends of the current step, which detection
@@ -213,6 +219,11 @@ where
     /// fails may overwrite `x_event`; the output keeps the point).
     x_at: State<N>,
     xbuf: State<N>,
+    /// Positions interpolated for one sample of the exit scan by component
+    /// (stamp, value), per state component (sized at the first such scan).
+    memo: Vec<(std::cell::Cell<u32>, std::cell::Cell<f64>)>,
+    /// The last stamp used in `memo`.
+    memo_stamp: u32,
 }
 
 /// The surfaces sliding in `mode`.
@@ -580,7 +591,14 @@ where
             next_grid: 0,
             opts: opts.clone(),
             t_end,
-            buf: Buffers { scratch: zero.clone(), x_event: zero.clone(), x_at: zero.clone(), xbuf: zero },
+            buf: Buffers {
+                scratch: zero.clone(),
+                x_event: zero.clone(),
+                x_at: zero.clone(),
+                xbuf: zero,
+                memo: Vec::new(),
+                memo_stamp: 0,
+            },
             last: None,
             after_event: false,
             terminal_at: None,
@@ -620,6 +638,7 @@ where
         stats.jacobians = s.jacobians;
         stats.factorizations = s.factorizations;
         stats.rhs_evals = self.w.model_evals();
+        stats.component_evals = self.w.component_evals();
         stats.event_evals = self.count.event_evals;
         stats.guard_evals = self.count.guard_evals;
         stats.events = self.sol.events.len();

@@ -4,12 +4,14 @@
 //! exits from sliding, and the record-only groups (observers) after which
 //! the search resumes inside the step.
 
+use std::cell::Cell;
+
 use nalgebra::{DefaultAllocator, allocator::Allocator};
 
 use crate::error::RunError;
 use crate::events::classify::sliding_error;
 use crate::events::detect::{
-    self, TraceStop, affine_zero, exit_along_step, sliding_margin, theta_tolerance, traced_zero,
+    self, TraceStop, affine_zero, exit_along_step, margin_of, sliding_margin, theta_tolerance, traced_zero,
 };
 use crate::events::locate::{Bracket, bracket};
 use crate::events::record::{grid_until, record_step};
@@ -371,9 +373,85 @@ where
             return Err(RunError::GuardResolutionExceeded { t: ta, guard, name, resolution, step: tb - ta });
         }
         let margin = |sample: &[f64], a: usize| sliding_margin(sample, k, a, a_ref[a]);
-        let exit = exit_along_step(k, margin, &self.samples.lambda_start, &end, max_width, &mut at);
+        // where the model gives its field by component and every sliding
+        // surface is independent and affine, a sample is the rows of the
+        // surfaces' gradients on both sides (the same numbers as the whole
+        // field's: the same arithmetic on the same interpolated positions),
+        // each position interpolated once per sample; a sample any surface
+        // cannot give that way (no component, equal sides, not finite) is
+        // the whole field's
+        let local = w.prepare_local(mode);
+        let memo = &mut self.buf.memo;
+        if local && memo.len() != view.x_end.len() {
+            memo.clear();
+            memo.resize(view.x_end.len(), (Cell::new(0), Cell::new(0.0)));
+        }
+        let memo = &*memo;
+        // the stamps go on from the last scan's (a value stamped on another
+        // step must never read as this sample's)
+        let stamp_kept = &mut self.buf.memo_stamp;
+        let mut stamp = *stamp_kept;
+        let mut sample_local = |th: f64, out: &mut Vec<f64>| -> bool {
+            stamp = stamp.wrapping_add(1);
+            if stamp == 0 {
+                // (wrapped: no stamp may survive from 2³² samples ago)
+                memo.iter().for_each(|(s, _)| s.set(0));
+                stamp = 1;
+            }
+            let t = view.time(th);
+            let x = |j: usize| {
+                let (s, v) = &memo[j];
+                if s.get() != stamp {
+                    s.set(stamp);
+                    v.set(view.component(th, j));
+                }
+                v.get()
+            };
+            out.clear();
+            out.resize(2 * k, f64::NAN);
+            for (a, &j) in sliding.iter().enumerate() {
+                match w.local_sliding(j, t, &x) {
+                    Some((l, attract)) if l.is_finite() && attract.is_finite() => (out[a], out[k + a]) = (l, attract),
+                    _ => return false,
+                }
+            }
+            true
+        };
+        let mut scan_at = |th: f64, out: &mut Vec<f64>| {
+            if !(local && sample_local(th, out)) {
+                at(th, out);
+            }
+        };
+        let exit = exit_along_step(k, margin, &self.samples.lambda_start, &end, max_width, &mut scan_at);
+        *stamp_kept = stamp;
+        // the exiting surfaces are bracketed from the blocks they touch
+        // (one surface's rows per sample), each checked against the whole
+        // field at the step's end first
+        let mut contradicted = None;
+        if local {
+            if let Some((_, _, surfaces)) = &exit.first {
+                let x_end = |j: usize| view.component(1.0, j);
+                contradicted =
+                    surfaces.iter().copied().find(|&a| !w.local_agrees(sliding[a], tb, &x_end, (end[a], end[k + a])));
+            }
+        }
+        if let Some(a) = contradicted {
+            let i = sliding[a];
+            return Err(RunError::InvalidGuard {
+                t: tb,
+                guard: w.id(i),
+                name: w.guard_name(i).to_string(),
+                reason: "the model's rhs_component differs from its rhs on the surface's gradient components",
+            });
+        }
         let mut lam = Vec::new();
         let located: Vec<Found> = bracket_exits(exit.first, (ta, tb), |a, th| {
+            if local {
+                let x = |j: usize| view.component(th, j);
+                if let Some((l, attract)) = w.local_sliding(sliding[a], view.time(th), &x) {
+                    return margin_of(l, attract, a_ref[a]);
+                }
+            }
             at(th, &mut lam);
             sliding_margin(&lam, k, a, a_ref[a])
         })

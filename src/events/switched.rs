@@ -53,6 +53,14 @@ where
     /// Per state component: in the gradient of a sliding independent
     /// surface (set and cleared by each independent sliding evaluation).
     covered: Vec<bool>,
+    /// The mode the sliding list, `independent` and `mode` were last
+    /// prepared from (`valid`: since nothing else wrote `mode`): a step's
+    /// stages share one mode, so the O(guards) preparation is made once
+    /// per mode, not per evaluation.
+    prepared: Mode,
+    prepared_valid: bool,
+    /// Every sliding surface of the prepared mode takes the diagonal path.
+    independent: bool,
 }
 
 /// What an evaluation of the sliding field found.
@@ -111,7 +119,23 @@ where
     false_independence: Cell<Option<(usize, f64)>>,
     /// Slots of the model's discrete memory.
     memory_slots: Cell<usize>,
+    /// The mode of the local sliding evaluations
+    /// ([`Switched::local_sliding`]): the run's mode with every sliding
+    /// surface on its `−` side, prepared once per step.
+    local_mode: RefCell<Mode>,
+    /// Components of the field computed alone ([`Model::rhs_component`]).
+    component_evals: Cell<usize>,
+    /// Per guard with an affine gradient: its largest coefficient's size
+    /// and the squared norm in those units ([`Switched::keep_on_surfaces`]).
+    surface_norms: Vec<(f64, f64)>,
 }
+
+/// Relative agreement of [`Model::rhs_component`] with [`Model::rhs`] on a
+/// sliding surface's rates (both sides), where the engine checks them: the
+/// same arithmetic gives equal numbers; a different summation order of the
+/// row's terms differs by a few ulp of the largest term, far below this
+/// (and a row that reads the wrong components, far above).
+const COMPONENT_AGREE: f64 = 1e-9;
 
 /// Relative step of the central differences for guard rates (≈ ε^(1/3),
 /// which balances truncation O(δ²) against rounding O(ε/δ)).
@@ -141,7 +165,7 @@ where
             semantics,
             evals: Cell::new(0),
             scratch: RefCell::new(Scratch {
-                mode: Mode::of_sets(sets),
+                mode: Mode::of_sets(sets.clone()),
                 base: z(),
                 sides: Vec::new(),
                 tmp: z(),
@@ -154,6 +178,9 @@ where
                 last_lambda: Vec::new(),
                 last_attract: Vec::new(),
                 covered: vec![false; dim.value()],
+                prepared: Mode::of_sets(sets.clone()),
+                prepared_valid: false,
+                independent: true,
             }),
             grad: RefCell::new(z()),
             time_scale: Cell::new(1.0),
@@ -161,7 +188,117 @@ where
             bad_gradient: Cell::new(None),
             false_independence: Cell::new(None),
             memory_slots: Cell::new(0),
+            local_mode: RefCell::new(Mode::of_sets(sets)),
+            component_evals: Cell::new(0),
+            surface_norms: declared
+                .as_slice()
+                .iter()
+                .map(|g| {
+                    g.gradient.as_ref().map_or((f64::NAN, f64::NAN), |grad| {
+                        let scale = grad.iter().fold(0.0_f64, |m, &(_, w)| m.max(w.abs()));
+                        let norm2: f64 = grad.iter().map(|&(_, w)| (w / scale) * (w / scale)).sum();
+                        (scale, norm2)
+                    })
+                })
+                .collect(),
         }
+    }
+
+    /// Components of the field computed alone so far.
+    pub(crate) fn component_evals(&self) -> usize {
+        self.component_evals.get()
+    }
+
+    /// Prepare the local sliding evaluations of [`Switched::local_sliding`]
+    /// in `mode` (O(guards), once per step): true when every sliding
+    /// surface takes the independent (diagonal) path of the exact
+    /// semantics, the only one whose multipliers are local.
+    pub(crate) fn prepare_local(&self, mode: &Mode) -> bool {
+        if self.semantics != Semantics::Exact {
+            return false;
+        }
+        let mut lm = self.local_mode.borrow_mut();
+        lm.copy_from(mode);
+        for i in 0..mode.len() {
+            if mode.is_sliding_at(i) {
+                if !self.is_diagonal(i) {
+                    return false;
+                }
+                lm.set_sgn(i, -1.0);
+            }
+        }
+        true
+    }
+
+    /// The rates `(r−, r+)` of independent affine sliding surface `j` on
+    /// its two sides at `(t, x(·))`, from the rows of its gradient alone
+    /// ([`Model::rhs_component`], in the mode [`Switched::prepare_local`]
+    /// made): what [`Switched::sliding_field`]'s independent path computes
+    /// from two evaluations of the whole field (the rows of an independent
+    /// surface's components move with its own side only). `None` where the
+    /// model gives no component.
+    pub(crate) fn local_rates(&self, j: usize, t: f64, x: &dyn Fn(usize) -> f64) -> Option<(f64, f64)> {
+        let grad = self.guards[j].gradient.as_ref()?;
+        let mut lm = self.local_mode.borrow_mut();
+        let mut r = [0.0; 2];
+        let mut given = true;
+        for (side, sgn) in [(0, -1.0), (1, 1.0)] {
+            lm.set_sgn(j, sgn);
+            // as `rate`: Σ c·f_c in gradient order (from −0, as `sum`)
+            let mut acc = -0.0;
+            for &(c, w) in grad {
+                let v = self.model.rhs_component(t, x, &lm, c);
+                self.collect_misuse(&lm);
+                match v {
+                    Some(v) => {
+                        self.component_evals.set(self.component_evals.get() + 1);
+                        acc += w * v;
+                    }
+                    None => given = false,
+                }
+            }
+            if !given {
+                break;
+            }
+            r[side] = acc;
+        }
+        lm.set_sgn(j, -1.0);
+        given.then_some((r[0], r[1]))
+    }
+
+    /// The multiplier and attractivity `(λ, A)` of independent affine
+    /// sliding surface `j` at `(t, x(·))` from [`Switched::local_rates`]
+    /// (the independent path's formulas); `None` where the model gives no
+    /// component, or the rates are not finite or equal on both sides (the
+    /// caller then evaluates the whole sliding field, which decides those
+    /// cases).
+    pub(crate) fn local_sliding(&self, j: usize, t: f64, x: &dyn Fn(usize) -> f64) -> Option<(f64, f64)> {
+        let (r0, r1) = self.local_rates(j, t, x)?;
+        let d = r1 - r0;
+        if !d.is_finite() || !r0.is_finite() || d == 0.0 {
+            return None;
+        }
+        let alpha = -r0 / d;
+        Some((2.0 * alpha - 1.0, -d))
+    }
+
+    /// Does the local evaluation of surface `j` at `(t, x(·))` agree with
+    /// `(λ, A)` of the whole sliding field there (to [`COMPONENT_AGREE`] of
+    /// its rates)? True where the model gives no component (nothing to
+    /// check: the whole field is used).
+    pub(crate) fn local_agrees(
+        &self,
+        j: usize,
+        t: f64,
+        x: &dyn Fn(usize) -> f64,
+        (lambda, attract): (f64, f64),
+    ) -> bool {
+        let Some((l0, l1)) = self.local_rates(j, t, x) else { return true };
+        // the whole field's rates from its λ = 2α − 1 and A = −(r+ − r−)
+        let f0 = 0.5 * (lambda + 1.0) * attract;
+        let f1 = f0 - attract;
+        let scale = f0.abs().max(f1.abs()).max(l0.abs()).max(l1.abs());
+        (l0 - f0).abs() <= COMPONENT_AGREE * scale && (l1 - f1).abs() <= COMPONENT_AGREE * scale
     }
 
     /// Set the time scale for difference quotients (the step size).
@@ -550,10 +687,16 @@ where
     fn sliding_field_at(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) -> SlideEval {
         let mut s = self.scratch.borrow_mut();
         let s = &mut *s;
-        s.sliding.clear();
-        s.sliding.extend((0..mode.len()).filter(|&i| mode.is_sliding_at(i)));
+        if !(s.prepared_valid && s.prepared.same_as(mode)) {
+            s.sliding.clear();
+            s.sliding.extend((0..mode.len()).filter(|&i| mode.is_sliding_at(i)));
+            s.independent = s.sliding.iter().all(|&j| self.is_diagonal(j));
+            s.mode.copy_from(mode);
+            s.prepared.copy_from(mode);
+            s.prepared_valid = true;
+        }
         let k = s.sliding.len();
-        let independent = s.sliding.iter().all(|&j| self.is_diagonal(j));
+        let independent = s.independent;
         // a coupled set too large to hold is refused before its side fields
         // and matrix are allocated (or the model evaluated k + 1 times)
         let values = coupled_values(k, x.len());
@@ -562,7 +705,9 @@ where
             s.last_attract.clear();
             return failed(dx, SlideEval::TooLarge { values });
         }
-        s.mode.copy_from(mode);
+        // the prepared copy differs from `mode` only on the sliding
+        // surfaces, whose sides the evaluations below set
+        s.mode.set_semantics(mode.semantics());
         for &j in &s.sliding {
             s.mode.set_sgn(j, -1.0);
         }
@@ -577,7 +722,12 @@ where
             return failed(dx, SlideEval::NonFinite { component });
         }
         for a in 0..k {
-            s.r0[a] = self.rate(s.sliding[a], t, x, &s.base, &s.mode, &mut s.tmp);
+            let j = s.sliding[a];
+            // an affine guard's rate inline (what `rate` computes for it)
+            s.r0[a] = match &self.guards[j].gradient {
+                Some(g) => g.iter().map(|&(c, w)| w * s.base[c]).sum(),
+                None => self.rate(j, t, x, &s.base, &s.mode, &mut s.tmp),
+            };
         }
         // side fields: one for independent surfaces, k otherwise (and the
         // k×k system only then: a 10,000-contact chain must not allocate it)
@@ -605,7 +755,12 @@ where
         let mut singular = false;
         for a in 0..k {
             let j = s.sliding[a];
-            let r1 = self.rate(j, t, x, &s.sides[0], &s.mode, &mut s.tmp);
+            // (a diagonal surface is affine: its rate is the gradient's
+            // dot product, as `rate` computes it)
+            let r1 = match &self.guards[j].gradient {
+                Some(g) => g.iter().map(|&(c, w)| w * s.sides[0][c]).sum(),
+                None => self.rate(j, t, x, &s.sides[0], &s.mode, &mut s.tmp),
+            };
             let d = r1 - s.r0[a];
             if !d.is_finite() || !s.r0[a].is_finite() {
                 return failed(dx, SlideEval::NonFinite { component: 0 });
@@ -722,8 +877,8 @@ where
         for &j in sliding {
             if let Some(grad) = &self.guards[j].gradient {
                 // in units of the largest coefficient: 1e-300 squared is 0
-                let scale = grad.iter().fold(0.0_f64, |m, &(_, w)| m.max(w.abs()));
-                let norm2: f64 = grad.iter().map(|&(_, w)| (w / scale) * (w / scale)).sum();
+                // (both fixed by the declaration: computed once, in `new`)
+                let (scale, norm2) = self.surface_norms[j];
                 let normal: f64 = grad.iter().map(|&(c, w)| (w / scale) * dx[c]).sum();
                 if norm2 > 0.0 && normal.is_finite() {
                     for &(c, w) in grad {
@@ -797,6 +952,8 @@ where
             Semantics::Naive | Semantics::Tanh(_) => {
                 let mut s = self.scratch.borrow_mut();
                 s.mode.copy_from(mode);
+                // `mode` no longer holds the sliding field's preparation
+                s.prepared_valid = false;
                 for (i, g) in self.guards.iter().enumerate() {
                     let h = || self.call_guard(i, t, x, mode);
                     let v = match (g.kind, self.semantics) {

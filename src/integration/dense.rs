@@ -83,6 +83,13 @@ where
         }
     }
 
+    /// Component `i` of the interpolant at the step fraction `θ` (what
+    /// [`DenseStep::eval_theta_into`] writes there).
+    #[inline]
+    pub(crate) fn component_theta(&self, th: f64, i: usize) -> f64 {
+        nested_eval(th, self.r[..self.len].iter().map(|c| c[i]))
+    }
+
     /// Evaluate the interpolant at `t`.
     pub(crate) fn eval(&self, t: f64) -> State<N> {
         let mut out = self.r[0].clone();

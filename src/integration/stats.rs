@@ -28,6 +28,12 @@ pub struct Stats {
     pub jacobians: usize,
     /// LU factorizations (implicit methods).
     pub factorizations: usize,
+    /// Single components of the field computed alone
+    /// ([`Model::rhs_component`](crate::Model::rhs_component)): locating
+    /// exits from sliding on independent affine surfaces from the blocks
+    /// they touch. Not included in `rhs_evals` (each is one row of the
+    /// field, not a whole evaluation).
+    pub component_evals: usize,
 }
 
 impl Stats {
@@ -42,5 +48,6 @@ impl Stats {
         guard_evals: 0,
         jacobians: 0,
         factorizations: 0,
+        component_evals: 0,
     };
 }

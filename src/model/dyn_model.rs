@@ -81,6 +81,7 @@ where
     fn dim(&self) -> N;
     fn state_names(&self) -> Vec<String>;
     fn rhs(&self, t: f64, x: &State<N>, mode: &Mode, dx: &mut State<N>);
+    fn rhs_component(&self, t: f64, x: &dyn Fn(usize) -> f64, mode: &Mode, c: usize) -> Option<f64>;
     fn guards(&self) -> Guards;
     fn initial_memory(&self, t0: f64, x0: &State<N>) -> Vec<i64>;
     fn reset(&self, id: GuardId, t: f64, x: &mut State<N>, memory: &mut [i64], mode: &Mode);
@@ -103,6 +104,9 @@ where
     }
     fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         Model::rhs(self, t, x, mode, dx);
+    }
+    fn rhs_component(&self, t: f64, x: &dyn Fn(usize) -> f64, mode: &Mode, c: usize) -> Option<f64> {
+        Model::rhs_component(self, t, x, mode, c)
     }
     fn guards(&self) -> Guards {
         Model::guards(self)
@@ -140,6 +144,9 @@ where
     }
     fn rhs(&self, t: f64, x: &State<N>, mode: &Mode, dx: &mut State<N>) {
         self.0.rhs(t, x, mode, dx);
+    }
+    fn rhs_component(&self, t: f64, x: &dyn Fn(usize) -> f64, mode: &Mode, c: usize) -> Option<f64> {
+        self.0.rhs_component(t, x, mode, c)
     }
     fn guards(&self) -> Guards {
         self.0.guards()

@@ -528,6 +528,23 @@ impl Mode {
         self.semantics.set(other.semantics.get());
     }
 
+    /// The same content as `other` ([`PartialEq`]) and the same
+    /// declaration (the same shared `sets` and `set_valued`): a copy made
+    /// with [`Mode::copy_from`] still stands for it.
+    pub(crate) fn same_as(&self, other: &Mode) -> bool {
+        let same_arc = |a: &Option<std::sync::Arc<[u32]>>, b: &Option<std::sync::Arc<[u32]>>| match (a, b) {
+            (Some(a), Some(b)) => std::sync::Arc::ptr_eq(a, b),
+            (None, None) => true,
+            _ => false,
+        };
+        let same_flags = match (&self.set_valued, &other.set_valued) {
+            (Some(a), Some(b)) => std::sync::Arc::ptr_eq(a, b),
+            (None, None) => true,
+            _ => false,
+        };
+        same_arc(&self.sets, &other.sets) && same_flags && self == other
+    }
+
     /// Side of guard `i` without the misuse check (engine bookkeeping).
     pub(crate) fn raw_side(&self, i: usize) -> f64 {
         if self.sgn[i] < 0.0 { -1.0 } else { 1.0 }
@@ -608,6 +625,28 @@ where
     /// Evaluate the field: write `f(t, x)` into `dx` with the switching
     /// state `mode` frozen. Must not read `dx` (its content is arbitrary).
     fn rhs(&self, t: f64, x: &State<Self::N>, mode: &Mode, dx: &mut State<Self::N>);
+
+    /// Optional: component `c` of the field alone, `Some(f_c(t, x))`,
+    /// reading the state through `x(j)` (component `j`) only where it needs
+    /// it. `None` (the default): not given, the engine evaluates
+    /// [`Model::rhs`] over the whole state.
+    ///
+    /// The engine asks for it only for the components in the gradient of a
+    /// sliding surface declared [`independent`](crate::Guard::independent)
+    /// with an [`affine`](crate::Guard::affine) gradient: the multiplier and
+    /// attractivity of such a surface follow from those rows on its two
+    /// sides, so that scanning a step for exits from sliding costs the
+    /// blocks each surface touches, not the whole state per sample (a
+    /// friction chain of N blocks: O(1) per stuck block instead of O(N)).
+    /// It must compute what `rhs` writes into `dx[c]` (the same
+    /// arithmetic): the engine compares the two at the end of every step
+    /// that scans for exits and ends the run with
+    /// [`RunError::InvalidGuard`](crate::RunError::InvalidGuard) where they
+    /// differ beyond rounding.
+    fn rhs_component(&self, t: f64, x: &dyn Fn(usize) -> f64, mode: &Mode, c: usize) -> Option<f64> {
+        let _ = (t, x, mode, c);
+        None
+    }
 
     /// The model's guard declarations (called once per run, at its start).
     /// Default: [`Guards::none`], a smooth model.
@@ -724,6 +763,10 @@ macro_rules! forward_model {
             #[inline]
             fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
                 (**self).rhs(t, x, mode, dx);
+            }
+            #[inline]
+            fn rhs_component(&self, t: f64, x: &dyn Fn(usize) -> f64, mode: &Mode, c: usize) -> Option<f64> {
+                (**self).rhs_component(t, x, mode, c)
             }
             fn initial_memory(&self, t0: f64, x0: &State<M::N>) -> Vec<i64> {
                 (**self).initial_memory(t0, x0)

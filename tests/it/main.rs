@@ -10,6 +10,7 @@ mod api;
 mod attack_hybrid;
 mod attack_zeno;
 mod backward;
+mod chains;
 mod chatter_and_sweep_edges;
 mod classification;
 mod convergence;
