@@ -338,6 +338,9 @@ impl Model for SlidingModeController {
 /// free ends (missing neighbours dropped), Coulomb friction on
 /// `x_i' − vb` with kinetic `Fc`, static `Fs`. State `[x_0, v_0, x_1, v_1, ...]`
 /// (`Dyn`); guard `i` ([`FrictionChain::slip`]) is `slip{i} = v_i − vb`.
+/// It gives its field by component ([`Model::rhs_component`]: a block's
+/// acceleration from its own and its neighbours' positions), so that exits
+/// from sticking are located from the blocks each surface touches.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrictionChain {
     n: usize,

@@ -15,7 +15,7 @@ use crate::events::detect::{
 };
 use crate::events::locate::{Bracket, bracket};
 use crate::events::record::{grid_until, record_step};
-use crate::events::switched::SlideEval;
+use crate::events::switched::{SlideEval, Switched};
 use crate::events::{Engine, Found, Reason, StepView, checks, event_time, non_finite_guard, sliding_set};
 use crate::integration::dense;
 use crate::integration::method::{Method, Scheme};
@@ -381,69 +381,24 @@ where
         // cannot give that way (no component, equal sides, not finite) is
         // the whole field's
         let local = w.prepare_local(mode);
+        if local {
+            check_components(w, &sliding, &end, &view)?;
+        }
         let memo = &mut self.buf.memo;
         if local && memo.len() != view.x_end.len() {
             memo.clear();
             memo.resize(view.x_end.len(), (Cell::new(0), Cell::new(0.0)));
         }
-        let memo = &*memo;
-        // the stamps go on from the last scan's (a value stamped on another
-        // step must never read as this sample's)
-        let stamp_kept = &mut self.buf.memo_stamp;
-        let mut stamp = *stamp_kept;
-        let mut sample_local = |th: f64, out: &mut Vec<f64>| -> bool {
-            stamp = stamp.wrapping_add(1);
-            if stamp == 0 {
-                // (wrapped: no stamp may survive from 2³² samples ago)
-                memo.iter().for_each(|(s, _)| s.set(0));
-                stamp = 1;
-            }
-            let t = view.time(th);
-            let x = |j: usize| {
-                let (s, v) = &memo[j];
-                if s.get() != stamp {
-                    s.set(stamp);
-                    v.set(view.component(th, j));
-                }
-                v.get()
-            };
-            out.clear();
-            out.resize(2 * k, f64::NAN);
-            for (a, &j) in sliding.iter().enumerate() {
-                match w.local_sliding(j, t, &x) {
-                    Some((l, attract)) if l.is_finite() && attract.is_finite() => (out[a], out[k + a]) = (l, attract),
-                    _ => return false,
-                }
-            }
-            true
-        };
+        let mut memo = Memo { cells: memo, stamp: self.buf.memo_stamp };
         let mut scan_at = |th: f64, out: &mut Vec<f64>| {
-            if !(local && sample_local(th, out)) {
+            if !(local && memo.sample(w, &sliding, &view, th, out)) {
                 at(th, out);
             }
         };
         let exit = exit_along_step(k, margin, &self.samples.lambda_start, &end, max_width, &mut scan_at);
-        *stamp_kept = stamp;
+        self.buf.memo_stamp = memo.stamp;
         // the exiting surfaces are bracketed from the blocks they touch
-        // (one surface's rows per sample), each checked against the whole
-        // field at the step's end first
-        let mut contradicted = None;
-        if local {
-            if let Some((_, _, surfaces)) = &exit.first {
-                let x_end = |j: usize| view.component(1.0, j);
-                contradicted =
-                    surfaces.iter().copied().find(|&a| !w.local_agrees(sliding[a], tb, &x_end, (end[a], end[k + a])));
-            }
-        }
-        if let Some(a) = contradicted {
-            let i = sliding[a];
-            return Err(RunError::InvalidGuard {
-                t: tb,
-                guard: w.id(i),
-                name: w.guard_name(i).to_string(),
-                reason: "the model's rhs_component differs from its rhs on the surface's gradient components",
-            });
-        }
+        // (one surface's rows per sample)
         let mut lam = Vec::new();
         let located: Vec<Found> = bracket_exits(exit.first, (ta, tb), |a, th| {
             if local {
@@ -653,12 +608,100 @@ where
     }
 }
 
+/// Every sliding surface's rows ([`Model::rhs_component`]) checked against
+/// the whole sliding field's `[λ.., A..]` at the step's end, `end` (O(k),
+/// about one sample), before any is used: a component that is not what
+/// `rhs` computes is [`RunError::InvalidGuard`] naming the surface.
+fn check_components<M: Model>(
+    w: &Switched<M>,
+    sliding: &[usize],
+    end: &[f64],
+    view: &StepView<'_, M::N>,
+) -> Result<(), RunError>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let k = sliding.len();
+    let x_end = |j: usize| view.component(1.0, j);
+    let contradicted = (0..k).find(|&a| {
+        end[a].is_finite()
+            && end[k + a].is_finite()
+            && !w.local_agrees(sliding[a], view.tb, &x_end, (end[a], end[k + a]))
+    });
+    match contradicted {
+        Some(a) => Err(RunError::InvalidGuard {
+            t: view.tb,
+            guard: w.id(sliding[a]),
+            name: w.guard_name(sliding[a]).to_string(),
+            reason: "the model's rhs_component differs from its rhs on the surface's gradient components",
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The positions of one exit-scan sample by component, each interpolated
+/// once per sample: `(stamp, value)` per state component, valid when its
+/// stamp is the sample's. The stamps go on from scan to scan (the engine
+/// keeps the last), so a value stamped on another step never reads as
+/// this sample's.
+struct Memo<'a> {
+    cells: &'a [(Cell<u32>, Cell<f64>)],
+    stamp: u32,
+}
+
+impl Memo<'_> {
+    /// `[λ.., A..]` of the sliding surfaces at step fraction `th` from
+    /// their rows ([`Switched::local_sliding`]: the whole field's numbers)
+    /// into `out`; false where a surface cannot give them that way (no
+    /// component, equal sides, not finite), for the whole field to decide.
+    fn sample<M: Model>(
+        &mut self,
+        w: &Switched<M>,
+        sliding: &[usize],
+        view: &StepView<'_, M::N>,
+        th: f64,
+        out: &mut Vec<f64>,
+    ) -> bool
+    where
+        DefaultAllocator: Allocator<M::N>,
+    {
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            // (wrapped: no stamp may survive from 2³² samples ago)
+            for (s, _) in self.cells {
+                s.set(0);
+            }
+            self.stamp = 1;
+        }
+        let (cells, stamp) = (self.cells, self.stamp);
+        let x = |j: usize| {
+            let (s, v) = &cells[j];
+            if s.get() != stamp {
+                s.set(stamp);
+                v.set(view.component(th, j));
+            }
+            v.get()
+        };
+        let (k, t) = (sliding.len(), view.time(th));
+        out.clear();
+        out.resize(2 * k, f64::NAN);
+        for (a, &j) in sliding.iter().enumerate() {
+            match w.local_sliding(j, t, &x) {
+                Some((l, attract)) if l.is_finite() && attract.is_finite() => (out[a], out[k + a]) = (l, attract),
+                _ => return false,
+            }
+        }
+        true
+    }
+}
+
 /// The exits in the first sampled interval `(lo, hi)` (in θ over the step
 /// `[ta, tb]`) of an exit scan: each surface `a` whose margin `g(a, θ)` is
 /// negative at `hi`, bracketed (its index with the bracket). An exit
 /// leaves tangentially (the restart error is second order in the time
 /// error): 4 ulp of t is enough, and each evaluation here costs a sliding
-/// field or a multiplier solve.
+/// field, or one surface's rows where the model gives its field by
+/// component.
 fn bracket_exits(
     first: Option<(f64, f64, Vec<usize>)>,
     (ta, tb): (f64, f64),

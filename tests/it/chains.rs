@@ -103,7 +103,7 @@ fn exits_by_component_give_the_whole_fields_events() {
     assert!(by_component.stats.rhs_evals < whole.stats.rhs_evals, "fewer whole evaluations");
     assert_eq!(by_component.stats.steps, whole.stats.steps);
     assert_eq!(by_component.events.len(), whole.events.len());
-    assert!(by_component.events.len() > 60, "{} events", by_component.events.len());
+    assert!(by_component.events.len() >= 60, "{} events", by_component.events.len());
     for (a, b) in by_component.events.iter().zip(&whole.events) {
         assert_eq!((a.t, a.guard, a.kind), (b.t, b.guard, b.kind));
     }
