@@ -40,11 +40,12 @@ fn scaling(c: &mut Criterion) {
     for n in [1usize, 10, 100, 1000] {
         let (s, events) = run(n);
         println!(
-            "N = {n}: {events} events, {} steps ({} rejected), {} RHS evaluations ({} on events), {:.1} events per block per simulated second",
+            "N = {n}: {events} events, {} steps ({} rejected), {} RHS evaluations ({} on events), {} components, {:.1} events per block per simulated second",
             s.steps,
             s.rejected,
             s.rhs_evals,
             s.event_evals,
+            s.component_evals,
             events as f64 / (n as f64 * T_END)
         );
         g.bench_with_input(BenchmarkId::new("chain", n), &n, |b, &n| b.iter(|| black_box(run(n))));
