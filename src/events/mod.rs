@@ -146,6 +146,12 @@ where
             self.dense.eval_theta_into(th, out);
         }
     }
+
+    /// Component `j` of the state at step fraction θ (what
+    /// [`StepView::state_into`] writes there, one component of it).
+    fn component(&self, th: f64, j: usize) -> f64 {
+        if th >= 1.0 { self.x_end[j] } else { self.dense.component_theta(th, j) }
+    }
 }
 
 /// The guards' samples at the ends of the current step, which detection
@@ -231,6 +237,11 @@ where
     offsets: Vec<(usize, f64)>,
     /// The sliding-exit scan's work (`search::exits`).
     exit: search::ExitWork,
+    /// Positions interpolated for one sample of the exit scan by component
+    /// (stamp, value), per state component (sized at the first such scan).
+    memo: Vec<(std::cell::Cell<u32>, std::cell::Cell<f64>)>,
+    /// The last stamp used in `memo`.
+    memo_stamp: u32,
 }
 
 /// The surfaces sliding in `mode`, into `out`.
@@ -617,6 +628,8 @@ where
                 rest: Vec::new(),
                 offsets: Vec::new(),
                 exit: search::ExitWork::default(),
+                memo: Vec::new(),
+                memo_stamp: 0,
             },
             last: None,
             after_event: false,
@@ -657,6 +670,7 @@ where
         stats.jacobians = s.jacobians;
         stats.factorizations = s.factorizations;
         stats.rhs_evals = self.w.model_evals();
+        stats.component_evals = self.w.component_evals();
         stats.event_evals = self.count.event_evals;
         stats.guard_evals = self.w.guard_calls();
         stats.events = self.sol.events.len();

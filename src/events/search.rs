@@ -4,16 +4,18 @@
 //! exits from sliding, and the record-only groups (observers) after which
 //! the search resumes inside the step.
 
+use std::cell::Cell;
+
 use nalgebra::{DefaultAllocator, allocator::Allocator};
 
 use crate::error::RunError;
 use crate::events::classify::sliding_error;
 use crate::events::detect::{
-    self, ExitScratch, TraceStop, affine_zero, exit_along_step, sliding_margin, theta_tolerance, traced_zero,
+    self, ExitScratch, TraceStop, affine_zero, exit_along_step, margin_of, sliding_margin, theta_tolerance, traced_zero,
 };
 use crate::events::locate::{Bracket, bracket};
 use crate::events::record::{grid_until, record_step};
-use crate::events::switched::SlideEval;
+use crate::events::switched::{SlideEval, Switched};
 use crate::events::{Engine, Found, Reason, StepView, checks, event_time, non_finite_guard, sliding_set_into};
 use crate::integration::dense;
 use crate::integration::method::{Method, Scheme};
@@ -370,8 +372,40 @@ where
         }
         let a_ref = &*a_ref;
         let margin = |sample: &[f64], a: usize| sliding_margin(sample, k, a, a_ref[a]);
-        let exit = exit_along_step(k, margin, &self.samples.lambda_start, end, max_width, &mut at, scan);
+        // where the model gives its field by component and every sliding
+        // surface is independent and affine, a sample is the rows of the
+        // surfaces' gradients on both sides (the same numbers as the whole
+        // field's: the same arithmetic on the same interpolated positions),
+        // each position interpolated once per sample; a sample any surface
+        // cannot give that way (no component, equal sides, not finite) is
+        // the whole field's
+        let local = w.prepare_local(mode);
+        if local {
+            check_components(w, sliding, end, &view)?;
+        }
+        let memo = &mut self.buf.memo;
+        if local && memo.len() != view.x_end.len() {
+            memo.clear();
+            memo.resize(view.x_end.len(), (Cell::new(0), Cell::new(0.0)));
+        }
+        let mut memo = Memo { cells: memo, stamp: self.buf.memo_stamp };
+        let sliding = &*sliding;
+        let mut scan_at = |th: f64, out: &mut Vec<f64>| {
+            if !(local && memo.sample(w, sliding, &view, th, out)) {
+                at(th, out);
+            }
+        };
+        let exit = exit_along_step(k, margin, &self.samples.lambda_start, end, max_width, &mut scan_at, scan);
+        self.buf.memo_stamp = memo.stamp;
+        // the exiting surfaces are bracketed from the blocks they touch
+        // (one surface's rows per sample)
         bracket_exits(exit.first.map(|(lo, hi)| (lo, hi, &scan.out[..])), (ta, tb), located, |a, th| {
+            if local {
+                let x = |j: usize| view.component(th, j);
+                if let Some((l, attract)) = w.local_sliding(sliding[a], view.time(th), &x) {
+                    return margin_of(l, attract, a_ref[a]);
+                }
+            }
             at(th, lam);
             sliding_margin(lam, k, a, a_ref[a])
         });
@@ -572,12 +606,100 @@ where
     }
 }
 
+/// Every sliding surface's rows ([`Model::rhs_component`]) checked against
+/// the whole sliding field's `[λ.., A..]` at the step's end, `end` (O(k),
+/// about one sample), before any is used: a component that is not what
+/// `rhs` computes is [`RunError::InvalidGuard`] naming the surface.
+fn check_components<M: Model>(
+    w: &Switched<M>,
+    sliding: &[usize],
+    end: &[f64],
+    view: &StepView<'_, M::N>,
+) -> Result<(), RunError>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let k = sliding.len();
+    let x_end = |j: usize| view.component(1.0, j);
+    let contradicted = (0..k).find(|&a| {
+        end[a].is_finite()
+            && end[k + a].is_finite()
+            && !w.local_agrees(sliding[a], view.tb, &x_end, (end[a], end[k + a]))
+    });
+    match contradicted {
+        Some(a) => Err(RunError::InvalidGuard {
+            t: view.tb,
+            guard: w.id(sliding[a]),
+            name: w.guard_name(sliding[a]).to_string(),
+            reason: "the model's rhs_component differs from its rhs on the surface's gradient components",
+        }),
+        None => Ok(()),
+    }
+}
+
+/// The positions of one exit-scan sample by component, each interpolated
+/// once per sample: `(stamp, value)` per state component, valid when its
+/// stamp is the sample's. The stamps go on from scan to scan (the engine
+/// keeps the last), so a value stamped on another step never reads as
+/// this sample's.
+struct Memo<'a> {
+    cells: &'a [(Cell<u32>, Cell<f64>)],
+    stamp: u32,
+}
+
+impl Memo<'_> {
+    /// `[λ.., A..]` of the sliding surfaces at step fraction `th` from
+    /// their rows ([`Switched::local_sliding`]: the whole field's numbers)
+    /// into `out`; false where a surface cannot give them that way (no
+    /// component, equal sides, not finite), for the whole field to decide.
+    fn sample<M: Model>(
+        &mut self,
+        w: &Switched<M>,
+        sliding: &[usize],
+        view: &StepView<'_, M::N>,
+        th: f64,
+        out: &mut Vec<f64>,
+    ) -> bool
+    where
+        DefaultAllocator: Allocator<M::N>,
+    {
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            // (wrapped: no stamp may survive from 2³² samples ago)
+            for (s, _) in self.cells {
+                s.set(0);
+            }
+            self.stamp = 1;
+        }
+        let (cells, stamp) = (self.cells, self.stamp);
+        let x = |j: usize| {
+            let (s, v) = &cells[j];
+            if s.get() != stamp {
+                s.set(stamp);
+                v.set(view.component(th, j));
+            }
+            v.get()
+        };
+        let (k, t) = (sliding.len(), view.time(th));
+        out.clear();
+        out.resize(2 * k, f64::NAN);
+        for (a, &j) in sliding.iter().enumerate() {
+            match w.local_sliding(j, t, &x) {
+                Some((l, attract)) if l.is_finite() && attract.is_finite() => (out[a], out[k + a]) = (l, attract),
+                _ => return false,
+            }
+        }
+        true
+    }
+}
+
 /// The exits in the first sampled interval `(lo, hi)` (in θ over the step
 /// `[ta, tb]`) of an exit scan: each surface `a` whose margin `g(a, θ)` is
 /// negative at `hi`, bracketed (its index with the bracket). An exit
 /// leaves tangentially (the restart error is second order in the time
 /// error): 4 ulp of t is enough, and each evaluation here costs a sliding
-/// field or a multiplier solve.
+/// field, or one surface's rows where the model gives its field by
+/// component.
 fn bracket_exits(
     first: Option<(f64, f64, &[usize])>,
     (ta, tb): (f64, f64),
