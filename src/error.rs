@@ -181,8 +181,8 @@ pub enum SetupError {
     },
 
     /// The method's work space would hold more numbers than
-    /// [`MAX_STORED_VALUES`](crate::MAX_STORED_VALUES): [`Method::Ros4`]
-    /// keeps two `n × n` matrices (the Jacobian and its LU factors), `2n²`
+    /// [`MAX_STORED_VALUES`](crate::MAX_STORED_VALUES): the implicit methods
+    /// ([`Method::Ros4`], [`Method::Rodas5P`]) keep two `n × n` matrices (the Jacobian and its LU factors), `2n²`
     /// numbers, so it takes models of up to 11,585 components. Refused
     /// before anything is allocated.
     #[error(

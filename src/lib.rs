@@ -81,8 +81,8 @@
 //!   guards.
 //! - the run: [`Options`] (tolerances, step limits, output grid,
 //!   [`Semantics`], event budgets), [`Method`], [`solve`] (explicit methods,
-//!   any dimension) and [`solve_stiff`] (also the Rosenbrock method
-//!   [`Method::Ros4`]).
+//!   any dimension) and [`solve_stiff`] (also the Rosenbrock methods
+//!   [`Method::Ros4`] and [`Method::Rodas5P`]).
 //! - the result: [`Solution`] (output points, dense output, the event log
 //!   of [`Event`]s, counters in [`Stats`], CSV export).
 //! - errors: [`SetupError`] (the run could not start), [`RunError`] (it

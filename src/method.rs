@@ -4,12 +4,13 @@
 use thiserror::Error;
 
 /// The integration method of a run (see [`solve`](crate::solve) for an
-/// example; [`Method::Ros4`] runs through [`solve_stiff`](crate::solve_stiff)).
+/// example; the implicit [`Method::Ros4`] and [`Method::Rodas5P`] run
+/// through [`solve_stiff`](crate::solve_stiff), see [`Method::is_implicit`]).
 ///
 /// One spelling everywhere: [`Method::name`], [`Display`](std::fmt::Display),
 /// serde and [`FromStr`](std::str::FromStr) use the short names `rk4`,
-/// `dp5`, `dop853`, `ros4` (parsing is case-insensitive and also takes
-/// `dopri5`, `rk45` and `rosenbrock`).
+/// `dp5`, `dop853`, `ros4`, `rodas5p` (parsing is case-insensitive and also
+/// takes `dopri5`, `rk45` and `rosenbrock`).
 ///
 /// ```
 /// use filippov::{Method, UnknownMethod};
@@ -17,8 +18,10 @@ use thiserror::Error;
 /// assert_eq!(Method::Dopri5.name(), "dp5");
 /// let e: UnknownMethod = "euler".parse::<Method>().unwrap_err();
 /// assert_eq!(e.name, "euler");
-/// assert_eq!(e.to_string(), "unknown method 'euler' (expected rk4, dp5, dop853 or ros4)");
-/// assert_eq!(UnknownMethod::accepted(), ["rk4", "dp5", "dop853", "ros4"]);
+/// assert_eq!(e.to_string(), "unknown method 'euler' (expected rk4, dp5, dop853, ros4 or rodas5p)");
+/// assert_eq!(UnknownMethod::accepted(), ["rk4", "dp5", "dop853", "ros4", "rodas5p"]);
+/// assert_eq!("Rodas5P".parse::<Method>(), Ok(Method::Rodas5P));
+/// assert!(Method::Rodas5P.is_implicit() && !Method::Dop853.is_implicit());
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "csv", derive(serde::Serialize, serde::Deserialize))]
@@ -39,10 +42,19 @@ pub enum Method {
     /// `N × N` matrices, which [`solve`](crate::solve) does not require).
     #[cfg_attr(feature = "csv", serde(rename = "ros4"))]
     Ros4,
+    /// Rodas5P (Steinebach 2023): 8-stage, L-stable, stiffly accurate
+    /// Rosenbrock method of order 5 with an embedded order-4 error estimate
+    /// and its own order-4 dense output, for stiff problems at tight
+    /// tolerances. The model's Jacobian when it gives one
+    /// ([`Model::jacobian`](crate::Model::jacobian)), else forward
+    /// differences; an LU per step. Implicit: run it with
+    /// [`solve_stiff`](crate::solve_stiff).
+    #[cfg_attr(feature = "csv", serde(rename = "rodas5p"))]
+    Rodas5P,
 }
 
 impl Method {
-    /// Short lower-case name (`rk4`, `dp5`, `dop853`, `ros4`), as serde and
+    /// Short lower-case name (`rk4`, `dp5`, `dop853`, `ros4`, `rodas5p`), as serde and
     /// [`Display`](std::fmt::Display) spell it.
     #[must_use]
     pub fn name(self) -> &'static str {
@@ -51,7 +63,18 @@ impl Method {
             Method::Dopri5 => "dp5",
             Method::Dop853 => "dop853",
             Method::Ros4 => "ros4",
+            Method::Rodas5P => "rodas5p",
         }
+    }
+
+    /// Whether the method is implicit (a Rosenbrock method: [`Method::Ros4`],
+    /// [`Method::Rodas5P`]). An implicit method needs `N × N` matrices and
+    /// runs through [`solve_stiff`](crate::solve_stiff) /
+    /// [`Run::new_stiff`](crate::Run::new_stiff); [`solve`](crate::solve)
+    /// refuses it.
+    #[must_use]
+    pub fn is_implicit(self) -> bool {
+        matches!(self, Method::Ros4 | Method::Rodas5P)
     }
 }
 
@@ -63,7 +86,7 @@ impl std::fmt::Display for Method {
 
 /// A method name [`Method`]'s `FromStr` does not know.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
-#[error("unknown method '{name}' (expected rk4, dp5, dop853 or ros4)")]
+#[error("unknown method '{name}' (expected rk4, dp5, dop853, ros4 or rodas5p)")]
 #[non_exhaustive]
 pub struct UnknownMethod {
     /// The name asked for, as given.
@@ -75,7 +98,7 @@ impl UnknownMethod {
     /// `rosenbrock`).
     #[must_use]
     pub fn accepted() -> &'static [&'static str] {
-        &["rk4", "dp5", "dop853", "ros4"]
+        &["rk4", "dp5", "dop853", "ros4", "rodas5p"]
     }
 }
 
@@ -87,6 +110,7 @@ impl std::str::FromStr for Method {
             "dp5" | "dopri5" | "rk45" => Ok(Method::Dopri5),
             "dop853" => Ok(Method::Dop853),
             "ros4" | "rosenbrock" => Ok(Method::Ros4),
+            "rodas5p" => Ok(Method::Rodas5P),
             _ => Err(UnknownMethod { name: s.to_string() }),
         }
     }

@@ -9,7 +9,7 @@ use nalgebra::{DefaultAllocator, Dim, OMatrix, U1, allocator::Allocator};
 
 use crate::error::{RunError, SetupError};
 use crate::events::{Drive, Problem, Stepped, start};
-use crate::integration::method::{Dop853, Dopri5, Rk4, Ros4, Scheme};
+use crate::integration::method::{Dop853, Dopri5, Rk4, Rodas5P, Ros4, Scheme};
 use crate::method::Method;
 use crate::model::{Direction, GuardId, Guards, Mode, Model, State};
 use crate::options::{Options, check_span};
@@ -204,7 +204,8 @@ where
     DefaultAllocator: Allocator<N>,
 {
     /// Set up a run of `model` over `t_span` from `x0` with an explicit
-    /// method (as [`solve`](crate::solve): [`Method::Ros4`] is refused with
+    /// method (as [`solve`](crate::solve): the implicit [`Method::Ros4`] and
+    /// [`Method::Rodas5P`] are refused with
     /// [`SetupError::NeedsSolveStiff`]; use [`Run::new_stiff`]). Every setup
     /// check runs here, and the model is evaluated at `t0` (the initial
     /// mode, the first derivative).
@@ -220,7 +221,7 @@ where
         x0: State<N>,
         opts: &Options,
     ) -> Result<Self, SolveError<N>> {
-        if method == Method::Ros4 {
+        if method.is_implicit() {
             return Err(SetupError::NeedsSolveStiff { method }.into());
         }
         let (backward, span, engine_opts) = directed(t_span, opts, &model.guards())?;
@@ -234,12 +235,12 @@ where
         run.with_terminal_after(opts)
     }
 
-    /// [`Run::new`] with every method, the implicit [`Method::Ros4`]
-    /// included (as [`solve_stiff`](crate::solve_stiff)).
+    /// [`Run::new`] with every method, the implicit [`Method::Ros4`] and
+    /// [`Method::Rodas5P`] included (as [`solve_stiff`](crate::solve_stiff)).
     ///
     /// # Errors
     ///
-    /// As [`Run::new`], without the refusal of [`Method::Ros4`].
+    /// As [`Run::new`], without the refusal of the implicit methods.
     pub fn new_stiff<M: Model<N = N> + 'a>(
         model: M,
         method: Method,
@@ -250,14 +251,19 @@ where
     where
         DefaultAllocator: Allocator<N, N>,
     {
-        if method != Method::Ros4 {
+        if !method.is_implicit() {
             return Self::new(model, method, t_span, x0, opts);
         }
         check_matrices(model.dim().value())?;
         let (backward, span, engine_opts) = directed(t_span, opts, &model.guards())?;
         let model = Directed::new(UnderSemantics::new(model, opts), backward);
-        Self::with_scheme::<_, Ros4<N>>(Problem { model, t_span: span, x0, opts: &engine_opts }, opts, backward)?
-            .with_terminal_after(opts)
+        let problem = Problem { model, t_span: span, x0, opts: &engine_opts };
+        let run = if method == Method::Rodas5P {
+            Self::with_scheme::<_, Rodas5P<N>>(problem, opts, backward)
+        } else {
+            Self::with_scheme::<_, Ros4<N>>(problem, opts, backward)
+        }?;
+        run.with_terminal_after(opts)
     }
 
     /// The conditions of [`Options::terminal_after`], by the names of the

@@ -14,8 +14,8 @@ use crate::run::Run;
 ///
 /// Needs only `DefaultAllocator: Allocator<N>` (vectors of the model's
 /// dimension), so generic code over any `N: Dim` can call it. The implicit
-/// [`Method::Ros4`] also needs `N × N` matrices (its Jacobian): it is
-/// refused here with [`SetupError::NeedsSolveStiff`](crate::SetupError::NeedsSolveStiff) before anything runs;
+/// The implicit [`Method::Ros4`] and [`Method::Rodas5P`] also need `N × N`
+/// matrices (their Jacobian): they are refused here with [`SetupError::NeedsSolveStiff`](crate::SetupError::NeedsSolveStiff) before anything runs;
 /// call [`solve_stiff`], which takes every method.
 ///
 /// On failure the [`SolveError`](crate::SolveError) says when: [`SolveError::Setup`](crate::SolveError::Setup) (found
@@ -47,7 +47,7 @@ use crate::run::Run;
 /// # Errors
 ///
 /// [`SolveError::Setup`](crate::SolveError::Setup) for invalid options, span, grid, initial state or
-/// guard declarations, and for [`Method::Ros4`] (use [`solve_stiff`]);
+/// guard declarations, and for an implicit method (use [`solve_stiff`]);
 /// [`SolveError::Run`](crate::SolveError::Run) when the run stops early (the [`RunError`](crate::RunError)
 /// names the time and cause; the trajectory so far is kept).
 #[must_use = "the solution (or why there is none) is returned"]
@@ -67,8 +67,8 @@ where
     run.finish()
 }
 
-/// [`solve`] with every method, the implicit [`Method::Ros4`] (stiff
-/// problems) included. Needs `DefaultAllocator: Allocator<N, N>` as well,
+/// [`solve`] with every method, the implicit [`Method::Ros4`] and
+/// [`Method::Rodas5P`] (stiff problems) included. Needs `DefaultAllocator: Allocator<N, N>` as well,
 /// for the Jacobian: every concrete dimension (`Const<K>`, `Dyn`) has it.
 ///
 /// ```
@@ -92,7 +92,7 @@ where
 ///
 /// # Errors
 ///
-/// As [`solve`], without the refusal of [`Method::Ros4`].
+/// As [`solve`], without the refusal of the implicit methods.
 #[must_use = "the solution (or why there is none) is returned"]
 pub fn solve_stiff<M: Model>(
     model: M,

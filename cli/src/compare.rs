@@ -108,10 +108,10 @@ pub fn compare(config: Config) -> Result<Comparison, CliError> {
     // run's steps where the regularization means anything (lesson: 3,871 to
     // 7,375 steps against 365). A run that needs 1000 times the ideal run's
     // steps is stopped there instead of running for minutes.
-    let run_stiff = |s: Semantics, ideal_steps: usize| {
+    let run_stiff = |method: Method, s: Semantics, ideal_steps: usize| {
         let budget = config.max_steps.min((1000 * ideal_steps).max(100_000));
         let opts = config.options(s).max_steps(budget);
-        catalogue::run(config.entry, &config.params, Method::Ros4, config.t_end, &config.x0, &opts)
+        catalogue::run(config.entry, &config.params, method, config.t_end, &config.x0, &opts)
     };
     if config.entry.impacts {
         return Err(CliError::NotComparable {
@@ -138,7 +138,7 @@ pub fn compare(config: Config) -> Result<Comparison, CliError> {
     }];
     let mut regularized = Vec::new();
     let mut methods = vec![config.method];
-    if config.stiff && config.method != Method::Ros4 {
+    if config.stiff && !config.method.is_implicit() {
         methods.push(Method::Ros4);
     }
     for &method in &methods {
@@ -147,7 +147,7 @@ pub fn compare(config: Config) -> Result<Comparison, CliError> {
         // count of an explicit method grows like 1/eps (the tanh law is stiff)
         let mut calibration: Option<(f64, usize)> = None;
         for &eps in &config.eps {
-            if method != Method::Ros4 {
+            if !method.is_implicit() {
                 if calibration.is_none() && eps < 1e-2 {
                     // a cheap pilot run to predict the cost
                     let pilot = run_with(method, Semantics::Tanh(1e-2))?;
@@ -180,8 +180,8 @@ pub fn compare(config: Config) -> Result<Comparison, CliError> {
                     }
                 }
             }
-            let r = if method == Method::Ros4 {
-                run_stiff(Semantics::Tanh(eps), ideal.stats.steps)?
+            let r = if method.is_implicit() {
+                run_stiff(method, Semantics::Tanh(eps), ideal.stats.steps)?
             } else {
                 run_with(method, Semantics::Tanh(eps))?
             };

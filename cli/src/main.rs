@@ -55,7 +55,7 @@ enum Command {
         /// End time (default: the model's).
         #[arg(long, allow_hyphen_values = true)]
         t_end: Option<f64>,
-        /// Method: rk4, dp5, dop853, ros4 (stiff).
+        /// Method: rk4, dp5, dop853, ros4 or rodas5p (stiff).
         #[arg(long, default_value = "dp5")]
         method: String,
         #[command(flatten)]
@@ -107,7 +107,7 @@ enum Command {
         /// Start of the analysis window: t < T0 is discarded as transient.
         #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
         transient: f64,
-        /// Method: rk4, dp5, dop853, ros4 (stiff).
+        /// Method: rk4, dp5, dop853, ros4 or rodas5p (stiff).
         #[arg(long, default_value = "dp5")]
         method: String,
         #[command(flatten)]
@@ -156,8 +156,8 @@ enum Command {
         /// Set a parameter, NAME=VALUE (repeatable).
         #[arg(long = "set", value_name = "NAME=VALUE", allow_hyphen_values = true)]
         set: Vec<String>,
-        /// Method for both runs: dp5, dop853 or ros4 (the regularized runs
-        /// are repeated with ros4 unless it is the method).
+        /// Method for both runs: dp5, dop853, ros4 or rodas5p (the regularized
+        /// runs are repeated with ros4 unless the method is a stiff one).
         #[arg(long, default_value = "dp5")]
         method: String,
         #[command(flatten)]
@@ -498,7 +498,7 @@ fn compare_job(
     }
     cfg.method = method.parse().map_err(|e: filippov::UnknownMethod| e.to_string())?;
     if cfg.method == Method::Rk4 {
-        return Err("compare needs an adaptive method (dp5, dop853 or ros4)".into());
+        return Err("compare needs an adaptive method (dp5, dop853, ros4 or rodas5p)".into());
     }
     cfg.rtol = positive(rtol, "rtol")?;
     cfg.atol = positive(atol, "atol")?;

@@ -347,11 +347,13 @@ fn rk4_without_a_fixed_step_is_a_typed_error_not_a_panic() {
 
 #[test]
 fn solve_refuses_ros4_whatever_else_is_wrong() {
-    for model in [counting_smooth(), counting_coulomb()] {
-        let e = setup_error(solve(&model, Method::Ros4, (0.0, 1.0), x0(), &opts()));
-        assert_eq!(e, SetupError::NeedsSolveStiff { method: Method::Ros4 });
-        assert!(e.to_string().contains("solve_stiff"), "{e}");
-        assert_eq!(model.evals(), 0);
+    for method in [Method::Ros4, Method::Rodas5P] {
+        for model in [counting_smooth(), counting_coulomb()] {
+            let e = setup_error(solve(&model, method, (0.0, 1.0), x0(), &opts()));
+            assert_eq!(e, SetupError::NeedsSolveStiff { method });
+            assert!(e.to_string().contains("solve_stiff") && e.to_string().contains(method.name()), "{e}");
+            assert_eq!(model.evals(), 0);
+        }
     }
     // a Dyn model as well
     let m = filippov_problems::OscillatorBank { n: 2 };

@@ -1,5 +1,6 @@
-//! The Rosenbrock method: its order, a stiff reference problem, and the
-//! regularized friction model it exists for.
+//! The Rosenbrock methods (Ros4, Rodas5P): their order, stiff reference
+//! problems (Robertson as SUNDIALS' cvRoberts_dns runs it, a stiff event),
+//! and the regularized friction model they exist for.
 
 use crate::common::solve_stiff as solve;
 use filippov::{Method, Options, Semantics};
@@ -81,13 +82,15 @@ fn regularized_friction_is_cheap_with_the_stiff_method() {
     let opts = Options::default().rtol(1e-6).atol(1e-8).semantics(Semantics::Tanh(1e-5));
     let x0 = SVector::from([0.4, 0.0]);
     let explicit = solve(&model, Method::Dopri5, (0.0, 20.0), x0, &opts).unwrap();
-    let stiff = solve(&model, Method::Ros4, (0.0, 20.0), x0, &opts).unwrap();
-    println!("dp5 {:?}\nros4 {:?}", explicit.stats, stiff.stats);
-    let (_, a) = explicit.last().unwrap();
-    let (_, b) = stiff.last().unwrap();
-    assert!((a - b).amax() < 1e-3, "{a:?} vs {b:?}");
-    assert!(stiff.stats.rhs_evals * 10 < explicit.stats.rhs_evals);
-    assert!(stiff.stats.jacobians > 0);
+    for method in [Method::Ros4, Method::Rodas5P] {
+        let stiff = solve(&model, method, (0.0, 20.0), x0, &opts).unwrap();
+        println!("dp5 {:?}\n{method} {:?}", explicit.stats, stiff.stats);
+        let (_, a) = explicit.last().unwrap();
+        let (_, b) = stiff.last().unwrap();
+        assert!((a - b).amax() < 1e-3, "{method}: {a:?} vs {b:?}");
+        assert!(stiff.stats.rhs_evals * 10 < explicit.stats.rhs_evals, "{method}");
+        assert!(stiff.stats.jacobians > 0);
+    }
 }
 
 /// x' = −x with a finite field and a Jacobian that turns NaN at `t_bad`
@@ -160,10 +163,10 @@ impl filippov::Model for BigDecay {
 /// store no n×n matrix, still run it.
 #[test]
 fn ros4_on_a_huge_model_is_a_setup_error_before_allocating() {
-    for n in [11_586, 200_000, 3_000_000] {
+    for (n, method) in [(11_586, Method::Ros4), (200_000, Method::Ros4), (3_000_000, Method::Ros4), (11_586, Method::Rodas5P)] {
         let model = BigDecay { n, evals: 0.into() };
         let x0 = nalgebra::DVector::from_element(n, 1.0);
-        let e = setup_error(solve(&model, Method::Ros4, (0.0, 1.0), x0, &Options::default()));
+        let e = setup_error(solve(&model, method, (0.0, 1.0), x0, &Options::default()));
         println!("n = {n}: {e}");
         let values = 2.0 * (n as f64).powi(2);
         assert!(
@@ -178,4 +181,216 @@ fn ros4_on_a_huge_model_is_a_setup_error_before_allocating() {
     let x0 = nalgebra::DVector::from_element(n, 1.0);
     let sol = ok!(solve(&model, Method::Dopri5, (0.0, 0.01), x0, &Options::default()), "dp5");
     assert!((sol.last().unwrap().1[0] - (-0.01f64).exp()).abs() < 1e-6);
+}
+
+/// Rodas5P through the model's Jacobian: the analytic run saves the n = 3
+/// difference quotients of every Jacobian, and both agree to the tolerance.
+#[test]
+fn rodas5p_uses_the_model_jacobian() {
+    let y0 = SVector::from([1.0, 0.0, 0.0]);
+    let opts = Options::default().rtol(1e-7).atol(1e-12);
+    let exact_j = solve(Robertson, Method::Rodas5P, (0.0, 40.0), y0, &opts).unwrap();
+    let fd_j = solve(RobertsonFd, Method::Rodas5P, (0.0, 40.0), y0, &opts).unwrap();
+    let (_, a) = exact_j.last().unwrap();
+    let (_, b) = fd_j.last().unwrap();
+    println!("analytic {:?}\nfd {:?}", exact_j.stats, fd_j.stats);
+    assert!((a - b).amax() < 1e-7);
+    // per step: 7 stage evaluations, f(t + h, x_new), ∂f/∂t; plus n per
+    // Jacobian by differences (a retried step keeps its Jacobian)
+    for (sol, per_jacobian) in [(&exact_j, 1), (&fd_j, 4)] {
+        let s = &sol.stats;
+        assert_eq!(s.factorizations, s.steps + s.rejected);
+        assert_eq!(s.rhs_evals, 1 + 7 * (s.steps + s.rejected) + s.steps + per_jacobian * s.jacobians, "{s:?}");
+    }
+}
+
+/// Robertson with the two roots of SUNDIALS' `cvRoberts_dns` example,
+/// `g1 = y1 − 1e-4` and `g2 = y3 − 0.01` (observers), and the model's
+/// Jacobian only if `analytic` (else forward differences, the default).
+struct RobertsonRoots {
+    guards: filippov::Guards,
+    g1: filippov::GuardId,
+    g2: filippov::GuardId,
+    analytic: bool,
+}
+
+impl RobertsonRoots {
+    fn new(analytic: bool) -> Self {
+        let mut guards = filippov::Guards::new();
+        let g1 = guards.add(filippov::Guard::observer("g1").affine(vec![(0, 1.0)]));
+        let g2 = guards.add(filippov::Guard::observer("g2").affine(vec![(2, 1.0)]));
+        RobertsonRoots { guards, g1, g2, analytic }
+    }
+}
+
+impl filippov::Model for RobertsonRoots {
+    type N = nalgebra::Const<3>;
+    fn dim(&self) -> nalgebra::Const<3> {
+        nalgebra::Const
+    }
+    fn rhs(&self, t: f64, y: &SVector<f64, 3>, m: &filippov::Mode, dy: &mut SVector<f64, 3>) {
+        Robertson.rhs(t, y, m, dy);
+    }
+    fn jacobian(&self, t: f64, y: &SVector<f64, 3>, m: &filippov::Mode, j: &mut nalgebra::SMatrix<f64, 3, 3>) -> bool {
+        self.analytic && Robertson.jacobian(t, y, m, j)
+    }
+    fn guards(&self) -> filippov::Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, id: filippov::GuardId, _t: f64, y: &SVector<f64, 3>, _m: &filippov::Mode) -> f64 {
+        if id == self.g1 {
+            y[0] - 1e-4
+        } else if id == self.g2 {
+            y[2] - 0.01
+        } else {
+            f64::NAN
+        }
+    }
+}
+
+/// cvRoberts_dns's tolerances: rtol 1e-4, atol (1e-8, 1e-14, 1e-6).
+const ROBERTS_ATOL: [f64; 3] = [1e-8, 1e-14, 1e-6];
+
+/// cvRoberts_dns's output times 0.4·10^k, k = 0 … 11 (up to 4e10).
+fn roberts_grid() -> Vec<f64> {
+    (0..12).map(|k| 0.4 * 10f64.powi(k)).collect()
+}
+
+/// The example's accuracy check (`check_ans`): the WRMS norm of `y − ref`
+/// with weights `1/(rtol·|ref_i| + 10·atol_i)`; it passes below 1.
+fn check_ans(y: &SVector<f64, 3>, reference: &[f64; 3]) -> f64 {
+    let sum: f64 = (0..3).map(|i| ((y[i] - reference[i]) / (1e-4 * reference[i].abs() + 10.0 * ROBERTS_ATOL[i])).powi(2)).sum();
+    (sum / 3.0).sqrt()
+}
+
+fn roberts(model: RobertsonRoots, rtol: f64, atol: Vec<f64>) -> filippov::Solution<nalgebra::Const<3>> {
+    let opts = Options::default().rtol(rtol).atol(atol).grid(roberts_grid()).max_steps(1_000_000);
+    solve(model, Method::Rodas5P, (0.0, 4e10), SVector::from([1.0, 0.0, 0.0]), &opts).unwrap()
+}
+
+/// Robertson as SUNDIALS' `cvRoberts_dns` runs it (its tolerances, its
+/// output times, its roots), with Rodas5P and the default finite-difference
+/// Jacobian:
+///
+/// - the example's accuracy check against its own reference at t = 4e10
+///   (`5.2083495894337328e-08, 2.0833399429795671e-13,
+///   9.9999994791629776e-01`, computed by SUNDIALS at rtol 1e-8) passes
+///   (< 1; CVODE 0.38, Ros4 1.36); with the model's Jacobian as well;
+/// - the same check passes at every output time against a tight reference
+///   (Rodas5P at rtol 1e-12, atol 1e-8 of the example's): the dense output
+///   of the stiff component y2 is right between steps (Ros4's cubic
+///   Hermite is up to 2e7 times off there);
+/// - both roots are located closer to the truth than CVODE's, as the
+///   example's output prints them (`2.6391e-01` for g2, `2.0790e+07` for
+///   g1; the truth from the tight reference: 0.26401907818763 and
+///   2.0795496883e7, so CVODE is 4.1e-4 and 2.6e-4 off, relative, ± the
+///   half unit of the printed 5th digit, 1.9e-5 and 2.4e-5). The tight
+///   reference itself is converged: its root times agree with a run at
+///   rtol 1e-11 to 1e-8 (relative), and its state at 4e10 with SUNDIALS'
+///   reference to 1e-5 (relative; SUNDIALS' was computed at rtol 1e-8).
+#[test]
+fn rodas5p_passes_cvroberts_dns() {
+    let sundials = [5.2083495894337328e-08, 2.0833399429795671e-13, 9.9999994791629776e-01];
+    let tight_atol: Vec<f64> = ROBERTS_ATOL.iter().map(|a| a * 1e-12).collect();
+    let tight = roberts(RobertsonRoots::new(true), 1e-12, tight_atol.clone());
+    let check = roberts(RobertsonRoots::new(true), 1e-11, tight_atol.iter().map(|a| a * 10.0).collect());
+    let root = |sol: &filippov::Solution<nalgebra::Const<3>>, g: filippov::GuardId| {
+        let times: Vec<f64> = sol.events_of(g).map(|e| e.t).collect();
+        assert_eq!(times.len(), 1, "{times:?}");
+        times[0]
+    };
+    let probe = RobertsonRoots::new(false);
+    let (g1, g2) = (probe.g1, probe.g2);
+    let (t1, t2) = (root(&tight, g1), root(&tight, g2));
+    println!("tight reference: g1 at {t1:.15e}, g2 at {t2:.15e}, {:?}", tight.stats);
+    assert!(((root(&check, g1) - t1) / t1).abs() < 1e-8 && ((root(&check, g2) - t2) / t2).abs() < 1e-8);
+    let (_, y_tight) = tight.last().unwrap();
+    for i in 0..3 {
+        assert!(((y_tight[i] - sundials[i]) / sundials[i]).abs() < 1e-5, "component {i}: {y_tight:?}");
+    }
+    // CVODE's root times as printed in cvRoberts_dns.out, and their
+    // distance from the truth less the printed value's rounding
+    let cvode_err = |printed: f64, truth: f64, half_unit: f64| ((printed - truth).abs() - half_unit) / truth;
+    let (cvode1, cvode2) = (cvode_err(2.0790e7, t1, 500.0), cvode_err(2.6391e-1, t2, 5e-6));
+    for analytic in [false, true] {
+        let sol = roberts(RobertsonRoots::new(analytic), 1e-4, ROBERTS_ATOL.to_vec());
+        let (t, y) = sol.last().unwrap();
+        assert_eq!(t, 4e10);
+        let err = check_ans(y, &sundials);
+        let e1 = ((root(&sol, g1) - t1) / t1).abs();
+        let e2 = ((root(&sol, g2) - t2) / t2).abs();
+        println!(
+            "analytic {analytic}: check_ans {err:.3}, g1 {e1:.2e} (CVODE {cvode1:.2e}), g2 {e2:.2e} (CVODE {cvode2:.2e}), {:?}",
+            sol.stats
+        );
+        assert!(err < 1.0, "check_ans {err}");
+        assert!(e1 < cvode1 && e2 < cvode2, "g1 {e1:e} (CVODE {cvode1:e}), g2 {e2:e} (CVODE {cvode2:e})");
+        // every output time (the grid: dense output between steps)
+        assert_eq!(sol.t, roberts_grid());
+        for (k, y) in sol.x.iter().enumerate() {
+            let r = &tight.x[k];
+            let e = check_ans(y, &[r[0], r[1], r[2]]);
+            assert!(e < 1.0, "t = {}: {e} ({y:?} vs {r:?})", sol.t[k]);
+        }
+    }
+}
+
+/// `x' = λ(x − cos t) − sin t` (Prothero–Robinson, λ = −1e4): from x(0) = 2
+/// the solution is `cos t + e^{λt}`, a stiff transient onto `cos t`; the
+/// observer `x = 1/2` is crossed once, at π/3 (the transient is e^{−1e4}
+/// there, zero in floating point).
+struct ProtheroRobinson {
+    guards: filippov::Guards,
+}
+
+impl filippov::Model for ProtheroRobinson {
+    type N = nalgebra::Const<1>;
+    fn dim(&self) -> nalgebra::Const<1> {
+        nalgebra::Const
+    }
+    fn rhs(&self, t: f64, x: &SVector<f64, 1>, _m: &filippov::Mode, dx: &mut SVector<f64, 1>) {
+        dx[0] = -1e4 * (x[0] - t.cos()) - t.sin();
+    }
+    fn guards(&self) -> filippov::Guards {
+        self.guards.clone()
+    }
+    fn guard(&self, _id: filippov::GuardId, _t: f64, x: &SVector<f64, 1>, _m: &filippov::Mode) -> f64 {
+        x[0] - 0.5
+    }
+}
+
+/// Events on Rodas5P's dense output of a stiff problem: the crossing of
+/// the Prothero–Robinson solution with 1/2 is located on the interpolant
+/// (it is 1/2 there to rounding), and the located time is as far from π/3
+/// as the interpolant is from the true solution over the step that holds
+/// it, divided by the slope |x'| = sin(π/3) (first order; 1.5× for the
+/// sampled maximum and the curvature), at every tolerance.
+#[test]
+fn rodas5p_locates_events_on_its_dense_output_of_a_stiff_problem() {
+    let mut guards = filippov::Guards::new();
+    guards.add(filippov::Guard::observer("half").affine(vec![(0, 1.0)]));
+    let model = ProtheroRobinson { guards };
+    let exact = |t: f64| t.cos() + 2.0 * (-1e4 * t).exp() - (-1e4 * t).exp();
+    let third = std::f64::consts::FRAC_PI_3;
+    for rtol in [1e-4, 1e-6, 1e-8, 1e-10] {
+        let opts = Options::default().rtol(rtol).atol(rtol).dense_output(true);
+        let sol = solve(&model, Method::Rodas5P, (0.0, 2.0), SVector::from([2.0]), &opts).unwrap();
+        assert_eq!(sol.events.len(), 1, "rtol {rtol:e}: {:?}", sol.events);
+        let te = sol.events[0].t;
+        let at = sol.eval(te).unwrap()[0];
+        // the step holding the event: the output points are the step ends
+        let k = sol.t.iter().position(|&t| t >= te).unwrap();
+        let (ta, tb) = (sol.t[k - 1], sol.t[k]);
+        let dense_err =
+            (0..=200).map(|j| ta + (tb - ta) * f64::from(j) / 200.0).map(|t| (sol.eval(t).unwrap()[0] - exact(t)).abs());
+        let dense_err = dense_err.fold(0.0, f64::max);
+        let bound = 1.5 * dense_err / third.sin() + 4.0 * f64::EPSILON;
+        println!(
+            "rtol {rtol:.0e}: event − π/3 = {:.3e}, bound {bound:.3e} (interpolant error {dense_err:.3e} on [{ta}, {tb}]), {} steps",
+            te - third,
+            sol.stats.steps
+        );
+        assert!((at - 0.5).abs() < 1e-14, "rtol {rtol:e}: x(t_event) = {at}");
+        assert!((te - third).abs() <= bound, "rtol {rtol:e}: {te} vs π/3, bound {bound:e}");
+    }
 }

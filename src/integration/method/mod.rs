@@ -9,7 +9,9 @@
 pub(crate) mod dop853;
 pub(crate) mod dopri5;
 pub(crate) mod rk4;
+pub(crate) mod rodas5p;
 pub(crate) mod ros4;
+pub(crate) mod rosenbrock;
 
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
@@ -19,6 +21,7 @@ use crate::model::{Mode, Model, State};
 pub(crate) use dop853::Dop853;
 pub(crate) use dopri5::Dopri5;
 pub(crate) use rk4::Rk4;
+pub(crate) use rodas5p::Rodas5P;
 pub(crate) use ros4::Ros4;
 
 pub(crate) use crate::method::Method;
@@ -84,7 +87,8 @@ where
     pub(crate) f0: &'a State<N>,
 }
 
-/// One Runge–Kutta method. Implemented by [`Rk4`], [`Dopri5`], [`Dop853`], [`Ros4`].
+/// One Runge–Kutta method. Implemented by [`Rk4`], [`Dopri5`], [`Dop853`],
+/// and the Rosenbrock methods [`Ros4`], [`Rodas5P`].
 pub(crate) trait Scheme<N: Dim>: Sized
 where
     DefaultAllocator: Allocator<N>,

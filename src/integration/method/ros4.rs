@@ -14,8 +14,9 @@
 //! Stage i: `G K_i = f(t + α_i h, x + Σ a_ij K_j) + Σ c_ij K_j / h + h γ_i ∂f/∂t`;
 //! `x_new = x + Σ m_i K_i`, error `Σ e_i K_i`.
 
-use nalgebra::{DefaultAllocator, Dim, OMatrix, allocator::Allocator};
+use nalgebra::{DefaultAllocator, Dim, allocator::Allocator};
 
+use super::rosenbrock::Linearization;
 use super::{Field, Method, Scheme, Step, Tolerances, rms_error, work};
 use crate::model::{Model, State};
 
@@ -44,125 +45,16 @@ const GAMMA2: f64 = -0.176_919_389_131_923_3e1;
 const GAMMA3: f64 = 0.759_263_343_792_048_2;
 const GAMMA4: f64 = -0.104_902_108_710_045;
 
-/// LU with partial pivoting in place (`piv[k]` is the row swapped into k).
-/// Written out rather than nalgebra's `lu()` so that the method needs no
-/// bounds beyond `Allocator<N, N>` on the dimension. False if singular.
-fn lu_factor<N: Dim>(a: &mut OMatrix<f64, N, N>, piv: &mut [usize]) -> bool
-where
-    DefaultAllocator: Allocator<N, N>,
-{
-    let n = a.nrows();
-    for k in 0..n {
-        let p = (k..n).max_by(|&i, &j| a[(i, k)].abs().total_cmp(&a[(j, k)].abs())).unwrap_or(k);
-        piv[k] = p;
-        if a[(p, k)] == 0.0 || !a[(p, k)].is_finite() {
-            return false;
-        }
-        if p != k {
-            a.swap_rows(p, k);
-        }
-        let d = a[(k, k)];
-        for i in k + 1..n {
-            let l = a[(i, k)] / d;
-            a[(i, k)] = l;
-            if l != 0.0 {
-                for j in k + 1..n {
-                    let v = a[(k, j)];
-                    a[(i, j)] -= l * v;
-                }
-            }
-        }
-    }
-    true
-}
-
-/// Solve with the factors of [`lu_factor`], in place.
-fn lu_solve<N: Dim>(a: &OMatrix<f64, N, N>, piv: &[usize], b: &mut State<N>)
-where
-    DefaultAllocator: Allocator<N> + Allocator<N, N>,
-{
-    let n = a.nrows();
-    for (k, &p) in piv.iter().enumerate().take(n) {
-        b.swap_rows(k, p);
-    }
-    for i in 0..n {
-        let mut v = b[i];
-        for j in 0..i {
-            v -= a[(i, j)] * b[j];
-        }
-        b[i] = v;
-    }
-    for i in (0..n).rev() {
-        let mut v = b[i];
-        for j in i + 1..n {
-            v -= a[(i, j)] * b[j];
-        }
-        b[i] = v / a[(i, i)];
-    }
-}
-
-/// Rosenbrock work space: the Jacobian, the iteration matrix, stages.
+/// Ros4's work space: the shared [`Linearization`] and the stages.
 pub(crate) struct Ros4<N: Dim>
 where
     DefaultAllocator: Allocator<N> + Allocator<N, N>,
 {
-    jac: OMatrix<f64, N, N>,
-    /// LU factors of G (in place) and the row permutation.
-    lu: OMatrix<f64, N, N>,
-    piv: Vec<usize>,
-    dfdt: State<N>,
-    /// Where the Jacobian was taken (reused on a retry from there).
-    jac_at: Option<(f64, State<N>)>,
+    lin: Linearization<N>,
     k: [State<N>; 4],
     y: State<N>,
     fy: State<N>,
     rhs: State<N>,
-    /// The first non-finite entry `(row, column)` of the current Jacobian
-    /// (the model's own, or a difference quotient of finite fields).
-    bad_jacobian: Option<(usize, usize)>,
-    pub(crate) jacobians: usize,
-    pub(crate) factorizations: usize,
-}
-
-impl<N: Dim> Ros4<N>
-where
-    DefaultAllocator: Allocator<N> + Allocator<N, N>,
-{
-    fn jacobian<M: Model<N = N>>(&mut self, f: &mut Field<'_, M>, t: f64, x: &State<N>, f0: &State<N>) {
-        if let Some((tj, xj)) = &self.jac_at {
-            if *tj == t && xj == x {
-                return;
-            }
-        }
-        self.jacobians += 1;
-        let n = x.len();
-        let analytic = f.jacobian(t, x, &mut self.jac);
-        self.y.copy_from(x);
-        // a non-finite field at a perturbed state is the field's fault
-        // (a non-finite derivative); anything else non-finite in J is J's
-        let mut field_fault = false;
-        for j in (0..n).filter(|_| !analytic) {
-            let delta = (f64::EPSILON * x[j].abs().max(1e-5)).sqrt();
-            self.y[j] = x[j] + delta;
-            f.eval(t, &self.y, &mut self.fy);
-            field_fault |= self.fy.iter().any(|v| !v.is_finite());
-            for i in 0..n {
-                self.jac[(i, j)] = (self.fy[i] - f0[i]) / delta;
-            }
-            self.y[j] = x[j];
-        }
-        self.bad_jacobian = if field_fault {
-            None
-        } else {
-            (0..n).flat_map(|j| (0..n).map(move |i| (i, j))).find(|&(i, j)| !self.jac[(i, j)].is_finite())
-        };
-        let dt = (f64::EPSILON * t.abs().max(1e-5)).sqrt();
-        f.eval(t + dt, x, &mut self.fy);
-        for i in 0..n {
-            self.dfdt[i] = (self.fy[i] - f0[i]) / dt;
-        }
-        self.jac_at = Some((t, x.clone()));
-    }
 }
 
 impl<N: Dim> Scheme<N> for Ros4<N>
@@ -176,21 +68,8 @@ where
     const CONTROLLER: (f64, f64, f64) = (0.2, 6.0, 0.0);
 
     fn new(n: N) -> Self {
-        let [dfdt, y, fy, rhs] = work(n);
-        Ros4 {
-            jac: OMatrix::<f64, N, N>::zeros_generic(n, n),
-            lu: OMatrix::<f64, N, N>::zeros_generic(n, n),
-            piv: vec![0; n.value()],
-            dfdt,
-            jac_at: None,
-            bad_jacobian: None,
-            k: work(n),
-            y,
-            fy,
-            rhs,
-            jacobians: 0,
-            factorizations: 0,
-        }
+        let [y, fy, rhs] = work(n);
+        Ros4 { lin: Linearization::new(n), k: work(n), y, fy, rhs }
     }
 
     fn attempt<M: Model<N = N>>(
@@ -201,26 +80,17 @@ where
         x_new: &mut State<N>,
     ) -> f64 {
         let Step { t, h, x, f0 } = from;
-        self.jacobian(f, t, x, f0);
+        self.lin.jacobian(f, t, x, f0);
         let n = x.len();
-        self.lu.copy_from(&self.jac);
-        self.lu.neg_mut();
-        for i in 0..n {
-            self.lu[(i, i)] += 1.0 / (h * GAMMA);
-        }
-        self.factorizations += 1;
-        if !lu_factor(&mut self.lu, &mut self.piv) {
+        if !self.lin.factor(h * GAMMA) {
             return f64::NAN;
         }
-        let (lu, piv) = (&self.lu, &self.piv);
-        let solve = |rhs: &mut State<N>| {
-            lu_solve(lu, piv, rhs);
-            rhs.iter().all(|v| v.is_finite())
-        };
+        let lin = &self.lin;
+        let solve = |rhs: &mut State<N>| lin.solve(rhs);
 
         // stage 1
         for i in 0..n {
-            self.rhs[i] = f0[i] + h * GAMMA1 * self.dfdt[i];
+            self.rhs[i] = f0[i] + h * GAMMA1 * lin.dfdt[i];
         }
         if !solve(&mut self.rhs) {
             return f64::NAN;
@@ -232,7 +102,7 @@ where
         }
         f.eval(t + ALPHA2 * h, &self.y, &mut self.fy);
         for i in 0..n {
-            self.rhs[i] = self.fy[i] + C21 / h * self.k[0][i] + h * GAMMA2 * self.dfdt[i];
+            self.rhs[i] = self.fy[i] + C21 / h * self.k[0][i] + h * GAMMA2 * lin.dfdt[i];
         }
         if !solve(&mut self.rhs) {
             return f64::NAN;
@@ -244,7 +114,7 @@ where
         }
         f.eval(t + ALPHA3 * h, &self.y, &mut self.fy);
         for i in 0..n {
-            self.rhs[i] = self.fy[i] + (C31 * self.k[0][i] + C32 * self.k[1][i]) / h + h * GAMMA3 * self.dfdt[i];
+            self.rhs[i] = self.fy[i] + (C31 * self.k[0][i] + C32 * self.k[1][i]) / h + h * GAMMA3 * lin.dfdt[i];
         }
         if !solve(&mut self.rhs) {
             return f64::NAN;
@@ -254,7 +124,7 @@ where
         for i in 0..n {
             self.rhs[i] = self.fy[i]
                 + (C41 * self.k[0][i] + C42 * self.k[1][i] + C43 * self.k[2][i]) / h
-                + h * GAMMA4 * self.dfdt[i];
+                + h * GAMMA4 * lin.dfdt[i];
         }
         if !solve(&mut self.rhs) {
             return f64::NAN;
@@ -269,10 +139,10 @@ where
     }
 
     fn linear_algebra(&self) -> (usize, usize) {
-        (self.jacobians, self.factorizations)
+        (self.lin.jacobians, self.lin.factorizations)
     }
 
     fn non_finite_jacobian(&self) -> Option<(usize, usize)> {
-        self.bad_jacobian
+        self.lin.bad_jacobian
     }
 }
