@@ -6,6 +6,7 @@
 //!
 //! ```text
 //! cargo run --release --example stiff_work_precision
+//! valgrind --tool=callgrind target/release/examples/stiff_work_precision one rodas5p lesson 1e-8
 //! ```
 //!
 //! Every figure is a count (machine-independent): steps, rejected steps,
@@ -40,14 +41,11 @@ where
 fn lesson(vs: f64) {
     let model = WorkedModelTanh { vs, ..WorkedModelTanh::default() };
     let x0 = SVector::from(WorkedModelTanh::X0);
-    let opts = |rtol: f64| {
-        Options::default().rtol(rtol).atol(rtol * 1e-2).uniform_grid(0.0, 20.0, 0.01).max_steps(10_000_000)
-    };
+    let opts =
+        |rtol: f64| Options::default().rtol(rtol).atol(rtol * 1e-2).uniform_grid(0.0, 20.0, 0.01).max_steps(10_000_000);
     let reference = solve_stiff(model, Method::Rodas5P, (0.0, 20.0), x0, &opts(1e-13)).unwrap();
     let check = solve_stiff(model, Method::Rodas5P, (0.0, 20.0), x0, &opts(1e-12)).unwrap();
-    let dist = |a: &Solution<Const<2>>| {
-        a.x.iter().zip(&reference.x).map(|(a, b)| (a - b).amax()).fold(0.0, f64::max)
-    };
+    let dist = |a: &Solution<Const<2>>| a.x.iter().zip(&reference.x).map(|(a, b)| (a - b).amax()).fold(0.0, f64::max);
     eprintln!("lesson vs = {vs:e}: reference rtol 1e-13 vs 1e-12: {:.2e}", dist(&check));
     for rtol in [1e-4, 1e-6, 1e-8, 1e-10] {
         for method in METHODS {
@@ -81,7 +79,31 @@ fn robertson<M: Model<N = Const<3>> + Copy>(name: &str, model: M) {
     }
 }
 
+/// One run, for `valgrind --tool=callgrind` (instructions of one method on
+/// one problem): `one ros4|rodas5p lesson|robertson RTOL`.
+fn one(method: &str, problem: &str, rtol: &str) {
+    let method: Method = method.parse().expect("method");
+    let rtol: f64 = rtol.parse().expect("rtol");
+    let steps = if problem == "lesson" {
+        let opts = Options::default().rtol(rtol).atol(rtol * 1e-2).uniform_grid(0.0, 20.0, 0.01);
+        let x0 = SVector::from(WorkedModelTanh::X0);
+        solve_stiff(WorkedModelTanh::default(), method, (0.0, 20.0), x0, &opts).unwrap().stats.steps
+    } else {
+        let atol = vec![1e-8 * rtol / 1e-4, 1e-14 * rtol / 1e-4, 1e-6 * rtol / 1e-4];
+        let grid: Vec<f64> = (0..12).map(|k| 0.4 * 10f64.powi(k)).collect();
+        let opts = Options::default().rtol(rtol).atol(atol).grid(grid);
+        let y0 = SVector::from([1.0, 0.0, 0.0]);
+        solve_stiff(RobertsonFd, method, (0.0, 4e10), y0, &opts).unwrap().stats.steps
+    };
+    println!("{} {problem} rtol {rtol:e}: {steps} steps", method.name());
+}
+
 fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.len() == 4 && args[0] == "one" {
+        one(&args[1], &args[2], &args[3]);
+        return;
+    }
     println!("| problem | method | rtol | steps | rejected | RHS evals | Jacobians | LUs | error |");
     println!("|---|---|---|---|---|---|---|---|---|");
     lesson(0.02);

@@ -162,8 +162,10 @@ fn rodas5p_is_fifth_order() {
     let h = [0.1, 0.05, 0.025, 0.0125];
     let t_end = 4.0;
     let exact = [1.0 / (1.0 + t_end * t_end)];
-    let err: Vec<f64> =
-        h.iter().map(|&h| fixed_step_error(&Rational, Method::Rodas5P, h, t_end, SVector::from([1.0]), &exact)).collect();
+    let err: Vec<f64> = h
+        .iter()
+        .map(|&h| fixed_step_error(&Rational, Method::Rodas5P, h, t_end, SVector::from([1.0]), &exact))
+        .collect();
     check_orders("rodas5p rational", 5.0, &h, &err);
     // on the linear problems the observed order is 6 (the errors of a
     // linear constant-coefficient problem cancel one order further along
@@ -171,8 +173,10 @@ fn rodas5p_is_fifth_order() {
     let model = ForcedOscillator { omega0: 2.0, force: 1.0, omega: 0.7 };
     let exact = model.exact(T_END, 0.5);
     let h = [0.2, 0.1, 0.05, 0.025];
-    let err: Vec<f64> =
-        h.iter().map(|&h| fixed_step_error(&model, Method::Rodas5P, h, T_END, SVector::from([0.5, 0.0]), &exact)).collect();
+    let err: Vec<f64> = h
+        .iter()
+        .map(|&h| fixed_step_error(&model, Method::Rodas5P, h, T_END, SVector::from([0.5, 0.0]), &exact))
+        .collect();
     let orders = observed_orders(&h, &err);
     println!("rodas5p forced: err {err:?}, orders {orders:.3?}");
     for o in orders {
@@ -182,8 +186,10 @@ fn rodas5p_is_fifth_order() {
 
 /// Rodas5P's dense output is its own interpolant of order 4: from an exact
 /// start, one step of size h, the interpolant's error inside the step is
-/// O(h⁵) (local order q + 1 = 5), at θ = 1/4, 1/2, 3/4. On both problems
-/// (the nonlinear one, the forced oscillator).
+/// O(h⁵) (local order q + 1 = 5), at θ = 1/4, 1/2, 3/4, on the forced
+/// oscillator. On the scalar nonlinear problem the observed local order is
+/// 6 (5.5, 5.9, 6.0 along the sweep: the h⁵ term of this one-component
+/// problem cancels); there the test asserts at least 5.
 #[test]
 fn rodas5p_dense_output_is_fourth_order() {
     fn local_dense_error<M: Model<N = nalgebra::Const<N>>, const N: usize>(
@@ -202,7 +208,11 @@ fn rodas5p_dense_output_is_fourth_order() {
         .iter()
         .map(|&h| local_dense_error(&Rational, SVector::from([1.0]), h, |t| SVector::from([1.0 / (1.0 + t * t)])))
         .collect();
-    check_orders("rodas5p dense (rational)", 5.0, &h, &err);
+    let orders = observed_orders(&h, &err);
+    println!("rodas5p dense (rational): err {err:?}, orders {orders:.3?}");
+    for o in orders {
+        assert!(o > 4.7, "rodas5p dense (rational): observed order {o:.3}");
+    }
     let model = ForcedOscillator { omega0: 2.0, force: 1.0, omega: 0.7 };
     let err: Vec<f64> = h
         .iter()

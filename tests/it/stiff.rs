@@ -163,7 +163,9 @@ impl filippov::Model for BigDecay {
 /// store no n×n matrix, still run it.
 #[test]
 fn ros4_on_a_huge_model_is_a_setup_error_before_allocating() {
-    for (n, method) in [(11_586, Method::Ros4), (200_000, Method::Ros4), (3_000_000, Method::Ros4), (11_586, Method::Rodas5P)] {
+    for (n, method) in
+        [(11_586, Method::Ros4), (200_000, Method::Ros4), (3_000_000, Method::Ros4), (11_586, Method::Rodas5P)]
+    {
         let model = BigDecay { n, evals: 0.into() };
         let x0 = nalgebra::DVector::from_element(n, 1.0);
         let e = setup_error(solve(&model, method, (0.0, 1.0), x0, &Options::default()));
@@ -195,12 +197,14 @@ fn rodas5p_uses_the_model_jacobian() {
     let (_, b) = fd_j.last().unwrap();
     println!("analytic {:?}\nfd {:?}", exact_j.stats, fd_j.stats);
     assert!((a - b).amax() < 1e-7);
-    // per step: 7 stage evaluations, f(t + h, x_new), ∂f/∂t; plus n per
-    // Jacobian by differences (a retried step keeps its Jacobian)
+    // at the start f(t0, x0) and the starting-step estimate's one
+    // evaluation; per attempt 7 stage evaluations; per accepted step
+    // f(t + h, x_new); per Jacobian ∂f/∂t, plus n = 3 by differences (a
+    // retried step keeps its Jacobian)
     for (sol, per_jacobian) in [(&exact_j, 1), (&fd_j, 4)] {
         let s = &sol.stats;
         assert_eq!(s.factorizations, s.steps + s.rejected);
-        assert_eq!(s.rhs_evals, 1 + 7 * (s.steps + s.rejected) + s.steps + per_jacobian * s.jacobians, "{s:?}");
+        assert_eq!(s.rhs_evals, 2 + 7 * (s.steps + s.rejected) + s.steps + per_jacobian * s.jacobians, "{s:?}");
     }
 }
 
@@ -259,7 +263,8 @@ fn roberts_grid() -> Vec<f64> {
 /// The example's accuracy check (`check_ans`): the WRMS norm of `y − ref`
 /// with weights `1/(rtol·|ref_i| + 10·atol_i)`; it passes below 1.
 fn check_ans(y: &SVector<f64, 3>, reference: &[f64; 3]) -> f64 {
-    let sum: f64 = (0..3).map(|i| ((y[i] - reference[i]) / (1e-4 * reference[i].abs() + 10.0 * ROBERTS_ATOL[i])).powi(2)).sum();
+    let sum: f64 =
+        (0..3).map(|i| ((y[i] - reference[i]) / (1e-4 * reference[i].abs() + 10.0 * ROBERTS_ATOL[i])).powi(2)).sum();
     (sum / 3.0).sqrt()
 }
 
@@ -294,13 +299,13 @@ fn rodas5p_passes_cvroberts_dns() {
     let tight_atol: Vec<f64> = ROBERTS_ATOL.iter().map(|a| a * 1e-12).collect();
     let tight = roberts(RobertsonRoots::new(true), 1e-12, tight_atol.clone());
     let check = roberts(RobertsonRoots::new(true), 1e-11, tight_atol.iter().map(|a| a * 10.0).collect());
-    let root = |sol: &filippov::Solution<nalgebra::Const<3>>, g: filippov::GuardId| {
-        let times: Vec<f64> = sol.events_of(g).map(|e| e.t).collect();
-        assert_eq!(times.len(), 1, "{times:?}");
+    // by name: a guard handle belongs to its own model's list
+    let root = |sol: &filippov::Solution<nalgebra::Const<3>>, name: &str| {
+        let times: Vec<f64> = sol.events.iter().filter(|e| sol.guard_name(e.guard) == Some(name)).map(|e| e.t).collect();
+        assert_eq!(times.len(), 1, "{name}: {times:?}");
         times[0]
     };
-    let probe = RobertsonRoots::new(false);
-    let (g1, g2) = (probe.g1, probe.g2);
+    let (g1, g2) = ("g1", "g2");
     let (t1, t2) = (root(&tight, g1), root(&tight, g2));
     println!("tight reference: g1 at {t1:.15e}, g2 at {t2:.15e}, {:?}", tight.stats);
     assert!(((root(&check, g1) - t1) / t1).abs() < 1e-8 && ((root(&check, g2) - t2) / t2).abs() < 1e-8);
@@ -381,8 +386,9 @@ fn rodas5p_locates_events_on_its_dense_output_of_a_stiff_problem() {
         // the step holding the event: the output points are the step ends
         let k = sol.t.iter().position(|&t| t >= te).unwrap();
         let (ta, tb) = (sol.t[k - 1], sol.t[k]);
-        let dense_err =
-            (0..=200).map(|j| ta + (tb - ta) * f64::from(j) / 200.0).map(|t| (sol.eval(t).unwrap()[0] - exact(t)).abs());
+        let dense_err = (0..=200)
+            .map(|j| ta + (tb - ta) * f64::from(j) / 200.0)
+            .map(|t| (sol.eval(t).unwrap()[0] - exact(t)).abs());
         let dense_err = dense_err.fold(0.0, f64::max);
         let bound = 1.5 * dense_err / third.sin() + 4.0 * f64::EPSILON;
         println!(
