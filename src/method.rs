@@ -42,7 +42,7 @@ pub enum Method {
     /// `N × N` matrices, which [`solve`](crate::solve) does not require).
     #[cfg_attr(feature = "csv", serde(rename = "ros4"))]
     Ros4,
-    /// Rodas5P (Steinebach 2023): 8-stage, L-stable, stiffly accurate
+    /// `Rodas5P` (Steinebach 2023): 8-stage, L-stable, stiffly accurate
     /// Rosenbrock method of order 5 with an embedded order-4 error estimate
     /// and its own order-4 dense output, for stiff problems at tight
     /// tolerances. The model's Jacobian when it gives one

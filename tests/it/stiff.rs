@@ -295,13 +295,16 @@ fn roberts(model: RobertsonRoots, rtol: f64, atol: Vec<f64>) -> filippov::Soluti
 ///   reference to 1e-5 (relative; SUNDIALS' was computed at rtol 1e-8).
 #[test]
 fn rodas5p_passes_cvroberts_dns() {
+    // digit for digit as in cvRoberts_dns.c (17 digits, past f64's)
+    #[allow(clippy::excessive_precision)]
     let sundials = [5.2083495894337328e-08, 2.0833399429795671e-13, 9.9999994791629776e-01];
     let tight_atol: Vec<f64> = ROBERTS_ATOL.iter().map(|a| a * 1e-12).collect();
     let tight = roberts(RobertsonRoots::new(true), 1e-12, tight_atol.clone());
     let check = roberts(RobertsonRoots::new(true), 1e-11, tight_atol.iter().map(|a| a * 10.0).collect());
     // by name: a guard handle belongs to its own model's list
     let root = |sol: &filippov::Solution<nalgebra::Const<3>>, name: &str| {
-        let times: Vec<f64> = sol.events.iter().filter(|e| sol.guard_name(e.guard) == Some(name)).map(|e| e.t).collect();
+        let times: Vec<f64> =
+            sol.events.iter().filter(|e| sol.guard_name(e.guard) == Some(name)).map(|e| e.t).collect();
         assert_eq!(times.len(), 1, "{name}: {times:?}");
         times[0]
     };

@@ -1,8 +1,8 @@
-//! Rodas5P (Steinebach 2023): an 8-stage, L-stable, stiffly accurate
+//! `Rodas5P` (Steinebach 2023): an 8-stage, L-stable, stiffly accurate
 //! Rosenbrock method of order 5 with an embedded order-4 estimate and an
 //! order-4 dense output, the coefficients as in OrdinaryDiffEq.jl's
 //! `Rodas5PTableau` (G. Steinebach, *Construction of Rosenbrock–Wanner
-//! method Rodas5P and numerical benchmarks within the Julia Differential
+//! method `Rodas5P` and numerical benchmarks within the Julia Differential
 //! Equations package*, BIT Numer. Math. 63, 27 (2023)).
 //!
 //! Stage i (the same form as [`Ros4`](super::Ros4)):
@@ -122,7 +122,7 @@ const H: [[f64; 8]; 3] = [
     ],
 ];
 
-/// Rodas5P's work space: the shared [`Linearization`] and the 8 stages of
+/// `Rodas5P`'s work space: the shared [`Linearization`] and the 8 stages of
 /// the last attempt (the dense output of an accepted step is built from
 /// them).
 pub(crate) struct Rodas5P<N: Dim>
@@ -207,7 +207,7 @@ where
         self.lin.bad_jacobian
     }
 
-    /// The order-4 interpolant of Rodas5P in the nested form of
+    /// The order-4 interpolant of `Rodas5P` in the nested form of
     /// [`DenseStep`]: with `Δ = x_new − x` and `k_j = Σ_i H[j][i] K_i`,
     /// `x(θ) = x + θΔ + θ(1 − θ)(k_1 + θ k_2 + θ² k_3)`, i.e.
     /// `r0 = x`, `r1 = Δ`, `r2 = k_1`, `r3 = k_2 + k_3`, `r4 = −k_3`
