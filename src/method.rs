@@ -48,7 +48,11 @@ pub enum Method {
     /// tolerances. The model's Jacobian when it gives one
     /// ([`Model::jacobian`](crate::Model::jacobian)), else forward
     /// differences; an LU per step. Implicit: run it with
-    /// [`solve_stiff`](crate::solve_stiff).
+    /// [`solve_stiff`](crate::solve_stiff). Known defect: with the exact
+    /// (set-valued) semantics it can end in
+    /// [`RunError::Chattering`](crate::RunError::Chattering) at a breakaway
+    /// from sticking (docs/benchmarks.md §8); use it on regularized and
+    /// smooth stiff models.
     #[cfg_attr(feature = "csv", serde(rename = "rodas5p"))]
     Rodas5P,
 }

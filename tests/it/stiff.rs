@@ -403,3 +403,29 @@ fn rodas5p_locates_events_on_its_dense_output_of_a_stiff_problem() {
         assert!((te - third).abs() <= bound, "rtol {rtol:e}: {te} vs π/3, bound {bound:e}");
     }
 }
+
+/// DEFECT (found with `filippov simulate lesson --method rodas5p`, every
+/// rtol from 1e-4 to 1e-12): the exact (set-valued) lesson run with
+/// Rodas5P ends in `Chattering` of the slip guard at its first breakaway
+/// from sticking (t ≈ 2.9757, "3 events within 0 time units"), where Ros4,
+/// DP5 and DOP853 run through. Suspected cause: Rodas5P's interpolant is
+/// not tangent to the field at the step's start (its slope at θ = 0 is
+/// `Δ + k_1`, not `h·f(t0, x0)`, unlike every other method's dense output),
+/// so right after the exit from sticking the velocity's trace can start on
+/// the wrong side of v = 0 and the slip guard is crossed again at once.
+#[test]
+#[ignore = "defect: Rodas5P chatters at the exact lesson's breakaway (see doc)"]
+fn rodas5p_runs_the_exact_lesson_through_its_breakaway() {
+    let model = WorkedModel::default();
+    let x0 = SVector::from([0.4, 0.0]);
+    let opts = Options::default().rtol(1e-8).atol(1e-10);
+    let reference = solve(&model, Method::Dop853, (0.0, 5.0), x0, &opts).unwrap();
+    let sol = solve(&model, Method::Rodas5P, (0.0, 5.0), x0, &opts);
+    let sol = match sol {
+        Ok(sol) => sol,
+        Err(e) => panic!("{e}"),
+    };
+    let ((_, a), (_, b)) = (sol.last().unwrap(), reference.last().unwrap());
+    assert!((a - b).amax() < 1e-6, "{a:?} vs {b:?}");
+    assert_eq!(sol.events.len(), reference.events.len());
+}
