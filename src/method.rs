@@ -48,11 +48,12 @@ pub enum Method {
     /// tolerances. The model's Jacobian when it gives one
     /// ([`Model::jacobian`](crate::Model::jacobian)), else forward
     /// differences; an LU per step. Implicit: run it with
-    /// [`solve_stiff`](crate::solve_stiff). Known defect: with the exact
-    /// (set-valued) semantics it can end in
-    /// [`RunError::Chattering`](crate::RunError::Chattering) at a breakaway
-    /// from sticking (docs/benchmarks.md §8); use it on regularized and
-    /// smooth stiff models.
+    /// [`solve_stiff`](crate::solve_stiff). For regularized and smooth
+    /// stiff models: a switching surface or a contact under the exact
+    /// semantics is refused with
+    /// [`SetupError::ExactSurfaceUnsupported`](crate::SetupError::ExactSurfaceUnsupported)
+    /// (its interpolant does not start with the field's slope, so a
+    /// departure from a surface would not be resolved; docs/benchmarks.md §8).
     #[cfg_attr(feature = "csv", serde(rename = "rodas5p"))]
     Rodas5P,
 }

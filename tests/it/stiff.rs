@@ -3,7 +3,7 @@
 //! and the regularized friction model they exist for.
 
 use crate::common::solve_stiff as solve;
-use filippov::{Method, Options, Semantics};
+use filippov::{Method, Options, Semantics, SetupError};
 use filippov_problems::{ForcedOscillator, Robertson, RobertsonFd, WorkedModel};
 use nalgebra::SVector;
 
@@ -404,28 +404,33 @@ fn rodas5p_locates_events_on_its_dense_output_of_a_stiff_problem() {
     }
 }
 
-/// DEFECT (found with `filippov simulate lesson --method rodas5p`, every
-/// rtol from 1e-4 to 1e-12): the exact (set-valued) lesson run with
-/// Rodas5P ends in `Chattering` of the slip guard at its first breakaway
-/// from sticking (t ≈ 2.9757, "3 events within 0 time units"), where Ros4,
-/// DP5 and DOP853 run through. Suspected cause: Rodas5P's interpolant is
-/// not tangent to the field at the step's start (its slope at θ = 0 is
-/// `Δ + k_1`, not `h·f(t0, x0)`, unlike every other method's dense output),
-/// so right after the exit from sticking the velocity's trace can start on
-/// the wrong side of v = 0 and the slip guard is crossed again at once.
+/// Rodas5P's interpolant does not start a step with the field's slope (its
+/// slope at θ = 0 is `Δ + k_1`, not `h·f(t0, x0)`), so a tangential
+/// departure from an exact surface — the lesson's breakaway from sticking —
+/// read as an immediate crossing back (found with `filippov simulate lesson
+/// --method rodas5p`: `Chattering` at t ≈ 2.9757 at every rtol). Until the
+/// engine resolves such departures without the start slope, the exact run is
+/// refused before it starts, by a typed error naming the surface; the same
+/// model regularized runs to DOP853's end state.
 #[test]
-#[ignore = "defect: Rodas5P chatters at the exact lesson's breakaway (see doc)"]
-fn rodas5p_runs_the_exact_lesson_through_its_breakaway() {
+fn rodas5p_refuses_exact_surfaces_and_runs_them_regularized() {
     let model = WorkedModel::default();
     let x0 = SVector::from([0.4, 0.0]);
     let opts = Options::default().rtol(1e-8).atol(1e-10);
-    let reference = solve(&model, Method::Dop853, (0.0, 5.0), x0, &opts).unwrap();
-    let sol = solve(&model, Method::Rodas5P, (0.0, 5.0), x0, &opts);
-    let sol = match sol {
-        Ok(sol) => sol,
-        Err(e) => panic!("{e}"),
-    };
+    let e = setup_error(solve(&model, Method::Rodas5P, (0.0, 5.0), x0, &opts));
+    assert!(
+        matches!(&e, SetupError::ExactSurfaceUnsupported { method: Method::Rodas5P, name } if name == "slip"),
+        "{e:?}"
+    );
+    // Ros4 runs the exact model (the refusal is Rodas5P's only)
+    assert!(solve(&model, Method::Ros4, (0.0, 5.0), x0, &opts).is_ok());
+    // regularized: Rodas5P against DOP853 on the same regularized field
+    let reg = opts.clone().semantics(Semantics::Tanh(0.02));
+    let reference = solve(&model, Method::Dop853, (0.0, 20.0), x0, &reg.clone().rtol(1e-12).atol(1e-14)).unwrap();
+    let sol = solve(&model, Method::Rodas5P, (0.0, 20.0), x0, &reg).unwrap();
     let ((_, a), (_, b)) = (sol.last().unwrap(), reference.last().unwrap());
-    assert!((a - b).amax() < 1e-6, "{a:?} vs {b:?}");
-    assert_eq!(sol.events.len(), reference.events.len());
+    // rtol 1e-8 over 20 s of a field with Lipschitz constant ~1/vs = 50 near
+    // v = 0: the global error stays within 1e-5 (measured 4.5e-9 at t = 20 in
+    // docs/benchmarks.md §8; the bound is the tolerance times the growth)
+    assert!((a - b).amax() < 1e-5, "{a:?} vs {b:?}");
 }
