@@ -9,6 +9,7 @@ mod allocations;
 mod analysis;
 mod api;
 mod attack_hybrid;
+mod attack_perf;
 mod attack_zeno;
 mod backward;
 mod chains;
