@@ -141,10 +141,12 @@ fn rodas5p_departure_from_a_kink_at_t0_and_return() {
 #[test]
 fn rodas5p_backward_with_terminal_and_non_affine_observer() {
     let lambda = -5.0;
-    let model = Closure::<1>::new(move |t, x, _, dx| dx[0] = lambda * (x[0] - t.cos()) - t.sin())
-        .with_guards(vec![Guard::terminal("half").affine(vec![(0, 1.0)]), Guard::observer("sq")], |k, _, x, _| {
+    let model = Closure::<1>::new(move |t, x, _, dx| dx[0] = lambda * (x[0] - t.cos()) - t.sin()).with_guards(
+        vec![Guard::terminal("half").affine(vec![(0, 1.0)]), Guard::observer("sq")],
+        |k, _, x, _| {
             if k == 0 { x[0] - 0.5 } else { x[0] * x[0] - 0.25 }
-        });
+        },
+    );
     let opts = Options::default().rtol(1e-10).atol(1e-12);
     for method in [Method::Ros4, Method::Rodas5P] {
         let sol = solve_stiff(&model, method, (2.0, 0.0), SVector::from([2.0f64.cos()]), &opts).unwrap();
@@ -350,10 +352,13 @@ fn rodas5p_contact_under_tanh_is_refused_or_exact() {
     let opts = Options::default().rtol(1e-10).atol(1e-12).semantics(filippov::Semantics::Tanh(0.01));
     for method in [Method::Ros4, Method::Rodas5P] {
         match solve_stiff(&ball, method, (0.0, t_end), SVector::from([h, 0.0]), &opts) {
-            Err(SolveError::Setup(filippov::SetupError::ExactSurfaceUnsupported { .. })) => {}
+            Err(SolveError::Setup(filippov::SetupError::ExactSurfaceUnsupported { .. })) => {
+                println!("{method:?}: refused")
+            }
             Err(err) => panic!("{method:?}: {err}"),
             Ok(sol) => {
                 let r: Vec<f64> = sol.events.iter().filter(|e| e.kind == EventKind::Reset).map(|e| e.t).collect();
+                println!("{method:?}: ran, {} impacts", r.len());
                 assert_eq!(r.len(), exact.len(), "{method:?}: {r:?} vs {exact:?}");
                 for (a, b) in r.iter().zip(&exact) {
                     assert!((a - b).abs() < 1e-9, "{method:?}: {a} vs {b}");
