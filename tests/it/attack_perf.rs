@@ -427,3 +427,20 @@ fn backward_chain_by_component_agrees_with_the_whole_field() {
     assert_eq!(a.0, b.0);
     assert_eq!(a.1, b.1);
 }
+
+/// The same ball under `Semantics::Tanh` with Rodas5P past its Zeno time
+/// (a contact is not refused under Tanh): it must come to rest on the
+/// floor (x = v = 0 to the tolerance, 1e-8) and log what Ros4 logs (the
+/// same number of events: Ros4's interpolant starts with the field's
+/// slope, Rodas5P's does not, which is why exact surfaces are refused).
+#[test]
+fn rodas5p_contact_under_tanh_comes_to_rest_past_zeno() {
+    let ball = filippov_problems::BouncingBall::new(9.81, 0.5);
+    let opts = Options::default().rtol(1e-10).atol(1e-12).semantics(filippov::Semantics::Tanh(0.01));
+    let run = |method| solve_stiff(&ball, method, (0.0, 3.0), SVector::from([1.0, 0.0]), &opts);
+    let (a, b) = (run(Method::Ros4).unwrap(), run(Method::Rodas5P).unwrap());
+    let (xa, xb) = (a.last().unwrap().1, b.last().unwrap().1);
+    println!("Ros4: {} events, end {xa:?}; Rodas5P: {} events, end {xb:?}", a.events.len(), b.events.len());
+    assert!(xb[0].abs() < 1e-8 && xb[1].abs() < 1e-8, "Rodas5P end {xb:?}");
+    assert_eq!(a.events.len(), b.events.len());
+}
