@@ -20,11 +20,7 @@ fn chain(n: usize) -> (FrictionChain, DVector<f64>) {
     let model = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
     // stuck on the belt, staggered positions so that the blocks break loose
     // at different times
-    let mut x0 = DVector::zeros(2 * n);
-    for i in 0..n {
-        x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
-        x0[2 * i + 1] = 0.2;
-    }
+    let x0 = FrictionChain::spread_start(n, 0.2, 0.0);
     (model, x0)
 }
 

@@ -16,7 +16,6 @@ use std::time::Instant;
 
 use filippov::{EventStates, Method, Options, SolveError, solve};
 use filippov_problems::FrictionChain;
-use nalgebra::DVector;
 
 fn peak_rss_mb() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
@@ -39,11 +38,7 @@ fn main() -> ExitCode {
         }
     };
     let model = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
-    let mut x0 = DVector::zeros(2 * n);
-    for i in 0..n {
-        x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
-        x0[2 * i + 1] = 0.2;
-    }
+    let x0 = FrictionChain::spread_start(n, 0.2, 0.0);
     let opts = Options::default().rtol(1e-8).atol(1e-10).uniform_grid(0.0, t_end, 0.01).event_states(states);
     let start = Instant::now();
     let sol = match solve(model, Method::Dopri5, (0.0, t_end), x0, &opts) {

@@ -367,6 +367,19 @@ pub struct FrictionChain {
 }
 
 impl FrictionChain {
+    /// The spread start the chain studies use: block `i` at
+    /// `0.8·(frac(i·φ⁻¹) − ½)` from its rest position, moving at
+    /// `vb + dv·(frac(i·(√2 − 1)) − ½)` (quasi-random, reproducible: with a
+    /// small `dv` every block sticks at once and breaks away alone).
+    pub fn spread_start(n: usize, vb: f64, dv: f64) -> DVector<f64> {
+        let mut x0 = DVector::zeros(2 * n);
+        for i in 0..n {
+            x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
+            x0[2 * i + 1] = vb + dv * ((i as f64 * 0.414_213_562_4).fract() - 0.5);
+        }
+        x0
+    }
+
     /// `n` blocks of mass `m`, springs `k` to the wall and `kc` between
     /// neighbours, kinetic and static friction `fc ≤ fs`, belt speed `vb`.
     pub fn new(n: usize, m: f64, k: f64, kc: f64, fc: f64, fs: f64, vb: f64) -> Self {

@@ -37,7 +37,7 @@ use std::f64::consts::PI;
 
 use filippov::{Advance, Method, Options, Run};
 use filippov_problems::{CoulombOscillator, FrictionChain};
-use nalgebra::{DVector, Dim, SVector};
+use nalgebra::{Dim, SVector};
 
 /// The system allocator, counting every `alloc`, `alloc_zeroed` and
 /// `realloc` call of the calling thread.
@@ -202,11 +202,7 @@ fn belt_stick_slip_events_allocate_nothing() {
 fn friction_chain_events_allocate_nothing() {
     let n = 100;
     let chain = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
-    let mut x0 = DVector::zeros(2 * n);
-    for i in 0..n {
-        x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
-        x0[2 * i + 1] = 0.2 + 0.01 * ((i as f64 * 0.414_213_562_4).fract() - 0.5);
-    }
+    let x0 = FrictionChain::spread_start(n, 0.2, 0.01);
     let opts = Options::default().rtol(1e-8).atol(1e-10);
     let run = Run::new(chain, Method::Dopri5, (0.0, 5.0), x0, &opts).unwrap();
     check("chain100", &tally(run, true, 81), 162, WARM_UP_ALLOCATIONS_CHAIN);

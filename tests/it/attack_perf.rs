@@ -6,7 +6,6 @@
 //! `#[ignore = "defect: ..."]` fails on the engine as it is: it is the
 //! reproduction of that defect.
 
-use filippov::nalgebra::DVector;
 use filippov::{EventKind, Guard, GuardId, Guards, Method, Mode, Model, Options, RunError, SolveError, State};
 use filippov_problems::FrictionChain;
 use nalgebra::SVector;
@@ -197,11 +196,7 @@ fn rodas5p_nan_from_the_model_mid_run_is_a_typed_error() {
 fn a_component_lying_only_mid_step_is_caught_or_harmless() {
     let n = 3;
     let chain = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
-    let mut x0 = DVector::zeros(2 * n);
-    for i in 0..n {
-        x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
-        x0[2 * i + 1] = 0.2 + 0.01 * ((i as f64 * 0.414_213_562_4).fract() - 0.5);
-    }
+    let x0 = FrictionChain::spread_start(n, 0.2, 0.01);
     let opts = Options::default().rtol(1e-8).atol(1e-10);
     let honest = filippov::solve(&chain, Method::Dopri5, (0.0, 20.0), x0.clone(), &opts).unwrap();
     assert!(honest.stats.component_evals > 0, "exits by component");
@@ -377,11 +372,7 @@ fn rodas5p_contact_under_tanh_is_refused_or_exact() {
 fn backward_chain_by_component_agrees_with_the_whole_field() {
     let n = 4;
     let chain = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
-    let mut x0 = DVector::zeros(2 * n);
-    for i in 0..n {
-        x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
-        x0[2 * i + 1] = 0.2 + 0.3 * ((i as f64 * 0.414_213_562_4).fract() - 0.5);
-    }
+    let x0 = FrictionChain::spread_start(n, 0.2, 0.3);
     struct Hidden<'a>(&'a FrictionChain);
     impl Model for Hidden<'_> {
         type N = filippov::nalgebra::Dyn;

@@ -13,11 +13,7 @@ use filippov_problems::FrictionChain;
 /// away one by one (`examples/stuck_chain.rs` with `DV=0.01`).
 fn stuck_start(n: usize) -> (FrictionChain, DVector<f64>) {
     let model = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
-    let mut x0 = DVector::zeros(2 * n);
-    for i in 0..n {
-        x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
-        x0[2 * i + 1] = 0.2 + 0.01 * ((i as f64 * 0.414_213_562_4).fract() - 0.5);
-    }
+    let x0 = FrictionChain::spread_start(n, 0.2, 0.01);
     (model, x0)
 }
 

@@ -515,11 +515,7 @@ proptest::proptest! {
 fn stuck_chain_evaluations_per_event_do_not_grow_with_n() {
     let per_event = |n: usize| {
         let model = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
-        let mut x0 = DVector::zeros(2 * n);
-        for i in 0..n {
-            x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
-            x0[2 * i + 1] = 0.2 + 0.01 * ((i as f64 * 0.414_213_562_4).fract() - 0.5);
-        }
+        let x0 = FrictionChain::spread_start(n, 0.2, 0.01);
         let sol = ok!(solve(&model, Method::Dopri5, (0.0, 5.0), x0, &Options::default().rtol(1e-8).atol(1e-10)), n);
         let (s, events) = (sol.stats, sol.events.len() as f64);
         println!("N = {n}: {events} events, {:?}", s);

@@ -138,11 +138,7 @@ fn event_records_hold_the_guard_sides_and_the_state_only_when_kept() {
 
     // a chain of 40 blocks (80 components > AUTO_EVENT_STATE_MAX) does not
     let chain = FrictionChain::new(40, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
-    let mut x0 = DVector::zeros(80);
-    for i in 0..40 {
-        x0[2 * i] = 0.8 * ((i as f64 * 0.618_033_988_7).fract() - 0.5);
-        x0[2 * i + 1] = 0.2;
-    }
+    let x0 = FrictionChain::spread_start(40, 0.2, 0.0);
     let opts = Options::default().rtol(1e-8).atol(1e-10);
     let sol = solve(&chain, Method::Dopri5, (0.0, 5.0), x0.clone(), &opts).unwrap();
     assert!(sol.events.len() > 40);
