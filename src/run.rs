@@ -230,7 +230,10 @@ where
         let run = match method {
             Method::Rk4 => Self::with_scheme::<_, Rk4<N>>(problem, opts, backward),
             Method::Dopri5 => Self::with_scheme::<_, Dopri5<N>>(problem, opts, backward),
-            _ => Self::with_scheme::<_, Dop853<N>>(problem, opts, backward),
+            Method::Dop853 => Self::with_scheme::<_, Dop853<N>>(problem, opts, backward),
+            // refused above, before any setup work; listed (no catch-all)
+            // so that a new method cannot silently run as another one
+            Method::Ros4 | Method::Rodas5P => return Err(SetupError::NeedsSolveStiff { method }.into()),
         }?;
         run.with_terminal_after(opts)
     }
