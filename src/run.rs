@@ -9,7 +9,7 @@ use nalgebra::{DefaultAllocator, Dim, OMatrix, U1, allocator::Allocator};
 
 use crate::error::{RunError, SetupError};
 use crate::events::{Drive, Problem, Stepped, start};
-use crate::integration::method::{Dop853, Dopri5, Rk4, Rodas5P, Ros4, Scheme};
+use crate::integration::method::{Dop853, Dopri5, Rk4, Rodas5P, Ros4};
 use crate::method::Method;
 use crate::model::{Direction, GuardId, GuardKind, Guards, Mode, Model, Semantics, State};
 use crate::options::{Options, check_span};
@@ -199,6 +199,9 @@ where
     Predicate(PredicateFn<'a, N>),
 }
 
+/// The engine's start for one model and one method (`events::start`).
+type StartFn<'a, M> = fn(Problem<'_, M>) -> Result<Box<dyn Drive<<M as Model>::N> + 'a>, SolveError<<M as Model>::N>>;
+
 impl<'a, N: Dim> Run<'a, N>
 where
     DefaultAllocator: Allocator<N>,
@@ -228,9 +231,9 @@ where
         let model = Directed::new(UnderSemantics::new(model, opts), backward);
         let problem = Problem { model, t_span: span, x0, opts: &engine_opts };
         let run = match method {
-            Method::Rk4 => Self::with_scheme::<_, Rk4<N>>(problem, opts, backward),
-            Method::Dopri5 => Self::with_scheme::<_, Dopri5<N>>(problem, opts, backward),
-            Method::Dop853 => Self::with_scheme::<_, Dop853<N>>(problem, opts, backward),
+            Method::Rk4 => Self::with_scheme(problem, opts, backward, start::<_, Rk4<N>>),
+            Method::Dopri5 => Self::with_scheme(problem, opts, backward, start::<_, Dopri5<N>>),
+            Method::Dop853 => Self::with_scheme(problem, opts, backward, start::<_, Dop853<N>>),
             // refused above, before any setup work; listed (no catch-all)
             // so that a new method cannot silently run as another one
             Method::Ros4 | Method::Rodas5P => return Err(SetupError::NeedsSolveStiff { method }.into()),
@@ -269,9 +272,9 @@ where
         let model = Directed::new(UnderSemantics::new(model, opts), backward);
         let problem = Problem { model, t_span: span, x0, opts: &engine_opts };
         let run = if method == Method::Rodas5P {
-            Self::with_scheme::<_, Rodas5P<N>>(problem, opts, backward)
+            Self::with_scheme(problem, opts, backward, start::<_, Rodas5P<N>>)
         } else {
-            Self::with_scheme::<_, Ros4<N>>(problem, opts, backward)
+            Self::with_scheme(problem, opts, backward, start::<_, Ros4<N>>)
         }?;
         run.with_terminal_after(opts)
     }
@@ -291,15 +294,18 @@ where
     }
 
     /// The run of `problem` (in engine time; `opts` as the user gave them).
-    fn with_scheme<M: Model<N = N> + 'a, S: Scheme<N> + 'a>(
+    /// `start` is [`start`] for the run's method: this function (the rest of
+    /// the set-up) is compiled once per model, not per model and method.
+    fn with_scheme<M: Model<N = N> + 'a>(
         problem: Problem<'_, M>,
         opts: &Options,
         backward: bool,
+        start: StartFn<'a, M>,
     ) -> Result<Self, SolveError<N>> {
         check_storage(problem.model.dim().value(), opts)?;
         let (t_end, grid) = (problem.t_span.1, problem.opts.grid.is_some());
         let scratch = State::<N>::zeros_generic(problem.model.dim(), U1);
-        let mut drive = match start::<M, S>(problem) {
+        let mut drive = match start(problem) {
             Ok(drive) => drive,
             Err(SolveError::Run(mut inc)) if backward => {
                 inc.error = map_error_time(inc.error, |s| -s);

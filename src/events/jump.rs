@@ -51,7 +51,6 @@ use crate::error::RunError;
 use crate::events::classify::project;
 use crate::events::transition::{Decided, Jump, Transition, decide_mode};
 use crate::events::{Change, Engine};
-use crate::integration::method::Scheme;
 use crate::model::{Guard, GuardKind, Mode, Model, State};
 use crate::solution::log::EventKind;
 
@@ -155,7 +154,7 @@ fn changes(before: &Mode, after: &Mode, guards: &[Guard], skip: &[usize], logged
     }
 }
 
-impl<M: Model, S: Scheme<M::N>> Engine<M, S>
+impl<M: Model> Engine<M>
 where
     DefaultAllocator: Allocator<M::N>,
 {

@@ -54,7 +54,7 @@ use crate::error::{RunError, SetupError};
 use crate::events::switched::Switched;
 use crate::integration::dense::DenseStep;
 use crate::integration::integrator::{Integrator, StartError, check_tolerances};
-use crate::integration::method::Scheme;
+use crate::integration::method::{DynStepper, Method, Scheme};
 use crate::model::{Guard, GuardKind, Guards};
 use crate::model::{Misuse, Mode, Model, State};
 use crate::options::check_span;
@@ -68,6 +68,7 @@ use locate::Bracket;
 use record::{ChatterMonitor, Progress, grid_until, record_start, record_step};
 use restart::StepMemory;
 use search::Resume;
+use smooth::Smooth;
 
 /// One run as the entry points hand it over: the model, the span, the
 /// initial state, the options.
@@ -336,13 +337,13 @@ fn misuse_error(m: Misuse, t: f64, guards: usize, slots: usize) -> RunError {
 /// come with the engine's start): names, dimension, span, grid, step
 /// options, initial state, tolerances, guard declarations. Returns the
 /// solution to fill and the model's guards.
-fn check_setup<M: Model, S: Scheme<M::N>>(p: &Problem<'_, M>) -> Result<(Solution<M::N>, Guards), SetupError>
+fn check_setup<M: Model>(p: &Problem<'_, M>, method: Method) -> Result<(Solution<M::N>, Guards), SetupError>
 where
     DefaultAllocator: Allocator<M::N>,
 {
     let (model, x0, opts) = (&p.model, &p.x0, p.opts);
     let names = model.state_names();
-    let mut sol = Solution::new(names, S::METHOD, opts.dense_output);
+    let mut sol = Solution::new(names, method, opts.dense_output);
     let n = model.dim().value();
     if sol.names.len() != n {
         let got = sol.names.len();
@@ -357,7 +358,7 @@ where
         return Err(SetupError::DimensionMismatch { what: "initial state", expected: n, got: x0.len() });
     }
     // every option is checked before the model is evaluated (the guard checks at t0)
-    check_tolerances(S::METHOD, opts, x0.as_slice())?;
+    check_tolerances(method, opts, x0.as_slice())?;
     let declared = model.guards();
     sol.set_guards(&declared);
     sol.set_event_states(opts.keeps_event_states(n));
@@ -372,13 +373,44 @@ where
 /// loop of [`smooth`] for a model without guards), as the driver the
 /// stepping [`Run`](crate::Run) owns. A run that stops at t0 keeps its
 /// initial point, like any other partial run.
-pub(crate) fn start<'a, M: Model + 'a, S: Scheme<M::N> + 'a>(
+///
+/// Only the two constructors below depend on the method `S`; the rest
+/// ([`start_with`]) is compiled once per model.
+pub(crate) fn start<'a, M: Model + 'a, S: Scheme<M::N> + 'static>(
     p: Problem<'_, M>,
 ) -> Result<Box<dyn Drive<M::N> + 'a>, SolveError<M::N>>
 where
     DefaultAllocator: Allocator<M::N>,
 {
-    let (sol, declared) = check_setup::<M, S>(&p)?;
+    start_with(p, S::METHOD, Smooth::<M, S>::driver, new_stepper::<M, S>)
+}
+
+/// A fresh `S` as the event engine holds it.
+fn new_stepper<M: Model, S: Scheme<M::N> + 'static>(n: M::N) -> Box<DynStepper<Shared<M>>>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    Box::new(S::new(n))
+}
+
+/// The plain step loop's start ([`Smooth::driver`] for the run's method).
+type SmoothStart<'a, M> = fn(
+    Problem<'_, M>,
+    Solution<<M as Model>::N>,
+) -> Result<Box<dyn Drive<<M as Model>::N> + 'a>, SolveError<<M as Model>::N>>;
+
+/// [`start`] for the method `method`, whose plain step loop `smooth` and
+/// event-engine stepper `stepper` start.
+fn start_with<'a, M: Model + 'a>(
+    p: Problem<'_, M>,
+    method: Method,
+    smooth: SmoothStart<'a, M>,
+    stepper: fn(M::N) -> Box<DynStepper<Shared<M>>>,
+) -> Result<Box<dyn Drive<M::N> + 'a>, SolveError<M::N>>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    let (sol, declared) = check_setup(&p, method)?;
     let Problem { model, t_span, x0, opts } = p;
     let grid = opts.grid.as_deref();
     let x_first = x0.clone();
@@ -390,14 +422,12 @@ where
         e => e,
     };
     if declared.is_empty() {
-        return match smooth::Smooth::<M, S>::start(Problem { model, t_span, x0, opts }, sol) {
-            Ok(run) => Ok(Box::new(run)),
-            Err(e) => Err(keep_t0(e)),
-        };
+        return smooth(Problem { model, t_span, x0, opts }, sol).map_err(keep_t0);
     }
     let wrapper = Rc::new(Switched::new(model, &declared, opts.semantics));
     wrapper.set_time_scale(1e-3 * (t_span.1 - t_span.0));
-    match Engine::<M, S>::start(wrapper, t_span, x0, opts, sol) {
+    let stepper = stepper(wrapper.dim());
+    match Engine::<M>::start(wrapper, stepper, t_span, x0, opts, sol) {
         Ok(engine) => Ok(Box::new(engine)),
         Err(e) => Err(keep_t0(e)),
     }
@@ -493,12 +523,14 @@ where
 /// One run of the event engine. The state is grouped by the stage that
 /// owns it: `samples` (detect reads, restart refreshes), `memory`
 /// (restart), `progress` (record), `count` and `sol` (record).
-struct Engine<M: Model, S: Scheme<M::N>>
+struct Engine<M: Model>
 where
     DefaultAllocator: Allocator<M::N>,
 {
     w: Rc<Switched<M>>,
-    integ: Integrator<Shared<M>, S>,
+    /// The method is a trait object ([`Stepper`]): the engine is compiled
+    /// once per model, not once per model and method.
+    integ: Integrator<Shared<M>, DynStepper<Shared<M>>>,
     guards: Rc<[Guard]>,
     /// Guards that produce events in this run (all in exact runs; terminal
     /// and observer guards only in regularized and naive runs).
@@ -546,13 +578,14 @@ where
     spare: Option<transition::Transition<M::N>>,
 }
 
-impl<M: Model, S: Scheme<M::N>> Engine<M, S>
+impl<M: Model> Engine<M>
 where
     DefaultAllocator: Allocator<M::N>,
 {
     /// Checks at t0, the initial mode, the integrator.
     fn start(
         w: Rc<Switched<M>>,
+        stepper: Box<DynStepper<Shared<M>>>,
         t_span: (f64, f64),
         x0: State<M::N>,
         opts: &Options,
@@ -588,10 +621,11 @@ where
             return Err(SolveError::Run(Box::new(Incomplete { error, solution: sol })));
         }
         let init_evals = w.model_evals();
-        let integ = match Integrator::<_, S>::new(Shared(Rc::clone(&w)), mode.clone(), t0, x_start.clone(), opts) {
-            Ok(i) => i,
-            Err(e) => return Err(start_failure(e, sol)),
-        };
+        let integ =
+            match Integrator::with_stepper(Shared(Rc::clone(&w)), stepper, mode.clone(), t0, x_start.clone(), opts) {
+                Ok(i) => i,
+                Err(e) => return Err(start_failure(e, sol)),
+            };
         let zero = State::<M::N>::zeros_generic(w.dim(), U1);
         let mut engine = Engine {
             w,
@@ -849,7 +883,7 @@ where
     }
 }
 
-impl<M: Model, S: Scheme<M::N>> Drive<M::N> for Engine<M, S>
+impl<M: Model> Drive<M::N> for Engine<M>
 where
     DefaultAllocator: Allocator<M::N>,
 {

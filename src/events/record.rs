@@ -9,7 +9,7 @@ use crate::events::Engine;
 use crate::events::transition::Transition;
 use crate::integration::dense::DenseStep;
 use crate::integration::integrator::Integrator;
-use crate::integration::method::Scheme;
+use crate::integration::method::Stepper;
 use crate::model::{GuardId, Mode, Model, State};
 use crate::options::CHATTER_WINDOW;
 use crate::solution::Solution;
@@ -35,7 +35,7 @@ where
 }
 
 /// Output of a step without events (or whose events only record).
-pub(crate) fn record_step<M: Model, S: Scheme<M::N>>(
+pub(crate) fn record_step<M: Model, S: Stepper<M> + ?Sized>(
     sol: &mut Solution<M::N>,
     integ: &mut Integrator<M, S>,
     grid: Option<&[f64]>,
@@ -240,7 +240,7 @@ impl Progress {
     }
 }
 
-impl<M: Model, S: Scheme<M::N>> Engine<M, S>
+impl<M: Model> Engine<M>
 where
     DefaultAllocator: Allocator<M::N>,
 {

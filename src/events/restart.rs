@@ -24,7 +24,7 @@ use crate::events::locate::Bracket;
 use crate::events::transition::Transition;
 use crate::events::{Engine, Found, Reason, checks, non_finite_guard};
 use crate::integration::integrator::Integrator;
-use crate::integration::method::Scheme;
+use crate::integration::method::Stepper;
 use crate::model::{GuardKind, Mode, Model, State};
 
 /// Modes whose first step the memory keeps: its table is allocated once,
@@ -84,7 +84,7 @@ impl StepMemory {
 
     /// The proposal after an event into `mode` (`changed`: it differs from
     /// the mode before), `spacing` after the previous event of its guards.
-    pub(super) fn propose<W: Model, S: Scheme<W::N>>(
+    pub(super) fn propose<W: Model, S: Stepper<W> + ?Sized>(
         &mut self,
         integ: &mut Integrator<W, S>,
         mode: &Mode,
@@ -130,7 +130,7 @@ fn surface_offset(br: &Bracket, h: f64) -> f64 {
     2.0 * (br.g_before.abs().max(br.g_after.abs()) + h.abs())
 }
 
-impl<M: Model, S: Scheme<M::N>> Engine<M, S>
+impl<M: Model> Engine<M>
 where
     DefaultAllocator: Allocator<M::N>,
 {

@@ -18,7 +18,7 @@ use crate::events::record::{grid_until, record_step};
 use crate::events::switched::{SlideEval, Switched};
 use crate::events::{Engine, Found, Reason, StepView, checks, event_time, non_finite_guard, sliding_set_into};
 use crate::integration::dense;
-use crate::integration::method::{Method, Scheme};
+use crate::integration::method::Method;
 use crate::model::{GuardKind, Model, State};
 use crate::options::MAX_RESOLUTION_SAMPLES;
 use crate::solution::log::EventKind;
@@ -54,7 +54,7 @@ pub(super) struct Resume {
     isolated: Vec<(usize, f64)>,
 }
 
-impl<M: Model, S: Scheme<M::N>> Engine<M, S>
+impl<M: Model> Engine<M>
 where
     DefaultAllocator: Allocator<M::N>,
 {
@@ -110,7 +110,7 @@ where
             }
             // built once per step, on the first guard that needs it
             self.integ.ensure_dense();
-            if S::METHOD == Method::Dop853 {
+            if self.integ.method() == Method::Dop853 {
                 self.measure_quartic(i);
             }
             if let Some(f) = self.zero_of(i, th0, ta, tb)? {
@@ -145,7 +145,7 @@ where
     /// measured on the last step that built it (scaled by h⁴), stays on
     /// the old side is cleared without building the interpolant.
     fn cleared_without_dense(&self, i: usize) -> bool {
-        if S::METHOD != Method::Dop853 {
+        if self.integ.method() != Method::Dop853 {
             return false;
         }
         let (Some(grad), q) = (&self.guards[i].gradient, self.samples.quartic[i]) else { return false };

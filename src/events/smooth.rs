@@ -61,6 +61,18 @@ where
         Ok(run)
     }
 
+    /// [`Smooth::start`] as the run's driver.
+    pub(super) fn driver<'a>(
+        p: Problem<'_, M>,
+        sol: Solution<M::N>,
+    ) -> Result<Box<dyn Drive<M::N> + 'a>, SolveError<M::N>>
+    where
+        M: 'a,
+        S: 'a,
+    {
+        Ok(Box::new(Self::start(p, sol)?))
+    }
+
     /// A handle the model read (every handle is foreign here).
     fn misuse(&self, t: f64) -> Option<RunError> {
         self.integ.mode().take_misuse().map(|m| misuse_error(m, t, 0, self.slots))

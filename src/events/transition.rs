@@ -16,7 +16,6 @@ use crate::events::classify::{
 };
 use crate::events::switched::{SlideEval, Switched};
 use crate::events::{Engine, Found, Reason};
-use crate::integration::method::Scheme;
 use crate::model::{Guard, GuardKind, Mode, Model, State};
 use crate::options::{Options, Repelling, Semantics};
 use crate::solution::log::{Event, EventKind};
@@ -101,7 +100,7 @@ where
     pub(super) zeno: Option<(usize, f64)>,
 }
 
-impl<M: Model, S: Scheme<M::N>> Engine<M, S>
+impl<M: Model> Engine<M>
 where
     DefaultAllocator: Allocator<M::N>,
 {

@@ -13,7 +13,7 @@ use crate::error::{RunError, SetupError};
 use crate::integration::Stats;
 use crate::integration::controller::Controller;
 use crate::integration::dense::DenseStep;
-use crate::integration::method::{Field, Method, Scheme, Step, Tolerances};
+use crate::integration::method::{Field, Method, Scheme, Step, Stepper, Tolerances};
 use crate::model::{Mode, Model, State};
 use crate::options::Options;
 
@@ -84,12 +84,18 @@ fn robust_norm(v: impl Iterator<Item = f64> + Clone) -> f64 {
 pub(crate) struct Integrator<M, S>
 where
     M: Model,
-    S: Scheme<M::N>,
+    S: Stepper<M> + ?Sized,
     DefaultAllocator: Allocator<M::N>,
 {
     model: M,
     mode: Mode,
-    scheme: S,
+    /// Boxed so that `S` may be a trait object (the event engine's
+    /// [`DynStepper`](crate::integration::method::DynStepper)).
+    scheme: Box<S>,
+    /// The scheme's method and whether it has an error estimate, read once
+    /// (no call through the trait object per step).
+    method: Method,
+    adaptive: bool,
     tol: Tolerances,
     controller: Controller,
     max_step: f64,
@@ -136,20 +142,42 @@ where
     S: Scheme<M::N>,
     DefaultAllocator: Allocator<M::N>,
 {
-    /// Set up at `(t0, x0)` with the given mode: evaluates `f(t0, x0)` and
+    /// [`Integrator::with_stepper`] with a fresh `S`.
+    pub(crate) fn new(model: M, mode: Mode, t0: f64, x0: State<M::N>, opts: &Options) -> Result<Self, StartError> {
+        let scheme = Box::new(S::new(model.dim()));
+        Self::with_stepper(model, scheme, mode, t0, x0, opts)
+    }
+}
+
+impl<M, S> Integrator<M, S>
+where
+    M: Model,
+    S: Stepper<M> + ?Sized,
+    DefaultAllocator: Allocator<M::N>,
+{
+    /// Set up at `(t0, x0)` with the given mode and method: evaluates `f(t0, x0)` and
     /// picks the first step. The span, the initial state and the step
     /// options are checked by the caller (`events::start`, the one place for
     /// setup checks); the tolerances are expanded here (and fail as a
     /// [`StartError::Setup`] if the caller did not check them).
-    pub(crate) fn new(model: M, mode: Mode, t0: f64, x0: State<M::N>, opts: &Options) -> Result<Self, StartError> {
+    pub(crate) fn with_stepper(
+        model: M,
+        scheme: Box<S>,
+        mode: Mode,
+        t0: f64,
+        x0: State<M::N>,
+        opts: &Options,
+    ) -> Result<Self, StartError> {
         let dim = model.dim();
-        let (rtol, atol) = check_tolerances(S::METHOD, opts, x0.as_slice()).map_err(StartError::Setup)?;
-        let (fac_min, fac_max, beta) = S::CONTROLLER;
+        let (rtol, atol) = check_tolerances(scheme.method(), opts, x0.as_slice()).map_err(StartError::Setup)?;
+        let (fac_min, fac_max, beta) = scheme.controller();
         let zero = || State::<M::N>::zeros_generic(dim, U1);
         let mut this = Integrator {
-            scheme: S::new(dim),
+            controller: Controller::new(scheme.control_order(), fac_min, fac_max, beta),
+            method: scheme.method(),
+            adaptive: scheme.adaptive(),
+            scheme,
             tol: Tolerances { rtol, atol },
-            controller: Controller::new(S::CONTROL_ORDER, fac_min, fac_max, beta),
             max_step: opts.max_step,
             min_step: opts.min_step,
             max_steps: opts.max_steps,
@@ -238,7 +266,7 @@ where
         } else if der_max <= 1e-15 {
             (h0 * 1e-3).max(1e-6)
         } else {
-            (0.01 / der_max).powf(1.0 / S::CONTROL_ORDER)
+            (0.01 / der_max).powf(1.0 / self.scheme.control_order())
         };
         (100.0 * h0).min(h1).min(self.max_step)
     }
@@ -319,7 +347,7 @@ where
                 self.h_next = self.controller.reject_non_finite(h);
                 continue;
             }
-            let accept = !S::ADAPTIVE || self.fixed_step.is_some() || err <= 1.0;
+            let accept = !self.adaptive || self.fixed_step.is_some() || err <= 1.0;
             if !accept {
                 rejected_here = true;
                 self.stats.rejected += 1;
@@ -475,6 +503,11 @@ where
     /// The current mode.
     pub(crate) fn mode(&self) -> &Mode {
         &self.mode
+    }
+
+    /// The method this integrator steps with.
+    pub(crate) fn method(&self) -> Method {
+        self.method
     }
 }
 

@@ -149,6 +149,102 @@ where
     }
 }
 
+/// A method as the integrator drives it, for one model: [`Scheme`] without
+/// its compile-time constants and its model-generic methods, so that it can
+/// be a trait object. The event engine holds its method as a
+/// [`DynStepper`] (`dyn Stepper`): the engine's code (detection, location, classification,
+/// restart — most of the library) is then compiled once per model instead
+/// of once per model and method, for one indirect call per step stage
+/// (`attempt`, `finish`, `dense`). The plain step loop keeps the concrete
+/// scheme, through the blanket implementation below, at no cost.
+pub(crate) trait Stepper<M: Model>
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    /// [`Scheme::METHOD`].
+    fn method(&self) -> Method;
+    /// [`Scheme::ADAPTIVE`].
+    fn adaptive(&self) -> bool;
+    /// [`Scheme::CONTROL_ORDER`].
+    fn control_order(&self) -> f64;
+    /// [`Scheme::CONTROLLER`].
+    fn controller(&self) -> (f64, f64, f64);
+    /// [`Scheme::attempt`].
+    fn attempt(&mut self, f: &mut Field<'_, M>, from: Step<'_, M::N>, tol: &Tolerances, x_new: &mut State<M::N>)
+    -> f64;
+    /// [`Scheme::finish`].
+    fn finish(&mut self, f: &mut Field<'_, M>, t_new: f64, x_new: &State<M::N>, f_new: &mut State<M::N>);
+    /// [`Scheme::linear_algebra`].
+    fn linear_algebra(&self) -> (usize, usize);
+    /// [`Scheme::non_finite_jacobian`].
+    fn non_finite_jacobian(&self) -> Option<(usize, usize)>;
+    /// [`Scheme::dense`].
+    fn dense(
+        &mut self,
+        f: &mut Field<'_, M>,
+        from: Step<'_, M::N>,
+        end: (&State<M::N>, &State<M::N>),
+        out: &mut DenseStep<M::N>,
+    );
+}
+
+impl<M: Model, S: Scheme<M::N>> Stepper<M> for S
+where
+    DefaultAllocator: Allocator<M::N>,
+{
+    #[inline(always)]
+    fn method(&self) -> Method {
+        S::METHOD
+    }
+    #[inline(always)]
+    fn adaptive(&self) -> bool {
+        S::ADAPTIVE
+    }
+    #[inline(always)]
+    fn control_order(&self) -> f64 {
+        S::CONTROL_ORDER
+    }
+    #[inline(always)]
+    fn controller(&self) -> (f64, f64, f64) {
+        S::CONTROLLER
+    }
+    #[inline(always)]
+    fn attempt(
+        &mut self,
+        f: &mut Field<'_, M>,
+        from: Step<'_, M::N>,
+        tol: &Tolerances,
+        x_new: &mut State<M::N>,
+    ) -> f64 {
+        Scheme::attempt(self, f, from, tol, x_new)
+    }
+    #[inline(always)]
+    fn finish(&mut self, f: &mut Field<'_, M>, t_new: f64, x_new: &State<M::N>, f_new: &mut State<M::N>) {
+        Scheme::finish(self, f, t_new, x_new, f_new);
+    }
+    #[inline(always)]
+    fn linear_algebra(&self) -> (usize, usize) {
+        Scheme::linear_algebra(self)
+    }
+    #[inline(always)]
+    fn non_finite_jacobian(&self) -> Option<(usize, usize)> {
+        Scheme::non_finite_jacobian(self)
+    }
+    #[inline(always)]
+    fn dense(
+        &mut self,
+        f: &mut Field<'_, M>,
+        from: Step<'_, M::N>,
+        end: (&State<M::N>, &State<M::N>),
+        out: &mut DenseStep<M::N>,
+    ) {
+        Scheme::dense(self, f, from, end, out);
+    }
+}
+
+/// The method of an event-engine run, chosen at run time (see [`Stepper`]).
+pub(crate) type DynStepper<M> = dyn Stepper<M>;
+
 /// `K` zero work vectors of dimension `n` (a method's stages, allocated
 /// once per run in [`Scheme::new`]).
 pub(crate) fn work<N: Dim, const K: usize>(n: N) -> [State<N>; K]
