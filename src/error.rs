@@ -172,25 +172,6 @@ pub enum SetupError {
         name: String,
     },
 
-    /// [`Method::Rodas5P`](crate::Method::Rodas5P) with a switching surface
-    /// or a unilateral contact under [`Semantics::Exact`](crate::Semantics::Exact).
-    /// Its dense output does not start a step with the field's slope (a
-    /// stiffly accurate interpolant cannot: the field amplifies the state's
-    /// off-manifold error by `h·λ`), so a tangential departure from a
-    /// surface — the end of a stick phase, a lift-off — is not resolved and
-    /// reads as a crossing back at once. Run the model regularized
-    /// ([`Semantics::Tanh`](crate::Semantics::Tanh)) with `Rodas5P`, or exact
-    /// with [`Method::Ros4`](crate::Method::Ros4) or an explicit method.
-    #[error(
-        "method {method} cannot run the exact surface {name:?} (switching or contact): its dense output does not start with the field's slope, so a departure from the surface is not resolved; run it regularized (Semantics::Tanh) or with ros4"
-    )]
-    ExactSurfaceUnsupported {
-        /// The method that refused.
-        method: crate::method::Method,
-        /// The first such guard's name.
-        name: String,
-    },
-
     /// [`Options::terminal_after`](crate::Options::terminal_after) names a
     /// guard the model does not declare.
     #[error("terminal_after names guard {name:?}, which the model does not declare")]

@@ -48,12 +48,11 @@ pub enum Method {
     /// tolerances. The model's Jacobian when it gives one
     /// ([`Model::jacobian`](crate::Model::jacobian)), else forward
     /// differences; an LU per step. Implicit: run it with
-    /// [`solve_stiff`](crate::solve_stiff). For regularized and smooth
-    /// stiff models: a switching surface or a contact under the exact
-    /// semantics is refused with
-    /// [`SetupError::ExactSurfaceUnsupported`](crate::SetupError::ExactSurfaceUnsupported)
-    /// (its interpolant does not start with the field's slope, so a
-    /// departure from a surface would not be resolved; docs/benchmarks.md §8).
+    /// [`solve_stiff`](crate::solve_stiff). Exact surfaces and contacts run
+    /// as with every other method: its interpolant does not start a step
+    /// with the field's slope, so the event engine reads a guard that
+    /// departs from its surface at a step's start with the field's slope
+    /// (docs/guarantees.md, "Rosenbrock methods").
     #[cfg_attr(feature = "csv", serde(rename = "rodas5p"))]
     Rodas5P,
 }

@@ -11,7 +11,7 @@ use crate::error::{RunError, SetupError};
 use crate::events::{Drive, Problem, Stepped, start};
 use crate::integration::method::{Dop853, Dopri5, Rk4, Rodas5P, Ros4, Scheme};
 use crate::method::Method;
-use crate::model::{Direction, GuardId, GuardKind, Guards, Mode, Model, Semantics, State};
+use crate::model::{Direction, GuardId, Guards, Mode, Model, State};
 use crate::options::{Options, check_span};
 use crate::outcome::{SolveError, SolveResult};
 use crate::reverse::{Directed, map_error_time};
@@ -259,12 +259,6 @@ where
         }
         check_matrices(model.dim().value())?;
         let guards = model.guards();
-        if method == Method::Rodas5P && opts.get_semantics() == Semantics::Exact {
-            let exact = guards.iter().find(|(_, g)| g.kind() == GuardKind::Switching || g.contact().is_some());
-            if let Some((_, g)) = exact {
-                return Err(SetupError::ExactSurfaceUnsupported { method, name: g.name().to_string() }.into());
-            }
-        }
         let (backward, span, engine_opts) = directed(t_span, opts, &guards)?;
         let model = Directed::new(UnderSemantics::new(model, opts), backward);
         let problem = Problem { model, t_span: span, x0, opts: &engine_opts };

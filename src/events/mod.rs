@@ -242,6 +242,12 @@ where
     memo: Vec<(std::cell::Cell<u32>, std::cell::Cell<f64>)>,
     /// The last stamp used in `memo`.
     memo_stamp: u32,
+    /// Methods whose dense output does not start with the field's slope
+    /// (Rodas5P): `h·f0 − p'(0)` of the current step, the correction of the
+    /// trace of a guard that starts the step on its surface
+    /// (`Engine::start_slope_fix`), and whether it is this step's.
+    slope_fix: State<N>,
+    slope_fix_valid: bool,
 }
 
 /// The surfaces sliding in `mode`, into `out`.
@@ -619,7 +625,7 @@ where
                 x_at: zero.clone(),
                 xbuf: zero.clone(),
                 f_minus: zero.clone(),
-                f_plus: zero,
+                f_plus: zero.clone(),
                 side_mode: Mode::default(),
                 values: Vec::new(),
                 indices: Vec::new(),
@@ -630,6 +636,8 @@ where
                 exit: search::ExitWork::default(),
                 memo: Vec::new(),
                 memo_stamp: 0,
+                slope_fix: zero.clone(),
+                slope_fix_valid: false,
             },
             last: None,
             after_event: false,
@@ -703,6 +711,7 @@ where
         // a step ends at a pending Zeno limit, where it is logged
         let t_stop = self.pending_zeno.as_ref().map_or(t_stop, |p| t_stop.min(p.t));
         self.integ.step(t_stop)?;
+        self.buf.slope_fix_valid = false;
         let (ta, tb) = (self.integ.t_prev(), self.integ.t());
         self.last = Some((ta, tb));
         self.after_event = false;

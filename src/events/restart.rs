@@ -205,8 +205,19 @@ where
         Ok(())
     }
 
-    /// The sliding multipliers at a new step start (from the last sliding
-    /// evaluation, at the restart point).
+    /// The sliding multipliers at a new step start, from the last sliding
+    /// evaluation. That is the restart point's, except after a change into a
+    /// mode the step memory has not seen, where the starting-step estimate
+    /// (`StepMemory::propose`) evaluated the field last, at its trial point
+    /// `(t + h₀, x + h₀·f)` on the sliding motion: the sample then differs
+    /// from the restart point's by `λ'·h₀` (measured: 5e-8 and 2e-7 on the
+    /// lesson, 1e-4 on a belt's stick begin). It is read only as the exit
+    /// scan's first sample (its bend and the multipliers' variation for the
+    /// step cap: no sample at θ = 0 is tested for an exit) and as the
+    /// attractivities' scale (`a_ref`: it scales a margin without moving
+    /// its zero; the repelling test at an exit compares the scaled
+    /// attractivity with `1 − |λ|`, one of which is ≈ 0 there, so a scale
+    /// off by `A'·h₀` does not decide it), so no exit is located from it.
     pub(super) fn refresh_sliding_start(&mut self) {
         if self.mode.any_sliding() {
             let k = self.mode.sliding_count();

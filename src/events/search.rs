@@ -194,7 +194,17 @@ where
     fn zero_of(&mut self, i: usize, th0: f64, ta: f64, tb: f64) -> Result<Option<Found>, RunError> {
         let side = self.mode.raw_side(i);
         let hstep = tb - ta;
-        let (off, origin) = self.samples.offset[i];
+        let fix = self.start_slope_fix(i);
+        let (mut off, mut origin) = self.samples.offset[i];
+        if fix && off <= 0.0 && self.guards[i].gradient.is_none() {
+            // the start rate of a tangential departure is known to its
+            // rounding only: a trace that starts along it, a few ulp on the
+            // wrong side, is not a new zero (the offset rule of a located
+            // zero, with the rounding of the guard's values and rates)
+            let (d0, d1) = (self.samples.d_start[i] * hstep, self.samples.d_end[i] * hstep);
+            off = 4.0 * f64::EPSILON * (self.samples.h_end[i].abs() + d0.abs() + d1.abs());
+            origin = 0.0;
+        }
         // the start slope in θ units decides how fast the offset fades
         let d_origin = if origin <= 0.0 { side * self.samples.d_start[i] * hstep } else { 0.0 };
         let fade = if d_origin > 0.0 { (off / d_origin).min(OFFSET_FADE_MAX) } else { OFFSET_FADE_MAX };
@@ -204,9 +214,14 @@ where
         let tol = theta_tolerance(ta, hstep);
         let view = StepView { ta, tb, dense: self.integ.dense_ref(), x_end: self.integ.x() };
         let (w, mode) = (&*self.w, &self.mode);
-        let xbuf = &mut self.buf.xbuf;
+        let (xbuf, e) = (&mut self.buf.xbuf, &self.buf.slope_fix);
         let mut trace = |th: f64| {
             view.state_into(th, xbuf);
+            if fix && th < 1.0 {
+                // the state trace with the field's start slope (see
+                // `start_slope_fix`): + θ(1 − θ)²·e
+                xbuf.axpy(th * (1.0 - th) * (1.0 - th), e, 1.0);
+            }
             side * w.guard(i, view.time(th), xbuf, mode) + shift(th)
         };
         let result = if let Some(grad) = &self.guards[i].gradient {
@@ -214,6 +229,22 @@ where
             let mut r = [0.0; dense::MAX_COEFFS];
             for (rk, c) in r.iter_mut().zip(coeffs) {
                 *rk = side * grad.iter().map(|&(j, cj)| cj * c[j]).sum::<f64>();
+            }
+            let mut ga = ga;
+            if fix {
+                // θ(1 − θ)² in the nested form is r2 += 1, r3 −= 1 (the
+                // interpolant has at least 4 coefficients: `start_slope_fix`)
+                let delta = side * grad.iter().map(|&(j, cj)| cj * e[j]).sum::<f64>();
+                r[2] += delta;
+                r[3] -= delta;
+                // the field's start rate is known to its rounding only: the
+                // trace is read with an offset of its own rounding fading
+                // over the step, `off·(1 − θ)` (ga += off, r1 −= off), so a
+                // start a few ulp on the wrong side of a tangential
+                // departure is not a new zero
+                let off = 4.0 * f64::EPSILON * r[1..coeffs.len()].iter().map(|v| v.abs()).sum::<f64>();
+                ga += off;
+                r[1] -= off;
             }
             let zero = affine_zero(&r[..coeffs.len()], ga, gb, th0, &tol).map_err(TraceStop::NonFinite);
             if let Ok(Some((_, end))) = zero {
@@ -258,6 +289,43 @@ where
             return Ok(Some(Found { guard: i, reason: Reason::Zero, br }));
         }
         Ok(None)
+    }
+
+    /// Does guard `i`'s trace on the current step need the field's start
+    /// slope? Only for a method whose dense output does not start with it
+    /// (`Scheme::DENSE_STARTS_WITH_FIELD`: `Rodas5P`) and a guard that starts
+    /// the step exactly on its surface (restarted there after its event, or
+    /// a step that ended on it): its departure — tangential after a sliding
+    /// exit, a stick phase's end or a lift-off — is decided by the sign of
+    /// the trace's first terms, and the interpolant's start slope is off by
+    /// `O(h^5)` there (the off-manifold error times `h·λ` in a stiff
+    /// direction), which reads as an immediate return across the surface.
+    /// The trace is then that of `p(θ) + θ(1 − θ)²·e`, `e = h·f0 − p'(0)`
+    /// (in `buf.slope_fix`, computed once per step): the interpolant's value
+    /// at both ends and its slope at θ = 1 are kept, its slope at θ = 0 is
+    /// the field's, as for the explicit methods, and the change is `O(h^5)`
+    /// (`4/27·|e|` at most), within the interpolant's own order-4 error.
+    /// The dense output itself (what the solution stores and outputs) is not
+    /// changed: between steps a stiff component keeps the stiffly accurate
+    /// interpolant.
+    fn start_slope_fix(&mut self, i: usize) -> bool {
+        if S::DENSE_STARTS_WITH_FIELD || self.samples.h_start[i] != 0.0 {
+            return false;
+        }
+        let dense = self.integ.dense_ref();
+        if dense.len() < 4 {
+            return false;
+        }
+        // (once per step: `step_once` clears the flag)
+        if !self.buf.slope_fix_valid {
+            let (h, r) = (dense.h, dense.coefficients());
+            let f0 = self.integ.derivative_prev();
+            for (j, e) in self.buf.slope_fix.iter_mut().enumerate() {
+                *e = h * f0[j] - (r[1][j] + r[2][j]);
+            }
+            self.buf.slope_fix_valid = true;
+        }
+        true
     }
 
     /// Guard `i` is finite at step fraction `lo` and not at `hi`: the run

@@ -489,7 +489,7 @@ mod tests {
     //! for DP5's quartic, 7 for DOP853.
 
     use super::*;
-    use crate::integration::method::{Dop853, Dopri5, Rk4};
+    use crate::integration::method::{Dop853, Dopri5, Rk4, Rodas5P};
     use nalgebra::{Const, SVector};
 
     /// x'' + ω0² x = F cos(Ω t) (as in `filippov-problems`, which unit
@@ -569,6 +569,51 @@ mod tests {
     #[test]
     fn dop853_dense_is_seventh_order() {
         check::<Dop853<Const<2>>>("dop853", 7.0, &[0.4, 0.2, 0.1, 0.05]);
+    }
+
+    /// `Rodas5P`'s interpolant does not start with the field's slope; the
+    /// event engine reads a guard that departs from its surface at a step's
+    /// start on `p(θ) + θ(1 − θ)²·e`, `e = h·f0 − p'(0)`
+    /// (`Engine::start_slope_fix`). Checked here, one step from the exact
+    /// solution: `e` is O(h⁵) (the interpolant's slope error at θ = 0 is
+    /// that of an order-4 continuous extension), so the corrected trace
+    /// keeps the interpolant's local order 5, and `Rodas5P`'s interpolant
+    /// itself is of local order 5 (dense order 4).
+    #[test]
+    fn rodas5p_dense_and_its_start_slope_correction_are_fourth_order() {
+        let h = [0.2, 0.1, 0.05, 0.025];
+        let (mut dense_err, mut fixed_err, mut slope_err) = (vec![], vec![], vec![]);
+        for &h in &h {
+            let opts = Options::default().fixed_step(h);
+            let x0 = SVector::from([0.5, 0.0]);
+            let mut integ = Integrator::<_, Rodas5P<Const<2>>>::new(MODEL, Mode::smooth(), 0.0, x0, &opts).unwrap();
+            integ.step(h).unwrap();
+            let f0 = *integ.derivative_prev();
+            let dense = integ.dense().clone();
+            let r = dense.coefficients();
+            let e = f0 * h - (r[1] + r[2]);
+            let (mut d, mut c) = (0.0_f64, 0.0_f64);
+            for th in [0.1, 0.3, 0.5, 0.7, 0.9] {
+                let exact = SVector::from(MODEL.exact(th * h, 0.5));
+                let mut x = dense.eval(th * h);
+                d = d.max((x - exact).amax());
+                x.axpy(th * (1.0 - th) * (1.0 - th), &e, 1.0);
+                c = c.max((x - exact).amax());
+            }
+            dense_err.push(d);
+            fixed_err.push(c);
+            slope_err.push(e.amax());
+        }
+        for (name, err) in [("dense", &dense_err), ("corrected", &fixed_err), ("h·f0 − p'(0)", &slope_err)] {
+            let orders = observed_orders(&h, err);
+            let shown: Vec<String> = err.iter().map(|v| format!("{v:.3e}")).collect();
+            println!("rodas5p {name}: err = {shown:?}, local orders = {orders:.3?} (expected 5)");
+            // (as `check`: 0.35 around the order, which the asymptotic
+            // regime of these step sizes reaches)
+            for o in orders {
+                assert!((o - 5.0).abs() < 0.35, "rodas5p {name}: local order {o:.3}, expected 5");
+            }
+        }
     }
 
     /// x'' = −x.

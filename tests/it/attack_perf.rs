@@ -324,14 +324,15 @@ fn tangential_departure_from_a_kink_at_t0_every_method() {
     }
 }
 
-/// A bouncing ball (a contact) under `Semantics::Tanh` with Rodas5P: the
-/// refusal covers contacts only under the exact semantics. Either the run
-/// is refused (`ExactSurfaceUnsupported`) or its impacts are the closed
-/// form: from rest at h, `t1 = √(2h/g)`, then `t_{k+1} = t_k + 2e^k v1/g`
-/// (quadratic flights: 1e-9 for the methods' treatment of `∂f/∂t` and the
-/// accumulation), up to just before the Zeno time.
+/// A bouncing ball (a contact) under `Semantics::Tanh` and under the exact
+/// semantics with Rodas5P and Ros4: its impacts are the closed form: from
+/// rest at h, `t1 = √(2h/g)`, then `t_{k+1} = t_k + 2e^k v1/g` (quadratic
+/// flights: 1e-9 for the methods' treatment of `∂f/∂t` and the
+/// accumulation), up to just before the Zeno time. (Rodas5P's exact
+/// contacts were refused until its departures were read with the field's
+/// slope.)
 #[test]
-fn rodas5p_contact_under_tanh_is_refused_or_exact() {
+fn rodas5p_contact_under_tanh_and_exact_is_exact() {
     let (g, e, h) = (9.81, 0.5, 1.0);
     let ball = filippov_problems::BouncingBall::new(g, e);
     let v1 = (2.0 * g * h).sqrt();
@@ -344,19 +345,19 @@ fn rodas5p_contact_under_tanh_is_refused_or_exact() {
     }
     let t_end = zeno - 0.02;
     let exact: Vec<f64> = exact.into_iter().filter(|&t| t < t_end).collect();
-    let opts = Options::default().rtol(1e-10).atol(1e-12).semantics(filippov::Semantics::Tanh(0.01));
-    for method in [Method::Ros4, Method::Rodas5P] {
-        match solve_stiff(&ball, method, (0.0, t_end), SVector::from([h, 0.0]), &opts) {
-            Err(SolveError::Setup(filippov::SetupError::ExactSurfaceUnsupported { .. })) => {
-                println!("{method:?}: refused")
-            }
-            Err(err) => panic!("{method:?}: {err}"),
-            Ok(sol) => {
-                let r: Vec<f64> = sol.events.iter().filter(|e| e.kind == EventKind::Reset).map(|e| e.t).collect();
-                println!("{method:?}: ran, {} impacts", r.len());
-                assert_eq!(r.len(), exact.len(), "{method:?}: {r:?} vs {exact:?}");
-                for (a, b) in r.iter().zip(&exact) {
-                    assert!((a - b).abs() < 1e-9, "{method:?}: {a} vs {b}");
+    let base = Options::default().rtol(1e-10).atol(1e-12);
+    for semantics in [filippov::Semantics::Tanh(0.01), filippov::Semantics::Exact] {
+        let opts = base.clone().semantics(semantics);
+        for method in [Method::Ros4, Method::Rodas5P] {
+            match solve_stiff(&ball, method, (0.0, t_end), SVector::from([h, 0.0]), &opts) {
+                Err(err) => panic!("{method:?} {semantics:?}: {err}"),
+                Ok(sol) => {
+                    let r: Vec<f64> = sol.events.iter().filter(|e| e.kind == EventKind::Reset).map(|e| e.t).collect();
+                    println!("{method:?} {semantics:?}: {} impacts", r.len());
+                    assert_eq!(r.len(), exact.len(), "{method:?} {semantics:?}: {r:?} vs {exact:?}");
+                    for (a, b) in r.iter().zip(&exact) {
+                        assert!((a - b).abs() < 1e-9, "{method:?} {semantics:?}: {a} vs {b}");
+                    }
                 }
             }
         }

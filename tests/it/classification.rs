@@ -272,11 +272,16 @@ fn repelling_surface_is_an_error_by_default() {
 per_method! {
     start_on_surface_both_fields_pointing_plus,
     nonaffine_time_guard_zero_at_t0,
-    graze_and_near_graze,
-    observer_and_switching_at_the_same_instant,
     repelling_at_t0,
     stay_on_side_does_not_alter_a_crossing,
     graze_loop_on_a_fast_guard_at_large_t_is_impossible,
+}
+
+// (event times to a few ulp on motion these methods integrate to rounding:
+// not Rodas5P, see `per_method_ulp!`)
+per_method_ulp! {
+    graze_and_near_graze,
+    observer_and_switching_at_the_same_instant,
 }
 
 /// Two guards with `Model::guard_gradient`; the second writes only the

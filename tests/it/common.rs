@@ -130,6 +130,31 @@ macro_rules! per_method {
                 fn dop853() { super::$name(filippov::Method::Dop853) }
                 #[test]
                 fn ros4() { super::$name(filippov::Method::Ros4) }
+                #[test]
+                fn rodas5p() { super::$name(filippov::Method::Rodas5P) }
+            }
+        )*
+    };
+}
+
+/// `per_method_ulp! { name, ... }`: [`per_method!`] without Rodas5P, for
+/// tests that assert event times or states to a few ulp on motion that
+/// DP5, DOP853 and Ros4 integrate to rounding (constant or linear fields,
+/// fixed steps ending on a zero). Rodas5P's stage sums (coefficients up to
+/// 112) leave about 1e-14 relative per step on such motion, so a zero meant
+/// to sit exactly on a step end lands tens of ulp beside it; its event
+/// guarantees are checked by the tests of `per_method!` and, with
+/// tolerances from its order, in `stiff.rs`.
+macro_rules! per_method_ulp {
+    ($($name:ident),* $(,)?) => {
+        $(
+            mod $name {
+                #[test]
+                fn dopri5() { super::$name(filippov::Method::Dopri5) }
+                #[test]
+                fn dop853() { super::$name(filippov::Method::Dop853) }
+                #[test]
+                fn ros4() { super::$name(filippov::Method::Ros4) }
             }
         )*
     };

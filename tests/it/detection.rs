@@ -495,7 +495,6 @@ fn guard_resolution_finds_a_pulse_discontinuous_in_t(method: Method) {
 }
 
 per_method! {
-    affine_observer_finds_both_roots_of_a_double_dip_in_one_step,
     sin50t_all_159_crossings_default_options,
     sin50t_all_159_crossings_max_step_0_1,
     dip_near_step_end_both_zeros_found,
@@ -503,17 +502,23 @@ per_method! {
     oscillator_ladder_tight,
     double_crossing_within_one_step,
     double_crossing_loose,
-    two_switching_guards_one_ulp_apart,
-    two_observers_one_ulp_apart,
     nonaffine_close_pair_in_a_long_step,
     nonaffine_close_pair_kink_and_switching,
-    affine_observer_close_pair,
-    affine_guard_extreme_coefficients,
     large_state_small_crossing,
     time_guard_crossings_at_1e9,
     fast_switching_zero_at_t0_1e9,
     guard_resolution_finds_a_narrow_smooth_excursion,
     guard_resolution_finds_a_pulse_discontinuous_in_t,
+}
+
+// (event times to a few ulp on motion these methods integrate to rounding:
+// not Rodas5P, see `per_method_ulp!`)
+per_method_ulp! {
+    affine_observer_finds_both_roots_of_a_double_dip_in_one_step,
+    two_switching_guards_one_ulp_apart,
+    two_observers_one_ulp_apart,
+    affine_observer_close_pair,
+    affine_guard_extreme_coefficients,
 }
 
 /// Issue 15.1, the model: x' = 2(t − a) − gap, x(0) = off + a(a + gap), so

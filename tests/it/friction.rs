@@ -65,14 +65,17 @@ fn free_coulomb_oscillator_stops_by_the_kinetic_rule() {
     // one is the first with |k x| ≤ Fs = Fc = 0.4 → stop after 5 half-cycles.
     free_oscillator(0.4, 5, Method::Dop853);
     free_oscillator(0.4, 5, Method::Dopri5);
-    // the stiff method drives the event engine the same way
+    // the stiff methods drive the event engine the same way (Rodas5P with
+    // its departures read with the field's slope)
     free_oscillator(0.4, 5, Method::Ros4);
+    free_oscillator(0.4, 5, Method::Rodas5P);
 }
 
 #[test]
 fn static_friction_stops_it_earlier() {
     // Fs = 1.2 (k|x| ≤ 1.2 ⇔ |x| ≤ 0.15): stops at 0.125 after 4 half-cycles.
     free_oscillator(1.2, 4, Method::Dop853);
+    free_oscillator(1.2, 4, Method::Rodas5P);
 }
 
 /// Block on a belt, kinetic Fc < static Fs: after the first stick phase the
@@ -90,7 +93,9 @@ fn belt_stick_slip_cycle_has_closed_form_period() {
     let t_first = model.fs / (model.k * model.vb);
     let cycles = 6;
     let t_end = t_first + cycles as f64 * period + 0.5 * t_stick;
-    for method in [Method::Dop853, Method::Dopri5] {
+    // (the stiff methods too: every stick phase ends in a tangential
+    // departure, the slip field's rate 0 at the breakaway)
+    for method in [Method::Dop853, Method::Dopri5, Method::Ros4, Method::Rodas5P] {
         let sol = solve_stiff(&model, method, (0.0, t_end), SVector::from([0.0, model.vb]), &tight()).unwrap();
         let ev = &sol.events;
         println!("{method:?}: period {period:.12}, {} events, {:?}", ev.len(), sol.stats);

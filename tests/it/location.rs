@@ -596,26 +596,31 @@ fn terminal_event_stops_the_run_exactly() {
 per_method! {
     zero_at_a_representable_time_is_reported_exactly,
     guard_identically_zero_on_an_interval_is_located_where_it_leaves_zero,
-    zero_exactly_at_t_end_is_reported,
     two_ulp_span_with_event,
-    zero_exactly_at_a_fixed_step_end,
     zero_inside_a_fixed_step,
-    every_kind_with_zero_at_a_fixed_step_end,
     rising_terminal_ignores_first_falling_zero,
-    terminal_at_the_same_instant_as_a_crossing,
     plateau_lengths_observer,
     plateau_from_a_step_start_fixed_step,
     plateau_to_the_last_point,
     isolated_exact_zero,
-    touch_then_crossing,
     plateau_then_positive_then_negative,
     nonaffine_zero_at_t_end,
-    affine_zero_at_fixed_step_end,
-    switching_cross_at_fixed_step_end,
     switching_touch_at_step_end,
     observer_touch_at_step_end,
-    zero_one_ulp_from_step_end,
     terminal_at_fixed_step_end,
+}
+
+// (event times to a few ulp on motion these methods integrate to rounding:
+// not Rodas5P, see `per_method_ulp!`)
+per_method_ulp! {
+    zero_exactly_at_t_end_is_reported,
+    zero_exactly_at_a_fixed_step_end,
+    every_kind_with_zero_at_a_fixed_step_end,
+    terminal_at_the_same_instant_as_a_crossing,
+    touch_then_crossing,
+    affine_zero_at_fixed_step_end,
+    switching_cross_at_fixed_step_end,
+    zero_one_ulp_from_step_end,
 }
 
 /// A guard of `t` alone that is exactly zero at a representable time is

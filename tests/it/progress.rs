@@ -403,9 +403,14 @@ per_method! {
     max_events_is_enforced,
     huge_derivative_starting_step,
     starting_step_below_the_floor_is_clamped,
+    extreme_scales_do_not_take_zero_length_steps,
+}
+
+// (event times to a few ulp on motion these methods integrate to rounding:
+// not Rodas5P, see `per_method_ulp!`)
+per_method_ulp! {
     restart_with_the_state_at_zero_does_not_underflow,
     observer_with_the_state_at_zero_does_not_underflow,
-    extreme_scales_do_not_take_zero_length_steps,
 }
 
 /// The budget holds for events at t0: 1000 blocks of a friction chain at

@@ -693,9 +693,14 @@ per_method! {
     terminal_after_the_third,
     two_resets_at_one_instant_in_declaration_order,
     plastic_impact_sticks_at_once,
+    modify_after_a_zeno_jump_bounces_again,
+}
+
+// (event times to a few ulp on motion these methods integrate to rounding:
+// not Rodas5P, see `per_method_ulp!`)
+per_method_ulp! {
     reset_onto_a_relay_surface,
     a_reset_onto_and_across_other_guards,
-    modify_after_a_zeno_jump_bounces_again,
 }
 
 // ---- R6: property tests -----------------------------------------------------

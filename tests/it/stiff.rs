@@ -3,7 +3,7 @@
 //! and the regularized friction model they exist for.
 
 use crate::common::solve_stiff as solve;
-use filippov::{Method, Options, Semantics, SetupError};
+use filippov::{Method, Options, Semantics};
 use filippov_problems::{ForcedOscillator, Robertson, RobertsonFd, WorkedModel};
 use nalgebra::SVector;
 
@@ -404,33 +404,113 @@ fn rodas5p_locates_events_on_its_dense_output_of_a_stiff_problem() {
     }
 }
 
+/// The lesson exact (`WorkedModel`, friction on `slip = x'`, sliding
+/// phases entered and left every ~2 s) with both Rosenbrock methods.
 /// Rodas5P's interpolant does not start a step with the field's slope (its
-/// slope at θ = 0 is `Δ + k_1`, not `h·f(t0, x0)`), so a tangential
-/// departure from an exact surface — the lesson's breakaway from sticking —
-/// read as an immediate crossing back (found with `filippov simulate lesson
-/// --method rodas5p`: `Chattering` at t ≈ 2.9757 at every rtol). Until the
-/// engine resolves such departures without the start slope, the exact run is
-/// refused before it starts, by a typed error naming the surface; the same
-/// model regularized runs to DOP853's end state.
+/// slope at θ = 0 is `Δ + k_1`, not `h·f(t0, x0)`), so its tangential
+/// departures from the surface — the lesson's breakaways, where the slip
+/// field's rate is 0 — read as an immediate crossing back (`Chattering` at
+/// t ≈ 2.9757 at every rtol; the run was refused before the engine read a
+/// guard leaving its surface with the field's slope). Now: the reference's
+/// 12 events (DOP853 at rtol 1e-13), of the same kinds and sides, at times
+/// within 10·rtol (rtol 1e-4 … 1e-12), the end state within 10·rtol, and `v` exactly 0 at
+/// every output point inside a sliding phase (the sliding field's `v' = 0`
+/// exactly, and both methods' stages keep it: the Jacobian's `v` row is 0).
+/// Tolerance: an event time's error is the state's error over the guard's
+/// or multiplier's rate (O(1) on the lesson), and the state's error stays
+/// below rtol here (measured: DP5 0.27, Ros4 0.53, Rodas5P 0.18 rtol at
+/// most over 1e-4 … 1e-12, docs/benchmarks.md): 10·rtol leaves 19×.
 #[test]
-fn rodas5p_refuses_exact_surfaces_and_runs_them_regularized() {
+fn rosenbrock_methods_run_the_lesson_exactly() {
     let model = WorkedModel::default();
     let x0 = SVector::from([0.4, 0.0]);
-    let opts = Options::default().rtol(1e-8).atol(1e-10);
-    let e = setup_error(solve(&model, Method::Rodas5P, (0.0, 5.0), x0, &opts));
-    assert!(
-        matches!(&e, SetupError::ExactSurfaceUnsupported { method: Method::Rodas5P, name } if name == "slip"),
-        "{e:?}"
-    );
-    // Ros4 runs the exact model (the refusal is Rodas5P's only)
-    assert!(solve(&model, Method::Ros4, (0.0, 5.0), x0, &opts).is_ok());
-    // regularized: Rodas5P against DOP853 on the same regularized field
-    let reg = opts.clone().semantics(Semantics::Tanh(0.02));
+    let reference =
+        solve(&model, Method::Dop853, (0.0, 20.0), x0, &Options::default().rtol(1e-13).atol(1e-15)).unwrap();
+    assert_eq!(reference.events.len(), 12);
+    // (DP5 beside them: the table of docs/benchmarks.md, "Stiff reference")
+    for method in [Method::Dopri5, Method::Ros4, Method::Rodas5P] {
+        for rtol in [1e-4, 1e-6, 1e-8, 1e-10, 1e-12] {
+            let opts = Options::default().rtol(rtol).atol(rtol * 1e-2);
+            let sol = ok!(solve(&model, method, (0.0, 20.0), x0, &opts), (method, rtol));
+            let what = format!("{method:?} rtol {rtol:e}");
+            assert_eq!(sol.events.len(), reference.events.len(), "{what}: {:?}", evs(&sol.events));
+            let mut worst: f64 = 0.0;
+            for (e, r) in sol.events.iter().zip(&reference.events) {
+                assert_eq!(
+                    (e.guard, e.kind, e.side_before, e.side_after),
+                    (r.guard, r.kind, r.side_before, r.side_after),
+                    "{what}"
+                );
+                worst = worst.max((e.t - r.t).abs());
+            }
+            assert!(worst <= 10.0 * rtol, "{what}: event times off by {worst:e}");
+            let end = (sol.last().unwrap().1 - reference.last().unwrap().1).amax();
+            assert!(end <= 10.0 * rtol, "{what}: x(20) off by {end:e}");
+            for pair in sol.events.chunks(2) {
+                let (begin, stop) = (pair[0].t, pair[1].t);
+                assert!(pair[0].kind.begins_sliding(), "{what}: {:?}", pair[0]);
+                for (t, x) in sol.t.iter().zip(&sol.x) {
+                    if *t > begin && *t < stop {
+                        assert_eq!(x[1], 0.0, "{what}: v = {} at {t} while sliding", x[1]);
+                    }
+                }
+            }
+            println!(
+                "{what}: {} RHS, {} steps ({} rejected), {} events, event times within {worst:.2e}, x(20) within {end:.2e}",
+                sol.stats.rhs_evals,
+                sol.stats.steps,
+                sol.stats.rejected,
+                sol.events.len()
+            );
+        }
+    }
+    // regularized, Rodas5P still runs the model against DOP853 on the same
+    // regularized field (rtol 1e-8 over 20 s of a field with Lipschitz
+    // constant ~1/vs = 50 near v = 0: the global error stays within 1e-5;
+    // measured 4.5e-9 at t = 20 in docs/benchmarks.md)
+    let reg = Options::default().rtol(1e-8).atol(1e-10).semantics(Semantics::Tanh(0.02));
     let reference = solve(&model, Method::Dop853, (0.0, 20.0), x0, &reg.clone().rtol(1e-12).atol(1e-14)).unwrap();
     let sol = solve(&model, Method::Rodas5P, (0.0, 20.0), x0, &reg).unwrap();
     let ((_, a), (_, b)) = (sol.last().unwrap(), reference.last().unwrap());
-    // rtol 1e-8 over 20 s of a field with Lipschitz constant ~1/vs = 50 near
-    // v = 0: the global error stays within 1e-5 (measured 4.5e-9 at t = 20 in
-    // docs/benchmarks.md §8; the bound is the tolerance times the growth)
     assert!((a - b).amax() < 1e-5, "{a:?} vs {b:?}");
+}
+
+/// The sliding-mode controller `x1' = x2`, `x2' = −k sgn(x2 + c x1)` from
+/// `(x10, 0)` (k = c = 1, x10 = 0.5): it reaches `s = x2 + c x1 = 0` at
+/// `t_r = (−k + √(k² + 2c²k·x10))/(ck) = √2 − 1` (the quadratic motion
+/// `x1 = x10 − k t²/2`, `x2 = −k t`), where both sides attract
+/// (`c²|x1| = 0.414 < k`), and slides for good: `x1 = x1(t_r)·e^{−c(t −
+/// t_r)}`, `x2 = −c x1`. One event (`slide_begin` at t_r), none after; on
+/// the surface to rounding at every output point after it; `t_r` within
+/// 10·rtol and x(5) within 10·rtol (state errors below rtol, measured up
+/// to 0.09 rtol for Ros4; the event time's error is the state's over
+/// `|s'| ≥ 1`).
+#[test]
+fn rosenbrock_methods_reach_and_slide_on_the_sliding_mode_surface() {
+    let model = filippov_problems::SlidingModeController::new(1.0, 1.0);
+    let x10 = 0.5;
+    let tr = model.reaching_time(x10);
+    assert!((tr - (2f64.sqrt() - 1.0)).abs() < 1e-15);
+    let x1r = x10 - tr * tr / 2.0;
+    for method in [Method::Ros4, Method::Rodas5P] {
+        for rtol in [1e-6, 1e-8, 1e-10] {
+            let opts = Options::default().rtol(rtol).atol(rtol * 1e-2);
+            let sol = ok!(solve(&model, method, (0.0, 5.0), SVector::from([x10, 0.0]), &opts), (method, rtol));
+            let what = format!("{method:?} rtol {rtol:e}");
+            let ev = evs(&sol.events);
+            assert_eq!(ev.len(), 1, "{what}: {ev:?}");
+            assert_eq!(ev[0].2, filippov::EventKind::SlideBegin, "{what}: {ev:?}");
+            assert!((ev[0].0 - tr).abs() <= 10.0 * rtol, "{what}: reached at {} vs {tr}", ev[0].0);
+            let (t, x) = sol.last().unwrap();
+            let x1 = x1r * (-(t - tr)).exp();
+            assert!((x[0] - x1).abs() <= 10.0 * rtol && (x[1] + x1).abs() <= 10.0 * rtol, "{what}: {x:?} vs {x1}");
+            for (t, x) in sol.t.iter().zip(&sol.x) {
+                if *t > ev[0].0 {
+                    let s = x[1] + x[0];
+                    // (rounding of the motion's size, x1(t_r))
+                    assert!(s.abs() <= 8.0 * f64::EPSILON * x1r, "{what}: s = {s:e} at {t}");
+                }
+            }
+        }
+    }
 }

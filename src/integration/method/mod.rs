@@ -102,6 +102,13 @@ where
     const CONTROL_ORDER: f64;
     /// Default controller factors `(fac_min, fac_max, beta)` (Hairer's defaults).
     const CONTROLLER: (f64, f64, f64);
+    /// Whether the dense output starts a step with the field's slope: its
+    /// θ-derivative at θ = 0 is `h·f(t, x)` (to rounding). True for every
+    /// method but `Rodas5P`, whose stiffly accurate interpolant starts with
+    /// `Δ + k_1` instead; the event engine then reads a guard that departs
+    /// from its surface at the step's start with the field's slope
+    /// (`events::search`, `Engine::start_slope_fix`).
+    const DENSE_STARTS_WITH_FIELD: bool = true;
 
     /// Allocate the work vectors (once per run).
     fn new(n: N) -> Self;

@@ -145,6 +145,8 @@ where
     const CONTROL_ORDER: f64 = 5.0;
     // as Ros4 (rodas.f: fac1 = 0.2, fac2 = 6, no PI term)
     const CONTROLLER: (f64, f64, f64) = (0.2, 6.0, 0.0);
+    // the interpolant's slope at θ = 0 is Δ + k_1, not h·f0 (see `dense`)
+    const DENSE_STARTS_WITH_FIELD: bool = false;
 
     fn new(n: N) -> Self {
         let [y, fy] = work(n);
