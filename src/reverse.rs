@@ -95,6 +95,10 @@ where
         }
         given
     }
+    fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
+        // −f has the band of f
+        self.model.jacobian_bandwidth()
+    }
 }
 
 /// `e` with its time mapped by `f` (the engine's time to the user's).

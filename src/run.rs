@@ -1120,6 +1120,9 @@ where
         mode.set_semantics(self.semantics);
         self.model.jacobian(t, x, mode, jac)
     }
+    fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
+        self.model.jacobian_bandwidth()
+    }
 }
 
 /// Backward or not, the span and the options the engine runs on.

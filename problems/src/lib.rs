@@ -364,6 +364,8 @@ pub struct FrictionChain {
     pub vb: f64,
     guards: Guards,
     slips: Vec<GuardId>,
+    /// Whether [`Model::jacobian_bandwidth`] declares the band.
+    banded: bool,
 }
 
 impl FrictionChain {
@@ -390,7 +392,16 @@ impl FrictionChain {
                 guards.add(Guard::switching(format!("slip{i}")).affine(vec![(2 * i + 1, 1.0)]).independent())
             })
             .collect();
-        FrictionChain { n, m, k, kc, fc, fs, vb, guards, slips }
+        FrictionChain { n, m, k, kc, fc, fs, vb, guards, slips, banded: true }
+    }
+
+    /// The same chain without its declared Jacobian band (the stiff methods
+    /// then take `2n` forward differences and a dense LU per Jacobian):
+    /// the dense baseline of the banded runs' tests and benchmarks.
+    #[must_use]
+    pub fn without_band(mut self) -> Self {
+        self.banded = false;
+        self
     }
 
     /// Number of blocks (fixed at construction: one guard each).
@@ -448,6 +459,13 @@ impl Model for FrictionChain {
     fn guard(&self, id: GuardId, _t: f64, x: &DVector<f64>, _mode: &Mode) -> f64 {
         // block i's guard is the i-th declared
         if self.guards.contains(id) { x[2 * id.index() + 1] - self.vb } else { f64::NAN }
+    }
+    fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
+        // x_i' = v_i (column 2i + 1 of row 2i: upper 1); v_i' reads x_{i−1},
+        // x_i, x_{i+1} and, through the friction of its own surface v_i − vb
+        // (tanh under the regularized semantics), v_i: columns 2i − 2 ..= 2i + 2
+        // of row 2i + 1 (lower 3, upper 1)
+        self.banded.then_some((3, 1))
     }
 }
 

@@ -488,6 +488,9 @@ where
     {
         Model::jacobian(&*self.0, t, x, mode, jac)
     }
+    fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
+        Model::jacobian_bandwidth(&*self.0)
+    }
 }
 
 /// One run of the event engine. The state is grouped by the stage that

@@ -1063,6 +1063,11 @@ where
         self.semantics == Semantics::Exact && !mode.any_constrained() && self.model.jacobian(t, x, mode, jac)
     }
 
+    fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
+        // the stiff method uses it only where the mode is unconstrained
+        self.model.jacobian_bandwidth()
+    }
+
     #[inline]
     fn rhs(&self, t: f64, x: &State<M::N>, mode: &Mode, dx: &mut State<M::N>) {
         // the hot path (exact, nothing sliding, no contact) stays small enough to inline

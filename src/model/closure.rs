@@ -106,6 +106,7 @@ pub struct ModelFn<N: Dim, F, G, J, R = NoReset<N>> {
     reset: Option<R>,
     memory: Vec<i64>,
     names: Option<Vec<String>>,
+    band: Option<(usize, usize)>,
 }
 
 impl<const D: usize, F> ModelFn<Const<D>, F, NoGuard<Const<D>>, NoJacobian<Const<D>>>
@@ -145,6 +146,7 @@ where
             reset: None,
             memory: Vec::new(),
             names: None,
+            band: None,
         }
     }
 }
@@ -167,8 +169,8 @@ impl<N: Dim, F, G, J, R> ModelFn<N, F, G, J, R> {
         DefaultAllocator: Allocator<N>,
         G2: Fn(GuardId, f64, &State<N>, &Mode) -> f64,
     {
-        let ModelFn { dim, rhs, declared, jacobian, reset, memory, names, .. } = self;
-        ModelFn { dim, rhs, declared, guard, jacobian, reset, memory, names }
+        let ModelFn { dim, rhs, declared, jacobian, reset, memory, names, band, .. } = self;
+        ModelFn { dim, rhs, declared, guard, jacobian, reset, memory, names, band }
     }
 
     /// The reset map of the declared reset guards
@@ -181,8 +183,8 @@ impl<N: Dim, F, G, J, R> ModelFn<N, F, G, J, R> {
         DefaultAllocator: Allocator<N>,
         R2: Fn(GuardId, f64, &mut State<N>, &mut [i64], &Mode),
     {
-        let ModelFn { dim, rhs, declared, guard, jacobian, memory, names, .. } = self;
-        ModelFn { dim, rhs, declared, guard, jacobian, reset: Some(reset), memory, names }
+        let ModelFn { dim, rhs, declared, guard, jacobian, memory, names, band, .. } = self;
+        ModelFn { dim, rhs, declared, guard, jacobian, reset: Some(reset), memory, names, band }
     }
 
     /// The discrete memory a run starts with (see
@@ -201,8 +203,16 @@ impl<N: Dim, F, G, J, R> ModelFn<N, F, G, J, R> {
         DefaultAllocator: Allocator<N> + Allocator<N, N>,
         J2: Fn(f64, &State<N>, &Mode, &mut OMatrix<f64, N, N>),
     {
-        let ModelFn { dim, rhs, declared, guard, reset, memory, names, .. } = self;
-        ModelFn { dim, rhs, declared, guard, jacobian: Some(jacobian), reset, memory, names }
+        let ModelFn { dim, rhs, declared, guard, reset, memory, names, band, .. } = self;
+        ModelFn { dim, rhs, declared, guard, jacobian: Some(jacobian), reset, memory, names, band }
+    }
+
+    /// The Jacobian's bandwidth `(lower, upper)`, see
+    /// [`Model::jacobian_bandwidth`] (what it assumes and what it saves).
+    #[must_use]
+    pub fn jacobian_bandwidth(mut self, lower: usize, upper: usize) -> Self {
+        self.band = Some((lower, upper));
+        self
     }
 
     /// One name per state component (CSV headers; default `x0, x1, ...`).
@@ -221,6 +231,7 @@ impl<N: Dim, F, G, J, R> std::fmt::Debug for ModelFn<N, F, G, J, R> {
             .field("dim", &self.dim.value())
             .field("guards", &self.declared.len())
             .field("jacobian", &self.jacobian.is_some())
+            .field("band", &self.band)
             .field("reset", &self.reset.is_some())
             .field("memory", &self.memory)
             .finish_non_exhaustive()
@@ -283,5 +294,9 @@ where
             }
             None => false,
         }
+    }
+
+    fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
+        self.band
     }
 }

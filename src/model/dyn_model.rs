@@ -90,6 +90,7 @@ where
     fn jacobian(&self, t: f64, x: &State<N>, mode: &Mode, jac: &mut OMatrix<f64, N, N>) -> bool
     where
         DefaultAllocator: Allocator<N, N>;
+    fn jacobian_bandwidth(&self) -> Option<(usize, usize)>;
 }
 
 impl<M: Model> Object<M::N> for M
@@ -128,6 +129,9 @@ where
         DefaultAllocator: Allocator<M::N, M::N>,
     {
         Model::jacobian(self, t, x, mode, jac)
+    }
+    fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
+        Model::jacobian_bandwidth(self)
     }
 }
 
@@ -168,5 +172,8 @@ where
         DefaultAllocator: Allocator<N, N>,
     {
         self.0.jacobian(t, x, mode, jac)
+    }
+    fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
+        self.0.jacobian_bandwidth()
     }
 }

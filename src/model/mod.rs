@@ -777,6 +777,65 @@ where
         false
     }
 
+    /// The bandwidth `(lower, upper)` of the Jacobian `∂f/∂x`, if it is
+    /// banded: `∂f_i/∂x_j = 0` whenever `j < i − lower` or `j > i + upper`,
+    /// for the field as the run evaluates it (under
+    /// [`Semantics::Tanh`](crate::Semantics::Tanh) that includes the
+    /// dependence through `tanh(h/ε)` of each switching surface `h`: a
+    /// surface read by row `i` must read only components inside row `i`'s
+    /// band). Default `None`: dense.
+    ///
+    /// With a band the stiff methods form a finite-difference Jacobian by
+    /// Curtis–Powell–Reid coloring, `lower + upper + 1` evaluations of the
+    /// field (the columns `j ≡ c mod (lower + upper + 1)` perturbed
+    /// together) instead of `n`, and factor the iteration matrix as a band
+    /// (LU with partial pivoting, `O(n·lower·(lower + upper))` instead of
+    /// `O(n³)`). A Jacobian from [`Model::jacobian`] is still preferred,
+    /// and then factored as a band too; if it has a nonzero entry outside
+    /// the declared band, that Jacobian is factored densely instead (a
+    /// wrong declaration costs time, never accuracy). A wrong band with
+    /// finite differences cannot be seen at that cost: the entries outside
+    /// it are taken as zero and the stages solve a different linear system
+    /// (still accepted or rejected by the error estimate, but the method
+    /// loses its stiff accuracy), so declare only a band the field has. The
+    /// band is used while nothing is sliding and no contact is closed (there
+    /// the field is the model's own); otherwise the Jacobian of that step is
+    /// formed and factored densely. A band wider than the state is clipped
+    /// to it.
+    ///
+    /// A chain of blocks with state `[x_0, v_0, x_1, v_1, ...]` coupled to
+    /// its neighbours by springs has `x_i' = v_i` (upper 1) and `v_i'`
+    /// reading `x_{i−1}, x_i, x_{i+1}`, `v_i` (lower 3, upper 1):
+    ///
+    /// ```
+    /// use filippov::{Mode, Model};
+    /// use filippov::nalgebra::{DVector, Dyn};
+    /// struct Chain(usize);
+    /// impl Model for Chain {
+    ///     type N = Dyn;
+    ///     fn dim(&self) -> Dyn { Dyn(2 * self.0) }
+    ///     fn rhs(&self, _t: f64, x: &DVector<f64>, _m: &Mode, dx: &mut DVector<f64>) {
+    ///         let n = self.0;
+    ///         for i in 0..n {
+    ///             let left = if i > 0 { x[2 * i - 2] - x[2 * i] } else { 0.0 };
+    ///             let right = if i + 1 < n { x[2 * i + 2] - x[2 * i] } else { 0.0 };
+    ///             dx[2 * i] = x[2 * i + 1];
+    ///             dx[2 * i + 1] = -x[2 * i] + left + right - 0.1 * x[2 * i + 1];
+    ///         }
+    ///     }
+    ///     fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
+    ///         Some((3, 1))
+    ///     }
+    /// }
+    /// let sol = filippov::solve_stiff(Chain(50), filippov::Method::Rodas5P, (0.0, 1.0),
+    ///     DVector::from_element(100, 0.1), &filippov::Options::default()).unwrap();
+    /// // per Jacobian: 3 + 1 + 1 = 5 difference quotients and ∂f/∂t, not 100 + 1
+    /// assert!(sol.stats.rhs_evals < 2 + 8 * (sol.stats.steps + sol.stats.rejected) + 6 * sol.stats.jacobians);
+    /// ```
+    fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
+        None
+    }
+
     /// The discrete memory the run starts with (integers, flags: a relay's
     /// output, a quantizer's level, backlash engaged or free), one slot per
     /// entry, read by the field and the guards through [`Mode::memory`] and
@@ -851,6 +910,9 @@ macro_rules! forward_model {
                 DefaultAllocator: Allocator<M::N, M::N>,
             {
                 (**self).jacobian(t, x, mode, jac)
+            }
+            fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
+                (**self).jacobian_bandwidth()
             }
         }
     )*};

@@ -3,8 +3,8 @@
 //! and the regularized friction model they exist for.
 
 use crate::common::solve_stiff as solve;
-use filippov::{Method, Options, Semantics, SetupError};
-use filippov_problems::{ForcedOscillator, Robertson, RobertsonFd, WorkedModel};
+use filippov::{Method, Model, Options, Semantics, SetupError};
+use filippov_problems::{ForcedOscillator, FrictionChain, Robertson, RobertsonFd, WorkedModel};
 use nalgebra::SVector;
 
 use crate::common::*;
@@ -433,4 +433,179 @@ fn rodas5p_refuses_exact_surfaces_and_runs_them_regularized() {
     // v = 0: the global error stays within 1e-5 (measured 4.5e-9 at t = 20 in
     // docs/benchmarks.md §8; the bound is the tolerance times the growth)
     assert!((a - b).amax() < 1e-5, "{a:?} vs {b:?}");
+}
+
+/// A linear field `x' = A x` with `A` banded `(ml, mu)` (random entries in
+/// its band), its Jacobian given (`jacobian_fn`, every entry written) and,
+/// if `declared`, a band declared for it (`jacobian_bandwidth`).
+fn banded_linear(
+    a: std::sync::Arc<nalgebra::DMatrix<f64>>,
+    (ml, mu): (usize, usize),
+    declared: Option<(usize, usize)>,
+) -> filippov::DynModel<'static, nalgebra::Dyn> {
+    let n = a.nrows();
+    let (ar, aj) = (a.clone(), a);
+    let model = filippov::ModelFn::dynamic(n, move |_t, x: &nalgebra::DVector<f64>, _m, dx| {
+        // row i reads its band only
+        for i in 0..n {
+            dx[i] = (i.saturating_sub(ml)..(i + mu + 1).min(n)).map(|j| ar[(i, j)] * x[j]).sum();
+        }
+    })
+    .jacobian_fn(move |_t, _x, _m, jac| jac.copy_from(&*aj));
+    match declared {
+        Some((l, u)) => filippov::DynModel::new(model.jacobian_bandwidth(l, u)),
+        None => filippov::DynModel::new(model),
+    }
+}
+
+proptest::proptest! {
+    #![proptest_config(crate::properties::config(64))]
+
+    /// The banded LU against the dense LU on random banded matrices: one
+    /// Ros4 step of `x' = A x` (`h = 10`, so `G = I/(hγ) − A` with
+    /// `1/(hγ) ≈ 0.17` against entries up to 1: the pivots are mostly off
+    /// the diagonal, every row swap and fill-in path is taken) with the
+    /// model's `A` factored as a band and densely. The two are equal bit for
+    /// bit, which is the tolerance the construction gives: the band LU
+    /// (`dgbtf2`) does, on every entry inside the band, the same
+    /// floating-point operations in the same order as the dense LU, with
+    /// the same pivots (equal candidates resolved alike), and the dense
+    /// one's other operations subtract `l·0` from zeros, which changes no
+    /// value; the solves likewise (row swaps interleaved with the
+    /// multipliers instead of applied first: the same products subtracted
+    /// in the same order). A rounding-level tolerance (`n·ε·κ(G)`) would
+    /// hide a wrong fill-in entry whose effect is small; equality does not.
+    /// A declared band narrower than the model's Jacobian (which has
+    /// nonzeros outside it) is not used: that run is the dense one too.
+    #[test]
+    fn banded_lu_solves_as_the_dense_lu(
+        n in 1usize..40,
+        ml in 0usize..5,
+        mu in 0usize..5,
+        entries in proptest::collection::vec(-1.0f64..1.0, 40 * 40),
+        x0 in proptest::collection::vec(-1.0f64..1.0, 40),
+    ) {
+        let mut a = nalgebra::DMatrix::zeros(n, n);
+        for i in 0..n {
+            for j in i.saturating_sub(ml)..(i + mu + 1).min(n) {
+                a[(i, j)] = entries[i * 40 + j];
+            }
+        }
+        let a = std::sync::Arc::new(a);
+        let x0 = nalgebra::DVector::from_column_slice(&x0[..n]);
+        let opts = Options::default().fixed_step(10.0);
+        let step = |declared| {
+            filippov::solve_stiff(banded_linear(a.clone(), (ml, mu), declared), Method::Ros4, (0.0, 10.0), x0.clone(), &opts)
+        };
+        // a singular G (measure zero, but the draw is finite) fails both
+        let dense = step(None);
+        proptest::prop_assume!(dense.is_ok());
+        let dense = dense.unwrap();
+        let banded = step(Some((ml, mu))).unwrap();
+        let (_, xd) = dense.last().unwrap();
+        let (_, xb) = banded.last().unwrap();
+        proptest::prop_assert_eq!(xb, xd, "n {} band ({}, {})", n, ml, mu);
+        proptest::prop_assert_eq!(banded.stats.factorizations, 1);
+        let off_diagonal = (0..n).any(|i| (0..n).any(|j| i != j && a[(i, j)] != 0.0));
+        if off_diagonal {
+            let narrow = step(Some((0, 0))).unwrap();
+            proptest::prop_assert_eq!(narrow.last().unwrap().1, xd, "a too narrow band must not be used");
+        }
+    }
+}
+
+/// The regularized chain: `FrictionChain` under `Tanh(ε)` with the spread
+/// start of the chain studies.
+fn tanh_chain(n: usize) -> (FrictionChain, nalgebra::DVector<f64>, Options) {
+    let chain = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
+    let x0 = FrictionChain::spread_start(n, 0.2, 0.05);
+    let opts = Options::default().rtol(1e-6).atol(1e-8).semantics(Semantics::Tanh(1e-4)).uniform_grid(0.0, 0.5, 0.01);
+    (chain, x0, opts)
+}
+
+/// The chain's declared band (3, 1) is its regularized field's: the dense
+/// forward-difference Jacobian of the field as the run evaluates it (each
+/// surface's `sgn` read as `tanh((v_i − vb)/ε)` at the perturbed state) is
+/// exactly zero outside the band at several states (a difference quotient
+/// of a row that does not read the column is `0/δ`: exact), and the band's
+/// outermost diagonals are attained (row 2i + 1 reads x_{i−1}: lower 3;
+/// row 2i reads v_i: upper 1), so the band is not wider than it must be.
+#[test]
+fn the_chain_band_holds_for_its_regularized_field() {
+    let n = 12;
+    let (chain, x0, _) = tanh_chain(n);
+    assert_eq!(chain.jacobian_bandwidth(), Some((3, 1)));
+    assert_eq!(chain.clone().without_band().jacobian_bandwidth(), None);
+    let guards = chain.guards();
+    let eps = 1e-4;
+    let field = |x: &nalgebra::DVector<f64>| {
+        let sgn = (0..n).map(|i| ((x[2 * i + 1] - chain.vb) / eps).tanh()).collect();
+        let mode = filippov::Mode::for_guards(&guards, sgn).with_semantics(Semantics::Tanh(eps));
+        let mut dx = nalgebra::DVector::zeros(2 * n);
+        chain.rhs(0.0, x, &mode, &mut dx);
+        dx
+    };
+    for (k, scale) in [0.0, 1e-5, 3e-4, 0.05].into_iter().enumerate() {
+        // velocities at, inside and outside the tanh layer
+        let x: nalgebra::DVector<f64> =
+            x0.map_with_location(|i, _, v| if i % 2 == 1 { chain.vb + scale * ((i + k) as f64).sin() } else { v });
+        let f0 = field(&x);
+        let mut attained = (false, false);
+        for j in 0..2 * n {
+            let mut y = x.clone();
+            let delta = (f64::EPSILON * x[j].abs().max(1e-5)).sqrt();
+            y[j] += delta;
+            let fj = field(&y);
+            for i in 0..2 * n {
+                let d = (fj[i] - f0[i]) / delta;
+                if j + 3 < i || i + 1 < j {
+                    assert_eq!(d, 0.0, "J[{i}, {j}] = {d} outside the band (scale {scale})");
+                }
+                attained.0 |= i == j + 3 && d != 0.0;
+                attained.1 |= j == i + 1 && d != 0.0;
+            }
+        }
+        assert_eq!(attained, (true, true), "scale {scale}");
+    }
+}
+
+/// The banded chain run is the dense run: with its band, Ros4 and Rodas5P
+/// form the Jacobian by colored differences and factor it as a band, and
+/// take the same steps, rejections, Jacobians and LUs as the same chain
+/// without its band, with every output state equal bit for bit. Exact
+/// equality is what the construction gives (so no tolerance, which would
+/// let a wrong entry through): each colored quotient is the dense one (row
+/// i of the field at the colored perturbation reads the same numbers as at
+/// the single-column one, since the band holds: the test above), and the
+/// band LU is the dense LU on those entries (`banded_lu_solves_as_the_dense_lu`).
+/// Only the evaluations differ: `2n` differences per Jacobian against
+/// `ml + mu + 1 = 5`, each Jacobian also one for `∂f/∂t`; the whole count
+/// is asserted from the method's evaluation pattern.
+#[test]
+fn the_banded_chain_is_the_dense_chain_with_five_evaluations_per_jacobian() {
+    let n = 30;
+    let (chain, x0, opts) = tanh_chain(n);
+    for (method, per_attempt) in [(Method::Ros4, 2), (Method::Rodas5P, 7)] {
+        let banded = solve(&chain, method, (0.0, 0.5), x0.clone(), &opts).unwrap();
+        let dense = solve(chain.clone().without_band(), method, (0.0, 0.5), x0.clone(), &opts).unwrap();
+        let (b, d) = (&banded.stats, &dense.stats);
+        println!("{method}: banded {b:?}\n{method}: dense {d:?}");
+        assert_eq!((b.steps, b.rejected, b.jacobians, b.factorizations), (d.steps, d.rejected, d.jacobians, d.factorizations));
+        assert!(b.rejected > 0 && b.jacobians > 10, "{method}: the run must exercise the stiff path");
+        assert_eq!(banded.t, dense.t);
+        for (k, (xb, xd)) in banded.x.iter().zip(&dense.x).enumerate() {
+            assert_eq!(xb, xd, "{method}: t = {}", banded.t[k]);
+        }
+        // f(t0, x0) and the starting step's estimate; per attempt the
+        // stages; per accepted step f(t + h, x_new); per Jacobian ∂f/∂t and
+        // the differences (a retry from the same point keeps its Jacobian);
+        // and the engine's own (`event_evals`: the start's mode decision
+        // evaluates the field at each set-valued surface), the same in both
+        assert_eq!(b.event_evals, d.event_evals, "{method}");
+        let count = |s: &filippov::Stats, per_jacobian: usize| {
+            2 + per_attempt * (s.steps + s.rejected) + s.steps + (per_jacobian + 1) * s.jacobians + s.event_evals
+        };
+        assert_eq!(b.rhs_evals, count(b, 3 + 1 + 1), "{method}");
+        assert_eq!(d.rhs_evals, count(d, 2 * n), "{method}");
+    }
 }
