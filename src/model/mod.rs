@@ -829,8 +829,10 @@ where
     /// }
     /// let sol = filippov::solve_stiff(Chain(50), filippov::Method::Rodas5P, (0.0, 1.0),
     ///     DVector::from_element(100, 0.1), &filippov::Options::default()).unwrap();
-    /// // per Jacobian: 3 + 1 + 1 = 5 difference quotients and ∂f/∂t, not 100 + 1
-    /// assert!(sol.stats.rhs_evals < 2 + 8 * (sol.stats.steps + sol.stats.rejected) + 6 * sol.stats.jacobians);
+    /// // Rodas5P: 7 stages per attempt, f(t + h, x_new) per step, and per
+    /// // Jacobian 3 + 1 + 1 = 5 colored differences and ∂f/∂t (not 100 + 1)
+    /// let s = &sol.stats;
+    /// assert_eq!(s.rhs_evals, 2 + 7 * (s.steps + s.rejected) + s.steps + 6 * s.jacobians);
     /// ```
     fn jacobian_bandwidth(&self) -> Option<(usize, usize)> {
         None

@@ -590,7 +590,10 @@ fn the_banded_chain_is_the_dense_chain_with_five_evaluations_per_jacobian() {
         let dense = solve(chain.clone().without_band(), method, (0.0, 0.5), x0.clone(), &opts).unwrap();
         let (b, d) = (&banded.stats, &dense.stats);
         println!("{method}: banded {b:?}\n{method}: dense {d:?}");
-        assert_eq!((b.steps, b.rejected, b.jacobians, b.factorizations), (d.steps, d.rejected, d.jacobians, d.factorizations));
+        assert_eq!(
+            (b.steps, b.rejected, b.jacobians, b.factorizations),
+            (d.steps, d.rejected, d.jacobians, d.factorizations)
+        );
         assert!(b.rejected > 0 && b.jacobians > 10, "{method}: the run must exercise the stiff path");
         assert_eq!(banded.t, dense.t);
         for (k, (xb, xd)) in banded.x.iter().zip(&dense.x).enumerate() {
@@ -599,8 +602,8 @@ fn the_banded_chain_is_the_dense_chain_with_five_evaluations_per_jacobian() {
         // f(t0, x0) and the starting step's estimate; per attempt the
         // stages; per accepted step f(t + h, x_new); per Jacobian ∂f/∂t and
         // the differences (a retry from the same point keeps its Jacobian);
-        // and the engine's own (`event_evals`: the start's mode decision
-        // evaluates the field at each set-valued surface), the same in both
+        // and the engine's own (`event_evals`: the start's mode decision),
+        // the same in both
         assert_eq!(b.event_evals, d.event_evals, "{method}");
         let count = |s: &filippov::Stats, per_jacobian: usize| {
             2 + per_attempt * (s.steps + s.rejected) + s.steps + (per_jacobian + 1) * s.jacobians + s.event_evals

@@ -94,6 +94,9 @@ pub(crate) struct Band {
     /// Rows per column.
     pub(crate) ld: usize,
     pub(crate) a: Vec<f64>,
+    /// After [`band_lu_factor`]: `U` row by row, `ml + mu + 1` entries per
+    /// row from the diagonal on (the back substitution reads rows).
+    pub(crate) u_rows: Vec<f64>,
 }
 
 impl Band {
@@ -133,7 +136,7 @@ pub(crate) fn band_lu_factor(lu: &mut Band, piv: &mut [usize]) -> bool {
     let (n, ml, kv) = (lu.n, lu.ml, lu.ml + lu.mu);
     // the last column touched by the row swaps so far
     let mut ju = 0;
-    for j in 0..n {
+    for (j, pj) in piv.iter_mut().enumerate().take(n) {
         let km = ml.min(n - 1 - j);
         let d = lu.at(j, j);
         let mut p = 0;
@@ -143,7 +146,7 @@ pub(crate) fn band_lu_factor(lu: &mut Band, piv: &mut [usize]) -> bool {
                 p = r;
             }
         }
-        piv[j] = j + p;
+        *pj = j + p;
         let pv = lu.a[d + p];
         if pv == 0.0 || !pv.is_finite() {
             return false;
@@ -172,6 +175,15 @@ pub(crate) fn band_lu_factor(lu: &mut Band, piv: &mut [usize]) -> bool {
             }
         }
     }
+    // U by rows, zero past the last column
+    let w = kv + 1;
+    lu.u_rows.clear();
+    lu.u_rows.resize(w * n, 0.0);
+    for i in 0..n {
+        for c in i..(i + w).min(n) {
+            lu.u_rows[i * w + c - i] = lu.a[lu.at(i, c)];
+        }
+    }
     true
 }
 
@@ -193,15 +205,12 @@ pub(crate) fn band_lu_solve(lu: &Band, piv: &[usize], b: &mut [f64]) {
             }
         }
     }
-    // row i of U: (i, c) for c = i + 1 ..= i + kv lie ld − 1 apart after (i, i)
-    let stride = (lu.ld - 1).max(1);
-    for i in (0..n).rev() {
-        let (d, m) = (lu.at(i, i), kv.min(n - 1 - i));
-        let mut v = b[i];
-        for (&u, &x) in lu.a[d..].iter().step_by(stride).skip(1).zip(&b[i + 1..=i + m]) {
-            v -= u * x;
-        }
-        b[i] = v / lu.a[d];
+    // row by row, the products subtracted from the left (as the dense solve)
+    let w = kv + 1;
+    for (i, row) in lu.u_rows.chunks_exact(w).enumerate().rev() {
+        let rest = &b[i + 1..(i + w).min(n)];
+        let v = row[1..].iter().zip(rest).fold(b[i], |v, (&u, &x)| v - u * x);
+        b[i] = v / row[0];
     }
 }
 
@@ -288,8 +297,7 @@ where
             if let Some((ml, mu)) = self.band {
                 // a model Jacobian with a nonzero outside its declared band
                 // is factored densely: a wrong declaration costs time only
-                let outside =
-                    (0..n).any(|j| (0..n).any(|i| (i + mu < j || j + ml < i) && self.jac[(i, j)] != 0.0));
+                let outside = (0..n).any(|j| (0..n).any(|i| (i + mu < j || j + ml < i) && self.jac[(i, j)] != 0.0));
                 if outside {
                     self.band = None;
                 } else {
@@ -302,7 +310,8 @@ where
                     }
                 }
             }
-            self.bad_jacobian = (0..n).flat_map(|j| (0..n).map(move |i| (i, j))).find(|&(i, j)| !self.jac[(i, j)].is_finite());
+            self.bad_jacobian =
+                (0..n).flat_map(|j| (0..n).map(move |i| (i, j))).find(|&(i, j)| !self.jac[(i, j)].is_finite());
         } else if let Some((ml, mu)) = self.band {
             self.colored_differences(f, t, x, f0, ml, mu);
         } else {
