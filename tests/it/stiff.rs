@@ -612,3 +612,30 @@ fn the_banded_chain_is_the_dense_chain_with_five_evaluations_per_jacobian() {
         assert_eq!(d.rhs_evals, count(d, 2 * n), "{method}");
     }
 }
+
+/// Under the exact semantics the band is the frozen-mode field's: Ros4 on
+/// a stick–slip chain uses it between events while no block is stuck, and
+/// forms the Jacobian densely while one is (a constrained mode: the
+/// sliding field is not the model's). Either way the run is the one
+/// without the band, event for event and state for state, bit for bit
+/// (the band path computes the dense path's numbers, see above), with
+/// fewer evaluations when any Jacobian was banded.
+#[test]
+fn an_exact_chain_with_its_band_is_the_chain_without() {
+    let n = 8;
+    let chain = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
+    let x0 = FrictionChain::spread_start(n, 0.2, 0.05);
+    let opts = Options::default().rtol(1e-6).atol(1e-8).uniform_grid(0.0, 10.0, 0.1);
+    let banded = solve(&chain, Method::Ros4, (0.0, 10.0), x0.clone(), &opts).unwrap();
+    let dense = solve(chain.clone().without_band(), Method::Ros4, (0.0, 10.0), x0, &opts).unwrap();
+    let (b, d) = (&banded.stats, &dense.stats);
+    println!("banded {b:?}\ndense {d:?}");
+    assert!(banded.events.len() > 10, "the chain must stick and slip: {} events", banded.events.len());
+    assert_eq!(banded.events.len(), dense.events.len());
+    for (eb, ed) in banded.events.iter().zip(&dense.events) {
+        assert_eq!((eb.t, eb.guard, eb.kind), (ed.t, ed.guard, ed.kind));
+    }
+    assert_eq!((b.steps, b.rejected, b.jacobians), (d.steps, d.rejected, d.jacobians));
+    assert_eq!(banded.x, dense.x);
+    assert!(b.rhs_evals < d.rhs_evals, "some Jacobians must have been banded");
+}
