@@ -309,7 +309,7 @@ where
     /// changed: between steps a stiff component keeps the stiffly accurate
     /// interpolant.
     fn start_slope_fix(&mut self, i: usize) -> bool {
-        if S::DENSE_STARTS_WITH_FIELD || self.samples.h_start[i] != 0.0 {
+        if self.integ.dense_starts_with_field() || self.samples.h_start[i] != 0.0 {
             return false;
         }
         let dense = self.integ.dense_ref();

@@ -96,6 +96,7 @@ where
     /// (no call through the trait object per step).
     method: Method,
     adaptive: bool,
+    dense_starts_with_field: bool,
     tol: Tolerances,
     controller: Controller,
     max_step: f64,
@@ -176,6 +177,7 @@ where
             controller: Controller::new(scheme.control_order(), fac_min, fac_max, beta),
             method: scheme.method(),
             adaptive: scheme.adaptive(),
+            dense_starts_with_field: scheme.dense_starts_with_field(),
             scheme,
             tol: Tolerances { rtol, atol },
             max_step: opts.max_step,
@@ -508,6 +510,12 @@ where
     /// The method this integrator steps with.
     pub(crate) fn method(&self) -> Method {
         self.method
+    }
+
+    /// Whether the method's dense output starts every step with the
+    /// field's slope ([`Scheme::DENSE_STARTS_WITH_FIELD`](crate::integration::method::Scheme::DENSE_STARTS_WITH_FIELD)).
+    pub(crate) fn dense_starts_with_field(&self) -> bool {
+        self.dense_starts_with_field
     }
 }
 

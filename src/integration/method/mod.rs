@@ -176,6 +176,8 @@ where
     fn control_order(&self) -> f64;
     /// [`Scheme::CONTROLLER`].
     fn controller(&self) -> (f64, f64, f64);
+    /// [`Scheme::DENSE_STARTS_WITH_FIELD`].
+    fn dense_starts_with_field(&self) -> bool;
     /// [`Scheme::attempt`].
     fn attempt(&mut self, f: &mut Field<'_, M>, from: Step<'_, M::N>, tol: &Tolerances, x_new: &mut State<M::N>)
     -> f64;
@@ -214,6 +216,10 @@ where
     #[inline(always)]
     fn controller(&self) -> (f64, f64, f64) {
         S::CONTROLLER
+    }
+    #[inline(always)]
+    fn dense_starts_with_field(&self) -> bool {
+        S::DENSE_STARTS_WITH_FIELD
     }
     #[inline(always)]
     fn attempt(
