@@ -8,6 +8,7 @@
 //! /usr/bin/time -v target/release/examples/chain_memory 10000 0.5 always   # keep the state per event
 //! ```
 //!
+//! `DEPENDENT=1`: the friction surfaces not declared independent.
 //! Prints the events, steps, wall time and the peak resident set size
 //! (`VmHWM`); numbers in `docs/benchmarks.md`.
 
@@ -37,7 +38,12 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let model = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
+    // DEPENDENT=1: the surfaces not declared independent
+    let model = if std::env::var("DEPENDENT").is_ok_and(|s| s == "1") {
+        FrictionChain::dependent(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2)
+    } else {
+        FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2)
+    };
     let x0 = FrictionChain::spread_start(n, 0.2, 0.0);
     let opts = Options::default().rtol(1e-8).atol(1e-10).uniform_grid(0.0, t_end, 0.01).event_states(states);
     let start = Instant::now();

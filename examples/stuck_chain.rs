@@ -11,7 +11,8 @@
 //! Arguments: the chain lengths N. Environment: `T_END` (default 5),
 //! positions `OFF + AMP·(frac(0.618·i) − ½)` (defaults 0 and 0.8, the
 //! bench's), velocities `0.2 + DV·(frac(0.414·i) − ½)` (default DV = 0:
-//! stuck from t0). Prints events, steps, RHS evaluations (on events) and
+//! stuck from t0), `DEPENDENT=1`: the surfaces not declared independent
+//! (`FrictionChain::dependent`). Prints events, steps, RHS evaluations (on events) and
 //! their ratio per event; the figures are in `docs/benchmarks.md` §5.
 
 use std::time::Instant;
@@ -26,10 +27,15 @@ fn main() {
     let amp: f64 = std::env::var("AMP").ok().and_then(|s| s.parse().ok()).unwrap_or(0.8);
     let off: f64 = std::env::var("OFF").ok().and_then(|s| s.parse().ok()).unwrap_or(0.0);
     let dv: f64 = std::env::var("DV").ok().and_then(|s| s.parse().ok()).unwrap_or(0.0);
+    let dependent = std::env::var("DEPENDENT").is_ok_and(|s| s == "1");
     let ns: Vec<usize> =
         if args.is_empty() { vec![100, 200, 400] } else { args.iter().filter_map(|s| s.parse().ok()).collect() };
     for n in ns {
-        let model = FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2);
+        let model = if dependent {
+            FrictionChain::dependent(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2)
+        } else {
+            FrictionChain::new(n, 1.0, 1.0, 0.5, 0.5, 1.0, 0.2)
+        };
         let mut x0 = DVector::zeros(2 * n);
         for i in 0..n {
             x0[2 * i] = off + amp * ((i as f64 * 0.618_033_988_7).fract() - 0.5);

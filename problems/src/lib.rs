@@ -382,12 +382,26 @@ impl FrictionChain {
 
     /// `n` blocks of mass `m`, springs `k` to the wall and `kc` between
     /// neighbours, kinetic and static friction `fc ≤ fs`, belt speed `vb`.
+    /// The friction surfaces are declared independent (each acts on its
+    /// own block): the diagonal multiplier solve.
     pub fn new(n: usize, m: f64, k: f64, kc: f64, fc: f64, fs: f64, vb: f64) -> Self {
+        Self::declared(n, [m, k, kc, fc, fs, vb], true)
+    }
+
+    /// The same chain with its friction surfaces *not* declared
+    /// independent: the engine finds their coupling itself (the
+    /// dependent multiplier solve; same events and states to rounding).
+    pub fn dependent(n: usize, m: f64, k: f64, kc: f64, fc: f64, fs: f64, vb: f64) -> Self {
+        Self::declared(n, [m, k, kc, fc, fs, vb], false)
+    }
+
+    fn declared(n: usize, [m, k, kc, fc, fs, vb]: [f64; 6], independent: bool) -> Self {
         let mut guards = Guards::new();
         let slips = (0..n)
             .map(|i| {
                 // friction i acts on block i only: its multiplier is independent
-                guards.add(Guard::switching(format!("slip{i}")).affine(vec![(2 * i + 1, 1.0)]).independent())
+                let g = Guard::switching(format!("slip{i}")).affine(vec![(2 * i + 1, 1.0)]);
+                guards.add(if independent { g.independent() } else { g })
             })
             .collect();
         FrictionChain { n, m, k, kc, fc, fs, vb, guards, slips }
