@@ -24,7 +24,7 @@ use std::rc::Rc;
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
 use crate::error::RunError;
-use crate::model::{Guard, GuardId, GuardKind, Guards, Misuse};
+use crate::model::{Guard, GuardId, GuardKind, Guards, Misuse, ProbeReads};
 use crate::model::{Mode, Model, State};
 use crate::options::Semantics;
 use crate::solution::MAX_STORED_VALUES;
@@ -61,6 +61,19 @@ where
     prepared_valid: bool,
     /// Every sliding surface of the prepared mode takes the diagonal path.
     independent: bool,
+    /// Every sliding surface of the prepared mode is affine (the sparse
+    /// coupled path needs their gradients).
+    all_affine: bool,
+    /// Per guard: its position in `sliding` (`u32::MAX`: not sliding).
+    slot: Vec<u32>,
+    /// The sparse coupled field ([`Switched::sparse_sliding`]): per
+    /// component row `c`, `row_start[c]..row_start[c + 1]` indexes
+    /// `entries`, the sliding surfaces `b` (positions in `sliding`) whose
+    /// side moves that row, with the move `D_b[c] = f_c(b +) − f_c(−)`.
+    row_start: Vec<u32>,
+    entries: Vec<(u32, f64)>,
+    /// The multiplier matrix in band storage (`band_solve`).
+    band: Vec<f64>,
 }
 
 /// What an evaluation of the sliding field found.
@@ -185,6 +198,11 @@ where
                 prepared: Mode::of_sets(sets.clone()),
                 prepared_valid: false,
                 independent: true,
+                all_affine: true,
+                slot: vec![u32::MAX; m],
+                row_start: Vec::new(),
+                entries: Vec::new(),
+                band: Vec::new(),
             }),
             grad: RefCell::new(z()),
             time_scale: Cell::new(1.0),
@@ -700,9 +718,17 @@ where
         let mut s = self.scratch.borrow_mut();
         let s = &mut *s;
         if !(s.prepared_valid && s.prepared.same_as(mode)) {
+            for &j in &s.sliding {
+                s.slot[j] = u32::MAX;
+            }
             s.sliding.clear();
             s.sliding.extend((0..mode.len()).filter(|&i| mode.is_sliding_at(i)));
+            for (a, &j) in s.sliding.iter().enumerate() {
+                // positions fit: a mode of more than 2^32 guards is not held
+                s.slot[j] = u32::try_from(a).unwrap_or(u32::MAX);
+            }
             s.independent = s.sliding.iter().all(|&j| self.is_diagonal(j));
+            s.all_affine = s.sliding.iter().all(|&j| self.guards[j].gradient.is_some());
             s.mode.copy_from(mode);
             s.prepared.copy_from(mode);
             s.prepared_valid = true;
@@ -741,6 +767,11 @@ where
                 None => self.rate(j, t, x, &s.base, &s.mode, &mut s.tmp),
             };
         }
+        if !independent && s.all_affine {
+            if let Some(e) = self.sparse_sliding(s, t, x, dx) {
+                return e;
+            }
+        }
         // side fields: one for independent surfaces, k otherwise (and the
         // k×k system only then: a 10,000-contact chain must not allocate it)
         let needed = if independent { 1 } else { k };
@@ -748,6 +779,183 @@ where
             s.sides.push(s.base.clone());
         }
         if independent { self.independent_sliding(s, t, x, dx) } else { self.coupled_sliding(s, t, x, dx) }
+    }
+
+    /// The coupled sliding field from the rows that move, where every
+    /// sliding surface is affine and the model gives its field by component
+    /// ([`Model::rhs_component`]); `None` where it cannot be used (a row not
+    /// given, not finite, or not the whole field's `base` to
+    /// [`COMPONENT_AGREE`]): the caller then evaluates the `k` side fields.
+    ///
+    /// The structure is found on every evaluation, exactly: each row `c`
+    /// is evaluated once in the all-`−` mode with the mode's probe on
+    /// ([`Mode::probe_start`]), which lists the guards whose `sgn` it read.
+    /// A row is a deterministic function of what it read, so flipping one
+    /// surface it did not read leaves it unchanged: `D_b[c] = 0`, the same
+    /// number the side field `b` of the dense path would give there. Each
+    /// listed sliding surface `b` is flipped alone for that row (`k` flips
+    /// for a row that read more than the probe lists, or the whole mode).
+    /// The multiplier matrix `M[a][b] = Σ_{(c, w) ∈ ∇h_a} w·D_b[c]` is then
+    /// sparse with the structure of the coupling; it is solved in band
+    /// storage ([`band_solve`], Gaussian elimination with partial
+    /// pivoting, the same operations as the dense [`solve_in_place`] on the
+    /// band: equal results) with its bandwidths measured from the entries,
+    /// or densely where the band is the whole matrix.
+    ///
+    /// Cost: one whole evaluation (`base`, made by the caller), `n` probed
+    /// rows, one row per (row, surface read) pair, the matrix and the
+    /// field in O(entries), the solve in O(k·p·(p + q)) for lower and upper
+    /// bandwidths p, q: O(n + k) for a chain (p = q = 1, or 0 when each
+    /// surface moves only its own rows), against `k + 1` whole evaluations
+    /// and O(k³) densely.
+    fn sparse_sliding(&self, s: &mut Scratch<M::N>, t: f64, x: &State<M::N>, dx: &mut State<M::N>) -> Option<SlideEval> {
+        let k = s.sliding.len();
+        let n = x.len();
+        let xa = |c: usize| x[c];
+        s.row_start.clear();
+        s.entries.clear();
+        let mut evals = 0usize;
+        let mut all = true;
+        let mut nonfinite = None;
+        for c in 0..n {
+            s.row_start.push(u32::try_from(s.entries.len()).ok()?);
+            s.mode.probe_start();
+            let v = self.model.rhs_component(t, &xa, &s.mode, c);
+            let reads = s.mode.probe_take();
+            self.collect_misuse(&s.mode);
+            let Some(v) = v else {
+                all = false;
+                break;
+            };
+            evals += 1;
+            let b0 = s.base[c];
+            if !v.is_finite() || (v - b0).abs() > COMPONENT_AGREE * v.abs().max(b0.abs()) {
+                all = false;
+                break;
+            }
+            let mut flip = |a: usize, s: &mut Scratch<M::N>| -> Option<bool> {
+                let j = s.sliding[a];
+                s.mode.set_sgn(j, 1.0);
+                let vp = self.model.rhs_component(t, &xa, &s.mode, c);
+                s.mode.set_sgn(j, -1.0);
+                self.collect_misuse(&s.mode);
+                let vp = vp?;
+                evals += 1;
+                if !vp.is_finite() {
+                    return Some(false);
+                }
+                s.entries.push((u32::try_from(a).ok()?, vp - v));
+                Some(true)
+            };
+            let mut ok = Some(true);
+            match reads {
+                ProbeReads::Some { count, ids } => {
+                    for &i in &ids[..count] {
+                        let a = s.slot.get(i as usize).copied().unwrap_or(u32::MAX);
+                        if a != u32::MAX {
+                            ok = flip(a as usize, s);
+                            if ok != Some(true) {
+                                break;
+                            }
+                        }
+                    }
+                }
+                ProbeReads::All => {
+                    for a in 0..k {
+                        ok = flip(a, s);
+                        if ok != Some(true) {
+                            break;
+                        }
+                    }
+                }
+            }
+            match ok {
+                Some(true) => {}
+                Some(false) => {
+                    nonfinite = Some(c);
+                    break;
+                }
+                None => {
+                    all = false;
+                    break;
+                }
+            }
+        }
+        self.component_evals.set(self.component_evals.get() + evals);
+        if let Some(component) = nonfinite {
+            return Some(failed(dx, SlideEval::NonFinite { component }));
+        }
+        if !all {
+            return None;
+        }
+        s.row_start.push(u32::try_from(s.entries.len()).ok()?);
+        // the bandwidths of M from the entries (surface a's rate reads
+        // the rows of its gradient)
+        let (mut p, mut q) = (0usize, 0usize);
+        for a in 0..k {
+            let grad = self.guards[s.sliding[a]].gradient.as_deref().unwrap_or(&[]);
+            for &(c, _) in grad {
+                for &(b, _) in &s.entries[s.row_start[c] as usize..s.row_start[c + 1] as usize] {
+                    let b = b as usize;
+                    p = p.max(a.saturating_sub(b));
+                    q = q.max(b.saturating_sub(a));
+                }
+            }
+        }
+        let width = 2 * p + q + 1;
+        let banded = width < k;
+        let (stride, offset) = if banded { (width, p) } else { (k, 0) };
+        // element (a, b) of M in the chosen storage: row a, column b
+        let at = |a: usize, b: usize| if banded { a * stride + (b + offset - a) } else { a * k + b };
+        let store = &mut if banded { std::mem::take(&mut s.band) } else { std::mem::take(&mut s.mat) };
+        store.clear();
+        store.resize(k * stride, 0.0);
+        s.alpha.resize(k, 0.0);
+        for a in 0..k {
+            let grad = self.guards[s.sliding[a]].gradient.as_deref().unwrap_or(&[]);
+            for &(c, w) in grad {
+                for &(b, d) in &s.entries[s.row_start[c] as usize..s.row_start[c + 1] as usize] {
+                    store[at(a, b as usize)] += w * d;
+                }
+            }
+        }
+        if store.iter().chain(&s.r0).any(|v| !v.is_finite()) {
+            self.put_back(s, banded, std::mem::take(store));
+            return Some(failed(dx, SlideEval::NonFinite { component: 0 }));
+        }
+        s.last_attract.extend((0..k).map(|a| -store[at(a, a)]));
+        for a in 0..k {
+            s.alpha[a] = -s.r0[a];
+        }
+        let mut ok = if banded { band_solve(k, p, q, store, &mut s.alpha) } else { solve_in_place(k, store, &mut s.alpha) };
+        self.put_back(s, banded, std::mem::take(store));
+        if !ok && s.r0[..k].iter().all(|&r| r == 0.0) && s.entries.iter().all(|&(_, d)| d == 0.0) {
+            // as the dense path: every side the same and tangent to every
+            // surface, the field is determined (the midpoint reported)
+            s.alpha[..k].fill(0.5);
+            ok = true;
+        }
+        dx.copy_from(&s.base);
+        for c in 0..n {
+            for &(b, d) in &s.entries[s.row_start[c] as usize..s.row_start[c + 1] as usize] {
+                dx[c] += s.alpha[b as usize] * d;
+            }
+        }
+        s.last_lambda.extend(s.alpha[..k].iter().map(|a| 2.0 * a - 1.0));
+        if !ok {
+            return Some(failed(dx, SlideEval::Singular));
+        }
+        self.keep_on_surfaces(&s.sliding, dx);
+        Some(SlideEval::Ok)
+    }
+
+    /// Return a matrix buffer taken out of the scratch for a solve.
+    fn put_back(&self, s: &mut Scratch<M::N>, banded: bool, store: Vec<f64>) {
+        if banded {
+            s.band = store;
+        } else {
+            s.mat = store;
+        }
     }
 
     /// The sliding field of independent surfaces: all multipliers at +1 at
@@ -1007,13 +1215,19 @@ where
     e
 }
 
+/// The relative size of a pivot below which the multiplier system counts as
+/// singular: `|pivot| ≤ SINGULAR_PIVOT · max |M_ab|` (the largest entry of
+/// the assembled matrix, before elimination; one number for the dense and
+/// the band solve, so that the two decide alike).
+const SINGULAR_PIVOT: f64 = 1e-14;
+
 /// Gaussian elimination with partial pivoting on a small dense system
 /// (`a` row-major k×k, `b` overwritten with the solution). False if singular.
 fn solve_in_place(k: usize, a: &mut [f64], b: &mut [f64]) -> bool {
+    let scale = a.iter().map(|v| v.abs()).fold(0.0, f64::max);
     for col in 0..k {
         let piv = (col..k).max_by(|&i, &j| a[i * k + col].abs().total_cmp(&a[j * k + col].abs())).unwrap_or(col);
-        let scale = a.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        if a[piv * k + col].abs() <= 1e-14 * scale || a[piv * k + col].is_nan() {
+        if a[piv * k + col].abs() <= SINGULAR_PIVOT * scale || a[piv * k + col].is_nan() {
             return false;
         }
         if piv != col {
@@ -1036,6 +1250,54 @@ fn solve_in_place(k: usize, a: &mut [f64], b: &mut [f64]) -> bool {
             v -= a[r * k + c] * b[c];
         }
         b[r] = v / a[r * k + r];
+    }
+    true
+}
+
+/// [`solve_in_place`] on a band matrix: lower bandwidth `p`, upper `q`,
+/// row `r` of `a` holding columns `r − p ..= r + p + q` (stride `2p + q + 1`,
+/// element `(r, c)` at `r·stride + c + p − r`; the `p` extra columns above
+/// hold the fill-in of the row exchanges, as LAPACK's `gbtrf`). The same
+/// operations in the same order as the dense elimination restricted to
+/// where they can change a number: a row below `col + p` has a zero in
+/// column `col` (its multiplier is ±0, its update the identity), and row
+/// `col`'s entries beyond `col + p + q` are zero (those updates subtract
+/// ±0); the pivot is the last of the largest, as `max_by` picks among the
+/// dense candidates (the zeros below the band tie only with a zero pivot,
+/// singular either way); the singularity threshold is the same
+/// ([`SINGULAR_PIVOT`] of the largest entry). So the solution equals the
+/// dense one (to the sign of a zero). O(k·p·(p + q)) operations.
+fn band_solve(k: usize, p: usize, q: usize, a: &mut [f64], b: &mut [f64]) -> bool {
+    let stride = 2 * p + q + 1;
+    let at = |r: usize, c: usize| r * stride + c + p - r;
+    let scale = a.iter().map(|v| v.abs()).fold(0.0, f64::max);
+    for col in 0..k {
+        let last = (col + p).min(k - 1);
+        let piv = (col..=last).max_by(|&i, &j| a[at(i, col)].abs().total_cmp(&a[at(j, col)].abs())).unwrap_or(col);
+        if a[at(piv, col)].abs() <= SINGULAR_PIVOT * scale || a[at(piv, col)].is_nan() {
+            return false;
+        }
+        let right = (col + p + q).min(k - 1);
+        if piv != col {
+            for c in col..=right {
+                a.swap(at(piv, c), at(col, c));
+            }
+            b.swap(piv, col);
+        }
+        for r in col + 1..=last {
+            let f = a[at(r, col)] / a[at(col, col)];
+            for c in col..=right {
+                a[at(r, c)] -= f * a[at(col, c)];
+            }
+            b[r] -= f * b[col];
+        }
+    }
+    for r in (0..k).rev() {
+        let mut v = b[r];
+        for c in r + 1..=(r + p + q).min(k - 1) {
+            v -= a[at(r, c)] * b[c];
+        }
+        b[r] = v / a[at(r, r)];
     }
     true
 }
@@ -1071,5 +1333,71 @@ where
         } else {
             self.rhs_switched(t, x, mode, dx);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{band_solve, solve_in_place};
+
+    /// A small xorshift (deterministic, no dependency).
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        }
+    }
+
+    /// The band solve gives the dense solve's numbers (`==`: equal to the
+    /// sign of a zero) and the same singular verdict, on random band
+    /// matrices of every small shape, pivoting included (weak diagonals,
+    /// exact zeros, a singular row).
+    #[test]
+    fn band_solve_equals_the_dense_solve() {
+        let mut rng = Rng(0x2545_F491_4F6C_DD1D);
+        let mut cases = 0;
+        for k in 1..=12 {
+            for p in 0..k.min(4) {
+                for q in 0..k.min(4) {
+                    if 2 * p + q + 1 >= k + 3 {
+                        continue;
+                    }
+                    for variant in 0..6 {
+                        let stride = 2 * p + q + 1;
+                        let mut dense = vec![0.0; k * k];
+                        let mut band = vec![0.0; k * stride];
+                        for r in 0..k {
+                            for c in r.saturating_sub(p)..=(r + q).min(k - 1) {
+                                let mut v = rng.next();
+                                if variant == 1 && r == c {
+                                    v *= 1e-3; // weak diagonal: pivoting
+                                }
+                                if variant == 2 && (r + c) % 3 == 0 {
+                                    v = 0.0;
+                                }
+                                if variant == 3 && r == k / 2 {
+                                    v = 0.0; // a zero row: singular
+                                }
+                                dense[r * k + c] = v;
+                                band[r * stride + c + p - r] = v;
+                            }
+                        }
+                        let rhs: Vec<f64> = (0..k).map(|_| rng.next()).collect();
+                        let (mut xd, mut xb) = (rhs.clone(), rhs);
+                        let ok_d = solve_in_place(k, &mut dense, &mut xd);
+                        let ok_b = band_solve(k, p, q, &mut band, &mut xb);
+                        assert_eq!(ok_d, ok_b, "k = {k}, p = {p}, q = {q}, variant {variant}");
+                        if ok_d {
+                            assert_eq!(xd, xb, "k = {k}, p = {p}, q = {q}, variant {variant}");
+                        }
+                        cases += 1;
+                    }
+                }
+            }
+        }
+        assert!(cases > 300, "{cases} cases");
     }
 }

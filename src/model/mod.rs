@@ -108,10 +108,88 @@ pub struct Mode {
     /// The run's semantics, stamped by the entry point before every model
     /// call (a `Cell`: the engine's modes are built and copied below it).
     semantics: std::cell::Cell<Semantics>,
+    /// Which guards' `sgn` a model call read, while the engine probes the
+    /// structure of a coupled sliding field (off otherwise).
+    probe: Probe,
+}
+
+/// How many distinct guards a [`Probe`] lists before it reports that the
+/// call read them all (a row of a chain reads one or two surfaces; a row
+/// that reads many is evaluated against every sliding surface).
+const PROBE_IDS: usize = 6;
+
+/// The sliding guards whose `sgn` (the value the sliding evaluations
+/// change) a model call read: every read of a side or multiplier goes through
+/// [`Mode::sgn_at`], which records it while the probe is on. A read of the
+/// whole mode (`label`, `==`, `{:?}`, a clone, which would read on
+/// unwatched) counts as a read of every guard. Interior mutability, as the
+/// misuse report: the model receives `&Mode`.
+#[derive(Default)]
+struct Probe {
+    /// 0: off; 1: on; 2: on, every guard counts as read.
+    state: std::cell::Cell<u8>,
+    count: std::cell::Cell<u8>,
+    ids: [std::cell::Cell<u32>; PROBE_IDS],
+}
+
+/// What a probed model call read ([`Mode::probe_take`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum ProbeReads {
+    /// The `sgn` of these sliding guards (indices, each once, in
+    /// first-read order).
+    Some { count: usize, ids: [u32; PROBE_IDS] },
+    /// Possibly any guard's.
+    All,
+}
+
+impl Probe {
+    #[cold]
+    #[inline(never)]
+    fn record_on(&self, i: usize) {
+        let n = usize::from(self.count.get());
+        let Ok(id) = u32::try_from(i) else {
+            self.state.set(2);
+            return;
+        };
+        if self.ids[..n].iter().any(|c| c.get() == id) {
+            return;
+        }
+        if n == PROBE_IDS {
+            self.state.set(2);
+        } else {
+            self.ids[n].set(id);
+            self.count.set(self.count.get() + 1);
+        }
+    }
+
+    /// A read of the whole mode: every guard counts as read.
+    fn record_all(&self) {
+        if self.state.get() != 0 {
+            self.state.set(2);
+        }
+    }
+}
+
+impl Clone for Probe {
+    /// A copy is never probed (reads on it are not seen: the original
+    /// counts every guard as read).
+    fn clone(&self) -> Self {
+        self.record_all();
+        Probe::default()
+    }
+}
+
+impl std::fmt::Debug for Probe {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.record_all();
+        f.write_str("Probe")
+    }
 }
 
 impl PartialEq for Mode {
     fn eq(&self, other: &Self) -> bool {
+        self.probe.record_all();
+        other.probe.record_all();
         self.sgn == other.sgn
             && self.sliding == other.sliding
             && self.contact == other.contact
@@ -145,6 +223,7 @@ impl Mode {
             set_valued: None,
             misuse: std::cell::Cell::new(None),
             semantics: std::cell::Cell::new(Semantics::Exact),
+            probe: Probe::default(),
         }
     }
 
@@ -337,6 +416,10 @@ impl Mode {
     /// [`RunError::GuardIndexOutOfRange`](crate::RunError::GuardIndexOutOfRange).
     #[inline]
     pub fn sgn_at(&self, i: usize) -> f64 {
+        // only the sliding surfaces' values change in a probed evaluation
+        if self.probe.state.get() == 1 && self.sliding.get(i) == Some(&true) {
+            self.probe.record_on(i);
+        }
         match self.sgn.get(i) {
             Some(&v) => v,
             None => self.misused(Misuse::OutOfRange(i), 0.0),
@@ -480,6 +563,7 @@ impl Mode {
     /// Compact label for logs: one character per guard, `+`, `-`, or `s`
     /// (sliding).
     pub fn label(&self) -> String {
+        self.probe.record_all();
         (0..self.len())
             .map(|i| {
                 if self.sliding[i] {
@@ -586,6 +670,30 @@ impl Mode {
 
     pub(crate) fn raw_side(&self, i: usize) -> f64 {
         if self.sgn[i] < 0.0 { -1.0 } else { 1.0 }
+    }
+
+    /// Start recording which guards' `sgn` the next model call reads
+    /// ([`Mode::probe_take`] ends it).
+    pub(crate) fn probe_start(&self) {
+        self.probe.state.set(1);
+        self.probe.count.set(0);
+    }
+
+    /// What the model read since [`Mode::probe_start`] (the probe off again).
+    pub(crate) fn probe_take(&self) -> ProbeReads {
+        let p = &self.probe;
+        let reads = if p.state.get() == 1 {
+            let count = usize::from(p.count.get());
+            let mut ids = [0; PROBE_IDS];
+            for (d, c) in ids.iter_mut().zip(&p.ids).take(count) {
+                *d = c.get();
+            }
+            ProbeReads::Some { count, ids }
+        } else {
+            ProbeReads::All
+        };
+        p.state.set(0);
+        reads
     }
 }
 
@@ -857,3 +965,51 @@ macro_rules! forward_model {
 }
 
 forward_model!(&M, std::sync::Arc<M>, Box<M>);
+
+#[cfg(test)]
+mod probe_tests {
+    use super::{Mode, PROBE_IDS, ProbeReads};
+
+    fn mode_sliding(n: usize) -> Mode {
+        let mut m = Mode::from_signs(vec![-1.0; n]);
+        for i in 0..n {
+            if i % 2 == 0 {
+                m.set_sliding(i, true);
+            }
+        }
+        m
+    }
+
+    /// The probe lists each sliding guard read once (any path to its
+    /// value), ignores guards not sliding, overflows to `All` past
+    /// `PROBE_IDS`, and counts a read of the whole mode as every guard.
+    #[test]
+    fn probe_records_the_sliding_guards_read() {
+        let m = mode_sliding(20);
+        m.probe_start();
+        let _ = (m.sgn_at(2), m.multiplier_at(2), m.side_at(4), m.sgn_at(1), m.sgn(m.id(0)));
+        match m.probe_take() {
+            ProbeReads::Some { count, ids } => assert_eq!(&ids[..count], &[2, 4, 0]),
+            ProbeReads::All => panic!("three guards read"),
+        }
+        // off again: nothing recorded
+        let _ = m.sgn_at(6);
+        m.probe_start();
+        assert_eq!(m.probe_take(), ProbeReads::Some { count: 0, ids: [0; PROBE_IDS] });
+        m.probe_start();
+        for i in (0..2 * (PROBE_IDS + 1)).step_by(2) {
+            let _ = m.sgn_at(i);
+        }
+        assert_eq!(m.probe_take(), ProbeReads::All);
+        for whole in 0..4 {
+            m.probe_start();
+            match whole {
+                0 => drop(m.label()),
+                1 => drop(m.clone()),
+                2 => drop(format!("{m:?}")),
+                _ => assert!(m == m.clone()),
+            }
+            assert_eq!(m.probe_take(), ProbeReads::All, "whole read {whole}");
+        }
+    }
+}
