@@ -24,7 +24,7 @@ use std::rc::Rc;
 use nalgebra::{DefaultAllocator, Dim, U1, allocator::Allocator};
 
 use crate::error::RunError;
-use crate::model::{Guard, GuardId, GuardKind, Guards, Misuse, ProbeReads};
+use crate::model::{Guard, GuardId, GuardKind, Guards, Misuse};
 use crate::model::{Mode, Model, State};
 use crate::options::Semantics;
 use crate::solution::MAX_STORED_VALUES;
@@ -718,17 +718,23 @@ where
         let mut s = self.scratch.borrow_mut();
         let s = &mut *s;
         if !(s.prepared_valid && s.prepared.same_as(mode)) {
-            for &j in &s.sliding {
-                s.slot[j] = u32::MAX;
+            if !s.independent {
+                for &j in &s.sliding {
+                    s.slot[j] = u32::MAX;
+                }
             }
             s.sliding.clear();
             s.sliding.extend((0..mode.len()).filter(|&i| mode.is_sliding_at(i)));
-            for (a, &j) in s.sliding.iter().enumerate() {
-                // positions fit: a mode of more than 2^32 guards is not held
-                s.slot[j] = u32::try_from(a).unwrap_or(u32::MAX);
-            }
             s.independent = s.sliding.iter().all(|&j| self.is_diagonal(j));
-            s.all_affine = s.sliding.iter().all(|&j| self.guards[j].gradient.is_some());
+            // the sparse coupled path's positions (not needed, so not
+            // made, for independent surfaces)
+            if !s.independent {
+                for (a, &j) in s.sliding.iter().enumerate() {
+                    // positions fit: a mode of more than 2^32 guards is not held
+                    s.slot[j] = u32::try_from(a).unwrap_or(u32::MAX);
+                }
+                s.all_affine = s.sliding.iter().all(|&j| self.guards[j].gradient.is_some());
+            }
             s.mode.copy_from(mode);
             s.prepared.copy_from(mode);
             s.prepared_valid = true;
@@ -817,12 +823,11 @@ where
         let mut evals = 0usize;
         let mut all = true;
         let mut nonfinite = None;
-        for c in 0..n {
+        'rows: for c in 0..n {
             s.row_start.push(u32::try_from(s.entries.len()).ok()?);
             s.mode.probe_start();
             let v = self.model.rhs_component(t, &xa, &s.mode, c);
             let reads = s.mode.probe_take();
-            self.collect_misuse(&s.mode);
             let Some(v) = v else {
                 all = false;
                 break;
@@ -833,54 +838,35 @@ where
                 all = false;
                 break;
             }
-            let mut flip = |a: usize, s: &mut Scratch<M::N>| -> Option<bool> {
-                let j = s.sliding[a];
+            // the sliding surfaces the row read (positions in `sliding`), or
+            // every one
+            let count = reads.unwrap_or(k);
+            for r in 0..count {
+                let a = match reads {
+                    Some(_) => s.slot.get(s.mode.probe_read(r)).copied().unwrap_or(u32::MAX),
+                    None => u32::try_from(r).ok()?,
+                };
+                if a == u32::MAX {
+                    continue;
+                }
+                let j = s.sliding[a as usize];
                 s.mode.set_sgn(j, 1.0);
                 let vp = self.model.rhs_component(t, &xa, &s.mode, c);
                 s.mode.set_sgn(j, -1.0);
-                self.collect_misuse(&s.mode);
-                let vp = vp?;
+                let Some(vp) = vp else {
+                    all = false;
+                    break 'rows;
+                };
                 evals += 1;
                 if !vp.is_finite() {
-                    return Some(false);
-                }
-                s.entries.push((u32::try_from(a).ok()?, vp - v));
-                Some(true)
-            };
-            let mut ok = Some(true);
-            match reads {
-                ProbeReads::Some { count, ids } => {
-                    for &i in &ids[..count] {
-                        let a = s.slot.get(i as usize).copied().unwrap_or(u32::MAX);
-                        if a != u32::MAX {
-                            ok = flip(a as usize, s);
-                            if ok != Some(true) {
-                                break;
-                            }
-                        }
-                    }
-                }
-                ProbeReads::All => {
-                    for a in 0..k {
-                        ok = flip(a, s);
-                        if ok != Some(true) {
-                            break;
-                        }
-                    }
-                }
-            }
-            match ok {
-                Some(true) => {}
-                Some(false) => {
                     nonfinite = Some(c);
-                    break;
+                    break 'rows;
                 }
-                None => {
-                    all = false;
-                    break;
-                }
+                s.entries.push((a, vp - v));
             }
         }
+        // (the mode keeps its first misuse: one collection for all rows)
+        self.collect_misuse(&s.mode);
         self.component_evals.set(self.component_evals.get() + evals);
         if let Some(component) = nonfinite {
             return Some(failed(dx, SlideEval::NonFinite { component }));
@@ -1268,6 +1254,19 @@ fn solve_in_place(k: usize, a: &mut [f64], b: &mut [f64]) -> bool {
 /// ([`SINGULAR_PIVOT`] of the largest entry). So the solution equals the
 /// dense one (to the sign of a zero). O(k·p·(p + q)) operations.
 fn band_solve(k: usize, p: usize, q: usize, a: &mut [f64], b: &mut [f64]) -> bool {
+    if p == 0 && q == 0 {
+        // diagonal: the same test and division per row as the general code
+        let scale = a.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        for r in 0..k {
+            if a[r].abs() <= SINGULAR_PIVOT * scale || a[r].is_nan() {
+                return false;
+            }
+        }
+        for r in 0..k {
+            b[r] /= a[r];
+        }
+        return true;
+    }
     let stride = 2 * p + q + 1;
     let at = |r: usize, c: usize| r * stride + c + p - r;
     let scale = a.iter().map(|v| v.abs()).fold(0.0, f64::max);

@@ -132,16 +132,6 @@ struct Probe {
     ids: [std::cell::Cell<u32>; PROBE_IDS],
 }
 
-/// What a probed model call read ([`Mode::probe_take`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum ProbeReads {
-    /// The `sgn` of these sliding guards (indices, each once, in
-    /// first-read order).
-    Some { count: usize, ids: [u32; PROBE_IDS] },
-    /// Possibly any guard's.
-    All,
-}
-
 impl Probe {
     #[cold]
     #[inline(never)]
@@ -679,21 +669,22 @@ impl Mode {
         self.probe.count.set(0);
     }
 
-    /// What the model read since [`Mode::probe_start`] (the probe off again).
-    pub(crate) fn probe_take(&self) -> ProbeReads {
+    /// What the model read since [`Mode::probe_start`] (the probe off
+    /// again): `Some(count)` sliding guards, listed by
+    /// [`Mode::probe_read`]; `None`: possibly any.
+    #[inline]
+    pub(crate) fn probe_take(&self) -> Option<usize> {
         let p = &self.probe;
-        let reads = if p.state.get() == 1 {
-            let count = usize::from(p.count.get());
-            let mut ids = [0; PROBE_IDS];
-            for (d, c) in ids.iter_mut().zip(&p.ids).take(count) {
-                *d = c.get();
-            }
-            ProbeReads::Some { count, ids }
-        } else {
-            ProbeReads::All
-        };
+        let all = p.state.get() != 1;
         p.state.set(0);
-        reads
+        if all { None } else { Some(usize::from(p.count.get())) }
+    }
+
+    /// The `n`-th sliding guard the probed call read (`n` below the count
+    /// [`Mode::probe_take`] gave; each listed once, in first-read order).
+    #[inline]
+    pub(crate) fn probe_read(&self, n: usize) -> usize {
+        self.probe.ids[n].get() as usize
     }
 }
 
@@ -968,7 +959,11 @@ forward_model!(&M, std::sync::Arc<M>, Box<M>);
 
 #[cfg(test)]
 mod probe_tests {
-    use super::{Mode, PROBE_IDS, ProbeReads};
+    use super::Mode;
+
+    fn reads(m: &Mode) -> Option<Vec<usize>> {
+        m.probe_take().map(|n| (0..n).map(|i| m.probe_read(i)).collect())
+    }
 
     fn mode_sliding(n: usize) -> Mode {
         let mut m = Mode::from_signs(vec![-1.0; n]);
@@ -988,19 +983,16 @@ mod probe_tests {
         let m = mode_sliding(20);
         m.probe_start();
         let _ = (m.sgn_at(2), m.multiplier_at(2), m.side_at(4), m.sgn_at(1), m.sgn(m.id(0)));
-        match m.probe_take() {
-            ProbeReads::Some { count, ids } => assert_eq!(&ids[..count], &[2, 4, 0]),
-            ProbeReads::All => panic!("three guards read"),
-        }
+        assert_eq!(reads(&m), Some(vec![2, 4, 0]));
         // off again: nothing recorded
         let _ = m.sgn_at(6);
         m.probe_start();
-        assert_eq!(m.probe_take(), ProbeReads::Some { count: 0, ids: [0; PROBE_IDS] });
+        assert_eq!(reads(&m), Some(vec![]));
         m.probe_start();
-        for i in (0..2 * (PROBE_IDS + 1)).step_by(2) {
+        for i in (0..2 * (super::PROBE_IDS + 1)).step_by(2) {
             let _ = m.sgn_at(i);
         }
-        assert_eq!(m.probe_take(), ProbeReads::All);
+        assert_eq!(reads(&m), None);
         for whole in 0..4 {
             m.probe_start();
             match whole {
@@ -1009,7 +1001,7 @@ mod probe_tests {
                 2 => drop(format!("{m:?}")),
                 _ => assert!(m == m.clone()),
             }
-            assert_eq!(m.probe_take(), ProbeReads::All, "whole read {whole}");
+            assert_eq!(reads(&m), None, "whole read {whole}");
         }
     }
 }
