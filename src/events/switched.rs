@@ -11,6 +11,11 @@
 //!   convex combination for one surface, the codimension-k hull for several.
 //!   A set-valued law (static friction) enters because the model reads
 //!   `mode.is_sliding_at(i)` and uses its sticking law in these evaluations.
+//!   Surfaces declared independent take two evaluations and a diagonal
+//!   solve; coupled affine surfaces of a model that gives its field by
+//!   component take one whole evaluation and the rows that move, found by
+//!   probing which surfaces each row reads, with a band solve
+//!   ([`Switched::sparse_sliding`]).
 //! - **tanh(ε)**: `sgn(h)` of every switching surface becomes
 //!   `tanh(h/ε)`, computed live; kinks are evaluated live.
 //! - **naive**: `sgn(h)` and kinks evaluated live: no events.
@@ -74,6 +79,31 @@ where
     entries: Vec<(u32, f64)>,
     /// The multiplier matrix in band storage (`band_solve`).
     band: Vec<f64>,
+}
+
+impl<N: Dim> Scratch<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Return a matrix buffer taken out for a solve.
+    fn put_back(&mut self, banded: bool, store: Vec<f64>) {
+        if banded {
+            self.band = store;
+        } else {
+            self.mat = store;
+        }
+    }
+}
+
+/// What [`Switched::probe_rows`] found.
+enum Rows {
+    /// Every row given, finite and agreeing with the whole field.
+    Given,
+    /// A row not given, not finite in the `−` mode, or not the whole
+    /// field's: the dense path decides.
+    NotUsable,
+    /// A row not finite on a `+` side (that component).
+    NonFinite(usize),
 }
 
 /// What an evaluation of the sliding field found.
@@ -814,65 +844,19 @@ where
     /// bandwidths p, q: O(n + k) for a chain (p = q = 1, or 0 when each
     /// surface moves only its own rows), against `k + 1` whole evaluations
     /// and O(k³) densely.
-    fn sparse_sliding(&self, s: &mut Scratch<M::N>, t: f64, x: &State<M::N>, dx: &mut State<M::N>) -> Option<SlideEval> {
+    fn sparse_sliding(
+        &self,
+        s: &mut Scratch<M::N>,
+        t: f64,
+        x: &State<M::N>,
+        dx: &mut State<M::N>,
+    ) -> Option<SlideEval> {
         let k = s.sliding.len();
         let n = x.len();
-        let xa = |c: usize| x[c];
-        s.row_start.clear();
-        s.entries.clear();
-        let mut evals = 0usize;
-        let mut all = true;
-        let mut nonfinite = None;
-        'rows: for c in 0..n {
-            s.row_start.push(u32::try_from(s.entries.len()).ok()?);
-            s.mode.probe_start();
-            let v = self.model.rhs_component(t, &xa, &s.mode, c);
-            let reads = s.mode.probe_take();
-            let Some(v) = v else {
-                all = false;
-                break;
-            };
-            evals += 1;
-            let b0 = s.base[c];
-            if !v.is_finite() || (v - b0).abs() > COMPONENT_AGREE * v.abs().max(b0.abs()) {
-                all = false;
-                break;
-            }
-            // the sliding surfaces the row read (positions in `sliding`), or
-            // every one
-            let count = reads.unwrap_or(k);
-            for r in 0..count {
-                let a = match reads {
-                    Some(_) => s.slot.get(s.mode.probe_read(r)).copied().unwrap_or(u32::MAX),
-                    None => u32::try_from(r).ok()?,
-                };
-                if a == u32::MAX {
-                    continue;
-                }
-                let j = s.sliding[a as usize];
-                s.mode.set_sgn(j, 1.0);
-                let vp = self.model.rhs_component(t, &xa, &s.mode, c);
-                s.mode.set_sgn(j, -1.0);
-                let Some(vp) = vp else {
-                    all = false;
-                    break 'rows;
-                };
-                evals += 1;
-                if !vp.is_finite() {
-                    nonfinite = Some(c);
-                    break 'rows;
-                }
-                s.entries.push((a, vp - v));
-            }
-        }
-        // (the mode keeps its first misuse: one collection for all rows)
-        self.collect_misuse(&s.mode);
-        self.component_evals.set(self.component_evals.get() + evals);
-        if let Some(component) = nonfinite {
-            return Some(failed(dx, SlideEval::NonFinite { component }));
-        }
-        if !all {
-            return None;
+        match self.probe_rows(s, t, x) {
+            Rows::Given => {}
+            Rows::NotUsable => return None,
+            Rows::NonFinite(component) => return Some(failed(dx, SlideEval::NonFinite { component })),
         }
         s.row_start.push(u32::try_from(s.entries.len()).ok()?);
         // the bandwidths of M from the entries (surface a's rate reads
@@ -906,15 +890,16 @@ where
             }
         }
         if store.iter().chain(&s.r0).any(|v| !v.is_finite()) {
-            self.put_back(s, banded, std::mem::take(store));
+            s.put_back(banded, std::mem::take(store));
             return Some(failed(dx, SlideEval::NonFinite { component: 0 }));
         }
         s.last_attract.extend((0..k).map(|a| -store[at(a, a)]));
         for a in 0..k {
             s.alpha[a] = -s.r0[a];
         }
-        let mut ok = if banded { band_solve(k, p, q, store, &mut s.alpha) } else { solve_in_place(k, store, &mut s.alpha) };
-        self.put_back(s, banded, std::mem::take(store));
+        let mut ok =
+            if banded { band_solve(k, p, q, store, &mut s.alpha) } else { solve_in_place(k, store, &mut s.alpha) };
+        s.put_back(banded, std::mem::take(store));
         if !ok && s.r0[..k].iter().all(|&r| r == 0.0) && s.entries.iter().all(|&(_, d)| d == 0.0) {
             // as the dense path: every side the same and tangent to every
             // surface, the field is determined (the midpoint reported)
@@ -935,12 +920,68 @@ where
         Some(SlideEval::Ok)
     }
 
-    /// Return a matrix buffer taken out of the scratch for a solve.
-    fn put_back(&self, s: &mut Scratch<M::N>, banded: bool, store: Vec<f64>) {
-        if banded {
-            s.band = store;
-        } else {
-            s.mat = store;
+    /// The rows of [`Switched::sparse_sliding`]: each row of the field
+    /// probed in the all-`−` mode `s.mode`, checked against `s.base`, and
+    /// evaluated again with each sliding surface it read on its `+` side,
+    /// into `s.row_start` / `s.entries`.
+    fn probe_rows(&self, s: &mut Scratch<M::N>, t: f64, x: &State<M::N>) -> Rows {
+        let k = s.sliding.len();
+        let n = x.len();
+        let xa = |c: usize| x[c];
+        s.row_start.clear();
+        s.entries.clear();
+        let mut evals = 0usize;
+        let mut all = true;
+        let mut nonfinite = None;
+        'rows: for c in 0..n {
+            s.row_start.push(u32::try_from(s.entries.len()).unwrap_or(u32::MAX));
+            s.mode.probe_start();
+            let v = self.model.rhs_component(t, &xa, &s.mode, c);
+            let reads = s.mode.probe_take();
+            let Some(v) = v else {
+                all = false;
+                break;
+            };
+            evals += 1;
+            let b0 = s.base[c];
+            if !v.is_finite() || (v - b0).abs() > COMPONENT_AGREE * v.abs().max(b0.abs()) {
+                all = false;
+                break;
+            }
+            // the sliding surfaces the row read (positions in `sliding`), or
+            // every one
+            let count = reads.unwrap_or(k);
+            for r in 0..count {
+                let a = match reads {
+                    Some(_) => s.slot.get(s.mode.probe_read(r)).copied().unwrap_or(u32::MAX),
+                    None => u32::try_from(r).unwrap_or(u32::MAX),
+                };
+                if a == u32::MAX {
+                    continue;
+                }
+                let j = s.sliding[a as usize];
+                s.mode.set_sgn(j, 1.0);
+                let vp = self.model.rhs_component(t, &xa, &s.mode, c);
+                s.mode.set_sgn(j, -1.0);
+                let Some(vp) = vp else {
+                    all = false;
+                    break 'rows;
+                };
+                evals += 1;
+                if !vp.is_finite() {
+                    nonfinite = Some(c);
+                    break 'rows;
+                }
+                s.entries.push((a, vp - v));
+            }
+        }
+        // (the mode keeps its first misuse: one collection for all rows)
+        self.collect_misuse(&s.mode);
+        self.component_evals.set(self.component_evals.get() + evals);
+        match (nonfinite, all) {
+            (Some(c), _) => Rows::NonFinite(c),
+            (None, true) => Rows::Given,
+            (None, false) => Rows::NotUsable,
         }
     }
 
@@ -1257,13 +1298,11 @@ fn band_solve(k: usize, p: usize, q: usize, a: &mut [f64], b: &mut [f64]) -> boo
     if p == 0 && q == 0 {
         // diagonal: the same test and division per row as the general code
         let scale = a.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        for r in 0..k {
-            if a[r].abs() <= SINGULAR_PIVOT * scale || a[r].is_nan() {
-                return false;
-            }
+        if a[..k].iter().any(|d| d.abs() <= SINGULAR_PIVOT * scale || d.is_nan()) {
+            return false;
         }
-        for r in 0..k {
-            b[r] /= a[r];
+        for (v, d) in b[..k].iter_mut().zip(&a[..k]) {
+            *v /= d;
         }
         return true;
     }

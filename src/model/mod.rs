@@ -803,6 +803,16 @@ where
     /// that scans for exits and ends the run with
     /// [`RunError::InvalidGuard`](crate::RunError::InvalidGuard) where they
     /// differ beyond rounding.
+    ///
+    /// Where sliding surfaces are *not* all declared independent (and all
+    /// affine), the engine also builds the coupled sliding field from it:
+    /// every row once with the mode watching which sliding surfaces' `sgn`
+    /// the row reads, then each row again with each surface it read on its
+    /// other side; the multiplier system then has the structure of the
+    /// coupling (banded for a chain) and costs O(n + k) instead of `k + 1`
+    /// whole evaluations and O(k³). A row that disagrees with `rhs` there
+    /// (beyond 1e-9 relative) is not used: that evaluation takes the dense
+    /// path.
     fn rhs_component(&self, t: f64, x: &dyn Fn(usize) -> f64, mode: &Mode, c: usize) -> Option<f64> {
         let _ = (t, x, mode, c);
         None
