@@ -108,10 +108,78 @@ pub struct Mode {
     /// The run's semantics, stamped by the entry point before every model
     /// call (a `Cell`: the engine's modes are built and copied below it).
     semantics: std::cell::Cell<Semantics>,
+    /// Which guards' `sgn` a model call read, while the engine probes the
+    /// structure of a coupled sliding field (off otherwise).
+    probe: Probe,
+}
+
+/// How many distinct guards a [`Probe`] lists before it reports that the
+/// call read them all (a row of a chain reads one or two surfaces; a row
+/// that reads many is evaluated against every sliding surface).
+const PROBE_IDS: usize = 6;
+
+/// The sliding guards whose `sgn` (the value the sliding evaluations
+/// change) a model call read: every read of a side or multiplier goes through
+/// [`Mode::sgn_at`], which records it while the probe is on. A read of the
+/// whole mode (`label`, `==`, `{:?}`, a clone, which would read on
+/// unwatched) counts as a read of every guard. Interior mutability, as the
+/// misuse report: the model receives `&Mode`.
+#[derive(Default)]
+struct Probe {
+    /// 0: off; 1: on; 2: on, every guard counts as read.
+    state: std::cell::Cell<u8>,
+    count: std::cell::Cell<u8>,
+    ids: [std::cell::Cell<u32>; PROBE_IDS],
+}
+
+impl Probe {
+    #[cold]
+    #[inline(never)]
+    fn record_on(&self, i: usize) {
+        let n = usize::from(self.count.get());
+        let Ok(id) = u32::try_from(i) else {
+            self.state.set(2);
+            return;
+        };
+        if self.ids[..n].iter().any(|c| c.get() == id) {
+            return;
+        }
+        if n == PROBE_IDS {
+            self.state.set(2);
+        } else {
+            self.ids[n].set(id);
+            self.count.set(self.count.get() + 1);
+        }
+    }
+
+    /// A read of the whole mode: every guard counts as read.
+    fn record_all(&self) {
+        if self.state.get() != 0 {
+            self.state.set(2);
+        }
+    }
+}
+
+impl Clone for Probe {
+    /// A copy is never probed (reads on it are not seen: the original
+    /// counts every guard as read).
+    fn clone(&self) -> Self {
+        self.record_all();
+        Probe::default()
+    }
+}
+
+impl std::fmt::Debug for Probe {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.record_all();
+        f.write_str("Probe")
+    }
 }
 
 impl PartialEq for Mode {
     fn eq(&self, other: &Self) -> bool {
+        self.probe.record_all();
+        other.probe.record_all();
         self.sgn == other.sgn
             && self.sliding == other.sliding
             && self.contact == other.contact
@@ -145,6 +213,7 @@ impl Mode {
             set_valued: None,
             misuse: std::cell::Cell::new(None),
             semantics: std::cell::Cell::new(Semantics::Exact),
+            probe: Probe::default(),
         }
     }
 
@@ -337,6 +406,10 @@ impl Mode {
     /// [`RunError::GuardIndexOutOfRange`](crate::RunError::GuardIndexOutOfRange).
     #[inline]
     pub fn sgn_at(&self, i: usize) -> f64 {
+        // only the sliding surfaces' values change in a probed evaluation
+        if self.probe.state.get() == 1 && self.sliding.get(i) == Some(&true) {
+            self.probe.record_on(i);
+        }
         match self.sgn.get(i) {
             Some(&v) => v,
             None => self.misused(Misuse::OutOfRange(i), 0.0),
@@ -480,6 +553,7 @@ impl Mode {
     /// Compact label for logs: one character per guard, `+`, `-`, or `s`
     /// (sliding).
     pub fn label(&self) -> String {
+        self.probe.record_all();
         (0..self.len())
             .map(|i| {
                 if self.sliding[i] {
@@ -586,6 +660,31 @@ impl Mode {
 
     pub(crate) fn raw_side(&self, i: usize) -> f64 {
         if self.sgn[i] < 0.0 { -1.0 } else { 1.0 }
+    }
+
+    /// Start recording which guards' `sgn` the next model call reads
+    /// ([`Mode::probe_take`] ends it).
+    pub(crate) fn probe_start(&self) {
+        self.probe.state.set(1);
+        self.probe.count.set(0);
+    }
+
+    /// What the model read since [`Mode::probe_start`] (the probe off
+    /// again): `Some(count)` sliding guards, listed by
+    /// [`Mode::probe_read`]; `None`: possibly any.
+    #[inline]
+    pub(crate) fn probe_take(&self) -> Option<usize> {
+        let p = &self.probe;
+        let all = p.state.get() != 1;
+        p.state.set(0);
+        if all { None } else { Some(usize::from(p.count.get())) }
+    }
+
+    /// The `n`-th sliding guard the probed call read (`n` below the count
+    /// [`Mode::probe_take`] gave; each listed once, in first-read order).
+    #[inline]
+    pub(crate) fn probe_read(&self, n: usize) -> usize {
+        self.probe.ids[n].get() as usize
     }
 }
 
@@ -704,6 +803,16 @@ where
     /// that scans for exits and ends the run with
     /// [`RunError::InvalidGuard`](crate::RunError::InvalidGuard) where they
     /// differ beyond rounding.
+    ///
+    /// Where sliding surfaces are *not* all declared independent (and all
+    /// affine), the engine also builds the coupled sliding field from it:
+    /// every row once with the mode watching which sliding surfaces' `sgn`
+    /// the row reads, then each row again with each surface it read on its
+    /// other side; the multiplier system then has the structure of the
+    /// coupling (banded for a chain) and costs O(n + k) instead of `k + 1`
+    /// whole evaluations and O(k³). A row that disagrees with `rhs` there
+    /// (beyond 1e-9 relative) is not used: that evaluation takes the dense
+    /// path.
     fn rhs_component(&self, t: f64, x: &dyn Fn(usize) -> f64, mode: &Mode, c: usize) -> Option<f64> {
         let _ = (t, x, mode, c);
         None
@@ -921,3 +1030,52 @@ macro_rules! forward_model {
 }
 
 forward_model!(&M, std::sync::Arc<M>, Box<M>);
+
+#[cfg(test)]
+mod probe_tests {
+    use super::Mode;
+
+    fn reads(m: &Mode) -> Option<Vec<usize>> {
+        m.probe_take().map(|n| (0..n).map(|i| m.probe_read(i)).collect())
+    }
+
+    fn mode_sliding(n: usize) -> Mode {
+        let mut m = Mode::from_signs(vec![-1.0; n]);
+        for i in 0..n {
+            if i % 2 == 0 {
+                m.set_sliding(i, true);
+            }
+        }
+        m
+    }
+
+    /// The probe lists each sliding guard read once (any path to its
+    /// value), ignores guards not sliding, overflows to `All` past
+    /// `PROBE_IDS`, and counts a read of the whole mode as every guard.
+    #[test]
+    fn probe_records_the_sliding_guards_read() {
+        let m = mode_sliding(20);
+        m.probe_start();
+        let _ = (m.sgn_at(2), m.multiplier_at(2), m.side_at(4), m.sgn_at(1), m.sgn(m.id(0)));
+        assert_eq!(reads(&m), Some(vec![2, 4, 0]));
+        // off again: nothing recorded
+        let _ = m.sgn_at(6);
+        m.probe_start();
+        assert_eq!(reads(&m), Some(vec![]));
+        m.probe_start();
+        for i in (0..2 * (super::PROBE_IDS + 1)).step_by(2) {
+            let _ = m.sgn_at(i);
+        }
+        assert_eq!(reads(&m), None);
+        for whole in 0..4 {
+            m.probe_start();
+            match whole {
+                0 => drop(m.label()),
+                1 => drop(m.clone()),
+                2 => drop(format!("{m:?}")),
+                _ => assert!(m == m.clone()),
+            }
+            assert_eq!(reads(&m), None, "whole read {whole}");
+        }
+    }
+}
