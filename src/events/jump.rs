@@ -185,24 +185,7 @@ where
                 });
             }
         }
-        for &i in &resets {
-            // an impact (approaching: σ⁻ < 0) leaves the obstacle or rests on
-            // it, never moves on into it (zero within the rounding
-            // `close_contact` allows, and of σ⁻: a graze's rounding-size σ⁻
-            // of either sign is the mode decision's)
-            if let Some(c) = guards[i].contact.as_ref() {
-                let x = self.buf.x_event.as_slice();
-                let (velocity, approach) = (c.normal_velocity(x), c.normal_velocity(x_before.as_slice()));
-                if approach < 0.0 && velocity < 8.0 * f64::EPSILON * approach && !c.at_rest(x) {
-                    return Err(RunError::ResetIntoObstacle {
-                        t: te,
-                        guard: self.w.id(i),
-                        name: guards[i].name.clone(),
-                        velocity,
-                    });
-                }
-            }
-        }
+        self.check_no_penetration(te, &resets, &x_before)?;
         self.check_misuse(te)?;
         let (mut after, mut decided) = self.redecide(te, &before, &memory)?;
         // a non-affine reset guard still within its location's uncertainty
@@ -239,21 +222,7 @@ where
         // the restart derivative where it is the model's own
         let mut f = State::<M::N>::zeros_generic(self.w.dim(), U1);
         self.w.free_field(te, &self.buf.x_event, &after, &mut f);
-        let mut zeno = None;
-        for &i in &resets {
-            let Some(c) = &guards[i].contact else { continue };
-            if after.in_contact_at(i) {
-                self.impacts[i] = Impacts::NONE;
-                continue;
-            }
-            let (sm, sp) = (c.normal_velocity(x_before.as_slice()), c.normal_velocity(self.buf.x_event.as_slice()));
-            let a = c.rate_along(f.as_slice());
-            if let Some(t_inf) = self.impacts[i].note(te, sm, sp, a) {
-                if t_inf < self.t_end && zeno.is_none() {
-                    zeno = Some((i, t_inf));
-                }
-            }
-        }
+        let zeno = self.note_impacts(te, &resets, &after, &x_before, &f);
         let known = !after.any_constrained() && f.iter().all(|v| v.is_finite());
         let new_slides = decided.logged.iter().filter(|(_, k)| *k == EventKind::SlideBegin).map(|&(i, _)| i).collect();
         let x = self.buf.x_event.clone();
@@ -273,6 +242,54 @@ where
             fallback: Vec::new(),
             resets: Vec::new(),
         })
+    }
+
+    /// An impact of the group (approaching: σ⁻ < 0) leaves the obstacle or
+    /// rests on it, never moves on into it (zero within the rounding
+    /// `close_contact` allows, and of σ⁻: a graze's rounding-size σ⁻ of
+    /// either sign is the mode decision's). `x_before`: the state before the
+    /// resets; after them in `buf.x_event`.
+    fn check_no_penetration(&self, te: f64, resets: &[usize], x_before: &State<M::N>) -> Result<(), RunError> {
+        for &i in resets {
+            let Some(c) = self.guards[i].contact.as_ref() else { continue };
+            let x = self.buf.x_event.as_slice();
+            let (velocity, approach) = (c.normal_velocity(x), c.normal_velocity(x_before.as_slice()));
+            if approach < 0.0 && velocity < 8.0 * f64::EPSILON * approach && !c.at_rest(x) {
+                let name = self.guards[i].name.clone();
+                return Err(RunError::ResetIntoObstacle { t: te, guard: self.w.id(i), name, velocity });
+            }
+        }
+        Ok(())
+    }
+
+    /// Each impact of the group noted in its contact's impact sequence (a
+    /// contact at rest after it starts afresh), with the field `f` just
+    /// after the resets; the first accumulation predicted before the run's
+    /// end, `(guard, t∞)`.
+    fn note_impacts(
+        &mut self,
+        te: f64,
+        resets: &[usize],
+        after: &Mode,
+        x_before: &State<M::N>,
+        f: &State<M::N>,
+    ) -> Option<(usize, f64)> {
+        let mut zeno = None;
+        for &i in resets {
+            let Some(c) = &self.guards[i].contact else { continue };
+            if after.in_contact_at(i) {
+                self.impacts[i] = Impacts::NONE;
+                continue;
+            }
+            let (sm, sp) = (c.normal_velocity(x_before.as_slice()), c.normal_velocity(self.buf.x_event.as_slice()));
+            let a = c.rate_along(f.as_slice());
+            if let Some(t_inf) = self.impacts[i].note(te, sm, sp, a) {
+                if t_inf < self.t_end && zeno.is_none() {
+                    zeno = Some((i, t_inf));
+                }
+            }
+        }
+        zeno
     }
 
     /// The mode decided from scratch at `(t, buf.x_event)` with `memory`.

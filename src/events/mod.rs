@@ -251,6 +251,36 @@ where
     slope_fix_valid: bool,
 }
 
+impl<N: Dim> Buffers<N>
+where
+    DefaultAllocator: Allocator<N>,
+{
+    /// Zero work vectors of dimension `n`, empty work lists.
+    fn new(n: N) -> Self {
+        let zero = State::<N>::zeros_generic(n, U1);
+        Buffers {
+            scratch: zero.clone(),
+            x_event: zero.clone(),
+            x_at: zero.clone(),
+            xbuf: zero.clone(),
+            f_minus: zero.clone(),
+            f_plus: zero.clone(),
+            side_mode: Mode::default(),
+            values: Vec::new(),
+            indices: Vec::new(),
+            found: Vec::new(),
+            group: Vec::new(),
+            rest: Vec::new(),
+            offsets: Vec::new(),
+            exit: search::ExitWork::default(),
+            memo: Vec::new(),
+            memo_stamp: 0,
+            slope_fix: zero,
+            slope_fix_valid: false,
+        }
+    }
+}
+
 /// The surfaces sliding in `mode`, into `out`.
 fn sliding_set_into(mode: &Mode, out: &mut Vec<usize>) {
     out.clear();
@@ -635,7 +665,7 @@ where
                 Ok(i) => i,
                 Err(e) => return Err(start_failure(e, sol)),
             };
-        let zero = State::<M::N>::zeros_generic(w.dim(), U1);
+        let buf = Buffers::new(w.dim());
         let mut engine = Engine {
             w,
             integ,
@@ -656,26 +686,7 @@ where
             next_grid: 0,
             opts: opts.clone(),
             t_end,
-            buf: Buffers {
-                scratch: zero.clone(),
-                x_event: zero.clone(),
-                x_at: zero.clone(),
-                xbuf: zero.clone(),
-                f_minus: zero.clone(),
-                f_plus: zero.clone(),
-                side_mode: Mode::default(),
-                values: Vec::new(),
-                indices: Vec::new(),
-                found: Vec::new(),
-                group: Vec::new(),
-                rest: Vec::new(),
-                offsets: Vec::new(),
-                exit: search::ExitWork::default(),
-                memo: Vec::new(),
-                memo_stamp: 0,
-                slope_fix: zero.clone(),
-                slope_fix_valid: false,
-            },
+            buf,
             last: None,
             after_event: false,
             terminal_at: None,

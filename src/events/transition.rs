@@ -114,34 +114,14 @@ where
         offsets: &[(usize, f64)],
     ) -> Result<Transition<M::N>, RunError> {
         let guards = Rc::clone(&self.guards);
-        // the engine's own transition, reused (its vectors keep their room)
-        let mut tr = self.spare.take().unwrap_or_else(|| Transition::empty(&self.buf.x_event));
-        tr.t = te;
-        tr.before.replace_with(&self.mode);
-        tr.after.replace_with(&self.mode);
-        tr.logged.clear();
-        tr.new_slides.clear();
-        tr.fallback.clear();
-        tr.resets.clear();
-        tr.terminal = None;
-        tr.known = false;
-        tr.jump = None;
+        let mut tr = self.fresh_transition(te);
         let lone_switching =
             group.len() == 1 && guards[group[0].guard].kind == GuardKind::Switching && group[0].reason == Reason::Zero;
         // the two side fields of a lone switching guard (in `buf.f_minus`,
         // `buf.f_plus`), for the restart
         let mut side_fields: Option<usize> = None;
         tr.spacing = self.progress.spacing(group.iter().map(|f| f.guard), te);
-        // the sliding set after the group holds at least the surfaces that
-        // stay stuck and every set-valued surface reached: refuse it before
-        // the classification evaluates the growing set's coupled fields
-        let exits = |i: usize| group.iter().any(|f| f.guard == i && f.reason == Reason::Exit);
-        let sticks = group.iter().filter(|f| {
-            f.reason == Reason::Zero && guards[f.guard].kind == GuardKind::Switching && guards[f.guard].set_valued
-        });
-        let before = &tr.before;
-        let staying = (0..before.len()).filter(|&i| before.is_sliding_at(i) && !exits(i));
-        self.w.check_sliding_set(te, staying.chain(sticks.map(|f| f.guard).filter(|&i| !before.is_sliding_at(i))))?;
+        self.check_group_sliding_set(group, te, &tr.before)?;
         for f in group {
             let i = f.guard;
             let gk = &guards[i];
@@ -220,6 +200,37 @@ where
         }
         tr.x.copy_from(&self.buf.x_event);
         Ok(tr)
+    }
+
+    /// The engine's own transition for an event at `te`, emptied, its modes
+    /// the current one (reused: its vectors keep their room).
+    fn fresh_transition(&mut self, te: f64) -> Transition<M::N> {
+        let mut tr = self.spare.take().unwrap_or_else(|| Transition::empty(&self.buf.x_event));
+        tr.t = te;
+        tr.before.replace_with(&self.mode);
+        tr.after.replace_with(&self.mode);
+        tr.logged.clear();
+        tr.new_slides.clear();
+        tr.fallback.clear();
+        tr.resets.clear();
+        tr.terminal = None;
+        tr.known = false;
+        tr.jump = None;
+        tr
+    }
+
+    /// The sliding set after `group` holds at least the surfaces of
+    /// `before` that stay stuck and every set-valued surface reached: its
+    /// size is refused here, before the classification evaluates the
+    /// growing set's coupled fields.
+    fn check_group_sliding_set(&self, group: &[Found], te: f64, before: &Mode) -> Result<(), RunError> {
+        let guards = &self.guards;
+        let exits = |i: usize| group.iter().any(|f| f.guard == i && f.reason == Reason::Exit);
+        let sticks = group.iter().filter(|f| {
+            f.reason == Reason::Zero && guards[f.guard].kind == GuardKind::Switching && guards[f.guard].set_valued
+        });
+        let staying = (0..before.len()).filter(|&i| before.is_sliding_at(i) && !exits(i));
+        self.w.check_sliding_set(te, staying.chain(sticks.map(|f| f.guard).filter(|&i| !before.is_sliding_at(i))))
     }
 
     /// The joint check of the sliding set after the group's outcomes (the

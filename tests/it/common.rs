@@ -117,23 +117,27 @@ pub fn ulps(a: f64, b: f64) -> u64 {
     (ia - ib).unsigned_abs()
 }
 
+/// `method_tests!(name: test => Method, ...)`: a module `name` with one
+/// test per listed method, each calling `super::name(method)`, so a report
+/// shows which method fails (the body of [`per_method!`] and
+/// [`per_method_ulp!`]).
+macro_rules! method_tests {
+    ($name:ident: $($test:ident => $method:ident),*) => {
+        mod $name {
+            $(
+                #[test]
+                fn $test() { super::$name(filippov::Method::$method) }
+            )*
+        }
+    };
+}
+
 /// `per_method! { name, ... }`: for each `fn name(method: Method)`, a module
-/// `name` with one test per adaptive method (`dopri5`, `dop853`, `ros4`),
-/// so a report shows which method fails.
+/// `name` with one test per adaptive method (`dopri5`, `dop853`, `ros4`,
+/// `rodas5p`).
 macro_rules! per_method {
     ($($name:ident),* $(,)?) => {
-        $(
-            mod $name {
-                #[test]
-                fn dopri5() { super::$name(filippov::Method::Dopri5) }
-                #[test]
-                fn dop853() { super::$name(filippov::Method::Dop853) }
-                #[test]
-                fn ros4() { super::$name(filippov::Method::Ros4) }
-                #[test]
-                fn rodas5p() { super::$name(filippov::Method::Rodas5P) }
-            }
-        )*
+        $( method_tests!($name: dopri5 => Dopri5, dop853 => Dop853, ros4 => Ros4, rodas5p => Rodas5P); )*
     };
 }
 
@@ -147,16 +151,7 @@ macro_rules! per_method {
 /// tolerances from its order, in `stiff.rs`.
 macro_rules! per_method_ulp {
     ($($name:ident),* $(,)?) => {
-        $(
-            mod $name {
-                #[test]
-                fn dopri5() { super::$name(filippov::Method::Dopri5) }
-                #[test]
-                fn dop853() { super::$name(filippov::Method::Dop853) }
-                #[test]
-                fn ros4() { super::$name(filippov::Method::Ros4) }
-            }
-        )*
+        $( method_tests!($name: dopri5 => Dopri5, dop853 => Dop853, ros4 => Ros4); )*
     };
 }
 
