@@ -21,6 +21,17 @@
 //! filippov / diffsol per tolerance (`RATIO` lines): `cargo bench -p
 //! filippov-peers --bench peers -- lesson_ideal`.
 //!
+//! The regularized lesson with the stiff methods, group
+//! `peers/lesson_tanh_bdf`: `WorkedModelTanh` (vs = 0.02) by filippov's
+//! `solve_stiff` with Ros4 and Rodas5P (analytic Jacobian through
+//! `filippov_peers::TanhWithJacobian`, and forward differences) against
+//! diffsol 0.20's BDF (`rhs_implicit` with the analytic Jacobian-vector
+//! product, `filippov_peers::diffsol_bdf_lesson`), rtol 1e-4 … 1e-10,
+//! `atol = rtol·1e-2`, error at t = 20 against DOP853 at rtol 1e-13; the
+//! interleaved A/B prints `RATIO` lines (each time and its ratio to BDF,
+//! and the fastest filippov run at equal or better error): `cargo bench -p
+//! filippov-peers --bench peers -- lesson_tanh_bdf`.
+//!
 //! Output: every solver records every accepted step (filippov without a
 //! grid, ode_solvers with `OutputType::Sparse`, differential-equations by
 //! default), so the output work is the same. (ode_solvers 0.6.2's `Dense`
@@ -33,7 +44,10 @@ use std::hint::black_box;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use differential_equations::prelude::{ExplicitRungeKutta, IVP, ODE};
 use filippov::{Method, Mode, Model, Options, solve};
-use filippov_peers::{Outcome as IdealOutcome, diffsol_lesson, filippov_lesson, lesson_reference};
+use filippov_peers::{
+    Outcome as IdealOutcome, StiffOutcome, diffsol_bdf_lesson, diffsol_lesson, filippov_lesson, filippov_stiff_lesson,
+    lesson_reference, tanh_reference,
+};
 use filippov_problems::{ForcedOscillator, WorkedModel, WorkedModelTanh};
 use nalgebra::SVector;
 
@@ -273,6 +287,167 @@ fn lesson_ideal(c: &mut Criterion) {
     g.finish();
 }
 
+/// One stiff run of the regularized lesson: a filippov method (analytic
+/// Jacobian or differences) or diffsol's BDF, at a tolerance.
+#[derive(Clone, Copy)]
+struct StiffRun {
+    /// `None`: diffsol's BDF.
+    method: Option<Method>,
+    analytic: bool,
+    rtol: f64,
+}
+
+impl StiffRun {
+    fn name(&self) -> String {
+        match self.method {
+            None => "DiffsolBdf".into(),
+            Some(m) => format!("{}{}", m.name(), if self.analytic { "" } else { "-fd" }),
+        }
+    }
+    fn run(&self, model: &WorkedModelTanh) -> Result<StiffOutcome, String> {
+        match self.method {
+            None => diffsol_bdf_lesson(model, self.rtol),
+            Some(m) => filippov_stiff_lesson(model, m, self.analytic, self.rtol),
+        }
+    }
+}
+
+/// The regularized lesson (`WorkedModelTanh`, vs = 0.02) with the stiff
+/// methods: filippov's Ros4 and Rodas5P (the model's analytic Jacobian, and
+/// forward differences) against diffsol's BDF (analytic Jacobian-vector
+/// product), rtol 1e-4 … 1e-10, atol = rtol·1e-2, error at t = 20 against
+/// DOP853 at rtol 1e-13. Work and error printed (`WP lesson_tanh_bdf`).
+/// At equal error: for each BDF run, the loosest rtol of a half-decade
+/// sweep (1e-3 … 1e-11) at which each filippov method (analytic Jacobian)
+/// has an error at most BDF's (`MATCH` lines). Then an interleaved A/B of
+/// all of them (rounds of each back to back, thread CPU time): `RATIO`
+/// lines give each median time and its median per-round ratio to BDF.
+/// Criterion then times the analytic-Jacobian runs at BDF's rtol, the
+/// matched ones and BDF.
+fn lesson_tanh_bdf(c: &mut Criterion) {
+    let model = WorkedModelTanh::default();
+    let reference = tanh_reference(&model);
+    let err = |o: &StiffOutcome| (o.x[0] - reference[0]).abs().max((o.x[1] - reference[1]).abs());
+    let analytic = [Method::Ros4, Method::Rodas5P];
+    // the half-decade sweep of the analytic-Jacobian runs, loosest first
+    let sweep: Vec<(Method, f64, f64)> = analytic
+        .iter()
+        .flat_map(|&m| (6..=22).map(move |k| (m, 10f64.powf(-(k as f64) / 2.0))))
+        .filter_map(|(m, rtol)| {
+            let run = StiffRun { method: Some(m), analytic: true, rtol };
+            run.run(&model).ok().map(|o| (m, rtol, err(&o)))
+        })
+        .collect();
+    let mut g = c.benchmark_group("peers/lesson_tanh_bdf");
+    for rtol in [1e-4, 1e-6, 1e-8, 1e-10] {
+        let bdf = StiffRun { method: None, analytic: true, rtol };
+        let mut runs = vec![bdf];
+        for m in analytic {
+            for a in [true, false] {
+                runs.push(StiffRun { method: Some(m), analytic: a, rtol });
+            }
+        }
+        let mut errs = Vec::new();
+        for r in &runs {
+            match r.run(&model) {
+                Ok(o) => {
+                    errs.push(err(&o));
+                    println!(
+                        "WP lesson_tanh_bdf rtol={rtol:.0e} {}: err={:.3e} fevals={} jac={} lu={} steps={} rejected={} newton_fails={}",
+                        r.name(),
+                        err(&o),
+                        o.fevals,
+                        o.jac_evals,
+                        o.factorizations,
+                        o.steps,
+                        o.rejected,
+                        o.newton_fails
+                    );
+                }
+                Err(e) => {
+                    errs.push(f64::INFINITY);
+                    println!("WP lesson_tanh_bdf rtol={rtol:.0e} {}: FAILED ({e})", r.name());
+                }
+            }
+        }
+        // equal error: each method's loosest swept rtol with error ≤ BDF's
+        let n_same = runs.len();
+        for m in analytic {
+            if let Some(&(_, r, e)) = sweep.iter().find(|&&(sm, _, e)| sm == m && e <= errs[0]) {
+                let run = StiffRun { method: Some(m), analytic: true, rtol: r };
+                let o = run.run(&model).expect("swept run");
+                println!(
+                    "MATCH lesson_tanh_bdf rtol={rtol:.0e} (BDF err {:.3e}): {} at rtol {r:.2e}: err={e:.3e} fevals={} jac={} lu={} steps={} rejected={}",
+                    errs[0],
+                    m.name(),
+                    o.fevals,
+                    o.jac_evals,
+                    o.factorizations,
+                    o.steps,
+                    o.rejected
+                );
+                runs.push(run);
+                errs.push(e);
+            }
+        }
+        // interleaved: each round times a batch of every run back to back
+        let (rounds, batch) = (11, if rtol < 1e-9 { 3 } else { 8 });
+        let mut times = vec![Vec::with_capacity(rounds); runs.len()];
+        let mut ratios = vec![Vec::with_capacity(rounds); runs.len()];
+        for _ in 0..rounds {
+            let mut round = vec![0.0; runs.len()];
+            for (i, r) in runs.iter().enumerate() {
+                let t0 = thread_cpu();
+                for _ in 0..batch {
+                    black_box(r.run(black_box(&model)).ok());
+                }
+                round[i] = (thread_cpu() - t0).as_secs_f64() / batch as f64;
+                times[i].push(round[i]);
+            }
+            for i in 0..runs.len() {
+                ratios[i].push(round[i] / round[0]);
+            }
+        }
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let med_t: Vec<f64> = times.iter_mut().map(median).collect();
+        let med_r: Vec<f64> = ratios.iter_mut().map(median).collect();
+        for (i, r) in runs.iter().enumerate() {
+            let tag = if i < n_same { "same rtol" } else { "equal error" };
+            println!(
+                "RATIO lesson_tanh_bdf rtol={rtol:.0e} {tag}: {} at rtol {:.2e}: {:.1} us, err {:.3e}, /bdf {:.3} (median of {rounds} rounds of {batch})",
+                r.name(),
+                r.rtol,
+                med_t[i] * 1e6,
+                errs[i],
+                med_r[i]
+            );
+        }
+        let best = (1..runs.len()).filter(|&i| errs[i] <= errs[0]).min_by(|&a, &b| med_r[a].total_cmp(&med_r[b]));
+        if let Some(i) = best {
+            println!(
+                "BEST lesson_tanh_bdf rtol={rtol:.0e}: {} at rtol {:.2e} (err {:.3e} ≤ BDF's {:.3e}): {:.3}× BDF's time",
+                runs[i].name(),
+                runs[i].rtol,
+                errs[i],
+                errs[0],
+                med_r[i]
+            );
+        }
+        for (i, r) in runs.iter().enumerate() {
+            if !r.analytic {
+                continue;
+            }
+            let id = if i < n_same { format!("{rtol:.0e}") } else { format!("{rtol:.0e}-matched-{:.1e}", r.rtol) };
+            let r = *r;
+            g.bench_function(BenchmarkId::new(r.name(), id), |b| b.iter(|| r.run(black_box(&model)).map(|o| o.x)));
+        }
+    }
+    g.finish();
+}
+
 fn peers(c: &mut Criterion) {
     let problems = [
         Problem::Lesson(WorkedModelTanh::default()),
@@ -318,6 +493,6 @@ criterion_group! {
     config = Criterion::default()
         .warm_up_time(std::time::Duration::from_secs(1))
         .measurement_time(std::time::Duration::from_secs(2));
-    targets = lesson_ideal, peers
+    targets = lesson_ideal, lesson_tanh_bdf, peers
 }
 criterion_main!(benches);

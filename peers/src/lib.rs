@@ -2,14 +2,16 @@
 //!
 //! This library holds what the benchmark and its tests share: the ideal
 //! lesson run written as a hand-written diffsol event loop
-//! ([`diffsol_lesson`]), and the same run with filippov ([`filippov_lesson`]).
+//! ([`diffsol_lesson`]), and the same run with filippov ([`filippov_lesson`]);
+//! the regularized (tanh) lesson with diffsol's BDF ([`diffsol_bdf_lesson`])
+//! and with filippov's Rosenbrock methods ([`filippov_stiff_lesson`]).
 
 use std::cell::Cell;
 
-use diffsol::{NalgebraMat, OdeBuilder, OdeSolverMethod, OdeSolverStopReason};
-use filippov::{Method, Options, solve};
-use filippov_problems::WorkedModel;
-use nalgebra::SVector;
+use diffsol::{NalgebraLU, NalgebraMat, OdeBuilder, OdeSolverMethod, OdeSolverStopReason};
+use filippov::{Method, Mode, Model, Options, solve, solve_stiff};
+use filippov_problems::{WorkedModel, WorkedModelTanh};
+use nalgebra::{Const, SMatrix, SVector};
 
 /// The lesson's initial state `(x, x')`.
 pub const X0: [f64; 2] = [0.4, 0.0];
@@ -219,6 +221,172 @@ pub fn diffsol_lesson(model: &WorkedModel, rtol: f64) -> Result<Outcome, String>
     })
 }
 
+/// What one stiff run of the regularized lesson did: the end state and its
+/// work.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StiffOutcome {
+    /// State at [`T_END`].
+    pub x: [f64; 2],
+    /// Right-hand-side evaluations (for filippov: those of the steps, of
+    /// `∂f/∂t` and of any finite-difference Jacobian).
+    pub fevals: usize,
+    /// Jacobian work: for diffsol the Jacobian-vector products it asked for
+    /// (it forms the 2×2 Jacobian from them); for filippov the Jacobians
+    /// formed (analytic or by differences).
+    pub jac_evals: usize,
+    /// LU factorizations (diffsol: its linear-solver setups).
+    pub factorizations: usize,
+    /// Accepted steps.
+    pub steps: usize,
+    /// Rejected steps (error-test failures; diffsol's Newton failures are
+    /// in [`StiffOutcome::newton_fails`]).
+    pub rejected: usize,
+    /// Newton convergence failures (diffsol's BDF; 0 for the Rosenbrock
+    /// methods, which solve linear stages).
+    pub newton_fails: usize,
+}
+
+/// The analytic Jacobian of `WorkedModelTanh` at `(t, x)`:
+/// `[[0, 1], [−(k + 3 k3 x²)/m, −(c + (Fc/vs)·(1 − tanh²(x'/vs)))/m]]`
+/// (the saturated input does not depend on the state).
+pub fn tanh_jacobian(model: &WorkedModelTanh, x: &[f64]) -> [[f64; 2]; 2] {
+    let th = (x[1] / model.vs).tanh();
+    [
+        [0.0, 1.0],
+        [
+            -(model.k + 3.0 * model.k3 * x[0] * x[0]) / model.m,
+            -(model.c + model.fc / model.vs * (1.0 - th * th)) / model.m,
+        ],
+    ]
+}
+
+/// `WorkedModelTanh` with its analytic Jacobian ([`tanh_jacobian`]) given
+/// to the stiff methods through `Model::jacobian` (the bare model leaves
+/// it to forward differences). Same field to the last bit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TanhWithJacobian(pub WorkedModelTanh);
+
+impl Model for TanhWithJacobian {
+    type N = Const<2>;
+    fn dim(&self) -> Const<2> {
+        Const
+    }
+    fn state_names(&self) -> Vec<String> {
+        self.0.state_names()
+    }
+    #[inline]
+    fn rhs(&self, t: f64, x: &SVector<f64, 2>, mode: &Mode, dx: &mut SVector<f64, 2>) {
+        self.0.rhs(t, x, mode, dx);
+    }
+    fn jacobian(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, jac: &mut SMatrix<f64, 2, 2>) -> bool {
+        let j = tanh_jacobian(&self.0, x.as_slice());
+        for (r, row) in j.iter().enumerate() {
+            for (c, v) in row.iter().enumerate() {
+                jac[(r, c)] = *v;
+            }
+        }
+        true
+    }
+}
+
+/// The regularized lesson's reference state at [`T_END`]: filippov's
+/// DOP853 at rtol 1e-13, atol 1e-15 (the peers bench's reference for the
+/// same model with the explicit peers).
+pub fn tanh_reference(model: &WorkedModelTanh) -> [f64; 2] {
+    let opts = Options::default().rtol(1e-13).atol(1e-15);
+    let sol =
+        solve(model, Method::Dop853, (0.0, T_END), SVector::from(WorkedModelTanh::X0), &opts).expect("reference run");
+    let (_, x) = sol.last().expect("end point");
+    [x[0], x[1]]
+}
+
+/// The regularized lesson with filippov's `solve_stiff`: `method` (Ros4 or
+/// Rodas5P) at `rtol`, `atol = rtol·1e-2`, over [0, [`T_END`]] from
+/// `WorkedModelTanh::X0`, every accepted step stored (the default output);
+/// with the analytic Jacobian ([`TanhWithJacobian`]) if `analytic`, else
+/// the bare model (forward differences).
+pub fn filippov_stiff_lesson(
+    model: &WorkedModelTanh,
+    method: Method,
+    analytic: bool,
+    rtol: f64,
+) -> Result<StiffOutcome, String> {
+    let opts = Options::default().rtol(rtol).atol(rtol * 1e-2);
+    let (t_span, x0) = ((0.0, T_END), SVector::from(WorkedModelTanh::X0));
+    let sol = if analytic {
+        solve_stiff(TanhWithJacobian(*model), method, t_span, x0, &opts)
+    } else {
+        solve_stiff(*model, method, t_span, x0, &opts)
+    }
+    .map_err(|e| e.to_string())?;
+    let (_, x) = sol.last().ok_or("no output")?;
+    let s = &sol.stats;
+    Ok(StiffOutcome {
+        x: [x[0], x[1]],
+        fevals: s.rhs_evals,
+        jac_evals: s.jacobians,
+        factorizations: s.factorizations,
+        steps: s.steps,
+        rejected: s.rejected,
+        newton_fails: 0,
+    })
+}
+
+/// The regularized lesson with diffsol 0.20's BDF (variable order 1–5,
+/// Newton on the stage equation, LU by nalgebra): `WorkedModelTanh` given
+/// through `OdeBuilder::rhs_implicit`, the RHS and the product of its
+/// analytic Jacobian ([`tanh_jacobian`]) with a vector, at `rtol`,
+/// `atol = rtol·1e-2`, stepped (`step` with a stop time) to [`T_END`]
+/// without storing output.
+pub fn diffsol_bdf_lesson(model: &WorkedModelTanh, rtol: f64) -> Result<StiffOutcome, String> {
+    let p = *model;
+    let (nrhs, njac) = (Cell::new(0usize), Cell::new(0usize));
+    let problem = OdeBuilder::<NalgebraMat<f64>>::new()
+        .rtol(rtol)
+        .atol([rtol * 1e-2])
+        .rhs_implicit(
+            |y: &[f64], _p: &[f64], t: f64, dy: &mut [f64]| {
+                nrhs.set(nrhs.get() + 1);
+                let u = p.input(t).clamp(-p.umax, p.umax);
+                let coulomb = p.fc * (y[1] / p.vs).tanh();
+                dy[0] = y[1];
+                dy[1] = filippov_problems::worked_model_acceleration(p.m, p.c, p.k, p.k3, p.b * u, y[0], y[1], coulomb);
+            },
+            |y: &[f64], _p: &[f64], _t: f64, v: &[f64], jv: &mut [f64]| {
+                njac.set(njac.get() + 1);
+                let j = tanh_jacobian(&p, y);
+                jv[0] = j[0][0] * v[0] + j[0][1] * v[1];
+                jv[1] = j[1][0] * v[0] + j[1][1] * v[1];
+            },
+        )
+        .init(|_p: &[f64], _t: f64, y: &mut [f64]| y.copy_from_slice(&WorkedModelTanh::X0), 2)
+        .build()
+        .map_err(|e| e.to_string())?;
+    let mut solver = problem.bdf::<NalgebraLU<f64>>().map_err(|e| e.to_string())?;
+    // diffsol's default limit (5,000 steps) ends the run at rtol 1e-10
+    // before t = 20 (filippov's `max_steps` default is larger)
+    solver.config_mut().maximum_number_timesteps = 10_000_000;
+    solver.set_stop_time(T_END).map_err(|e| e.to_string())?;
+    loop {
+        match solver.step().map_err(|e| e.to_string())? {
+            OdeSolverStopReason::InternalTimestep => {}
+            OdeSolverStopReason::TstopReached => break,
+            OdeSolverStopReason::RootFound(t, _) => return Err(format!("unexpected root at t = {t}")),
+        }
+    }
+    let stats = solver.get_statistics();
+    let y = solver.state().y;
+    Ok(StiffOutcome {
+        x: [y[0], y[1]],
+        fevals: nrhs.get(),
+        jac_evals: njac.get(),
+        factorizations: stats.number_of_linear_solver_setups,
+        steps: stats.number_of_steps,
+        rejected: stats.number_of_error_test_failures,
+        newton_fails: stats.number_of_nonlinear_solver_fails,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -238,6 +406,58 @@ mod tests {
             // twelve restarts, for both codes
             assert!(err(d.x) < 1e3 * rtol, "diffsol {rtol}: {}", err(d.x));
             assert!(err(f.x) < 1e3 * rtol, "filippov {rtol}: {}", err(f.x));
+        }
+    }
+
+    /// The analytic Jacobian is the field's: central differences of the RHS
+    /// agree to truncation (h²·|f‴|, h = 1e-6 relative) plus rounding
+    /// (about 1e-16·|f|/h); 1e-6 relative leaves a wide margin over both.
+    #[test]
+    fn tanh_jacobian_is_the_fields() {
+        let m = WorkedModelTanh::default();
+        for (t, x) in [(0.3, [0.4, 0.0]), (2.0, [-0.2, 0.01]), (7.5, [0.9, -0.5]), (13.0, [0.1, 0.03])] {
+            let j = tanh_jacobian(&m, &x);
+            for c in 0..2 {
+                let h = 1e-6 * (1.0 + f64::abs(x[c]));
+                let (mut xp, mut xm) = (SVector::from(x), SVector::from(x));
+                xp[c] += h;
+                xm[c] -= h;
+                let (mut fp, mut fm) = (SVector::zeros(), SVector::zeros());
+                m.rhs(t, &xp, &Mode::smooth(), &mut fp);
+                m.rhs(t, &xm, &Mode::smooth(), &mut fm);
+                for r in 0..2 {
+                    let d = (fp[r] - fm[r]) / (2.0 * h);
+                    assert!(
+                        (d - j[r][c]).abs() < 1e-6 * (1.0 + j[r][c].abs()),
+                        "t {t} x {x:?} ({r},{c}): {d} vs {}",
+                        j[r][c]
+                    );
+                }
+            }
+        }
+    }
+
+    /// diffsol's BDF and filippov's Rosenbrock methods (analytic and
+    /// finite-difference Jacobian) solve the same tanh model: end states
+    /// within a few hundred times rtol of the DOP853 reference (global
+    /// error over 20 s through the stick–slip layers), with the work the
+    /// counts say each method does.
+    #[test]
+    fn bdf_and_rosenbrock_solve_the_tanh_lesson() {
+        let model = WorkedModelTanh::default();
+        let reference = tanh_reference(&model);
+        let err = |x: [f64; 2]| (x[0] - reference[0]).abs().max((x[1] - reference[1]).abs());
+        for rtol in [1e-6, 1e-8] {
+            let b = diffsol_bdf_lesson(&model, rtol).unwrap();
+            assert!(err(b.x) < 1e3 * rtol, "bdf {rtol}: {}", err(b.x));
+            assert!(b.fevals > b.steps && b.jac_evals > 0 && b.factorizations > 0, "{b:?}");
+            for method in [Method::Ros4, Method::Rodas5P] {
+                for analytic in [true, false] {
+                    let f = filippov_stiff_lesson(&model, method, analytic, rtol).unwrap();
+                    assert!(err(f.x) < 1e3 * rtol, "{} analytic={analytic} {rtol}: {}", method.name(), err(f.x));
+                    assert!(f.jac_evals > 0 && f.factorizations >= f.steps, "{f:?}");
+                }
+            }
         }
     }
 }
