@@ -246,10 +246,11 @@ pub struct StiffOutcome {
     pub newton_fails: usize,
 }
 
-/// The analytic Jacobian of `WorkedModelTanh` at `(t, x)`:
+/// The analytic Jacobian `∂f/∂x` of `WorkedModelTanh` at the state
+/// `x = (x, x')`, rows first:
 /// `[[0, 1], [−(k + 3 k3 x²)/m, −(c + (Fc/vs)·(1 − tanh²(x'/vs)))/m]]`
-/// (the saturated input does not depend on the state).
-pub fn tanh_jacobian(model: &WorkedModelTanh, x: &[f64]) -> [[f64; 2]; 2] {
+/// (the saturated input depends on `t` only, so the Jacobian does not).
+pub fn tanh_jacobian(model: &WorkedModelTanh, x: [f64; 2]) -> [[f64; 2]; 2] {
     let th = (x[1] / model.vs).tanh();
     [
         [0.0, 1.0],
@@ -279,7 +280,7 @@ impl Model for TanhWithJacobian {
         self.0.rhs(t, x, mode, dx);
     }
     fn jacobian(&self, _t: f64, x: &SVector<f64, 2>, _mode: &Mode, jac: &mut SMatrix<f64, 2, 2>) -> bool {
-        let j = tanh_jacobian(&self.0, x.as_slice());
+        let j = tanh_jacobian(&self.0, [x[0], x[1]]);
         for (r, row) in j.iter().enumerate() {
             for (c, v) in row.iter().enumerate() {
                 jac[(r, c)] = *v;
@@ -354,7 +355,7 @@ pub fn diffsol_bdf_lesson(model: &WorkedModelTanh, rtol: f64) -> Result<StiffOut
             },
             |y: &[f64], _p: &[f64], _t: f64, v: &[f64], jv: &mut [f64]| {
                 njac.set(njac.get() + 1);
-                let j = tanh_jacobian(&p, y);
+                let j = tanh_jacobian(&p, [y[0], y[1]]);
                 jv[0] = j[0][0] * v[0] + j[0][1] * v[1];
                 jv[1] = j[1][0] * v[0] + j[1][1] * v[1];
             },
@@ -416,7 +417,7 @@ mod tests {
     fn tanh_jacobian_is_the_fields() {
         let m = WorkedModelTanh::default();
         for (t, x) in [(0.3, [0.4, 0.0]), (2.0, [-0.2, 0.01]), (7.5, [0.9, -0.5]), (13.0, [0.1, 0.03])] {
-            let j = tanh_jacobian(&m, &x);
+            let j = tanh_jacobian(&m, x);
             for c in 0..2 {
                 let h = 1e-6 * (1.0 + f64::abs(x[c]));
                 let (mut xp, mut xm) = (SVector::from(x), SVector::from(x));
