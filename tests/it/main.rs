@@ -10,6 +10,7 @@ mod analysis;
 mod api;
 mod attack_hybrid;
 mod attack_perf;
+mod attack_stiff;
 mod attack_zeno;
 mod backward;
 mod chains;
