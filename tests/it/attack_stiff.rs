@@ -144,13 +144,12 @@ fn the_true_band_with_differences_is_the_dense_run_with_fewer_evaluations() {
             let o = Options::default().rtol(1e-7).atol(1e-9);
             let d = solve_stiff(&dense, method, (0.0, 3.0), x0.clone(), &o);
             let b = solve_stiff(&banded, method, (0.0, 3.0), x0.clone(), &o);
-            let (ds, bs) = (d.as_ref().unwrap().stats.clone(), b.as_ref().unwrap().stats.clone());
+            let (ds, bs) = (d.as_ref().unwrap().stats, b.as_ref().unwrap().stats);
             // same steps and Jacobians; per Jacobian n − (ml + mu + 1) fewer
             // evaluations (with the band clipped to n)
             assert_eq!((ds.steps, ds.rejected, ds.jacobians), (bs.steps, bs.rejected, bs.jacobians));
             let w = (ml + mu + 1).min(n);
             assert_eq!(ds.rhs_evals - bs.rhs_evals, (n - w) * ds.jacobians, "{method:?} ({ml}, {mu})");
-            // bit for bit only holds for the x values; compare the whole run
             assert_same_run(&d, &b, &format!("band ({ml}, {mu}) {method:?}"));
         }
     }
