@@ -906,7 +906,9 @@ where
     /// finite differences cannot be seen at that cost: the entries outside
     /// it are taken as zero and the stages solve a different linear system
     /// (still accepted or rejected by the error estimate, but the method
-    /// loses its stiff accuracy), so declare only a band the field has. The
+    /// loses its stiffness: the outside attack measured 25–110× the steps
+    /// on a stiff 2×2 system declared `(0, 0)`, with the error still
+    /// controlled), so declare only a band the field has. The
     /// band is used while nothing is sliding and no contact is closed (there
     /// the field is the model's own); otherwise the Jacobian of that step is
     /// formed and factored densely. A band wider than the state is clipped
