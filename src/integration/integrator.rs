@@ -435,6 +435,8 @@ where
         self.x.copy_from(x);
         self.f.copy_from(f);
         self.mode.replace_with(mode);
+        // the field may differ at the same point in the new mode or memory
+        self.scheme.forget();
         self.dense_ready = false;
         Ok(())
     }
@@ -451,6 +453,8 @@ where
         self.t = t;
         self.x.copy_from(x);
         self.mode.replace_with(mode);
+        // the field may differ at the same point in the new mode or memory
+        self.scheme.forget();
         self.dense_ready = false;
         self.eval_derivative_at_current()
     }
@@ -530,7 +534,7 @@ mod tests {
     //! for DP5's quartic, 7 for DOP853.
 
     use super::*;
-    use crate::integration::method::{Dop853, Dopri5, Rk4, Rodas5P};
+    use crate::integration::method::{Dop853, Dopri5, Rk4, Rodas5P, Ros4};
     use nalgebra::{Const, SVector};
 
     /// x'' + ω0² x = F cos(Ω t) (as in `filippov-problems`, which unit
@@ -669,6 +673,26 @@ mod tests {
             dx[0] = x[1];
             dx[1] = -x[0];
         }
+    }
+
+    /// A restart at the very point of the last Jacobian (an event at a
+    /// step's start, a caller's change of the memory there) may change the
+    /// field there: the Rosenbrock methods form the Jacobian again instead
+    /// of reusing the one kept for retries from that point.
+    #[test]
+    fn a_restart_at_the_jacobians_point_forms_it_again() {
+        fn jacobians<S: Scheme<Const<2>>>() -> (usize, usize) {
+            let opts = Options::default().fixed_step(0.1);
+            let x0 = SVector::from([0.5, 0.0]);
+            let mut integ = Integrator::<_, S>::new(MODEL, Mode::smooth(), 0.0, x0, &opts).unwrap();
+            integ.step(1.0).unwrap();
+            let once = integ.stats().jacobians;
+            integ.restart(0.0, &x0, &Mode::smooth()).unwrap();
+            integ.step(1.0).unwrap();
+            (once, integ.stats().jacobians)
+        }
+        assert_eq!(jacobians::<Ros4<Const<2>>>(), (1, 2));
+        assert_eq!(jacobians::<Rodas5P<Const<2>>>(), (1, 2));
     }
 
     #[test]

@@ -135,6 +135,12 @@ where
         (0, 0)
     }
 
+    /// The field may have changed at the current point (a restart in
+    /// another mode, or with other discrete memory, at the same `(t, x)`):
+    /// drop what was kept from the field there (the Rosenbrock methods'
+    /// Jacobian, otherwise reused on a retry from the same point).
+    fn forget(&mut self) {}
+
     /// The first non-finite entry `(row, column)` of the Jacobian the last
     /// attempt used (implicit methods; `None`: finite, or none used).
     fn non_finite_jacobian(&self) -> Option<(usize, usize)> {
@@ -185,6 +191,8 @@ where
     fn finish(&mut self, f: &mut Field<'_, M>, t_new: f64, x_new: &State<M::N>, f_new: &mut State<M::N>);
     /// [`Scheme::linear_algebra`].
     fn linear_algebra(&self) -> (usize, usize);
+    /// [`Scheme::forget`].
+    fn forget(&mut self);
     /// [`Scheme::non_finite_jacobian`].
     fn non_finite_jacobian(&self) -> Option<(usize, usize)>;
     /// [`Scheme::dense`].
@@ -238,6 +246,10 @@ where
     #[inline(always)]
     fn linear_algebra(&self) -> (usize, usize) {
         Scheme::linear_algebra(self)
+    }
+    #[inline(always)]
+    fn forget(&mut self) {
+        Scheme::forget(self);
     }
     #[inline(always)]
     fn non_finite_jacobian(&self) -> Option<(usize, usize)> {

@@ -205,6 +205,10 @@ where
         (self.lin.jacobians, self.lin.factorizations)
     }
 
+    fn forget(&mut self) {
+        self.lin.forget();
+    }
+
     fn non_finite_jacobian(&self) -> Option<(usize, usize)> {
         self.lin.bad_jacobian
     }

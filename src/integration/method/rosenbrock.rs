@@ -273,6 +273,13 @@ where
     }
 
     /// `J = ∂f/∂x` and `∂f/∂t` at `(t, x)` with `f0 = f(t, x)`: the model's
+    /// The kept Jacobian is not the field's any more (see
+    /// [`Scheme::forget`](super::Scheme::forget)): the next attempt forms
+    /// it again, with the band decided in the new mode.
+    pub(crate) fn forget(&mut self) {
+        self.jac_at = None;
+    }
+
     /// Jacobian when it gives one, else forward differences (n evaluations,
     /// or `ml + mu + 1` colored ones with a declared band), and `∂f/∂t` by
     /// one forward difference. Kept when a rejected step is retried from
