@@ -195,6 +195,14 @@ const LADDER: f64 = 8.0;
 /// stops early (the rounding error is then below it).
 const LADDER_AGREE: f64 = 1e-11;
 
+/// The fewest coupled sliding surfaces for which the sparse coupled field
+/// ([`Switched::sparse_sliding`]) is tried. Below it the dense path is
+/// cheaper: it costs `k` more whole evaluations (at most 2) and a `k × k`
+/// solve, where the sparse path probes every one of the `n` rows and
+/// evaluates again each row that reads a surface (on the ideal lesson, one
+/// stuck surface: 1.7 % of the run's instructions more than the dense path).
+const SPARSE_MIN_SURFACES: usize = 3;
+
 impl<M: Model> Switched<M>
 where
     DefaultAllocator: Allocator<M::N>,
@@ -803,7 +811,7 @@ where
                 None => self.rate(j, t, x, &s.base, &s.mode, &mut s.tmp),
             };
         }
-        if !independent && s.all_affine {
+        if !independent && s.all_affine && k >= SPARSE_MIN_SURFACES {
             if let Some(e) = self.sparse_sliding(s, t, x, dx) {
                 return e;
             }

@@ -124,12 +124,19 @@ const PROBE_IDS: usize = 6;
 /// whole mode (`label`, `==`, `{:?}`, a clone, which would read on
 /// unwatched) counts as a read of every guard. Interior mutability, as the
 /// misuse report: the model receives `&Mode`.
+///
+/// While the probe is on, the mode's values are moved into `saved` and
+/// its own `sgn` is empty, so that every read takes `sgn_at`'s cold
+/// out-of-range path, which records it: an unprobed read costs nothing
+/// beyond the bounds check it always had.
 #[derive(Default)]
 struct Probe {
     /// 0: off; 1: on; 2: on, every guard counts as read.
     state: std::cell::Cell<u8>,
     count: std::cell::Cell<u8>,
     ids: [std::cell::Cell<u32>; PROBE_IDS],
+    /// The mode's `sgn` while the probe is on (empty otherwise).
+    saved: Vec<f64>,
 }
 
 impl Probe {
@@ -285,12 +292,13 @@ impl Mode {
 
     /// Number of guards.
     pub fn len(&self) -> usize {
-        self.sgn.len()
+        // (`sliding`, not `sgn`: that is moved aside while probed)
+        self.sliding.len()
     }
 
     /// True for a model without guards.
     pub fn is_empty(&self) -> bool {
-        self.sgn.is_empty()
+        self.sliding.is_empty()
     }
 
     /// The dense index of a handle, if it belongs to this mode's declaration
@@ -406,14 +414,28 @@ impl Mode {
     /// [`RunError::GuardIndexOutOfRange`](crate::RunError::GuardIndexOutOfRange).
     #[inline]
     pub fn sgn_at(&self, i: usize) -> f64 {
-        // only the sliding surfaces' values change in a probed evaluation
-        if self.probe.state.get() == 1 && self.sliding.get(i) == Some(&true) {
-            self.probe.record_on(i);
-        }
         match self.sgn.get(i) {
             Some(&v) => v,
-            None => self.misused(Misuse::OutOfRange(i), 0.0),
+            None => self.sgn_cold(i),
         }
+    }
+
+    /// [`Mode::sgn_at`] off its values: a probed read (the values are moved
+    /// into the probe, see [`Probe`]), recorded if guard `i` is sliding (only
+    /// the sliding surfaces' values change in a probed evaluation), or an
+    /// index out of range.
+    #[cold]
+    #[inline(never)]
+    fn sgn_cold(&self, i: usize) -> f64 {
+        if self.probe.state.get() != 0 {
+            if let Some(&v) = self.probe.saved.get(i) {
+                if self.probe.state.get() == 1 && self.sliding.get(i) == Some(&true) {
+                    self.probe.record_on(i);
+                }
+                return v;
+            }
+        }
+        self.misused(Misuse::OutOfRange(i), 0.0)
     }
 
     /// Low-level: [`Mode::is_sliding`] by index (checked as [`Mode::sgn_at`]).
@@ -560,7 +582,7 @@ impl Mode {
                     's'
                 } else if self.contact[i] {
                     'c'
-                } else if self.sgn[i] < 0.0 {
+                } else if self.sgn.get(i).or(self.probe.saved.get(i)).is_some_and(|&v| v < 0.0) {
                     '-'
                 } else {
                     '+'
@@ -664,7 +686,8 @@ impl Mode {
 
     /// Start recording which guards' `sgn` the next model call reads
     /// ([`Mode::probe_take`] ends it).
-    pub(crate) fn probe_start(&self) {
+    pub(crate) fn probe_start(&mut self) {
+        self.probe.saved = std::mem::take(&mut self.sgn);
         self.probe.state.set(1);
         self.probe.count.set(0);
     }
@@ -673,7 +696,8 @@ impl Mode {
     /// again): `Some(count)` sliding guards, listed by
     /// [`Mode::probe_read`]; `None`: possibly any.
     #[inline]
-    pub(crate) fn probe_take(&self) -> Option<usize> {
+    pub(crate) fn probe_take(&mut self) -> Option<usize> {
+        self.sgn = std::mem::take(&mut self.probe.saved);
         let p = &self.probe;
         let all = p.state.get() != 1;
         p.state.set(0);
@@ -1037,7 +1061,7 @@ forward_model!(&M, std::sync::Arc<M>, Box<M>);
 mod probe_tests {
     use super::Mode;
 
-    fn reads(m: &Mode) -> Option<Vec<usize>> {
+    fn reads(m: &mut Mode) -> Option<Vec<usize>> {
         m.probe_take().map(|n| (0..n).map(|i| m.probe_read(i)).collect())
     }
 
@@ -1056,19 +1080,23 @@ mod probe_tests {
     /// `PROBE_IDS`, and counts a read of the whole mode as every guard.
     #[test]
     fn probe_records_the_sliding_guards_read() {
-        let m = mode_sliding(20);
+        let mut m = mode_sliding(20);
+        let label = m.label();
         m.probe_start();
-        let _ = (m.sgn_at(2), m.multiplier_at(2), m.side_at(4), m.sgn_at(1), m.sgn(m.id(0)));
-        assert_eq!(reads(&m), Some(vec![2, 4, 0]));
+        // a probed read gives the mode's value (moved aside while probed)
+        let read = (m.sgn_at(2), m.multiplier_at(2), m.side_at(4), m.sgn_at(1), m.sgn(m.id(0)));
+        assert_eq!(read, (-1.0, Some(-1.0), -1.0, -1.0, -1.0));
+        assert_eq!((m.len(), m.take_misuse()), (20, None));
+        assert_eq!(reads(&mut m), Some(vec![2, 4, 0]));
         // off again: nothing recorded
         let _ = m.sgn_at(6);
         m.probe_start();
-        assert_eq!(reads(&m), Some(vec![]));
+        assert_eq!(reads(&mut m), Some(vec![]));
         m.probe_start();
         for i in (0..2 * (super::PROBE_IDS + 1)).step_by(2) {
             let _ = m.sgn_at(i);
         }
-        assert_eq!(reads(&m), None);
+        assert_eq!(reads(&mut m), None);
         for whole in 0..4 {
             m.probe_start();
             match whole {
@@ -1077,7 +1105,14 @@ mod probe_tests {
                 2 => drop(format!("{m:?}")),
                 _ => assert!(m == m.clone()),
             }
-            assert_eq!(reads(&m), None, "whole read {whole}");
+            assert_eq!(reads(&mut m), None, "whole read {whole}");
         }
+        // every value back, and an index out of range still a misuse
+        m.probe_start();
+        assert_eq!(m.label(), label);
+        let _ = m.sgn_at(20);
+        assert!(m.take_misuse().is_some());
+        let _ = reads(&mut m);
+        assert_eq!((m.label(), m.sgn_at(19)), (label, -1.0));
     }
 }
